@@ -1,0 +1,36 @@
+//! Schema of the `collision_events` table (one row per collision; SI units, unit suffix in the column name).
+use crate::core::schema::{DType::*, TableSchema, col};
+
+pub static COLLISION_EVENTS: TableSchema = TableSchema {
+    name: "collision_events",
+    version: 1,
+    description: "One row per collision (contact lifetime) in a DEM run, written when the contact ends.",
+    columns: &[
+        col("i", UInt64, "", "id of particle i"),
+        col("j", UInt64, "", "id of partner j (particle id, or wall index when wall = true)"),
+        col("wall", Boolean, "", "true for a particle–wall contact"),
+        col("radius_i_m", Float64, "m", "radius of particle i"),
+        col("radius_j_m", Float64, "m", "radius of particle j (0 for walls)"),
+        col("size_class_i", UInt32, "", "PBM size class of particle i"),
+        col("size_class_j", UInt32, "", "PBM size class of particle j (0 for walls)"),
+        col("porosity_class_i", UInt32, "", "PBM porosity class of particle i"),
+        col("porosity_class_j", UInt32, "", "PBM porosity class of particle j (0 for walls)"),
+        col("porosity_i", Float64, "1", "granule porosity of particle i"),
+        col("porosity_j", Float64, "1", "granule porosity of particle j (0 for walls)"),
+        col("liquid_i_m3", Float64, "m3", "surface liquid volume of particle i at first touch"),
+        col("liquid_j_m3", Float64, "m3", "surface liquid volume of particle j at first touch"),
+        col("t_first_s", Float64, "s", "simulation time of first touch"),
+        col("duration_s", Float64, "s", "contact duration (first touch to separation or bridge rupture)"),
+        col("v_n_first_m_s", Float64, "m/s", "normal approach speed at first touch (positive approaching)"),
+        col("v_t_first_m_s", Float64, "m/s", "magnitude of tangential relative velocity at first touch"),
+        col("v_n_sep_m_s", Float64, "m/s", "normal separation speed at the end of the contact (positive receding)"),
+        col("max_overlap_m", Float64, "m", "maximum normal overlap during the contact"),
+        col("max_force_n", Float64, "N", "maximum magnitude of the normal contact force"),
+        col("bridge_formed", Boolean, "", "a liquid bridge formed during this contact"),
+        col("bridge_ruptured", Boolean, "", "the liquid bridge ruptured (contact ended at the rupture distance)"),
+        col("bridge_volume_m3", Float64, "m3", "liquid bridge volume at rupture or end (0 if none)"),
+        col("axial_position_m", Float64, "m", "axial (screw-axis) coordinate of the contact point at first touch"),
+        col("element", Utf8, "", "screw element at the contact: none | conveying | kneading"),
+        col("open_at_end", Boolean, "", "contact still open when the run ended (duration is a lower bound)"),
+    ],
+};

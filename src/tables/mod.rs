@@ -1,0 +1,226 @@
+//! Kernel lookup tables over granule size × porosity, the reduced-order link between DEM and PBM.
+//!
+//! [`KernelTable`] is plain data (no polars): for every pair of classes `(a, b)` of a size × porosity grid it holds
+//! the DEM collision count, the exposure, the collision-frequency coefficient `C_ab` and the empirical distribution
+//! of normal impact speeds; for every class the impact frequency per particle (breakage) and its speed
+//! distribution. Classes are flattened as `c = size_class * n_porosity + porosity_class`.
+//!
+//! Collision-frequency coefficient (model.md §3.1, [D]): with `n_ab` new a–b contacts observed during `T` in a DEM
+//! volume `V` holding `N_a`, `N_b` particles, `C_ab = n_ab V / (T N_a N_b)` for `a ≠ b` and
+//! `C_aa = 2 n_aa V / (T N_a²)` (m³/s). A PBM compartment of volume `V_c` holding `F_a`, `F_b` granules then sees
+//! `C_ab F_a F_b / V_c` collisions per second.
+
+/// Number of stored quantiles of each impact-speed distribution (p = 0, 1/(NQ-1), …, 1).
+pub const N_QUANTILES: usize = 21;
+
+/// The class grid of a table: edges in granule solid volume (m³, increasing) and in porosity (increasing in
+/// (0, 1)).
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct ClassGrid {
+    pub volume_edges_m3: Vec<f64>,
+    pub porosity_edges: Vec<f64>,
+}
+
+impl ClassGrid {
+    pub fn n_size(&self) -> usize {
+        self.volume_edges_m3.len().saturating_sub(1)
+    }
+    pub fn n_porosity(&self) -> usize {
+        self.porosity_edges.len().saturating_sub(1)
+    }
+    pub fn n_classes(&self) -> usize {
+        self.n_size() * self.n_porosity()
+    }
+    pub fn class(&self, size: usize, porosity: usize) -> usize {
+        size * self.n_porosity() + porosity
+    }
+    /// Size and porosity class of a granule, or how far outside the grid it lies.
+    pub fn locate(&self, volume_m3: f64, porosity: f64) -> Result<(usize, usize), OutOfSupport> {
+        let s = locate_1d(&self.volume_edges_m3, volume_m3);
+        let p = locate_1d(&self.porosity_edges, porosity);
+        match (s, p) {
+            (Ok(s), Ok(p)) => Ok((s, p)),
+            _ => Err(OutOfSupport {
+                volume_m3,
+                porosity,
+                volume_factor: s.err().unwrap_or(1.0),
+                porosity_distance: p.err().map_or(0.0, |d| d),
+            }),
+        }
+    }
+}
+
+/// Index of the cell of `edges` holding `x` (the last edge belongs to the last cell); on failure the distance
+/// outside: for volumes the multiplicative factor beyond the nearest edge, for porosity the absolute distance.
+fn locate_1d(edges: &[f64], x: f64) -> Result<usize, f64> {
+    let n = edges.len();
+    if n < 2 || !x.is_finite() {
+        return Err(f64::INFINITY);
+    }
+    if x < edges[0] {
+        return Err(if edges[0] > 0.0 && x > 0.0 { edges[0] / x } else { edges[0] - x });
+    }
+    if x > edges[n - 1] {
+        return Err(if edges[n - 1] > 0.0 && x > 0.0 { x / edges[n - 1] } else { x - edges[n - 1] });
+    }
+    let k = edges.partition_point(|&e| e <= x);
+    Ok(k.saturating_sub(1).min(n - 2))
+}
+
+/// A query outside the table's support, and by how much.
+#[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
+#[error(
+    "granule (solid volume {volume_m3:.3e} m3, porosity {porosity:.3}) lies outside the kernel table \
+     (volume off by a factor {volume_factor:.3}, porosity by {porosity_distance:.3})"
+)]
+pub struct OutOfSupport {
+    pub volume_m3: f64,
+    pub porosity: f64,
+    pub volume_factor: f64,
+    pub porosity_distance: f64,
+}
+
+/// Statistics of one class pair `(a, b)` with `a <= b`.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct PairStats {
+    /// Collisions observed.
+    pub count: u64,
+    /// Collision-frequency coefficient `C_ab` (m³/s), see module docs.
+    pub collision_coeff_m3_s: f64,
+    /// Poisson 95 % confidence interval of `C_ab`.
+    pub coeff_lo_m3_s: f64,
+    pub coeff_hi_m3_s: f64,
+    /// Quantiles of the normal impact speed (m/s) at p = k/(N_QUANTILES-1).
+    pub speed_quantiles_m_s: Vec<f64>,
+    /// Enough collisions to trust (count ≥ the table's `min_count`).
+    pub covered: bool,
+}
+
+/// Statistics of one class: impacts per particle per second (particle and wall impacts) and their speeds.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct ClassStats {
+    pub particles_mean: f64,
+    pub impact_count: u64,
+    pub impact_freq_per_s: f64,
+    pub speed_quantiles_m_s: Vec<f64>,
+    pub covered: bool,
+}
+
+/// A kernel table: grid, DEM volume and duration, per-pair and per-class statistics, provenance.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct KernelTable {
+    pub grid: ClassGrid,
+    pub dem_volume_m3: f64,
+    pub dem_duration_s: f64,
+    pub min_count: u64,
+    /// Pairs stored for `a <= b`, index [`KernelTable::pair_index`].
+    pub pairs: Vec<PairStats>,
+    pub classes: Vec<ClassStats>,
+    /// Provenance (DEM stage cache key, parameters, …).
+    pub provenance: Vec<(String, String)>,
+}
+
+impl KernelTable {
+    /// Index of the unordered pair `(a, b)` in `pairs` (upper triangle, row-major).
+    pub fn pair_index(&self, a: usize, b: usize) -> usize {
+        let n = self.grid.n_classes();
+        let (a, b) = if a <= b { (a, b) } else { (b, a) };
+        a * n - a * (a + 1) / 2 + b
+    }
+    pub fn pair(&self, a: usize, b: usize) -> &PairStats {
+        &self.pairs[self.pair_index(a, b)]
+    }
+    /// `C_ab` in m³/s.
+    pub fn collision_coeff(&self, a: usize, b: usize) -> f64 {
+        self.pair(a, b).collision_coeff_m3_s
+    }
+    /// P(normal impact speed < u) for pair (a, b), from the stored empirical quantiles (linear between them).
+    pub fn speed_cdf(&self, a: usize, b: usize, u: f64) -> f64 {
+        quantile_cdf(&self.pair(a, b).speed_quantiles_m_s, u)
+    }
+    /// P(impact speed > u) for impacts of a particle of class `a`.
+    pub fn impact_exceed(&self, a: usize, u: f64) -> f64 {
+        1.0 - quantile_cdf(&self.classes[a].speed_quantiles_m_s, u)
+    }
+
+    /// An analytic table for tests and analytic studies: constant `C_ab = coeff`, impact frequency `f_imp` for every
+    /// class and impact speeds uniform on `[0, u_max]`, every class covered.
+    pub fn uniform(grid: ClassGrid, coeff: f64, f_imp: f64, u_max: f64) -> Self {
+        let n = grid.n_classes();
+        let q: Vec<f64> = (0..N_QUANTILES).map(|k| u_max * k as f64 / (N_QUANTILES - 1) as f64).collect();
+        let pairs = (0..n * (n + 1) / 2)
+            .map(|_| PairStats {
+                count: 1000,
+                collision_coeff_m3_s: coeff,
+                coeff_lo_m3_s: coeff,
+                coeff_hi_m3_s: coeff,
+                speed_quantiles_m_s: q.clone(),
+                covered: true,
+            })
+            .collect();
+        let classes = (0..n)
+            .map(|_| ClassStats {
+                particles_mean: 1.0,
+                impact_count: 1000,
+                impact_freq_per_s: f_imp,
+                speed_quantiles_m_s: q.clone(),
+                covered: true,
+            })
+            .collect();
+        Self { grid, dem_volume_m3: 1.0, dem_duration_s: 1.0, min_count: 1, pairs, classes, provenance: Vec::new() }
+    }
+}
+
+/// Empirical CDF from quantiles `q[k]` at `p_k = k/(m-1)`, linear between them; 0 below `q[0]`, 1 above the max.
+pub fn quantile_cdf(q: &[f64], u: f64) -> f64 {
+    let m = q.len();
+    if m == 0 {
+        return 0.0;
+    }
+    if u < q[0] {
+        return 0.0;
+    }
+    if u >= q[m - 1] {
+        return 1.0;
+    }
+    let k = q.partition_point(|&x| x <= u).saturating_sub(1).min(m - 2);
+    let (lo, hi) = (q[k], q[k + 1]);
+    let frac = if hi > lo { (u - lo) / (hi - lo) } else { 1.0 };
+    (k as f64 + frac) / (m - 1) as f64
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    #[test]
+    fn pair_index_is_a_bijection_on_the_upper_triangle() {
+        let g = ClassGrid { volume_edges_m3: vec![1.0, 2.0, 4.0, 8.0], porosity_edges: vec![0.2, 0.35, 0.5] };
+        let t = KernelTable::uniform(g, 1.0, 1.0, 1.0);
+        let n = t.grid.n_classes();
+        let mut seen = vec![false; t.pairs.len()];
+        for a in 0..n {
+            for b in a..n {
+                let k = t.pair_index(a, b);
+                assert!(!seen[k]);
+                seen[k] = true;
+                assert_eq!(k, t.pair_index(b, a));
+            }
+        }
+        assert!(seen.iter().all(|&s| s));
+    }
+    #[test]
+    fn cdf_of_uniform_quantiles() {
+        let q: Vec<f64> = (0..N_QUANTILES).map(|k| k as f64 / 20.0).collect();
+        assert!((quantile_cdf(&q, 0.37) - 0.37).abs() < 1e-12);
+        assert_eq!(quantile_cdf(&q, -1.0), 0.0);
+        assert_eq!(quantile_cdf(&q, 2.0), 1.0);
+    }
+    #[test]
+    fn locate_reports_distance_outside() {
+        let g = ClassGrid { volume_edges_m3: vec![1.0, 2.0, 4.0], porosity_edges: vec![0.2, 0.5] };
+        assert_eq!(g.locate(3.0, 0.3), Ok((1, 0)));
+        assert_eq!(g.locate(4.0, 0.5), Ok((1, 0)));
+        let e = g.locate(8.0, 0.3).unwrap_err();
+        assert!((e.volume_factor - 2.0).abs() < 1e-12);
+    }
+}
