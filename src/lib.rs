@@ -14,12 +14,12 @@
 //! pipeline pipeline files → plan → cached execution in a content-addressed store
 //! cli      clap front end (the `pipeline` binary)
 //! ```
-pub mod core;
-pub mod io;
-pub mod events;
-pub mod dem;
-pub mod tables;
-pub mod pbm;
-pub mod report;
-pub mod pipeline;
 pub mod cli;
+pub mod core;
+pub mod dem;
+pub mod events;
+pub mod io;
+pub mod pbm;
+pub mod pipeline;
+pub mod report;
+pub mod tables;

@@ -1,4 +1,162 @@
-//! clap front end.
-pub fn main_entry() -> std::process::ExitCode {
-    std::process::ExitCode::SUCCESS
+//! The `pipeline` command line: parse (clap, `args`), resolve paths, call the pipeline layer, print, and map
+//! errors to exit codes (0 ok, 1 stage failure, 2 usage/config). clap and anyhow live only here.
+pub mod args;
+
+use crate::pipeline::{self, BuildRequest, PipelineError};
+use args::{Cli, Command};
+use clap::Parser;
+use std::process::ExitCode;
+
+/// Entry point used by `main.rs`.
+pub fn main_entry() -> ExitCode {
+    let cli = Cli::parse();
+    init_tracing(cli.verbose);
+    match run(cli) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e}");
+            let mut src = std::error::Error::source(&e);
+            while let Some(s) = src {
+                eprintln!("  caused by: {s}");
+                src = s.source();
+            }
+            ExitCode::from(e.exit_code())
+        }
+    }
+}
+
+fn init_tracing(verbose: u8) {
+    let level = match verbose {
+        0 => "warn",
+        1 => "info",
+        _ => "debug",
+    };
+    let filter = tracing_subscriber::EnvFilter::try_from_default_env()
+        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new(format!("granflow={level}")));
+    let _ = tracing_subscriber::fmt()
+        .with_env_filter(filter)
+        .with_writer(std::io::stderr)
+        .try_init();
+}
+
+/// Runs one command.
+pub fn run(cli: Cli) -> Result<(), PipelineError> {
+    match cli.command {
+        Command::Build {
+            file,
+            targets,
+            explain,
+            force,
+            threads,
+        } => {
+            let req = BuildRequest {
+                file,
+                store: cli.store.clone(),
+                targets,
+                force,
+                explain_only: explain,
+                threads,
+            };
+            let out = pipeline::build(&req)?;
+            if explain {
+                print!("{}", out.plan.explain());
+                return Ok(());
+            }
+            let fresh = out.plan.nodes.len() - out.runs.len();
+            let total: f64 = out.runs.iter().map(|r| r.wall_time_s).sum();
+            println!(
+                "built {}: {} stage(s) ran in {total:.2} s, {fresh} fresh (reused)",
+                req.file.display(),
+                out.runs.len()
+            );
+            print_outputs(&out.outputs);
+            println!(
+                "query them with: pipeline query {} \"SELECT * FROM <table> LIMIT 10\"",
+                req.file.display()
+            );
+            Ok(())
+        }
+        Command::Status { file } => {
+            print!("{}", pipeline::status(&file, &cli.store)?.explain());
+            Ok(())
+        }
+        Command::Outputs { file, json } => {
+            let rows = pipeline::outputs(&file, &cli.store)?;
+            if json {
+                println!("{}", serde_json::to_string_pretty(&rows).expect("rows serialise"));
+            } else {
+                print_outputs(&rows);
+            }
+            Ok(())
+        }
+        Command::Query {
+            file,
+            sql,
+            format,
+            output,
+        } => {
+            use crate::pipeline::query::{self, Format};
+            let mut df = query::query(&file, &cli.store, &sql)?;
+            let fmt = match format {
+                args::QueryFormat::Table => Format::Table,
+                args::QueryFormat::Csv => Format::Csv,
+                args::QueryFormat::Json => Format::Json,
+                args::QueryFormat::Parquet => Format::Parquet,
+            };
+            match (fmt, output) {
+                (Format::Parquet, Some(p)) => query::write_parquet(&mut df, &p)?,
+                (_, Some(p)) => {
+                    let text = query::render(&df, fmt)?;
+                    crate::core::atomic::write_atomic(&p, text.as_bytes())
+                        .map_err(pipeline::error::store_err(&p, "write"))?;
+                }
+                (_, None) => print!("{}", query::render(&df, fmt)?),
+            }
+            Ok(())
+        }
+        Command::Clean => {
+            let (removed, kept) = pipeline::clean(&cli.store)?;
+            println!("removed {removed} unreferenced store entr(ies), kept {kept}");
+            Ok(())
+        }
+        Command::Schemas { write } => {
+            let all = pipeline::registry::all_schemas();
+            match write {
+                Some(dir) => {
+                    std::fs::create_dir_all(&dir).map_err(pipeline::error::store_err(&dir, "create directory"))?;
+                    for s in all {
+                        let p = dir.join(s.json_file_name());
+                        crate::core::atomic::write_atomic(&p, s.to_json().as_bytes())
+                            .map_err(pipeline::error::store_err(&p, "write"))?;
+                        println!("wrote {}", p.display());
+                    }
+                }
+                None => {
+                    for s in all {
+                        print!("{}", s.to_json());
+                    }
+                }
+            }
+            Ok(())
+        }
+    }
+}
+
+fn print_outputs(rows: &[pipeline::OutputRow]) {
+    let ws = rows.iter().map(|r| r.stage.len()).max().unwrap_or(5).max(5);
+    let wt = rows.iter().map(|r| r.table.len()).max().unwrap_or(5).max(5);
+    println!(
+        "{:ws$}  {:wt$}  {:>10}  {:>6}  path",
+        "stage", "table", "rows", "schema"
+    );
+    for r in rows {
+        println!(
+            "{:ws$}  {:wt$}  {:>10}  {:>6}  {}",
+            r.stage,
+            r.table,
+            r.rows,
+            format!("v{}", r.schema_version),
+            r.path.display()
+        );
+    }
 }

@@ -9,7 +9,10 @@ pub fn temp_sibling(target: &Path) -> PathBuf {
     use std::sync::atomic::{AtomicU64, Ordering};
     static COUNTER: AtomicU64 = AtomicU64::new(0);
     let n = COUNTER.fetch_add(1, Ordering::Relaxed);
-    let name = target.file_name().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+    let name = target
+        .file_name()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_default();
     let dir = target.parent().unwrap_or_else(|| Path::new("."));
     dir.join(format!(".{name}.tmp-{}-{n}", std::process::id()))
 }

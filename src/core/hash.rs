@@ -43,7 +43,9 @@ impl Default for KeyHasher {
 
 impl KeyHasher {
     pub fn new() -> Self {
-        Self { inner: blake3::Hasher::new() }
+        Self {
+            inner: blake3::Hasher::new(),
+        }
     }
     /// Adds one named field. Floats are written by serde_json's shortest round-trip form, so equal values give
     /// equal keys and any change of value changes the key.

@@ -56,7 +56,12 @@ pub const META_SCHEMA_VERSION: &str = "granflow.schema.version";
 
 /// Shorthand for building column lists in `static` schema definitions.
 pub const fn col(name: &'static str, dtype: DType, unit: &'static str, meaning: &'static str) -> ColumnDef {
-    ColumnDef { name, dtype, unit, meaning }
+    ColumnDef {
+        name,
+        dtype,
+        unit,
+        meaning,
+    }
 }
 
 impl TableSchema {

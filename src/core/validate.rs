@@ -29,7 +29,10 @@ impl Validator {
         Self::default()
     }
     pub fn push(&mut self, path: impl Into<String>, message: impl Into<String>) {
-        self.issues.push(ConfigIssue { path: path.into(), message: message.into() });
+        self.issues.push(ConfigIssue {
+            path: path.into(),
+            message: message.into(),
+        });
     }
     /// `lo <= x <= hi` (and finite).
     pub fn range(&mut self, path: &str, x: f64, lo: f64, hi: f64) {
@@ -62,6 +65,10 @@ impl Validator {
         }
     }
     pub fn finish(self) -> Result<(), Vec<ConfigIssue>> {
-        if self.issues.is_empty() { Ok(()) } else { Err(self.issues) }
+        if self.issues.is_empty() {
+            Ok(())
+        } else {
+            Err(self.issues)
+        }
     }
 }

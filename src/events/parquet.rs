@@ -111,7 +111,12 @@ mod tests {
         let p = dir.path().join("ev.parquet");
         let mut s = ParquetSink::create(&p, &[]).unwrap();
         for k in 0..1000u64 {
-            let e = CollisionEvent { i: k, j: k + 1, v_n_first: k as f64, ..Default::default() };
+            let e = CollisionEvent {
+                i: k,
+                j: k + 1,
+                v_n_first: k as f64,
+                ..Default::default()
+            };
             s.record(&e).unwrap();
         }
         assert_eq!(s.finish().unwrap(), 1000);

@@ -1,9 +1,7 @@
 //! Columnar tables ↔ Parquet (zstd, bounded row groups), built from one [`TableSchema`] definition per table.
 use crate::core::atomic::{sync_dir, temp_sibling};
 use crate::core::schema::{DType, META_SCHEMA_NAME, META_SCHEMA_VERSION, TableSchema};
-use arrow::array::{
-    Array, ArrayRef, BooleanArray, Float64Array, Int64Array, StringArray, UInt32Array, UInt64Array,
-};
+use arrow::array::{Array, ArrayRef, BooleanArray, Float64Array, Int64Array, StringArray, UInt32Array, UInt64Array};
 use arrow::datatypes::{DataType, Field, Schema};
 use arrow::record_batch::RecordBatch;
 use parquet::arrow::ArrowWriter;
@@ -21,15 +19,32 @@ pub const ROW_GROUP_ROWS: usize = 65_536;
 #[derive(Debug, thiserror::Error)]
 pub enum IoError {
     #[error("{path}: cannot {action}: {source}")]
-    Fs { path: PathBuf, action: &'static str, source: std::io::Error },
+    Fs {
+        path: PathBuf,
+        action: &'static str,
+        source: std::io::Error,
+    },
     #[error("{path}: not a readable Parquet file: {message}")]
     NotParquet { path: PathBuf, message: String },
     #[error("{path}: schema mismatch: expected table `{expected}` version {expected_version}, found {found}")]
-    SchemaMismatch { path: PathBuf, expected: &'static str, expected_version: u32, found: String },
+    SchemaMismatch {
+        path: PathBuf,
+        expected: &'static str,
+        expected_version: u32,
+        found: String,
+    },
     #[error("{path}: column `{column}` {problem}")]
-    BadColumn { path: PathBuf, column: String, problem: String },
+    BadColumn {
+        path: PathBuf,
+        column: String,
+        problem: String,
+    },
     #[error("table `{table}`: column `{column}` {problem}")]
-    InvalidData { table: &'static str, column: String, problem: String },
+    InvalidData {
+        table: &'static str,
+        column: String,
+        problem: String,
+    },
 }
 
 /// One column of values. The variant must match the column's [`DType`].
@@ -107,7 +122,11 @@ pub struct TableData {
 
 impl TableData {
     pub fn new(schema: &'static TableSchema, columns: Vec<Column>) -> Self {
-        Self { schema, columns, metadata: Vec::new() }
+        Self {
+            schema,
+            columns,
+            metadata: Vec::new(),
+        }
     }
     pub fn rows(&self) -> usize {
         self.columns.first().map_or(0, Column::len)
@@ -165,7 +184,10 @@ fn arrow_type(d: DType) -> DataType {
 /// The Arrow schema of a table definition (all columns non-nullable).
 pub fn arrow_schema(s: &TableSchema) -> Arc<Schema> {
     Arc::new(Schema::new(
-        s.columns.iter().map(|c| Field::new(c.name, arrow_type(c.dtype), false)).collect::<Vec<_>>(),
+        s.columns
+            .iter()
+            .map(|c| Field::new(c.name, arrow_type(c.dtype), false))
+            .collect::<Vec<_>>(),
     ))
 }
 
@@ -181,13 +203,13 @@ pub struct TableWriter {
 }
 
 impl TableWriter {
-    pub fn create(
-        target: &Path,
-        schema: &'static TableSchema,
-        metadata: &[(String, String)],
-    ) -> Result<Self, IoError> {
+    pub fn create(target: &Path, schema: &'static TableSchema, metadata: &[(String, String)]) -> Result<Self, IoError> {
         let tmp = temp_sibling(target);
-        let file = File::create(&tmp).map_err(|e| IoError::Fs { path: tmp.clone(), action: "create", source: e })?;
+        let file = File::create(&tmp).map_err(|e| IoError::Fs {
+            path: tmp.clone(),
+            action: "create",
+            source: e,
+        })?;
         let mut kv = vec![
             KeyValue::new(META_SCHEMA_NAME.to_string(), schema.name.to_string()),
             KeyValue::new(META_SCHEMA_VERSION.to_string(), schema.version.to_string()),
@@ -199,9 +221,19 @@ impl TableWriter {
             .set_key_value_metadata(Some(kv))
             .build();
         let arrow_schema = arrow_schema(schema);
-        let writer = ArrowWriter::try_new(file, arrow_schema.clone(), Some(props))
-            .map_err(|e| IoError::NotParquet { path: tmp.clone(), message: e.to_string() })?;
-        Ok(Self { schema, arrow_schema, writer: Some(writer), tmp, target: target.to_path_buf(), rows: 0 })
+        let writer =
+            ArrowWriter::try_new(file, arrow_schema.clone(), Some(props)).map_err(|e| IoError::NotParquet {
+                path: tmp.clone(),
+                message: e.to_string(),
+            })?;
+        Ok(Self {
+            schema,
+            arrow_schema,
+            writer: Some(writer),
+            tmp,
+            target: target.to_path_buf(),
+            rows: 0,
+        })
     }
 
     /// Appends a batch of rows given as columns in schema order.
@@ -212,14 +244,19 @@ impl TableWriter {
             return Ok(());
         }
         let arrays: Vec<ArrayRef> = data.columns.iter().map(Column::to_arrow).collect();
-        let batch = RecordBatch::try_new(self.arrow_schema.clone(), arrays)
-            .map_err(|e| IoError::NotParquet { path: self.tmp.clone(), message: e.to_string() })?;
+        let batch = RecordBatch::try_new(self.arrow_schema.clone(), arrays).map_err(|e| IoError::NotParquet {
+            path: self.tmp.clone(),
+            message: e.to_string(),
+        })?;
         self.rows += batch.num_rows() as u64;
         self.writer
             .as_mut()
             .expect("writer open until finish")
             .write(&batch)
-            .map_err(|e| IoError::NotParquet { path: self.tmp.clone(), message: e.to_string() })
+            .map_err(|e| IoError::NotParquet {
+                path: self.tmp.clone(),
+                message: e.to_string(),
+            })
     }
 
     pub fn rows(&self) -> u64 {
@@ -229,13 +266,21 @@ impl TableWriter {
     /// Closes the file, fsyncs and renames it into place. Returns the number of rows written.
     pub fn finish(mut self) -> Result<u64, IoError> {
         let writer = self.writer.take().expect("finish once");
-        let file = writer
-            .into_inner()
-            .map_err(|e| IoError::NotParquet { path: self.tmp.clone(), message: e.to_string() })?;
-        file.sync_all().map_err(|e| IoError::Fs { path: self.tmp.clone(), action: "fsync", source: e })?;
+        let file = writer.into_inner().map_err(|e| IoError::NotParquet {
+            path: self.tmp.clone(),
+            message: e.to_string(),
+        })?;
+        file.sync_all().map_err(|e| IoError::Fs {
+            path: self.tmp.clone(),
+            action: "fsync",
+            source: e,
+        })?;
         drop(file);
-        fs::rename(&self.tmp, &self.target)
-            .map_err(|e| IoError::Fs { path: self.target.clone(), action: "rename into", source: e })?;
+        fs::rename(&self.tmp, &self.target).map_err(|e| IoError::Fs {
+            path: self.target.clone(),
+            action: "rename into",
+            source: e,
+        })?;
         let _ = sync_dir(self.target.parent().unwrap_or_else(|| Path::new(".")));
         Ok(self.rows)
     }
@@ -281,16 +326,27 @@ fn slice(c: &Column, a: usize, b: usize) -> Column {
 
 /// Reads the key-value metadata of a Parquet file and checks its schema name and version.
 pub fn read_metadata(path: &Path, schema: &'static TableSchema) -> Result<Vec<(String, String)>, IoError> {
-    let file = File::open(path).map_err(|e| IoError::Fs { path: path.into(), action: "open", source: e })?;
-    let builder = ParquetRecordBatchReaderBuilder::try_new(file)
-        .map_err(|e| IoError::NotParquet { path: path.into(), message: e.to_string() })?;
+    let file = File::open(path).map_err(|e| IoError::Fs {
+        path: path.into(),
+        action: "open",
+        source: e,
+    })?;
+    let builder = ParquetRecordBatchReaderBuilder::try_new(file).map_err(|e| IoError::NotParquet {
+        path: path.into(),
+        message: e.to_string(),
+    })?;
     let kv = kv_of(builder.metadata().file_metadata().key_value_metadata());
     check_schema(path, schema, &kv)?;
     Ok(kv)
 }
 
 fn kv_of(kv: Option<&Vec<KeyValue>>) -> Vec<(String, String)> {
-    kv.map(|v| v.iter().map(|k| (k.key.clone(), k.value.clone().unwrap_or_default())).collect()).unwrap_or_default()
+    kv.map(|v| {
+        v.iter()
+            .map(|k| (k.key.clone(), k.value.clone().unwrap_or_default()))
+            .collect()
+    })
+    .unwrap_or_default()
 }
 
 fn check_schema(path: &Path, schema: &'static TableSchema, kv: &[(String, String)]) -> Result<(), IoError> {
@@ -314,16 +370,26 @@ fn check_schema(path: &Path, schema: &'static TableSchema, kv: &[(String, String
 
 /// Reads a whole table, checking schema name/version metadata, column presence and types.
 pub fn read_table(path: &Path, schema: &'static TableSchema) -> Result<TableData, IoError> {
-    let file = File::open(path).map_err(|e| IoError::Fs { path: path.into(), action: "open", source: e })?;
-    let builder = ParquetRecordBatchReaderBuilder::try_new(file)
-        .map_err(|e| IoError::NotParquet { path: path.into(), message: e.to_string() })?;
+    let file = File::open(path).map_err(|e| IoError::Fs {
+        path: path.into(),
+        action: "open",
+        source: e,
+    })?;
+    let builder = ParquetRecordBatchReaderBuilder::try_new(file).map_err(|e| IoError::NotParquet {
+        path: path.into(),
+        message: e.to_string(),
+    })?;
     let kv = kv_of(builder.metadata().file_metadata().key_value_metadata());
     check_schema(path, schema, &kv)?;
     let file_schema = builder.schema().clone();
     let mut idx = Vec::with_capacity(schema.columns.len());
     for def in schema.columns {
         let Ok(i) = file_schema.index_of(def.name) else {
-            return Err(IoError::BadColumn { path: path.into(), column: def.name.into(), problem: "is missing".into() });
+            return Err(IoError::BadColumn {
+                path: path.into(),
+                column: def.name.into(),
+                problem: "is missing".into(),
+            });
         };
         let found = file_schema.field(i).data_type();
         if *found != arrow_type(def.dtype) {
@@ -335,15 +401,25 @@ pub fn read_table(path: &Path, schema: &'static TableSchema) -> Result<TableData
         }
         idx.push(i);
     }
-    let reader = builder.build().map_err(|e| IoError::NotParquet { path: path.into(), message: e.to_string() })?;
+    let reader = builder.build().map_err(|e| IoError::NotParquet {
+        path: path.into(),
+        message: e.to_string(),
+    })?;
     let mut columns: Vec<Column> = schema.columns.iter().map(|d| empty(d.dtype)).collect();
     for batch in reader {
-        let batch = batch.map_err(|e| IoError::NotParquet { path: path.into(), message: e.to_string() })?;
+        let batch = batch.map_err(|e| IoError::NotParquet {
+            path: path.into(),
+            message: e.to_string(),
+        })?;
         for (c, &i) in columns.iter_mut().zip(&idx) {
             append(c, batch.column(i).as_ref(), path, schema)?;
         }
     }
-    Ok(TableData { schema, columns, metadata: kv })
+    Ok(TableData {
+        schema,
+        columns,
+        metadata: kv,
+    })
 }
 
 fn empty(d: DType) -> Column {
@@ -371,12 +447,17 @@ fn append(c: &mut Column, a: &dyn Array, path: &Path, schema: &TableSchema) -> R
         Column::I64(v) => any.downcast_ref::<Int64Array>().map(|x| v.extend(x.values().iter())),
         Column::U32(v) => any.downcast_ref::<UInt32Array>().map(|x| v.extend(x.values().iter())),
         Column::U64(v) => any.downcast_ref::<UInt64Array>().map(|x| v.extend(x.values().iter())),
-        Column::Bool(v) => any.downcast_ref::<BooleanArray>().map(|x| v.extend(x.iter().map(|b| b.unwrap_or(false)))),
-        Column::Str(v) => {
-            any.downcast_ref::<StringArray>().map(|x| v.extend(x.iter().map(|s| s.unwrap_or("").to_string())))
-        }
+        Column::Bool(v) => any
+            .downcast_ref::<BooleanArray>()
+            .map(|x| v.extend(x.iter().map(|b| b.unwrap_or(false)))),
+        Column::Str(v) => any
+            .downcast_ref::<StringArray>()
+            .map(|x| v.extend(x.iter().map(|s| s.unwrap_or("").to_string()))),
     };
-    ok.ok_or_else(|| IoError::NotParquet { path: path.into(), message: "unexpected array type".into() })
+    ok.ok_or_else(|| IoError::NotParquet {
+        path: path.into(),
+        message: "unexpected array type".into(),
+    })
 }
 
 #[cfg(test)]
@@ -394,7 +475,12 @@ mod tests {
             col("c", DType::Utf8, "", "c"),
         ],
     };
-    static T2: TableSchema = TableSchema { name: "other", version: 1, description: "", columns: &[] };
+    static T2: TableSchema = TableSchema {
+        name: "other",
+        version: 1,
+        description: "",
+        columns: &[],
+    };
 
     #[test]
     fn roundtrip_and_mismatch() {
@@ -402,7 +488,11 @@ mod tests {
         let p = dir.path().join("t.parquet");
         let mut d = TableData::new(
             &T,
-            vec![Column::F64(vec![1.0, 2.5]), Column::U32(vec![3, 4]), Column::Str(vec!["x".into(), "y".into()])],
+            vec![
+                Column::F64(vec![1.0, 2.5]),
+                Column::U32(vec![3, 4]),
+                Column::Str(vec!["x".into(), "y".into()]),
+            ],
         );
         d.metadata.push(("k".into(), "v".into()));
         assert_eq!(write_table(&p, &d).unwrap(), 2);
@@ -412,6 +502,9 @@ mod tests {
         let err = read_table(&p, &T2).unwrap_err();
         assert!(matches!(err, IoError::SchemaMismatch { .. }), "{err}");
         std::fs::write(dir.path().join("bad.parquet"), b"not parquet").unwrap();
-        assert!(matches!(read_table(&dir.path().join("bad.parquet"), &T), Err(IoError::NotParquet { .. })));
+        assert!(matches!(
+            read_table(&dir.path().join("bad.parquet"), &T),
+            Err(IoError::NotParquet { .. })
+        ));
     }
 }

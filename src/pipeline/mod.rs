@@ -1,1 +1,109 @@
-//! (placeholder)
+//! The runner: pipeline files → plan → cached execution in a content-addressed store.
+//!
+//! `spec` parses and validates `pipelines/*.toml`; `registry` is the single list of stage kinds; `plan` resolves
+//! the DAG, cache keys and fresh/stale status; `exec` runs stale stages; `store` commits outputs atomically
+//! (manifest last). May import every layer below it.
+pub mod error;
+pub mod exec;
+pub mod manifest;
+pub mod plan;
+pub mod query;
+pub mod registry;
+pub mod spec;
+pub mod stage;
+pub mod stages;
+pub mod store;
+
+pub use error::{PipelineError, StageError};
+pub use plan::{Plan, Status};
+pub use spec::PipelineSpec;
+pub use store::Store;
+
+use std::path::{Path, PathBuf};
+
+/// What `pipeline build` asks for.
+#[derive(Debug, Clone)]
+pub struct BuildRequest {
+    pub file: PathBuf,
+    pub store: PathBuf,
+    pub targets: Vec<String>,
+    pub force: Vec<String>,
+    pub explain_only: bool,
+    /// 0 = all cores.
+    pub threads: usize,
+}
+
+#[derive(Debug, Clone)]
+pub struct BuildOutcome {
+    pub plan: Plan,
+    pub runs: Vec<exec::StageRun>,
+    pub outputs: Vec<OutputRow>,
+}
+
+/// One output table of the latest build (`pipeline outputs`).
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct OutputRow {
+    pub stage: String,
+    pub table: String,
+    pub path: PathBuf,
+    pub rows: u64,
+    pub schema_version: u32,
+}
+
+/// Plans and (unless `explain_only`) builds.
+pub fn build(req: &BuildRequest) -> Result<BuildOutcome, PipelineError> {
+    let spec = spec::load(&req.file)?;
+    let store = Store::open(&req.store)?;
+    let removed = store.remove_incomplete()?;
+    if removed > 0 {
+        tracing::info!(removed, "removed incomplete store entries left by an interrupted build");
+    }
+    let plan = plan::plan(&spec, &store, &req.targets, &req.force)?;
+    if req.explain_only {
+        return Ok(BuildOutcome {
+            plan,
+            runs: vec![],
+            outputs: vec![],
+        });
+    }
+    let runs = exec::execute(&spec, &plan, &store, req.threads)?;
+    let outputs = outputs(&req.file, &req.store)?;
+    Ok(BuildOutcome { plan, runs, outputs })
+}
+
+/// Fresh/stale per stage without building.
+pub fn status(file: &Path, store_dir: &Path) -> Result<Plan, PipelineError> {
+    let spec = spec::load(file)?;
+    let store = Store::open(store_dir)?;
+    plan::plan(&spec, &store, &[], &[])
+}
+
+/// Every output table of the latest build of `file`, in stage order of the build record.
+pub fn outputs(file: &Path, store_dir: &Path) -> Result<Vec<OutputRow>, PipelineError> {
+    let store = Store::open(store_dir)?;
+    let Some(record) = store.read_record(file) else {
+        return Err(PipelineError::NoBuild {
+            file: file.to_path_buf(),
+            store: store_dir.to_path_buf(),
+        });
+    };
+    let mut rows = Vec::new();
+    for (stage, r) in &record.stages {
+        let Some(m) = store.lookup(&r.key) else { continue };
+        for t in &m.outputs.tables {
+            rows.push(OutputRow {
+                stage: stage.clone(),
+                table: t.name.clone(),
+                path: store.entry_dir(&r.key).join(&t.file),
+                rows: t.rows,
+                schema_version: t.schema_version,
+            });
+        }
+    }
+    Ok(rows)
+}
+
+/// Removes store entries that no build record references.
+pub fn clean(store_dir: &Path) -> Result<(usize, usize), PipelineError> {
+    Store::open(store_dir)?.clean_unreferenced()
+}

@@ -1,1 +1,11 @@
-//! (placeholder; filled by its issue)
+//! Reports: pure render-to-bytes (Markdown text, SVG plots via plotters); the pipeline's report stage writes the
+//! files. Imports `core`, `io`, `tables`, `pbm`.
+pub mod plot;
+
+#[derive(Debug, thiserror::Error)]
+pub enum ReportError {
+    #[error("plot `{plot}`: {message}")]
+    Plot { plot: String, message: String },
+    #[error("report input `{table}`: {message}")]
+    Input { table: String, message: String },
+}

@@ -58,10 +58,18 @@ fn locate_1d(edges: &[f64], x: f64) -> Result<usize, f64> {
         return Err(f64::INFINITY);
     }
     if x < edges[0] {
-        return Err(if edges[0] > 0.0 && x > 0.0 { edges[0] / x } else { edges[0] - x });
+        return Err(if edges[0] > 0.0 && x > 0.0 {
+            edges[0] / x
+        } else {
+            edges[0] - x
+        });
     }
     if x > edges[n - 1] {
-        return Err(if edges[n - 1] > 0.0 && x > 0.0 { x / edges[n - 1] } else { x - edges[n - 1] });
+        return Err(if edges[n - 1] > 0.0 && x > 0.0 {
+            x / edges[n - 1]
+        } else {
+            x - edges[n - 1]
+        });
     }
     let k = edges.partition_point(|&e| e <= x);
     Ok(k.saturating_sub(1).min(n - 2))
@@ -147,7 +155,9 @@ impl KernelTable {
     /// class and impact speeds uniform on `[0, u_max]`, every class covered.
     pub fn uniform(grid: ClassGrid, coeff: f64, f_imp: f64, u_max: f64) -> Self {
         let n = grid.n_classes();
-        let q: Vec<f64> = (0..N_QUANTILES).map(|k| u_max * k as f64 / (N_QUANTILES - 1) as f64).collect();
+        let q: Vec<f64> = (0..N_QUANTILES)
+            .map(|k| u_max * k as f64 / (N_QUANTILES - 1) as f64)
+            .collect();
         let pairs = (0..n * (n + 1) / 2)
             .map(|_| PairStats {
                 count: 1000,
@@ -167,7 +177,15 @@ impl KernelTable {
                 covered: true,
             })
             .collect();
-        Self { grid, dem_volume_m3: 1.0, dem_duration_s: 1.0, min_count: 1, pairs, classes, provenance: Vec::new() }
+        Self {
+            grid,
+            dem_volume_m3: 1.0,
+            dem_duration_s: 1.0,
+            min_count: 1,
+            pairs,
+            classes,
+            provenance: Vec::new(),
+        }
     }
 }
 
@@ -194,7 +212,10 @@ mod tests {
     use super::*;
     #[test]
     fn pair_index_is_a_bijection_on_the_upper_triangle() {
-        let g = ClassGrid { volume_edges_m3: vec![1.0, 2.0, 4.0, 8.0], porosity_edges: vec![0.2, 0.35, 0.5] };
+        let g = ClassGrid {
+            volume_edges_m3: vec![1.0, 2.0, 4.0, 8.0],
+            porosity_edges: vec![0.2, 0.35, 0.5],
+        };
         let t = KernelTable::uniform(g, 1.0, 1.0, 1.0);
         let n = t.grid.n_classes();
         let mut seen = vec![false; t.pairs.len()];
@@ -217,7 +238,10 @@ mod tests {
     }
     #[test]
     fn locate_reports_distance_outside() {
-        let g = ClassGrid { volume_edges_m3: vec![1.0, 2.0, 4.0], porosity_edges: vec![0.2, 0.5] };
+        let g = ClassGrid {
+            volume_edges_m3: vec![1.0, 2.0, 4.0],
+            porosity_edges: vec![0.2, 0.5],
+        };
         assert_eq!(g.locate(3.0, 0.3), Ok((1, 0)));
         assert_eq!(g.locate(4.0, 0.5), Ok((1, 0)));
         let e = g.locate(8.0, 0.3).unwrap_err();

@@ -1,1 +1,4 @@
-//! Integration tests.
+//! Integration tests: one binary, topical modules. CLI tests run the `pipeline` binary in a fresh temp dir each.
+mod cli;
+mod schema;
+mod util;

@@ -1,0 +1,109 @@
+//! Command-line arguments (clap derive). Only parsing lives here; `cli::run` resolves and executes.
+use clap::{Parser, Subcommand};
+use std::path::PathBuf;
+
+const EXIT_CODES: &str = "Exit codes: 0 ok, 1 a stage failed (or the store could not be written), \
+2 usage or configuration error (bad pipeline file, unknown stage, refused query).";
+
+#[derive(Debug, Parser)]
+#[command(
+    name = "pipeline",
+    version,
+    about = "granflow: DEM collision events → kernel tables → 2-D population balance model, built as a cached pipeline",
+    after_help = EXIT_CODES
+)]
+pub struct Cli {
+    /// Store directory for stage outputs (default: ./.granflow, or $GRANFLOW_STORE).
+    #[arg(long, global = true, env = "GRANFLOW_STORE", default_value = ".granflow")]
+    pub store: PathBuf,
+    /// More log output (-v info, -vv debug).
+    #[arg(short, long, global = true, action = clap::ArgAction::Count)]
+    pub verbose: u8,
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Build a pipeline: run the stages that are stale and needed for the target(s), reuse the rest.
+    #[command(after_help = concat!(
+        "Examples:\n",
+        "  pipeline build pipelines/quickstart.toml\n",
+        "  pipeline build pipelines/quickstart.toml --explain\n",
+        "  pipeline build pipelines/quickstart.toml --target pbm --threads 2\n",
+        "  pipeline build pipelines/quickstart.toml --force dem\n\n",
+        "Exit codes: 0 ok, 1 a stage failed, 2 usage or configuration error."
+    ))]
+    Build {
+        /// The pipeline file (pipelines/*.toml).
+        file: PathBuf,
+        /// Build only this stage and what it needs (repeatable; default: every stage no other stage reads).
+        #[arg(long = "target", value_name = "STAGE")]
+        targets: Vec<String>,
+        /// Print the plan (fresh/stale and why) without running anything.
+        #[arg(long)]
+        explain: bool,
+        /// Re-run this stage even if its output is fresh (repeatable).
+        #[arg(long = "force", value_name = "STAGE")]
+        force: Vec<String>,
+        /// Worker threads (0 = all cores). Outputs are bit-identical for any thread count.
+        #[arg(long, default_value_t = 0)]
+        threads: usize,
+    },
+    /// Show fresh/stale per stage of a pipeline.
+    #[command(
+        after_help = "Example:\n  pipeline status pipelines/quickstart.toml\n\nExit codes: 0 ok, 2 configuration error."
+    )]
+    Status { file: PathBuf },
+    /// List the output tables of the latest build of a pipeline: stage, table, Parquet path, rows, schema version.
+    #[command(after_help = concat!(
+        "Examples:\n  pipeline outputs pipelines/quickstart.toml\n  pipeline outputs pipelines/quickstart.toml --json\n\n",
+        "Exit codes: 0 ok, 2 no build recorded or configuration error."
+    ))]
+    Outputs {
+        file: PathBuf,
+        /// Machine-readable JSON instead of a table.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Run a read-only SQL query (polars SQL) over every output table of the latest build of a pipeline.
+    #[command(after_help = concat!(
+        "Each output table is registered under its table name (pbm_summary, kernel_table, collision_events, …).\n\n",
+        "Examples:\n",
+        "  pipeline query pipelines/quickstart.toml \"SELECT time_s, d50_m FROM pbm_summary WHERE compartment = 0\"\n",
+        "  pipeline query pipelines/quickstart.toml \"SELECT count(*) AS n FROM collision_events\" --format csv\n",
+        "  pipeline query pipelines/quickstart.toml \"SELECT * FROM kernel_table\" --format parquet --output kt.parquet\n\n",
+        "Exit codes: 0 ok, 2 refused or failed query (only SELECT/WITH are allowed), no build recorded."
+    ))]
+    Query {
+        file: PathBuf,
+        /// The SQL query (SELECT … or WITH … SELECT …).
+        sql: String,
+        /// Output format.
+        #[arg(long, value_enum, default_value_t = QueryFormat::Table)]
+        format: QueryFormat,
+        /// Write the result to this file instead of standard output (required for parquet).
+        #[arg(long, value_name = "PATH")]
+        output: Option<PathBuf>,
+    },
+    /// Remove store entries that no recorded build references (and leftovers of interrupted builds).
+    #[command(after_help = "Example:\n  pipeline clean\n\nExit codes: 0 ok, 1 the store could not be changed.")]
+    Clean,
+    /// Print the data schemas (the JSON in data-schema/), or write them into a directory.
+    #[command(
+        after_help = "Examples:\n  pipeline schemas\n  pipeline schemas --write data-schema\n\nExit codes: 0 ok, 1 write failed."
+    )]
+    Schemas {
+        /// Directory to write `<table>.v<version>.json` files into.
+        #[arg(long, value_name = "DIR")]
+        write: Option<PathBuf>,
+    },
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum QueryFormat {
+    Table,
+    Csv,
+    Json,
+    Parquet,
+}

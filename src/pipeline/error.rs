@@ -1,0 +1,89 @@
+//! `PipelineError`: everything the runner can report, split into configuration errors (exit code 2) and
+//! execution errors (exit code 1).
+use std::path::PathBuf;
+
+/// A stage failed while running; wraps each stage layer's own error.
+#[derive(Debug, thiserror::Error)]
+pub enum StageError {
+    #[error(transparent)]
+    Io(#[from] crate::io::IoError),
+    #[error(transparent)]
+    Events(#[from] crate::events::EventsError),
+    #[error("{path}: cannot {action}: {source}")]
+    Fs {
+        path: PathBuf,
+        action: &'static str,
+        source: std::io::Error,
+    },
+    #[error("input `{input}`: {problem}")]
+    Input { input: String, problem: String },
+    #[error("test stage asked to fail: {0}")]
+    Requested(String),
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum PipelineError {
+    /// The pipeline file is malformed or a parameter is out of range.
+    #[error("{file}: {}{message}", if path.is_empty() { String::new() } else { format!("`{path}`: ") })]
+    Config {
+        file: PathBuf,
+        path: String,
+        message: String,
+    },
+    /// The stage graph is not a DAG.
+    #[error("{file}: stages form a cycle: {}", cycle.join(" -> "))]
+    Cycle { file: PathBuf, cycle: Vec<String> },
+    /// A requested target or forced stage does not exist.
+    #[error("{file}: no stage named `{name}` (stages: {})", known.join(", "))]
+    UnknownStage {
+        file: PathBuf,
+        name: String,
+        known: Vec<String>,
+    },
+    /// No build of this pipeline has been recorded yet.
+    #[error("{file}: no build recorded in store {store} — run `pipeline build {file}` first", file = file.display(), store = store.display())]
+    NoBuild { file: PathBuf, store: PathBuf },
+    /// A stage failed.
+    #[error("stage `{stage}` ({kind}) failed: {source}")]
+    Stage {
+        stage: String,
+        kind: &'static str,
+        source: Box<StageError>,
+    },
+    /// The store could not be read or written.
+    #[error("store {path}: cannot {action}: {source}")]
+    Store {
+        path: PathBuf,
+        action: &'static str,
+        source: std::io::Error,
+    },
+    /// A query was refused or failed.
+    #[error("query: {0}")]
+    Query(String),
+}
+
+impl PipelineError {
+    pub fn config(file: &std::path::Path, path: impl Into<String>, message: impl Into<String>) -> Self {
+        PipelineError::Config {
+            file: file.to_path_buf(),
+            path: path.into(),
+            message: message.into(),
+        }
+    }
+    /// Process exit code: 2 for configuration/usage errors, 1 for failures while building.
+    pub fn exit_code(&self) -> u8 {
+        match self {
+            PipelineError::Config { .. }
+            | PipelineError::Cycle { .. }
+            | PipelineError::UnknownStage { .. }
+            | PipelineError::NoBuild { .. }
+            | PipelineError::Query(_) => 2,
+            PipelineError::Stage { .. } | PipelineError::Store { .. } => 1,
+        }
+    }
+}
+
+pub fn store_err(path: &std::path::Path, action: &'static str) -> impl FnOnce(std::io::Error) -> PipelineError {
+    let path = path.to_path_buf();
+    move |source| PipelineError::Store { path, action, source }
+}

@@ -1,0 +1,121 @@
+//! The single list of stage kinds: parameter parsing, validation, cache-key contribution, input contracts and
+//! dispatch to the stage implementations in `stages/`. Adding a stage kind means adding one variant here.
+use super::error::{PipelineError, StageError};
+use super::manifest::StageOutputs;
+use super::spec::{PipelineSpec, SceneSpec, StageSpec, de};
+use super::stage::StageCtx;
+use super::stages::test_values::{self, TestValuesParams};
+use crate::core::hash::{CacheKey, KeyHasher};
+use crate::core::validate::ConfigIssue;
+use std::path::Path;
+
+/// Parameters of one stage, by kind.
+#[derive(Debug, Clone, PartialEq)]
+pub enum StageParams {
+    /// Diagnostic stage for runner tests.
+    TestValues(TestValuesParams),
+}
+
+impl StageParams {
+    /// Stage kinds accepted in pipeline files.
+    pub const KINDS: &'static [&'static str] = &["test_values"];
+
+    pub fn parse(file: &Path, kind: &str, prefix: &str, v: toml::Value) -> Result<Self, PipelineError> {
+        Ok(match kind {
+            "test_values" => StageParams::TestValues(de(file, prefix, v)?),
+            other => {
+                let at = prefix.strip_suffix(".params").unwrap_or(prefix);
+                return Err(PipelineError::config(
+                    file,
+                    format!("{at}.kind"),
+                    format!("unknown stage kind `{other}` (allowed: {})", Self::KINDS.join(", ")),
+                ));
+            }
+        })
+    }
+
+    pub fn kind(&self) -> &'static str {
+        match self {
+            StageParams::TestValues(_) => "test_values",
+        }
+    }
+
+    /// Bumped whenever a stage's implementation changes its outputs for the same parameters.
+    pub fn version(&self) -> u32 {
+        match self {
+            StageParams::TestValues(_) => 1,
+        }
+    }
+
+    pub fn validate(&self) -> Result<(), Vec<ConfigIssue>> {
+        match self {
+            StageParams::TestValues(p) => p.validate(),
+        }
+    }
+
+    pub fn params_json(&self) -> serde_json::Value {
+        match self {
+            StageParams::TestValues(p) => serde_json::to_value(p),
+        }
+        .expect("parameters serialise")
+    }
+
+    /// Schema versions of the tables this stage writes (part of the cache key).
+    pub fn output_schemas(&self) -> Vec<&'static crate::core::schema::TableSchema> {
+        match self {
+            StageParams::TestValues(_) => vec![&test_values::TEST_VALUES],
+        }
+    }
+
+    /// Checks the number and kinds of a stage's declared inputs.
+    pub fn check_inputs(&self, spec: &PipelineSpec, stage: &StageSpec) -> Result<(), PipelineError> {
+        let kinds: Vec<&str> = stage
+            .inputs
+            .iter()
+            .filter_map(|i| spec.stage(i))
+            .map(|s| s.params.kind())
+            .collect();
+        let bad = |msg: String| {
+            Err(PipelineError::config(
+                &spec.file,
+                format!("stages.{}.inputs", stage.name),
+                msg,
+            ))
+        };
+        match self {
+            StageParams::TestValues(_) => {
+                if let Some(k) = kinds.iter().find(|k| **k != "test_values") {
+                    return bad(format!("test_values stages read only test_values stages, not `{k}`"));
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// Whether the stage needs an input of `input_kind` in this scene; `Err(reason)` when it does not, so the
+    /// planner leaves that branch out.
+    pub fn needs_input(&self, _input_kind: &str, _scene: &SceneSpec) -> Result<(), String> {
+        match self {
+            StageParams::TestValues(_) => Ok(()),
+        }
+    }
+
+    pub fn run(&self, ctx: &StageCtx) -> Result<StageOutputs, StageError> {
+        match self {
+            StageParams::TestValues(p) => test_values::run(p, ctx),
+        }
+    }
+}
+
+impl CacheKey for StageParams {
+    fn hash_into(&self, h: &mut KeyHasher) {
+        match self {
+            StageParams::TestValues(p) => p.hash_into(h),
+        }
+    }
+}
+
+/// Every table schema granflow writes (the source of `data-schema/*.json`).
+pub fn all_schemas() -> Vec<&'static crate::core::schema::TableSchema> {
+    vec![&crate::events::COLLISION_EVENTS, &test_values::TEST_VALUES]
+}

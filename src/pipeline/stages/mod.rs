@@ -1,0 +1,2 @@
+//! Stage implementations: each turns its inputs' store entries plus its parameters into output tables.
+pub mod test_values;

@@ -1,0 +1,214 @@
+//! The runner through the binary: caching, targets, forced stages, interruption, bad pipeline files.
+use crate::util::{TestDir, manifestless};
+
+const CHAIN: &str = r#"
+[pipeline]
+name = "chain"
+[stages.a]
+kind = "test_values"
+params = { rows = 5, value = 1.0 }
+[stages.b]
+kind = "test_values"
+inputs = ["a"]
+params = { rows = 3, value = 10.0 }
+[stages.c]
+kind = "test_values"
+inputs = ["b"]
+[stages.c.params]
+rows = 2
+"#;
+
+#[test]
+fn building_twice_runs_nothing_the_second_time() {
+    let t = TestDir::new();
+    let f = t.pipeline("chain.toml", CHAIN);
+    let f = f.to_str().unwrap();
+    let first = t.run(&["build", f]);
+    first.ok();
+    assert_eq!(first.ran(), ["a", "b", "c"]);
+    let second = t.run(&["build", f]);
+    second.ok();
+    assert!(second.ran().is_empty(), "second build ran {:?}", second.ran());
+    assert!(second.stdout.contains("0 stage(s) ran"), "{}", second.stdout);
+    let outputs = t.run(&["outputs", f, "--json"]);
+    outputs.ok();
+    let rows: serde_json::Value = serde_json::from_str(&outputs.stdout).unwrap();
+    assert_eq!(rows.as_array().unwrap().len(), 3);
+    for r in rows.as_array().unwrap() {
+        assert_eq!(r["table"], "test_values");
+        assert!(std::path::Path::new(r["path"].as_str().unwrap()).is_file());
+    }
+}
+
+#[test]
+fn changing_a_downstream_parameter_reruns_only_it_and_its_dependents() {
+    let t = TestDir::new();
+    let f = t.pipeline("chain.toml", CHAIN);
+    let fs = f.to_str().unwrap();
+    t.run(&["build", fs]).ok();
+    std::fs::write(&f, CHAIN.replace("value = 10.0", "value = 11.0")).unwrap();
+    let explain = t.run(&["build", fs, "--explain"]);
+    explain.ok();
+    assert!(
+        explain.stdout.contains("parameters changed: value"),
+        "{}",
+        explain.stdout
+    );
+    assert!(explain.stdout.contains("input(s) changed: b"), "{}", explain.stdout);
+    let again = t.run(&["build", fs]);
+    again.ok();
+    assert_eq!(again.ran(), ["b", "c"]);
+}
+
+#[test]
+fn target_builds_only_its_ancestors_and_force_reruns() {
+    let t = TestDir::new();
+    let f = t.pipeline("chain.toml", CHAIN);
+    let fs = f.to_str().unwrap();
+    let r = t.run(&["build", fs, "--target", "b"]);
+    r.ok();
+    assert_eq!(r.ran(), ["a", "b"]);
+    let status = t.run(&["status", fs]);
+    status.ok();
+    assert!(status.stdout.contains("STALE  c"), "{}", status.stdout);
+    let forced = t.run(&["build", fs, "--target", "b", "--force", "a"]);
+    forced.ok();
+    assert_eq!(
+        forced.ran(),
+        ["a"],
+        "forcing a does not change b's key, so b stays fresh"
+    );
+    let unknown = t.run(&["build", fs, "--target", "nope"]);
+    assert_eq!(unknown.code, 2);
+    assert!(unknown.stderr.contains("no stage named `nope`"), "{}", unknown.stderr);
+}
+
+#[test]
+fn a_killed_build_leaves_nothing_half_written_and_resumes() {
+    let t = TestDir::new();
+    let text = CHAIN.replace(
+        "params = { rows = 3, value = 10.0 }",
+        "params = { rows = 3, value = 10.0, sleep_s = 3.0 }",
+    );
+    let f = t.pipeline("chain.toml", &text);
+    let fs = f.to_str().unwrap();
+    let mut child = t
+        .cmd()
+        .args(["build", fs])
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    // Wait until stage b is running (its working directory exists in tmp/).
+    let deadline = std::time::Instant::now() + std::time::Duration::from_secs(60);
+    loop {
+        let tmp = std::fs::read_dir(t.store().join("tmp")).map(|r| r.count()).unwrap_or(0);
+        let a_done = t
+            .store()
+            .join("builds")
+            .read_dir()
+            .map(|r| r.count() > 0)
+            .unwrap_or(false);
+        if tmp > 0 && a_done {
+            break;
+        }
+        assert!(std::time::Instant::now() < deadline, "stage b never started");
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    child.kill().unwrap();
+    child.wait().unwrap();
+    assert!(manifestless(&t.store()).is_empty());
+    let partial = t.run(&["outputs", fs]);
+    partial.ok();
+    assert_eq!(
+        partial.stdout.lines().filter(|l| l.contains("test_values")).count(),
+        1,
+        "only a completed"
+    );
+    let resumed = t.run(&["build", fs]);
+    resumed.ok();
+    assert_eq!(resumed.ran(), ["b", "c"], "a is reused after the interruption");
+    let leftovers = std::fs::read_dir(t.store().join("tmp")).unwrap().count();
+    assert_eq!(leftovers, 0, "the killed build's working directory is cleaned up");
+}
+
+#[test]
+fn a_failing_stage_exits_1_and_keeps_completed_work() {
+    let t = TestDir::new();
+    let text = CHAIN.replace("rows = 2\n", "rows = 2\nfail = true\n");
+    let f = t.pipeline("chain.toml", &text);
+    let r = t.run(&["build", f.to_str().unwrap()]);
+    assert_eq!(r.code, 1, "{}", r.stderr);
+    assert!(r.stderr.contains("stage `c` (test_values) failed"), "{}", r.stderr);
+    assert!(manifestless(&t.store()).is_empty());
+    std::fs::write(&f, CHAIN).unwrap();
+    let again = t.run(&["build", f.to_str().unwrap()]);
+    again.ok();
+    assert_eq!(again.ran(), ["c"]);
+}
+
+fn assert_config_error(text: &str, needles: &[&str]) {
+    let t = TestDir::new();
+    let f = t.pipeline("bad.toml", text);
+    let r = t.run(&["build", f.to_str().unwrap()]);
+    assert_eq!(r.code, 2, "expected exit 2 for\n{text}\nstderr: {}", r.stderr);
+    assert!(r.stderr.contains("bad.toml"), "message names the file: {}", r.stderr);
+    for n in needles {
+        assert!(r.stderr.contains(n), "message should contain {n:?}: {}", r.stderr);
+    }
+    assert!(!r.stderr.contains("panicked"), "{}", r.stderr);
+    assert!(!t.store().join("objects").exists() || std::fs::read_dir(t.store().join("objects")).unwrap().count() == 0);
+}
+
+#[test]
+fn bad_pipeline_files_exit_2_naming_the_key() {
+    assert_config_error(
+        "[stages.a]\nkind = \"test_values\"\nbogus = 1\n",
+        &["stages.a.bogus", "unknown key"],
+    );
+    assert_config_error(
+        "[stages.a]\nkind = \"test_values\"\n[stages.a.params]\nrowz = 1\n",
+        &["stages.a.params", "rowz"],
+    );
+    assert_config_error(
+        "[stages.a]\nkind = \"test_values\"\n[stages.a.params]\nrows = \"many\"\n",
+        &["stages.a.params.rows", "invalid type"],
+    );
+    assert_config_error(
+        "[stages.a]\nkind = \"test_values\"\n[stages.a.params]\nrows = 0\n",
+        &["stages.a.params.rows", "[1, 10000000]"],
+    );
+    assert_config_error(
+        "[stages.a]\nkind = \"test_values\"\ninputs = [\"ghost\"]\n",
+        &["stages.a.inputs[0]", "ghost"],
+    );
+    assert_config_error(
+        "[stages.a]\nkind = \"test_values\"\ninputs = [\"b\"]\n[stages.b]\nkind = \"test_values\"\ninputs = [\"a\"]\n",
+        &["cycle", "a", "b"],
+    );
+    assert_config_error(
+        "[stages.a]\nkind = \"warp_drive\"\n",
+        &["stages.a.kind", "unknown stage kind", "test_values"],
+    );
+    assert_config_error("[stages.a\nkind = 1\n", &["malformed TOML"]);
+    assert_config_error(
+        "[scene]\nkind = \"moon\"\n[stages.a]\nkind = \"test_values\"\n",
+        &["scene.kind", "moon"],
+    );
+    assert_config_error("[stages]\n", &["stages", "at least one"]);
+}
+
+#[test]
+fn clean_removes_unreferenced_entries() {
+    let t = TestDir::new();
+    let f = t.pipeline("chain.toml", CHAIN);
+    let fs = f.to_str().unwrap();
+    t.run(&["build", fs]).ok();
+    std::fs::write(&f, CHAIN.replace("rows = 2", "rows = 4")).unwrap();
+    t.run(&["build", fs]).ok();
+    let objects = || std::fs::read_dir(t.store().join("objects")).unwrap().count();
+    assert_eq!(objects(), 4);
+    let r = t.run(&["clean"]);
+    r.ok();
+    assert_eq!(objects(), 3, "{}", r.stdout);
+    assert!(t.run(&["build", fs]).ran().is_empty());
+}
