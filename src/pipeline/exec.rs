@@ -96,6 +96,7 @@ pub fn execute(
             threads: threads_used,
             project_dir: &project,
             progress: &report,
+            store,
         };
         let t0 = Instant::now();
         let result: Result<_, StageError> = pool.install(|| stage.params.run(&ctx));

@@ -20,6 +20,9 @@ pub struct StageOutputs {
     pub files: Vec<String>,
     /// Stage-specific statistics (solver statistics, DEM cost, …).
     pub stats: serde_json::Value,
+    /// Keys of nested store entries this output depends on (kept by `pipeline clean` with it).
+    #[serde(default)]
+    pub nested: Vec<String>,
 }
 
 /// An input edge as recorded in a manifest.

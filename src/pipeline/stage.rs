@@ -1,8 +1,9 @@
 //! What a running stage sees: its working directory, its inputs' completed store entries, the scene, the thread
 //! count and a progress callback. Stages never see the store layout or the pipeline file.
 use super::error::StageError;
-use super::manifest::{Manifest, OutputTable};
+use super::manifest::{InputRef, Manifest, OutputTable, StageOutputs};
 use super::spec::SceneSpec;
+use super::store::Store;
 use crate::core::schema::TableSchema;
 use crate::io::{TableData, write_table};
 use std::path::{Path, PathBuf};
@@ -40,12 +41,76 @@ pub struct StageCtx<'a> {
     /// Directory of the pipeline file's project (the parent of `pipelines/`), for report publication.
     pub project_dir: &'a Path,
     pub progress: &'a (dyn Fn(f64) + Sync),
+    /// The store, for nested cached artefacts (e.g. DEM refreshes inside a coupled PBM run).
+    pub store: &'a Store,
+}
+
+/// A nested artefact: its store entry and whether it was reused.
+#[derive(Debug, Clone)]
+pub struct Nested {
+    pub dir: PathBuf,
+    pub manifest: Manifest,
+    pub reused: bool,
 }
 
 impl StageCtx<'_> {
     /// Inputs of a given stage kind.
     pub fn inputs_of_kind<'b>(&'b self, kind: &'b str) -> impl Iterator<Item = &'b InputArtifact> + 'b {
         self.inputs.iter().filter(move |i| i.kind == kind)
+    }
+
+    /// Returns the store entry for `key`, running `build` into a fresh working directory (committed atomically,
+    /// manifest last) when it is not in the store yet. Used for artefacts created while a stage runs, such as
+    /// the DEM re-runs of a coupled PBM, so that they are cached like stages.
+    pub fn nested(
+        &self,
+        label: &str,
+        kind: &str,
+        key: &str,
+        params: serde_json::Value,
+        build: impl FnOnce(&Path) -> Result<StageOutputs, StageError>,
+    ) -> Result<Nested, StageError> {
+        let store_err = |e: super::error::PipelineError| StageError::Input {
+            input: label.to_string(),
+            problem: e.to_string(),
+        };
+        if let Some(manifest) = self.store.lookup(key) {
+            return Ok(Nested {
+                dir: self.store.entry_dir(key),
+                manifest,
+                reused: true,
+            });
+        }
+        let entry = self.store.begin(key).map_err(store_err)?;
+        let t0 = std::time::Instant::now();
+        let outputs = match build(&entry.dir) {
+            Ok(o) => o,
+            Err(e) => {
+                let _ = std::fs::remove_dir_all(&entry.dir);
+                return Err(e);
+            }
+        };
+        let manifest = Manifest {
+            key: key.to_string(),
+            stage: label.to_string(),
+            kind: kind.to_string(),
+            stage_version: 1,
+            crate_version: env!("CARGO_PKG_VERSION").to_string(),
+            params,
+            inputs: vec![InputRef {
+                stage: self.stage.to_string(),
+                key: self.key.to_string(),
+            }],
+            wall_time_s: t0.elapsed().as_secs_f64(),
+            created_unix_s: super::exec::now_unix(),
+            outputs,
+        };
+        let dir = self.store.commit(entry, &manifest).map_err(store_err)?;
+        Ok(Nested {
+            dir,
+            manifest,
+            reused: false,
+        })
     }
 
     /// Writes a table into the working directory as `<name>.parquet` and describes it for the manifest.

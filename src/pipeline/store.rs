@@ -200,6 +200,17 @@ impl Store {
                 keep.extend(r.stages.into_values().map(|s| s.key));
             }
         }
+        // Nested entries (e.g. DEM refreshes of a coupled PBM) are kept with the entry that used them.
+        let mut todo: Vec<String> = keep.iter().cloned().collect();
+        while let Some(k) = todo.pop() {
+            if let Some(m) = self.lookup(&k) {
+                for n in m.outputs.nested {
+                    if keep.insert(n.clone()) {
+                        todo.push(n);
+                    }
+                }
+            }
+        }
         let objects = self.root.join("objects");
         let (mut removed, mut kept) = (0, 0);
         for e in fs::read_dir(&objects).map_err(store_err(&objects, "list"))?.flatten() {

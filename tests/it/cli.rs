@@ -219,31 +219,67 @@ fn query_answers_match_reading_the_parquet_directly_and_refuse_writes() {
     let f = t.pipeline("chain.toml", CHAIN);
     let fs = f.to_str().unwrap();
     t.run(&["build", fs, "--target", "a"]).ok();
-    let r = t.run(&["query", fs, "SELECT count(*) AS n, sum(value) AS s FROM test_values", "--format", "json"]);
+    let r = t.run(&[
+        "query",
+        fs,
+        "SELECT count(*) AS n, sum(value) AS s FROM test_values",
+        "--format",
+        "json",
+    ]);
     r.ok();
     let v: serde_json::Value = serde_json::from_str(&r.stdout).unwrap();
     // Read the same table with arrow-rs.
     let out = t.run(&["outputs", fs, "--json"]);
     let rows: serde_json::Value = serde_json::from_str(&out.stdout).unwrap();
     let path = rows[0]["path"].as_str().unwrap();
-    let table = granflow::io::read_table(std::path::Path::new(path), &granflow::pipeline::stages::test_values::TEST_VALUES)
-        .unwrap();
+    let table = granflow::io::read_table(
+        std::path::Path::new(path),
+        &granflow::pipeline::stages::test_values::TEST_VALUES,
+    )
+    .unwrap();
     let vals = table.col("value").unwrap().as_f64().unwrap();
     assert_eq!(v[0]["n"].as_u64().unwrap() as usize, vals.len());
     assert_eq!(v[0]["s"].as_f64().unwrap(), vals.iter().sum::<f64>());
-    let csv = t.run(&["query", fs, "SELECT index, value FROM test_values ORDER BY index", "--format", "csv"]);
+    let csv = t.run(&[
+        "query",
+        fs,
+        "SELECT index, value FROM test_values ORDER BY index",
+        "--format",
+        "csv",
+    ]);
     csv.ok();
     assert_eq!(csv.stdout.lines().next(), Some("index,value"));
     assert_eq!(csv.stdout.lines().count(), vals.len() + 1);
     let pq = t.path().join("q.parquet");
-    t.run(&["query", fs, "SELECT * FROM test_values", "--format", "parquet", "--output", pq.to_str().unwrap()]).ok();
+    t.run(&[
+        "query",
+        fs,
+        "SELECT * FROM test_values",
+        "--format",
+        "parquet",
+        "--output",
+        pq.to_str().unwrap(),
+    ])
+    .ok();
     assert!(pq.is_file());
-    for bad in ["DROP TABLE test_values", "CREATE TABLE x AS SELECT 1", "SELECT 1; DELETE FROM test_values"] {
+    for bad in [
+        "DROP TABLE test_values",
+        "CREATE TABLE x AS SELECT 1",
+        "SELECT 1; DELETE FROM test_values",
+    ] {
         let r = t.run(&["query", fs, bad]);
         assert_eq!(r.code, 2, "{bad}: {}", r.stderr);
-        assert!(r.stderr.contains("read-only") || r.stderr.contains("one statement"), "{}", r.stderr);
+        assert!(
+            r.stderr.contains("read-only") || r.stderr.contains("one statement"),
+            "{}",
+            r.stderr
+        );
     }
     let missing = t.run(&["query", fs, "SELECT * FROM nope"]);
     assert_eq!(missing.code, 2);
-    assert!(missing.stderr.contains("test_values"), "error lists the tables: {}", missing.stderr);
+    assert!(
+        missing.stderr.contains("test_values"),
+        "error lists the tables: {}",
+        missing.stderr
+    );
 }
