@@ -98,5 +98,6 @@ pub fn run(p: &TestValuesParams, ctx: &StageCtx) -> Result<StageOutputs, StageEr
         tables: vec![table],
         files: vec![],
         stats: serde_json::json!({ "input_sum": input_sum }),
+        nested: vec![],
     })
 }
