@@ -6,6 +6,7 @@
 pub mod error;
 pub mod exec;
 pub mod manifest;
+pub mod paths;
 pub mod plan;
 pub mod query;
 pub mod registry;
