@@ -1,5 +1,6 @@
 //! Reports: pure render-to-bytes (Markdown text, SVG plots via plotters); the pipeline's report stage writes the
 //! files. Imports `core`, `io`, `tables`, `pbm`.
+pub mod markdown;
 pub mod plot;
 
 #[derive(Debug, thiserror::Error)]
