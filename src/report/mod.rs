@@ -2,6 +2,7 @@
 //! files. Imports `core`, `io`, `tables`, `pbm`.
 pub mod markdown;
 pub mod plot;
+pub mod sections;
 
 #[derive(Debug, thiserror::Error)]
 pub enum ReportError {
