@@ -17,6 +17,8 @@ pub enum StageError {
     },
     #[error("input `{input}`: {problem}")]
     Input { input: String, problem: String },
+    #[error(transparent)]
+    Report(#[from] crate::report::ReportError),
     #[error("test stage asked to fail: {0}")]
     Requested(String),
 }

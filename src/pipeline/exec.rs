@@ -88,6 +88,7 @@ pub fn execute(
         let progress = Progress::new(&node.name);
         let report = |f: f64| progress.set(f);
         let ctx = StageCtx {
+            pipeline: &spec.meta.name,
             stage: &node.name,
             key: &node.key,
             out_dir: &entry.dir,

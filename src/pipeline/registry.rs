@@ -4,6 +4,7 @@ use super::error::{PipelineError, StageError};
 use super::manifest::StageOutputs;
 use super::spec::{PipelineSpec, SceneSpec, StageSpec, de};
 use super::stage::StageCtx;
+use super::stages::report::{self, ReportParams};
 use super::stages::test_values::{self, TestValuesParams};
 use crate::core::hash::{CacheKey, KeyHasher};
 use crate::core::validate::ConfigIssue;
@@ -14,15 +15,18 @@ use std::path::Path;
 pub enum StageParams {
     /// Diagnostic stage for runner tests.
     TestValues(TestValuesParams),
+    /// Markdown + SVG report from the inputs' tables.
+    Report(ReportParams),
 }
 
 impl StageParams {
     /// Stage kinds accepted in pipeline files.
-    pub const KINDS: &'static [&'static str] = &["test_values"];
+    pub const KINDS: &'static [&'static str] = &["report", "test_values"];
 
     pub fn parse(file: &Path, kind: &str, prefix: &str, v: toml::Value) -> Result<Self, PipelineError> {
         Ok(match kind {
             "test_values" => StageParams::TestValues(de(file, prefix, v)?),
+            "report" => StageParams::Report(de(file, prefix, v)?),
             other => {
                 let at = prefix.strip_suffix(".params").unwrap_or(prefix);
                 return Err(PipelineError::config(
@@ -37,6 +41,7 @@ impl StageParams {
     pub fn kind(&self) -> &'static str {
         match self {
             StageParams::TestValues(_) => "test_values",
+            StageParams::Report(_) => "report",
         }
     }
 
@@ -44,18 +49,21 @@ impl StageParams {
     pub fn version(&self) -> u32 {
         match self {
             StageParams::TestValues(_) => 1,
+            StageParams::Report(_) => 1,
         }
     }
 
     pub fn validate(&self) -> Result<(), Vec<ConfigIssue>> {
         match self {
             StageParams::TestValues(p) => p.validate(),
+            StageParams::Report(p) => p.validate(),
         }
     }
 
     pub fn params_json(&self) -> serde_json::Value {
         match self {
             StageParams::TestValues(p) => serde_json::to_value(p),
+            StageParams::Report(p) => serde_json::to_value(p),
         }
         .expect("parameters serialise")
     }
@@ -64,6 +72,7 @@ impl StageParams {
     pub fn output_schemas(&self) -> Vec<&'static crate::core::schema::TableSchema> {
         match self {
             StageParams::TestValues(_) => vec![&test_values::TEST_VALUES],
+            StageParams::Report(_) => vec![],
         }
     }
 
@@ -88,6 +97,11 @@ impl StageParams {
                     return bad(format!("test_values stages read only test_values stages, not `{k}`"));
                 }
             }
+            StageParams::Report(_) => {
+                if kinds.is_empty() {
+                    return bad("a report needs at least one input stage".into());
+                }
+            }
         }
         Ok(())
     }
@@ -96,13 +110,14 @@ impl StageParams {
     /// planner leaves that branch out.
     pub fn needs_input(&self, _input_kind: &str, _scene: &SceneSpec) -> Result<(), String> {
         match self {
-            StageParams::TestValues(_) => Ok(()),
+            StageParams::TestValues(_) | StageParams::Report(_) => Ok(()),
         }
     }
 
     pub fn run(&self, ctx: &StageCtx) -> Result<StageOutputs, StageError> {
         match self {
             StageParams::TestValues(p) => test_values::run(p, ctx),
+            StageParams::Report(p) => report::run(p, ctx),
         }
     }
 }
@@ -111,6 +126,7 @@ impl CacheKey for StageParams {
     fn hash_into(&self, h: &mut KeyHasher) {
         match self {
             StageParams::TestValues(p) => p.hash_into(h),
+            StageParams::Report(p) => p.hash_into(h),
         }
     }
 }
@@ -118,4 +134,9 @@ impl CacheKey for StageParams {
 /// Every table schema granflow writes (the source of `data-schema/*.json`).
 pub fn all_schemas() -> Vec<&'static crate::core::schema::TableSchema> {
     vec![&crate::events::COLLISION_EVENTS, &test_values::TEST_VALUES]
+}
+
+/// The schema of a table by name (readers of generic inputs, e.g. reports).
+pub fn schema_by_name(name: &str) -> Option<&'static crate::core::schema::TableSchema> {
+    all_schemas().into_iter().find(|s| s.name == name)
 }

@@ -31,6 +31,8 @@ impl InputArtifact {
 }
 
 pub struct StageCtx<'a> {
+    /// Name of the pipeline (the `[pipeline] name`, default the file stem).
+    pub pipeline: &'a str,
     pub stage: &'a str,
     /// The stage's cache key (recorded as provenance in its outputs).
     pub key: &'a str,

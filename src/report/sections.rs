@@ -56,7 +56,10 @@ pub fn pbm_summary(stage: &str, t: &TableData) -> Result<Section, ReportError> {
     let lost = f64_col(t, "lost_solid_m3")?;
     let n = t.rows();
     if n == 0 {
-        return Err(ReportError::Input { table: "pbm_summary".into(), message: "has no rows".into() });
+        return Err(ReportError::Input {
+            table: "pbm_summary".into(),
+            message: "has no rows".into(),
+        });
     }
     let t_end = time.iter().copied().fold(f64::NEG_INFINITY, f64::max);
     let mut s = Section::default();
@@ -82,7 +85,14 @@ pub fn pbm_summary(stage: &str, t: &TableData) -> Result<Section, ReportError> {
         }
     }
     s.markdown.push_str(&table(
-        &["compartment", "d10 [µm]", "d50 [µm]", "d90 [µm]", "mean porosity", "liquid per granule [m³]"],
+        &[
+            "compartment",
+            "d10 [µm]",
+            "d50 [µm]",
+            "d90 [µm]",
+            "mean porosity",
+            "liquid per granule [m³]",
+        ],
         &rows,
     ));
     let last = (0..n).max_by(|&a, &b| time[a].total_cmp(&time[b])).unwrap_or(0);
@@ -163,7 +173,12 @@ pub fn generic_table(title: &str, t: &TableData, max_rows: usize) -> Section {
     let _ = writeln!(s.markdown, "## {title}\n");
     s.markdown.push_str(&table(&header, &rows));
     if t.rows() > max_rows {
-        let _ = writeln!(s.markdown, "\n({} more rows in the `{}` table)", t.rows() - max_rows, t.schema.name);
+        let _ = writeln!(
+            s.markdown,
+            "\n({} more rows in the `{}` table)",
+            t.rows() - max_rows,
+            t.schema.name
+        );
     }
     s.markdown.push('\n');
     s

@@ -1,2 +1,3 @@
 //! Stage implementations: each turns its inputs' store entries plus its parameters into output tables.
+pub mod report;
 pub mod test_values;

@@ -1,0 +1,160 @@
+//! `report`: renders a Markdown report with SVG plots from its inputs' output tables, stores it like any stage
+//! output and publishes a copy to `<project>/reports/<pipeline>/` (atomically: temp directory, then rename).
+//! Sections are chosen by the tables the inputs wrote (`pbm_summary` → PBM results; any other table → a table
+//! section), so one stage kind serves every study pipeline.
+use crate::core::hash::{CacheKey, KeyHasher};
+use crate::core::validate::{ConfigIssue, Validator};
+use crate::io::read_table;
+use crate::pipeline::error::StageError;
+use crate::pipeline::manifest::StageOutputs;
+use crate::pipeline::stage::StageCtx;
+use crate::report::markdown::machine;
+use crate::report::sections::{self, Section};
+use serde::{Deserialize, Serialize};
+use std::fmt::Write as _;
+use std::path::Path;
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ReportParams {
+    /// Report title (default: "<pipeline> report").
+    pub title: String,
+    /// Free text placed under the title (what the study shows).
+    pub summary: String,
+    /// Copy the report to `<project>/reports/<pipeline>/` (the store always keeps it).
+    pub publish: bool,
+    /// Rows shown per generic table section (1 … 10 000).
+    pub max_rows: usize,
+}
+
+impl Default for ReportParams {
+    fn default() -> Self {
+        Self {
+            title: String::new(),
+            summary: String::new(),
+            publish: true,
+            max_rows: 60,
+        }
+    }
+}
+
+impl ReportParams {
+    pub fn validate(&self) -> Result<(), Vec<ConfigIssue>> {
+        let mut v = Validator::new();
+        v.count("max_rows", self.max_rows as u64, 1, 10_000);
+        v.finish()
+    }
+}
+
+impl CacheKey for ReportParams {
+    fn hash_into(&self, h: &mut KeyHasher) {
+        let Self {
+            title,
+            summary,
+            publish,
+            max_rows,
+        } = self;
+        h.field("title", title)
+            .field("summary", summary)
+            .field("publish", publish)
+            .field("max_rows", max_rows);
+    }
+}
+
+pub const REPORT_FILE: &str = "report.md";
+
+pub fn run(p: &ReportParams, ctx: &StageCtx) -> Result<StageOutputs, StageError> {
+    let title = if p.title.is_empty() {
+        format!("{} report", ctx.pipeline)
+    } else {
+        p.title.clone()
+    };
+    let mut md = String::new();
+    let _ = writeln!(md, "# {title}\n");
+    if !p.summary.is_empty() {
+        let _ = writeln!(md, "{}\n", p.summary.trim());
+    }
+    let _ = writeln!(
+        md,
+        "- pipeline: `{}`, report stage `{}`, key `{}`",
+        ctx.pipeline, ctx.stage, ctx.key
+    );
+    for i in ctx.inputs {
+        let _ = writeln!(
+            md,
+            "- input `{}` ({}): key `{}`, wall time {:.2} s",
+            i.stage, i.kind, i.manifest.key, i.manifest.wall_time_s
+        );
+    }
+    let _ = writeln!(md, "- machine: {}\n", machine());
+    let mut files: Vec<(String, Vec<u8>)> = Vec::new();
+    for input in ctx.inputs {
+        for t in &input.manifest.outputs.tables {
+            let Some(schema) = crate::pipeline::registry::schema_by_name(&t.name) else {
+                continue;
+            };
+            let data = read_table(&input.dir.join(&t.file), schema)?;
+            let section: Section = match t.name.as_str() {
+                "pbm_summary" => sections::pbm_summary(&input.stage, &data)?,
+                "pbm_state" | "collision_events" | "test_values" => continue,
+                _ => sections::generic_table(&format!("`{}` from stage `{}`", t.name, input.stage), &data, p.max_rows),
+            };
+            md.push_str(&section.markdown);
+            files.extend(section.files);
+        }
+    }
+    let write = |name: &str, bytes: &[u8]| -> Result<(), StageError> {
+        let path = ctx.out_dir.join(name);
+        std::fs::write(&path, bytes).map_err(|e| StageError::Fs {
+            path,
+            action: "write",
+            source: e,
+        })
+    };
+    write(REPORT_FILE, md.as_bytes())?;
+    for (name, bytes) in &files {
+        write(name, bytes)?;
+    }
+    let mut names: Vec<String> = vec![REPORT_FILE.to_string()];
+    names.extend(files.iter().map(|(n, _)| n.clone()));
+    let published = if p.publish { Some(publish(ctx, &names)?) } else { None };
+    Ok(StageOutputs {
+        tables: vec![],
+        files: names,
+        stats: serde_json::json!({ "published": published.map(|p| p.display().to_string()) }),
+        nested: vec![],
+    })
+}
+
+/// Copies the report files to `<project>/reports/<pipeline>/`, replacing the previous copy atomically.
+fn publish(ctx: &StageCtx, names: &[String]) -> Result<std::path::PathBuf, StageError> {
+    let fs_err = |path: &Path, action: &'static str| {
+        let path = path.to_path_buf();
+        move |e| StageError::Fs {
+            path,
+            action,
+            source: e,
+        }
+    };
+    let reports = ctx.project_dir.join("reports");
+    std::fs::create_dir_all(&reports).map_err(fs_err(&reports, "create"))?;
+    let target = reports.join(ctx.pipeline);
+    let tmp = reports.join(format!(".{}.tmp-{}", ctx.pipeline, std::process::id()));
+    if tmp.exists() {
+        std::fs::remove_dir_all(&tmp).map_err(fs_err(&tmp, "remove"))?;
+    }
+    std::fs::create_dir_all(&tmp).map_err(fs_err(&tmp, "create"))?;
+    for n in names {
+        std::fs::copy(ctx.out_dir.join(n), tmp.join(n)).map_err(fs_err(&tmp.join(n), "copy report file to"))?;
+    }
+    crate::core::atomic::sync_tree(&tmp).map_err(fs_err(&tmp, "fsync"))?;
+    if target.exists() {
+        let old = reports.join(format!(".{}.old-{}", ctx.pipeline, std::process::id()));
+        std::fs::rename(&target, &old).map_err(fs_err(&target, "move aside"))?;
+        std::fs::rename(&tmp, &target).map_err(fs_err(&target, "rename into place"))?;
+        std::fs::remove_dir_all(&old).map_err(fs_err(&old, "remove"))?;
+    } else {
+        std::fs::rename(&tmp, &target).map_err(fs_err(&target, "rename into place"))?;
+    }
+    Ok(target)
+}
