@@ -4,6 +4,7 @@ use super::error::{PipelineError, StageError};
 use super::manifest::StageOutputs;
 use super::spec::{PipelineSpec, SceneSpec, StageSpec, de};
 use super::stage::StageCtx;
+use super::stages::import::{self, ImportParams};
 use super::stages::report::{self, ReportParams};
 use super::stages::test_values::{self, TestValuesParams};
 use crate::core::hash::{CacheKey, KeyHasher};
@@ -17,16 +18,25 @@ pub enum StageParams {
     TestValues(TestValuesParams),
     /// Markdown + SVG report from the inputs' tables.
     Report(ReportParams),
+    /// Existing Parquet tables brought into the pipeline.
+    Import(ImportParams),
 }
 
 impl StageParams {
     /// Stage kinds accepted in pipeline files.
-    pub const KINDS: &'static [&'static str] = &["report", "test_values"];
+    pub const KINDS: &'static [&'static str] = &["import", "report", "test_values"];
 
     pub fn parse(file: &Path, kind: &str, prefix: &str, v: toml::Value) -> Result<Self, PipelineError> {
         Ok(match kind {
             "test_values" => StageParams::TestValues(de(file, prefix, v)?),
             "report" => StageParams::Report(de(file, prefix, v)?),
+            "import" => {
+                let mut p: ImportParams = de(file, prefix, v)?;
+                if p.validate().is_ok() {
+                    p.resolve(file, &super::exec::project_dir(file), prefix)?;
+                }
+                StageParams::Import(p)
+            }
             other => {
                 let at = prefix.strip_suffix(".params").unwrap_or(prefix);
                 return Err(PipelineError::config(
@@ -42,6 +52,7 @@ impl StageParams {
         match self {
             StageParams::TestValues(_) => "test_values",
             StageParams::Report(_) => "report",
+            StageParams::Import(_) => "import",
         }
     }
 
@@ -50,6 +61,7 @@ impl StageParams {
         match self {
             StageParams::TestValues(_) => 1,
             StageParams::Report(_) => 1,
+            StageParams::Import(_) => 1,
         }
     }
 
@@ -57,6 +69,7 @@ impl StageParams {
         match self {
             StageParams::TestValues(p) => p.validate(),
             StageParams::Report(p) => p.validate(),
+            StageParams::Import(p) => p.validate(),
         }
     }
 
@@ -64,6 +77,7 @@ impl StageParams {
         match self {
             StageParams::TestValues(p) => serde_json::to_value(p),
             StageParams::Report(p) => serde_json::to_value(p),
+            StageParams::Import(p) => serde_json::to_value(p),
         }
         .expect("parameters serialise")
     }
@@ -72,7 +86,7 @@ impl StageParams {
     pub fn output_schemas(&self) -> Vec<&'static crate::core::schema::TableSchema> {
         match self {
             StageParams::TestValues(_) => vec![&test_values::TEST_VALUES],
-            StageParams::Report(_) => vec![],
+            StageParams::Report(_) | StageParams::Import(_) => vec![],
         }
     }
 
@@ -97,6 +111,11 @@ impl StageParams {
                     return bad(format!("test_values stages read only test_values stages, not `{k}`"));
                 }
             }
+            StageParams::Import(_) => {
+                if !kinds.is_empty() {
+                    return bad("an import stage takes no inputs".into());
+                }
+            }
             StageParams::Report(_) => {
                 if kinds.is_empty() {
                     return bad("a report needs at least one input stage".into());
@@ -110,7 +129,7 @@ impl StageParams {
     /// planner leaves that branch out.
     pub fn needs_input(&self, _input_kind: &str, _scene: &SceneSpec) -> Result<(), String> {
         match self {
-            StageParams::TestValues(_) | StageParams::Report(_) => Ok(()),
+            StageParams::TestValues(_) | StageParams::Report(_) | StageParams::Import(_) => Ok(()),
         }
     }
 
@@ -118,6 +137,7 @@ impl StageParams {
         match self {
             StageParams::TestValues(p) => test_values::run(p, ctx),
             StageParams::Report(p) => report::run(p, ctx),
+            StageParams::Import(p) => import::run(p, ctx),
         }
     }
 }
@@ -127,6 +147,7 @@ impl CacheKey for StageParams {
         match self {
             StageParams::TestValues(p) => p.hash_into(h),
             StageParams::Report(p) => p.hash_into(h),
+            StageParams::Import(p) => p.hash_into(h),
         }
     }
 }

@@ -1,3 +1,4 @@
 //! Stage implementations: each turns its inputs' store entries plus its parameters into output tables.
+pub mod import;
 pub mod report;
 pub mod test_values;
