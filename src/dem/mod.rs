@@ -1,1 +1,162 @@
-//! (placeholder; filled by its issue)
+//! Embedded discrete element engine (S2 §2.1, §2.3.1; model.md §6): soft spheres with spring–dashpot–slider
+//! contacts in a Lees–Edwards sheared periodic box, pushing one [`CollisionEvent`](crate::events::CollisionEvent)
+//! per contact lifetime into an [`EventSink`] and sampling a `dem_observables` time series. Imports `core`,
+//! `io` (the `TableData` it returns) and `events` (the sink contract) only; it never touches files.
+//!
+//! Key equations: F_n = k_n δ − η_n v_n, F_t = −k_t ξ − η_t v_t with |F_t| ≤ μ|F_n| (S2 eq. 1–2);
+//! η_n = −2 ln e √(m* k_n)/√(π² + ln² e) (inverse of S2 eq. 6); Δt = f · π r √(ρ/G)/(0.1631ν + 0.8766)
+//! (S2 eq. 15); γ* = γ d_p^{3/2}/√(k_n/ρ_p) (S2 eq. 14). Axes: x shear gradient, y spanwise, z flow.
+//!
+//! Entry point: [`run`]. Lower-level pieces ([`World`], [`setup::build`], checkpoints) are public for tests,
+//! benchmarks and later scenes.
+pub mod boundary;
+pub mod checkpoint;
+pub mod config;
+pub mod contact;
+pub mod contacts;
+pub mod error;
+pub mod integrate;
+pub mod neighbor;
+pub mod observe;
+pub mod packing;
+pub mod particles;
+pub mod rng;
+pub mod schema;
+pub mod setup;
+pub mod vec3;
+pub mod world;
+
+#[cfg(test)]
+mod tests;
+#[cfg(test)]
+mod tests_box;
+
+pub use config::{
+    ContactConfig, DemConfig, MaterialConfig, ModulusCorrelation, ParticleClass, ParticlesConfig,
+    RestitutionCorrelation, RunLength, SceneConfig, ShearBoxConfig, ShearRate,
+};
+pub use error::DemError;
+pub use schema::{ALL_SCHEMAS, DEM_OBSERVABLES};
+pub use world::World;
+
+use crate::events::{EventSink, Flow, NullSink};
+use std::time::Instant;
+
+/// Run statistics (written into the stage manifest).
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct DemStats {
+    pub steps: u64,
+    pub particles: u64,
+    pub dt_s: f64,
+    pub rayleigh_time_s: f64,
+    /// Shortest binary contact time at the characteristic velocity (s).
+    pub contact_time_s: f64,
+    pub shear_rate_per_s: f64,
+    pub wall_time_s: f64,
+    pub particle_steps_per_s: f64,
+    /// Events handed to the sink (ended contacts plus contacts open at the end); 0 with events off.
+    pub events: u64,
+    /// Contacts that ended during the run (counted whether or not events are on).
+    pub contacts_ended: u64,
+    pub open_at_end: u64,
+    pub neighbor_builds: u64,
+    pub threads: usize,
+    /// The sink asked to stop before the planned end.
+    pub stopped_by_sink: bool,
+}
+
+/// Everything a DEM run returns besides the events.
+#[derive(Debug, Clone)]
+pub struct DemOutput {
+    /// `dem_observables` table.
+    pub observables: crate::io::TableData,
+    pub stats: DemStats,
+    pub domain_volume_m3: f64,
+    pub duration_s: f64,
+    pub particles_per_class: Vec<f64>,
+}
+
+/// Runs one DEM simulation. Events go to `sink` when `config.events` is set (otherwise the sink receives none);
+/// `sink.finish()` is called at the end either way. `progress` receives the fraction done (0–1) about every 1 %.
+/// The thread count is that of the caller's rayon pool; results do not depend on it.
+pub fn run(
+    config: &DemConfig,
+    sink: &mut dyn EventSink,
+    progress: &mut dyn FnMut(f64),
+) -> Result<DemOutput, DemError> {
+    let start = Instant::now();
+    let mut null = NullSink::default();
+    let events_on = config.events;
+    let target: &mut dyn EventSink = if events_on { &mut *sink } else { &mut null };
+    let setup = setup::build(config, target)?;
+    let mut world = setup.world;
+    let dt = world.dt;
+    let mut rows = vec![observe::sample(&world, 0.0)];
+    let (mut last_t, mut last_ended) = (0.0, 0u64);
+    let mut next_out = config.output_interval_s;
+    let mut stopped = false;
+    let report_every = (setup.steps / 100).max(1);
+    for s in 1..=setup.steps {
+        let flow = world.step(target, true)?;
+        stopped = flow == Flow::Stop;
+        if world.time >= next_out - 0.5 * dt || s == setup.steps || stopped {
+            let span = world.time - last_t;
+            let rate = if span > 0.0 { (world.ended_contacts - last_ended) as f64 / span } else { 0.0 };
+            rows.push(observe::sample(&world, rate));
+            (last_t, last_ended) = (world.time, world.ended_contacts);
+            while next_out <= world.time + 0.5 * dt {
+                next_out += config.output_interval_s;
+            }
+        }
+        if s % report_every == 0 {
+            progress(s as f64 / setup.steps as f64);
+        }
+        if stopped {
+            break;
+        }
+    }
+    let open = if stopped { 0 } else { world.flush_open_contacts(target)? };
+    let events = if events_on { sink.finish()? } else {
+        sink.finish()?;
+        0
+    };
+    progress(1.0);
+    let wall = start.elapsed().as_secs_f64();
+    let n = world.particles.len() as u64;
+    let stats = DemStats {
+        steps: world.step,
+        particles: n,
+        dt_s: dt,
+        rayleigh_time_s: setup.rayleigh_time,
+        contact_time_s: setup.contact_time,
+        shear_rate_per_s: setup.shear_rate,
+        wall_time_s: wall,
+        particle_steps_per_s: if wall > 0.0 { (n * world.step) as f64 / wall } else { 0.0 },
+        events,
+        contacts_ended: world.ended_contacts,
+        open_at_end: open,
+        neighbor_builds: world.neighbors.builds,
+        threads: rayon::current_num_threads(),
+        stopped_by_sink: stopped,
+    };
+    Ok(DemOutput {
+        observables: observe::to_table(&rows),
+        stats,
+        domain_volume_m3: world.bx.volume(),
+        duration_s: world.time,
+        particles_per_class: setup.particles_per_class,
+    })
+}
+
+/// The dry S2 shear box (Table 1): d_p = 1 mm, E = 3.45e9 Pa, ν = 0.33, e_n = 0.9, μ = 0.1, lactose density
+/// 1540 kg/m³ (S2 gives none), φ = 0.4 in a 20 × 5 × 20 d_p box (1528 particles; see [`ShearBoxConfig`] for why
+/// the spanwise length is 5 d_p), γ* = 1, the LIGGGHTS Hooke spring–dashpot–slider, Δt = 0.2 dt_r, 10 strain
+/// units. Note that γ* = 1 with the Table 1 stiffness is γ ≈ 2.1e5 1/s, i.e. a very soft regime (contact time
+/// ≈ shear time, strain ≈ 0.05 per step).
+pub fn shear_box_dry_s2() -> DemConfig {
+    DemConfig {
+        run: RunLength::Strain { strain: 10.0 },
+        output_interval_s: 1e-6,
+        ..DemConfig::default()
+    }
+}

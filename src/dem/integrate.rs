@@ -1,0 +1,39 @@
+//! Time-step selection and the velocity-Verlet half-kicks (LAMMPS `fix nve/sphere` order: kick ½Δt, drift Δt,
+//! forces at the new positions with the half-step velocities, kick ½Δt).
+//!
+//! Rayleigh time (S2 eq. 15): dt_r = π r √(ρ_p/G) / (0.1631 ν + 0.8766), r the smallest radius. S2 feeds its
+//! Table 1 modulus 3.45e9 Pa, labelled "G", into this formula; we do the same with the configured Young's modulus
+//! (the most porous class's, i.e. the softest), which is more conservative than E/(2(1+ν)) by √(2(1+ν)) ≈ 1.63
+//! and reproduces the model.md §6.1 illustration (dt_r ≈ 1.13e-6 s, Δt ≈ 2.3e-7 s for d = 1 mm lactose).
+use rayon::prelude::*;
+
+use super::particles::Particles;
+use super::vec3::Vec3;
+
+/// Rayleigh time of S2 eq. 15 (s).
+pub fn rayleigh_time(radius: f64, density: f64, modulus: f64, poisson: f64) -> f64 {
+    std::f64::consts::PI * radius * (density / modulus).sqrt() / (0.1631 * poisson + 0.8766)
+}
+
+/// v += (F/m + g) Δt/2, ω += (τ/I) Δt/2 (fixed particles, 1/m = 0, are untouched).
+pub fn half_kick(p: &mut Particles, gravity: Vec3, dt: f64) {
+    let h = 0.5 * dt;
+    let Particles { inv_mass, inv_inertia, v, omega, force, torque, .. } = p;
+    v.par_iter_mut().zip(omega.par_iter_mut()).enumerate().for_each(|(i, (v, w))| {
+        let im = inv_mass[i];
+        if im > 0.0 {
+            *v += (force[i] * im + gravity) * h;
+            *w += torque[i] * (inv_inertia[i] * h);
+        }
+    });
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    #[test]
+    fn rayleigh_time_matches_the_model_md_illustration() {
+        let dt_r = rayleigh_time(5e-4, 1540.0, 3.45e9, 0.33);
+        assert!((dt_r - 1.128e-6).abs() < 0.005e-6, "dt_r = {dt_r:e}");
+    }
+}

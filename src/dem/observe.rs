@@ -1,0 +1,82 @@
+//! Read-only observers: one `dem_observables` row from the current world state (never mutates it).
+//!
+//! Granular temperature T = (1/3N) Σ |v_i − u(x_i)|² (mobile particles, u the imposed flow); stress
+//! σ = (1/V)[Σ m v′⊗v′ + Σ_c b⊗F] (compression positive, contact part from the last force evaluation);
+//! coordination Z = 2 C/N.
+use super::schema::DEM_OBSERVABLES;
+use super::world::World;
+use crate::io::{Column, TableData};
+
+/// One row of observables.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct ObservableRow {
+    pub time: f64,
+    pub step: u64,
+    pub particles: u64,
+    pub coordination: f64,
+    pub granular_temperature: f64,
+    /// Row-major 3 × 3 stress (Pa).
+    pub stress: [f64; 9],
+    pub collision_rate: f64,
+    pub kinetic_energy: f64,
+    pub solid_fraction: f64,
+}
+
+/// Samples the world; `collision_rate` is supplied by the caller (events in the interval / interval).
+pub fn sample(w: &World, collision_rate: f64) -> ObservableRow {
+    let p = &w.particles;
+    let n = p.len();
+    let mobile = (0..n).filter(|&i| p.inv_mass[i] > 0.0).count().max(1);
+    let mut kin = [0.0; 9];
+    let mut t_sum = 0.0;
+    for i in (0..n).filter(|&i| p.inv_mass[i] > 0.0) {
+        let vp = (p.v[i] - w.bx.mean_flow(p.x[i])).to_array();
+        let m = 1.0 / p.inv_mass[i];
+        t_sum += vp.iter().map(|c| c * c).sum::<f64>();
+        for a in 0..3 {
+            for b in 0..3 {
+                kin[3 * a + b] += m * vp[a] * vp[b];
+            }
+        }
+    }
+    let vol = w.bx.volume();
+    let mut stress = [0.0; 9];
+    for k in 0..9 {
+        stress[k] = (kin[k] + w.tally.contact_virial[k]) / vol;
+    }
+    ObservableRow {
+        time: w.time,
+        step: w.step,
+        particles: n as u64,
+        coordination: 2.0 * w.tally.contacts as f64 / n.max(1) as f64,
+        granular_temperature: t_sum / (3.0 * mobile as f64),
+        stress,
+        collision_rate,
+        kinetic_energy: w.kinetic_energy(),
+        solid_fraction: p.volume() / vol,
+    }
+}
+
+/// Rows → a `dem_observables` table (columns in schema order).
+pub fn to_table(rows: &[ObservableRow]) -> TableData {
+    let f = |g: &dyn Fn(&ObservableRow) -> f64| Column::F64(rows.iter().map(g).collect());
+    let columns = vec![
+        f(&|r| r.time),
+        Column::U64(rows.iter().map(|r| r.step).collect()),
+        Column::U64(rows.iter().map(|r| r.particles).collect()),
+        f(&|r| r.coordination),
+        f(&|r| r.granular_temperature),
+        f(&|r| r.stress[0]),
+        f(&|r| r.stress[4]),
+        f(&|r| r.stress[8]),
+        f(&|r| 0.5 * (r.stress[1] + r.stress[3])),
+        f(&|r| 0.5 * (r.stress[2] + r.stress[6])),
+        f(&|r| 0.5 * (r.stress[5] + r.stress[7])),
+        f(&|r| r.collision_rate),
+        f(&|r| r.kinetic_energy),
+        f(&|r| r.solid_fraction),
+        f(&|_| 0.0),
+        f(&|_| 0.0),
+    ];
+    TableData::new(&DEM_OBSERVABLES, columns)
+}

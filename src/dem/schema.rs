@@ -1,0 +1,33 @@
+//! Output schemas of the DEM stage. The `collision_events` table belongs to `events`; the DEM itself writes the
+//! `dem_observables` time series (one row per output interval; SI units, unit suffix in the column name).
+use crate::core::schema::{DType::*, TableSchema, col};
+
+/// Time series of bulk observables of a DEM run. Stresses use the compression-positive convention
+/// σ = (1/V) [Σ_p m v′ ⊗ v′ + Σ_c b ⊗ F], v′ the velocity relative to the imposed shear flow, b = x_i − x_j the
+/// branch vector and F the force on i.
+pub static DEM_OBSERVABLES: TableSchema = TableSchema {
+    name: "dem_observables",
+    version: 1,
+    description: "Bulk observables of a DEM run, one row per output interval (first row at t = 0).",
+    columns: &[
+        col("time_s", Float64, "s", "simulation time"),
+        col("step", UInt64, "", "time-step index"),
+        col("particles", UInt64, "", "number of particles"),
+        col("coordination_number", Float64, "1", "mean contacts per particle, 2 × contacts / particles"),
+        col("granular_temperature_m2_s2", Float64, "m2/s2", "⟨|v − u(x)|²⟩/3, fluctuation about the imposed shear flow"),
+        col("stress_xx_pa", Float64, "Pa", "stress xx (kinetic + contact, compression positive)"),
+        col("stress_yy_pa", Float64, "Pa", "stress yy"),
+        col("stress_zz_pa", Float64, "Pa", "stress zz"),
+        col("stress_xy_pa", Float64, "Pa", "stress xy"),
+        col("stress_xz_pa", Float64, "Pa", "stress xz (gradient x, flow z: the shear stress of the box)"),
+        col("stress_yz_pa", Float64, "Pa", "stress yz"),
+        col("collision_rate_per_s", Float64, "1/s", "contacts ended per unit time over the preceding interval"),
+        col("kinetic_energy_j", Float64, "J", "translational + rotational kinetic energy in the lab frame"),
+        col("solid_fraction", Float64, "1", "particle volume / box volume"),
+        col("bridges_per_particle", Float64, "1", "liquid bridges per particle (0 for dry runs)"),
+        col("bridge_liquid_fraction", Float64, "1", "liquid in bridges / (bridge + surface liquid) (0 for dry runs)"),
+    ],
+};
+
+/// Every schema the DEM stage owns.
+pub static ALL_SCHEMAS: &[&TableSchema] = &[&DEM_OBSERVABLES];

@@ -1,0 +1,275 @@
+//! [`World`]: the particle store, the sheared box, the contact law, the neighbour list with its contact table,
+//! and one velocity-Verlet step.
+//!
+//! Determinism: the pair list is sorted by (i, j); every pair is evaluated independently in parallel (reading
+//! particles, updating only its own contact slot) into a per-pair output; forces, torques, stresses and events are
+//! then gathered serially in pair order. The result is bit-identical for any thread count, and the event sink only
+//! reads (turning events on or off cannot change a trajectory).
+use rayon::prelude::*;
+
+use super::boundary::LeesEdwardsBox;
+use super::contact::{ContactForce, ContactGeometry, ContactModel, MaterialLaw};
+use super::contacts::{Contact, Ending, crossing_time};
+use super::error::DemError;
+use super::integrate::half_kick;
+use super::neighbor::NeighborList;
+use super::particles::Particles;
+use super::rng::Rng;
+use super::vec3::Vec3;
+use crate::events::{EventSink, Flow};
+
+/// Outcome of one pair in one step.
+#[derive(Debug, Clone, Copy, Default)]
+enum PairOut {
+    #[default]
+    Idle,
+    Active {
+        force: ContactForce,
+        branch: Vec3,
+    },
+    Ended(Ending),
+}
+
+/// Quantities gathered during the last force evaluation (read by observers only).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct StepTally {
+    /// Live contacts after the step.
+    pub contacts: u64,
+    /// Σ over contacts of b ⊗ F_i (b = x_i − x_j), row-major (N·m).
+    pub contact_virial: [f64; 9],
+    /// Elastic energy stored in the normal springs (J).
+    pub elastic_energy: f64,
+}
+
+#[derive(Debug, Clone)]
+pub struct World {
+    pub particles: Particles,
+    pub bx: LeesEdwardsBox,
+    pub model: ContactModel,
+    pub law: MaterialLaw,
+    pub neighbors: NeighborList,
+    pub gravity: Vec3,
+    pub dt: f64,
+    pub time: f64,
+    pub step: u64,
+    pub rng: Rng,
+    /// Contacts ended since the start (events produced, whether or not a sink listens).
+    pub ended_contacts: u64,
+    pub tally: StepTally,
+    scratch: Vec<PairOut>,
+}
+
+impl World {
+    /// Assembles a world and evaluates the initial forces (contacts already overlapping at t = 0 begin at t = 0).
+    #[allow(clippy::too_many_arguments)]
+    pub fn new(
+        particles: Particles,
+        bx: LeesEdwardsBox,
+        model: ContactModel,
+        law: MaterialLaw,
+        skin: f64,
+        dt: f64,
+        rng: Rng,
+        sink: &mut dyn EventSink,
+    ) -> Result<Self, DemError> {
+        let n = particles.len();
+        let mut w = Self {
+            particles,
+            bx,
+            model,
+            law,
+            neighbors: NeighborList::new(skin, model.interaction_range(), n),
+            gravity: Vec3::ZERO,
+            dt,
+            time: 0.0,
+            step: 0,
+            rng,
+            ended_contacts: 0,
+            tally: StepTally::default(),
+            scratch: Vec::new(),
+        };
+        let cutoff = w.neighbors.cutoff(&w.particles);
+        for axis in 0..3 {
+            let length = w.bx.length.axis(axis);
+            if length < 2.0 * cutoff {
+                return Err(DemError::BoxTooSmall { axis, length, cutoff });
+            }
+        }
+        w.neighbors.build(&w.particles, &w.bx);
+        w.compute_forces(sink, true)?;
+        Ok(w)
+    }
+
+    /// Rebuilds the transient buffers after a restore.
+    pub(crate) fn from_parts(
+        particles: Particles,
+        bx: LeesEdwardsBox,
+        model: ContactModel,
+        law: MaterialLaw,
+        neighbors: NeighborList,
+        clock: (f64, f64, u64),
+        rng: Rng,
+        ended_contacts: u64,
+        tally: StepTally,
+    ) -> Self {
+        let (dt, time, step) = clock;
+        Self { particles, bx, model, law, neighbors, gravity: Vec3::ZERO, dt, time, step, rng, ended_contacts, tally, scratch: Vec::new() }
+    }
+
+    /// One velocity-Verlet step; events of contacts ending in it go to `sink` when `emit` is set.
+    pub fn step(&mut self, sink: &mut dyn EventSink, emit: bool) -> Result<Flow, DemError> {
+        let dt = self.dt;
+        half_kick(&mut self.particles, self.gravity, dt);
+        {
+            let bx = self.bx;
+            let Particles { x, v, inv_mass, .. } = &mut self.particles;
+            let disp = &mut self.neighbors.disp;
+            x.par_iter_mut().zip(v.par_iter_mut()).zip(disp.par_iter_mut()).enumerate().for_each(
+                |(i, ((x, v), d))| {
+                    if inv_mass[i] > 0.0 {
+                        *d += (*v - bx.mean_flow(*x)) * dt;
+                        *x += *v * dt;
+                        bx.wrap_particle(x, v);
+                    }
+                },
+            );
+        }
+        self.bx.advance(dt);
+        self.time += dt;
+        self.step += 1;
+        self.neighbors.since_build += dt;
+        if self.neighbors.needs_rebuild(&self.particles, &self.bx) {
+            self.neighbors.build(&self.particles, &self.bx);
+        }
+        let flow = self.compute_forces(sink, emit)?;
+        half_kick(&mut self.particles, self.gravity, dt);
+        Ok(flow)
+    }
+
+    /// Evaluates all pairs in parallel, then gathers forces and events serially in pair order.
+    fn compute_forces(&mut self, sink: &mut dyn EventSink, emit: bool) -> Result<Flow, DemError> {
+        let npairs = self.neighbors.pairs.len();
+        self.scratch.clear();
+        self.scratch.resize(npairs, PairOut::Idle);
+        let (p, bx, model, law, dt, t) = (&self.particles, self.bx, self.model, self.law, self.dt, self.time);
+        self.neighbors
+            .slots
+            .par_iter_mut()
+            .zip(self.neighbors.pairs.par_iter())
+            .zip(self.scratch.par_iter_mut())
+            .for_each(|((slot, &[i, j]), out)| {
+                *out = evaluate_pair(p, &bx, &model, &law, dt, t, i as usize, j as usize, slot);
+            });
+
+        let mut tally = StepTally::default();
+        let mut ended: Vec<(usize, Ending)> = Vec::new();
+        let Particles { force, torque, .. } = &mut self.particles;
+        force.iter_mut().for_each(|f| *f = Vec3::ZERO);
+        torque.iter_mut().for_each(|f| *f = Vec3::ZERO);
+        for (k, out) in self.scratch.iter().enumerate() {
+            let [i, j] = self.neighbors.pairs[k];
+            let (i, j) = (i as usize, j as usize);
+            match *out {
+                PairOut::Idle => {}
+                PairOut::Active { force: f, branch } => {
+                    force[i] += f.force_i;
+                    force[j] -= f.force_i;
+                    torque[i] += f.torque_i;
+                    torque[j] += f.torque_j;
+                    tally.contacts += 1;
+                    tally.elastic_energy += f.energy;
+                    let (b, fi) = (branch.to_array(), f.force_i.to_array());
+                    for a in 0..3 {
+                        for c in 0..3 {
+                            tally.contact_virial[3 * a + c] += b[a] * fi[c];
+                        }
+                    }
+                }
+                PairOut::Ended(end) => ended.push((k, end)),
+            }
+        }
+        // Ended contacts leave the table in pair order, i.e. sorted by (i, j).
+        let mut flow = Flow::Continue;
+        for (k, end) in ended {
+            self.ended_contacts += 1;
+            let [i, j] = self.neighbors.pairs[k];
+            if let Some(c) = self.neighbors.slots[k].take()
+                && emit
+                && flow == Flow::Continue
+            {
+                flow = sink.record(&c.event(&self.particles, i as usize, j as usize, &end, false))?;
+            }
+        }
+        self.tally = tally;
+        if let Some(bad) = self.particles.force.iter().position(|f| !(f.norm2().is_finite())) {
+            return Err(DemError::NonFinite { step: self.step, particle: self.particles.id[bad] });
+        }
+        Ok(flow)
+    }
+
+    /// Emits one event per contact still open, flagged `open_at_end`, in pair order (the contacts stay live).
+    pub fn flush_open_contacts(&self, sink: &mut dyn EventSink) -> Result<u64, DemError> {
+        let mut n = 0;
+        for (k, slot) in self.neighbors.slots.iter().enumerate() {
+            if let Some(c) = slot {
+                let [i, j] = self.neighbors.pairs[k];
+                let end = Ending { t_end: self.time, v_n_sep: 0.0, bridge_ruptured: false };
+                if sink.record(&c.event(&self.particles, i as usize, j as usize, &end, true))? == Flow::Stop {
+                    break;
+                }
+                n += 1;
+            }
+        }
+        Ok(n)
+    }
+
+    /// Translational + rotational kinetic energy in the lab frame (J).
+    pub fn kinetic_energy(&self) -> f64 {
+        let p = &self.particles;
+        crate::core::par::ordered_sum(p.len(), |i| {
+            let im = p.inv_mass[i];
+            if im > 0.0 { 0.5 * p.v[i].norm2() / im + 0.5 * p.omega[i].norm2() / p.inv_inertia[i] } else { 0.0 }
+        })
+    }
+}
+
+/// One pair: geometry, lifecycle transitions and forces. Touches only its own slot.
+#[allow(clippy::too_many_arguments)]
+fn evaluate_pair(
+    p: &Particles,
+    bx: &LeesEdwardsBox,
+    model: &ContactModel,
+    law: &MaterialLaw,
+    dt: f64,
+    t: f64,
+    i: usize,
+    j: usize,
+    slot: &mut Option<Contact>,
+) -> PairOut {
+    let (branch, dv_image) = bx.min_image(p.x[i], p.x[j]);
+    let reach = p.radius[i] + p.radius[j] + model.interaction_range();
+    if slot.is_none() && branch.norm2() >= reach * reach {
+        return PairOut::Idle;
+    }
+    let dv = p.v[i] - p.v[j] + dv_image;
+    let Some(g) = ContactGeometry::new(branch, dv, p.omega[i], p.omega[j], p.radius[i], p.radius[j]) else {
+        return PairOut::Idle;
+    };
+    if !model.is_active(&g) {
+        return match slot {
+            Some(_) => PairOut::Ended(Ending {
+                t_end: crossing_time(t, dt, g.overlap, g.v_n),
+                v_n_sep: g.v_n,
+                bridge_ruptured: false,
+            }),
+            None => PairOut::Idle,
+        };
+    }
+    let c = slot.get_or_insert_with(|| {
+        let coeffs = law.pair(&p.props(i), &p.props(j), -g.v_n);
+        Contact::begin(coeffs, &g, t, dt, p, i, j, bx.length.z)
+    });
+    let force = model.evaluate(&c.coeffs, &g, p.inv_inertia[i] + p.inv_inertia[j], dt, &mut c.history);
+    c.observe(g.overlap, force.f_n);
+    PairOut::Active { force, branch }
+}
