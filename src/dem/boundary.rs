@@ -96,13 +96,13 @@ mod tests {
         assert!((b.offset - 0.3).abs() < 1e-15);
         let mut x = Vec3::new(1.05, 0.5, 0.1);
         let mut v = Vec3::new(1.0, 0.0, 1.5);
+        let peculiar = v.z - b.mean_flow(x).z;
         b.wrap_particle(&mut x, &mut v);
         assert!((x.x - 0.05).abs() < 1e-15);
         assert!((x.z - (0.1 - 0.3 + 2.0)).abs() < 1e-15);
         assert!((v.z - (1.5 - 3.0)).abs() < 1e-15);
-        // Peculiar velocity (relative to the mean flow) is unchanged by the crossing: 1.5 − 1.5 = 0 before,
-        // −1.5 − (−1.5) = 0 after.
-        assert!((v.z - b.mean_flow(x).z).abs() < 1e-14);
+        // The velocity relative to the mean flow is unchanged by the crossing.
+        assert!((v.z - b.mean_flow(x).z - peculiar).abs() < 1e-14);
     }
 
     #[test]

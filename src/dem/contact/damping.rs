@@ -68,7 +68,7 @@ mod tests {
     #[test]
     fn linear_damping_inverts_s2_eq6() {
         // e from eq. 6 with the η of the inverse must return the set e.
-        let (m, k) = (4.03e-7, 6.6e4);
+        let (m, k): (f64, f64) = (4.03e-7, 6.6e4);
         for &e in &[0.1, 0.5, 0.9, 0.99] {
             let eta = -2.0 * beta(e) * (m * k).sqrt();
             let e_back = (-std::f64::consts::PI * eta / (m * (4.0 * k / m - eta * eta / (m * m)).sqrt())).exp();
