@@ -1,1 +1,59 @@
-fn main() {}
+//! Particle-steps per second of the dry S2 shear box (Table 1, γ* = 1, φ = 0.4) at ~1500 and ~20 000 particles,
+//! on 1 and 2 threads, with events off (NullSink) and on (ParquetSink to a temporary file). One iteration is one
+//! time step of a world that keeps evolving; throughput is reported in particles (= particle-steps/s).
+use criterion::{Criterion, Throughput, criterion_group, criterion_main};
+use granflow::core::par::pool;
+use granflow::dem::{DemConfig, SceneConfig, World, setup, shear_box_dry_s2};
+use granflow::events::NullSink;
+use granflow::events::parquet::ParquetSink;
+use std::hint::black_box;
+use std::time::Duration;
+
+fn config(particles: usize) -> DemConfig {
+    let mut c = shear_box_dry_s2();
+    if particles > 1600 {
+        // 50 × 10.5 × 50 d_p at φ = 0.4 ≈ 20 050 particles.
+        let SceneConfig::ShearBox(b) = &mut c.scene;
+        (b.length_x_dp, b.length_y_dp, b.length_z_dp) = (50.0, 10.5, 50.0);
+    }
+    c
+}
+
+fn world(c: &DemConfig) -> World {
+    setup::build(c, &mut NullSink::default())
+        .expect("bench config builds")
+        .world
+}
+
+fn bench_shear_box(cr: &mut Criterion) {
+    let dir = tempfile::tempdir().expect("temp dir");
+    for particles in [1500usize, 20_000] {
+        let c = config(particles);
+        let mut group = cr.benchmark_group(format!("dem_shear_box_{particles}"));
+        group
+            .sample_size(10)
+            .warm_up_time(Duration::from_secs(1))
+            .measurement_time(Duration::from_secs(5));
+        for threads in [1usize, 2] {
+            let p = pool(threads);
+            let mut w = p.install(|| world(&c));
+            group.throughput(Throughput::Elements(w.particles.len() as u64));
+            group.bench_function(format!("threads{threads}_events_off"), |b| {
+                let mut sink = NullSink::default();
+                b.iter(|| p.install(|| black_box(w.step(&mut sink, true).expect("step"))));
+            });
+            let path = dir
+                .path()
+                .join(format!("events_{particles}_{threads}.parquet"));
+            let mut sink = ParquetSink::create(&path, &[]).expect("parquet sink");
+            group.bench_function(format!("threads{threads}_events_parquet"), |b| {
+                b.iter(|| p.install(|| black_box(w.step(&mut sink, true).expect("step"))));
+            });
+            granflow::events::EventSink::finish(&mut sink).expect("finish parquet");
+        }
+        group.finish();
+    }
+}
+
+criterion_group!(benches, bench_shear_box);
+criterion_main!(benches);

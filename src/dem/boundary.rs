@@ -25,7 +25,11 @@ fn wrap(x: f64, l: f64) -> f64 {
 
 impl LeesEdwardsBox {
     pub fn new(length: Vec3, shear_rate: f64) -> Self {
-        Self { length, shear_rate, offset: 0.0 }
+        Self {
+            length,
+            shear_rate,
+            offset: 0.0,
+        }
     }
 
     pub fn volume(&self) -> f64 {
@@ -113,7 +117,10 @@ mod tests {
         let xi = Vec3::new(0.02, 0.5, 0.2);
         let xj = Vec3::new(0.98, 0.5, 0.5);
         let (d, dv) = b.min_image(xi, xj);
-        assert!((d.x - 0.04).abs() < 1e-15 && (d.z - 0.0).abs() < 1e-15, "{d:?}");
+        assert!(
+            (d.x - 0.04).abs() < 1e-15 && (d.z - 0.0).abs() < 1e-15,
+            "{d:?}"
+        );
         assert!((dv.z - 3.0).abs() < 1e-15);
     }
 }

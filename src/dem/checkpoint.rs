@@ -5,7 +5,8 @@
 use super::boundary::LeesEdwardsBox;
 use super::config::RestitutionCorrelation;
 use super::contact::{
-    ContactHistory, ContactModel, DampingModel, MaterialLaw, NormalModel, PairCoefficients, RollingModel, TangentialModel,
+    ContactHistory, ContactModel, DampingModel, MaterialLaw, NormalModel, PairCoefficients,
+    RollingModel, TangentialModel,
 };
 use super::contacts::Contact;
 use super::error::DemError;
@@ -52,14 +53,21 @@ struct Reader<'a> {
 }
 
 fn bad(problem: impl Into<String>) -> DemError {
-    DemError::Checkpoint { problem: problem.into() }
+    DemError::Checkpoint {
+        problem: problem.into(),
+    }
 }
 
 impl Reader<'_> {
     fn u64(&mut self) -> Result<u64, DemError> {
-        let s = self.b.get(self.at..self.at + 8).ok_or_else(|| bad(format!("truncated at byte {}", self.at)))?;
+        let s = self
+            .b
+            .get(self.at..self.at + 8)
+            .ok_or_else(|| bad(format!("truncated at byte {}", self.at)))?;
         self.at += 8;
-        Ok(u64::from_le_bytes(s.try_into().map_err(|_| bad("truncated"))?))
+        Ok(u64::from_le_bytes(
+            s.try_into().map_err(|_| bad("truncated"))?,
+        ))
     }
     fn f64(&mut self) -> Result<f64, DemError> {
         Ok(f64::from_bits(self.u64()?))
@@ -86,7 +94,10 @@ impl Reader<'_> {
         (0..n).map(|_| self.u64()).collect()
     }
     fn u32s(&mut self, expect: Option<usize>) -> Result<Vec<u32>, DemError> {
-        self.u64s(expect)?.into_iter().map(|x| u32::try_from(x).map_err(|_| bad("u32 out of range"))).collect()
+        self.u64s(expect)?
+            .into_iter()
+            .map(|x| u32::try_from(x).map_err(|_| bad("u32 out of range")))
+            .collect()
     }
     fn v3s(&mut self, expect: Option<usize>) -> Result<Vec<Vec3>, DemError> {
         let n = self.len(expect)?;
@@ -134,13 +145,17 @@ fn read_model(r: &mut Reader) -> Result<ContactModel, DemError> {
     };
     let tangential = match r.u64()? {
         0 => TangentialModel::None,
-        k @ (1 | 2) => TangentialModel::History { tangential_damping: k == 2 },
+        k @ (1 | 2) => TangentialModel::History {
+            tangential_damping: k == 2,
+        },
         k => return Err(bad(format!("unknown tangential model {k}"))),
     };
     let (tag, mu_r) = (r.u64()?, r.f64()?);
     let rolling = match tag {
         0 => RollingModel::None,
-        1 => RollingModel::ConstantTorque { rolling_friction: mu_r },
+        1 => RollingModel::ConstantTorque {
+            rolling_friction: mu_r,
+        },
         k => return Err(bad(format!("unknown rolling model {k}"))),
     };
     ContactModel::try_new(normal, damping, tangential, rolling)
@@ -148,11 +163,28 @@ fn read_model(r: &mut Reader) -> Result<ContactModel, DemError> {
 
 fn write_contact(w: &mut Writer, c: &Contact) {
     let k = &c.coeffs;
-    for x in [k.y_eff, k.g_eff, k.r_eff, k.m_eff, k.restitution, k.friction, k.k_linear] {
+    for x in [
+        k.y_eff,
+        k.g_eff,
+        k.r_eff,
+        k.m_eff,
+        k.restitution,
+        k.friction,
+        k.k_linear,
+    ] {
         w.f64(x);
     }
     w.v3(c.history.tangential);
-    for x in [c.t_first, c.v_n_first, c.v_t_first, c.liquid_i, c.liquid_j, c.axial_position, c.max_overlap, c.max_force_n] {
+    for x in [
+        c.t_first,
+        c.v_n_first,
+        c.v_t_first,
+        c.liquid_i,
+        c.liquid_j,
+        c.axial_position,
+        c.max_overlap,
+        c.max_force_n,
+    ] {
         w.f64(x);
     }
     w.u64(c.bridge_formed as u64);
@@ -171,7 +203,9 @@ fn read_contact(r: &mut Reader) -> Result<Contact, DemError> {
     };
     Ok(Contact {
         coeffs,
-        history: ContactHistory { tangential: r.v3()? },
+        history: ContactHistory {
+            tangential: r.v3()?,
+        },
         t_first: r.f64()?,
         v_n_first: r.f64()?,
         v_t_first: r.f64()?,
@@ -208,7 +242,12 @@ impl World {
         w.f64(self.bx.offset);
         write_model(&mut w, &self.model);
         let l = &self.law;
-        for x in [l.poisson, l.restitution_dry, l.friction, l.characteristic_velocity] {
+        for x in [
+            l.poisson,
+            l.restitution_dry,
+            l.friction,
+            l.characteristic_velocity,
+        ] {
             w.f64(x);
         }
         match l.restitution_correlation {
@@ -217,7 +256,10 @@ impl World {
                 w.f64(0.0);
                 w.f64(0.0);
             }
-            RestitutionCorrelation::WetStokes { liquid_viscosity_pa_s, asperity_height_m } => {
+            RestitutionCorrelation::WetStokes {
+                liquid_viscosity_pa_s,
+                asperity_height_m,
+            } => {
                 w.u64(1);
                 w.f64(liquid_viscosity_pa_s);
                 w.f64(asperity_height_m);
@@ -277,16 +319,30 @@ impl World {
         p.omega = r.v3s(n)?;
         p.force = r.v3s(n)?;
         p.torque = r.v3s(n)?;
-        let bx = LeesEdwardsBox { length: r.v3()?, shear_rate: r.f64()?, offset: r.f64()? };
+        let bx = LeesEdwardsBox {
+            length: r.v3()?,
+            shear_rate: r.f64()?,
+            offset: r.f64()?,
+        };
         let model = read_model(&mut r)?;
-        let (poisson, restitution_dry, friction, characteristic_velocity) = (r.f64()?, r.f64()?, r.f64()?, r.f64()?);
+        let (poisson, restitution_dry, friction, characteristic_velocity) =
+            (r.f64()?, r.f64()?, r.f64()?, r.f64()?);
         let (tag, a, b) = (r.u64()?, r.f64()?, r.f64()?);
         let restitution_correlation = match tag {
             0 => RestitutionCorrelation::None,
-            1 => RestitutionCorrelation::WetStokes { liquid_viscosity_pa_s: a, asperity_height_m: b },
+            1 => RestitutionCorrelation::WetStokes {
+                liquid_viscosity_pa_s: a,
+                asperity_height_m: b,
+            },
             k => return Err(bad(format!("unknown restitution correlation {k}"))),
         };
-        let law = MaterialLaw { poisson, restitution_dry, friction, characteristic_velocity, restitution_correlation };
+        let law = MaterialLaw {
+            poisson,
+            restitution_dry,
+            friction,
+            characteristic_velocity,
+            restitution_correlation,
+        };
         let npairs = r.len(None)?;
         let mut pairs = Vec::with_capacity(npairs);
         let mut slots = Vec::with_capacity(npairs);
@@ -321,7 +377,11 @@ impl World {
         for x in contact_virial.iter_mut() {
             *x = r.f64()?;
         }
-        let tally = StepTally { contacts, contact_virial, elastic_energy: r.f64()? };
+        let tally = StepTally {
+            contacts,
+            contact_virial,
+            elastic_energy: r.f64()?,
+        };
         if r.at != bytes.len() {
             return Err(bad(format!("{} trailing bytes", bytes.len() - r.at)));
         }

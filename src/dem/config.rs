@@ -146,7 +146,14 @@ pub struct ParticleClass {
 
 impl Default for ParticleClass {
     fn default() -> Self {
-        Self { diameter_m: 1e-3, number_fraction: 1.0, porosity: 0.0, liquid_m3: 0.0, size_class: 0, porosity_class: 0 }
+        Self {
+            diameter_m: 1e-3,
+            number_fraction: 1.0,
+            porosity: 0.0,
+            liquid_m3: 0.0,
+            size_class: 0,
+            porosity_class: 0,
+        }
     }
 }
 
@@ -207,7 +214,10 @@ impl ModulusCorrelation {
 #[serde(tag = "model", rename_all = "snake_case", deny_unknown_fields)]
 pub enum RestitutionCorrelation {
     None,
-    WetStokes { liquid_viscosity_pa_s: f64, asperity_height_m: f64 },
+    WetStokes {
+        liquid_viscosity_pa_s: f64,
+        asperity_height_m: f64,
+    },
 }
 
 /// Contact-law composition (see `contact` module docs).
@@ -226,7 +236,9 @@ impl Default for ContactConfig {
         Self {
             normal: NormalModel::Hooke,
             damping: DampingModel::LinearRestitution,
-            tangential: TangentialModel::History { tangential_damping: true },
+            tangential: TangentialModel::History {
+                tangential_damping: true,
+            },
             rolling: RollingModel::None,
         }
     }
@@ -236,10 +248,16 @@ impl Default for ContactConfig {
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(tag = "by", rename_all = "snake_case", deny_unknown_fields)]
 pub enum RunLength {
-    Steps { steps: u64 },
-    Time { duration_s: f64 },
+    Steps {
+        steps: u64,
+    },
+    Time {
+        duration_s: f64,
+    },
     /// Total shear strain γ t.
-    Strain { strain: f64 },
+    Strain {
+        strain: f64,
+    },
 }
 
 impl DemConfig {
@@ -252,7 +270,9 @@ impl DemConfig {
         v.range("scene.solid_fraction", b.solid_fraction, 1e-6, 0.74);
         match b.shear {
             ShearRate::Rate { per_s } => v.range("scene.shear.per_s", per_s, -1e9, 1e9),
-            ShearRate::GammaStar { gamma_star } => v.range("scene.shear.gamma_star", gamma_star, -100.0, 100.0),
+            ShearRate::GammaStar { gamma_star } => {
+                v.range("scene.shear.gamma_star", gamma_star, -100.0, 100.0)
+            }
         }
         v.non_negative("scene.initial_noise_m_s", b.initial_noise_m_s);
 
@@ -270,13 +290,22 @@ impl DemConfig {
             v.range(&path("number_fraction"), c.number_fraction, 0.0, 1.0);
             v.range(&path("porosity"), c.porosity, 0.0, 0.95);
             v.non_negative(&path("liquid_m3"), c.liquid_m3);
-            if c.diameter_m.is_finite() && p.diameter_m.is_finite() && c.diameter_m > 10.0 * p.diameter_m {
-                v.push(path("diameter_m"), format!("must be <= 10 reference diameters, got {}", c.diameter_m));
+            if c.diameter_m.is_finite()
+                && p.diameter_m.is_finite()
+                && c.diameter_m > 10.0 * p.diameter_m
+            {
+                v.push(
+                    path("diameter_m"),
+                    format!("must be <= 10 reference diameters, got {}", c.diameter_m),
+                );
             }
             sum += c.number_fraction;
         }
         if !p.classes.is_empty() && (sum - 1.0).abs() > 1e-9 {
-            v.push("particles.classes", format!("number fractions must sum to 1, got {sum}"));
+            v.push(
+                "particles.classes",
+                format!("number fractions must sum to 1, got {sum}"),
+            );
         }
 
         let m = &self.material;
@@ -284,15 +313,26 @@ impl DemConfig {
         v.range("material.poisson_ratio", m.poisson_ratio, 0.0, 0.5);
         v.range("material.restitution", m.restitution, 0.0, 1.0);
         v.range("material.friction", m.friction, 0.0, 10.0);
-        v.positive("material.characteristic_velocity_m_s", m.characteristic_velocity_m_s);
+        v.positive(
+            "material.characteristic_velocity_m_s",
+            m.characteristic_velocity_m_s,
+        );
         if let ModulusCorrelation::Exponential { b } = m.modulus_correlation {
             v.range("material.modulus_correlation.b", b, 0.0, 50.0);
         }
-        if let RestitutionCorrelation::WetStokes { liquid_viscosity_pa_s, asperity_height_m } =
-            m.restitution_correlation
+        if let RestitutionCorrelation::WetStokes {
+            liquid_viscosity_pa_s,
+            asperity_height_m,
+        } = m.restitution_correlation
         {
-            v.positive("material.restitution_correlation.liquid_viscosity_pa_s", liquid_viscosity_pa_s);
-            v.positive("material.restitution_correlation.asperity_height_m", asperity_height_m);
+            v.positive(
+                "material.restitution_correlation.liquid_viscosity_pa_s",
+                liquid_viscosity_pa_s,
+            );
+            v.positive(
+                "material.restitution_correlation.asperity_height_m",
+                asperity_height_m,
+            );
         }
         if let Err(e) = super::contact::ContactModel::try_new(
             self.contact.normal,
@@ -300,14 +340,27 @@ impl DemConfig {
             self.contact.tangential,
             self.contact.rolling,
         ) {
-            v.push("contact.damping", format!("{e}; use linear_restitution with hooke, hertz_restitution with hertz"));
+            v.push(
+                "contact.damping",
+                format!("{e}; use linear_restitution with hooke, hertz_restitution with hertz"),
+            );
         }
         if let RollingModel::ConstantTorque { rolling_friction } = self.contact.rolling {
-            v.range("contact.rolling.rolling_friction", rolling_friction, 0.0, 1.0);
+            v.range(
+                "contact.rolling.rolling_friction",
+                rolling_friction,
+                0.0,
+                1.0,
+            );
         }
 
         v.open_range("dt_fraction", self.dt_fraction, 0.0, 1.0 + 1e-12);
-        v.range("min_steps_per_contact", self.min_steps_per_contact, 1.0, 1e6);
+        v.range(
+            "min_steps_per_contact",
+            self.min_steps_per_contact,
+            1.0,
+            1e6,
+        );
         v.range("skin_fraction", self.skin_fraction, 0.01, 2.0);
         match self.run {
             RunLength::Steps { steps } => v.count("run.steps", steps, 1, 1_000_000_000),
@@ -363,15 +416,22 @@ mod tests {
 
     #[test]
     fn bad_values_name_their_key() {
-        let mut c = DemConfig::default();
-        c.dt_fraction = 0.0;
+        let mut c = DemConfig {
+            dt_fraction: 0.0,
+            ..Default::default()
+        };
         c.particles.classes[0].number_fraction = 0.5;
         c.contact.normal = NormalModel::Hertz;
         let SceneConfig::ShearBox(b) = &mut c.scene;
         b.solid_fraction = 0.8;
         let issues = c.validate().unwrap_err();
         let paths: Vec<&str> = issues.iter().map(|i| i.path.as_str()).collect();
-        for p in ["dt_fraction", "particles.classes", "contact.damping", "scene.solid_fraction"] {
+        for p in [
+            "dt_fraction",
+            "particles.classes",
+            "contact.damping",
+            "scene.solid_fraction",
+        ] {
             assert!(paths.contains(&p), "{p} missing from {paths:?}");
         }
     }

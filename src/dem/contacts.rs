@@ -42,12 +42,26 @@ pub struct Ending {
 
 /// Time at which a linearly moving surface gap crossed zero within the last step: `t − min(|gap|/speed, dt)`.
 pub fn crossing_time(t: f64, dt: f64, gap: f64, speed: f64) -> f64 {
-    if speed > 0.0 { t - (gap.abs() / speed).min(dt) } else { t }
+    if speed > 0.0 {
+        t - (gap.abs() / speed).min(dt)
+    } else {
+        t
+    }
 }
 
 impl Contact {
     /// A new contact detected at time `t` (end of the step) with geometry `g`.
-    pub fn begin(coeffs: PairCoefficients, g: &ContactGeometry, t: f64, dt: f64, p: &Particles, i: usize, j: usize, lz: f64) -> Self {
+    #[allow(clippy::too_many_arguments)] // the first-touch record needs the pair, the clock and the store
+    pub fn begin(
+        coeffs: PairCoefficients,
+        g: &ContactGeometry,
+        t: f64,
+        dt: f64,
+        p: &Particles,
+        i: usize,
+        j: usize,
+        lz: f64,
+    ) -> Self {
         let approach = -g.v_n;
         let contact_z = p.x[i].z - g.normal.z * (g.radius_i - 0.5 * g.overlap);
         Self {
@@ -72,7 +86,14 @@ impl Contact {
     }
 
     /// The collision-event row of this contact between particles `i` and `j` (store indices).
-    pub fn event(&self, p: &Particles, i: usize, j: usize, end: &Ending, open_at_end: bool) -> CollisionEvent {
+    pub fn event(
+        &self,
+        p: &Particles,
+        i: usize,
+        j: usize,
+        end: &Ending,
+        open_at_end: bool,
+    ) -> CollisionEvent {
         CollisionEvent {
             i: p.id[i],
             j: p.id[j],
@@ -110,7 +131,11 @@ mod tests {
     #[test]
     fn crossing_time_interpolates_within_the_step() {
         assert!((crossing_time(1.0, 0.1, 0.02, 0.4) - 0.95).abs() < 1e-15);
-        assert_eq!(crossing_time(1.0, 0.1, 1.0, 0.4), 0.9, "clamped to the step start");
+        assert_eq!(
+            crossing_time(1.0, 0.1, 1.0, 0.4),
+            0.9,
+            "clamped to the step start"
+        );
         assert_eq!(crossing_time(1.0, 0.1, 0.02, 0.0), 1.0);
     }
 }

@@ -18,14 +18,25 @@ pub fn rayleigh_time(radius: f64, density: f64, modulus: f64, poisson: f64) -> f
 /// v += (F/m + g) Δt/2, ω += (τ/I) Δt/2 (fixed particles, 1/m = 0, are untouched).
 pub fn half_kick(p: &mut Particles, gravity: Vec3, dt: f64) {
     let h = 0.5 * dt;
-    let Particles { inv_mass, inv_inertia, v, omega, force, torque, .. } = p;
-    v.par_iter_mut().zip(omega.par_iter_mut()).enumerate().for_each(|(i, (v, w))| {
-        let im = inv_mass[i];
-        if im > 0.0 {
-            *v += (force[i] * im + gravity) * h;
-            *w += torque[i] * (inv_inertia[i] * h);
-        }
-    });
+    let Particles {
+        inv_mass,
+        inv_inertia,
+        v,
+        omega,
+        force,
+        torque,
+        ..
+    } = p;
+    v.par_iter_mut()
+        .zip(omega.par_iter_mut())
+        .enumerate()
+        .for_each(|(i, (v, w))| {
+            let im = inv_mass[i];
+            if im > 0.0 {
+                *v += (force[i] * im + gravity) * h;
+                *w += torque[i] * (inv_inertia[i] * h);
+            }
+        });
 }
 
 #[cfg(test)]

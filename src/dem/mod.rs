@@ -101,7 +101,11 @@ pub fn run(
         stopped = flow == Flow::Stop;
         if world.time >= next_out - 0.5 * dt || s == setup.steps || stopped {
             let span = world.time - last_t;
-            let rate = if span > 0.0 { (world.ended_contacts - last_ended) as f64 / span } else { 0.0 };
+            let rate = if span > 0.0 {
+                (world.ended_contacts - last_ended) as f64 / span
+            } else {
+                0.0
+            };
             rows.push(observe::sample(&world, rate));
             (last_t, last_ended) = (world.time, world.ended_contacts);
             while next_out <= world.time + 0.5 * dt {
@@ -115,8 +119,14 @@ pub fn run(
             break;
         }
     }
-    let open = if stopped { 0 } else { world.flush_open_contacts(target)? };
-    let events = if events_on { sink.finish()? } else {
+    let open = if stopped {
+        0
+    } else {
+        world.flush_open_contacts(target)?
+    };
+    let events = if events_on {
+        sink.finish()?
+    } else {
         sink.finish()?;
         0
     };
@@ -131,7 +141,11 @@ pub fn run(
         contact_time_s: setup.contact_time,
         shear_rate_per_s: setup.shear_rate,
         wall_time_s: wall,
-        particle_steps_per_s: if wall > 0.0 { (n * world.step) as f64 / wall } else { 0.0 },
+        particle_steps_per_s: if wall > 0.0 {
+            (n * world.step) as f64 / wall
+        } else {
+            0.0
+        },
         events,
         contacts_ended: world.ended_contacts,
         open_at_end: open,

@@ -32,7 +32,12 @@ pub struct NeighborList {
 
 impl NeighborList {
     pub fn new(skin: f64, range: f64, n: usize) -> Self {
-        Self { skin, range, disp: vec![Vec3::ZERO; n], ..Default::default() }
+        Self {
+            skin,
+            range,
+            disp: vec![Vec3::ZERO; n],
+            ..Default::default()
+        }
     }
 
     /// Largest pair cutoff for the given store (m).
@@ -41,7 +46,11 @@ impl NeighborList {
     }
 
     pub fn needs_rebuild(&self, p: &Particles, bx: &LeesEdwardsBox) -> bool {
-        let max2 = self.disp.par_iter().map(|d| d.norm2()).reduce(|| 0.0, f64::max);
+        let max2 = self
+            .disp
+            .par_iter()
+            .map(|d| d.norm2())
+            .reduce(|| 0.0, f64::max);
         2.0 * max2.sqrt() + bx.shear_rate.abs() * self.cutoff(p) * self.since_build > self.skin
     }
 
@@ -53,7 +62,8 @@ impl NeighborList {
         let ncell = |len: f64| ((len / rc).floor() as usize).max(1);
         let (nx, ny, nz) = (ncell(l.x), ncell(l.y), ncell(l.z));
         let cell = Vec3::new(l.x / nx as f64, l.y / ny as f64, l.z / nz as f64);
-        let idx = |v: f64, c: f64, m: usize| ((v / c).floor() as isize).clamp(0, m as isize - 1) as usize;
+        let idx =
+            |v: f64, c: f64, m: usize| ((v / c).floor() as isize).clamp(0, m as isize - 1) as usize;
         let cell_of: Vec<usize> = p
             .x
             .iter()
@@ -78,7 +88,10 @@ impl NeighborList {
             .into_par_iter()
             .map(|i| {
                 let xi = p.x[i];
-                let (ix, iy) = (idx(xi.x, cell.x, nx) as isize, idx(xi.y, cell.y, ny) as isize);
+                let (ix, iy) = (
+                    idx(xi.x, cell.x, nx) as isize,
+                    idx(xi.y, cell.y, ny) as isize,
+                );
                 let mut cand: Vec<u32> = Vec::with_capacity(64);
                 for dx in -1isize..=1 {
                     let cx = ix + dx;
@@ -96,7 +109,12 @@ impl NeighborList {
                         let cy = (iy + dy).rem_euclid(ny as isize) as usize;
                         for cz in z_lo..=z_hi {
                             let c = (cx * ny + cy) * nz + cz.rem_euclid(nz as isize) as usize;
-                            cand.extend(items[start[c]..start[c + 1]].iter().copied().filter(|&j| j as usize > i));
+                            cand.extend(
+                                items[start[c]..start[c + 1]]
+                                    .iter()
+                                    .copied()
+                                    .filter(|&j| j as usize > i),
+                            );
                         }
                     }
                 }
@@ -118,25 +136,26 @@ impl NeighborList {
         let mut pairs = Vec::with_capacity(total);
         let mut slots = Vec::with_capacity(total);
         let mut k = 0usize;
-        let mut keep_old_until = |pairs: &mut Vec<[u32; 2]>, slots: &mut Vec<Option<Contact>>, key: Option<[u32; 2]>| {
-            // Moves old entries with pair < key (all remaining if key is None); returns the slot equal to key.
-            while k < old_pairs.len() && key.is_none_or(|q| old_pairs[k] < q) {
-                let s = old_slots.next().flatten();
-                if s.is_some() {
-                    pairs.push(old_pairs[k]);
-                    slots.push(s);
+        let mut keep_old_until =
+            |pairs: &mut Vec<[u32; 2]>, slots: &mut Vec<Option<Contact>>, key: Option<[u32; 2]>| {
+                // Moves old entries with pair < key (all remaining if key is None); returns the slot equal to key.
+                while k < old_pairs.len() && key.is_none_or(|q| old_pairs[k] < q) {
+                    let s = old_slots.next().flatten();
+                    if s.is_some() {
+                        pairs.push(old_pairs[k]);
+                        slots.push(s);
+                    }
+                    k += 1;
                 }
-                k += 1;
-            }
-            if let Some(q) = key
-                && k < old_pairs.len()
-                && old_pairs[k] == q
-            {
-                k += 1;
-                return old_slots.next().flatten();
-            }
-            None
-        };
+                if let Some(q) = key
+                    && k < old_pairs.len()
+                    && old_pairs[k] == q
+                {
+                    k += 1;
+                    return old_slots.next().flatten();
+                }
+                None
+            };
         for (i, js) in lists.iter().enumerate() {
             for &j in js {
                 let key = [i as u32, j];

@@ -10,24 +10,46 @@ use super::rng::Rng;
 use super::vec3::Vec3;
 
 /// FCC basis in unit-cell coordinates.
-const BASIS: [[f64; 3]; 4] = [[0.25, 0.25, 0.25], [0.75, 0.75, 0.25], [0.75, 0.25, 0.75], [0.25, 0.75, 0.75]];
+const BASIS: [[f64; 3]; 4] = [
+    [0.25, 0.25, 0.25],
+    [0.75, 0.75, 0.25],
+    [0.75, 0.25, 0.75],
+    [0.25, 0.75, 0.75],
+];
 
 /// `n` non-overlapping positions for spheres of diameter ≤ `d_max` in the box `[0, L)`.
-pub fn jittered_fcc(length: Vec3, n: usize, d_max: f64, rng: &mut Rng) -> Result<Vec<Vec3>, DemError> {
+pub fn jittered_fcc(
+    length: Vec3,
+    n: usize,
+    d_max: f64,
+    rng: &mut Rng,
+) -> Result<Vec<Vec3>, DemError> {
     let l = length.to_array();
     let volume = l[0] * l[1] * l[2];
     let a0 = (4.0 * volume / n.max(1) as f64).cbrt();
     let mut m: [usize; 3] = l.map(|x| ((x / a0).floor() as usize).max(1));
     while 4 * m[0] * m[1] * m[2] < n {
-        let k = (0..3).max_by(|&a, &b| (l[a] / m[a] as f64).total_cmp(&(l[b] / m[b] as f64))).unwrap_or(0);
+        let k = (0..3)
+            .max_by(|&a, &b| (l[a] / m[a] as f64).total_cmp(&(l[b] / m[b] as f64)))
+            .unwrap_or(0);
         m[k] += 1;
     }
     let a: [f64; 3] = [l[0] / m[0] as f64, l[1] / m[1] as f64, l[2] / m[2] as f64];
     let half_diag = |p: usize, q: usize| 0.5 * (a[p] * a[p] + a[q] * a[q]).sqrt();
-    let spacing = half_diag(0, 1).min(half_diag(0, 2)).min(half_diag(1, 2)).min(a[0]).min(a[1]).min(a[2]);
+    let spacing = half_diag(0, 1)
+        .min(half_diag(0, 2))
+        .min(half_diag(1, 2))
+        .min(a[0])
+        .min(a[1])
+        .min(a[2]);
     let sites = 4 * m[0] * m[1] * m[2];
     if spacing < d_max * (1.0 + 1e-9) {
-        return Err(DemError::PackingInfeasible { particles: n, sites, spacing, diameter: d_max });
+        return Err(DemError::PackingInfeasible {
+            particles: n,
+            sites,
+            spacing,
+            diameter: d_max,
+        });
     }
     // Partial Fisher–Yates: the first n entries become a uniform random subset of the sites.
     let mut order: Vec<usize> = (0..sites).collect();
@@ -71,13 +93,20 @@ mod tests {
                 min_d2 = min_d2.min(d.norm2());
             }
         }
-        assert!(min_d2 >= 1.0, "closest pair {:.4} < 1 diameter", min_d2.sqrt());
+        assert!(
+            min_d2 >= 1.0,
+            "closest pair {:.4} < 1 diameter",
+            min_d2.sqrt()
+        );
     }
 
     #[test]
     fn overfull_box_is_rejected() {
         let l = Vec3::new(5.0, 5.0, 5.0);
         let n = (0.72 * 125.0 / (std::f64::consts::PI / 6.0)) as usize;
-        assert!(matches!(jittered_fcc(l, n, 1.0, &mut Rng::seed(1)), Err(DemError::PackingInfeasible { .. })));
+        assert!(matches!(
+            jittered_fcc(l, n, 1.0, &mut Rng::seed(1)),
+            Err(DemError::PackingInfeasible { .. })
+        ));
     }
 }

@@ -47,11 +47,16 @@ impl Particles {
     }
 
     pub fn push(&mut self, s: ParticleSpec, x: Vec3, v: Vec3, omega: Vec3) {
-        let inv_mass = if s.mass.is_finite() { 1.0 / s.mass } else { 0.0 };
+        let inv_mass = if s.mass.is_finite() {
+            1.0 / s.mass
+        } else {
+            0.0
+        };
         self.id.push(s.id);
         self.radius.push(s.radius);
         self.inv_mass.push(inv_mass);
-        self.inv_inertia.push(inv_mass / (0.4 * s.radius * s.radius));
+        self.inv_inertia
+            .push(inv_mass / (0.4 * s.radius * s.radius));
         self.liquid.push(s.liquid);
         self.porosity.push(s.porosity);
         self.youngs.push(s.youngs);
@@ -74,7 +79,11 @@ impl Particles {
     }
 
     pub fn mass(&self, i: usize) -> f64 {
-        if self.inv_mass[i] > 0.0 { 1.0 / self.inv_mass[i] } else { 0.0 }
+        if self.inv_mass[i] > 0.0 {
+            1.0 / self.inv_mass[i]
+        } else {
+            0.0
+        }
     }
 
     pub fn max_radius(&self) -> f64 {
@@ -83,6 +92,9 @@ impl Particles {
 
     /// Total solid (envelope) volume Σ 4/3 π r³ (m³).
     pub fn volume(&self) -> f64 {
-        self.radius.iter().map(|r| 4.0 / 3.0 * std::f64::consts::PI * r * r * r).sum()
+        self.radius
+            .iter()
+            .map(|r| 4.0 / 3.0 * std::f64::consts::PI * r * r * r)
+            .sum()
     }
 }

@@ -32,7 +32,11 @@ pub fn apportion(n: usize, f: &[f64]) -> Vec<usize> {
     let raw: Vec<f64> = f.iter().map(|x| x * n as f64).collect();
     let mut counts: Vec<usize> = raw.iter().map(|x| x.floor() as usize).collect();
     let mut rest: Vec<usize> = (0..f.len()).collect();
-    rest.sort_by(|&a, &b| (raw[b] - raw[b].floor()).total_cmp(&(raw[a] - raw[a].floor())).then(a.cmp(&b)));
+    rest.sort_by(|&a, &b| {
+        (raw[b] - raw[b].floor())
+            .total_cmp(&(raw[a] - raw[a].floor()))
+            .then(a.cmp(&b))
+    });
     let missing = n.saturating_sub(counts.iter().sum());
     for &k in rest.iter().cycle().take(missing) {
         counts[k] += 1;
@@ -61,7 +65,12 @@ pub fn build(config: &DemConfig, sink: &mut dyn EventSink) -> Result<Setup, DemE
     config.validate().map_err(DemError::InvalidConfig)?;
     let SceneConfig::ShearBox(sb) = &config.scene;
     let (pc, mc) = (&config.particles, &config.material);
-    let model = ContactModel::try_new(config.contact.normal, config.contact.damping, config.contact.tangential, config.contact.rolling)?;
+    let model = ContactModel::try_new(
+        config.contact.normal,
+        config.contact.damping,
+        config.contact.tangential,
+        config.contact.rolling,
+    )?;
     let law = MaterialLaw {
         poisson: mc.poisson_ratio,
         restitution_dry: mc.restitution,
@@ -70,13 +79,22 @@ pub fn build(config: &DemConfig, sink: &mut dyn EventSink) -> Result<Setup, DemE
         restitution_correlation: mc.restitution_correlation,
     };
     let d_p = pc.diameter_m;
-    let length = Vec3::new(sb.length_x_dp * d_p, sb.length_y_dp * d_p, sb.length_z_dp * d_p);
+    let length = Vec3::new(
+        sb.length_x_dp * d_p,
+        sb.length_y_dp * d_p,
+        sb.length_z_dp * d_p,
+    );
     let gamma = shear_rate(config);
 
     let classes = &pc.classes;
     let vol = |d: f64| std::f64::consts::PI / 6.0 * d * d * d;
-    let mean_volume: f64 = classes.iter().map(|c| c.number_fraction * vol(c.diameter_m)).sum();
-    let n = (sb.solid_fraction * length.x * length.y * length.z / mean_volume).round().max(1.0) as usize;
+    let mean_volume: f64 = classes
+        .iter()
+        .map(|c| c.number_fraction * vol(c.diameter_m))
+        .sum();
+    let n = (sb.solid_fraction * length.x * length.y * length.z / mean_volume)
+        .round()
+        .max(1.0) as usize;
     let fractions: Vec<f64> = classes.iter().map(|c| c.number_fraction).collect();
     let counts = apportion(n, &fractions);
 
@@ -86,10 +104,13 @@ pub fn build(config: &DemConfig, sink: &mut dyn EventSink) -> Result<Setup, DemE
         .map(|c| ParticleSpec {
             id: 0,
             radius: 0.5 * c.diameter_m,
-            mass: pc.density_kg_m3 * (1.0 - c.porosity) * vol(c.diameter_m) + pc.liquid_density_kg_m3 * c.liquid_m3,
+            mass: pc.density_kg_m3 * (1.0 - c.porosity) * vol(c.diameter_m)
+                + pc.liquid_density_kg_m3 * c.liquid_m3,
             liquid: c.liquid_m3,
             porosity: c.porosity,
-            youngs: mc.modulus_correlation.youngs(mc.youngs_modulus_pa, c.porosity),
+            youngs: mc
+                .modulus_correlation
+                .youngs(mc.youngs_modulus_pa, c.porosity),
             size_class: c.size_class,
             porosity_class: c.porosity_class,
         })
@@ -101,24 +122,47 @@ pub fn build(config: &DemConfig, sink: &mut dyn EventSink) -> Result<Setup, DemE
     let dt_r = rayleigh_time(r_min, pc.density_kg_m3, e_min, mc.poisson_ratio);
     let dt = config.dt_fraction * dt_r;
     let mut t_c = f64::INFINITY;
-    let present: Vec<&ParticleSpec> = specs.iter().zip(&counts).filter(|&(_, &c)| c > 0).map(|(s, _)| s).collect();
+    let present: Vec<&ParticleSpec> = specs
+        .iter()
+        .zip(&counts)
+        .filter(|&(_, &c)| c > 0)
+        .map(|(s, _)| s)
+        .collect();
     for &a in &present {
         for &b in &present {
-            let props = |s: &ParticleSpec| ParticleProps { radius: s.radius, inv_mass: 1.0 / s.mass, youngs: s.youngs, liquid: 0.0 };
+            let props = |s: &ParticleSpec| ParticleProps {
+                radius: s.radius,
+                inv_mass: 1.0 / s.mass,
+                youngs: s.youngs,
+                liquid: 0.0,
+            };
             let c = law.pair(&props(a), &props(b), mc.characteristic_velocity_m_s);
-            t_c = t_c.min(binary_contact_time(model, &c, mc.characteristic_velocity_m_s));
+            t_c = t_c.min(binary_contact_time(
+                model,
+                &c,
+                mc.characteristic_velocity_m_s,
+            ));
         }
     }
     let ratio = t_c / dt;
     if ratio < config.min_steps_per_contact {
-        return Err(DemError::TimeStepTooCoarse { dt, contact_time: t_c, ratio, required: config.min_steps_per_contact });
+        return Err(DemError::TimeStepTooCoarse {
+            dt,
+            contact_time: t_c,
+            ratio,
+            required: config.min_steps_per_contact,
+        });
     }
 
     // Packing and initial velocities: linear shear profile plus Gaussian noise.
     let mut rng = Rng::seed(config.seed);
     let d_max = 2.0 * specs.iter().map(|s| s.radius).fold(0.0, f64::max);
     let positions = jittered_fcc(length, n, d_max, &mut rng)?;
-    let mut class_of: Vec<usize> = counts.iter().enumerate().flat_map(|(k, &c)| std::iter::repeat_n(k, c)).collect();
+    let mut class_of: Vec<usize> = counts
+        .iter()
+        .enumerate()
+        .flat_map(|(k, &c)| std::iter::repeat_n(k, c))
+        .collect();
     for k in (1..class_of.len()).rev() {
         let r = rng.below(k + 1);
         class_of.swap(k, r);
@@ -127,7 +171,10 @@ pub fn build(config: &DemConfig, sink: &mut dyn EventSink) -> Result<Setup, DemE
     let mut particles = Particles::default();
     for (id, (x, &k)) in positions.iter().zip(&class_of).enumerate() {
         let noise = Vec3::new(rng.normal(), rng.normal(), rng.normal()) * sb.initial_noise_m_s;
-        let spec = ParticleSpec { id: id as u64, ..specs[k] };
+        let spec = ParticleSpec {
+            id: id as u64,
+            ..specs[k]
+        };
         particles.push(spec, *x, bx.mean_flow(*x) + noise, Vec3::ZERO);
     }
 
@@ -135,7 +182,11 @@ pub fn build(config: &DemConfig, sink: &mut dyn EventSink) -> Result<Setup, DemE
         RunLength::Steps { steps } => steps,
         RunLength::Time { duration_s } => (duration_s / dt).ceil() as u64,
         RunLength::Strain { strain } => {
-            if gamma == 0.0 { 0 } else { (strain / (gamma.abs() * dt)).ceil() as u64 }
+            if gamma == 0.0 {
+                0
+            } else {
+                (strain / (gamma.abs() * dt)).ceil() as u64
+            }
         }
     };
     let skin = config.skin_fraction * d_max;
@@ -152,12 +203,21 @@ pub fn build(config: &DemConfig, sink: &mut dyn EventSink) -> Result<Setup, DemE
 
 /// Binary contact time at approach speed `v`: S2 eq. 4–5, t_c = π/ω, ω = √(k_n/m* − η_n²/(4 m*²)), for the
 /// linear law; the elastic Hertz time otherwise (the LIGGGHTS Hertz dashpot lengthens it slightly).
-pub fn binary_contact_time(model: ContactModel, c: &super::contact::PairCoefficients, v: f64) -> f64 {
+pub fn binary_contact_time(
+    model: ContactModel,
+    c: &super::contact::PairCoefficients,
+    v: f64,
+) -> f64 {
     match (model.normal, model.damping) {
         (NormalModel::Hooke, DampingModel::LinearRestitution) => {
-            let eta = -2.0 * super::contact::damping::beta(c.restitution) * (c.m_eff * c.k_linear).sqrt();
+            let eta =
+                -2.0 * super::contact::damping::beta(c.restitution) * (c.m_eff * c.k_linear).sqrt();
             let w2 = c.k_linear / c.m_eff - eta * eta / (4.0 * c.m_eff * c.m_eff);
-            if w2 > 0.0 { std::f64::consts::PI / w2.sqrt() } else { f64::INFINITY }
+            if w2 > 0.0 {
+                std::f64::consts::PI / w2.sqrt()
+            } else {
+                f64::INFINITY
+            }
         }
         _ => model.normal.elastic_contact_time(c, v),
     }

@@ -13,7 +13,13 @@ use crate::events::{EventSink, NullSink, VecSink};
 fn small(shear: ShearRate) -> DemConfig {
     let mut c = DemConfig::default();
     let SceneConfig::ShearBox(b) = &mut c.scene;
-    (b.length_x_dp, b.length_y_dp, b.length_z_dp, b.solid_fraction, b.shear) = (10.0, 6.0, 10.0, 0.3, shear);
+    (
+        b.length_x_dp,
+        b.length_y_dp,
+        b.length_z_dp,
+        b.solid_fraction,
+        b.shear,
+    ) = (10.0, 6.0, 10.0, 0.3, shear);
     c
 }
 
@@ -29,7 +35,12 @@ fn steps(w: &mut World, n: u64, sink: &mut dyn EventSink) {
 
 fn bits(w: &World) -> Vec<u64> {
     let p = &w.particles;
-    p.x.iter().chain(&p.v).chain(&p.omega).flat_map(|v| v.to_array()).map(f64::to_bits).collect()
+    p.x.iter()
+        .chain(&p.v)
+        .chain(&p.omega)
+        .flat_map(|v| v.to_array())
+        .map(f64::to_bits)
+        .collect()
 }
 
 #[test]
@@ -56,13 +67,22 @@ fn lees_edwards_keeps_a_linear_profile_and_conserves_momentum() {
         }
         m
     };
-    let scale: f64 = (0..n).map(|i| w.particles.mass(i) * gamma * w.bx.length.x).sum();
+    let scale: f64 = (0..n)
+        .map(|i| w.particles.mass(i) * gamma * w.bx.length.x)
+        .sum();
     let strain_steps = (2.0 / (gamma * w.dt)) as u64; // two strain units
     let mut sink = NullSink::default();
     steps(&mut w, strain_steps, &mut sink);
     let p_end = momentum(&w);
-    assert!(p_end.norm() < 1e-12 * scale, "peculiar momentum {p_end:?} (scale {scale:e})");
-    assert!(w.ended_contacts > 100, "the box is colliding: {} contacts ended", w.ended_contacts);
+    assert!(
+        p_end.norm() < 1e-12 * scale,
+        "peculiar momentum {p_end:?} (scale {scale:e})"
+    );
+    assert!(
+        w.ended_contacts > 100,
+        "the box is colliding: {} contacts ended",
+        w.ended_contacts
+    );
 
     // Least-squares slope of v_z(x), averaged over 10 snapshots in a further half strain unit.
     let (mut sx, mut sy, mut sxx, mut sxy, mut k) = (0.0, 0.0, 0.0, 0.0, 0.0);
@@ -77,13 +97,18 @@ fn lees_edwards_keeps_a_linear_profile_and_conserves_momentum() {
         }
     }
     let slope = (k * sxy - sx * sy) / (k * sxx - sx * sx);
-    assert!((slope / gamma - 1.0).abs() < 0.1, "profile slope {slope:e} vs γ = {gamma:e}");
+    assert!(
+        (slope / gamma - 1.0).abs() < 0.1,
+        "profile slope {slope:e} vs γ = {gamma:e}"
+    );
     // Ids and count preserved, every particle inside the primary box.
     let mut ids = w.particles.id.clone();
     ids.sort_unstable();
     assert_eq!(ids, (0..n as u64).collect::<Vec<_>>());
     let l = w.bx.length;
-    assert!(w.particles.x.iter().all(|x| (0.0..l.x).contains(&x.x) && (0.0..l.y).contains(&x.y) && (0.0..l.z).contains(&x.z)));
+    assert!(w.particles.x.iter().all(|x| (0.0..l.x).contains(&x.x)
+        && (0.0..l.y).contains(&x.y)
+        && (0.0..l.z).contains(&x.z)));
     assert!(w.bx.offset > 0.0 && w.bx.offset < l.z);
 }
 
@@ -97,18 +122,26 @@ fn neighbour_list_contains_every_contact_of_a_sheared_dense_box() {
     for _ in 0..6 {
         steps(&mut w, 25, &mut sink);
         let p = &w.particles;
-        let listed: std::collections::HashSet<[u32; 2]> = w.neighbors.pairs.iter().copied().collect();
+        let listed: std::collections::HashSet<[u32; 2]> =
+            w.neighbors.pairs.iter().copied().collect();
         let mut overlapping = 0;
         for i in 0..p.len() {
             for j in i + 1..p.len() {
                 let (d, _) = w.bx.min_image(p.x[i], p.x[j]);
                 if d.norm() < p.radius[i] + p.radius[j] {
                     overlapping += 1;
-                    assert!(listed.contains(&[i as u32, j as u32]), "contact ({i}, {j}) missing at step {}", w.step);
+                    assert!(
+                        listed.contains(&[i as u32, j as u32]),
+                        "contact ({i}, {j}) missing at step {}",
+                        w.step
+                    );
                 }
             }
         }
-        assert_eq!(overlapping as u64, w.tally.contacts, "brute-force contacts vs table");
+        assert_eq!(
+            overlapping as u64, w.tally.contacts,
+            "brute-force contacts vs table"
+        );
     }
     assert!(w.neighbors.builds > 1, "the list was rebuilt under shear");
 }
@@ -153,7 +186,10 @@ fn checkpoint_restart_continues_bit_identically() {
     assert!(bits(&straight) == bits(&restored), "restart diverged");
     assert_eq!(ev_straight.events[tail_start..], ev_restored.events[..]);
     assert_eq!(restored.checkpoint(), straight.checkpoint());
-    assert!(World::restore(&bytes[..bytes.len() - 3]).is_err(), "truncated checkpoint rejected");
+    assert!(
+        World::restore(&bytes[..bytes.len() - 3]).is_err(),
+        "truncated checkpoint rejected"
+    );
 }
 
 #[test]
@@ -178,7 +214,11 @@ fn facade_runs_a_short_box_and_reports_consistent_outputs() {
     assert!((out.domain_volume_m3 - 600e-9).abs() < 1e-15);
     let z = t.col("coordination_number").unwrap().as_f64().unwrap();
     assert!(z.iter().all(|&z| (0.0..12.0).contains(&z)));
-    assert!(sink.events.iter().all(|e| e.duration >= 0.0 && e.max_overlap > 0.0 && !e.bridge_formed));
+    assert!(
+        sink.events
+            .iter()
+            .all(|e| e.duration >= 0.0 && e.max_overlap > 0.0 && !e.bridge_formed)
+    );
 
     // Events off: nothing reaches the sink, the trajectory statistics are unchanged.
     c.events = false;
@@ -200,10 +240,20 @@ fn s2_preset_matches_table_1_and_rejects_a_coarse_time_step() {
     let k_n = s.world.law.pair(&p, &p, 1.0).k_linear;
     let gamma_star = gamma * 1e-3f64.powf(1.5) / (k_n / 1540.0).sqrt();
     assert!((gamma_star - 1.0).abs() < 1e-12, "γ* = {gamma_star}");
-    assert!((5e4..1e5).contains(&k_n) && (1.5e5..2.5e5).contains(&gamma), "k_n = {k_n:e}, γ = {gamma:e}");
-    assert!((s.world.dt / 2.26e-7 - 1.0).abs() < 0.01, "Δt = {:e}", s.world.dt);
+    assert!(
+        (5e4..1e5).contains(&k_n) && (1.5e5..2.5e5).contains(&gamma),
+        "k_n = {k_n:e}, γ = {gamma:e}"
+    );
+    assert!(
+        (s.world.dt / 2.26e-7 - 1.0).abs() < 0.01,
+        "Δt = {:e}",
+        s.world.dt
+    );
     assert!(s.contact_time / s.world.dt >= 20.0);
     let mut coarse = c.clone();
     coarse.dt_fraction = 1.0;
-    assert!(matches!(build(&coarse, &mut NullSink::default()), Err(super::DemError::TimeStepTooCoarse { .. })));
+    assert!(matches!(
+        build(&coarse, &mut NullSink::default()),
+        Err(super::DemError::TimeStepTooCoarse { .. })
+    ));
 }

@@ -92,7 +92,11 @@ impl World {
         for axis in 0..3 {
             let length = w.bx.length.axis(axis);
             if length < 2.0 * cutoff {
-                return Err(DemError::BoxTooSmall { axis, length, cutoff });
+                return Err(DemError::BoxTooSmall {
+                    axis,
+                    length,
+                    cutoff,
+                });
             }
         }
         w.neighbors.build(&w.particles, &w.bx);
@@ -101,6 +105,7 @@ impl World {
     }
 
     /// Rebuilds the transient buffers after a restore.
+    #[allow(clippy::too_many_arguments)] // every part of the state, as stored in a checkpoint
     pub(crate) fn from_parts(
         particles: Particles,
         bx: LeesEdwardsBox,
@@ -113,7 +118,21 @@ impl World {
         tally: StepTally,
     ) -> Self {
         let (dt, time, step) = clock;
-        Self { particles, bx, model, law, neighbors, gravity: Vec3::ZERO, dt, time, step, rng, ended_contacts, tally, scratch: Vec::new() }
+        Self {
+            particles,
+            bx,
+            model,
+            law,
+            neighbors,
+            gravity: Vec3::ZERO,
+            dt,
+            time,
+            step,
+            rng,
+            ended_contacts,
+            tally,
+            scratch: Vec::new(),
+        }
     }
 
     /// One velocity-Verlet step; events of contacts ending in it go to `sink` when `emit` is set.
@@ -124,15 +143,17 @@ impl World {
             let bx = self.bx;
             let Particles { x, v, inv_mass, .. } = &mut self.particles;
             let disp = &mut self.neighbors.disp;
-            x.par_iter_mut().zip(v.par_iter_mut()).zip(disp.par_iter_mut()).enumerate().for_each(
-                |(i, ((x, v), d))| {
+            x.par_iter_mut()
+                .zip(v.par_iter_mut())
+                .zip(disp.par_iter_mut())
+                .enumerate()
+                .for_each(|(i, ((x, v), d))| {
                     if inv_mass[i] > 0.0 {
                         *d += (*v - bx.mean_flow(*x)) * dt;
                         *x += *v * dt;
                         bx.wrap_particle(x, v);
                     }
-                },
-            );
+                });
         }
         self.bx.advance(dt);
         self.time += dt;
@@ -151,7 +172,14 @@ impl World {
         let npairs = self.neighbors.pairs.len();
         self.scratch.clear();
         self.scratch.resize(npairs, PairOut::Idle);
-        let (p, bx, model, law, dt, t) = (&self.particles, self.bx, self.model, self.law, self.dt, self.time);
+        let (p, bx, model, law, dt, t) = (
+            &self.particles,
+            self.bx,
+            self.model,
+            self.law,
+            self.dt,
+            self.time,
+        );
         self.neighbors
             .slots
             .par_iter_mut()
@@ -179,9 +207,9 @@ impl World {
                     tally.contacts += 1;
                     tally.elastic_energy += f.energy;
                     let (b, fi) = (branch.to_array(), f.force_i.to_array());
-                    for a in 0..3 {
-                        for c in 0..3 {
-                            tally.contact_virial[3 * a + c] += b[a] * fi[c];
+                    for (a, ba) in b.iter().enumerate() {
+                        for (c, fc) in fi.iter().enumerate() {
+                            tally.contact_virial[3 * a + c] += ba * fc;
                         }
                     }
                 }
@@ -197,12 +225,21 @@ impl World {
                 && emit
                 && flow == Flow::Continue
             {
-                flow = sink.record(&c.event(&self.particles, i as usize, j as usize, &end, false))?;
+                flow =
+                    sink.record(&c.event(&self.particles, i as usize, j as usize, &end, false))?;
             }
         }
         self.tally = tally;
-        if let Some(bad) = self.particles.force.iter().position(|f| !(f.norm2().is_finite())) {
-            return Err(DemError::NonFinite { step: self.step, particle: self.particles.id[bad] });
+        if let Some(bad) = self
+            .particles
+            .force
+            .iter()
+            .position(|f| !(f.norm2().is_finite()))
+        {
+            return Err(DemError::NonFinite {
+                step: self.step,
+                particle: self.particles.id[bad],
+            });
         }
         Ok(flow)
     }
@@ -213,8 +250,14 @@ impl World {
         for (k, slot) in self.neighbors.slots.iter().enumerate() {
             if let Some(c) = slot {
                 let [i, j] = self.neighbors.pairs[k];
-                let end = Ending { t_end: self.time, v_n_sep: 0.0, bridge_ruptured: false };
-                if sink.record(&c.event(&self.particles, i as usize, j as usize, &end, true))? == Flow::Stop {
+                let end = Ending {
+                    t_end: self.time,
+                    v_n_sep: 0.0,
+                    bridge_ruptured: false,
+                };
+                if sink.record(&c.event(&self.particles, i as usize, j as usize, &end, true))?
+                    == Flow::Stop
+                {
                     break;
                 }
                 n += 1;
@@ -228,7 +271,11 @@ impl World {
         let p = &self.particles;
         crate::core::par::ordered_sum(p.len(), |i| {
             let im = p.inv_mass[i];
-            if im > 0.0 { 0.5 * p.v[i].norm2() / im + 0.5 * p.omega[i].norm2() / p.inv_inertia[i] } else { 0.0 }
+            if im > 0.0 {
+                0.5 * p.v[i].norm2() / im + 0.5 * p.omega[i].norm2() / p.inv_inertia[i]
+            } else {
+                0.0
+            }
         })
     }
 }
@@ -252,7 +299,9 @@ fn evaluate_pair(
         return PairOut::Idle;
     }
     let dv = p.v[i] - p.v[j] + dv_image;
-    let Some(g) = ContactGeometry::new(branch, dv, p.omega[i], p.omega[j], p.radius[i], p.radius[j]) else {
+    let Some(g) =
+        ContactGeometry::new(branch, dv, p.omega[i], p.omega[j], p.radius[i], p.radius[j])
+    else {
         return PairOut::Idle;
     };
     if !model.is_active(&g) {
@@ -269,7 +318,13 @@ fn evaluate_pair(
         let coeffs = law.pair(&p.props(i), &p.props(j), -g.v_n);
         Contact::begin(coeffs, &g, t, dt, p, i, j, bx.length.z)
     });
-    let force = model.evaluate(&c.coeffs, &g, p.inv_inertia[i] + p.inv_inertia[j], dt, &mut c.history);
+    let force = model.evaluate(
+        &c.coeffs,
+        &g,
+        p.inv_inertia[i] + p.inv_inertia[j],
+        dt,
+        &mut c.history,
+    );
     c.observe(g.overlap, force.f_n);
     PairOut::Active { force, branch }
 }

@@ -71,9 +71,17 @@ impl ContactModel {
                 | (NormalModel::Hertz, DampingModel::HertzRestitution)
         );
         if !ok {
-            return Err(DemError::IncompatibleModels { normal: normal.name(), damping: damping.name() });
+            return Err(DemError::IncompatibleModels {
+                normal: normal.name(),
+                damping: damping.name(),
+            });
         }
-        Ok(Self { normal, damping, tangential, rolling })
+        Ok(Self {
+            normal,
+            damping,
+            tangential,
+            rolling,
+        })
     }
 
     /// Extra centre-distance range beyond touch over which a contact stays alive (m). Zero for dry contacts; a
@@ -100,8 +108,18 @@ impl ContactModel {
         let el = self.normal.evaluate(c, delta);
         let dmp = self.damping.evaluate(c, &el, delta);
         let f_n = el.force - dmp.eta_n * g.v_n;
-        let t = self.tangential.evaluate(g, el.k_t, dmp.eta_t, f_n, c.friction, dt, &mut history.tangential);
-        let m_r = self.rolling.torque(g.omega_rel, el.force, c.r_eff, inv_inertia_sum, dt);
+        let t = self.tangential.evaluate(
+            g,
+            el.k_t,
+            dmp.eta_t,
+            f_n,
+            c.friction,
+            dt,
+            &mut history.tangential,
+        );
+        let m_r = self
+            .rolling
+            .torque(g.omega_rel, el.force, c.r_eff, inv_inertia_sum, dt);
         let arm_i = g.normal * (-g.radius_i);
         let arm_j = g.normal * (-g.radius_j);
         ContactForce {
@@ -126,13 +144,23 @@ mod tests {
             TangentialModel::None,
             RollingModel::None,
         );
-        assert!(matches!(r, Err(DemError::IncompatibleModels { normal: "hertz", damping: "linear_restitution" })));
+        assert!(matches!(
+            r,
+            Err(DemError::IncompatibleModels {
+                normal: "hertz",
+                damping: "linear_restitution"
+            })
+        ));
         assert!(
             ContactModel::try_new(
                 NormalModel::Hooke,
                 DampingModel::LinearRestitution,
-                TangentialModel::History { tangential_damping: true },
-                RollingModel::ConstantTorque { rolling_friction: 0.01 },
+                TangentialModel::History {
+                    tangential_damping: true
+                },
+                RollingModel::ConstantTorque {
+                    rolling_friction: 0.01
+                },
             )
             .is_ok()
         );
@@ -143,7 +171,9 @@ mod tests {
         let model = ContactModel::try_new(
             NormalModel::Hooke,
             DampingModel::LinearRestitution,
-            TangentialModel::History { tangential_damping: true },
+            TangentialModel::History {
+                tangential_damping: true,
+            },
             RollingModel::None,
         )
         .unwrap();
@@ -158,16 +188,28 @@ mod tests {
         };
         let (ri, rj) = (5e-4, 3e-4);
         let b = Vec3::new(0.0, 7.9e-4, 0.0);
-        let g = ContactGeometry::new(b, Vec3::new(0.3, -0.1, 0.2), Vec3::new(1.0, 2.0, 3.0), Vec3::ZERO, ri, rj)
-            .unwrap();
-        let mut h = ContactHistory { tangential: Vec3::new(1e-7, 0.0, -2e-7) };
+        let g = ContactGeometry::new(
+            b,
+            Vec3::new(0.3, -0.1, 0.2),
+            Vec3::new(1.0, 2.0, 3.0),
+            Vec3::ZERO,
+            ri,
+            rj,
+        )
+        .unwrap();
+        let mut h = ContactHistory {
+            tangential: Vec3::new(1e-7, 0.0, -2e-7),
+        };
         let f = model.evaluate(&c, &g, 0.0, 1e-7, &mut h);
         // Total angular momentum change about the origin: τ_i + τ_j + x_i × F_i + x_j × F_j = 0 with x_j = 0.
         let total = f.torque_i + f.torque_j + b.cross(f.force_i);
         let scale = f.force_i.norm() * ri;
         // The contact point sits at the lever arms r_i, r_j (not at the overlap midpoint), so the residual is of
         // order |F_t| δ; bound it by that.
-        assert!(total.norm() <= scale * (g.overlap / ri) * 2.0, "residual {total:?}");
+        assert!(
+            total.norm() <= scale * (g.overlap / ri) * 2.0,
+            "residual {total:?}"
+        );
         assert!(f.f_n > 0.0);
     }
 }

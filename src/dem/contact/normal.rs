@@ -41,12 +41,22 @@ impl NormalModel {
         match self {
             NormalModel::Hooke => {
                 let k = c.k_linear;
-                NormalOutput { force: k * delta, k_n: k, k_t: k, energy: 0.5 * k * delta * delta }
+                NormalOutput {
+                    force: k * delta,
+                    k_n: k,
+                    k_t: k,
+                    energy: 0.5 * k * delta * delta,
+                }
             }
             NormalModel::Hertz => {
                 let srd = (c.r_eff * delta).sqrt();
                 let k_n = 4.0 / 3.0 * c.y_eff * srd;
-                NormalOutput { force: k_n * delta, k_n, k_t: 8.0 * c.g_eff * srd, energy: 0.4 * k_n * delta * delta }
+                NormalOutput {
+                    force: k_n * delta,
+                    k_n,
+                    k_t: 8.0 * c.g_eff * srd,
+                    energy: 0.4 * k_n * delta * delta,
+                }
             }
         }
     }
@@ -57,7 +67,8 @@ impl NormalModel {
         match self {
             NormalModel::Hooke => std::f64::consts::PI * (c.m_eff / c.k_linear).sqrt(),
             NormalModel::Hertz => {
-                HERTZ_TIME_CONSTANT * (c.m_eff * c.m_eff / (c.r_eff * c.y_eff * c.y_eff * v)).powf(0.2)
+                HERTZ_TIME_CONSTANT
+                    * (c.m_eff * c.m_eff / (c.r_eff * c.y_eff * c.y_eff * v)).powf(0.2)
             }
         }
     }

@@ -34,6 +34,7 @@ impl TangentialModel {
     }
 
     /// Updates the spring history `xi` in place and returns the tangential force on i.
+    #[allow(clippy::too_many_arguments)] // scalar inputs of one pure force law
     pub fn evaluate(
         self,
         g: &ContactGeometry,
@@ -45,13 +46,20 @@ impl TangentialModel {
         xi: &mut Vec3,
     ) -> TangentialOutput {
         match self {
-            TangentialModel::None => TangentialOutput { force: Vec3::ZERO, sliding: false },
+            TangentialModel::None => TangentialOutput {
+                force: Vec3::ZERO,
+                sliding: false,
+            },
             TangentialModel::History { tangential_damping } => {
                 let old = xi.norm2();
                 if old > 0.0 {
                     let proj = *xi - g.normal * xi.dot(g.normal);
                     let new = proj.norm2();
-                    *xi = if new > 0.0 { proj * (old / new).sqrt() } else { Vec3::ZERO };
+                    *xi = if new > 0.0 {
+                        proj * (old / new).sqrt()
+                    } else {
+                        Vec3::ZERO
+                    };
                 }
                 *xi += g.v_t * dt;
                 let spring = *xi * (-k_t);
@@ -60,10 +68,20 @@ impl TangentialModel {
                 if s > limit {
                     let ratio = if s > 0.0 { limit / s } else { 0.0 };
                     *xi = *xi * ratio;
-                    TangentialOutput { force: spring * ratio, sliding: true }
+                    TangentialOutput {
+                        force: spring * ratio,
+                        sliding: true,
+                    }
                 } else {
-                    let damp = if tangential_damping { g.v_t * (-eta_t) } else { Vec3::ZERO };
-                    TangentialOutput { force: spring + damp, sliding: false }
+                    let damp = if tangential_damping {
+                        g.v_t * (-eta_t)
+                    } else {
+                        Vec3::ZERO
+                    };
+                    TangentialOutput {
+                        force: spring + damp,
+                        sliding: false,
+                    }
                 }
             }
         }
