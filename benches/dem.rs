@@ -42,9 +42,7 @@ fn bench_shear_box(cr: &mut Criterion) {
                 let mut sink = NullSink::default();
                 b.iter(|| p.install(|| black_box(w.step(&mut sink, true).expect("step"))));
             });
-            let path = dir
-                .path()
-                .join(format!("events_{particles}_{threads}.parquet"));
+            let path = dir.path().join(format!("events_{particles}_{threads}.parquet"));
             let mut sink = ParquetSink::create(&path, &[]).expect("parquet sink");
             group.bench_function(format!("threads{threads}_events_parquet"), |b| {
                 b.iter(|| p.install(|| black_box(w.step(&mut sink, true).expect("step"))));

@@ -117,10 +117,7 @@ mod tests {
         let xi = Vec3::new(0.02, 0.5, 0.2);
         let xj = Vec3::new(0.98, 0.5, 0.5);
         let (d, dv) = b.min_image(xi, xj);
-        assert!(
-            (d.x - 0.04).abs() < 1e-15 && (d.z - 0.0).abs() < 1e-15,
-            "{d:?}"
-        );
+        assert!((d.x - 0.04).abs() < 1e-15 && (d.z - 0.0).abs() < 1e-15, "{d:?}");
         assert!((dv.z - 3.0).abs() < 1e-15);
     }
 }

@@ -5,8 +5,8 @@
 use super::boundary::LeesEdwardsBox;
 use super::config::RestitutionCorrelation;
 use super::contact::{
-    ContactHistory, ContactModel, DampingModel, MaterialLaw, NormalModel, PairCoefficients,
-    RollingModel, TangentialModel,
+    ContactHistory, ContactModel, DampingModel, MaterialLaw, NormalModel, PairCoefficients, RollingModel,
+    TangentialModel,
 };
 use super::contacts::Contact;
 use super::error::DemError;
@@ -65,9 +65,7 @@ impl Reader<'_> {
             .get(self.at..self.at + 8)
             .ok_or_else(|| bad(format!("truncated at byte {}", self.at)))?;
         self.at += 8;
-        Ok(u64::from_le_bytes(
-            s.try_into().map_err(|_| bad("truncated"))?,
-        ))
+        Ok(u64::from_le_bytes(s.try_into().map_err(|_| bad("truncated"))?))
     }
     fn f64(&mut self) -> Result<f64, DemError> {
         Ok(f64::from_bits(self.u64()?))
@@ -153,9 +151,7 @@ fn read_model(r: &mut Reader) -> Result<ContactModel, DemError> {
     let (tag, mu_r) = (r.u64()?, r.f64()?);
     let rolling = match tag {
         0 => RollingModel::None,
-        1 => RollingModel::ConstantTorque {
-            rolling_friction: mu_r,
-        },
+        1 => RollingModel::ConstantTorque { rolling_friction: mu_r },
         k => return Err(bad(format!("unknown rolling model {k}"))),
     };
     ContactModel::try_new(normal, damping, tangential, rolling)
@@ -203,9 +199,7 @@ fn read_contact(r: &mut Reader) -> Result<Contact, DemError> {
     };
     Ok(Contact {
         coeffs,
-        history: ContactHistory {
-            tangential: r.v3()?,
-        },
+        history: ContactHistory { tangential: r.v3()? },
         t_first: r.f64()?,
         v_n_first: r.f64()?,
         v_t_first: r.f64()?,
@@ -242,12 +236,7 @@ impl World {
         w.f64(self.bx.offset);
         write_model(&mut w, &self.model);
         let l = &self.law;
-        for x in [
-            l.poisson,
-            l.restitution_dry,
-            l.friction,
-            l.characteristic_velocity,
-        ] {
+        for x in [l.poisson, l.restitution_dry, l.friction, l.characteristic_velocity] {
             w.f64(x);
         }
         match l.restitution_correlation {
@@ -325,8 +314,7 @@ impl World {
             offset: r.f64()?,
         };
         let model = read_model(&mut r)?;
-        let (poisson, restitution_dry, friction, characteristic_velocity) =
-            (r.f64()?, r.f64()?, r.f64()?, r.f64()?);
+        let (poisson, restitution_dry, friction, characteristic_velocity) = (r.f64()?, r.f64()?, r.f64()?, r.f64()?);
         let (tag, a, b) = (r.u64()?, r.f64()?, r.f64()?);
         let restitution_correlation = match tag {
             0 => RestitutionCorrelation::None,

@@ -270,9 +270,7 @@ impl DemConfig {
         v.range("scene.solid_fraction", b.solid_fraction, 1e-6, 0.74);
         match b.shear {
             ShearRate::Rate { per_s } => v.range("scene.shear.per_s", per_s, -1e9, 1e9),
-            ShearRate::GammaStar { gamma_star } => {
-                v.range("scene.shear.gamma_star", gamma_star, -100.0, 100.0)
-            }
+            ShearRate::GammaStar { gamma_star } => v.range("scene.shear.gamma_star", gamma_star, -100.0, 100.0),
         }
         v.non_negative("scene.initial_noise_m_s", b.initial_noise_m_s);
 
@@ -290,10 +288,7 @@ impl DemConfig {
             v.range(&path("number_fraction"), c.number_fraction, 0.0, 1.0);
             v.range(&path("porosity"), c.porosity, 0.0, 0.95);
             v.non_negative(&path("liquid_m3"), c.liquid_m3);
-            if c.diameter_m.is_finite()
-                && p.diameter_m.is_finite()
-                && c.diameter_m > 10.0 * p.diameter_m
-            {
+            if c.diameter_m.is_finite() && p.diameter_m.is_finite() && c.diameter_m > 10.0 * p.diameter_m {
                 v.push(
                     path("diameter_m"),
                     format!("must be <= 10 reference diameters, got {}", c.diameter_m),
@@ -313,10 +308,7 @@ impl DemConfig {
         v.range("material.poisson_ratio", m.poisson_ratio, 0.0, 0.5);
         v.range("material.restitution", m.restitution, 0.0, 1.0);
         v.range("material.friction", m.friction, 0.0, 10.0);
-        v.positive(
-            "material.characteristic_velocity_m_s",
-            m.characteristic_velocity_m_s,
-        );
+        v.positive("material.characteristic_velocity_m_s", m.characteristic_velocity_m_s);
         if let ModulusCorrelation::Exponential { b } = m.modulus_correlation {
             v.range("material.modulus_correlation.b", b, 0.0, 50.0);
         }
@@ -329,10 +321,7 @@ impl DemConfig {
                 "material.restitution_correlation.liquid_viscosity_pa_s",
                 liquid_viscosity_pa_s,
             );
-            v.positive(
-                "material.restitution_correlation.asperity_height_m",
-                asperity_height_m,
-            );
+            v.positive("material.restitution_correlation.asperity_height_m", asperity_height_m);
         }
         if let Err(e) = super::contact::ContactModel::try_new(
             self.contact.normal,
@@ -346,21 +335,11 @@ impl DemConfig {
             );
         }
         if let RollingModel::ConstantTorque { rolling_friction } = self.contact.rolling {
-            v.range(
-                "contact.rolling.rolling_friction",
-                rolling_friction,
-                0.0,
-                1.0,
-            );
+            v.range("contact.rolling.rolling_friction", rolling_friction, 0.0, 1.0);
         }
 
         v.open_range("dt_fraction", self.dt_fraction, 0.0, 1.0 + 1e-12);
-        v.range(
-            "min_steps_per_contact",
-            self.min_steps_per_contact,
-            1.0,
-            1e6,
-        );
+        v.range("min_steps_per_contact", self.min_steps_per_contact, 1.0, 1e6);
         v.range("skin_fraction", self.skin_fraction, 0.01, 2.0);
         match self.run {
             RunLength::Steps { steps } => v.count("run.steps", steps, 1, 1_000_000_000),

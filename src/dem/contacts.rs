@@ -86,14 +86,7 @@ impl Contact {
     }
 
     /// The collision-event row of this contact between particles `i` and `j` (store indices).
-    pub fn event(
-        &self,
-        p: &Particles,
-        i: usize,
-        j: usize,
-        end: &Ending,
-        open_at_end: bool,
-    ) -> CollisionEvent {
+    pub fn event(&self, p: &Particles, i: usize, j: usize, end: &Ending, open_at_end: bool) -> CollisionEvent {
         CollisionEvent {
             i: p.id[i],
             j: p.id[j],
@@ -131,11 +124,7 @@ mod tests {
     #[test]
     fn crossing_time_interpolates_within_the_step() {
         assert!((crossing_time(1.0, 0.1, 0.02, 0.4) - 0.95).abs() < 1e-15);
-        assert_eq!(
-            crossing_time(1.0, 0.1, 1.0, 0.4),
-            0.9,
-            "clamped to the step start"
-        );
+        assert_eq!(crossing_time(1.0, 0.1, 1.0, 0.4), 0.9, "clamped to the step start");
         assert_eq!(crossing_time(1.0, 0.1, 0.02, 0.0), 1.0);
     }
 }

@@ -30,17 +30,9 @@ pub enum DemError {
         spacing: f64,
         diameter: f64,
     },
-    #[error(
-        "the box length {length:e} m along axis {axis} is shorter than twice the neighbour cutoff {cutoff:e} m"
-    )]
-    BoxTooSmall {
-        axis: usize,
-        length: f64,
-        cutoff: f64,
-    },
-    #[error(
-        "non-finite state at step {step} (particle {particle}): the time step is too large or overlaps diverged"
-    )]
+    #[error("the box length {length:e} m along axis {axis} is shorter than twice the neighbour cutoff {cutoff:e} m")]
+    BoxTooSmall { axis: usize, length: f64, cutoff: f64 },
+    #[error("non-finite state at step {step} (particle {particle}): the time step is too large or overlaps diverged")]
     NonFinite { step: u64, particle: u64 },
     #[error("checkpoint: {problem}")]
     Checkpoint { problem: String },

@@ -79,11 +79,7 @@ pub struct DemOutput {
 /// Runs one DEM simulation. Events go to `sink` when `config.events` is set (otherwise the sink receives none);
 /// `sink.finish()` is called at the end either way. `progress` receives the fraction done (0–1) about every 1 %.
 /// The thread count is that of the caller's rayon pool; results do not depend on it.
-pub fn run(
-    config: &DemConfig,
-    sink: &mut dyn EventSink,
-    progress: &mut dyn FnMut(f64),
-) -> Result<DemOutput, DemError> {
+pub fn run(config: &DemConfig, sink: &mut dyn EventSink, progress: &mut dyn FnMut(f64)) -> Result<DemOutput, DemError> {
     let start = Instant::now();
     let mut null = NullSink::default();
     let events_on = config.events;
@@ -119,11 +115,7 @@ pub fn run(
             break;
         }
     }
-    let open = if stopped {
-        0
-    } else {
-        world.flush_open_contacts(target)?
-    };
+    let open = if stopped { 0 } else { world.flush_open_contacts(target)? };
     let events = if events_on {
         sink.finish()?
     } else {

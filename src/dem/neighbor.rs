@@ -46,11 +46,7 @@ impl NeighborList {
     }
 
     pub fn needs_rebuild(&self, p: &Particles, bx: &LeesEdwardsBox) -> bool {
-        let max2 = self
-            .disp
-            .par_iter()
-            .map(|d| d.norm2())
-            .reduce(|| 0.0, f64::max);
+        let max2 = self.disp.par_iter().map(|d| d.norm2()).reduce(|| 0.0, f64::max);
         2.0 * max2.sqrt() + bx.shear_rate.abs() * self.cutoff(p) * self.since_build > self.skin
     }
 
@@ -62,13 +58,11 @@ impl NeighborList {
         let ncell = |len: f64| ((len / rc).floor() as usize).max(1);
         let (nx, ny, nz) = (ncell(l.x), ncell(l.y), ncell(l.z));
         let cell = Vec3::new(l.x / nx as f64, l.y / ny as f64, l.z / nz as f64);
-        let idx =
-            |v: f64, c: f64, m: usize| ((v / c).floor() as isize).clamp(0, m as isize - 1) as usize;
-        let cell_of: Vec<usize> = p
-            .x
-            .iter()
-            .map(|x| (idx(x.x, cell.x, nx) * ny + idx(x.y, cell.y, ny)) * nz + idx(x.z, cell.z, nz))
-            .collect();
+        let idx = |v: f64, c: f64, m: usize| ((v / c).floor() as isize).clamp(0, m as isize - 1) as usize;
+        let cell_of: Vec<usize> =
+            p.x.iter()
+                .map(|x| (idx(x.x, cell.x, nx) * ny + idx(x.y, cell.y, ny)) * nz + idx(x.z, cell.z, nz))
+                .collect();
         let ncells = nx * ny * nz;
         let mut start = vec![0usize; ncells + 1];
         for &c in &cell_of {
@@ -88,10 +82,7 @@ impl NeighborList {
             .into_par_iter()
             .map(|i| {
                 let xi = p.x[i];
-                let (ix, iy) = (
-                    idx(xi.x, cell.x, nx) as isize,
-                    idx(xi.y, cell.y, ny) as isize,
-                );
+                let (ix, iy) = (idx(xi.x, cell.x, nx) as isize, idx(xi.y, cell.y, ny) as isize);
                 let mut cand: Vec<u32> = Vec::with_capacity(64);
                 for dx in -1isize..=1 {
                     let cx = ix + dx;

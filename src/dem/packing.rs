@@ -18,12 +18,7 @@ const BASIS: [[f64; 3]; 4] = [
 ];
 
 /// `n` non-overlapping positions for spheres of diameter ≤ `d_max` in the box `[0, L)`.
-pub fn jittered_fcc(
-    length: Vec3,
-    n: usize,
-    d_max: f64,
-    rng: &mut Rng,
-) -> Result<Vec<Vec3>, DemError> {
+pub fn jittered_fcc(length: Vec3, n: usize, d_max: f64, rng: &mut Rng) -> Result<Vec<Vec3>, DemError> {
     let l = length.to_array();
     let volume = l[0] * l[1] * l[2];
     let a0 = (4.0 * volume / n.max(1) as f64).cbrt();
@@ -93,11 +88,7 @@ mod tests {
                 min_d2 = min_d2.min(d.norm2());
             }
         }
-        assert!(
-            min_d2 >= 1.0,
-            "closest pair {:.4} < 1 diameter",
-            min_d2.sqrt()
-        );
+        assert!(min_d2 >= 1.0, "closest pair {:.4} < 1 diameter", min_d2.sqrt());
     }
 
     #[test]

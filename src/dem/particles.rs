@@ -47,16 +47,11 @@ impl Particles {
     }
 
     pub fn push(&mut self, s: ParticleSpec, x: Vec3, v: Vec3, omega: Vec3) {
-        let inv_mass = if s.mass.is_finite() {
-            1.0 / s.mass
-        } else {
-            0.0
-        };
+        let inv_mass = if s.mass.is_finite() { 1.0 / s.mass } else { 0.0 };
         self.id.push(s.id);
         self.radius.push(s.radius);
         self.inv_mass.push(inv_mass);
-        self.inv_inertia
-            .push(inv_mass / (0.4 * s.radius * s.radius));
+        self.inv_inertia.push(inv_mass / (0.4 * s.radius * s.radius));
         self.liquid.push(s.liquid);
         self.porosity.push(s.porosity);
         self.youngs.push(s.youngs);

@@ -87,10 +87,7 @@ mod tests {
         let mean = s / n as f64;
         let var = s2 / n as f64 - mean * mean;
         assert!(mean.abs() < 4.0 / (n as f64).sqrt(), "mean {mean}");
-        assert!(
-            (var - 1.0).abs() < 4.0 * (2.0 / n as f64).sqrt(),
-            "var {var}"
-        );
+        assert!((var - 1.0).abs() < 4.0 * (2.0 / n as f64).sqrt(), "var {var}");
         let u: f64 = (0..n).map(|_| r.uniform()).sum::<f64>() / n as f64;
         assert!(
             (u - 0.5).abs() < 4.0 * (1.0 / 12.0 / n as f64).sqrt(),

@@ -53,12 +53,7 @@ pub static DEM_OBSERVABLES: TableSchema = TableSchema {
             "J",
             "translational + rotational kinetic energy in the lab frame",
         ),
-        col(
-            "solid_fraction",
-            Float64,
-            "1",
-            "particle volume / box volume",
-        ),
+        col("solid_fraction", Float64, "1", "particle volume / box volume"),
         col(
             "bridges_per_particle",
             Float64,

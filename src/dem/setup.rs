@@ -79,19 +79,12 @@ pub fn build(config: &DemConfig, sink: &mut dyn EventSink) -> Result<Setup, DemE
         restitution_correlation: mc.restitution_correlation,
     };
     let d_p = pc.diameter_m;
-    let length = Vec3::new(
-        sb.length_x_dp * d_p,
-        sb.length_y_dp * d_p,
-        sb.length_z_dp * d_p,
-    );
+    let length = Vec3::new(sb.length_x_dp * d_p, sb.length_y_dp * d_p, sb.length_z_dp * d_p);
     let gamma = shear_rate(config);
 
     let classes = &pc.classes;
     let vol = |d: f64| std::f64::consts::PI / 6.0 * d * d * d;
-    let mean_volume: f64 = classes
-        .iter()
-        .map(|c| c.number_fraction * vol(c.diameter_m))
-        .sum();
+    let mean_volume: f64 = classes.iter().map(|c| c.number_fraction * vol(c.diameter_m)).sum();
     let n = (sb.solid_fraction * length.x * length.y * length.z / mean_volume)
         .round()
         .max(1.0) as usize;
@@ -104,13 +97,10 @@ pub fn build(config: &DemConfig, sink: &mut dyn EventSink) -> Result<Setup, DemE
         .map(|c| ParticleSpec {
             id: 0,
             radius: 0.5 * c.diameter_m,
-            mass: pc.density_kg_m3 * (1.0 - c.porosity) * vol(c.diameter_m)
-                + pc.liquid_density_kg_m3 * c.liquid_m3,
+            mass: pc.density_kg_m3 * (1.0 - c.porosity) * vol(c.diameter_m) + pc.liquid_density_kg_m3 * c.liquid_m3,
             liquid: c.liquid_m3,
             porosity: c.porosity,
-            youngs: mc
-                .modulus_correlation
-                .youngs(mc.youngs_modulus_pa, c.porosity),
+            youngs: mc.modulus_correlation.youngs(mc.youngs_modulus_pa, c.porosity),
             size_class: c.size_class,
             porosity_class: c.porosity_class,
         })
@@ -137,11 +127,7 @@ pub fn build(config: &DemConfig, sink: &mut dyn EventSink) -> Result<Setup, DemE
                 liquid: 0.0,
             };
             let c = law.pair(&props(a), &props(b), mc.characteristic_velocity_m_s);
-            t_c = t_c.min(binary_contact_time(
-                model,
-                &c,
-                mc.characteristic_velocity_m_s,
-            ));
+            t_c = t_c.min(binary_contact_time(model, &c, mc.characteristic_velocity_m_s));
         }
     }
     let ratio = t_c / dt;
@@ -203,15 +189,10 @@ pub fn build(config: &DemConfig, sink: &mut dyn EventSink) -> Result<Setup, DemE
 
 /// Binary contact time at approach speed `v`: S2 eq. 4–5, t_c = π/ω, ω = √(k_n/m* − η_n²/(4 m*²)), for the
 /// linear law; the elastic Hertz time otherwise (the LIGGGHTS Hertz dashpot lengthens it slightly).
-pub fn binary_contact_time(
-    model: ContactModel,
-    c: &super::contact::PairCoefficients,
-    v: f64,
-) -> f64 {
+pub fn binary_contact_time(model: ContactModel, c: &super::contact::PairCoefficients, v: f64) -> f64 {
     match (model.normal, model.damping) {
         (NormalModel::Hooke, DampingModel::LinearRestitution) => {
-            let eta =
-                -2.0 * super::contact::damping::beta(c.restitution) * (c.m_eff * c.k_linear).sqrt();
+            let eta = -2.0 * super::contact::damping::beta(c.restitution) * (c.m_eff * c.k_linear).sqrt();
             let w2 = c.k_linear / c.m_eff - eta * eta / (4.0 * c.m_eff * c.m_eff);
             if w2 > 0.0 {
                 std::f64::consts::PI / w2.sqrt()

@@ -3,9 +3,7 @@
 //! sticking regimes, the 5/7 sliding-to-rolling law, energy conservation, and first-touch counting.
 use super::boundary::LeesEdwardsBox;
 use super::config::RestitutionCorrelation;
-use super::contact::{
-    ContactModel, DampingModel, MaterialLaw, NormalModel, RollingModel, TangentialModel,
-};
+use super::contact::{ContactModel, DampingModel, MaterialLaw, NormalModel, RollingModel, TangentialModel};
 use super::particles::{ParticleSpec, Particles};
 use super::rng::Rng;
 use super::setup::binary_contact_time;
@@ -45,13 +43,7 @@ fn model(normal: NormalModel, damping: DampingModel, tangential: TangentialModel
 }
 
 /// A world of given bodies (spec, x, v, ω) in an unsheared periodic box.
-fn world(
-    bodies: &[(ParticleSpec, Vec3, Vec3, Vec3)],
-    length: Vec3,
-    m: ContactModel,
-    l: MaterialLaw,
-    dt: f64,
-) -> World {
+fn world(bodies: &[(ParticleSpec, Vec3, Vec3, Vec3)], length: Vec3, m: ContactModel, l: MaterialLaw, dt: f64) -> World {
     let mut p = Particles::default();
     for &(s, x, v, w) in bodies {
         p.push(s, x, v, w);
@@ -82,12 +74,7 @@ fn first_event(mut w: World, max_steps: u64) -> (CollisionEvent, World) {
     panic!("no collision within {max_steps} steps");
 }
 
-fn head_on(
-    m: ContactModel,
-    l: MaterialLaw,
-    v: f64,
-    steps_per_contact: f64,
-) -> (CollisionEvent, f64) {
+fn head_on(m: ContactModel, l: MaterialLaw, v: f64, steps_per_contact: f64) -> (CollisionEvent, f64) {
     let a = sphere(0, R, RHO);
     let c = l.pair(
         &super::contact::ParticleProps {
@@ -122,10 +109,7 @@ fn head_on(
             Vec3::ZERO,
         ),
     ];
-    let (ev, _) = first_event(
-        world(&bodies, Vec3::new(1e-2, 1e-2, 1e-2), m, l, dt),
-        100_000,
-    );
+    let (ev, _) = first_event(world(&bodies, Vec3::new(1e-2, 1e-2, 1e-2), m, l, dt), 100_000);
     (ev, t_c)
 }
 
@@ -139,10 +123,7 @@ fn linear_head_on_restitution_and_duration_match_s2_eq4_to_6() {
     for &e in &[0.9, 0.5] {
         let (ev, t_c) = head_on(m, law(e, 0.0), 1.0, 400.0);
         let e_eff = ev.v_n_sep / ev.v_n_first;
-        assert!(
-            (e_eff / e - 1.0).abs() < 0.005,
-            "e = {e}: effective {e_eff}"
-        );
+        assert!((e_eff / e - 1.0).abs() < 0.005, "e = {e}: effective {e_eff}");
         assert!(
             (ev.duration / t_c - 1.0).abs() < 0.01,
             "e = {e}: duration {:e} vs eq. 4 {t_c:e}",
@@ -156,11 +137,7 @@ fn linear_head_on_restitution_and_duration_match_s2_eq4_to_6() {
 
 #[test]
 fn hertz_contact_time_matches_the_analytic_value() {
-    let m = model(
-        NormalModel::Hertz,
-        DampingModel::None,
-        TangentialModel::None,
-    );
+    let m = model(NormalModel::Hertz, DampingModel::None, TangentialModel::None);
     for &v in &[0.1, 1.0] {
         let (ev, t_c) = head_on(m, law(1.0, 0.0), v, 100.0);
         assert!(
@@ -168,16 +145,9 @@ fn hertz_contact_time_matches_the_analytic_value() {
             "v = {v}: {:e} vs {t_c:e}",
             ev.duration
         );
-        assert!(
-            (ev.v_n_sep / ev.v_n_first - 1.0).abs() < 1e-4,
-            "elastic rebound"
-        );
+        assert!((ev.v_n_sep / ev.v_n_first - 1.0).abs() < 1e-4, "elastic rebound");
         // Peak overlap δ_max = (15 m* v² / (16 Y* √R*))^{2/5}.
-        let (me, re, ye) = (
-            0.5 * sphere(0, R, RHO).mass,
-            0.5 * R,
-            E / (2.0 * (1.0 - 0.33 * 0.33)),
-        );
+        let (me, re, ye) = (0.5 * sphere(0, R, RHO).mass, 0.5 * R, E / (2.0 * (1.0 - 0.33 * 0.33)));
         let d_max = (15.0 * me * (2.0 * v).powi(2) / (16.0 * ye * re.sqrt())).powf(0.4);
         assert!(
             (ev.max_overlap / d_max - 1.0).abs() < 0.01,
@@ -224,10 +194,7 @@ fn oblique(v_n: f64, v_t: f64, mu: f64) -> (CollisionEvent, World) {
             Vec3::ZERO,
         ),
     ];
-    first_event(
-        world(&bodies, Vec3::new(1e-2, 1e-2, 1e-2), m, l, dt),
-        100_000,
-    )
+    first_event(world(&bodies, Vec3::new(1e-2, 1e-2, 1e-2), m, l, dt), 100_000)
 }
 
 #[test]
@@ -313,10 +280,7 @@ fn oblique_impact_sticking_regime_stays_below_the_coulomb_limit() {
     let (ev, w) = oblique(v_n, v_t, mu);
     let dv_t = v_t - (w.particles.v[0].y - w.particles.v[1].y);
     assert!(dv_t > 0.0);
-    assert!(
-        dv_t < 0.9 * mu * (ev.v_n_first + ev.v_n_sep),
-        "Δv_t = {dv_t}"
-    );
+    assert!(dv_t < 0.9 * mu * (ev.v_n_first + ev.v_n_sep), "Δv_t = {dv_t}");
     assert!(dv_t <= 4.0 / 7.0 * v_t * 1.01, "Δv_t = {dv_t}");
 }
 
@@ -341,11 +305,7 @@ fn sphere_sliding_on_a_fixed_body_reaches_five_sevenths_rolling() {
     };
     let props = |s: &ParticleSpec| super::contact::ParticleProps {
         radius: s.radius,
-        inv_mass: if s.mass.is_finite() {
-            1.0 / s.mass
-        } else {
-            0.0
-        },
+        inv_mass: if s.mass.is_finite() { 1.0 / s.mass } else { 0.0 },
         youngs: E,
         liquid: 0.0,
     };
@@ -386,11 +346,7 @@ fn sphere_sliding_on_a_fixed_body_reaches_five_sevenths_rolling() {
         "rolling speed {v} vs 5/7 v0 = {}",
         5.0 / 7.0 * v0
     );
-    assert!(
-        (-om * R / v - 1.0).abs() < 0.01,
-        "no-slip: ω r = {}, v = {v}",
-        -om * R
-    );
+    assert!((-om * R / v - 1.0).abs() < 0.01, "no-slip: ω r = {}, v = {v}", -om * R);
     assert_eq!(sink.count, 0, "the contact never opened");
     assert_eq!(w.particles.x[1], centre, "the fixed body did not move");
 }
@@ -412,12 +368,7 @@ fn elastic_frictionless_gas_conserves_energy() {
     for k in 0..8u64 {
         let site = |bit: u64| 0.75e-3 + 1.5e-3 * ((k >> bit) & 1) as f64;
         let v = Vec3::new(rng.normal(), rng.normal(), rng.normal()) * 2.0;
-        bodies.push((
-            sphere(k, R, RHO),
-            Vec3::new(site(0), site(1), site(2)),
-            v,
-            Vec3::ZERO,
-        ));
+        bodies.push((sphere(k, R, RHO), Vec3::new(site(0), site(1), site(2)), v, Vec3::ZERO));
     }
     let c = l.pair(
         &super::contact::ParticleProps {
@@ -446,11 +397,7 @@ fn elastic_frictionless_gas_conserves_energy() {
             worst = worst.max((energy(&w) / e0 - 1.0).abs());
         }
     }
-    assert!(
-        w.ended_contacts >= 5,
-        "only {} collisions",
-        w.ended_contacts
-    );
+    assert!(w.ended_contacts >= 5, "only {} collisions", w.ended_contacts);
     let drift = (energy(&w) / e0 - 1.0).abs();
     eprintln!(
         "energy: {} collisions, drift {drift:e}, worst between contacts {worst:e}",
@@ -515,16 +462,8 @@ fn first_touch_count_matches_periodic_revisits() {
         w.step(&mut sink, true).unwrap();
     }
     w.flush_open_contacts(&mut sink).unwrap();
-    assert_eq!(
-        sink.events.len(),
-        analytic.len(),
-        "analytic first touches {analytic:?}"
-    );
+    assert_eq!(sink.events.len(), analytic.len(), "analytic first touches {analytic:?}");
     for (ev, t) in sink.events.iter().zip(&analytic) {
-        assert!(
-            (ev.t_first - t).abs() < 1e-2 * t,
-            "t_first {} vs {t}",
-            ev.t_first
-        );
+        assert!((ev.t_first - t).abs() < 1e-2 * t, "t_first {} vs {t}", ev.t_first);
     }
 }

@@ -13,13 +13,7 @@ use crate::events::{EventSink, NullSink, VecSink};
 fn small(shear: ShearRate) -> DemConfig {
     let mut c = DemConfig::default();
     let SceneConfig::ShearBox(b) = &mut c.scene;
-    (
-        b.length_x_dp,
-        b.length_y_dp,
-        b.length_z_dp,
-        b.solid_fraction,
-        b.shear,
-    ) = (10.0, 6.0, 10.0, 0.3, shear);
+    (b.length_x_dp, b.length_y_dp, b.length_z_dp, b.solid_fraction, b.shear) = (10.0, 6.0, 10.0, 0.3, shear);
     c
 }
 
@@ -67,9 +61,7 @@ fn lees_edwards_keeps_a_linear_profile_and_conserves_momentum() {
         }
         m
     };
-    let scale: f64 = (0..n)
-        .map(|i| w.particles.mass(i) * gamma * w.bx.length.x)
-        .sum();
+    let scale: f64 = (0..n).map(|i| w.particles.mass(i) * gamma * w.bx.length.x).sum();
     let strain_steps = (2.0 / (gamma * w.dt)) as u64; // two strain units
     let mut sink = NullSink::default();
     steps(&mut w, strain_steps, &mut sink);
@@ -106,9 +98,12 @@ fn lees_edwards_keeps_a_linear_profile_and_conserves_momentum() {
     ids.sort_unstable();
     assert_eq!(ids, (0..n as u64).collect::<Vec<_>>());
     let l = w.bx.length;
-    assert!(w.particles.x.iter().all(|x| (0.0..l.x).contains(&x.x)
-        && (0.0..l.y).contains(&x.y)
-        && (0.0..l.z).contains(&x.z)));
+    assert!(
+        w.particles
+            .x
+            .iter()
+            .all(|x| (0.0..l.x).contains(&x.x) && (0.0..l.y).contains(&x.y) && (0.0..l.z).contains(&x.z))
+    );
     assert!(w.bx.offset > 0.0 && w.bx.offset < l.z);
 }
 
@@ -122,8 +117,7 @@ fn neighbour_list_contains_every_contact_of_a_sheared_dense_box() {
     for _ in 0..6 {
         steps(&mut w, 25, &mut sink);
         let p = &w.particles;
-        let listed: std::collections::HashSet<[u32; 2]> =
-            w.neighbors.pairs.iter().copied().collect();
+        let listed: std::collections::HashSet<[u32; 2]> = w.neighbors.pairs.iter().copied().collect();
         let mut overlapping = 0;
         for i in 0..p.len() {
             for j in i + 1..p.len() {
@@ -138,10 +132,7 @@ fn neighbour_list_contains_every_contact_of_a_sheared_dense_box() {
                 }
             }
         }
-        assert_eq!(
-            overlapping as u64, w.tally.contacts,
-            "brute-force contacts vs table"
-        );
+        assert_eq!(overlapping as u64, w.tally.contacts, "brute-force contacts vs table");
     }
     assert!(w.neighbors.builds > 1, "the list was rebuilt under shear");
 }
@@ -244,11 +235,7 @@ fn s2_preset_matches_table_1_and_rejects_a_coarse_time_step() {
         (5e4..1e5).contains(&k_n) && (1.5e5..2.5e5).contains(&gamma),
         "k_n = {k_n:e}, γ = {gamma:e}"
     );
-    assert!(
-        (s.world.dt / 2.26e-7 - 1.0).abs() < 0.01,
-        "Δt = {:e}",
-        s.world.dt
-    );
+    assert!((s.world.dt / 2.26e-7 - 1.0).abs() < 0.01, "Δt = {:e}", s.world.dt);
     assert!(s.contact_time / s.world.dt >= 20.0);
     let mut coarse = c.clone();
     coarse.dt_fraction = 1.0;

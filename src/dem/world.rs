@@ -92,11 +92,7 @@ impl World {
         for axis in 0..3 {
             let length = w.bx.length.axis(axis);
             if length < 2.0 * cutoff {
-                return Err(DemError::BoxTooSmall {
-                    axis,
-                    length,
-                    cutoff,
-                });
+                return Err(DemError::BoxTooSmall { axis, length, cutoff });
             }
         }
         w.neighbors.build(&w.particles, &w.bx);
@@ -172,14 +168,7 @@ impl World {
         let npairs = self.neighbors.pairs.len();
         self.scratch.clear();
         self.scratch.resize(npairs, PairOut::Idle);
-        let (p, bx, model, law, dt, t) = (
-            &self.particles,
-            self.bx,
-            self.model,
-            self.law,
-            self.dt,
-            self.time,
-        );
+        let (p, bx, model, law, dt, t) = (&self.particles, self.bx, self.model, self.law, self.dt, self.time);
         self.neighbors
             .slots
             .par_iter_mut()
@@ -225,17 +214,11 @@ impl World {
                 && emit
                 && flow == Flow::Continue
             {
-                flow =
-                    sink.record(&c.event(&self.particles, i as usize, j as usize, &end, false))?;
+                flow = sink.record(&c.event(&self.particles, i as usize, j as usize, &end, false))?;
             }
         }
         self.tally = tally;
-        if let Some(bad) = self
-            .particles
-            .force
-            .iter()
-            .position(|f| !(f.norm2().is_finite()))
-        {
+        if let Some(bad) = self.particles.force.iter().position(|f| !(f.norm2().is_finite())) {
             return Err(DemError::NonFinite {
                 step: self.step,
                 particle: self.particles.id[bad],
@@ -255,9 +238,7 @@ impl World {
                     v_n_sep: 0.0,
                     bridge_ruptured: false,
                 };
-                if sink.record(&c.event(&self.particles, i as usize, j as usize, &end, true))?
-                    == Flow::Stop
-                {
+                if sink.record(&c.event(&self.particles, i as usize, j as usize, &end, true))? == Flow::Stop {
                     break;
                 }
                 n += 1;
@@ -299,9 +280,7 @@ fn evaluate_pair(
         return PairOut::Idle;
     }
     let dv = p.v[i] - p.v[j] + dv_image;
-    let Some(g) =
-        ContactGeometry::new(branch, dv, p.omega[i], p.omega[j], p.radius[i], p.radius[j])
-    else {
+    let Some(g) = ContactGeometry::new(branch, dv, p.omega[i], p.omega[j], p.radius[i], p.radius[j]) else {
         return PairOut::Idle;
     };
     if !model.is_active(&g) {
@@ -318,13 +297,7 @@ fn evaluate_pair(
         let coeffs = law.pair(&p.props(i), &p.props(j), -g.v_n);
         Contact::begin(coeffs, &g, t, dt, p, i, j, bx.length.z)
     });
-    let force = model.evaluate(
-        &c.coeffs,
-        &g,
-        p.inv_inertia[i] + p.inv_inertia[j],
-        dt,
-        &mut c.history,
-    );
+    let force = model.evaluate(&c.coeffs, &g, p.inv_inertia[i] + p.inv_inertia[j], dt, &mut c.history);
     c.observe(g.overlap, force.f_n);
     PairOut::Active { force, branch }
 }

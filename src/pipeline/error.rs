@@ -19,6 +19,8 @@ pub enum StageError {
     Input { input: String, problem: String },
     #[error(transparent)]
     Report(#[from] crate::report::ReportError),
+    #[error("DEM: {0}")]
+    Dem(#[from] crate::dem::DemError),
     #[error("test stage asked to fail: {0}")]
     Requested(String),
 }

@@ -4,6 +4,7 @@ use super::error::{PipelineError, StageError};
 use super::manifest::StageOutputs;
 use super::spec::{PipelineSpec, SceneSpec, StageSpec, de};
 use super::stage::StageCtx;
+use super::stages::dem as dem_stage;
 use super::stages::import::{self, ImportParams};
 use super::stages::report::{self, ReportParams};
 use super::stages::test_values::{self, TestValuesParams};
@@ -20,16 +21,19 @@ pub enum StageParams {
     Report(ReportParams),
     /// Existing Parquet tables brought into the pipeline.
     Import(ImportParams),
+    /// The embedded DEM engine → `collision_events`, `dem_observables`.
+    Dem(Box<crate::dem::DemConfig>),
 }
 
 impl StageParams {
     /// Stage kinds accepted in pipeline files.
-    pub const KINDS: &'static [&'static str] = &["import", "report", "test_values"];
+    pub const KINDS: &'static [&'static str] = &["dem", "import", "report", "test_values"];
 
     pub fn parse(file: &Path, kind: &str, prefix: &str, v: toml::Value) -> Result<Self, PipelineError> {
         Ok(match kind {
             "test_values" => StageParams::TestValues(de(file, prefix, v)?),
             "report" => StageParams::Report(de(file, prefix, v)?),
+            "dem" => StageParams::Dem(Box::new(de(file, prefix, v)?)),
             "import" => {
                 let mut p: ImportParams = de(file, prefix, v)?;
                 if p.validate().is_ok() {
@@ -53,6 +57,7 @@ impl StageParams {
             StageParams::TestValues(_) => "test_values",
             StageParams::Report(_) => "report",
             StageParams::Import(_) => "import",
+            StageParams::Dem(_) => "dem",
         }
     }
 
@@ -62,6 +67,7 @@ impl StageParams {
             StageParams::TestValues(_) => 1,
             StageParams::Report(_) => 1,
             StageParams::Import(_) => 1,
+            StageParams::Dem(_) => 1,
         }
     }
 
@@ -70,6 +76,7 @@ impl StageParams {
             StageParams::TestValues(p) => p.validate(),
             StageParams::Report(p) => p.validate(),
             StageParams::Import(p) => p.validate(),
+            StageParams::Dem(p) => p.validate(),
         }
     }
 
@@ -78,6 +85,7 @@ impl StageParams {
             StageParams::TestValues(p) => serde_json::to_value(p),
             StageParams::Report(p) => serde_json::to_value(p),
             StageParams::Import(p) => serde_json::to_value(p),
+            StageParams::Dem(p) => serde_json::to_value(p),
         }
         .expect("parameters serialise")
     }
@@ -87,6 +95,7 @@ impl StageParams {
         match self {
             StageParams::TestValues(_) => vec![&test_values::TEST_VALUES],
             StageParams::Report(_) | StageParams::Import(_) => vec![],
+            StageParams::Dem(_) => vec![&crate::events::COLLISION_EVENTS, &crate::dem::DEM_OBSERVABLES],
         }
     }
 
@@ -111,9 +120,9 @@ impl StageParams {
                     return bad(format!("test_values stages read only test_values stages, not `{k}`"));
                 }
             }
-            StageParams::Import(_) => {
+            StageParams::Import(_) | StageParams::Dem(_) => {
                 if !kinds.is_empty() {
-                    return bad("an import stage takes no inputs".into());
+                    return bad(format!("a {} stage takes no inputs", self.kind()));
                 }
             }
             StageParams::Report(_) => {
@@ -128,9 +137,7 @@ impl StageParams {
     /// Whether the stage needs an input of `input_kind` in this scene; `Err(reason)` when it does not, so the
     /// planner leaves that branch out.
     pub fn needs_input(&self, _input_kind: &str, _scene: &SceneSpec) -> Result<(), String> {
-        match self {
-            StageParams::TestValues(_) | StageParams::Report(_) | StageParams::Import(_) => Ok(()),
-        }
+        Ok(())
     }
 
     pub fn run(&self, ctx: &StageCtx) -> Result<StageOutputs, StageError> {
@@ -138,6 +145,7 @@ impl StageParams {
             StageParams::TestValues(p) => test_values::run(p, ctx),
             StageParams::Report(p) => report::run(p, ctx),
             StageParams::Import(p) => import::run(p, ctx),
+            StageParams::Dem(p) => dem_stage::run(p, ctx),
         }
     }
 }
@@ -148,13 +156,17 @@ impl CacheKey for StageParams {
             StageParams::TestValues(p) => p.hash_into(h),
             StageParams::Report(p) => p.hash_into(h),
             StageParams::Import(p) => p.hash_into(h),
+            StageParams::Dem(p) => p.hash_into(h),
         }
     }
 }
 
 /// Every table schema granflow writes (the source of `data-schema/*.json`).
 pub fn all_schemas() -> Vec<&'static crate::core::schema::TableSchema> {
-    vec![&crate::events::COLLISION_EVENTS, &test_values::TEST_VALUES]
+    let mut v: Vec<&'static crate::core::schema::TableSchema> = vec![&crate::events::COLLISION_EVENTS];
+    v.extend(crate::dem::ALL_SCHEMAS.iter().copied());
+    v.push(&test_values::TEST_VALUES);
+    v
 }
 
 /// The schema of a table by name (readers of generic inputs, e.g. reports).

@@ -43,24 +43,13 @@ impl DampingModel {
         }
     }
 
-    pub fn evaluate(
-        self,
-        c: &PairCoefficients,
-        normal: &NormalOutput,
-        delta: f64,
-    ) -> DampingOutput {
+    pub fn evaluate(self, c: &PairCoefficients, normal: &NormalOutput, delta: f64) -> DampingOutput {
         match self {
-            DampingModel::None => DampingOutput {
-                eta_n: 0.0,
-                eta_t: 0.0,
-            },
+            DampingModel::None => DampingOutput { eta_n: 0.0, eta_t: 0.0 },
             DampingModel::LinearRestitution => {
                 // −2 ln e √(m k)/√(π² + ln² e) = −2 β √(m k).
                 let eta = -2.0 * beta(c.restitution) * (c.m_eff * normal.k_n).sqrt();
-                DampingOutput {
-                    eta_n: eta,
-                    eta_t: eta,
-                }
+                DampingOutput { eta_n: eta, eta_t: eta }
             }
             DampingModel::HertzRestitution => {
                 let srd = (c.r_eff * delta.max(0.0)).sqrt();
@@ -85,9 +74,7 @@ mod tests {
         let (m, k): (f64, f64) = (4.03e-7, 6.6e4);
         for &e in &[0.1, 0.5, 0.9, 0.99] {
             let eta = -2.0 * beta(e) * (m * k).sqrt();
-            let e_back = (-std::f64::consts::PI * eta
-                / (m * (4.0 * k / m - eta * eta / (m * m)).sqrt()))
-            .exp();
+            let e_back = (-std::f64::consts::PI * eta / (m * (4.0 * k / m - eta * eta / (m * m)).sqrt())).exp();
             assert!((e_back - e).abs() < 1e-12, "e = {e}, back {e_back}");
         }
         assert_eq!(beta(1.0), 0.0);

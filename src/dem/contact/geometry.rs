@@ -28,14 +28,7 @@ pub struct ContactGeometry {
 impl ContactGeometry {
     /// Builds the geometry from the branch vector `b = x_i − x_j` (minimum image), the relative centre velocity
     /// `dv = v_i − v_j` (image-corrected) and both angular velocities. Returns `None` for coincident centres.
-    pub fn new(
-        b: Vec3,
-        dv: Vec3,
-        omega_i: Vec3,
-        omega_j: Vec3,
-        radius_i: f64,
-        radius_j: f64,
-    ) -> Option<Self> {
+    pub fn new(b: Vec3, dv: Vec3, omega_i: Vec3, omega_j: Vec3, radius_i: f64, radius_j: f64) -> Option<Self> {
         let distance = b.norm();
         if distance <= 0.0 || !distance.is_finite() {
             return None;

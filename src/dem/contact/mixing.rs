@@ -70,14 +70,7 @@ impl MaterialLaw {
     /// `None` keeps e_dry; `WetStokes` gives e = e_dry (1 − St_c/St) clipped at 0, with the viscous Stokes number
     /// St = m* v / (6π μ_l R*²) and St_c = (1 + 1/e_dry) ln(h/h_a) (Ennis et al. 1991), h the summed film
     /// thicknesses L/(4π r²) of both surfaces; films thinner than the asperity height h_a leave the contact dry.
-    pub fn restitution(
-        &self,
-        i: &ParticleProps,
-        j: &ParticleProps,
-        m_eff: f64,
-        r_eff: f64,
-        approach: f64,
-    ) -> f64 {
+    pub fn restitution(&self, i: &ParticleProps, j: &ParticleProps, m_eff: f64, r_eff: f64, approach: f64) -> f64 {
         let e_dry = self.restitution_dry;
         match self.restitution_correlation {
             RestitutionCorrelation::None => e_dry,
@@ -85,15 +78,12 @@ impl MaterialLaw {
                 liquid_viscosity_pa_s,
                 asperity_height_m,
             } => {
-                let film = |p: &ParticleProps| {
-                    p.liquid / (4.0 * std::f64::consts::PI * p.radius * p.radius)
-                };
+                let film = |p: &ParticleProps| p.liquid / (4.0 * std::f64::consts::PI * p.radius * p.radius);
                 let h = film(i) + film(j);
                 if h <= asperity_height_m || approach <= 0.0 || e_dry <= 0.0 {
                     return e_dry;
                 }
-                let st = m_eff * approach
-                    / (6.0 * std::f64::consts::PI * liquid_viscosity_pa_s * r_eff * r_eff);
+                let st = m_eff * approach / (6.0 * std::f64::consts::PI * liquid_viscosity_pa_s * r_eff * r_eff);
                 let st_c = (1.0 + 1.0 / e_dry) * (h / asperity_height_m).ln();
                 (e_dry * (1.0 - st_c / st)).clamp(0.0, e_dry)
             }
@@ -162,11 +152,7 @@ mod tests {
         let st_c = (1.0 + 1.0 / 0.9) * (10e-6f64 / 1e-6).ln();
         let e = l.restitution(&wet, &wet, m, r, v);
         assert!((e - 0.9 * (1.0 - st_c / st)).abs() < 1e-12, "e = {e}");
-        assert_eq!(
-            l.restitution(&wet, &wet, m, r, 1e-4),
-            0.0,
-            "slow impacts stick"
-        );
+        assert_eq!(l.restitution(&wet, &wet, m, r, 1e-4), 0.0, "slow impacts stick");
         assert_eq!(
             l.restitution(&props(0.0), &props(0.0), m, r, v),
             0.9,

@@ -108,18 +108,10 @@ impl ContactModel {
         let el = self.normal.evaluate(c, delta);
         let dmp = self.damping.evaluate(c, &el, delta);
         let f_n = el.force - dmp.eta_n * g.v_n;
-        let t = self.tangential.evaluate(
-            g,
-            el.k_t,
-            dmp.eta_t,
-            f_n,
-            c.friction,
-            dt,
-            &mut history.tangential,
-        );
-        let m_r = self
-            .rolling
-            .torque(g.omega_rel, el.force, c.r_eff, inv_inertia_sum, dt);
+        let t = self
+            .tangential
+            .evaluate(g, el.k_t, dmp.eta_t, f_n, c.friction, dt, &mut history.tangential);
+        let m_r = self.rolling.torque(g.omega_rel, el.force, c.r_eff, inv_inertia_sum, dt);
         let arm_i = g.normal * (-g.radius_i);
         let arm_j = g.normal * (-g.radius_j);
         ContactForce {
@@ -158,9 +150,7 @@ mod tests {
                 TangentialModel::History {
                     tangential_damping: true
                 },
-                RollingModel::ConstantTorque {
-                    rolling_friction: 0.01
-                },
+                RollingModel::ConstantTorque { rolling_friction: 0.01 },
             )
             .is_ok()
         );
@@ -206,10 +196,7 @@ mod tests {
         let scale = f.force_i.norm() * ri;
         // The contact point sits at the lever arms r_i, r_j (not at the overlap midpoint), so the residual is of
         // order |F_t| δ; bound it by that.
-        assert!(
-            total.norm() <= scale * (g.overlap / ri) * 2.0,
-            "residual {total:?}"
-        );
+        assert!(total.norm() <= scale * (g.overlap / ri) * 2.0, "residual {total:?}");
         assert!(f.f_n > 0.0);
     }
 }

@@ -67,8 +67,7 @@ impl NormalModel {
         match self {
             NormalModel::Hooke => std::f64::consts::PI * (c.m_eff / c.k_linear).sqrt(),
             NormalModel::Hertz => {
-                HERTZ_TIME_CONSTANT
-                    * (c.m_eff * c.m_eff / (c.r_eff * c.y_eff * c.y_eff * v)).powf(0.2)
+                HERTZ_TIME_CONSTANT * (c.m_eff * c.m_eff / (c.r_eff * c.y_eff * c.y_eff * v)).powf(0.2)
             }
         }
     }

@@ -23,14 +23,7 @@ impl RollingModel {
     }
 
     /// Rolling torque on particle i (j receives the opposite).
-    pub fn torque(
-        self,
-        omega_rel: Vec3,
-        f_n: f64,
-        r_eff: f64,
-        inv_inertia_sum: f64,
-        dt: f64,
-    ) -> Vec3 {
+    pub fn torque(self, omega_rel: Vec3, f_n: f64, r_eff: f64, inv_inertia_sum: f64, dt: f64) -> Vec3 {
         match self {
             RollingModel::None => Vec3::ZERO,
             RollingModel::ConstantTorque { rolling_friction } => {

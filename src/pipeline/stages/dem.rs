@@ -1,0 +1,46 @@
+//! `dem`: runs the embedded DEM engine (`crate::dem`) and streams one `collision_events` row per collision to
+//! Parquet, plus the `dem_observables` time series. What the aggregation needs besides the events (DEM volume,
+//! duration, particles per class) goes into the manifest statistics.
+use crate::dem::{self, DemConfig};
+use crate::events::parquet::ParquetSink;
+use crate::pipeline::error::StageError;
+use crate::pipeline::manifest::StageOutputs;
+use crate::pipeline::stage::{StageCtx, output_table};
+
+/// Metadata key carrying the DEM stage's cache key in its events file.
+pub const META_DEM_KEY: &str = "granflow.dem.key";
+
+/// Runs a DEM configuration into `dir` (used by the `dem` stage and by DEM refreshes of a coupled PBM).
+pub fn run_into(
+    cfg: &DemConfig,
+    dir: &std::path::Path,
+    key: &str,
+    progress: &(dyn Fn(f64) + Sync),
+) -> Result<StageOutputs, StageError> {
+    let events_file = "collision_events.parquet".to_string();
+    let mut sink = ParquetSink::create(&dir.join(&events_file), &[(META_DEM_KEY.to_string(), key.to_string())])?;
+    let mut prog = |f: f64| progress(f);
+    let out = dem::run(cfg, &mut sink, &mut prog)?;
+    let obs_file = format!("{}.parquet", out.observables.schema.name);
+    let obs_rows = crate::io::write_table(&dir.join(&obs_file), &out.observables)?;
+    let stats = serde_json::json!({
+        "domain_volume_m3": out.domain_volume_m3,
+        "duration_s": out.duration_s,
+        "particles_per_class": out.particles_per_class,
+        "classes": cfg.particles.classes,
+        "run": out.stats,
+    });
+    Ok(StageOutputs {
+        tables: vec![
+            output_table(&crate::events::COLLISION_EVENTS, events_file, out.stats.events),
+            output_table(out.observables.schema, obs_file, obs_rows),
+        ],
+        files: vec![],
+        stats,
+        nested: vec![],
+    })
+}
+
+pub fn run(cfg: &DemConfig, ctx: &StageCtx) -> Result<StageOutputs, StageError> {
+    run_into(cfg, ctx.out_dir, ctx.key, ctx.progress)
+}
