@@ -112,8 +112,8 @@ pub fn pbm_summary(stage: &str, t: &TableData) -> Result<Section, ReportError> {
         lu[last]
     );
     let mut by_comp: BTreeMap<u32, Vec<usize>> = BTreeMap::new();
-    for k in 0..n {
-        by_comp.entry(comp[k]).or_default().push(k);
+    for (k, c) in comp.iter().enumerate() {
+        by_comp.entry(*c).or_default().push(k);
     }
     let series = |ys: &[f64], scale: f64| -> Vec<Series> {
         by_comp
