@@ -1,4 +1,5 @@
 //! Integration tests: one binary, topical modules. CLI tests run the `pipeline` binary in a fresh temp dir each.
+mod bad_input;
 mod cli;
 mod schema;
 mod util;

@@ -1,0 +1,92 @@
+//! `aggregate`: collision events of one DEM run → kernel tables (`kernel_table`, `kernel_classes`) on the PBM's
+//! class grid (`crate::tables::aggregate`). The DEM volume, duration and particle population come from the DEM
+//! stage's manifest statistics.
+use crate::pipeline::error::StageError;
+use crate::pipeline::manifest::{OutputTable, StageOutputs};
+use crate::pipeline::stage::{InputArtifact, StageCtx};
+use crate::tables::aggregate::{AggregateInput, ParticlePopulation};
+use crate::tables::config::AggregateConfig;
+use std::path::Path;
+
+/// The aggregation input of a DEM store entry (events file plus what its manifest says about the run).
+pub fn input_of_dem(dem: &InputArtifact) -> Result<AggregateInput, StageError> {
+    dem_entry_input(&dem.stage, &dem.dir, &dem.manifest)
+}
+
+/// Same as [`input_of_dem`] for any DEM store entry (also the nested DEM refreshes of a coupled PBM).
+pub fn dem_entry_input(
+    label: &str,
+    dir: &Path,
+    manifest: &crate::pipeline::manifest::Manifest,
+) -> Result<AggregateInput, StageError> {
+    let bad = |what: &str| StageError::Input { input: label.to_string(), problem: format!("manifest lacks {what}") };
+    let stats = &manifest.outputs.stats;
+    let volume = stats["domain_volume_m3"].as_f64().ok_or_else(|| bad("domain_volume_m3"))?;
+    let duration = stats["duration_s"].as_f64().ok_or_else(|| bad("duration_s"))?;
+    let counts: Vec<f64> = serde_json::from_value(stats["particles_per_class"].clone()).map_err(|_| bad("particles_per_class"))?;
+    let classes: Vec<crate::dem::ParticleClass> =
+        serde_json::from_value(stats["classes"].clone()).map_err(|_| bad("classes"))?;
+    let (mut radii, mut porosities) = (Vec::new(), Vec::new());
+    for (c, n) in classes.iter().zip(&counts) {
+        let n = n.round().max(0.0) as usize;
+        radii.extend(std::iter::repeat_n(0.5 * c.diameter_m, n));
+        porosities.extend(std::iter::repeat_n(c.porosity, n));
+    }
+    let events = manifest
+        .table(crate::events::COLLISION_EVENTS.name)
+        .map(|t| dir.join(&t.file))
+        .ok_or_else(|| bad("a collision_events table"))?;
+    Ok(AggregateInput {
+        events: vec![events],
+        dem_volume_m3: volume,
+        window: (0.0, duration),
+        particles: ParticlePopulation::Particles { radii_m: radii, porosities },
+        provenance: vec![("dem_key".into(), manifest.key.clone()), ("dem_stage".into(), label.to_string())],
+    })
+}
+
+/// Aggregates `input` into `dir`, returning the output table descriptions and statistics.
+pub fn aggregate_into(
+    cfg: &AggregateConfig,
+    input: &AggregateInput,
+    dir: &Path,
+) -> Result<(Vec<OutputTable>, serde_json::Value), StageError> {
+    let (table, report) = crate::tables::aggregate::aggregate(cfg, input)?;
+    let written = crate::tables::io::write_kernel_table(dir, &table)?;
+    let covered = table.pairs.iter().filter(|p| p.covered).count();
+    let tables = written
+        .into_iter()
+        .map(|(name, path, rows)| {
+            let schema = crate::pipeline::registry::schema_by_name(&name);
+            OutputTable {
+                name: name.clone(),
+                file: path.file_name().map(|f| f.to_string_lossy().into_owned()).unwrap_or(name),
+                rows,
+                schema_version: schema.map_or(1, |s| s.version),
+            }
+        })
+        .collect();
+    let stats = serde_json::json!({
+        "binning": report,
+        "pairs": table.pairs.len(),
+        "pairs_covered": covered,
+        "dem_volume_m3": input.dem_volume_m3,
+        "window_s": [input.window.0, input.window.1],
+    });
+    Ok((tables, stats))
+}
+
+pub fn run(cfg: &AggregateConfig, ctx: &StageCtx) -> Result<StageOutputs, StageError> {
+    let dems: Vec<&InputArtifact> = ctx.inputs_of_kind("dem").collect();
+    let [dem] = dems.as_slice() else {
+        return Err(StageError::Input {
+            input: ctx.stage.to_string(),
+            problem: format!("an aggregate stage reads exactly one dem stage, got {}", dems.len()),
+        });
+    };
+    let input = input_of_dem(dem)?;
+    (ctx.progress)(0.1);
+    let (tables, stats) = aggregate_into(cfg, &input, ctx.out_dir)?;
+    (ctx.progress)(1.0);
+    Ok(StageOutputs { tables, files: vec![], stats, nested: vec![] })
+}
