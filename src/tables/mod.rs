@@ -9,6 +9,34 @@
 //! volume `V` holding `N_a`, `N_b` particles, `C_ab = n_ab V / (T N_a N_b)` for `a ≠ b` and
 //! `C_aa = 2 n_aa V / (T N_a²)` (m³/s). A PBM compartment of volume `V_c` holding `F_a`, `F_b` granules then sees
 //! `C_ab F_a F_b / V_c` collisions per second.
+//!
+//! Submodules: [`aggregate`] (the only polars user: events → [`KernelTable`]), [`schema`] and [`io`] (the table as
+//! two Parquet files), [`lookup`] (the PBM's query interface with coverage/support checks), [`surrogate`] (smooth
+//! fit of `ln C` for low-count pairs and bounded extrapolation), [`config`], [`poisson`] (confidence intervals).
+pub mod aggregate;
+pub mod config;
+pub mod error;
+pub mod io;
+pub mod lookup;
+pub mod poisson;
+pub mod schema;
+pub mod surrogate;
+
+pub use aggregate::{AggregateInput, BinningReport, ParticlePopulation, aggregate};
+pub use config::AggregateConfig;
+pub use error::TableError;
+pub use io::{read_kernel_table, write_kernel_table};
+pub use lookup::{CoverageReport, Granules, KernelLookup, LookupPolicy};
+pub use surrogate::{SurrogateModel, SurrogateState};
+
+/// `(4/3) π`, the factor of the sphere volume.
+pub const FOUR_THIRDS_PI: f64 = 4.0 / 3.0 * std::f64::consts::PI;
+
+/// Solid volume of a granule of radius `r` (m) and porosity `eps`: `(4/3) π r³ (1 − ε)` (m³). The aggregation
+/// evaluates the same expression in the same order, so table binning and [`ClassGrid::locate`] agree bit for bit.
+pub fn solid_volume(radius_m: f64, porosity: f64) -> f64 {
+    FOUR_THIRDS_PI * radius_m * radius_m * radius_m * (1.0 - porosity)
+}
 
 /// Number of stored quantiles of each impact-speed distribution (p = 0, 1/(NQ-1), …, 1).
 pub const N_QUANTILES: usize = 21;
@@ -34,10 +62,28 @@ impl ClassGrid {
     pub fn class(&self, size: usize, porosity: usize) -> usize {
         size * self.n_porosity() + porosity
     }
+    /// Size and porosity class of flattened class `c`.
+    pub fn class_parts(&self, c: usize) -> (usize, usize) {
+        let np = self.n_porosity().max(1);
+        (c / np, c % np)
+    }
+    /// Number of unordered class pairs `(a, b)`, `a <= b`.
+    pub fn n_pairs(&self) -> usize {
+        let n = self.n_classes();
+        n * (n + 1) / 2
+    }
+    /// Representative solid volume of a size class: the geometric mean of its edges (m³).
+    pub fn volume_center(&self, size: usize) -> f64 {
+        (self.volume_edges_m3[size] * self.volume_edges_m3[size + 1]).sqrt()
+    }
+    /// Representative porosity of a porosity class: the midpoint of its edges.
+    pub fn porosity_center(&self, porosity: usize) -> f64 {
+        0.5 * (self.porosity_edges[porosity] + self.porosity_edges[porosity + 1])
+    }
     /// Size and porosity class of a granule, or how far outside the grid it lies.
     pub fn locate(&self, volume_m3: f64, porosity: f64) -> Result<(usize, usize), OutOfSupport> {
-        let s = locate_1d(&self.volume_edges_m3, volume_m3);
-        let p = locate_1d(&self.porosity_edges, porosity);
+        let s = locate_1d(&self.volume_edges_m3, volume_m3, true);
+        let p = locate_1d(&self.porosity_edges, porosity, false);
         match (s, p) {
             (Ok(s), Ok(p)) => Ok((s, p)),
             _ => Err(OutOfSupport {
@@ -51,17 +97,27 @@ impl ClassGrid {
 }
 
 /// Index of the cell of `edges` holding `x` (the last edge belongs to the last cell); on failure the distance
-/// outside: for volumes the multiplicative factor beyond the nearest edge, for porosity the absolute distance.
-fn locate_1d(edges: &[f64], x: f64) -> Result<usize, f64> {
+/// outside: with `multiplicative` (volumes) the factor beyond the nearest edge (infinite for `x ≤ 0`), otherwise
+/// (porosity) the absolute distance.
+fn locate_1d(edges: &[f64], x: f64, multiplicative: bool) -> Result<usize, f64> {
     let n = edges.len();
     if n < 2 || !x.is_finite() {
         return Err(f64::INFINITY);
     }
     if x < edges[0] {
-        return Err(if edges[0] > 0.0 && x > 0.0 { edges[0] / x } else { edges[0] - x });
+        let ratio = edges[0] > 0.0 && x > 0.0;
+        return Err(match (multiplicative, ratio) {
+            (true, true) => edges[0] / x,
+            (true, false) => f64::INFINITY,
+            (false, _) => edges[0] - x,
+        });
     }
     if x > edges[n - 1] {
-        return Err(if edges[n - 1] > 0.0 && x > 0.0 { x / edges[n - 1] } else { x - edges[n - 1] });
+        return Err(if multiplicative {
+            x / edges[n - 1]
+        } else {
+            x - edges[n - 1]
+        });
     }
     let k = edges.partition_point(|&e| e <= x);
     Ok(k.saturating_sub(1).min(n - 2))
@@ -92,8 +148,29 @@ pub struct PairStats {
     pub coeff_hi_m3_s: f64,
     /// Quantiles of the normal impact speed (m/s) at p = k/(N_QUANTILES-1).
     pub speed_quantiles_m_s: Vec<f64>,
-    /// Enough collisions to trust (count ≥ the table's `min_count`).
+    /// Enough collisions to trust (count ≥ the table's `min_count`, both classes populated).
     pub covered: bool,
+    /// Particle-pair exposure `E_ab = T N_a N_b / V` (`a ≠ b`) or `T N_a² / (2V)` (`a = b`) in s/m³, so that
+    /// `C_ab = count / E_ab`; 0 when a class holds no particles (then `C` and its interval are stored as 0).
+    pub exposure_s_per_m3: f64,
+    /// Collisions during which a liquid bridge formed.
+    pub bridge_count: u64,
+    /// Mean liquid-bridge volume over the collisions that formed one (m³; 0 if none).
+    pub bridge_volume_mean_m3: f64,
+    /// Surrogate prediction of `C_ab` (m³/s) at the classes' representative volumes and porosities; 0 when the
+    /// table has no fitted surrogate.
+    pub surrogate_coeff_m3_s: f64,
+}
+
+impl PairStats {
+    /// Fraction of the collisions that formed a liquid bridge (0 without collisions).
+    pub fn bridge_fraction(&self) -> f64 {
+        if self.count == 0 {
+            0.0
+        } else {
+            self.bridge_count as f64 / self.count as f64
+        }
+    }
 }
 
 /// Statistics of one class: impacts per particle per second (particle and wall impacts) and their speeds.
@@ -103,7 +180,14 @@ pub struct ClassStats {
     pub impact_count: u64,
     pub impact_freq_per_s: f64,
     pub speed_quantiles_m_s: Vec<f64>,
+    /// `impact_count ≥ min_count` and the class is populated.
     pub covered: bool,
+    /// Particle–wall impacts of particles of this class (included in `impact_count`).
+    pub wall_impact_count: u64,
+    /// Wall impacts per particle per second.
+    pub wall_impact_freq_per_s: f64,
+    /// Quantiles of the wall-impact normal speed (m/s; zeros without wall impacts).
+    pub wall_speed_quantiles_m_s: Vec<f64>,
 }
 
 /// A kernel table: grid, DEM volume and duration, per-pair and per-class statistics, provenance.
@@ -118,6 +202,8 @@ pub struct KernelTable {
     pub classes: Vec<ClassStats>,
     /// Provenance (DEM stage cache key, parameters, …).
     pub provenance: Vec<(String, String)>,
+    /// Smooth fit of `ln C_ab` used to fill low-count pairs and for bounded extrapolation.
+    pub surrogate: SurrogateState,
 }
 
 impl KernelTable {
@@ -147,7 +233,9 @@ impl KernelTable {
     /// class and impact speeds uniform on `[0, u_max]`, every class covered.
     pub fn uniform(grid: ClassGrid, coeff: f64, f_imp: f64, u_max: f64) -> Self {
         let n = grid.n_classes();
-        let q: Vec<f64> = (0..N_QUANTILES).map(|k| u_max * k as f64 / (N_QUANTILES - 1) as f64).collect();
+        let q: Vec<f64> = (0..N_QUANTILES)
+            .map(|k| u_max * k as f64 / (N_QUANTILES - 1) as f64)
+            .collect();
         let pairs = (0..n * (n + 1) / 2)
             .map(|_| PairStats {
                 count: 1000,
@@ -156,6 +244,10 @@ impl KernelTable {
                 coeff_hi_m3_s: coeff,
                 speed_quantiles_m_s: q.clone(),
                 covered: true,
+                exposure_s_per_m3: if coeff > 0.0 { 1000.0 / coeff } else { 0.0 },
+                bridge_count: 0,
+                bridge_volume_mean_m3: 0.0,
+                surrogate_coeff_m3_s: 0.0,
             })
             .collect();
         let classes = (0..n)
@@ -165,9 +257,21 @@ impl KernelTable {
                 impact_freq_per_s: f_imp,
                 speed_quantiles_m_s: q.clone(),
                 covered: true,
+                wall_impact_count: 0,
+                wall_impact_freq_per_s: 0.0,
+                wall_speed_quantiles_m_s: vec![0.0; N_QUANTILES],
             })
             .collect();
-        Self { grid, dem_volume_m3: 1.0, dem_duration_s: 1.0, min_count: 1, pairs, classes, provenance: Vec::new() }
+        Self {
+            grid,
+            dem_volume_m3: 1.0,
+            dem_duration_s: 1.0,
+            min_count: 1,
+            pairs,
+            classes,
+            provenance: Vec::new(),
+            surrogate: SurrogateState::Off,
+        }
     }
 }
 
@@ -194,7 +298,10 @@ mod tests {
     use super::*;
     #[test]
     fn pair_index_is_a_bijection_on_the_upper_triangle() {
-        let g = ClassGrid { volume_edges_m3: vec![1.0, 2.0, 4.0, 8.0], porosity_edges: vec![0.2, 0.35, 0.5] };
+        let g = ClassGrid {
+            volume_edges_m3: vec![1.0, 2.0, 4.0, 8.0],
+            porosity_edges: vec![0.2, 0.35, 0.5],
+        };
         let t = KernelTable::uniform(g, 1.0, 1.0, 1.0);
         let n = t.grid.n_classes();
         let mut seen = vec![false; t.pairs.len()];
@@ -217,10 +324,21 @@ mod tests {
     }
     #[test]
     fn locate_reports_distance_outside() {
-        let g = ClassGrid { volume_edges_m3: vec![1.0, 2.0, 4.0], porosity_edges: vec![0.2, 0.5] };
+        let g = ClassGrid {
+            volume_edges_m3: vec![1.0, 2.0, 4.0],
+            porosity_edges: vec![0.2, 0.5],
+        };
         assert_eq!(g.locate(3.0, 0.3), Ok((1, 0)));
         assert_eq!(g.locate(4.0, 0.5), Ok((1, 0)));
         let e = g.locate(8.0, 0.3).unwrap_err();
         assert!((e.volume_factor - 2.0).abs() < 1e-12);
+        assert_eq!(e.porosity_distance, 0.0);
+        let e = g.locate(0.25, 0.6).unwrap_err();
+        assert!((e.volume_factor - 4.0).abs() < 1e-12);
+        assert!((e.porosity_distance - 0.1).abs() < 1e-12);
+        assert_eq!(
+            g.locate(-1.0, 0.3).unwrap_err().volume_factor,
+            f64::INFINITY
+        );
     }
 }

@@ -1,0 +1,210 @@
+//! The aggregation stage: `collision_events` Parquet files → [`KernelTable`] (the only polars user in the crate).
+//!
+//! Pipeline (lazy, one scan per query, projection and predicate pushdown into the Parquet reader, streaming engine
+//! by default): select events with `t0 + skip ≤ t_first_s < t1` (and the chosen screw element / axial slice),
+//! re-bin both partners onto the target grid from radius and porosity (solid volume `(4/3) π r³ (1 − ε)`), then
+//! reduce (i) per unordered class pair: count, sorted speeds, bridge count and sorted bridge volumes
+//! ([`collision_rate`]), (ii) per class: impacts from both sides of particle–particle events plus wall impacts
+//! ([`impacts`]), (iii) the [`BinningReport`] of what fell outside the grid. The exposure, `C_ab`, its Garwood
+//! interval and the frequencies follow in plain Rust (model.md §3.1, §3.2; definitions in [`crate::tables`]).
+//!
+//! Determinism: every float statistic is computed in Rust from per-group data sorted by polars (quantiles on
+//! sorted data, sums in sorted order); counts are integers; groups are sorted by key before collecting. Results
+//! are therefore identical for any thread count and either engine (`deterministic_across_runs_and_engines`).
+//!
+//! Events still open at the end of the run (`open_at_end`) are real collisions (their first touch lies in the
+//! window) and are counted. Memory: the group-wise sorted speed lists hold one f64 per selected event.
+mod collision_rate;
+mod impacts;
+mod scan;
+#[cfg(test)]
+mod tests;
+
+use super::config::{AggregateConfig, SurrogateSpec};
+use super::{ClassGrid, KernelTable, SurrogateState, TableError, solid_volume, surrogate};
+use collision_rate::{exposure, pair_rows, pair_stats};
+use impacts::{class_rows, class_stats};
+use std::path::PathBuf;
+
+/// How many DEM particles each class of the target grid holds (`N_a` of model.md §3.1).
+#[derive(Debug, Clone, PartialEq)]
+pub enum ParticlePopulation {
+    /// Mean number of particles per class of the *target* grid over the window (length `grid.n_classes()`).
+    MeanPerClass(Vec<f64>),
+    /// Radius and porosity of every DEM particle of a constant population; binned here with
+    /// [`ClassGrid::locate`] (particles outside the grid are counted in [`BinningReport::particles_outside`]).
+    Particles {
+        radii_m: Vec<f64>,
+        porosities: Vec<f64>,
+    },
+}
+
+/// What the aggregation reads besides its configuration.
+#[derive(Debug, Clone, PartialEq)]
+pub struct AggregateInput {
+    /// `collision_events` Parquet files of one DEM run (or several runs of the same state).
+    pub events: Vec<PathBuf>,
+    /// Volume `V` of the DEM domain (or of the selected axial slice), m³.
+    pub dem_volume_m3: f64,
+    /// Time span `(t0, t1)` of the recorded run, s; the configuration's transient is skipped from `t0`.
+    pub window: (f64, f64),
+    pub particles: ParticlePopulation,
+    /// Copied into the table: DEM stage cache key, parameters, … (key, value).
+    pub provenance: Vec<(String, String)>,
+}
+
+/// Where the selected events went. `total = non_finite + particle_events + wall_events`; the `outside_*` and
+/// `porosity_outside` counts are per particle side (two per particle–particle event, one per wall event).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+pub struct BinningReport {
+    /// Events in the time window and selection.
+    pub total: u64,
+    /// Finite particle–particle events.
+    pub particle_events: u64,
+    /// Finite particle–wall events.
+    pub wall_events: u64,
+    /// Events with a non-finite radius, porosity or speed (excluded from every statistic).
+    pub non_finite: u64,
+    /// Particle sides with a solid volume below the first volume edge.
+    pub outside_low: u64,
+    /// Particle sides with a solid volume above the last volume edge.
+    pub outside_high: u64,
+    /// Particle sides inside the volume range whose porosity lies outside the porosity edges.
+    pub porosity_outside: u64,
+    /// Particle–particle events left out of the pair statistics because a partner lies outside the grid.
+    pub pairs_dropped: u64,
+    /// Particles of a [`ParticlePopulation::Particles`] list outside the grid (not counted in any `N_a`).
+    pub particles_outside: u64,
+}
+
+/// Builds the kernel table of the events in `input` on the grid of `config`.
+pub fn aggregate(
+    config: &AggregateConfig,
+    input: &AggregateInput,
+) -> Result<(KernelTable, BinningReport), TableError> {
+    config
+        .validate()
+        .map_err(|issues| TableError::InvalidConfig { issues })?;
+    if input.events.is_empty() {
+        return Err(TableError::NoEventFiles);
+    }
+    if !(input.dem_volume_m3.is_finite() && input.dem_volume_m3 > 0.0) {
+        return Err(TableError::NonPositive {
+            what: "dem_volume_m3",
+            value: input.dem_volume_m3,
+        });
+    }
+    let (t0, t1) = (input.window.0 + config.skip_transient_s, input.window.1);
+    if !(t0.is_finite() && t1.is_finite() && t1 > t0) {
+        return Err(TableError::EmptyWindow { t0_s: t0, t1_s: t1 });
+    }
+    let duration = t1 - t0;
+    let grid = config.grid.to_grid();
+    let (particles, particles_outside) = particle_means(&grid, &input.particles)?;
+
+    let sel = scan::Selection {
+        config,
+        t0_s: t0,
+        t1_s: t1,
+    };
+    let events = scan::binned_events(&input.events, &sel, &grid)?;
+    let mut report = scan::binning_report(events.clone(), config.engine)?;
+    report.particles_outside = particles_outside;
+    let pair_rows = pair_rows(events.clone(), config.engine)?;
+    let class_rows = class_rows(events, config.engine)?;
+
+    let n = grid.n_classes();
+    let mut class_row = vec![None; n];
+    for r in &class_rows {
+        class_row[r.class as usize] = Some(r);
+    }
+    let mut classes = Vec::with_capacity(n);
+    for (c, row) in class_row.iter().enumerate() {
+        let stats = class_stats(*row, particles[c], duration, config.min_count);
+        if stats.impact_count > 0 && particles[c] <= 0.0 {
+            return Err(TableError::ImpactsWithoutParticles {
+                class: c,
+                impacts: stats.impact_count,
+            });
+        }
+        classes.push(stats);
+    }
+
+    let mut pairs = Vec::with_capacity(grid.n_pairs());
+    let mut rows = pair_rows.iter().peekable();
+    for a in 0..n {
+        for b in a..n {
+            let row = rows.next_if(|r| (r.a as usize, r.b as usize) == (a, b));
+            let e = exposure(
+                duration,
+                input.dem_volume_m3,
+                particles[a],
+                particles[b],
+                a == b,
+            );
+            pairs.push(pair_stats(row, e, config.min_count, config.confidence));
+        }
+    }
+
+    let mut table = KernelTable {
+        grid,
+        dem_volume_m3: input.dem_volume_m3,
+        dem_duration_s: duration,
+        min_count: config.min_count,
+        pairs,
+        classes,
+        provenance: input.provenance.clone(),
+        surrogate: SurrogateState::Off,
+    };
+    if let SurrogateSpec::LinearLog { folds } = config.surrogate {
+        table.surrogate = surrogate::fit(&table, folds);
+        surrogate::fill(&mut table);
+    }
+    Ok((table, report))
+}
+
+/// Mean particle count per class of `grid` and the number of listed particles outside it.
+fn particle_means(
+    grid: &ClassGrid,
+    pop: &ParticlePopulation,
+) -> Result<(Vec<f64>, u64), TableError> {
+    let n = grid.n_classes();
+    match pop {
+        ParticlePopulation::MeanPerClass(v) => {
+            if v.len() != n {
+                return Err(TableError::ParticleCountLength {
+                    expected: n,
+                    found: v.len(),
+                });
+            }
+            if let Some((class, &value)) = v
+                .iter()
+                .enumerate()
+                .find(|(_, x)| !(x.is_finite() && **x >= 0.0))
+            {
+                return Err(TableError::BadParticleCount { class, value });
+            }
+            Ok((v.clone(), 0))
+        }
+        ParticlePopulation::Particles {
+            radii_m,
+            porosities,
+        } => {
+            if radii_m.len() != porosities.len() {
+                return Err(TableError::ParticleListLength {
+                    radii: radii_m.len(),
+                    porosities: porosities.len(),
+                });
+            }
+            let mut counts = vec![0.0; n];
+            let mut outside = 0;
+            for (&r, &eps) in radii_m.iter().zip(porosities) {
+                match grid.locate(solid_volume(r, eps), eps) {
+                    Ok((s, p)) => counts[grid.class(s, p)] += 1.0,
+                    Err(_) => outside += 1,
+                }
+            }
+            Ok((counts, outside))
+        }
+    }
+}

@@ -1,0 +1,284 @@
+//! The shared front of every aggregation query: a lazy scan of the `collision_events` files with projection and
+//! predicate pushdown (time window, element, axial slice), re-binning of both partners onto the target grid, and
+//! the [`BinningReport`] query.
+//!
+//! Binning (model.md §2.1, §4.1): solid volume `v = (4/3) π r³ (1 − ε)` evaluated in the same order as
+//! [`crate::tables::solid_volume`]; size class `k = #{interior edges e_m ≤ v}`, the same rule as
+//! [`ClassGrid::locate`] (the last edge belongs to the last class); likewise for porosity.
+use super::BinningReport;
+use crate::tables::config::{AggregateConfig, AxialSelect, EngineChoice};
+use crate::tables::{ClassGrid, FOUR_THIRDS_PI, TableError};
+use polars::prelude::*;
+use std::path::PathBuf;
+
+/// Column names of the binned frame.
+pub(super) const WALL: &str = "wall";
+pub(super) const SPEED: &str = "v_n_first_m_s";
+pub(super) const BRIDGE: &str = "bridge_formed";
+pub(super) const BRIDGE_VOLUME: &str = "bridge_volume_m3";
+pub(super) const FINITE: &str = "finite";
+pub(super) const CLASS_I: &str = "class_i";
+pub(super) const CLASS_J: &str = "class_j";
+pub(super) const STATUS_I: &str = "status_i";
+pub(super) const STATUS_J: &str = "status_j";
+
+/// Side status codes: inside the grid, volume below / above it, volume inside but porosity outside.
+pub(super) const INSIDE: i32 = 0;
+const BELOW: i32 = 1;
+const ABOVE: i32 = 2;
+const POROSITY_OUTSIDE: i32 = 3;
+
+/// The time window and selection applied at the scan.
+pub(super) struct Selection<'a> {
+    pub config: &'a AggregateConfig,
+    pub t0_s: f64,
+    pub t1_s: f64,
+}
+
+/// Lazy frame of the selected events with columns `wall, v_n_first_m_s, bridge_formed, bridge_volume_m3, finite,
+/// class_i, status_i, class_j, status_j`. `finite` is false when a radius, porosity or speed used is not finite;
+/// classes are meaningful only where the status is [`INSIDE`] (and, for `j`, not for wall events).
+pub(super) fn binned_events(
+    paths: &[PathBuf],
+    sel: &Selection,
+    grid: &ClassGrid,
+) -> Result<LazyFrame, TableError> {
+    let mut scans = Vec::with_capacity(paths.len());
+    for p in paths {
+        let s = p
+            .to_str()
+            .ok_or_else(|| TableError::NonUtf8Path { path: p.clone() })?;
+        let lf = LazyFrame::scan_parquet(PlRefPath::new(s), ScanArgsParquet::default()).map_err(
+            |source| TableError::Polars {
+                query: "scan",
+                source,
+            },
+        )?;
+        scans.push(lf);
+    }
+    let lf = if scans.len() == 1 {
+        scans.pop().ok_or(TableError::NoEventFiles)?
+    } else {
+        concat(scans, UnionArgs::default()).map_err(|source| TableError::Polars {
+            query: "scan",
+            source,
+        })?
+    };
+
+    let t = col("t_first_s");
+    let mut pred = t.clone().gt_eq(lit(sel.t0_s)).and(t.lt(lit(sel.t1_s)));
+    if let Some(tag) = sel.config.element.tag() {
+        pred = pred.and(col("element").eq(lit(tag)));
+    }
+    if let AxialSelect::Range { lo_m, hi_m } = sel.config.axial {
+        let x = col("axial_position_m");
+        pred = pred.and(x.clone().gt_eq(lit(lo_m)).and(x.lt(lit(hi_m))));
+    }
+
+    let finite = col("radius_i_m")
+        .is_finite()
+        .and(col("porosity_i").is_finite())
+        .and(col(SPEED).is_finite())
+        .and(
+            col(WALL).or(col("radius_j_m")
+                .is_finite()
+                .and(col("porosity_j").is_finite())),
+        );
+    let (vi, vj) = (
+        volume("radius_i_m", "porosity_i"),
+        volume("radius_j_m", "porosity_j"),
+    );
+    let (ei, ej) = (col("porosity_i"), col("porosity_j"));
+    Ok(lf.filter(pred).select([
+        col(WALL),
+        col(SPEED),
+        col(BRIDGE),
+        col(BRIDGE_VOLUME),
+        finite.alias(FINITE),
+        class_index(vi.clone(), ei.clone(), grid).alias(CLASS_I),
+        status(vi, ei, grid).alias(STATUS_I),
+        class_index(vj.clone(), ej.clone(), grid).alias(CLASS_J),
+        status(vj, ej, grid).alias(STATUS_J),
+    ]))
+}
+
+/// `(4/3) π r³ (1 − ε)`, in the evaluation order of [`crate::tables::solid_volume`].
+fn volume(radius: &str, porosity: &str) -> Expr {
+    let r = col(radius);
+    lit(FOUR_THIRDS_PI) * r.clone() * r.clone() * r * (lit(1.0) - col(porosity))
+}
+
+/// Cell index of `x` on `edges`: the number of interior edges `≤ x`.
+fn cell_index(x: Expr, edges: &[f64]) -> Expr {
+    let interior = &edges[1..edges.len().saturating_sub(1).max(1)];
+    interior.iter().fold(lit(0u32), |acc, &e| {
+        acc + x.clone().gt_eq(lit(e)).cast(DataType::UInt32)
+    })
+}
+
+fn class_index(v: Expr, eps: Expr, grid: &ClassGrid) -> Expr {
+    cell_index(v, &grid.volume_edges_m3) * lit(grid.n_porosity() as u32)
+        + cell_index(eps, &grid.porosity_edges)
+}
+
+fn status(v: Expr, eps: Expr, grid: &ClassGrid) -> Expr {
+    let (ve, pe) = (&grid.volume_edges_m3, &grid.porosity_edges);
+    let (v_lo, v_hi) = (ve[0], ve[ve.len() - 1]);
+    let (p_lo, p_hi) = (pe[0], pe[pe.len() - 1]);
+    when(v.clone().lt(lit(v_lo)))
+        .then(lit(BELOW))
+        .when(v.gt(lit(v_hi)))
+        .then(lit(ABOVE))
+        .when(eps.clone().lt(lit(p_lo)).or(eps.gt(lit(p_hi))))
+        .then(lit(POROSITY_OUTSIDE))
+        .otherwise(lit(INSIDE))
+}
+
+/// Runs a query on the chosen engine.
+pub(super) fn collect(
+    lf: LazyFrame,
+    engine: EngineChoice,
+    query: &'static str,
+) -> Result<DataFrame, TableError> {
+    let engine = match engine {
+        EngineChoice::Streaming => Engine::Streaming,
+        EngineChoice::InMemory => Engine::InMemory,
+    };
+    lf.collect_with_engine(engine)
+        .map(|r| r.unwrap_single())
+        .map_err(|source| TableError::Polars { query, source })
+}
+
+/// Counts of events by wall flag, finiteness and the status of both sides, folded into a [`BinningReport`].
+pub(super) fn binning_report(
+    lf: LazyFrame,
+    engine: EngineChoice,
+) -> Result<BinningReport, TableError> {
+    const Q: &str = "binning_report";
+    let df = collect(
+        lf.group_by([col(WALL), col(FINITE), col(STATUS_I), col(STATUS_J)])
+            .agg([len().cast(DataType::UInt64).alias("n")])
+            .sort(
+                [WALL, FINITE, STATUS_I, STATUS_J],
+                SortMultipleOptions::default(),
+            ),
+        engine,
+        Q,
+    )?;
+    let wall = bools(&df, WALL, Q)?;
+    let finite = bools(&df, FINITE, Q)?;
+    let si = i32s(&df, STATUS_I, Q)?;
+    let sj = i32s(&df, STATUS_J, Q)?;
+    let n = u64s(&df, "n", Q)?;
+    let mut r = BinningReport::default();
+    for k in 0..df.height() {
+        r.total += n[k];
+        if !finite[k] {
+            r.non_finite += n[k];
+            continue;
+        }
+        let sides: &[i32] = if wall[k] { &[si[k]] } else { &[si[k], sj[k]] };
+        for &s in sides {
+            match s {
+                BELOW => r.outside_low += n[k],
+                ABOVE => r.outside_high += n[k],
+                POROSITY_OUTSIDE => r.porosity_outside += n[k],
+                _ => {}
+            }
+        }
+        if wall[k] {
+            r.wall_events += n[k];
+        } else {
+            r.particle_events += n[k];
+            if si[k] != INSIDE || sj[k] != INSIDE {
+                r.pairs_dropped += n[k];
+            }
+        }
+    }
+    Ok(r)
+}
+
+/// A whole result column as plain values (errors on a missing column, wrong type or nulls).
+pub(super) fn u64s(
+    df: &DataFrame,
+    name: &'static str,
+    query: &'static str,
+) -> Result<Vec<u64>, TableError> {
+    let err = || TableError::ResultColumn {
+        query,
+        column: name,
+    };
+    let c = df
+        .column(name)
+        .map_err(|_| err())?
+        .u64()
+        .map_err(|_| err())?;
+    c.iter().map(|x| x.ok_or_else(err)).collect()
+}
+
+pub(super) fn u32s(
+    df: &DataFrame,
+    name: &'static str,
+    query: &'static str,
+) -> Result<Vec<u32>, TableError> {
+    let err = || TableError::ResultColumn {
+        query,
+        column: name,
+    };
+    let c = df
+        .column(name)
+        .map_err(|_| err())?
+        .u32()
+        .map_err(|_| err())?;
+    c.iter().map(|x| x.ok_or_else(err)).collect()
+}
+
+fn i32s(df: &DataFrame, name: &'static str, query: &'static str) -> Result<Vec<i32>, TableError> {
+    let err = || TableError::ResultColumn {
+        query,
+        column: name,
+    };
+    let c = df
+        .column(name)
+        .map_err(|_| err())?
+        .i32()
+        .map_err(|_| err())?;
+    c.iter().map(|x| x.ok_or_else(err)).collect()
+}
+
+fn bools(df: &DataFrame, name: &'static str, query: &'static str) -> Result<Vec<bool>, TableError> {
+    let err = || TableError::ResultColumn {
+        query,
+        column: name,
+    };
+    let c = df
+        .column(name)
+        .map_err(|_| err())?
+        .bool()
+        .map_err(|_| err())?;
+    c.iter().map(|x| x.ok_or_else(err)).collect()
+}
+
+/// A list-of-f64 result column (one sorted list per group).
+pub(super) fn f64_lists(
+    df: &DataFrame,
+    name: &'static str,
+    query: &'static str,
+) -> Result<Vec<Vec<f64>>, TableError> {
+    let err = || TableError::ResultColumn {
+        query,
+        column: name,
+    };
+    let c = df
+        .column(name)
+        .map_err(|_| err())?
+        .list()
+        .map_err(|_| err())?;
+    c.series_iter()
+        .map(|s| {
+            let s = s.ok_or_else(err)?;
+            let v = s.f64().map_err(|_| err())?;
+            v.iter().map(|x| x.ok_or_else(err)).collect()
+        })
+        .collect()
+}

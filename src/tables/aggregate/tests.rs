@@ -1,0 +1,542 @@
+//! Verification of the aggregation on synthetic event sets with known rates (Poisson collisions between classes
+//! with chosen `C_ab`, known `N_a`, `V`, `T`), known speed distributions, edge cases and determinism.
+use super::*;
+use crate::events::parquet::ParquetSink;
+use crate::events::{CollisionEvent, ElementKind, EventSink};
+use crate::tables::config::{AxialSelect, ElementSelect, EngineChoice, GridSpec};
+use crate::tables::{FOUR_THIRDS_PI, N_QUANTILES};
+use std::collections::BTreeMap;
+use std::path::Path;
+
+/// SplitMix64: a small deterministic generator for test data.
+struct Rng(u64);
+
+impl Rng {
+    fn next_u64(&mut self) -> u64 {
+        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        z ^ (z >> 31)
+    }
+    /// Uniform in [0, 1).
+    fn uniform(&mut self) -> f64 {
+        (self.next_u64() >> 11) as f64 / (1u64 << 53) as f64
+    }
+    fn range(&mut self, lo: f64, hi: f64) -> f64 {
+        lo + (hi - lo) * self.uniform()
+    }
+}
+
+const V_DEM: f64 = 1e-6;
+const RUN: (f64, f64) = (0.0, 2.5);
+const SKIP: f64 = 0.5;
+const T: f64 = 2.0;
+
+fn edges() -> (Vec<f64>, Vec<f64>) {
+    (vec![1e-12, 2e-12, 4e-12, 8e-12], vec![0.2, 0.35, 0.5])
+}
+
+fn config() -> AggregateConfig {
+    let (volume_edges_m3, porosity_edges) = edges();
+    AggregateConfig {
+        grid: GridSpec::Edges {
+            volume_edges_m3,
+            porosity_edges,
+        },
+        skip_transient_s: SKIP,
+        ..Default::default()
+    }
+}
+
+fn grid() -> ClassGrid {
+    config().grid.to_grid()
+}
+
+/// Radius and porosity of a random granule well inside class `c` (1 % margin from every edge).
+fn granule(rng: &mut Rng, g: &ClassGrid, c: usize) -> (f64, f64) {
+    let (s, p) = g.class_parts(c);
+    let (vlo, vhi) = (g.volume_edges_m3[s], g.volume_edges_m3[s + 1]);
+    let (plo, phi) = (g.porosity_edges[p], g.porosity_edges[p + 1]);
+    let v = vlo + (vhi - vlo) * rng.range(0.01, 0.99);
+    let eps = plo + (phi - plo) * rng.range(0.01, 0.99);
+    ((v / (FOUR_THIRDS_PI * (1.0 - eps))).cbrt(), eps)
+}
+
+fn pp_event(
+    rng: &mut Rng,
+    g: &ClassGrid,
+    a: usize,
+    b: usize,
+    t: f64,
+    speed: f64,
+) -> CollisionEvent {
+    let (a, b) = if rng.uniform() < 0.5 { (a, b) } else { (b, a) };
+    let (ri, ei) = granule(rng, g, a);
+    let (rj, ej) = granule(rng, g, b);
+    CollisionEvent {
+        i: rng.next_u64() % 1000,
+        j: rng.next_u64() % 1000,
+        radius_i: ri,
+        radius_j: rj,
+        porosity_i: ei,
+        porosity_j: ej,
+        size_class_i: 99, // the DEM's own classes must be ignored
+        t_first: t,
+        v_n_first: speed,
+        ..Default::default()
+    }
+}
+
+fn wall_event(rng: &mut Rng, g: &ClassGrid, c: usize, t: f64, speed: f64) -> CollisionEvent {
+    let (ri, ei) = granule(rng, g, c);
+    CollisionEvent {
+        wall: true,
+        radius_i: ri,
+        porosity_i: ei,
+        t_first: t,
+        v_n_first: speed,
+        ..Default::default()
+    }
+}
+
+/// Arrival times of a Poisson process of rate `rate` on `[t0, t1)`.
+fn poisson_times(rng: &mut Rng, rate: f64, t0: f64, t1: f64) -> Vec<f64> {
+    let mut out = Vec::new();
+    let mut t = t0;
+    loop {
+        t += -(1.0 - rng.uniform()).ln() / rate;
+        if t >= t1 {
+            return out;
+        }
+        out.push(t);
+    }
+}
+
+fn write_events(path: &Path, events: &[CollisionEvent]) {
+    let mut sink = ParquetSink::create(path, &[]).unwrap();
+    for e in events {
+        sink.record(e).unwrap();
+    }
+    sink.finish().unwrap();
+}
+
+fn input(paths: Vec<PathBuf>, particles: Vec<f64>) -> AggregateInput {
+    AggregateInput {
+        events: paths,
+        dem_volume_m3: V_DEM,
+        window: RUN,
+        particles: ParticlePopulation::MeanPerClass(particles),
+        provenance: vec![("dem.cache_key".into(), "test".into())],
+    }
+}
+
+/// What the synthetic generator produced inside the window, to compare with the table exactly.
+#[derive(Default)]
+struct Truth {
+    coeff: BTreeMap<(usize, usize), f64>,
+    pair_speeds: BTreeMap<(usize, usize), Vec<f64>>,
+    pair_bridges: BTreeMap<(usize, usize), Vec<f64>>,
+    class_impacts: BTreeMap<usize, u64>,
+    wall_speeds: BTreeMap<usize, Vec<f64>>,
+}
+
+const PARTICLES: [f64; 6] = [50.0, 40.0, 30.0, 20.0, 10.0, 60.0];
+
+/// Poisson collisions with expected window counts `μ_ab = 40 + 30 (a+1)(b+1)` (so `C_ab = μ_ab / E_ab`), speeds
+/// uniform on [0, 2] m/s, 30 % bridge-forming with volumes uniform on [1e-14, 3e-14] m³, wall impacts
+/// `μ_c = 50 (c+1)` at speeds uniform on [1, 3] m/s, and a start-up transient at 5× the rates (must be skipped).
+fn synthetic(rng: &mut Rng) -> (Vec<CollisionEvent>, Truth) {
+    let g = grid();
+    let n = g.n_classes();
+    let mut events = Vec::new();
+    let mut truth = Truth::default();
+    for a in 0..n {
+        for b in a..n {
+            let mu = 40.0 + 30.0 * ((a + 1) * (b + 1)) as f64;
+            let e = collision_rate::exposure(T, V_DEM, PARTICLES[a], PARTICLES[b], a == b);
+            truth.coeff.insert((a, b), mu / e);
+            for t in poisson_times(rng, 5.0 * mu / T, RUN.0, RUN.0 + SKIP) {
+                let u = rng.range(0.0, 2.0);
+                events.push(pp_event(rng, &g, a, b, t, u));
+            }
+            for t in poisson_times(rng, mu / T, RUN.0 + SKIP, RUN.1) {
+                let u = rng.range(0.0, 2.0);
+                let mut ev = pp_event(rng, &g, a, b, t, u);
+                if rng.uniform() < 0.3 {
+                    ev.bridge_formed = true;
+                    ev.bridge_volume = rng.range(1e-14, 3e-14);
+                    truth
+                        .pair_bridges
+                        .entry((a, b))
+                        .or_default()
+                        .push(ev.bridge_volume);
+                }
+                truth
+                    .pair_speeds
+                    .entry((a, b))
+                    .or_default()
+                    .push(ev.v_n_first);
+                *truth.class_impacts.entry(a).or_default() += 1;
+                *truth.class_impacts.entry(b).or_default() += 1;
+                events.push(ev);
+            }
+        }
+    }
+    for c in 0..n {
+        let mu = 50.0 * (c + 1) as f64;
+        for t in poisson_times(rng, mu / T, RUN.0 + SKIP, RUN.1) {
+            let u = rng.range(1.0, 3.0);
+            let ev = wall_event(rng, &g, c, t, u);
+            truth.wall_speeds.entry(c).or_default().push(ev.v_n_first);
+            *truth.class_impacts.entry(c).or_default() += 1;
+            events.push(ev);
+        }
+    }
+    (events, truth)
+}
+
+#[test]
+fn recovers_known_rates_within_confidence_intervals() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut rng = Rng(7);
+    let (events, truth) = synthetic(&mut rng);
+    let path = dir.path().join("ev.parquet");
+    write_events(&path, &events);
+    let (t, report) = aggregate(&config(), &input(vec![path], PARTICLES.to_vec())).unwrap();
+
+    assert_eq!(t.dem_duration_s, T);
+    let in_window: u64 = truth
+        .pair_speeds
+        .values()
+        .chain(truth.wall_speeds.values())
+        .map(|v| v.len() as u64)
+        .sum();
+    assert_eq!(report.total, in_window);
+    assert_eq!(
+        (
+            report.outside_low,
+            report.outside_high,
+            report.porosity_outside,
+            report.non_finite
+        ),
+        (0, 0, 0, 0)
+    );
+
+    let mut misses = 0;
+    let mut worst_sigma = 0.0_f64;
+    for (&(a, b), &c_true) in &truth.coeff {
+        let p = t.pair(a, b);
+        let speeds = &truth.pair_speeds[&(a, b)];
+        // Exact: the count is the number of generated in-window events, C = count / exposure.
+        assert_eq!(p.count, speeds.len() as u64, "pair ({a}, {b})");
+        assert_eq!(p.collision_coeff_m3_s, p.count as f64 / p.exposure_s_per_m3);
+        assert!(p.covered);
+        if !(p.coeff_lo_m3_s <= c_true && c_true <= p.coeff_hi_m3_s) {
+            misses += 1;
+        }
+        let sigma = c_true / (p.count as f64).sqrt();
+        worst_sigma = worst_sigma.max((p.collision_coeff_m3_s - c_true).abs() / sigma);
+        // Speeds: exactly the type-7 quantiles of the generated speeds; close to the uniform law's 2p.
+        let mut sorted = speeds.clone();
+        sorted.sort_by(f64::total_cmp);
+        assert_eq!(
+            p.speed_quantiles_m_s,
+            collision_rate::sorted_quantiles(&sorted)
+        );
+        // Sampling error of a quantile of U(0, 2): 2 √(p(1−p)/n); allow 4 of it, plus 10 spacings 2/n for the
+        // extremes (P(min > 20/n) ≈ e^{-10}).
+        let n = speeds.len() as f64;
+        for (k, q) in p.speed_quantiles_m_s.iter().enumerate() {
+            let pk = k as f64 / (N_QUANTILES - 1) as f64;
+            let tol = 8.0 * (pk * (1.0 - pk) / n).sqrt() + 20.0 / n;
+            assert!(
+                (q - 2.0 * pk).abs() <= tol,
+                "pair ({a},{b}) q{k} = {q}, want {} ± {tol}",
+                2.0 * pk
+            );
+        }
+        // Bridges.
+        let bridges = truth.pair_bridges.get(&(a, b)).cloned().unwrap_or_default();
+        assert_eq!(p.bridge_count, bridges.len() as u64);
+        let mean = bridges.iter().sum::<f64>() / bridges.len() as f64;
+        assert!((p.bridge_volume_mean_m3 / mean - 1.0).abs() < 1e-12);
+        assert!((p.bridge_fraction() - 0.3).abs() < 0.15);
+    }
+    // 21 pairs at 95 %: about one miss expected; none beyond 4 standard deviations.
+    assert!(misses <= 3, "{misses} of 21 intervals miss the truth");
+    assert!(worst_sigma < 4.0, "worst deviation {worst_sigma:.2} sigma");
+
+    for c in 0..t.grid.n_classes() {
+        let s = &t.classes[c];
+        assert_eq!(s.impact_count, truth.class_impacts[&c]);
+        assert_eq!(
+            s.impact_freq_per_s,
+            s.impact_count as f64 / (T * PARTICLES[c])
+        );
+        let wall = &truth.wall_speeds[&c];
+        assert_eq!(s.wall_impact_count, wall.len() as u64);
+        let mut sorted = wall.clone();
+        sorted.sort_by(f64::total_cmp);
+        assert_eq!(
+            s.wall_speed_quantiles_m_s,
+            collision_rate::sorted_quantiles(&sorted)
+        );
+        assert!((s.wall_speed_quantiles_m_s[10] - 2.0).abs() < 0.25);
+        assert!(s.covered);
+    }
+    assert!(t.surrogate.model().is_some(), "{:?}", t.surrogate);
+}
+
+#[test]
+fn interval_covers_truth_at_high_confidence() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut rng = Rng(11);
+    let (events, truth) = synthetic(&mut rng);
+    let path = dir.path().join("ev.parquet");
+    write_events(&path, &events);
+    let cfg = AggregateConfig {
+        confidence: 0.999,
+        ..config()
+    };
+    let (t, _) = aggregate(&cfg, &input(vec![path], PARTICLES.to_vec())).unwrap();
+    for (&(a, b), &c_true) in &truth.coeff {
+        let p = t.pair(a, b);
+        assert!(
+            p.coeff_lo_m3_s <= c_true && c_true <= p.coeff_hi_m3_s,
+            "({a},{b}): {c_true} not in 99.9 % CI"
+        );
+        assert!(
+            p.coeff_lo_m3_s < p.collision_coeff_m3_s && p.collision_coeff_m3_s < p.coeff_hi_m3_s
+        );
+    }
+}
+
+#[test]
+fn empty_and_single_event_inputs() {
+    let dir = tempfile::tempdir().unwrap();
+    let empty = dir.path().join("empty.parquet");
+    write_events(&empty, &[]);
+    let (t, r) = aggregate(&config(), &input(vec![empty.clone()], PARTICLES.to_vec())).unwrap();
+    assert_eq!(r, BinningReport::default());
+    assert!(
+        t.pairs
+            .iter()
+            .all(|p| p.count == 0 && !p.covered && p.collision_coeff_m3_s == 0.0)
+    );
+    assert!(
+        t.pairs
+            .iter()
+            .all(|p| p.coeff_lo_m3_s == 0.0 && p.coeff_hi_m3_s > 0.0)
+    );
+    assert!(t.classes.iter().all(|c| c.impact_count == 0 && !c.covered));
+    assert!(matches!(
+        t.surrogate,
+        SurrogateState::TooFewPairs { covered: 0, .. }
+    ));
+    // Upper bound with no events: -ln(0.025) / E.
+    let p = t.pair(0, 1);
+    assert!((p.coeff_hi_m3_s * p.exposure_s_per_m3 - 3.688_879_454_113_936).abs() < 1e-9);
+
+    let one = dir.path().join("one.parquet");
+    let mut rng = Rng(3);
+    let g = grid();
+    write_events(&one, &[pp_event(&mut rng, &g, 1, 4, 1.0, 0.75)]);
+    let (t, r) = aggregate(&config(), &input(vec![one, empty], PARTICLES.to_vec())).unwrap();
+    assert_eq!((r.total, r.particle_events), (1, 1));
+    let p = t.pair(4, 1);
+    assert_eq!(p.count, 1);
+    assert!(!p.covered);
+    assert_eq!(p.speed_quantiles_m_s, vec![0.75; N_QUANTILES]);
+    assert_eq!(t.classes[1].impact_count, 1);
+    assert_eq!(t.classes[4].impact_count, 1);
+    assert_eq!(t.pairs.iter().map(|p| p.count).sum::<u64>(), 1);
+}
+
+#[test]
+fn events_outside_the_grid_are_counted_not_dropped_silently() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut rng = Rng(5);
+    let g = grid();
+    let r_of = |v: f64, eps: f64| (v / (FOUR_THIRDS_PI * (1.0 - eps))).cbrt();
+    let mut ev = vec![pp_event(&mut rng, &g, 0, 0, 1.0, 1.0)];
+    // One partner too small, the other inside → pair dropped, inside partner still has an impact.
+    let mut low = pp_event(&mut rng, &g, 2, 2, 1.0, 1.0);
+    low.radius_i = r_of(5e-13, 0.3);
+    low.porosity_i = 0.3;
+    ev.push(low);
+    // Both too large.
+    let mut high = pp_event(&mut rng, &g, 2, 2, 1.0, 1.0);
+    high.radius_i = r_of(1e-11, 0.3);
+    high.radius_j = r_of(2e-11, 0.3);
+    high.porosity_i = 0.3;
+    high.porosity_j = 0.3;
+    ev.push(high);
+    // Porosity outside on a wall impact.
+    let mut wall = wall_event(&mut rng, &g, 1, 1.0, 1.0);
+    wall.radius_i = r_of(1.5e-12, 0.7);
+    wall.porosity_i = 0.7;
+    ev.push(wall);
+    // Non-finite radius.
+    let mut nan = pp_event(&mut rng, &g, 0, 1, 1.0, 1.0);
+    nan.radius_j = f64::NAN;
+    ev.push(nan);
+    // Before the window: ignored entirely.
+    ev.push(pp_event(&mut rng, &g, 0, 0, 0.1, 1.0));
+    let path = dir.path().join("ev.parquet");
+    write_events(&path, &ev);
+    let (t, r) = aggregate(&config(), &input(vec![path], PARTICLES.to_vec())).unwrap();
+    let want = BinningReport {
+        total: 5,
+        particle_events: 3,
+        wall_events: 1,
+        non_finite: 1,
+        outside_low: 1,
+        outside_high: 2,
+        porosity_outside: 1,
+        pairs_dropped: 2,
+        particles_outside: 0,
+    };
+    assert_eq!(r, want);
+    assert_eq!(t.pairs.iter().map(|p| p.count).sum::<u64>(), 1);
+    assert_eq!(t.classes.iter().map(|c| c.impact_count).sum::<u64>(), 3);
+
+    // Particles given as a list: binned here, those outside the grid counted.
+    let list = |with_class_2: bool| {
+        let mut radii = vec![
+            r_of(1.5e-12, 0.3),
+            r_of(1.5e-12, 0.3),
+            r_of(3e-12, 0.4),
+            r_of(1e-10, 0.3),
+        ];
+        let mut porosities = vec![0.3, 0.3, 0.4, 0.3];
+        if with_class_2 {
+            radii.push(r_of(3e-12, 0.3));
+            porosities.push(0.3);
+        }
+        let mut inp = input(vec![dir.path().join("ev.parquet")], vec![]);
+        inp.particles = ParticlePopulation::Particles {
+            radii_m: radii,
+            porosities,
+        };
+        inp
+    };
+    let (t, r) = aggregate(&config(), &list(true)).unwrap();
+    assert_eq!(r.particles_outside, 1);
+    let means: Vec<f64> = t.classes.iter().map(|c| c.particles_mean).collect();
+    assert_eq!(means, vec![2.0, 0.0, 1.0, 1.0, 0.0, 0.0]);
+    // Without a particle in class 2 (size 1, porosity 0), which has an impact, the input is inconsistent.
+    let err = aggregate(&config(), &list(false)).unwrap_err();
+    assert!(
+        matches!(
+            err,
+            TableError::ImpactsWithoutParticles {
+                class: 2,
+                impacts: 1
+            }
+        ),
+        "{err}"
+    );
+}
+
+#[test]
+fn element_and_axial_selection() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut rng = Rng(9);
+    let g = grid();
+    let mut ev = Vec::new();
+    for k in 0..40 {
+        let mut e = pp_event(&mut rng, &g, 0, 1, 1.0 + 0.01 * k as f64, 1.0);
+        e.element = if k % 4 == 0 {
+            ElementKind::Kneading
+        } else {
+            ElementKind::Conveying
+        };
+        e.axial_position = 0.01 * k as f64;
+        ev.push(e);
+    }
+    let path = dir.path().join("ev.parquet");
+    write_events(&path, &ev);
+    let kneading = AggregateConfig {
+        element: ElementSelect::Kneading,
+        ..config()
+    };
+    let (t, _) = aggregate(&kneading, &input(vec![path.clone()], PARTICLES.to_vec())).unwrap();
+    assert_eq!(t.pair(0, 1).count, 10);
+    let slice = AggregateConfig {
+        axial: AxialSelect::Range {
+            lo_m: 0.1,
+            hi_m: 0.2,
+        },
+        ..config()
+    };
+    let (t, _) = aggregate(&slice, &input(vec![path], PARTICLES.to_vec())).unwrap();
+    assert_eq!(t.pair(0, 1).count, 10);
+}
+
+#[test]
+fn deterministic_across_runs_and_engines() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut rng = Rng(13);
+    let (events, _) = synthetic(&mut rng);
+    let half = events.len() / 2;
+    let (p1, p2) = (dir.path().join("a.parquet"), dir.path().join("b.parquet"));
+    write_events(&p1, &events[..half]);
+    write_events(&p2, &events[half..]);
+    let inp = input(vec![p1, p2], PARTICLES.to_vec());
+    let run = |engine| aggregate(&AggregateConfig { engine, ..config() }, &inp).unwrap();
+    let first = crate::core::par::pool(1).install(|| run(EngineChoice::Streaming));
+    let second = crate::core::par::pool(2).install(|| run(EngineChoice::Streaming));
+    let in_memory = run(EngineChoice::InMemory);
+    assert_eq!(first, second);
+    assert_eq!(first, in_memory);
+
+    // Splitting the events differently over files changes nothing either.
+    let p3 = dir.path().join("all.parquet");
+    write_events(&p3, &events);
+    let (single, _) = aggregate(&config(), &input(vec![p3], PARTICLES.to_vec())).unwrap();
+    assert_eq!(single.pairs, first.0.pairs);
+    assert_eq!(single.classes, first.0.classes);
+}
+
+#[test]
+fn invalid_inputs_are_errors() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("e.parquet");
+    write_events(&path, &[]);
+    let ok = input(vec![path.clone()], PARTICLES.to_vec());
+    let cases: Vec<(AggregateInput, fn(&TableError) -> bool)> = vec![
+        (
+            AggregateInput {
+                events: vec![],
+                ..ok.clone()
+            },
+            |e| matches!(e, TableError::NoEventFiles),
+        ),
+        (
+            AggregateInput {
+                dem_volume_m3: 0.0,
+                ..ok.clone()
+            },
+            |e| matches!(e, TableError::NonPositive { .. }),
+        ),
+        (
+            AggregateInput {
+                window: (0.0, 0.4),
+                ..ok.clone()
+            },
+            |e| matches!(e, TableError::EmptyWindow { .. }),
+        ),
+        (input(vec![path.clone()], vec![1.0; 5]), |e| {
+            matches!(e, TableError::ParticleCountLength { .. })
+        }),
+        (
+            input(vec![dir.path().join("missing.parquet")], PARTICLES.to_vec()),
+            |e| matches!(e, TableError::Polars { .. }),
+        ),
+    ];
+    for (inp, check) in cases {
+        let err = aggregate(&config(), &inp).unwrap_err();
+        assert!(check(&err), "unexpected error: {err}");
+    }
+}

@@ -1,0 +1,99 @@
+//! [`TableError`]: everything that can go wrong building, storing or querying kernel tables.
+use super::OutOfSupport;
+use crate::core::ConfigIssue;
+use std::path::PathBuf;
+
+#[derive(Debug, thiserror::Error)]
+pub enum TableError {
+    #[error(transparent)]
+    Io(#[from] crate::io::IoError),
+    /// The polars aggregation failed (unreadable events, missing column, …).
+    #[error("aggregation query `{query}` failed: {source}")]
+    Polars {
+        query: &'static str,
+        #[source]
+        source: polars::error::PolarsError,
+    },
+    /// A result column of the aggregation did not have the expected type or contained nulls.
+    #[error(
+        "aggregation query `{query}`: result column `{column}` is missing, mistyped or contains nulls"
+    )]
+    ResultColumn {
+        query: &'static str,
+        column: &'static str,
+    },
+    #[error("invalid aggregate configuration: {}", issues.iter().map(|i| i.to_string()).collect::<Vec<_>>().join("; "))]
+    InvalidConfig { issues: Vec<ConfigIssue> },
+    #[error("no collision-event files given")]
+    NoEventFiles,
+    #[error("{path}: event file paths must be valid UTF-8 for the polars scan")]
+    NonUtf8Path { path: PathBuf },
+    #[error("`{what}` must be a finite number > 0, got {value}")]
+    NonPositive { what: &'static str, value: f64 },
+    #[error("empty time window: [{t0_s}, {t1_s}) s after skipping the transient")]
+    EmptyWindow { t0_s: f64, t1_s: f64 },
+    #[error("particle counts given for {found} classes, the grid has {expected}")]
+    ParticleCountLength { expected: usize, found: usize },
+    #[error("particle list: {radii} radii but {porosities} porosities")]
+    ParticleListLength { radii: usize, porosities: usize },
+    #[error("mean particle count of class {class} must be finite and >= 0, got {value}")]
+    BadParticleCount { class: usize, value: f64 },
+    /// Collisions were recorded for a class that holds no particles: the inputs are inconsistent.
+    #[error("{impacts} impacts recorded for class {class}, which holds no particles on average")]
+    ImpactsWithoutParticles { class: usize, impacts: u64 },
+    #[error(transparent)]
+    OutOfSupport(#[from] OutOfSupport),
+    /// A pair inside the grid without enough collisions, and no surrogate allowed or available to fill it.
+    #[error(
+        "class pair ({class_a}, {class_b}) is not covered ({count} collisions < min_count {min_count}) and no \
+         surrogate fill is allowed/available"
+    )]
+    NotCovered {
+        class_a: usize,
+        class_b: usize,
+        count: u64,
+        min_count: u64,
+    },
+    /// A table handed to the writer whose vectors do not match its grid.
+    #[error("kernel table is inconsistent: {what} has length {found}, expected {expected}")]
+    Inconsistent {
+        what: &'static str,
+        expected: usize,
+        found: usize,
+    },
+    #[error("{path}: column `{column}` row {row}: non-finite value {value}")]
+    NonFinite {
+        path: PathBuf,
+        column: &'static str,
+        row: usize,
+        value: f64,
+    },
+    #[error("{path}: metadata `{key}` {problem}")]
+    BadMetadata {
+        path: PathBuf,
+        key: &'static str,
+        problem: String,
+    },
+    #[error("{path}: {found} rows, the grid in the metadata implies {expected}")]
+    RowCount {
+        path: PathBuf,
+        expected: usize,
+        found: usize,
+    },
+    #[error("{path}: row {row} is class (pair) {found}, expected {expected}")]
+    RowOrder {
+        path: PathBuf,
+        row: usize,
+        expected: String,
+        found: String,
+    },
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn table_error_is_send_sync() {
+        fn check<T: Send + Sync + 'static>() {}
+        check::<super::TableError>();
+    }
+}

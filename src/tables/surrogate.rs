@@ -1,0 +1,325 @@
+//! Surrogate of the collision-frequency coefficient: ordinary least squares (linfa-linear `LinearRegression`) of
+//! `ln C_ab` on symmetric features of the partners' solid volumes and porosities, fitted on the covered pairs at
+//! their classes' representative points (geometric-mean volume, mid porosity):
+//!
+//! `ln C = β₀ + β₁ ln(v_a + v_b) + β₂ ln(v_a v_b) + β₃ ln(v_a^{1/3} + v_b^{1/3}) + β₄ (ε_a + ε_b) + β₅ (ε_a − ε_b)²`
+//!
+//! so the common kernel shapes are represented exactly: constant, sum/Golovin `(v_a + v_b)^γ`, product
+//! `(v_a v_b)^γ`, and collision cross-section `(d_a + d_b)^k` times size power laws (model.md §3.1 and the
+//! empirical `β₀ (V + V′)^γ` kernel kept in R1). Features that are constant or linearly dependent on the
+//! training set are dropped (Gram–Schmidt on the centred columns, in the order above). The fit is unweighted
+//! (covered pairs all have `count ≥ min_count`, so their `ln C` noise is at most `1/√min_count`).
+//!
+//! Quality: `k`-fold cross validation (pair `i` of the training set in fold `i mod k`), reporting the RMSE of the
+//! held-out `ln C` predictions; stored in the table metadata and used by the PBM lookup to fill low-count pairs
+//! and for bounded extrapolation.
+use super::KernelTable;
+use linfa::prelude::*;
+use linfa_linear::LinearRegression;
+use ndarray::{Array1, Array2};
+
+/// One regressor of the surrogate.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Feature {
+    /// `ln(v_a + v_b)`
+    LnVolumeSum,
+    /// `ln(v_a v_b)`
+    LnVolumeProduct,
+    /// `ln(v_a^{1/3} + v_b^{1/3})` (diameter sum up to a constant)
+    LnDiameterSum,
+    /// `ε_a + ε_b`
+    PorositySum,
+    /// `(ε_a − ε_b)²`
+    PorosityDiffSq,
+}
+
+impl Feature {
+    pub const ALL: [Feature; 5] = [
+        Feature::LnVolumeSum,
+        Feature::LnVolumeProduct,
+        Feature::LnDiameterSum,
+        Feature::PorositySum,
+        Feature::PorosityDiffSq,
+    ];
+
+    pub fn eval(self, v_a: f64, eps_a: f64, v_b: f64, eps_b: f64) -> f64 {
+        match self {
+            Feature::LnVolumeSum => (v_a + v_b).ln(),
+            Feature::LnVolumeProduct => v_a.ln() + v_b.ln(),
+            Feature::LnDiameterSum => (v_a.cbrt() + v_b.cbrt()).ln(),
+            Feature::PorositySum => eps_a + eps_b,
+            Feature::PorosityDiffSq => (eps_a - eps_b) * (eps_a - eps_b),
+        }
+    }
+}
+
+/// A fitted surrogate `C(v_a, ε_a, v_b, ε_b) = exp(intercept + Σ_k coefficients[k] · features[k](…))`.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct SurrogateModel {
+    pub features: Vec<Feature>,
+    #[serde(with = "super::io::exact_f64_vec")]
+    pub coefficients: Vec<f64>,
+    #[serde(with = "super::io::exact_f64")]
+    pub intercept: f64,
+    /// Covered pairs it was fitted on.
+    pub n_train: usize,
+    pub folds: u32,
+    /// Cross-validated root-mean-square error of `ln C` (dimensionless; ≈ relative error of `C`).
+    #[serde(with = "super::io::exact_f64")]
+    pub cv_rmse_ln: f64,
+}
+
+impl SurrogateModel {
+    /// Predicted `C` (m³/s) for granules of solid volumes `v_a`, `v_b` (m³, > 0) and porosities `eps_a`, `eps_b`.
+    pub fn predict(&self, v_a: f64, eps_a: f64, v_b: f64, eps_b: f64) -> f64 {
+        let z: f64 = self
+            .features
+            .iter()
+            .zip(&self.coefficients)
+            .map(|(f, c)| c * f.eval(v_a, eps_a, v_b, eps_b))
+            .sum();
+        (self.intercept + z).exp()
+    }
+}
+
+/// Whether a table carries a usable surrogate, and if not, why.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(tag = "state", rename_all = "snake_case")]
+pub enum SurrogateState {
+    /// Disabled in the configuration.
+    Off,
+    /// Not enough covered pairs to fit and cross-validate.
+    TooFewPairs {
+        covered: usize,
+        required: usize,
+    },
+    /// The least-squares problem of a cross-validation fold was singular.
+    Singular {
+        covered: usize,
+    },
+    Fitted(SurrogateModel),
+}
+
+impl SurrogateState {
+    pub fn model(&self) -> Option<&SurrogateModel> {
+        if let SurrogateState::Fitted(m) = self {
+            Some(m)
+        } else {
+            None
+        }
+    }
+}
+
+/// Fits the surrogate to the covered pairs of `table` with `folds`-fold cross validation.
+pub fn fit(table: &KernelTable, folds: u32) -> SurrogateState {
+    let g = &table.grid;
+    let n = g.n_classes();
+    let mut points = Vec::new();
+    let mut y = Vec::new();
+    for a in 0..n {
+        for b in a..n {
+            let p = table.pair(a, b);
+            if p.covered && p.collision_coeff_m3_s > 0.0 {
+                points.push(representative_point(table, a, b));
+                y.push(p.collision_coeff_m3_s.ln());
+            }
+        }
+    }
+    let k = folds.max(2) as usize;
+    let features = independent_features(&points);
+    let required = required_pairs(features.len(), k);
+    if features.is_empty() || points.len() < required {
+        return SurrogateState::TooFewPairs {
+            covered: points.len(),
+            required,
+        };
+    }
+    let x = design(&points, &features);
+    let y = Array1::from(y);
+    let m = points.len();
+    let mut sq = 0.0;
+    for fold in 0..k {
+        let train: Vec<usize> = (0..m).filter(|i| i % k != fold).collect();
+        let test: Vec<usize> = (0..m).filter(|i| i % k == fold).collect();
+        let Some((c, b0)) = least_squares(
+            &x.select(ndarray::Axis(0), &train),
+            &y.select(ndarray::Axis(0), &train),
+        ) else {
+            return SurrogateState::Singular { covered: m };
+        };
+        for &i in &test {
+            let pred = b0 + x.row(i).dot(&c);
+            sq += (pred - y[i]) * (pred - y[i]);
+        }
+    }
+    let Some((c, b0)) = least_squares(&x, &y) else {
+        return SurrogateState::Singular { covered: m };
+    };
+    SurrogateState::Fitted(SurrogateModel {
+        features,
+        coefficients: c.to_vec(),
+        intercept: b0,
+        n_train: m,
+        folds: k as u32,
+        cv_rmse_ln: (sq / m as f64).sqrt(),
+    })
+}
+
+/// Sets every pair's `surrogate_coeff_m3_s` from the table's surrogate (0 without one).
+pub fn fill(table: &mut KernelTable) {
+    let n = table.grid.n_classes();
+    for a in 0..n {
+        for b in a..n {
+            let c = match table.surrogate.model() {
+                Some(m) => {
+                    let [va, ea, vb, eb] = representative_point(table, a, b);
+                    m.predict(va, ea, vb, eb)
+                }
+                None => 0.0,
+            };
+            let k = table.pair_index(a, b);
+            table.pairs[k].surrogate_coeff_m3_s = c;
+        }
+    }
+}
+
+/// `[v_a, ε_a, v_b, ε_b]` at the classes' representative points.
+fn representative_point(table: &KernelTable, a: usize, b: usize) -> [f64; 4] {
+    let g = &table.grid;
+    let (sa, pa) = g.class_parts(a);
+    let (sb, pb) = g.class_parts(b);
+    [
+        g.volume_center(sa),
+        g.porosity_center(pa),
+        g.volume_center(sb),
+        g.porosity_center(pb),
+    ]
+}
+
+/// Smallest training set for which every cross-validation training fold has at least `p + 2` points.
+fn required_pairs(p: usize, k: usize) -> usize {
+    (1..)
+        .find(|&m: &usize| m - m.div_ceil(k) >= p + 2)
+        .unwrap_or(usize::MAX)
+}
+
+fn design(points: &[[f64; 4]], features: &[Feature]) -> Array2<f64> {
+    Array2::from_shape_fn((points.len(), features.len()), |(i, j)| {
+        let [va, ea, vb, eb] = points[i];
+        features[j].eval(va, ea, vb, eb)
+    })
+}
+
+/// The features (in [`Feature::ALL`] order) that are not constant and not linearly dependent on the features
+/// kept before them, judged on the centred columns with a relative tolerance of 1e-8.
+fn independent_features(points: &[[f64; 4]]) -> Vec<Feature> {
+    let mut basis: Vec<Array1<f64>> = Vec::new();
+    let mut kept = Vec::new();
+    for f in Feature::ALL {
+        let mut col = design(points, &[f]).column(0).to_owned();
+        let Some(mean) = col.mean() else { break };
+        col -= mean;
+        let norm0 = col.dot(&col).sqrt();
+        if !(norm0.is_finite() && norm0 > 1e-12 * (1.0 + mean.abs()) * (points.len() as f64).sqrt())
+        {
+            continue;
+        }
+        for q in &basis {
+            let r = col.dot(q);
+            col.scaled_add(-r, q);
+        }
+        let norm = col.dot(&col).sqrt();
+        if norm > 1e-8 * norm0 {
+            basis.push(col / norm);
+            kept.push(f);
+        }
+    }
+    kept
+}
+
+/// OLS with intercept on centred columns (better conditioned), returning `(coefficients, intercept)` in the raw
+/// feature space; `None` when linfa reports a singular problem or the result is not finite.
+fn least_squares(x: &Array2<f64>, y: &Array1<f64>) -> Option<(Array1<f64>, f64)> {
+    let means = x.mean_axis(ndarray::Axis(0))?;
+    let xc = x - &means;
+    let model = LinearRegression::new()
+        .fit(&Dataset::new(xc, y.clone()))
+        .ok()?;
+    let c = model.params().clone();
+    let b0 = model.intercept() - c.dot(&means);
+    (c.iter().all(|v| v.is_finite()) && b0.is_finite()).then_some((c, b0))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::tables::{ClassGrid, KernelTable};
+
+    /// A table whose every pair holds `C = c0 (v_a + v_b)^γ · noise(a, b)` at the representative points.
+    fn power_law_table(gamma: f64, noise: impl Fn(usize, usize) -> f64) -> KernelTable {
+        let grid = ClassGrid {
+            volume_edges_m3: (0..=8).map(|k| 1e-12 * 2f64.powi(k)).collect(),
+            porosity_edges: vec![0.2, 0.35, 0.5],
+        };
+        let mut t = KernelTable::uniform(grid, 1.0, 1.0, 1.0);
+        let n = t.grid.n_classes();
+        for a in 0..n {
+            for b in a..n {
+                let [va, _, vb, _] = representative_point(&t, a, b);
+                let k = t.pair_index(a, b);
+                t.pairs[k].collision_coeff_m3_s = 3e-3 * (va + vb).powf(gamma) * noise(a, b);
+            }
+        }
+        t
+    }
+
+    #[test]
+    fn recovers_a_power_law_in_the_volume_sum() {
+        let gamma = 0.7;
+        let t = power_law_table(gamma, |_, _| 1.0);
+        let SurrogateState::Fitted(m) = fit(&t, 5) else {
+            panic!("not fitted: {:?}", fit(&t, 5))
+        };
+        assert_eq!(m.n_train, t.pairs.len());
+        assert!(m.cv_rmse_ln < 1e-9, "cv rmse {}", m.cv_rmse_ln);
+        // Exact law recovered off the grid points too (extrapolation by a factor 2 beyond the last edge).
+        for (va, vb) in [(3e-12, 7e-11), (5.12e-10, 5.12e-10), (1.3e-12, 2e-12)] {
+            let want = 3e-3 * f64::powf(va + vb, gamma);
+            let got = m.predict(va, 0.3, vb, 0.45);
+            assert!((got / want - 1.0).abs() < 1e-8, "{got} vs {want}");
+        }
+    }
+
+    #[test]
+    fn cv_error_reflects_noise_level() {
+        // Deterministic pseudo-random multiplicative scatter with ln-noise RMS 0.05 (0.05 √2 sin(·)).
+        let noise = |a: usize, b: usize| {
+            (0.05 * 2f64.sqrt() * (12.9898 * a as f64 + 78.233 * b as f64).sin()).exp()
+        };
+        let t = power_law_table(1.0, noise);
+        let m = fit(&t, 5).model().cloned().unwrap();
+        assert!(
+            m.cv_rmse_ln > 0.035 && m.cv_rmse_ln < 0.07,
+            "cv rmse {}",
+            m.cv_rmse_ln
+        );
+        let mut t = t;
+        t.surrogate = SurrogateState::Fitted(m.clone());
+        fill(&mut t);
+        let p = t.pair(3, 10);
+        assert!((p.surrogate_coeff_m3_s / p.collision_coeff_m3_s).ln().abs() < 0.15);
+    }
+
+    #[test]
+    fn too_few_pairs_is_reported() {
+        let mut t = power_law_table(1.0, |_, _| 1.0);
+        for (k, p) in t.pairs.iter_mut().enumerate() {
+            p.covered = k < 3;
+        }
+        assert!(matches!(
+            fit(&t, 5),
+            SurrogateState::TooFewPairs { covered: 3, .. }
+        ));
+    }
+}
