@@ -103,9 +103,7 @@ impl GridSpec {
                 n_size,
                 porosity_edges,
             } => ClassGrid {
-                volume_edges_m3: (0..=*n_size)
-                    .map(|k| v_min_m3 * ratio.powi(k as i32))
-                    .collect(),
+                volume_edges_m3: (0..=*n_size).map(|k| v_min_m3 * ratio.powi(k as i32)).collect(),
                 porosity_edges: porosity_edges.clone(),
             },
         }
@@ -117,14 +115,7 @@ impl GridSpec {
                 volume_edges_m3,
                 porosity_edges,
             } => {
-                check_edges(
-                    v,
-                    "grid.volume_edges_m3",
-                    volume_edges_m3,
-                    0.0,
-                    f64::INFINITY,
-                    false,
-                );
+                check_edges(v, "grid.volume_edges_m3", volume_edges_m3, 0.0, f64::INFINITY, false);
                 porosity_edges
             }
             GridSpec::Geometric {
@@ -149,11 +140,7 @@ fn check_edges(v: &mut Validator, path: &str, edges: &[f64], lo: f64, hi: f64, c
         v.push(path, format!("needs at least 2 edges, got {}", edges.len()));
     }
     for (k, &e) in edges.iter().enumerate() {
-        let inside = if closed {
-            e >= lo && e <= hi
-        } else {
-            e > lo && e < hi
-        };
+        let inside = if closed { e >= lo && e <= hi } else { e > lo && e < hi };
         if !(e.is_finite() && inside) {
             let (l, r) = if closed { ('[', ']') } else { ('(', ')') };
             v.push(
@@ -235,13 +222,10 @@ impl AggregateConfig {
         let mut v = Validator::new();
         self.grid.validate_into(&mut v);
         v.non_negative("skip_transient_s", self.skip_transient_s);
-        if let AxialSelect::Range { lo_m, hi_m } = self.axial {
-            if !(lo_m.is_finite() && hi_m.is_finite() && lo_m < hi_m) {
-                v.push(
-                    "axial",
-                    format!("range needs finite lo_m < hi_m, got [{lo_m}, {hi_m})"),
-                );
-            }
+        if let AxialSelect::Range { lo_m, hi_m } = self.axial
+            && !(lo_m.is_finite() && hi_m.is_finite() && lo_m < hi_m)
+        {
+            v.push("axial", format!("range needs finite lo_m < hi_m, got [{lo_m}, {hi_m})"));
         }
         v.count("min_count", self.min_count, 1, u64::MAX);
         v.open_range("confidence", self.confidence, 0.0, 1.0);
@@ -249,12 +233,7 @@ impl AggregateConfig {
             v.count("surrogate.folds", u64::from(folds), 2, 20);
         }
         v.range("max_volume_factor", self.max_volume_factor, 1.0, 1e6);
-        v.range(
-            "max_porosity_distance",
-            self.max_porosity_distance,
-            0.0,
-            1.0,
-        );
+        v.range("max_porosity_distance", self.max_porosity_distance, 0.0, 1.0);
         v.finish()
     }
 

@@ -15,13 +15,8 @@ pub enum TableError {
         source: polars::error::PolarsError,
     },
     /// A result column of the aggregation did not have the expected type or contained nulls.
-    #[error(
-        "aggregation query `{query}`: result column `{column}` is missing, mistyped or contains nulls"
-    )]
-    ResultColumn {
-        query: &'static str,
-        column: &'static str,
-    },
+    #[error("aggregation query `{query}`: result column `{column}` is missing, mistyped or contains nulls")]
+    ResultColumn { query: &'static str, column: &'static str },
     #[error("invalid aggregate configuration: {}", issues.iter().map(|i| i.to_string()).collect::<Vec<_>>().join("; "))]
     InvalidConfig { issues: Vec<ConfigIssue> },
     #[error("no collision-event files given")]

@@ -14,9 +14,7 @@
 //! shortest round-trip exponent form and parsed with `str::parse`, so a table reads back bit-identical. Readers
 //! reject non-finite numbers in any Float64 column, naming file, column and row.
 use super::schema::{KERNEL_CLASSES, KERNEL_TABLE, SPEED_QUANTILE_COLUMNS, WALL_QUANTILE_COLUMNS};
-use super::{
-    ClassGrid, ClassStats, KernelTable, N_QUANTILES, PairStats, SurrogateState, TableError,
-};
+use super::{ClassGrid, ClassStats, KernelTable, N_QUANTILES, PairStats, SurrogateState, TableError};
 use crate::core::schema::TableSchema;
 use crate::io::{Column, IoError, TableData, read_table, write_table};
 use std::path::{Path, PathBuf};
@@ -36,10 +34,7 @@ const META_PROVENANCE: &str = "granflow.kernel.provenance";
 
 /// Writes `table` into `dir` (created if missing) as the two kernel-table files; returns
 /// `(table name, path, rows)` per file.
-pub fn write_kernel_table(
-    dir: &Path,
-    table: &KernelTable,
-) -> Result<Vec<(String, PathBuf, u64)>, TableError> {
+pub fn write_kernel_table(dir: &Path, table: &KernelTable) -> Result<Vec<(String, PathBuf, u64)>, TableError> {
     check_shape(table)?;
     std::fs::create_dir_all(dir).map_err(|source| IoError::Fs {
         path: dir.to_path_buf(),
@@ -123,28 +118,16 @@ fn check_shape(t: &KernelTable) -> Result<(), TableError> {
         if expected == found {
             Ok(())
         } else {
-            Err(TableError::Inconsistent {
-                what,
-                expected,
-                found,
-            })
+            Err(TableError::Inconsistent { what, expected, found })
         }
     };
     check("pairs", t.grid.n_pairs(), t.pairs.len())?;
     check("classes", n, t.classes.len())?;
     for p in &t.pairs {
-        check(
-            "pair speed quantiles",
-            N_QUANTILES,
-            p.speed_quantiles_m_s.len(),
-        )?;
+        check("pair speed quantiles", N_QUANTILES, p.speed_quantiles_m_s.len())?;
     }
     for c in &t.classes {
-        check(
-            "class speed quantiles",
-            N_QUANTILES,
-            c.speed_quantiles_m_s.len(),
-        )?;
+        check("class speed quantiles", N_QUANTILES, c.speed_quantiles_m_s.len())?;
         check(
             "class wall speed quantiles",
             N_QUANTILES,
@@ -160,14 +143,8 @@ fn metadata(t: &KernelTable) -> Vec<(String, String)> {
         .model()
         .map_or_else(|| "none".to_string(), |m| format!("{:e}", m.cv_rmse_ln));
     vec![
-        (
-            META_VOLUME_EDGES.into(),
-            exact_list(&t.grid.volume_edges_m3),
-        ),
-        (
-            META_POROSITY_EDGES.into(),
-            exact_list(&t.grid.porosity_edges),
-        ),
+        (META_VOLUME_EDGES.into(), exact_list(&t.grid.volume_edges_m3)),
+        (META_POROSITY_EDGES.into(), exact_list(&t.grid.porosity_edges)),
         (META_DEM_VOLUME.into(), format!("{:e}", t.dem_volume_m3)),
         (META_DEM_DURATION.into(), format!("{:e}", t.dem_duration_s)),
         (META_MIN_COUNT.into(), t.min_count.to_string()),
@@ -193,10 +170,7 @@ fn parse_list(s: &str) -> Option<Vec<f64>> {
     if inner.is_empty() {
         return Some(Vec::new());
     }
-    inner
-        .split(',')
-        .map(|x| x.trim().parse::<f64>().ok())
-        .collect()
+    inner.split(',').map(|x| x.trim().parse::<f64>().ok()).collect()
 }
 
 /// Serde adapters writing f64 as exact strings (serde_json's default float parser is not round-trip exact).
@@ -232,9 +206,7 @@ struct Meta<'a> {
 
 impl Meta<'_> {
     fn raw(&self, key: &'static str) -> Result<&str, TableError> {
-        self.data
-            .meta(key)
-            .ok_or_else(|| self.bad(key, "is missing".into()))
+        self.data.meta(key).ok_or_else(|| self.bad(key, "is missing".into()))
     }
     fn bad(&self, key: &'static str, problem: String) -> TableError {
         TableError::BadMetadata {
@@ -259,13 +231,9 @@ impl Meta<'_> {
     }
     fn list(&self, key: &'static str) -> Result<Vec<f64>, TableError> {
         let s = self.raw(key)?;
-        let v = parse_list(s)
-            .ok_or_else(|| self.bad(key, format!("is not a list of numbers: `{s}`")))?;
+        let v = parse_list(s).ok_or_else(|| self.bad(key, format!("is not a list of numbers: `{s}`")))?;
         if v.len() < 2 || v.iter().any(|x| !x.is_finite()) || v.windows(2).any(|w| w[1] <= w[0]) {
-            return Err(self.bad(
-                key,
-                "must hold at least 2 finite, strictly increasing edges".into(),
-            ));
+            return Err(self.bad(key, "must hold at least 2 finite, strictly increasing edges".into()));
         }
         Ok(v)
     }
@@ -276,15 +244,15 @@ impl Meta<'_> {
 
 fn reject_non_finite(path: &Path, data: &TableData) -> Result<(), TableError> {
     for (def, col) in data.schema.columns.iter().zip(&data.columns) {
-        if let Column::F64(v) = col {
-            if let Some((row, &value)) = v.iter().enumerate().find(|(_, x)| !x.is_finite()) {
-                return Err(TableError::NonFinite {
-                    path: path.to_path_buf(),
-                    column: def.name,
-                    row,
-                    value,
-                });
-            }
+        if let Column::F64(v) = col
+            && let Some((row, &value)) = v.iter().enumerate().find(|(_, x)| !x.is_finite())
+        {
+            return Err(TableError::NonFinite {
+                path: path.to_path_buf(),
+                column: def.name,
+                row,
+                value,
+            });
         }
     }
     Ok(())
@@ -307,12 +275,8 @@ fn build_column(schema: &TableSchema, name: &str, t: &KernelTable) -> Column {
     if schema.name == KERNEL_TABLE.name {
         let keys = pair_keys(g);
         let pairs = &t.pairs;
-        let u32s = |f: &dyn Fn(usize, usize) -> usize| {
-            Column::U32(keys.iter().map(|&(a, b)| f(a, b) as u32).collect())
-        };
-        let f64k = |f: &dyn Fn(usize, usize) -> f64| {
-            Column::F64(keys.iter().map(|&(a, b)| f(a, b)).collect())
-        };
+        let u32s = |f: &dyn Fn(usize, usize) -> usize| Column::U32(keys.iter().map(|&(a, b)| f(a, b) as u32).collect());
+        let f64k = |f: &dyn Fn(usize, usize) -> f64| Column::F64(keys.iter().map(|&(a, b)| f(a, b)).collect());
         let f64p = |f: &dyn Fn(&PairStats) -> f64| Column::F64(pairs.iter().map(f).collect());
         let (sz, po) = (|c: usize| g.class_parts(c).0, |c: usize| g.class_parts(c).1);
         let (ve, pe) = (&g.volume_edges_m3, &g.porosity_edges);
@@ -351,9 +315,7 @@ fn build_column(schema: &TableSchema, name: &str, t: &KernelTable) -> Column {
     let classes = &t.classes;
     let f64c = |f: &dyn Fn(&ClassStats) -> f64| Column::F64(classes.iter().map(f).collect());
     let by_class = |f: &dyn Fn(usize) -> usize| Column::U32((0..n).map(|c| f(c) as u32).collect());
-    let edge = |edges: &[f64], part: &dyn Fn(usize) -> usize| {
-        Column::F64((0..n).map(|c| edges[part(c)]).collect())
-    };
+    let edge = |edges: &[f64], part: &dyn Fn(usize) -> usize| Column::F64((0..n).map(|c| edges[part(c)]).collect());
     let (sz, po) = (|c: usize| g.class_parts(c).0, |c: usize| g.class_parts(c).1);
     if let Some(k) = quantile_index(&SPEED_QUANTILE_COLUMNS, name) {
         return f64c(&|c| c.speed_quantiles_m_s[k]);
@@ -435,11 +397,7 @@ fn check_rows(path: &Path, expected: usize, found: usize) -> Result<(), TableErr
     }
 }
 
-fn read_pairs(
-    path: &Path,
-    data: &TableData,
-    grid: &ClassGrid,
-) -> Result<Vec<PairStats>, TableError> {
+fn read_pairs(path: &Path, data: &TableData, grid: &ClassGrid) -> Result<Vec<PairStats>, TableError> {
     let keys = pair_keys(grid);
     check_rows(path, keys.len(), data.rows())?;
     let c = Cols { path, data };
@@ -480,11 +438,7 @@ fn read_pairs(
         .collect())
 }
 
-fn read_classes(
-    path: &Path,
-    data: &TableData,
-    grid: &ClassGrid,
-) -> Result<Vec<ClassStats>, TableError> {
+fn read_classes(path: &Path, data: &TableData, grid: &ClassGrid) -> Result<Vec<ClassStats>, TableError> {
     let n = grid.n_classes();
     check_rows(path, n, data.rows())?;
     let c = Cols { path, data };
@@ -571,10 +525,7 @@ mod tests {
         assert_eq!(back, t);
         let raw = read_table(&dir.path().join(PAIRS_FILE), &KERNEL_TABLE).unwrap();
         assert_eq!(raw.meta(META_SURROGATE_CV), Some("1.23456789e-2"));
-        assert_eq!(
-            raw.col("bridge_fraction").unwrap().as_f64().unwrap()[2],
-            2.0 / 14.0
-        );
+        assert_eq!(raw.col("bridge_fraction").unwrap().as_f64().unwrap()[2], 2.0 / 14.0);
     }
 
     #[test]
@@ -606,11 +557,7 @@ mod tests {
             "{err}"
         );
         let msg = err.to_string();
-        assert!(
-            msg.contains("kernel_table.parquet")
-                && msg.contains("collision_coeff_m3_s")
-                && msg.contains("row 5")
-        );
+        assert!(msg.contains("kernel_table.parquet") && msg.contains("collision_coeff_m3_s") && msg.contains("row 5"));
     }
 
     #[test]

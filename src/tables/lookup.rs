@@ -119,9 +119,7 @@ impl<'t> KernelLookup<'t> {
                 }
                 let m = self.surrogate().filter(|_| self.policy.allow_extrapolation);
                 match (m, ra, rb) {
-                    (Some(m), _, _) => {
-                        Ok(m.predict(v_a, eps_a.clamp(0.0, 1.0), v_b, eps_b.clamp(0.0, 1.0)))
-                    }
+                    (Some(m), _, _) => Ok(m.predict(v_a, eps_a.clamp(0.0, 1.0), v_b, eps_b.clamp(0.0, 1.0))),
                     (None, Err(out), _) | (None, _, Err(out)) => Err(TableError::OutOfSupport(out)),
                     (None, Ok(_), Ok(_)) => unreachable!("handled by the first match arm"),
                 }
@@ -132,8 +130,7 @@ impl<'t> KernelLookup<'t> {
     /// `Ok` when the policy lets the surrogate answer for a granule this far outside the grid.
     fn check_extrapolation(&self, out: OutOfSupport) -> Result<(), TableError> {
         let p = self.policy;
-        let within = out.volume_factor <= p.max_volume_factor
-            && out.porosity_distance <= p.max_porosity_distance;
+        let within = out.volume_factor <= p.max_volume_factor && out.porosity_distance <= p.max_porosity_distance;
         if p.allow_extrapolation && self.surrogate().is_some() && within && out.volume_m3 > 0.0 {
             Ok(())
         } else {

@@ -336,9 +336,6 @@ mod tests {
         let e = g.locate(0.25, 0.6).unwrap_err();
         assert!((e.volume_factor - 4.0).abs() < 1e-12);
         assert!((e.porosity_distance - 0.1).abs() < 1e-12);
-        assert_eq!(
-            g.locate(-1.0, 0.3).unwrap_err().volume_factor,
-            f64::INFINITY
-        );
+        assert_eq!(g.locate(-1.0, 0.3).unwrap_err().volume_factor, f64::INFINITY);
     }
 }

@@ -11,7 +11,7 @@
 //! otherwise (Numerical Recipes, 3rd ed., §6.2); the inverse by Newton's method started from the Wilson–Hilferty
 //! approximation and safeguarded by bisection on a maintained bracket, iterated to a relative step of 1e-14. The
 //! series and fraction need O(√a) terms, so for `n > EXACT_MAX_COUNT` the Wilson–Hilferty cube-root approximation
-//! `χ²(p; k) ≈ k (1 − 2/(9k) + z_p √(2/(9k)))³` is used directly; its relative error there is below 1e-7
+//! `χ²(p; k) ≈ k (1 − 2/(9k) + z_p √(2/(9k)))³` is used directly; its relative error there is below 1e-8
 //! (`wilson_hilferty_is_accurate_for_large_counts` measures it at the switch-over point).
 
 /// Above this count the interval uses the Wilson–Hilferty approximation instead of the exact inversion.
@@ -259,15 +259,12 @@ mod tests {
             (2.0, 0.975, 7.377_758_908_227_871),
             (2.0, 0.025, 0.050_635_615_968_579_7),
             (10.0, 0.5, 9.341_817_765_591_963),
-            (100.0, 0.975, 129.561_197_185_836_59),
+            (100.0, 0.975, 129.561_197_185_836_6),
             (100.0, 0.025, 74.221_927_474_923_73),
         ];
         for (df, p, want) in cases {
             let got = chi2_quantile(df, p);
-            assert!(
-                ((got - want) / want).abs() < 1e-9,
-                "df {df} p {p}: {got} vs {want}"
-            );
+            assert!(((got - want) / want).abs() < 1e-9, "df {df} p {p}: {got} vs {want}");
             assert!((gamma_p(0.5 * df, 0.5 * got) - p).abs() < 1e-12);
         }
     }
@@ -278,7 +275,7 @@ mod tests {
         let cases = [
             (0, 0.0, 3.688_879_454_113_935),
             (1, 0.025_317_807_984_289_88, 5.571_643_390_938_898),
-            (10, 4.795_388_696_132_434, 18.390_356_042_017_777),
+            (10, 4.795_388_696_132_434, 18.390_356_042_017_78),
         ];
         for (n, lo, hi) in cases {
             let (l, h) = garwood_interval(n, 0.95);
@@ -292,7 +289,8 @@ mod tests {
         let n = EXACT_MAX_COUNT as f64;
         for (df, p) in [(2.0 * n, 0.025), (2.0 * n + 2.0, 0.975)] {
             let rel = (wilson_hilferty(df, p) / chi2_quantile(df, p) - 1.0).abs();
-            assert!(rel < 1e-7, "df {df}: relative error {rel:e}");
+            eprintln!("Wilson-Hilferty relative error at df {df}, p {p}: {rel:.2e}");
+            assert!(rel < 1e-8, "df {df}: relative error {rel:e}");
         }
     }
 }

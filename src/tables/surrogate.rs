@@ -7,16 +7,17 @@
 //! so the common kernel shapes are represented exactly: constant, sum/Golovin `(v_a + v_b)^γ`, product
 //! `(v_a v_b)^γ`, and collision cross-section `(d_a + d_b)^k` times size power laws (model.md §3.1 and the
 //! empirical `β₀ (V + V′)^γ` kernel kept in R1). Features that are constant or linearly dependent on the
-//! training set are dropped (Gram–Schmidt on the centred columns, in the order above). The fit is unweighted
+//! training set are never used (Gram–Schmidt on the centred columns). Features enter by forward selection on the
+//! cross-validated error ([`fit`]), so only those that improve held-out predictions are kept. The fit is unweighted
 //! (covered pairs all have `count ≥ min_count`, so their `ln C` noise is at most `1/√min_count`).
 //!
 //! Quality: `k`-fold cross validation (pair `i` of the training set in fold `i mod k`), reporting the RMSE of the
-//! held-out `ln C` predictions; stored in the table metadata and used by the PBM lookup to fill low-count pairs
-//! and for bounded extrapolation.
+//! held-out `ln C` predictions of the selected model; stored in the table metadata. The surrogate fills low-count
+//! pairs and serves bounded extrapolation in the PBM lookup.
 use super::KernelTable;
 use linfa::prelude::*;
 use linfa_linear::LinearRegression;
-use ndarray::{Array1, Array2};
+use ndarray::{Array1, Array2, Axis};
 
 /// One regressor of the surrogate.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
@@ -111,10 +112,16 @@ impl SurrogateState {
     }
 }
 
-/// Fits the surrogate to the covered pairs of `table` with `folds`-fold cross validation.
+/// Relative reduction of the cross-validated RMSE a feature must bring to enter the model.
+pub const MIN_CV_GAIN: f64 = 0.02;
+
+/// Fits the surrogate to the covered pairs of `table`: forward selection over [`Feature::ALL`] starting from the
+/// intercept-only (constant-kernel) model, adding at each step the linearly independent feature with the lowest
+/// `folds`-fold cross-validated RMSE of `ln C`, as long as it lowers that RMSE by at least [`MIN_CV_GAIN`]
+/// (relative). Parsimony keeps extrapolation stable on narrow grids where the log-volume features are nearly
+/// collinear.
 pub fn fit(table: &KernelTable, folds: u32) -> SurrogateState {
-    let g = &table.grid;
-    let n = g.n_classes();
+    let n = table.grid.n_classes();
     let mut points = Vec::new();
     let mut y = Vec::new();
     for a in 0..n {
@@ -127,43 +134,68 @@ pub fn fit(table: &KernelTable, folds: u32) -> SurrogateState {
         }
     }
     let k = folds.max(2) as usize;
-    let features = independent_features(&points);
-    let required = required_pairs(features.len(), k);
-    if features.is_empty() || points.len() < required {
-        return SurrogateState::TooFewPairs {
-            covered: points.len(),
-            required,
-        };
-    }
-    let x = design(&points, &features);
-    let y = Array1::from(y);
     let m = points.len();
-    let mut sq = 0.0;
-    for fold in 0..k {
-        let train: Vec<usize> = (0..m).filter(|i| i % k != fold).collect();
-        let test: Vec<usize> = (0..m).filter(|i| i % k == fold).collect();
-        let Some((c, b0)) = least_squares(
-            &x.select(ndarray::Axis(0), &train),
-            &y.select(ndarray::Axis(0), &train),
-        ) else {
-            return SurrogateState::Singular { covered: m };
+    let y = Array1::from(y);
+    let Some(mut best) = cross_validate(&points, &y, &[], k) else {
+        return SurrogateState::TooFewPairs {
+            covered: m,
+            required: required_pairs(0, k),
         };
-        for &i in &test {
-            let pred = b0 + x.row(i).dot(&c);
-            sq += (pred - y[i]) * (pred - y[i]);
+    };
+    let mut selected: Vec<Feature> = Vec::new();
+    while best > 1e-12 {
+        let mut round: Option<(Feature, f64)> = None;
+        for f in Feature::ALL.into_iter().filter(|f| !selected.contains(f)) {
+            let mut trial = selected.clone();
+            trial.push(f);
+            if !independent(&points, &trial) {
+                continue;
+            }
+            if let Some(cv) = cross_validate(&points, &y, &trial, k)
+                && round.is_none_or(|(_, b)| cv < b)
+            {
+                round = Some((f, cv));
+            }
+        }
+        match round {
+            Some((f, cv)) if cv < best * (1.0 - MIN_CV_GAIN) => {
+                selected.push(f);
+                best = cv;
+            }
+            _ => break,
         }
     }
-    let Some((c, b0)) = least_squares(&x, &y) else {
+    let Some((c, b0)) = least_squares(&design(&points, &selected), &y) else {
         return SurrogateState::Singular { covered: m };
     };
     SurrogateState::Fitted(SurrogateModel {
-        features,
+        features: selected,
         coefficients: c.to_vec(),
         intercept: b0,
         n_train: m,
         folds: k as u32,
-        cv_rmse_ln: (sq / m as f64).sqrt(),
+        cv_rmse_ln: best,
     })
+}
+
+/// `k`-fold cross-validated RMSE of `ln C` for a feature set (pair `i` in fold `i mod k`); `None` when a training
+/// fold has fewer than `p + 2` points or its least-squares problem is singular.
+fn cross_validate(points: &[[f64; 4]], y: &Array1<f64>, features: &[Feature], k: usize) -> Option<f64> {
+    let m = points.len();
+    if m < required_pairs(features.len(), k) {
+        return None;
+    }
+    let x = design(points, features);
+    let mut sq = 0.0;
+    for fold in 0..k {
+        let train: Vec<usize> = (0..m).filter(|i| i % k != fold).collect();
+        let (c, b0) = least_squares(&x.select(Axis(0), &train), &y.select(Axis(0), &train))?;
+        for i in (0..m).filter(|i| i % k == fold) {
+            let pred = b0 + x.row(i).dot(&c);
+            sq += (pred - y[i]) * (pred - y[i]);
+        }
+    }
+    Some((sq / m as f64).sqrt())
 }
 
 /// Sets every pair's `surrogate_coeff_m3_s` from the table's surrogate (0 without one).
@@ -211,41 +243,40 @@ fn design(points: &[[f64; 4]], features: &[Feature]) -> Array2<f64> {
     })
 }
 
-/// The features (in [`Feature::ALL`] order) that are not constant and not linearly dependent on the features
-/// kept before them, judged on the centred columns with a relative tolerance of 1e-8.
-fn independent_features(points: &[[f64; 4]]) -> Vec<Feature> {
+/// Whether the features' centred columns are non-constant and linearly independent on the training points
+/// (Gram–Schmidt, relative tolerance 1e-8).
+fn independent(points: &[[f64; 4]], features: &[Feature]) -> bool {
     let mut basis: Vec<Array1<f64>> = Vec::new();
-    let mut kept = Vec::new();
-    for f in Feature::ALL {
+    for &f in features {
         let mut col = design(points, &[f]).column(0).to_owned();
-        let Some(mean) = col.mean() else { break };
+        let Some(mean) = col.mean() else { return false };
         col -= mean;
         let norm0 = col.dot(&col).sqrt();
-        if !(norm0.is_finite() && norm0 > 1e-12 * (1.0 + mean.abs()) * (points.len() as f64).sqrt())
-        {
-            continue;
+        if !(norm0.is_finite() && norm0 > 1e-12 * (1.0 + mean.abs()) * (points.len() as f64).sqrt()) {
+            return false;
         }
         for q in &basis {
             let r = col.dot(q);
             col.scaled_add(-r, q);
         }
         let norm = col.dot(&col).sqrt();
-        if norm > 1e-8 * norm0 {
-            basis.push(col / norm);
-            kept.push(f);
+        if norm <= 1e-8 * norm0 {
+            return false;
         }
+        basis.push(col / norm);
     }
-    kept
+    true
 }
 
 /// OLS with intercept on centred columns (better conditioned), returning `(coefficients, intercept)` in the raw
 /// feature space; `None` when linfa reports a singular problem or the result is not finite.
 fn least_squares(x: &Array2<f64>, y: &Array1<f64>) -> Option<(Array1<f64>, f64)> {
-    let means = x.mean_axis(ndarray::Axis(0))?;
+    if x.ncols() == 0 {
+        return y.mean().map(|mean| (Array1::zeros(0), mean));
+    }
+    let means = x.mean_axis(Axis(0))?;
     let xc = x - &means;
-    let model = LinearRegression::new()
-        .fit(&Dataset::new(xc, y.clone()))
-        .ok()?;
+    let model = LinearRegression::new().fit(&Dataset::new(xc, y.clone())).ok()?;
     let c = model.params().clone();
     let b0 = model.intercept() - c.dot(&means);
     (c.iter().all(|v| v.is_finite()) && b0.is_finite()).then_some((c, b0))
@@ -283,6 +314,8 @@ mod tests {
         };
         assert_eq!(m.n_train, t.pairs.len());
         assert!(m.cv_rmse_ln < 1e-9, "cv rmse {}", m.cv_rmse_ln);
+        assert_eq!(m.features, vec![Feature::LnVolumeSum]);
+        assert!((m.coefficients[0] - gamma).abs() < 1e-9);
         // Exact law recovered off the grid points too (extrapolation by a factor 2 beyond the last edge).
         for (va, vb) in [(3e-12, 7e-11), (5.12e-10, 5.12e-10), (1.3e-12, 2e-12)] {
             let want = 3e-3 * f64::powf(va + vb, gamma);
@@ -294,16 +327,10 @@ mod tests {
     #[test]
     fn cv_error_reflects_noise_level() {
         // Deterministic pseudo-random multiplicative scatter with ln-noise RMS 0.05 (0.05 √2 sin(·)).
-        let noise = |a: usize, b: usize| {
-            (0.05 * 2f64.sqrt() * (12.9898 * a as f64 + 78.233 * b as f64).sin()).exp()
-        };
+        let noise = |a: usize, b: usize| (0.05 * 2f64.sqrt() * (12.9898 * a as f64 + 78.233 * b as f64).sin()).exp();
         let t = power_law_table(1.0, noise);
         let m = fit(&t, 5).model().cloned().unwrap();
-        assert!(
-            m.cv_rmse_ln > 0.035 && m.cv_rmse_ln < 0.07,
-            "cv rmse {}",
-            m.cv_rmse_ln
-        );
+        assert!(m.cv_rmse_ln > 0.035 && m.cv_rmse_ln < 0.07, "cv rmse {}", m.cv_rmse_ln);
         let mut t = t;
         t.surrogate = SurrogateState::Fitted(m.clone());
         fill(&mut t);
@@ -315,11 +342,14 @@ mod tests {
     fn too_few_pairs_is_reported() {
         let mut t = power_law_table(1.0, |_, _| 1.0);
         for (k, p) in t.pairs.iter_mut().enumerate() {
-            p.covered = k < 3;
+            p.covered = k < 2;
         }
         assert!(matches!(
             fit(&t, 5),
-            SurrogateState::TooFewPairs { covered: 3, .. }
+            SurrogateState::TooFewPairs {
+                covered: 2,
+                required: 3
+            }
         ));
     }
 }

@@ -5,8 +5,8 @@
 //! `E_ab = T N_a N_b / V` or `E_aa = T N_a² / (2V)` (s/m³); the `1 − α` interval is the Garwood interval of the
 //! Poisson mean of `n` divided by `E` ([`crate::tables::poisson`]).
 use super::scan::{
-    BRIDGE, BRIDGE_VOLUME, CLASS_I, CLASS_J, FINITE, INSIDE, SPEED, STATUS_I, STATUS_J, WALL,
-    collect, f64_lists, u32s, u64s,
+    BRIDGE, BRIDGE_VOLUME, CLASS_I, CLASS_J, FINITE, INSIDE, SPEED, STATUS_I, STATUS_J, WALL, collect, f64_lists, u32s,
+    u64s,
 };
 use crate::tables::config::EngineChoice;
 use crate::tables::poisson::garwood_interval;
@@ -108,13 +108,7 @@ pub(crate) fn sorted_mean(x: &[f64]) -> f64 {
 }
 
 /// Exposure `E_ab` (s/m³) of the pair, see module docs.
-pub(super) fn exposure(
-    duration_s: f64,
-    volume_m3: f64,
-    n_a: f64,
-    n_b: f64,
-    same_class: bool,
-) -> f64 {
+pub(super) fn exposure(duration_s: f64, volume_m3: f64, n_a: f64, n_b: f64, same_class: bool) -> f64 {
     if same_class {
         duration_s * n_a * n_a / (2.0 * volume_m3)
     } else {
@@ -123,12 +117,7 @@ pub(super) fn exposure(
 }
 
 /// Statistics of one pair from its raw reduction (or none) and its exposure.
-pub(super) fn pair_stats(
-    row: Option<&PairRow>,
-    exposure: f64,
-    min_count: u64,
-    confidence: f64,
-) -> PairStats {
+pub(super) fn pair_stats(row: Option<&PairRow>, exposure: f64, min_count: u64, confidence: f64) -> PairStats {
     let count = row.map_or(0, |r| r.count);
     let (lo, hi) = garwood_interval(count, confidence);
     let per = |x: f64| if exposure > 0.0 { x / exposure } else { 0.0 };
@@ -137,10 +126,7 @@ pub(super) fn pair_stats(
         collision_coeff_m3_s: per(count as f64),
         coeff_lo_m3_s: per(lo),
         coeff_hi_m3_s: per(hi),
-        speed_quantiles_m_s: row.map_or_else(
-            || vec![0.0; crate::tables::N_QUANTILES],
-            |r| r.speed_quantiles.clone(),
-        ),
+        speed_quantiles_m_s: row.map_or_else(|| vec![0.0; crate::tables::N_QUANTILES], |r| r.speed_quantiles.clone()),
         covered: count >= min_count && exposure > 0.0,
         exposure_s_per_m3: exposure,
         bridge_count: row.map_or(0, |r| r.bridge_count),
@@ -160,10 +146,7 @@ mod tests {
         for (k, v) in q.iter().enumerate() {
             assert_eq!(*v, 5.0 * k as f64);
         }
-        assert_eq!(
-            sorted_quantiles(&[2.5]),
-            vec![2.5; crate::tables::N_QUANTILES]
-        );
+        assert_eq!(sorted_quantiles(&[2.5]), vec![2.5; crate::tables::N_QUANTILES]);
         let two = sorted_quantiles(&[1.0, 3.0]);
         assert_eq!((two[0], two[10], two[20]), (1.0, 2.0, 3.0));
     }

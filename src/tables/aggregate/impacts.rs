@@ -5,10 +5,7 @@
 //! A particle–particle impact whose partner lies outside the grid still counts for the partner inside it: the
 //! impact happened to that particle (the pair itself is dropped from the pair statistics and reported).
 use super::collision_rate::sorted_quantiles;
-use super::scan::{
-    CLASS_I, CLASS_J, FINITE, INSIDE, SPEED, STATUS_I, STATUS_J, WALL, collect, f64_lists, u32s,
-    u64s,
-};
+use super::scan::{CLASS_I, CLASS_J, FINITE, INSIDE, SPEED, STATUS_I, STATUS_J, WALL, collect, f64_lists, u32s, u64s};
 use crate::tables::config::EngineChoice;
 use crate::tables::{ClassStats, TableError};
 use polars::prelude::*;
@@ -31,16 +28,8 @@ pub(super) fn class_rows(lf: LazyFrame, engine: EngineChoice) -> Result<Vec<Clas
         .filter(col(FINITE).and(col(STATUS_I).eq(lit(INSIDE))))
         .select([col(CLASS_I).alias("class"), col(SPEED), col(WALL)]);
     let side_j = lf
-        .filter(
-            col(FINITE)
-                .and(col(WALL).not())
-                .and(col(STATUS_J).eq(lit(INSIDE))),
-        )
-        .select([
-            col(CLASS_J).alias("class"),
-            col(SPEED),
-            lit(false).alias(WALL),
-        ]);
+        .filter(col(FINITE).and(col(WALL).not()).and(col(STATUS_J).eq(lit(INSIDE))))
+        .select([col(CLASS_J).alias("class"), col(SPEED), lit(false).alias(WALL)]);
     let q = concat([side_i, side_j], UnionArgs::default())
         .map_err(|source| TableError::Polars { query: Q, source })?
         .group_by([col("class")])
@@ -72,12 +61,7 @@ pub(super) fn class_rows(lf: LazyFrame, engine: EngineChoice) -> Result<Vec<Clas
 }
 
 /// Statistics of one class from its raw reduction (or none), its mean particle count and the window length.
-pub(super) fn class_stats(
-    row: Option<&ClassRow>,
-    particles_mean: f64,
-    duration_s: f64,
-    min_count: u64,
-) -> ClassStats {
+pub(super) fn class_stats(row: Option<&ClassRow>, particles_mean: f64, duration_s: f64, min_count: u64) -> ClassStats {
     let impacts = row.map_or(0, |r| r.impacts);
     let wall = row.map_or(0, |r| r.wall_impacts);
     let per_particle = |n: u64| {

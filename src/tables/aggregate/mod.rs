@@ -33,10 +33,7 @@ pub enum ParticlePopulation {
     MeanPerClass(Vec<f64>),
     /// Radius and porosity of every DEM particle of a constant population; binned here with
     /// [`ClassGrid::locate`] (particles outside the grid are counted in [`BinningReport::particles_outside`]).
-    Particles {
-        radii_m: Vec<f64>,
-        porosities: Vec<f64>,
-    },
+    Particles { radii_m: Vec<f64>, porosities: Vec<f64> },
 }
 
 /// What the aggregation reads besides its configuration.
@@ -78,10 +75,7 @@ pub struct BinningReport {
 }
 
 /// Builds the kernel table of the events in `input` on the grid of `config`.
-pub fn aggregate(
-    config: &AggregateConfig,
-    input: &AggregateInput,
-) -> Result<(KernelTable, BinningReport), TableError> {
+pub fn aggregate(config: &AggregateConfig, input: &AggregateInput) -> Result<(KernelTable, BinningReport), TableError> {
     config
         .validate()
         .map_err(|issues| TableError::InvalidConfig { issues })?;
@@ -135,13 +129,7 @@ pub fn aggregate(
     for a in 0..n {
         for b in a..n {
             let row = rows.next_if(|r| (r.a as usize, r.b as usize) == (a, b));
-            let e = exposure(
-                duration,
-                input.dem_volume_m3,
-                particles[a],
-                particles[b],
-                a == b,
-            );
+            let e = exposure(duration, input.dem_volume_m3, particles[a], particles[b], a == b);
             pairs.push(pair_stats(row, e, config.min_count, config.confidence));
         }
     }
@@ -164,10 +152,7 @@ pub fn aggregate(
 }
 
 /// Mean particle count per class of `grid` and the number of listed particles outside it.
-fn particle_means(
-    grid: &ClassGrid,
-    pop: &ParticlePopulation,
-) -> Result<(Vec<f64>, u64), TableError> {
+fn particle_means(grid: &ClassGrid, pop: &ParticlePopulation) -> Result<(Vec<f64>, u64), TableError> {
     let n = grid.n_classes();
     match pop {
         ParticlePopulation::MeanPerClass(v) => {
@@ -177,19 +162,12 @@ fn particle_means(
                     found: v.len(),
                 });
             }
-            if let Some((class, &value)) = v
-                .iter()
-                .enumerate()
-                .find(|(_, x)| !(x.is_finite() && **x >= 0.0))
-            {
+            if let Some((class, &value)) = v.iter().enumerate().find(|(_, x)| !(x.is_finite() && **x >= 0.0)) {
                 return Err(TableError::BadParticleCount { class, value });
             }
             Ok((v.clone(), 0))
         }
-        ParticlePopulation::Particles {
-            radii_m,
-            porosities,
-        } => {
+        ParticlePopulation::Particles { radii_m, porosities } => {
             if radii_m.len() != porosities.len() {
                 return Err(TableError::ParticleListLength {
                     radii: radii_m.len(),

@@ -38,31 +38,18 @@ pub(super) struct Selection<'a> {
 /// Lazy frame of the selected events with columns `wall, v_n_first_m_s, bridge_formed, bridge_volume_m3, finite,
 /// class_i, status_i, class_j, status_j`. `finite` is false when a radius, porosity or speed used is not finite;
 /// classes are meaningful only where the status is [`INSIDE`] (and, for `j`, not for wall events).
-pub(super) fn binned_events(
-    paths: &[PathBuf],
-    sel: &Selection,
-    grid: &ClassGrid,
-) -> Result<LazyFrame, TableError> {
+pub(super) fn binned_events(paths: &[PathBuf], sel: &Selection, grid: &ClassGrid) -> Result<LazyFrame, TableError> {
     let mut scans = Vec::with_capacity(paths.len());
     for p in paths {
-        let s = p
-            .to_str()
-            .ok_or_else(|| TableError::NonUtf8Path { path: p.clone() })?;
-        let lf = LazyFrame::scan_parquet(PlRefPath::new(s), ScanArgsParquet::default()).map_err(
-            |source| TableError::Polars {
-                query: "scan",
-                source,
-            },
-        )?;
+        let s = p.to_str().ok_or_else(|| TableError::NonUtf8Path { path: p.clone() })?;
+        let lf = LazyFrame::scan_parquet(PlRefPath::new(s), ScanArgsParquet::default())
+            .map_err(|source| TableError::Polars { query: "scan", source })?;
         scans.push(lf);
     }
     let lf = if scans.len() == 1 {
         scans.pop().ok_or(TableError::NoEventFiles)?
     } else {
-        concat(scans, UnionArgs::default()).map_err(|source| TableError::Polars {
-            query: "scan",
-            source,
-        })?
+        concat(scans, UnionArgs::default()).map_err(|source| TableError::Polars { query: "scan", source })?
     };
 
     let t = col("t_first_s");
@@ -79,15 +66,8 @@ pub(super) fn binned_events(
         .is_finite()
         .and(col("porosity_i").is_finite())
         .and(col(SPEED).is_finite())
-        .and(
-            col(WALL).or(col("radius_j_m")
-                .is_finite()
-                .and(col("porosity_j").is_finite())),
-        );
-    let (vi, vj) = (
-        volume("radius_i_m", "porosity_i"),
-        volume("radius_j_m", "porosity_j"),
-    );
+        .and(col(WALL).or(col("radius_j_m").is_finite().and(col("porosity_j").is_finite())));
+    let (vi, vj) = (volume("radius_i_m", "porosity_i"), volume("radius_j_m", "porosity_j"));
     let (ei, ej) = (col("porosity_i"), col("porosity_j"));
     Ok(lf.filter(pred).select([
         col(WALL),
@@ -110,15 +90,14 @@ fn volume(radius: &str, porosity: &str) -> Expr {
 
 /// Cell index of `x` on `edges`: the number of interior edges `≤ x`.
 fn cell_index(x: Expr, edges: &[f64]) -> Expr {
-    let interior = &edges[1..edges.len().saturating_sub(1).max(1)];
+    let interior = edges.get(1..edges.len().saturating_sub(1)).unwrap_or_default();
     interior.iter().fold(lit(0u32), |acc, &e| {
         acc + x.clone().gt_eq(lit(e)).cast(DataType::UInt32)
     })
 }
 
 fn class_index(v: Expr, eps: Expr, grid: &ClassGrid) -> Expr {
-    cell_index(v, &grid.volume_edges_m3) * lit(grid.n_porosity() as u32)
-        + cell_index(eps, &grid.porosity_edges)
+    cell_index(v, &grid.volume_edges_m3) * lit(grid.n_porosity() as u32) + cell_index(eps, &grid.porosity_edges)
 }
 
 fn status(v: Expr, eps: Expr, grid: &ClassGrid) -> Expr {
@@ -135,11 +114,7 @@ fn status(v: Expr, eps: Expr, grid: &ClassGrid) -> Expr {
 }
 
 /// Runs a query on the chosen engine.
-pub(super) fn collect(
-    lf: LazyFrame,
-    engine: EngineChoice,
-    query: &'static str,
-) -> Result<DataFrame, TableError> {
+pub(super) fn collect(lf: LazyFrame, engine: EngineChoice, query: &'static str) -> Result<DataFrame, TableError> {
     let engine = match engine {
         EngineChoice::Streaming => Engine::Streaming,
         EngineChoice::InMemory => Engine::InMemory,
@@ -150,18 +125,12 @@ pub(super) fn collect(
 }
 
 /// Counts of events by wall flag, finiteness and the status of both sides, folded into a [`BinningReport`].
-pub(super) fn binning_report(
-    lf: LazyFrame,
-    engine: EngineChoice,
-) -> Result<BinningReport, TableError> {
+pub(super) fn binning_report(lf: LazyFrame, engine: EngineChoice) -> Result<BinningReport, TableError> {
     const Q: &str = "binning_report";
     let df = collect(
         lf.group_by([col(WALL), col(FINITE), col(STATUS_I), col(STATUS_J)])
             .agg([len().cast(DataType::UInt64).alias("n")])
-            .sort(
-                [WALL, FINITE, STATUS_I, STATUS_J],
-                SortMultipleOptions::default(),
-            ),
+            .sort([WALL, FINITE, STATUS_I, STATUS_J], SortMultipleOptions::default()),
         engine,
         Q,
     )?;
@@ -199,81 +168,34 @@ pub(super) fn binning_report(
 }
 
 /// A whole result column as plain values (errors on a missing column, wrong type or nulls).
-pub(super) fn u64s(
-    df: &DataFrame,
-    name: &'static str,
-    query: &'static str,
-) -> Result<Vec<u64>, TableError> {
-    let err = || TableError::ResultColumn {
-        query,
-        column: name,
-    };
-    let c = df
-        .column(name)
-        .map_err(|_| err())?
-        .u64()
-        .map_err(|_| err())?;
+pub(super) fn u64s(df: &DataFrame, name: &'static str, query: &'static str) -> Result<Vec<u64>, TableError> {
+    let err = || TableError::ResultColumn { query, column: name };
+    let c = df.column(name).map_err(|_| err())?.u64().map_err(|_| err())?;
     c.iter().map(|x| x.ok_or_else(err)).collect()
 }
 
-pub(super) fn u32s(
-    df: &DataFrame,
-    name: &'static str,
-    query: &'static str,
-) -> Result<Vec<u32>, TableError> {
-    let err = || TableError::ResultColumn {
-        query,
-        column: name,
-    };
-    let c = df
-        .column(name)
-        .map_err(|_| err())?
-        .u32()
-        .map_err(|_| err())?;
+pub(super) fn u32s(df: &DataFrame, name: &'static str, query: &'static str) -> Result<Vec<u32>, TableError> {
+    let err = || TableError::ResultColumn { query, column: name };
+    let c = df.column(name).map_err(|_| err())?.u32().map_err(|_| err())?;
     c.iter().map(|x| x.ok_or_else(err)).collect()
 }
 
 fn i32s(df: &DataFrame, name: &'static str, query: &'static str) -> Result<Vec<i32>, TableError> {
-    let err = || TableError::ResultColumn {
-        query,
-        column: name,
-    };
-    let c = df
-        .column(name)
-        .map_err(|_| err())?
-        .i32()
-        .map_err(|_| err())?;
+    let err = || TableError::ResultColumn { query, column: name };
+    let c = df.column(name).map_err(|_| err())?.i32().map_err(|_| err())?;
     c.iter().map(|x| x.ok_or_else(err)).collect()
 }
 
 fn bools(df: &DataFrame, name: &'static str, query: &'static str) -> Result<Vec<bool>, TableError> {
-    let err = || TableError::ResultColumn {
-        query,
-        column: name,
-    };
-    let c = df
-        .column(name)
-        .map_err(|_| err())?
-        .bool()
-        .map_err(|_| err())?;
+    let err = || TableError::ResultColumn { query, column: name };
+    let c = df.column(name).map_err(|_| err())?.bool().map_err(|_| err())?;
     c.iter().map(|x| x.ok_or_else(err)).collect()
 }
 
 /// A list-of-f64 result column (one sorted list per group).
-pub(super) fn f64_lists(
-    df: &DataFrame,
-    name: &'static str,
-    query: &'static str,
-) -> Result<Vec<Vec<f64>>, TableError> {
-    let err = || TableError::ResultColumn {
-        query,
-        column: name,
-    };
-    let c = df
-        .column(name)
-        .map_err(|_| err())?
-        .list()
-        .map_err(|_| err())?;
+pub(super) fn f64_lists(df: &DataFrame, name: &'static str, query: &'static str) -> Result<Vec<Vec<f64>>, TableError> {
+    let err = || TableError::ResultColumn { query, column: name };
+    let c = df.column(name).map_err(|_| err())?.list().map_err(|_| err())?;
     c.series_iter()
         .map(|s| {
             let s = s.ok_or_else(err)?;

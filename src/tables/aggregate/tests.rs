@@ -63,14 +63,7 @@ fn granule(rng: &mut Rng, g: &ClassGrid, c: usize) -> (f64, f64) {
     ((v / (FOUR_THIRDS_PI * (1.0 - eps))).cbrt(), eps)
 }
 
-fn pp_event(
-    rng: &mut Rng,
-    g: &ClassGrid,
-    a: usize,
-    b: usize,
-    t: f64,
-    speed: f64,
-) -> CollisionEvent {
+fn pp_event(rng: &mut Rng, g: &ClassGrid, a: usize, b: usize, t: f64, speed: f64) -> CollisionEvent {
     let (a, b) = if rng.uniform() < 0.5 { (a, b) } else { (b, a) };
     let (ri, ei) = granule(rng, g, a);
     let (rj, ej) = granule(rng, g, b);
@@ -151,10 +144,11 @@ fn synthetic(rng: &mut Rng) -> (Vec<CollisionEvent>, Truth) {
     let n = g.n_classes();
     let mut events = Vec::new();
     let mut truth = Truth::default();
-    for a in 0..n {
-        for b in a..n {
+    assert_eq!(n, PARTICLES.len());
+    for (a, &na) in PARTICLES.iter().enumerate() {
+        for (b, &nb) in PARTICLES.iter().enumerate().skip(a) {
             let mu = 40.0 + 30.0 * ((a + 1) * (b + 1)) as f64;
-            let e = collision_rate::exposure(T, V_DEM, PARTICLES[a], PARTICLES[b], a == b);
+            let e = collision_rate::exposure(T, V_DEM, na, nb, a == b);
             truth.coeff.insert((a, b), mu / e);
             for t in poisson_times(rng, 5.0 * mu / T, RUN.0, RUN.0 + SKIP) {
                 let u = rng.range(0.0, 2.0);
@@ -166,17 +160,9 @@ fn synthetic(rng: &mut Rng) -> (Vec<CollisionEvent>, Truth) {
                 if rng.uniform() < 0.3 {
                     ev.bridge_formed = true;
                     ev.bridge_volume = rng.range(1e-14, 3e-14);
-                    truth
-                        .pair_bridges
-                        .entry((a, b))
-                        .or_default()
-                        .push(ev.bridge_volume);
+                    truth.pair_bridges.entry((a, b)).or_default().push(ev.bridge_volume);
                 }
-                truth
-                    .pair_speeds
-                    .entry((a, b))
-                    .or_default()
-                    .push(ev.v_n_first);
+                truth.pair_speeds.entry((a, b)).or_default().push(ev.v_n_first);
                 *truth.class_impacts.entry(a).or_default() += 1;
                 *truth.class_impacts.entry(b).or_default() += 1;
                 events.push(ev);
@@ -240,10 +226,7 @@ fn recovers_known_rates_within_confidence_intervals() {
         // Speeds: exactly the type-7 quantiles of the generated speeds; close to the uniform law's 2p.
         let mut sorted = speeds.clone();
         sorted.sort_by(f64::total_cmp);
-        assert_eq!(
-            p.speed_quantiles_m_s,
-            collision_rate::sorted_quantiles(&sorted)
-        );
+        assert_eq!(p.speed_quantiles_m_s, collision_rate::sorted_quantiles(&sorted));
         // Sampling error of a quantile of U(0, 2): 2 √(p(1−p)/n); allow 4 of it, plus 10 spacings 2/n for the
         // extremes (P(min > 20/n) ≈ e^{-10}).
         let n = speeds.len() as f64;
@@ -263,25 +246,20 @@ fn recovers_known_rates_within_confidence_intervals() {
         assert!((p.bridge_volume_mean_m3 / mean - 1.0).abs() < 1e-12);
         assert!((p.bridge_fraction() - 0.3).abs() < 0.15);
     }
+    eprintln!("95 % intervals missing the truth: {misses} of 21; worst deviation {worst_sigma:.2} sigma");
     // 21 pairs at 95 %: about one miss expected; none beyond 4 standard deviations.
     assert!(misses <= 3, "{misses} of 21 intervals miss the truth");
     assert!(worst_sigma < 4.0, "worst deviation {worst_sigma:.2} sigma");
 
-    for c in 0..t.grid.n_classes() {
-        let s = &t.classes[c];
+    for (c, s) in t.classes.iter().enumerate() {
         assert_eq!(s.impact_count, truth.class_impacts[&c]);
-        assert_eq!(
-            s.impact_freq_per_s,
-            s.impact_count as f64 / (T * PARTICLES[c])
-        );
+        assert_eq!(s.impact_freq_per_s, s.impact_count as f64 / (T * s.particles_mean));
+        assert_eq!(s.particles_mean, PARTICLES[c]);
         let wall = &truth.wall_speeds[&c];
         assert_eq!(s.wall_impact_count, wall.len() as u64);
         let mut sorted = wall.clone();
         sorted.sort_by(f64::total_cmp);
-        assert_eq!(
-            s.wall_speed_quantiles_m_s,
-            collision_rate::sorted_quantiles(&sorted)
-        );
+        assert_eq!(s.wall_speed_quantiles_m_s, collision_rate::sorted_quantiles(&sorted));
         assert!((s.wall_speed_quantiles_m_s[10] - 2.0).abs() < 0.25);
         assert!(s.covered);
     }
@@ -306,9 +284,7 @@ fn interval_covers_truth_at_high_confidence() {
             p.coeff_lo_m3_s <= c_true && c_true <= p.coeff_hi_m3_s,
             "({a},{b}): {c_true} not in 99.9 % CI"
         );
-        assert!(
-            p.coeff_lo_m3_s < p.collision_coeff_m3_s && p.collision_coeff_m3_s < p.coeff_hi_m3_s
-        );
+        assert!(p.coeff_lo_m3_s < p.collision_coeff_m3_s && p.collision_coeff_m3_s < p.coeff_hi_m3_s);
     }
 }
 
@@ -324,16 +300,9 @@ fn empty_and_single_event_inputs() {
             .iter()
             .all(|p| p.count == 0 && !p.covered && p.collision_coeff_m3_s == 0.0)
     );
-    assert!(
-        t.pairs
-            .iter()
-            .all(|p| p.coeff_lo_m3_s == 0.0 && p.coeff_hi_m3_s > 0.0)
-    );
+    assert!(t.pairs.iter().all(|p| p.coeff_lo_m3_s == 0.0 && p.coeff_hi_m3_s > 0.0));
     assert!(t.classes.iter().all(|c| c.impact_count == 0 && !c.covered));
-    assert!(matches!(
-        t.surrogate,
-        SurrogateState::TooFewPairs { covered: 0, .. }
-    ));
+    assert!(matches!(t.surrogate, SurrogateState::TooFewPairs { covered: 0, .. }));
     // Upper bound with no events: -ln(0.025) / E.
     let p = t.pair(0, 1);
     assert!((p.coeff_hi_m3_s * p.exposure_s_per_m3 - 3.688_879_454_113_936).abs() < 1e-9);
@@ -428,13 +397,7 @@ fn events_outside_the_grid_are_counted_not_dropped_silently() {
     // Without a particle in class 2 (size 1, porosity 0), which has an impact, the input is inconsistent.
     let err = aggregate(&config(), &list(false)).unwrap_err();
     assert!(
-        matches!(
-            err,
-            TableError::ImpactsWithoutParticles {
-                class: 2,
-                impacts: 1
-            }
-        ),
+        matches!(err, TableError::ImpactsWithoutParticles { class: 2, impacts: 1 }),
         "{err}"
     );
 }
@@ -464,10 +427,7 @@ fn element_and_axial_selection() {
     let (t, _) = aggregate(&kneading, &input(vec![path.clone()], PARTICLES.to_vec())).unwrap();
     assert_eq!(t.pair(0, 1).count, 10);
     let slice = AggregateConfig {
-        axial: AxialSelect::Range {
-            lo_m: 0.1,
-            hi_m: 0.2,
-        },
+        axial: AxialSelect::Range { lo_m: 0.1, hi_m: 0.2 },
         ..config()
     };
     let (t, _) = aggregate(&slice, &input(vec![path], PARTICLES.to_vec())).unwrap();
@@ -505,7 +465,8 @@ fn invalid_inputs_are_errors() {
     let path = dir.path().join("e.parquet");
     write_events(&path, &[]);
     let ok = input(vec![path.clone()], PARTICLES.to_vec());
-    let cases: Vec<(AggregateInput, fn(&TableError) -> bool)> = vec![
+    type Check = fn(&TableError) -> bool;
+    let cases: Vec<(AggregateInput, Check)> = vec![
         (
             AggregateInput {
                 events: vec![],
@@ -539,4 +500,93 @@ fn invalid_inputs_are_errors() {
         let err = aggregate(&config(), &inp).unwrap_err();
         assert!(check(&err), "unexpected error: {err}");
     }
+}
+
+#[test]
+fn scan_pushes_projection_and_predicate_into_parquet() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("e.parquet");
+    write_events(&path, &[]);
+    let cfg = AggregateConfig {
+        element: ElementSelect::Kneading,
+        ..config()
+    };
+    let sel = scan::Selection {
+        config: &cfg,
+        t0_s: 0.5,
+        t1_s: 2.5,
+    };
+    let plan = scan::binned_events(&[path], &sel, &grid())
+        .unwrap()
+        .explain(true)
+        .unwrap();
+    eprintln!("{plan}");
+    let scan_line = plan
+        .lines()
+        .find(|l| l.contains("PROJECT"))
+        .unwrap_or_default()
+        .to_string();
+    // 10 of the 26 event columns are read; the window and element filter run inside the scan.
+    assert!(scan_line.contains("10/26"), "{plan}");
+    assert!(plan.contains("SELECTION"), "{plan}");
+}
+
+#[test]
+fn surrogate_recovers_a_power_law_from_poisson_events() {
+    // C_ab = c0 (v_a + v_b)^γ at the classes' representative volumes, γ = 2/3; counts between ~300 and ~3000.
+    let gamma = 2.0 / 3.0;
+    let g = grid();
+    let n = g.n_classes();
+    let particles = vec![40.0; n];
+    let c_of = |a: usize, b: usize| {
+        let (sa, _) = g.class_parts(a);
+        let (sb, _) = g.class_parts(b);
+        12.0 * (g.volume_center(sa) + g.volume_center(sb)).powf(gamma)
+    };
+    let mut rng = Rng(17);
+    let mut events = Vec::new();
+    for a in 0..n {
+        for b in a..n {
+            let e = collision_rate::exposure(T, V_DEM, particles[a], particles[b], a == b);
+            for t in poisson_times(&mut rng, c_of(a, b) * e / T, RUN.0 + SKIP, RUN.1) {
+                let u = rng.range(0.1, 1.0);
+                events.push(pp_event(&mut rng, &g, a, b, t, u));
+            }
+        }
+    }
+    let path = dir_file(&events);
+    let (t, _) = aggregate(&config(), &input(vec![path.1.clone()], particles)).unwrap();
+    let min_count = t.pairs.iter().map(|p| p.count).min().unwrap();
+    let m = t.surrogate.model().cloned().expect("fitted");
+    eprintln!("min count {min_count}, cv rmse ln C {:.4}, model {m:?}", m.cv_rmse_ln);
+    // Poisson noise of ln C is 1/√count ≤ 1/√min_count; the CV error must be of that order.
+    assert!(
+        m.cv_rmse_ln < 2.0 / (min_count as f64).sqrt(),
+        "cv rmse {}",
+        m.cv_rmse_ln
+    );
+    for a in 0..n {
+        for b in a..n {
+            let p = t.pair(a, b);
+            let rel = (p.surrogate_coeff_m3_s / c_of(a, b)).ln().abs();
+            assert!(
+                rel < 4.0 / (min_count as f64).sqrt(),
+                "({a},{b}) surrogate off by {rel}"
+            );
+        }
+    }
+    // Bounded extrapolation: 1.5× beyond the largest edge, within 10 % of the law.
+    let v_big = 1.5 * g.volume_edges_m3[g.n_size()];
+    let want = 12.0 * (v_big + 1.5e-12_f64).powf(gamma);
+    let got = m.predict(v_big, 0.3, 1.5e-12, 0.3);
+    assert!((got / want - 1.0).abs() < 0.1, "extrapolated {got} vs {want}");
+    drop(path);
+}
+
+/// Writes events into a fresh temporary directory (kept alive by the returned guard).
+fn dir_file(events: &[CollisionEvent]) -> (tempfile::TempDir, PathBuf) {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("ev.parquet");
+    write_events(&path, events);
+    (dir, path)
 }
