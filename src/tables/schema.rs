@@ -4,8 +4,8 @@
 //! quantile at `p = KK/20` (linear interpolation between order statistics, [`super::N_QUANTILES`] = 21).
 //!
 //! Key-value metadata (both files, [`super::io`]): the grid edges as JSON, DEM volume and duration, `min_count`,
-//! the Poisson confidence level, the surrogate (JSON, including its cross-validated RMSE of `ln C`) and the
-//! provenance pairs (DEM stage cache key, parameters) as JSON, besides the schema name and version.
+//! the surrogate (JSON, including its cross-validated RMSE of `ln C`) and the provenance pairs (DEM stage cache
+//! key and parameters, the aggregation parameters) as JSON, besides the schema name and version.
 use crate::core::schema::{DType::*, TableSchema, col};
 
 /// Version of both kernel-table schemas (bump on any column or metadata change).

@@ -46,7 +46,7 @@ pub struct AggregateInput {
     /// Time span `(t0, t1)` of the recorded run, s; the configuration's transient is skipped from `t0`.
     pub window: (f64, f64),
     pub particles: ParticlePopulation,
-    /// Copied into the table: DEM stage cache key, parameters, … (key, value).
+    /// Copied into the table (then `aggregate.config` is appended): DEM stage cache key, parameters, … (key, value).
     pub provenance: Vec<(String, String)>,
 }
 
@@ -141,7 +141,7 @@ pub fn aggregate(config: &AggregateConfig, input: &AggregateInput) -> Result<(Ke
         min_count: config.min_count,
         pairs,
         classes,
-        provenance: input.provenance.clone(),
+        provenance: provenance(config, input),
         surrogate: SurrogateState::Off,
     };
     if let SurrogateSpec::LinearLog { folds } = config.surrogate {
@@ -149,6 +149,16 @@ pub fn aggregate(config: &AggregateConfig, input: &AggregateInput) -> Result<(Ke
         surrogate::fill(&mut table);
     }
     Ok((table, report))
+}
+
+/// The input's provenance followed by the aggregation parameters (`aggregate.config`, JSON).
+fn provenance(config: &AggregateConfig, input: &AggregateInput) -> Vec<(String, String)> {
+    let mut p = input.provenance.clone();
+    p.push((
+        "aggregate.config".into(),
+        serde_json::to_string(config).unwrap_or_default(),
+    ));
+    p
 }
 
 /// Mean particle count per class of `grid` and the number of listed particles outside it.

@@ -192,6 +192,9 @@ fn recovers_known_rates_within_confidence_intervals() {
     let (t, report) = aggregate(&config(), &input(vec![path], PARTICLES.to_vec())).unwrap();
 
     assert_eq!(t.dem_duration_s, T);
+    assert_eq!(t.provenance[0], ("dem.cache_key".to_string(), "test".to_string()));
+    let cfg: AggregateConfig = serde_json::from_str(&t.provenance[1].1).unwrap();
+    assert_eq!((t.provenance[1].0.as_str(), cfg.min_count), ("aggregate.config", 30));
     let in_window: u64 = truth
         .pair_speeds
         .values()
@@ -449,7 +452,11 @@ fn deterministic_across_runs_and_engines() {
     let second = crate::core::par::pool(2).install(|| run(EngineChoice::Streaming));
     let in_memory = run(EngineChoice::InMemory);
     assert_eq!(first, second);
-    assert_eq!(first, in_memory);
+    // Everything but the provenance (which records the engine) is identical across engines.
+    assert_eq!(first.1, in_memory.1);
+    assert_eq!(first.0.pairs, in_memory.0.pairs);
+    assert_eq!(first.0.classes, in_memory.0.classes);
+    assert_eq!(first.0.surrogate, in_memory.0.surrogate);
 
     // Splitting the events differently over files changes nothing either.
     let p3 = dir.path().join("all.parquet");
@@ -589,4 +596,16 @@ fn dir_file(events: &[CollisionEvent]) -> (tempfile::TempDir, PathBuf) {
     let path = dir.path().join("ev.parquet");
     write_events(&path, events);
     (dir, path)
+}
+
+#[test]
+fn aggregated_table_round_trips_through_parquet() {
+    let mut rng = Rng(19);
+    let (events, _) = synthetic(&mut rng);
+    let (dir, path) = dir_file(&events);
+    let (t, _) = aggregate(&config(), &input(vec![path], PARTICLES.to_vec())).unwrap();
+    let out = dir.path().join("table");
+    let written = crate::tables::write_kernel_table(&out, &t).unwrap();
+    assert_eq!(written.iter().map(|w| w.2).collect::<Vec<_>>(), vec![21, 6]);
+    assert_eq!(crate::tables::read_kernel_table(&out).unwrap(), t);
 }
