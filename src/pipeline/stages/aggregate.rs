@@ -19,11 +19,17 @@ pub fn dem_entry_input(
     dir: &Path,
     manifest: &crate::pipeline::manifest::Manifest,
 ) -> Result<AggregateInput, StageError> {
-    let bad = |what: &str| StageError::Input { input: label.to_string(), problem: format!("manifest lacks {what}") };
+    let bad = |what: &str| StageError::Input {
+        input: label.to_string(),
+        problem: format!("manifest lacks {what}"),
+    };
     let stats = &manifest.outputs.stats;
-    let volume = stats["domain_volume_m3"].as_f64().ok_or_else(|| bad("domain_volume_m3"))?;
+    let volume = stats["domain_volume_m3"]
+        .as_f64()
+        .ok_or_else(|| bad("domain_volume_m3"))?;
     let duration = stats["duration_s"].as_f64().ok_or_else(|| bad("duration_s"))?;
-    let counts: Vec<f64> = serde_json::from_value(stats["particles_per_class"].clone()).map_err(|_| bad("particles_per_class"))?;
+    let counts: Vec<f64> =
+        serde_json::from_value(stats["particles_per_class"].clone()).map_err(|_| bad("particles_per_class"))?;
     let classes: Vec<crate::dem::ParticleClass> =
         serde_json::from_value(stats["classes"].clone()).map_err(|_| bad("classes"))?;
     let (mut radii, mut porosities) = (Vec::new(), Vec::new());
@@ -40,8 +46,14 @@ pub fn dem_entry_input(
         events: vec![events],
         dem_volume_m3: volume,
         window: (0.0, duration),
-        particles: ParticlePopulation::Particles { radii_m: radii, porosities },
-        provenance: vec![("dem_key".into(), manifest.key.clone()), ("dem_stage".into(), label.to_string())],
+        particles: ParticlePopulation::Particles {
+            radii_m: radii,
+            porosities,
+        },
+        provenance: vec![
+            ("dem_key".into(), manifest.key.clone()),
+            ("dem_stage".into(), label.to_string()),
+        ],
     })
 }
 
@@ -60,7 +72,10 @@ pub fn aggregate_into(
             let schema = crate::pipeline::registry::schema_by_name(&name);
             OutputTable {
                 name: name.clone(),
-                file: path.file_name().map(|f| f.to_string_lossy().into_owned()).unwrap_or(name),
+                file: path
+                    .file_name()
+                    .map(|f| f.to_string_lossy().into_owned())
+                    .unwrap_or(name),
                 rows,
                 schema_version: schema.map_or(1, |s| s.version),
             }
@@ -88,5 +103,10 @@ pub fn run(cfg: &AggregateConfig, ctx: &StageCtx) -> Result<StageOutputs, StageE
     (ctx.progress)(0.1);
     let (tables, stats) = aggregate_into(cfg, &input, ctx.out_dir)?;
     (ctx.progress)(1.0);
-    Ok(StageOutputs { tables, files: vec![], stats, nested: vec![] })
+    Ok(StageOutputs {
+        tables,
+        files: vec![],
+        stats,
+        nested: vec![],
+    })
 }

@@ -1,4 +1,5 @@
 //! Stage implementations: each turns its inputs' store entries plus its parameters into output tables.
+pub mod aggregate;
 pub mod dem;
 pub mod import;
 pub mod report;

@@ -97,7 +97,9 @@ fn cell_index(x: Expr, edges: &[f64]) -> Expr {
 }
 
 fn class_index(v: Expr, eps: Expr, grid: &ClassGrid) -> Expr {
-    cell_index(v, &grid.volume_edges_m3) * lit(grid.n_porosity() as u32) + cell_index(eps, &grid.porosity_edges)
+    // The explicit cast matters for one-class grids, where the expression is a literal of dynamic integer type.
+    (cell_index(v, &grid.volume_edges_m3) * lit(grid.n_porosity() as u32) + cell_index(eps, &grid.porosity_edges))
+        .cast(DataType::UInt32)
 }
 
 fn status(v: Expr, eps: Expr, grid: &ClassGrid) -> Expr {
