@@ -26,6 +26,9 @@ pub struct DemConfig {
     pub seed: u64,
     /// Emit collision events into the sink (false: the sink receives nothing).
     pub events: bool,
+    /// Engine that runs the scene: `"embedded"` (default) or an external engine (`"lammps"`, see
+    /// `crate::dem::external`).
+    pub engine: super::external::Engine,
 }
 
 impl Default for DemConfig {
@@ -42,6 +45,7 @@ impl Default for DemConfig {
             output_interval_s: 2e-6,
             seed: 1,
             events: true,
+            engine: super::external::Engine::Embedded,
         }
     }
 }
@@ -347,6 +351,7 @@ impl DemConfig {
             RunLength::Strain { strain } => v.positive("run.strain", strain),
         }
         v.positive("output_interval_s", self.output_interval_s);
+        super::external::validate_engine(self, &mut v);
         v.finish()
     }
 }
@@ -365,6 +370,7 @@ impl CacheKey for DemConfig {
             output_interval_s,
             seed,
             events,
+            engine,
         } = self;
         h.field("scene", scene)
             .field("particles", particles)
@@ -376,7 +382,8 @@ impl CacheKey for DemConfig {
             .field("run", run)
             .field("output_interval_s", output_interval_s)
             .field("seed", seed)
-            .field("events", events);
+            .field("events", events)
+            .field("engine", engine);
     }
 }
 

@@ -15,6 +15,7 @@ pub mod config;
 pub mod contact;
 pub mod contacts;
 pub mod error;
+pub mod external;
 pub mod integrate;
 pub mod neighbor;
 pub mod observe;

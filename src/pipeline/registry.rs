@@ -5,6 +5,7 @@ use super::manifest::StageOutputs;
 use super::spec::{PipelineSpec, SceneSpec, StageSpec, de};
 use super::stage::StageCtx;
 use super::stages::dem as dem_stage;
+use super::stages::engine_comparison::{self, EngineComparisonParams};
 use super::stages::import::{self, ImportParams};
 use super::stages::report::{self, ReportParams};
 use super::stages::test_values::{self, TestValuesParams};
@@ -23,17 +24,20 @@ pub enum StageParams {
     Import(ImportParams),
     /// The embedded DEM engine → `collision_events`, `dem_observables`.
     Dem(Box<crate::dem::DemConfig>),
+    /// Embedded vs external DEM on the same scene → `engine_comparison`.
+    EngineComparison(EngineComparisonParams),
 }
 
 impl StageParams {
     /// Stage kinds accepted in pipeline files.
-    pub const KINDS: &'static [&'static str] = &["dem", "import", "report", "test_values"];
+    pub const KINDS: &'static [&'static str] = &["dem", "engine_comparison", "import", "report", "test_values"];
 
     pub fn parse(file: &Path, kind: &str, prefix: &str, v: toml::Value) -> Result<Self, PipelineError> {
         Ok(match kind {
             "test_values" => StageParams::TestValues(de(file, prefix, v)?),
             "report" => StageParams::Report(de(file, prefix, v)?),
             "dem" => StageParams::Dem(Box::new(de(file, prefix, v)?)),
+            "engine_comparison" => StageParams::EngineComparison(de(file, prefix, v)?),
             "import" => {
                 let mut p: ImportParams = de(file, prefix, v)?;
                 if p.validate().is_ok() {
@@ -58,6 +62,7 @@ impl StageParams {
             StageParams::Report(_) => "report",
             StageParams::Import(_) => "import",
             StageParams::Dem(_) => "dem",
+            StageParams::EngineComparison(_) => "engine_comparison",
         }
     }
 
@@ -68,6 +73,7 @@ impl StageParams {
             StageParams::Report(_) => 1,
             StageParams::Import(_) => 1,
             StageParams::Dem(_) => 1,
+            StageParams::EngineComparison(_) => 1,
         }
     }
 
@@ -77,6 +83,7 @@ impl StageParams {
             StageParams::Report(p) => p.validate(),
             StageParams::Import(p) => p.validate(),
             StageParams::Dem(p) => p.validate(),
+            StageParams::EngineComparison(p) => p.validate(),
         }
     }
 
@@ -86,6 +93,7 @@ impl StageParams {
             StageParams::Report(p) => serde_json::to_value(p),
             StageParams::Import(p) => serde_json::to_value(p),
             StageParams::Dem(p) => serde_json::to_value(p),
+            StageParams::EngineComparison(p) => serde_json::to_value(p),
         }
         .expect("parameters serialise")
     }
@@ -96,6 +104,7 @@ impl StageParams {
             StageParams::TestValues(_) => vec![&test_values::TEST_VALUES],
             StageParams::Report(_) | StageParams::Import(_) => vec![],
             StageParams::Dem(_) => vec![&crate::events::COLLISION_EVENTS, &crate::dem::DEM_OBSERVABLES],
+            StageParams::EngineComparison(_) => vec![&engine_comparison::ENGINE_COMPARISON],
         }
     }
 
@@ -125,6 +134,15 @@ impl StageParams {
                     return bad(format!("a {} stage takes no inputs", self.kind()));
                 }
             }
+            StageParams::EngineComparison(_) => {
+                if kinds.len() != 2 || stage.inputs.len() != 2 || kinds.iter().any(|k| *k != "dem") {
+                    return bad(format!(
+                        "an engine_comparison stage takes exactly two dem inputs (embedded first, external \
+                         second), got [{}]",
+                        kinds.join(", ")
+                    ));
+                }
+            }
             StageParams::Report(_) => {
                 if kinds.is_empty() {
                     return bad("a report needs at least one input stage".into());
@@ -146,6 +164,7 @@ impl StageParams {
             StageParams::Report(p) => report::run(p, ctx),
             StageParams::Import(p) => import::run(p, ctx),
             StageParams::Dem(p) => dem_stage::run(p, ctx),
+            StageParams::EngineComparison(p) => engine_comparison::run(p, ctx),
         }
     }
 }
@@ -157,6 +176,7 @@ impl CacheKey for StageParams {
             StageParams::Report(p) => p.hash_into(h),
             StageParams::Import(p) => p.hash_into(h),
             StageParams::Dem(p) => p.hash_into(h),
+            StageParams::EngineComparison(p) => p.hash_into(h),
         }
     }
 }
@@ -165,6 +185,7 @@ impl CacheKey for StageParams {
 pub fn all_schemas() -> Vec<&'static crate::core::schema::TableSchema> {
     let mut v: Vec<&'static crate::core::schema::TableSchema> = vec![&crate::events::COLLISION_EVENTS];
     v.extend(crate::dem::ALL_SCHEMAS.iter().copied());
+    v.push(&engine_comparison::ENGINE_COMPARISON);
     v.push(&test_values::TEST_VALUES);
     v
 }

@@ -1,6 +1,10 @@
 //! `dem`: runs the embedded DEM engine (`crate::dem`) and streams one `collision_events` row per collision to
 //! Parquet, plus the `dem_observables` time series. What the aggregation needs besides the events (DEM volume,
 //! duration, particles per class) goes into the manifest statistics.
+//!
+//! With `engine` set to an external engine (`crate::dem::external`, e.g. `engine = "lammps"`) the same scene
+//! runs in that engine inside `<entry>/engine/` and its dumps are converted into the same two tables; engine
+//! failures become `StageError::Input` naming the engine, with the command line and the output tail.
 use crate::dem::{self, DemConfig};
 use crate::events::parquet::ParquetSink;
 use crate::pipeline::error::StageError;
@@ -9,6 +13,9 @@ use crate::pipeline::stage::{StageCtx, output_table};
 
 /// Metadata key carrying the DEM stage's cache key in its events file.
 pub const META_DEM_KEY: &str = "granflow.dem.key";
+
+/// Sub-directory of the store entry where an external engine runs (input deck, log).
+pub const ENGINE_DIR: &str = "engine";
 
 /// Runs a DEM configuration into `dir` (used by the `dem` stage and by DEM refreshes of a coupled PBM).
 pub fn run_into(
@@ -20,7 +27,27 @@ pub fn run_into(
     let events_file = "collision_events.parquet".to_string();
     let mut sink = ParquetSink::create(&dir.join(&events_file), &[(META_DEM_KEY.to_string(), key.to_string())])?;
     let mut prog = |f: f64| progress(f);
-    let out = dem::run(cfg, &mut sink, &mut prog)?;
+    let mut external = serde_json::Value::Null;
+    let mut files = vec![];
+    let out = if cfg.engine.external().is_some() {
+        let work = dir.join(ENGINE_DIR);
+        let ext =
+            dem::external::run(cfg, &work, &mut sink, &mut prog).map_err(|e| StageError::Input {
+                input: format!("engine `{}`", cfg.engine.label()),
+                problem: e.to_string(),
+            })?;
+        files = ext.files.iter().map(|f| format!("{ENGINE_DIR}/{f}")).collect();
+        external = serde_json::json!({
+            "engine": cfg.engine.label(),
+            "command": ext.command,
+            "engine_loop_time_s": ext.engine_loop_time_s,
+            "engine_particle_steps_per_s": ext.engine_particle_steps_per_s,
+            "convert_time_s": ext.convert_time_s,
+        });
+        ext.output
+    } else {
+        dem::run(cfg, &mut sink, &mut prog)?
+    };
     let obs_file = format!("{}.parquet", out.observables.schema.name);
     let obs_rows = crate::io::write_table(&dir.join(&obs_file), &out.observables)?;
     let stats = serde_json::json!({
@@ -29,13 +56,14 @@ pub fn run_into(
         "particles_per_class": out.particles_per_class,
         "classes": cfg.particles.classes,
         "run": out.stats,
+        "external": external,
     });
     Ok(StageOutputs {
         tables: vec![
             output_table(&crate::events::COLLISION_EVENTS, events_file, out.stats.events),
             output_table(out.observables.schema, obs_file, obs_rows),
         ],
-        files: vec![],
+        files,
         stats,
         nested: vec![],
     })

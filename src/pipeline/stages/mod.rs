@@ -1,5 +1,6 @@
 //! Stage implementations: each turns its inputs' store entries plus its parameters into output tables.
 pub mod dem;
+pub mod engine_comparison;
 pub mod import;
 pub mod report;
 pub mod test_values;

@@ -1,0 +1,326 @@
+//! External, distributed DEM engines behind the `dem` stage (issue 10): granflow writes the engine's input from
+//! the same scene and initial state as the embedded engine, runs it (optionally under `mpirun -np N`), and
+//! converts its per-contact and per-atom dumps into the same `collision_events` and `dem_observables` tables.
+//!
+//! * [`Engine::Lammps`] — LAMMPS (Debian `lammps`, 29 Sep 2021, GRANULAR package): see [`lammps`] for the input
+//!   deck, the axes mapping (LAMMPS X = granflow z flow, Y = x gradient, Z = y spanwise) and the contact-law
+//!   mapping (granflow Hooke k_n, η_n = −2β√(m* k_n) with β = ln e/√(ln²e + π²) — the inverse of S2 eq. 6 —
+//!   ↔ `pair_style granular` `hooke k_n η_n damping velocity tangential linear_history k_t 1 μ`).
+//! * [`Engine::Liggghts`] — refused for the sheared box, see [`liggghts`] for why (LIGGGHTS 3.8 creates no
+//!   ghost particles in a periodic triclinic box, anchors.md §E).
+//!
+//! What the snapshot-based conversion can and cannot recover is documented in [`convert`].
+//!
+//! This module knows nothing of the pipeline: it returns [`ExternalError`], which the `dem` stage maps to a
+//! stage error carrying the command line and the tail of the engine's error output.
+pub mod convert;
+pub mod lammps;
+pub mod liggghts;
+mod process;
+
+#[cfg(test)]
+mod tests;
+
+pub use process::find_executable;
+
+use super::DemOutput;
+use crate::core::ConfigIssue;
+use crate::core::validate::Validator;
+use crate::events::EventSink;
+use std::path::{Path, PathBuf};
+
+/// Which engine runs a DEM stage. TOML: `engine = "embedded"` (default), `engine = "lammps"`, or a table
+/// `engine = { name = "lammps", mpi_procs = 2, dump_every = 1 }` with the fields of [`ExternalEngine`].
+#[derive(Debug, Clone, PartialEq, Default)]
+pub enum Engine {
+    /// granflow's own engine (`crate::dem::run`).
+    #[default]
+    Embedded,
+    /// LAMMPS with the GRANULAR package.
+    Lammps(ExternalEngine),
+    /// LIGGGHTS-PUBLIC 3.8 (refused for the sheared periodic box; see [`liggghts`]).
+    Liggghts(ExternalEngine),
+}
+
+/// How an external engine is run and sampled.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ExternalEngine {
+    /// MPI processes; 1 runs the executable directly, > 1 under `mpirun -np N`. Default 1.
+    pub mpi_procs: u32,
+    /// Steps between per-contact dumps. 1 (default) recovers contact onset and end to one time step; k > 1
+    /// quantises them to k Δt and can miss contacts shorter than k Δt (see [`convert`]).
+    pub dump_every: u64,
+    /// Engine executable; empty = `lmp` (LAMMPS) or `liggghts` searched on PATH.
+    pub executable: String,
+    /// MPI launcher (used when `mpi_procs > 1`). Default `mpirun`.
+    pub mpirun: String,
+    /// Extra launcher arguments. Default `["--oversubscribe"]` (Open MPI); `--allow-run-as-root` is added
+    /// automatically when running as root.
+    pub mpirun_args: Vec<String>,
+    /// Keep the (large) dump files in the stage directory instead of deleting them after conversion.
+    pub keep_dumps: bool,
+}
+
+impl Default for ExternalEngine {
+    fn default() -> Self {
+        Self {
+            mpi_procs: 1,
+            dump_every: 1,
+            executable: String::new(),
+            mpirun: "mpirun".into(),
+            mpirun_args: vec!["--oversubscribe".into()],
+            keep_dumps: false,
+        }
+    }
+}
+
+/// Engine names as written in TOML.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum EngineName {
+    Embedded,
+    Lammps,
+    Liggghts,
+}
+
+/// Table form of [`Engine`].
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+struct EngineTable {
+    name: EngineName,
+    #[serde(default = "d_procs")]
+    mpi_procs: u32,
+    #[serde(default = "d_every")]
+    dump_every: u64,
+    #[serde(default)]
+    executable: String,
+    #[serde(default = "d_mpirun")]
+    mpirun: String,
+    #[serde(default = "d_args")]
+    mpirun_args: Vec<String>,
+    #[serde(default)]
+    keep_dumps: bool,
+}
+fn d_procs() -> u32 {
+    1
+}
+fn d_every() -> u64 {
+    1
+}
+fn d_mpirun() -> String {
+    ExternalEngine::default().mpirun
+}
+fn d_args() -> Vec<String> {
+    ExternalEngine::default().mpirun_args
+}
+
+impl Engine {
+    pub fn name(&self) -> EngineName {
+        match self {
+            Engine::Embedded => EngineName::Embedded,
+            Engine::Lammps(_) => EngineName::Lammps,
+            Engine::Liggghts(_) => EngineName::Liggghts,
+        }
+    }
+    pub fn label(&self) -> &'static str {
+        match self {
+            Engine::Embedded => "embedded",
+            Engine::Lammps(_) => "lammps",
+            Engine::Liggghts(_) => "liggghts",
+        }
+    }
+    /// Run settings of an external engine (`None` for the embedded one).
+    pub fn external(&self) -> Option<&ExternalEngine> {
+        match self {
+            Engine::Embedded => None,
+            Engine::Lammps(e) | Engine::Liggghts(e) => Some(e),
+        }
+    }
+    fn from_table(t: EngineTable) -> Self {
+        let e = ExternalEngine {
+            mpi_procs: t.mpi_procs,
+            dump_every: t.dump_every,
+            executable: t.executable,
+            mpirun: t.mpirun,
+            mpirun_args: t.mpirun_args,
+            keep_dumps: t.keep_dumps,
+        };
+        match t.name {
+            EngineName::Embedded => Engine::Embedded,
+            EngineName::Lammps => Engine::Lammps(e),
+            EngineName::Liggghts => Engine::Liggghts(e),
+        }
+    }
+}
+
+impl serde::Serialize for Engine {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        match self.external() {
+            Some(e) if *e != ExternalEngine::default() => EngineTable {
+                name: self.name(),
+                mpi_procs: e.mpi_procs,
+                dump_every: e.dump_every,
+                executable: e.executable.clone(),
+                mpirun: e.mpirun.clone(),
+                mpirun_args: e.mpirun_args.clone(),
+                keep_dumps: e.keep_dumps,
+            }
+            .serialize(s),
+            _ => self.name().serialize(s),
+        }
+    }
+}
+
+impl<'de> serde::Deserialize<'de> for Engine {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        struct V;
+        impl<'de> serde::de::Visitor<'de> for V {
+            type Value = Engine;
+            fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+                f.write_str("an engine name (\"embedded\", \"lammps\", \"liggghts\") or a table with `name`")
+            }
+            fn visit_str<E: serde::de::Error>(self, v: &str) -> Result<Engine, E> {
+                let name = <EngineName as serde::Deserialize>::deserialize(serde::de::value::StrDeserializer::<E>::new(v))?;
+                Ok(Engine::from_table(EngineTable {
+                    name,
+                    mpi_procs: d_procs(),
+                    dump_every: d_every(),
+                    executable: String::new(),
+                    mpirun: d_mpirun(),
+                    mpirun_args: d_args(),
+                    keep_dumps: false,
+                }))
+            }
+            fn visit_map<A: serde::de::MapAccess<'de>>(self, map: A) -> Result<Engine, A::Error> {
+                let t = <EngineTable as serde::Deserialize>::deserialize(serde::de::value::MapAccessDeserializer::new(map))?;
+                Ok(Engine::from_table(t))
+            }
+        }
+        d.deserialize_any(V)
+    }
+}
+
+/// Validation issues of the engine choice for a configuration (key paths relative to the stage's params). The
+/// external engines support the dry Hooke spring–dashpot–slider of S2 (the default contact law) in the shear
+/// box; other sub-models are refused here rather than silently mapped to a different law.
+pub fn validate_engine(cfg: &super::DemConfig, v: &mut Validator) {
+    let Some(e) = cfg.engine.external() else {
+        return;
+    };
+    v.count("engine.mpi_procs", u64::from(e.mpi_procs), 1, 256);
+    v.count("engine.dump_every", e.dump_every, 1, 1_000_000);
+    if e.mpi_procs > 1 && e.mpirun.trim().is_empty() {
+        v.push("engine.mpirun", "must name the MPI launcher when mpi_procs > 1");
+    }
+    if let Engine::Liggghts(_) = cfg.engine {
+        v.push("engine", liggghts::SHEAR_BOX_REFUSAL);
+        return;
+    }
+    use super::config::{DampingModel, NormalModel, RestitutionCorrelation, RollingModel};
+    let c = &cfg.contact;
+    if c.normal != NormalModel::Hooke {
+        v.push(
+            "contact.normal",
+            "the LAMMPS mapping supports only `hooke` (granflow's LIGGGHTS-Hooke law); Hertz would need LAMMPS \
+             `hertz/material` + `damping tsuji`, whose restitution differs (anchors.md §E)",
+        );
+    }
+    if !matches!(c.damping, DampingModel::LinearRestitution | DampingModel::None) {
+        v.push("contact.damping", "the LAMMPS mapping supports `linear_restitution` or `none`");
+    }
+    if c.rolling != RollingModel::None {
+        v.push("contact.rolling", "the LAMMPS mapping supports only `none` rolling resistance");
+    }
+    if cfg.material.restitution_correlation != RestitutionCorrelation::None {
+        v.push(
+            "material.restitution_correlation",
+            "a velocity-dependent wet restitution has no LAMMPS counterpart; use `none`",
+        );
+    }
+}
+
+/// Checks an engine configuration on its own (used by tests and by callers that build configs in code).
+pub fn engine_issues(cfg: &super::DemConfig) -> Vec<ConfigIssue> {
+    let mut v = Validator::new();
+    validate_engine(cfg, &mut v);
+    v.finish().err().unwrap_or_default()
+}
+
+/// Everything that can go wrong when running an external engine.
+#[derive(Debug, thiserror::Error)]
+pub enum ExternalError {
+    #[error("engine executable `{program}` not found (searched PATH = {path}); install it with scripts/install-dem-engines.sh")]
+    NotFound { program: String, path: String },
+    #[error("cannot start `{command}`: {source}")]
+    Spawn { command: String, source: std::io::Error },
+    #[error("`{command}` failed ({status}); last output:\n{tail}")]
+    Failed {
+        command: String,
+        status: String,
+        tail: String,
+    },
+    #[error("{path}: cannot {action}: {source}")]
+    Fs {
+        path: PathBuf,
+        action: &'static str,
+        source: std::io::Error,
+    },
+    #[error("{path}:{line}: {problem}")]
+    Parse { path: PathBuf, line: u64, problem: String },
+    #[error("not supported by the {engine} engine: {what}")]
+    Unsupported { engine: &'static str, what: String },
+    #[error(
+        "per-contact dumps every {dump_interval_s:e} s cannot resolve contacts of {contact_time_s:e} s \
+         (need dump interval < contact time / 4; lower engine.dump_every)"
+    )]
+    DumpTooSparse { dump_interval_s: f64, contact_time_s: f64 },
+    #[error(transparent)]
+    Setup(#[from] super::DemError),
+    #[error(transparent)]
+    Events(#[from] crate::events::EventsError),
+}
+
+impl ExternalError {
+    pub(crate) fn fs(path: &Path, action: &'static str) -> impl FnOnce(std::io::Error) -> Self {
+        let path = path.to_path_buf();
+        move |source| ExternalError::Fs { path, action, source }
+    }
+}
+
+/// An external run: the same outputs as the embedded engine plus the engine's own figures.
+#[derive(Debug, Clone)]
+pub struct ExternalOutput {
+    pub output: DemOutput,
+    /// The command line that ran the engine.
+    pub command: String,
+    /// The engine's own loop time (LAMMPS "Loop time of …") (s).
+    pub engine_loop_time_s: f64,
+    /// Particle-steps per second of the engine loop alone (including its dumping).
+    pub engine_particle_steps_per_s: f64,
+    /// Time spent converting the dumps (s).
+    pub convert_time_s: f64,
+    /// Files left in the work directory (relative names).
+    pub files: Vec<String>,
+}
+
+/// Runs `cfg` (whose `engine` must be external) in `work_dir`, pushing one event per contact into `sink` (when
+/// `cfg.events` is set; `sink.finish()` is called either way) and returning the `dem_observables` table.
+pub fn run(
+    cfg: &super::DemConfig,
+    work_dir: &Path,
+    sink: &mut dyn EventSink,
+    progress: &mut dyn FnMut(f64),
+) -> Result<ExternalOutput, ExternalError> {
+    match &cfg.engine {
+        Engine::Embedded => Err(ExternalError::Unsupported {
+            engine: "external",
+            what: "engine = \"embedded\" runs through crate::dem::run".into(),
+        }),
+        Engine::Liggghts(_) => Err(ExternalError::Unsupported {
+            engine: "liggghts",
+            what: liggghts::SHEAR_BOX_REFUSAL.into(),
+        }),
+        Engine::Lammps(e) => lammps::run(cfg, e, work_dir, sink, progress),
+    }
+}

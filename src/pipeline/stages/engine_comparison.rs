@@ -1,0 +1,249 @@
+//! `engine_comparison`: side-by-side validation of the embedded DEM against an external engine on the same
+//! scene (issue 10). Inputs: two `dem` stages, the first with `engine = "embedded"`, the second external. From
+//! their `collision_events` and `dem_observables` it computes, per quantity, the granflow value, the external
+//! value and their ratio external/granflow, and flags |ratio − 1| ≤ `tolerance`:
+//! collision frequency per particle f = 2 C/(N T) (C contacts ended, T the run time), mean coordination number
+//! and granular temperature (time averages over the rows after t = 0), and the normal impact-velocity
+//! distribution (mean and 10/50/90 % quantiles of v_n_first over ended contacts), plus diagnostics (contact
+//! duration, maximum overlap, shear stress σ_xz).
+use crate::core::hash::{CacheKey, KeyHasher};
+use crate::core::schema::{DType::*, TableSchema, col};
+use crate::core::validate::{ConfigIssue, Validator};
+use crate::io::{Column, TableData, read_table};
+use crate::pipeline::error::StageError;
+use crate::pipeline::manifest::StageOutputs;
+use crate::pipeline::stage::{InputArtifact, StageCtx};
+use serde::{Deserialize, Serialize};
+
+pub static ENGINE_COMPARISON: TableSchema = TableSchema {
+    name: "engine_comparison",
+    version: 1,
+    description: "The same DEM scene in granflow's embedded engine and in an external engine, quantity by quantity.",
+    columns: &[
+        col("quantity", Utf8, "", "compared quantity"),
+        col("unit", Utf8, "", "unit of the two values"),
+        col("granflow", Float64, "", "value from granflow's embedded engine"),
+        col("external", Float64, "", "value from the external engine"),
+        col("ratio", Float64, "1", "external / granflow"),
+        col(
+            "within_tolerance",
+            Boolean,
+            "",
+            "|ratio − 1| ≤ tolerance (always true for diagnostics)",
+        ),
+    ],
+};
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct EngineComparisonParams {
+    /// Allowed relative difference |ratio − 1| for the validated quantities. Default 0.05.
+    pub tolerance: f64,
+}
+
+impl Default for EngineComparisonParams {
+    fn default() -> Self {
+        Self { tolerance: 0.05 }
+    }
+}
+
+impl EngineComparisonParams {
+    pub fn validate(&self) -> Result<(), Vec<ConfigIssue>> {
+        let mut v = Validator::new();
+        v.range("tolerance", self.tolerance, 0.0, 10.0);
+        v.finish()
+    }
+}
+
+impl CacheKey for EngineComparisonParams {
+    fn hash_into(&self, h: &mut KeyHasher) {
+        let Self { tolerance } = self;
+        h.field("tolerance", tolerance);
+    }
+}
+
+/// The two tables of one DEM run.
+#[derive(Debug, Clone)]
+pub struct RunTables {
+    pub events: TableData,
+    pub observables: TableData,
+}
+
+/// One compared quantity.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Quantity {
+    pub name: &'static str,
+    pub unit: &'static str,
+    pub granflow: f64,
+    pub external: f64,
+    /// Validated (false: diagnostic only).
+    pub validated: bool,
+}
+
+impl Quantity {
+    pub fn ratio(&self) -> f64 {
+        self.external / self.granflow
+    }
+}
+
+fn f64s<'a>(t: &'a TableData, name: &str) -> Result<&'a [f64], String> {
+    t.col(name)
+        .and_then(Column::as_f64)
+        .ok_or_else(|| format!("table `{}` has no Float64 column `{name}`", t.schema.name))
+}
+
+/// Linear-interpolation quantile of sorted data.
+pub fn quantile(sorted: &[f64], q: f64) -> f64 {
+    if sorted.is_empty() {
+        return f64::NAN;
+    }
+    let x = q.clamp(0.0, 1.0) * (sorted.len() - 1) as f64;
+    let (lo, hi) = (x.floor() as usize, x.ceil() as usize);
+    sorted[lo] + (sorted[hi] - sorted[lo]) * (x - lo as f64)
+}
+
+fn mean(v: &[f64]) -> f64 {
+    if v.is_empty() { f64::NAN } else { v.iter().sum::<f64>() / v.len() as f64 }
+}
+
+/// The statistics of one run, in table order.
+pub fn statistics(r: &RunTables) -> Result<Vec<(&'static str, &'static str, f64, bool)>, String> {
+    let open = r
+        .events
+        .col("open_at_end")
+        .and_then(Column::as_bool)
+        .ok_or("collision_events has no `open_at_end`")?;
+    let ended: Vec<usize> = (0..open.len()).filter(|&k| !open[k]).collect();
+    let pick = |name: &str| -> Result<Vec<f64>, String> {
+        let c = f64s(&r.events, name)?;
+        Ok(ended.iter().map(|&k| c[k]).collect())
+    };
+    let mut vn = pick("v_n_first_m_s")?;
+    vn.sort_by(f64::total_cmp);
+    let time = f64s(&r.observables, "time_s")?;
+    let duration = time.iter().copied().fold(0.0, f64::max);
+    let n = r
+        .observables
+        .col("particles")
+        .and_then(Column::as_u64)
+        .and_then(|p| p.first().copied())
+        .ok_or("dem_observables has no `particles`")? as f64;
+    let later = |name: &str| -> Result<f64, String> {
+        let c = f64s(&r.observables, name)?;
+        Ok(mean(&(0..c.len()).filter(|&k| time[k] > 0.0).map(|k| c[k]).collect::<Vec<_>>()))
+    };
+    Ok(vec![
+        (
+            "collision_frequency_per_particle",
+            "1/s",
+            2.0 * ended.len() as f64 / (n * duration),
+            true,
+        ),
+        ("mean_coordination_number", "1", later("coordination_number")?, true),
+        ("mean_granular_temperature", "m2/s2", later("granular_temperature_m2_s2")?, true),
+        ("v_n_first_mean", "m/s", mean(&vn), true),
+        ("v_n_first_p10", "m/s", quantile(&vn, 0.1), true),
+        ("v_n_first_p50", "m/s", quantile(&vn, 0.5), true),
+        ("v_n_first_p90", "m/s", quantile(&vn, 0.9), true),
+        ("contacts_ended", "1", ended.len() as f64, false),
+        ("mean_contact_duration", "s", mean(&pick("duration_s")?), false),
+        ("mean_max_overlap", "m", mean(&pick("max_overlap_m")?), false),
+        ("mean_shear_stress_xz", "Pa", later("stress_xz_pa")?, false),
+    ])
+}
+
+/// Compares two runs quantity by quantity.
+pub fn compare(granflow: &RunTables, external: &RunTables) -> Result<Vec<Quantity>, String> {
+    let a = statistics(granflow)?;
+    let b = statistics(external)?;
+    Ok(a.into_iter()
+        .zip(b)
+        .map(|((name, unit, g, validated), (_, _, e, _))| Quantity {
+            name,
+            unit,
+            granflow: g,
+            external: e,
+            validated,
+        })
+        .collect())
+}
+
+/// The `engine_comparison` table.
+pub fn to_table(q: &[Quantity], tolerance: f64) -> TableData {
+    TableData::new(
+        &ENGINE_COMPARISON,
+        vec![
+            Column::Str(q.iter().map(|x| x.name.to_string()).collect()),
+            Column::Str(q.iter().map(|x| x.unit.to_string()).collect()),
+            Column::F64(q.iter().map(|x| x.granflow).collect()),
+            Column::F64(q.iter().map(|x| x.external).collect()),
+            Column::F64(q.iter().map(Quantity::ratio).collect()),
+            Column::Bool(
+                q.iter()
+                    .map(|x| !x.validated || (x.ratio() - 1.0).abs() <= tolerance)
+                    .collect(),
+            ),
+        ],
+    )
+}
+
+fn read_run(input: &InputArtifact) -> Result<RunTables, StageError> {
+    Ok(RunTables {
+        events: read_table(&input.table_path("collision_events")?, &crate::events::COLLISION_EVENTS)?,
+        observables: read_table(&input.table_path("dem_observables")?, &crate::dem::DEM_OBSERVABLES)?,
+    })
+}
+
+/// Engine label recorded in a dem stage's parameters.
+fn engine_of(input: &InputArtifact) -> String {
+    match input.manifest.params.get("engine") {
+        Some(serde_json::Value::String(s)) => s.clone(),
+        Some(v) => v.get("name").and_then(|n| n.as_str()).unwrap_or("?").to_string(),
+        None => "embedded".into(),
+    }
+}
+
+pub fn run(p: &EngineComparisonParams, ctx: &StageCtx) -> Result<StageOutputs, StageError> {
+    let [a, b] = ctx.inputs else {
+        return Err(StageError::Input {
+            input: ctx.stage.to_string(),
+            problem: format!("needs exactly two dem inputs, got {}", ctx.inputs.len()),
+        });
+    };
+    let (ea, eb) = (engine_of(a), engine_of(b));
+    if ea != "embedded" || eb == "embedded" {
+        return Err(StageError::Input {
+            input: a.stage.clone(),
+            problem: format!(
+                "the first input must run engine = \"embedded\" and the second an external engine (got `{ea}`, `{eb}`)"
+            ),
+        });
+    }
+    let (ra, rb) = (read_run(a)?, read_run(b)?);
+    let q = compare(&ra, &rb).map_err(|problem| StageError::Input {
+        input: format!("{} / {}", a.stage, b.stage),
+        problem,
+    })?;
+    let table = ctx.write(&to_table(&q, p.tolerance))?;
+    let failed: Vec<&str> = q
+        .iter()
+        .filter(|x| x.validated && (x.ratio() - 1.0).abs() > p.tolerance)
+        .map(|x| x.name)
+        .collect();
+    let stats = serde_json::json!({
+        "granflow_stage": a.stage, "external_stage": b.stage, "external_engine": eb,
+        "tolerance": p.tolerance, "outside_tolerance": failed,
+        "quantities": q.iter().map(|x| serde_json::json!({
+            "quantity": x.name, "granflow": x.granflow, "external": x.external, "ratio": x.ratio()
+        })).collect::<Vec<_>>(),
+    });
+    Ok(StageOutputs {
+        tables: vec![table],
+        files: vec![],
+        stats,
+        nested: vec![],
+    })
+}
+
+#[cfg(test)]
+mod tests;
