@@ -170,7 +170,9 @@ impl Lines {
     }
     fn number<T: std::str::FromStr>(&mut self) -> Result<T, ExternalError> {
         let l = self.expect()?;
-        l.trim().parse().map_err(|_| self.err(format!("expected a number, got `{l}`")))
+        l.trim()
+            .parse()
+            .map_err(|_| self.err(format!("expected a number, got `{l}`")))
     }
     /// Reads a block header `ITEM: TIMESTEP` … up to the `ITEM: <entries>` line; returns (step, rows).
     fn header(&mut self, count_item: &str, rows_item: &str) -> Result<Option<(u64, usize)>, ExternalError> {
@@ -205,7 +207,9 @@ fn parse_fields<const N: usize>(lines: &Lines, l: &str) -> Result<[f64; N], Exte
     let mut out = [0.0; N];
     let mut it = l.split_ascii_whitespace();
     for o in out.iter_mut() {
-        let w = it.next().ok_or_else(|| lines.err(format!("expected {N} fields in `{l}`")))?;
+        let w = it
+            .next()
+            .ok_or_else(|| lines.err(format!("expected {N} fields in `{l}`")))?;
         *o = w.parse().map_err(|_| lines.err(format!("bad number `{w}`")))?;
     }
     Ok(out)
@@ -322,7 +326,11 @@ pub fn contacts(plan: &ConvertPlan, path: &Path, sink: &mut dyn EventSink) -> Re
                 }
                 None => {
                     let approach = approach_from_force(&law, delta, force).unwrap_or(0.0);
-                    let back = if approach > 0.0 { (delta / approach).min(kdt) } else { 0.0 };
+                    let back = if approach > 0.0 {
+                        (delta / approach).min(kdt)
+                    } else {
+                        0.0
+                    };
                     let t_first = (t - back).max(0.0);
                     let ft = f[10].abs();
                     let v_t = if law.k_t > 0.0 || law.eta_t > 0.0 {
@@ -365,7 +373,11 @@ pub fn contacts(plan: &ConvertPlan, path: &Path, sink: &mut dyn EventSink) -> Re
                 None if c.prev_delta.is_finite() => (c.prev_delta - c.last_delta) / kdt,
                 None => 0.0,
             };
-            let fwd = if v_sep > 0.0 { (c.last_delta / v_sep).min(kdt) } else { kdt };
+            let fwd = if v_sep > 0.0 {
+                (c.last_delta / v_sep).min(kdt)
+            } else {
+                kdt
+            };
             let t_end = c.last_step as f64 * plan.dt + fwd;
             debug_assert!(c.first_step <= c.last_step);
             sum.ended += 1;
@@ -392,7 +404,11 @@ pub fn contacts(plan: &ConvertPlan, path: &Path, sink: &mut dyn EventSink) -> Re
 }
 
 /// Builds the `dem_observables` rows from the per-atom dump and the contact summary.
-pub fn observables(plan: &ConvertPlan, path: &Path, contacts: &ContactSummary) -> Result<Vec<ObservableRow>, ExternalError> {
+pub fn observables(
+    plan: &ConvertPlan,
+    path: &Path,
+    contacts: &ContactSummary,
+) -> Result<Vec<ObservableRow>, ExternalError> {
     let mut lines = Lines::open(path)?;
     let mut rows = Vec::new();
     let ly = plan.box_lammps[1];

@@ -57,12 +57,10 @@ pub struct Deck {
 
 /// Builds the deck for a validated configuration and its granflow setup.
 pub fn deck(cfg: &DemConfig, s: &Setup, e: &ExternalEngine) -> Result<Deck, ExternalError> {
-    let sb = match &cfg.scene {
-        SceneConfig::ShearBox(b) => b,
-        // A kneading-zone scene (mesh walls) will need `fix wall/gran` or `fix surface/global`, which this LAMMPS
-        // version lacks for STL; refuse such scenes here with ExternalError::Unsupported when they are added.
-    };
-    let _ = sb;
+    // Only the shear box exists. A kneading-zone scene (mesh walls) will need `fix wall/gran` or
+    // `fix surface/global`, which this LAMMPS version lacks for STL: refuse it here with
+    // ExternalError::Unsupported when the scene variant is added (this irrefutable pattern then stops compiling).
+    let SceneConfig::ShearBox(_) = &cfg.scene;
     let w = &s.world;
     let p = &w.particles;
     let n = p.len();
@@ -140,16 +138,33 @@ pub fn deck(cfg: &DemConfig, s: &Setup, e: &ExternalEngine) -> Result<Deck, Exte
 
     // Data file.
     let mut data = String::new();
-    let _ = writeln!(data, "granflow shear box (X = flow z, Y = gradient x, Z = spanwise y)\n");
+    let _ = writeln!(
+        data,
+        "granflow shear box (X = flow z, Y = gradient x, Z = spanwise y)\n"
+    );
     let _ = writeln!(data, "{n} atoms\n{nt} atom types\n");
-    let _ = writeln!(data, "0 {:e} xlo xhi\n0 {:e} ylo yhi\n0 {:e} zlo zhi", lbox[0], lbox[1], lbox[2]);
+    let _ = writeln!(
+        data,
+        "0 {:e} xlo xhi\n0 {:e} ylo yhi\n0 {:e} zlo zhi",
+        lbox[0], lbox[1], lbox[2]
+    );
     let _ = writeln!(data, "0 0 0 xy xz yz\n\nAtoms # sphere\n");
     for i in 0..n {
         let a = &plan.atoms[i];
         let d = 2.0 * a.radius;
         let rho = a.mass / (std::f64::consts::PI / 6.0 * d * d * d);
         let x = p.x[i];
-        let _ = writeln!(data, "{} {} {:e} {:e} {:e} {:e} {:e}", i + 1, a.ty + 1, d, rho, x.z, x.x, x.y);
+        let _ = writeln!(
+            data,
+            "{} {} {:e} {:e} {:e} {:e} {:e}",
+            i + 1,
+            a.ty + 1,
+            d,
+            rho,
+            x.z,
+            x.x,
+            x.y
+        );
     }
     let _ = writeln!(data, "\nVelocities\n");
     for i in 0..n {
@@ -171,8 +186,14 @@ pub fn deck(cfg: &DemConfig, s: &Setup, e: &ExternalEngine) -> Result<Deck, Exte
     let d_max = 2.0 * p.radius.iter().copied().fold(0.0, f64::max);
     let skin = cfg.skin_fraction * d_max;
     let mut s_in = String::new();
-    let _ = writeln!(s_in, "# granflow-generated LAMMPS input: dry Lees-Edwards shear box (see src/dem/external/lammps.rs)");
-    let _ = writeln!(s_in, "units si\natom_style sphere\ndimension 3\nboundary p p p\ncomm_modify vel yes");
+    let _ = writeln!(
+        s_in,
+        "# granflow-generated LAMMPS input: dry Lees-Edwards shear box (see src/dem/external/lammps.rs)"
+    );
+    let _ = writeln!(
+        s_in,
+        "units si\natom_style sphere\ndimension 3\nboundary p p p\ncomm_modify vel yes"
+    );
     let _ = writeln!(s_in, "read_data {DATA_FILE}");
     let _ = writeln!(s_in, "pair_style granular");
     for a in 0..nt {
@@ -197,7 +218,11 @@ pub fn deck(cfg: &DemConfig, s: &Setup, e: &ExternalEngine) -> Result<Deck, Exte
     let _ = writeln!(s_in, "neighbor {skin:e} bin\nneigh_modify delay 0 every 1 check yes");
     let _ = writeln!(s_in, "timestep {:e}", plan.dt);
     let _ = writeln!(s_in, "fix integrate all nve/sphere");
-    let _ = writeln!(s_in, "fix shear all deform 1 xy erate {:e} remap v flip yes", plan.shear_rate);
+    let _ = writeln!(
+        s_in,
+        "fix shear all deform 1 xy erate {:e} remap v flip yes",
+        plan.shear_rate
+    );
     let _ = writeln!(
         s_in,
         "compute pl all pair/local dist force fx fy fz p1 p2 p3 p4 p10 p11 p12 cutoff radius"

@@ -181,7 +181,8 @@ impl<'de> serde::Deserialize<'de> for Engine {
                 f.write_str("an engine name (\"embedded\", \"lammps\", \"liggghts\") or a table with `name`")
             }
             fn visit_str<E: serde::de::Error>(self, v: &str) -> Result<Engine, E> {
-                let name = <EngineName as serde::Deserialize>::deserialize(serde::de::value::StrDeserializer::<E>::new(v))?;
+                let name =
+                    <EngineName as serde::Deserialize>::deserialize(serde::de::value::StrDeserializer::<E>::new(v))?;
                 Ok(Engine::from_table(EngineTable {
                     name,
                     mpi_procs: d_procs(),
@@ -193,7 +194,9 @@ impl<'de> serde::Deserialize<'de> for Engine {
                 }))
             }
             fn visit_map<A: serde::de::MapAccess<'de>>(self, map: A) -> Result<Engine, A::Error> {
-                let t = <EngineTable as serde::Deserialize>::deserialize(serde::de::value::MapAccessDeserializer::new(map))?;
+                let t = <EngineTable as serde::Deserialize>::deserialize(
+                    serde::de::value::MapAccessDeserializer::new(map),
+                )?;
                 Ok(Engine::from_table(t))
             }
         }
@@ -227,10 +230,16 @@ pub fn validate_engine(cfg: &super::DemConfig, v: &mut Validator) {
         );
     }
     if !matches!(c.damping, DampingModel::LinearRestitution | DampingModel::None) {
-        v.push("contact.damping", "the LAMMPS mapping supports `linear_restitution` or `none`");
+        v.push(
+            "contact.damping",
+            "the LAMMPS mapping supports `linear_restitution` or `none`",
+        );
     }
     if c.rolling != RollingModel::None {
-        v.push("contact.rolling", "the LAMMPS mapping supports only `none` rolling resistance");
+        v.push(
+            "contact.rolling",
+            "the LAMMPS mapping supports only `none` rolling resistance",
+        );
     }
     if cfg.material.restitution_correlation != RestitutionCorrelation::None {
         v.push(
@@ -250,7 +259,9 @@ pub fn engine_issues(cfg: &super::DemConfig) -> Vec<ConfigIssue> {
 /// Everything that can go wrong when running an external engine.
 #[derive(Debug, thiserror::Error)]
 pub enum ExternalError {
-    #[error("engine executable `{program}` not found (searched PATH = {path}); install it with scripts/install-dem-engines.sh")]
+    #[error(
+        "engine executable `{program}` not found (searched PATH = {path}); install it with scripts/install-dem-engines.sh"
+    )]
     NotFound { program: String, path: String },
     #[error("cannot start `{command}`: {source}")]
     Spawn { command: String, source: std::io::Error },

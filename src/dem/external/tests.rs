@@ -46,7 +46,10 @@ fn block(step: u64, rows: &[(u64, u64, f64, f64, f64)]) -> String {
     for &(a, b, d, f, ft) in rows {
         // dist force fx fy fz ft1 ft2 ft3 |ft| bx by bz ; normal along X, branch x_1 − x_2 = −dist X̂
         let dist = 1e-3 - d;
-        s += &format!("{a} {b} {dist:.17e} {f:.17e} {} 0 0 0 {ft:.17e} 0 {ft:.17e} {} 0 0\n", -f, -dist);
+        s += &format!(
+            "{a} {b} {dist:.17e} {f:.17e} {} 0 0 0 {ft:.17e} 0 {ft:.17e} {} 0 0\n",
+            -f, -dist
+        );
     }
     s
 }
@@ -56,14 +59,20 @@ fn engine_parses_from_a_name_or_a_table_and_round_trips() {
     let c: DemConfig = toml::from_str("engine = \"lammps\"").unwrap();
     assert_eq!(c.engine, Engine::Lammps(ExternalEngine::default()));
     let c: DemConfig = toml::from_str("engine = { name = \"lammps\", mpi_procs = 2, dump_every = 3 }").unwrap();
-    let Engine::Lammps(e) = &c.engine else { panic!("{:?}", c.engine) };
+    let Engine::Lammps(e) = &c.engine else {
+        panic!("{:?}", c.engine)
+    };
     assert_eq!((e.mpi_procs, e.dump_every), (2, 3));
     let back: DemConfig = toml::from_str(&toml::to_string(&c).unwrap()).unwrap();
     assert_eq!(back, c);
     assert_eq!(DemConfig::default().engine, Engine::Embedded);
-    let err = toml::from_str::<DemConfig>("engine = \"yade\"").unwrap_err().to_string();
+    let err = toml::from_str::<DemConfig>("engine = \"yade\"")
+        .unwrap_err()
+        .to_string();
     assert!(err.contains("yade"), "{err}");
-    let err = toml::from_str::<DemConfig>("engine = { name = \"lammps\", procs = 2 }").unwrap_err().to_string();
+    let err = toml::from_str::<DemConfig>("engine = { name = \"lammps\", procs = 2 }")
+        .unwrap_err()
+        .to_string();
     assert!(err.contains("procs"), "{err}");
 }
 
@@ -74,7 +83,12 @@ fn unsupported_engine_choices_are_validation_errors_with_their_key() {
         ..Default::default()
     };
     let issues = c.validate().unwrap_err();
-    assert!(issues.iter().any(|i| i.path == "engine" && i.message.contains("triclinic")), "{issues:?}");
+    assert!(
+        issues
+            .iter()
+            .any(|i| i.path == "engine" && i.message.contains("triclinic")),
+        "{issues:?}"
+    );
     c.engine = Engine::Lammps(ExternalEngine {
         mpi_procs: 0,
         ..Default::default()
@@ -85,8 +99,10 @@ fn unsupported_engine_choices_are_validation_errors_with_their_key() {
     for p in ["engine.mpi_procs", "contact.normal", "contact.damping"] {
         assert!(paths.iter().any(|x| x == p), "{p} missing from {paths:?}");
     }
-    let mut d = DemConfig::default();
-    d.engine = Engine::Lammps(ExternalEngine::default());
+    let d = DemConfig {
+        engine: Engine::Lammps(ExternalEngine::default()),
+        ..Default::default()
+    };
     d.validate().unwrap();
 }
 
@@ -94,7 +110,10 @@ fn unsupported_engine_choices_are_validation_errors_with_their_key() {
 fn missing_executable_is_a_clear_error() {
     let e = find_executable("granflow-no-such-engine").unwrap_err();
     let msg = e.to_string();
-    assert!(msg.contains("granflow-no-such-engine") && msg.contains("install-dem-engines.sh"), "{msg}");
+    assert!(
+        msg.contains("granflow-no-such-engine") && msg.contains("install-dem-engines.sh"),
+        "{msg}"
+    );
 }
 
 #[test]

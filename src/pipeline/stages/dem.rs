@@ -31,11 +31,10 @@ pub fn run_into(
     let mut files = vec![];
     let out = if cfg.engine.external().is_some() {
         let work = dir.join(ENGINE_DIR);
-        let ext =
-            dem::external::run(cfg, &work, &mut sink, &mut prog).map_err(|e| StageError::Input {
-                input: format!("engine `{}`", cfg.engine.label()),
-                problem: e.to_string(),
-            })?;
+        let ext = dem::external::run(cfg, &work, &mut sink, &mut prog).map_err(|e| StageError::Input {
+            input: format!("engine `{}`", cfg.engine.label()),
+            problem: e.to_string(),
+        })?;
         files = ext.files.iter().map(|f| format!("{ENGINE_DIR}/{f}")).collect();
         external = serde_json::json!({
             "engine": cfg.engine.label(),

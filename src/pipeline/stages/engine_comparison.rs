@@ -103,7 +103,11 @@ pub fn quantile(sorted: &[f64], q: f64) -> f64 {
 }
 
 fn mean(v: &[f64]) -> f64 {
-    if v.is_empty() { f64::NAN } else { v.iter().sum::<f64>() / v.len() as f64 }
+    if v.is_empty() {
+        f64::NAN
+    } else {
+        v.iter().sum::<f64>() / v.len() as f64
+    }
 }
 
 /// The statistics of one run, in table order.
@@ -130,7 +134,12 @@ pub fn statistics(r: &RunTables) -> Result<Vec<(&'static str, &'static str, f64,
         .ok_or("dem_observables has no `particles`")? as f64;
     let later = |name: &str| -> Result<f64, String> {
         let c = f64s(&r.observables, name)?;
-        Ok(mean(&(0..c.len()).filter(|&k| time[k] > 0.0).map(|k| c[k]).collect::<Vec<_>>()))
+        Ok(mean(
+            &(0..c.len())
+                .filter(|&k| time[k] > 0.0)
+                .map(|k| c[k])
+                .collect::<Vec<_>>(),
+        ))
     };
     Ok(vec![
         (
@@ -140,7 +149,12 @@ pub fn statistics(r: &RunTables) -> Result<Vec<(&'static str, &'static str, f64,
             true,
         ),
         ("mean_coordination_number", "1", later("coordination_number")?, true),
-        ("mean_granular_temperature", "m2/s2", later("granular_temperature_m2_s2")?, true),
+        (
+            "mean_granular_temperature",
+            "m2/s2",
+            later("granular_temperature_m2_s2")?,
+            true,
+        ),
         ("v_n_first_mean", "m/s", mean(&vn), true),
         ("v_n_first_p10", "m/s", quantile(&vn, 0.1), true),
         ("v_n_first_p50", "m/s", quantile(&vn, 0.5), true),
