@@ -6,6 +6,7 @@ use super::spec::{PipelineSpec, SceneSpec, StageSpec, de};
 use super::stage::StageCtx;
 use super::stages::aggregate as aggregate_stage;
 use super::stages::dem as dem_stage;
+use super::stages::engine_comparison::{self, EngineComparisonParams};
 use super::stages::import::{self, ImportParams};
 use super::stages::report::{self, ReportParams};
 use super::stages::test_values::{self, TestValuesParams};
@@ -26,11 +27,20 @@ pub enum StageParams {
     Dem(Box<crate::dem::DemConfig>),
     /// Collision events → kernel tables (`kernel_table`, `kernel_classes`).
     Aggregate(Box<crate::tables::config::AggregateConfig>),
+    /// Embedded vs external DEM on the same scene → `engine_comparison`.
+    EngineComparison(EngineComparisonParams),
 }
 
 impl StageParams {
     /// Stage kinds accepted in pipeline files.
-    pub const KINDS: &'static [&'static str] = &["aggregate", "dem", "import", "report", "test_values"];
+    pub const KINDS: &'static [&'static str] = &[
+        "aggregate",
+        "dem",
+        "engine_comparison",
+        "import",
+        "report",
+        "test_values",
+    ];
 
     pub fn parse(file: &Path, kind: &str, prefix: &str, v: toml::Value) -> Result<Self, PipelineError> {
         Ok(match kind {
@@ -38,6 +48,7 @@ impl StageParams {
             "report" => StageParams::Report(de(file, prefix, v)?),
             "dem" => StageParams::Dem(Box::new(de(file, prefix, v)?)),
             "aggregate" => StageParams::Aggregate(Box::new(de(file, prefix, v)?)),
+            "engine_comparison" => StageParams::EngineComparison(de(file, prefix, v)?),
             "import" => {
                 let mut p: ImportParams = de(file, prefix, v)?;
                 if p.validate().is_ok() {
@@ -63,6 +74,7 @@ impl StageParams {
             StageParams::Import(_) => "import",
             StageParams::Dem(_) => "dem",
             StageParams::Aggregate(_) => "aggregate",
+            StageParams::EngineComparison(_) => "engine_comparison",
         }
     }
 
@@ -74,6 +86,7 @@ impl StageParams {
             StageParams::Import(_) => 1,
             StageParams::Dem(_) => 1,
             StageParams::Aggregate(_) => 1,
+            StageParams::EngineComparison(_) => 1,
         }
     }
 
@@ -84,6 +97,7 @@ impl StageParams {
             StageParams::Import(p) => p.validate(),
             StageParams::Dem(p) => p.validate(),
             StageParams::Aggregate(p) => p.validate(),
+            StageParams::EngineComparison(p) => p.validate(),
         }
     }
 
@@ -94,6 +108,7 @@ impl StageParams {
             StageParams::Import(p) => serde_json::to_value(p),
             StageParams::Dem(p) => serde_json::to_value(p),
             StageParams::Aggregate(p) => serde_json::to_value(p),
+            StageParams::EngineComparison(p) => serde_json::to_value(p),
         }
         .expect("parameters serialise")
     }
@@ -105,6 +120,7 @@ impl StageParams {
             StageParams::Report(_) | StageParams::Import(_) => vec![],
             StageParams::Dem(_) => vec![&crate::events::COLLISION_EVENTS, &crate::dem::DEM_OBSERVABLES],
             StageParams::Aggregate(_) => crate::tables::schema::ALL_SCHEMAS.to_vec(),
+            StageParams::EngineComparison(_) => vec![&engine_comparison::ENGINE_COMPARISON],
         }
     }
 
@@ -142,6 +158,15 @@ impl StageParams {
                     ));
                 }
             }
+            StageParams::EngineComparison(_) => {
+                if kinds.len() != 2 || stage.inputs.len() != 2 || kinds.iter().any(|k| *k != "dem") {
+                    return bad(format!(
+                        "an engine_comparison stage takes exactly two dem inputs (embedded first, external \
+                         second), got [{}]",
+                        kinds.join(", ")
+                    ));
+                }
+            }
             StageParams::Report(_) => {
                 if kinds.is_empty() {
                     return bad("a report needs at least one input stage".into());
@@ -164,6 +189,7 @@ impl StageParams {
             StageParams::Import(p) => import::run(p, ctx),
             StageParams::Dem(p) => dem_stage::run(p, ctx),
             StageParams::Aggregate(p) => aggregate_stage::run(p, ctx),
+            StageParams::EngineComparison(p) => engine_comparison::run(p, ctx),
         }
     }
 }
@@ -176,6 +202,7 @@ impl CacheKey for StageParams {
             StageParams::Import(p) => p.hash_into(h),
             StageParams::Dem(p) => p.hash_into(h),
             StageParams::Aggregate(p) => p.hash_into(h),
+            StageParams::EngineComparison(p) => p.hash_into(h),
         }
     }
 }
@@ -185,6 +212,7 @@ pub fn all_schemas() -> Vec<&'static crate::core::schema::TableSchema> {
     let mut v: Vec<&'static crate::core::schema::TableSchema> = vec![&crate::events::COLLISION_EVENTS];
     v.extend(crate::dem::ALL_SCHEMAS.iter().copied());
     v.extend(crate::tables::schema::ALL_SCHEMAS.iter().copied());
+    v.push(&engine_comparison::ENGINE_COMPARISON);
     v.push(&test_values::TEST_VALUES);
     v
 }

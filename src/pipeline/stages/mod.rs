@@ -1,6 +1,7 @@
 //! Stage implementations: each turns its inputs' store entries plus its parameters into output tables.
 pub mod aggregate;
 pub mod dem;
+pub mod engine_comparison;
 pub mod import;
 pub mod report;
 pub mod test_values;
