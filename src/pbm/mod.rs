@@ -1,1 +1,121 @@
-//! (placeholder; filled by its issue)
+//! Implicit two-dimensional population balance model (granule solid volume × porosity) of twin-screw wet
+//! granulation in compartments in series (model.md §2–§3), verified against the exact solutions of §7.
+//!
+//! State per compartment c and cell k = (size i, porosity bin p): number F, lumped liquid L and lumped pore gas G.
+//!
+//! ```text
+//! dF_c/dt = R_agg + R_brk + R_cons + F_{c−1}/τ_{c−1} − F_c/τ_c        (feed for c = 1)
+//! dL_c/dt = R^l_agg + R^l_brk + F_c l̇_add + L_{c−1}/τ_{c−1} − L_c/τ_c
+//! dG_c/dt = R^g_agg + R^g_brk + R^g_cons + G_{c−1}/τ_{c−1} − G_c/τ_c
+//! ```
+//!
+//! Aggregation and breakage births are placed by the cell average technique (Kumar et al. 2006) or the fixed
+//! pivot technique (Kumar & Ramkrishna 1996); consolidation is a conservative drift down the porosity bins; time
+//! integration is variable-step BDF1–2 with Newton on the analytic sparse Jacobian (faer, in `linear.rs` only) or
+//! an explicit RK23 for contrast. Imports: `core`, `io`, `tables` (the plain `KernelTable` type) and faer.
+mod aggregation;
+mod breakage;
+pub mod config;
+mod error;
+mod explicit;
+mod grid;
+mod initial;
+mod integrator;
+mod invariants;
+mod kernels;
+mod layout;
+mod linear;
+mod output;
+mod problem;
+pub mod reference;
+pub mod schema;
+mod sources;
+mod sparsity;
+mod split;
+mod stats;
+mod benchmark;
+mod stiff;
+
+pub use benchmark::{BenchmarkCase, BenchmarkConfig, run_benchmarks};
+pub use config::*;
+pub use error::PbmError;
+pub use schema::{ALL_SCHEMAS, BENCHMARK_ERRORS, PBM_STATE, PBM_SUMMARY, STIFF_CASES};
+pub use stats::SolverStats;
+pub use stiff::{StiffConfig, run_stiff_cases};
+
+use crate::io::TableData;
+use crate::tables::KernelTable;
+
+/// Result of one PBM run.
+#[derive(Debug, Clone)]
+pub struct PbmOutput {
+    /// `pbm_state` rows at t = 0 and every output time.
+    pub state: TableData,
+    /// `pbm_summary` rows at t = 0 and every output time.
+    pub summary: TableData,
+    pub stats: SolverStats,
+}
+
+/// Validates `config`, builds the discretised problem and integrates it to every output time.
+pub fn run(config: &PbmConfig, table: Option<&KernelTable>) -> Result<PbmOutput, PbmError> {
+    let p = problem::Problem::new(config, table)?;
+    let sol = integrator::integrate(&p, &config.output_times_s, &config.solver)?;
+    let t_end = config.output_times_s.last().copied().unwrap_or(0.0);
+    let state = output::state_table(&p, &sol);
+    let summary = output::summary_table(&p, &sol, t_end);
+    state.validate()?;
+    summary.validate()?;
+    Ok(PbmOutput { state, summary, stats: sol.stats })
+}
+
+/// The twin-screw-sized reference problem used by the benchmarks: the default ConsiGma-25-like configuration
+/// (6 compartments × 40 size × 12 porosity bins, 60 s, aggregation + breakage + consolidation + liquid addition).
+pub fn twin_screw_reference_config() -> PbmConfig {
+    PbmConfig::default()
+}
+
+/// Benchmark hooks (RHS and Jacobian evaluation of a configuration), for `benches/pbm.rs`.
+pub mod bench_support {
+    use super::layout::JacStore;
+    use super::problem::{Problem, Workspace};
+    use super::{KernelTable, PbmConfig, PbmError};
+
+    /// A prepared problem with a state to evaluate at.
+    pub struct Evaluator {
+        problem: Problem,
+        y: Vec<f64>,
+        dy: Vec<f64>,
+        jac: JacStore,
+        ws: Workspace,
+    }
+
+    impl Evaluator {
+        /// Builds the problem and a state: the initial state plus 1 s worth of feed in every compartment.
+        pub fn new(cfg: &PbmConfig, table: Option<&KernelTable>) -> Result<Self, PbmError> {
+            let problem = Problem::new(cfg, table)?;
+            let mut y = problem.y0.clone();
+            let l = problem.layout;
+            for c in 0..l.n_comp {
+                for (v, f) in y[l.comp(c)].iter_mut().zip(&problem.feed) {
+                    *v += f;
+                }
+            }
+            let n = problem.n();
+            Ok(Self { jac: JacStore::new(l), problem, y, dy: vec![0.0; n], ws: Workspace::default() })
+        }
+        pub fn rhs(&mut self) -> f64 {
+            self.problem.rhs(1.0, &self.y, &mut self.dy, &mut self.ws);
+            self.dy[0]
+        }
+        pub fn jacobian(&mut self) -> f64 {
+            self.problem.jacobian(1.0, &self.y, &mut self.dy, &mut self.jac, &mut self.ws);
+            self.jac.vals[0]
+        }
+        pub fn unknowns(&self) -> usize {
+            self.problem.n()
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests;

@@ -1,0 +1,359 @@
+//! Two-dimensional aggregation operator (model.md §2.2) on the size × porosity grid with lumped liquid and gas.
+//!
+//! For every unordered cell pair (a, b) the event rate is e = (1 − ½δ_ab) β_ab F_a F_b. Both parents die (each
+//! taking its per-granule liquid l̄ = L/F and gas ḡ = G/F), one newborn with solid x_a + x_b, liquid l̄_a + l̄_b
+//! and gas ḡ_a + ḡ_b is born: its liquid rate is (1 − ½δ) β (L_a F_b + F_a L_b), likewise gas — bilinear in the
+//! unknowns. The newborn's porosity follows from those summed volumes (never from averaging porosities) and picks
+//! its porosity bin; its size is shared between pivots by the cell average technique ([`super::split`]) or, for
+//! the fixed pivot option, by the per-pair lever of Kumar & Ramkrishna (1996). Pairs whose sum reaches the top edge
+//! go into the `lost` accumulators. Number, solid, liquid and gas are conserved exactly (lost included).
+//!
+//! Jacobian: exact for analytic kernels with the porosity-bin choice of each pair held fixed (piecewise constant);
+//! for the mechanistic kernel β is also held at its current value (its dependence on surface liquid is dropped).
+use super::config::{AggregationModel, MaterialConfig, MechanisticAggregation, Scheme};
+use super::grid::{Grid, pore_liquid, porosity};
+use super::kernels::{analytic_beta, critical_speed};
+use super::layout::{CompJac, LIQUID, LOST, N_ACC, NUMBER, PROCESS, QF, QG, QL, SOLID, GAS, acc};
+use super::split::{G_I, G_N, L_I, L_N, N_I, N_N, Neighbour, S_N, Split, deposit, lose, split};
+use crate::tables::KernelTable;
+use std::f64::consts::PI;
+
+/// Mechanistic kernel data: the table and the table class of every PBM cell.
+#[derive(Debug, Clone)]
+pub struct Mechanistic {
+    pub params: MechanisticAggregation,
+    pub table: KernelTable,
+    pub class: Vec<usize>,
+    pub material: MaterialConfig,
+}
+
+/// Fixed-pivot lever of a size pair: weight `w` to pivot `lo`, `1 − w` to `hi`; `lo = None` means all lost.
+#[derive(Debug, Clone, Copy)]
+struct FpLever {
+    lo: Option<usize>,
+    w: f64,
+    hi: Neighbour,
+}
+
+#[derive(Debug, Clone)]
+pub struct Aggregation {
+    scheme: Scheme,
+    /// Per compartment: rate multiplier (analytic) or β0·scale/V_c (mechanistic).
+    factor: Vec<f64>,
+    /// Analytic kernel on size pairs (n_size²).
+    base: Vec<f64>,
+    mech: Option<Mechanistic>,
+    /// Size cell of x_i + x_j (None: beyond the top edge).
+    target: Vec<Option<usize>>,
+    fp: Vec<FpLever>,
+    n_size: usize,
+}
+
+/// Scratch space reused between evaluations.
+#[derive(Debug, Clone, Default)]
+pub struct AggWork {
+    beta: Vec<f64>,
+    l: Vec<f64>,
+    g: Vec<f64>,
+    births: Vec<[f64; 4]>,
+    splits: Vec<Option<Split>>,
+}
+
+/// Where a pair's newborn goes: size cell (or lost) and porosity bin.
+#[derive(Clone, Copy)]
+struct Pair {
+    k1: usize,
+    k2: usize,
+    s_sum: f64,
+    hb: f64,
+    size: Option<usize>,
+    size_pair: usize,
+    p: usize,
+}
+
+impl Aggregation {
+    pub fn new(model: &AggregationModel, scheme: Scheme, grid: &Grid, factor: Vec<f64>, mech: Option<Mechanistic>) -> Self {
+        let ns = grid.n_size();
+        let x = &grid.pivots;
+        let mut base = vec![0.0; ns * ns];
+        let mut target = vec![None; ns * ns];
+        let mut fp = vec![FpLever { lo: None, w: 0.0, hi: Neighbour::Lost }; ns * ns];
+        let xv = grid.virtual_pivot();
+        for i in 0..ns {
+            for j in 0..ns {
+                let s = x[i] + x[j];
+                base[i * ns + j] = analytic_beta(model, x[i], x[j]).unwrap_or(0.0);
+                target[i * ns + j] = grid.size_cell(s);
+                fp[i * ns + j] = if s >= xv {
+                    FpLever { lo: None, w: 0.0, hi: Neighbour::Lost }
+                } else {
+                    let a = x.partition_point(|&p| p <= s).saturating_sub(1);
+                    let (hi, xh) = if a + 1 < ns { (Neighbour::Size(a + 1), x[a + 1]) } else { (Neighbour::Lost, xv) };
+                    FpLever { lo: Some(a), w: (xh - s) / (xh - x[a]), hi }
+                };
+            }
+        }
+        Self { scheme, factor, base, mech, target, fp, n_size: ns }
+    }
+
+    /// Adds the aggregation rates of compartment `c` (state `y`, rates `dy`, both 3K long) and, if `jac` is given,
+    /// their Jacobian.
+    #[allow(clippy::too_many_arguments)]
+    pub fn apply(
+        &self,
+        c: usize,
+        grid: &Grid,
+        sg: f64,
+        y: &[f64],
+        dy: &mut [f64],
+        accs: &mut [f64; N_ACC],
+        mut jac: Option<&mut CompJac<'_>>,
+        ws: &mut AggWork,
+    ) {
+        let factor = self.factor[c];
+        if factor == 0.0 {
+            return;
+        }
+        let k = grid.n_cells();
+        let np = grid.n_porosity();
+        self.per_particle(grid, sg, y, ws);
+        if let Some(m) = &self.mech {
+            mechanistic_beta(m, grid, sg, factor, ws);
+        }
+        ws.births.clear();
+        ws.births.resize(k, [0.0; 4]);
+        // Pass 1: rates.
+        let pairs = |f: &mut dyn FnMut(&Pair, f64)| {
+            for k1 in 0..k {
+                let (i, p1) = (k1 / np, k1 % np);
+                for k2 in k1..k {
+                    let (j, p2) = (k2 / np, k2 % np);
+                    let beta = match &self.mech {
+                        None => factor * self.base[i * self.n_size + j],
+                        Some(_) => ws.beta[k1 * k + k2],
+                    };
+                    if beta == 0.0 || (y[3 * k1] == 0.0 && y[3 * k2] == 0.0) {
+                        continue;
+                    }
+                    let hb = if k1 == k2 { 0.5 * beta } else { beta };
+                    let s_sum = grid.pivots[i] + grid.pivots[j];
+                    let size_pair = i * self.n_size + j;
+                    let size = self.target[size_pair];
+                    let eps = porosity(s_sum, ws.l[k1] + ws.l[k2], ws.g[k1] + ws.g[k2], sg);
+                    let _ = (p1, p2);
+                    f(&Pair { k1, k2, s_sum, hb, size, size_pair, p: grid.porosity_bin(eps) }, beta);
+                }
+            }
+        };
+        let births = &mut ws.births;
+        let fp_levers = &self.fp;
+        let scheme = self.scheme;
+        pairs(&mut |pr: &Pair, _beta| {
+            let (f1, l1, g1) = (y[3 * pr.k1], y[3 * pr.k1 + 1], y[3 * pr.k1 + 2]);
+            let (f2, l2, g2) = (y[3 * pr.k2], y[3 * pr.k2 + 1], y[3 * pr.k2 + 2]);
+            let e = pr.hb * f1 * f2;
+            let (dl1, dl2) = (pr.hb * l1 * f2, pr.hb * f1 * l2);
+            let (dg1, dg2) = (pr.hb * g1 * f2, pr.hb * f1 * g2);
+            dy[3 * pr.k1 + QF] -= e;
+            dy[3 * pr.k2 + QF] -= e;
+            dy[3 * pr.k1 + QL] -= dl1;
+            dy[3 * pr.k2 + QL] -= dl2;
+            dy[3 * pr.k1 + QG] -= dg1;
+            dy[3 * pr.k2 + QG] -= dg2;
+            accs[acc(PROCESS, NUMBER)] -= e;
+            let (lb, gb) = (dl1 + dl2, dg1 + dg2);
+            match (scheme, pr.size) {
+                (_, None) => lose(accs, [e, e * pr.s_sum, lb, gb]),
+                (Scheme::CellAverage, Some(i)) => {
+                    let t = &mut births[grid.cell(i, pr.p)];
+                    t[0] += e;
+                    t[1] += e * pr.s_sum;
+                    t[2] += lb;
+                    t[3] += gb;
+                }
+                (Scheme::FixedPivot, Some(_)) => {
+                    let fl = fp_levers[pr.size_pair];
+                    fp_deposit(grid, pr, fl, [e, lb, gb], dy, accs);
+                }
+            }
+        });
+        if self.scheme == Scheme::CellAverage {
+            ws.splits.clear();
+            ws.splits.resize(k, None);
+            for t in 0..k {
+                let [b, v, lb, gb] = ws.births[t];
+                let (i, p) = (t / np, t % np);
+                let sp = split(grid, i, b, v, lb, gb);
+                if b > 0.0 {
+                    deposit(grid, i, p, &sp, dy, accs);
+                }
+                ws.splits[t] = Some(sp);
+            }
+        }
+        let Some(jac) = jac.as_deref_mut() else { return };
+        // Pass 2: Jacobian (pair partials chained through the fixed split of each target cell).
+        let splits = &ws.splits;
+        pairs(&mut |pr: &Pair, _beta| {
+            let (k1, k2, hb) = (pr.k1, pr.k2, pr.hb);
+            let (f1, l1, g1) = (y[3 * k1], y[3 * k1 + 1], y[3 * k1 + 2]);
+            let (f2, l2, g2) = (y[3 * k2], y[3 * k2 + 1], y[3 * k2 + 2]);
+            // Partials of (e, e·s, L_b, G_b) with respect to the six unknowns of the pair.
+            let cols = [3 * k1 + QF, 3 * k2 + QF, 3 * k1 + QL, 3 * k2 + QL, 3 * k1 + QG, 3 * k2 + QG];
+            let de = [hb * f2, hb * f1, 0.0, 0.0, 0.0, 0.0];
+            let dlb = [hb * l2, hb * l1, hb * f2, hb * f1, 0.0, 0.0];
+            let dgb = [hb * g2, hb * g1, 0.0, 0.0, hb * f2, hb * f1];
+            for q in 0..6 {
+                let col = cols[q];
+                jac.add(3 * k1 + QF, col, -de[q]);
+                jac.add(3 * k2 + QF, col, -de[q]);
+                jac.acc(acc(PROCESS, NUMBER), col, -de[q]);
+            }
+            // Deaths of liquid and gas: −hb L1 F2 (row L1), −hb F1 L2 (row L2), likewise gas.
+            jac.add(3 * k1 + QL, 3 * k1 + QL, -hb * f2);
+            jac.add(3 * k1 + QL, 3 * k2 + QF, -hb * l1);
+            jac.add(3 * k2 + QL, 3 * k2 + QL, -hb * f1);
+            jac.add(3 * k2 + QL, 3 * k1 + QF, -hb * l2);
+            jac.add(3 * k1 + QG, 3 * k1 + QG, -hb * f2);
+            jac.add(3 * k1 + QG, 3 * k2 + QF, -hb * g1);
+            jac.add(3 * k2 + QG, 3 * k2 + QG, -hb * f1);
+            jac.add(3 * k2 + QG, 3 * k1 + QF, -hb * g2);
+            let partial = |q: usize| [de[q], de[q] * pr.s_sum, dlb[q], dgb[q]];
+            match (scheme, pr.size) {
+                (_, None) => {
+                    for q in 0..6 {
+                        let d = partial(q);
+                        for (m, dv) in [(NUMBER, d[0]), (SOLID, d[1]), (LIQUID, d[2]), (GAS, d[3])] {
+                            jac.acc(acc(LOST, m), cols[q], dv);
+                        }
+                    }
+                }
+                (Scheme::CellAverage, Some(i)) => {
+                    let Some(sp) = splits[grid.cell(i, pr.p)] else { return };
+                    for q in 0..6 {
+                        let d = partial(q);
+                        let chain = |o: usize| sp.d[o].iter().zip(d.iter()).map(|(a, b)| a * b).sum::<f64>();
+                        let ti = grid.cell(i, pr.p);
+                        jac.add(3 * ti + QF, cols[q], chain(N_I));
+                        jac.add(3 * ti + QL, cols[q], chain(L_I));
+                        jac.add(3 * ti + QG, cols[q], chain(G_I));
+                        match sp.nb {
+                            Neighbour::Size(j) => {
+                                let tj = grid.cell(j, pr.p);
+                                jac.add(3 * tj + QF, cols[q], chain(N_N));
+                                jac.add(3 * tj + QL, cols[q], chain(L_N));
+                                jac.add(3 * tj + QG, cols[q], chain(G_N));
+                            }
+                            Neighbour::Lost => {
+                                jac.acc(acc(LOST, NUMBER), cols[q], chain(N_N));
+                                jac.acc(acc(LOST, SOLID), cols[q], chain(S_N));
+                                jac.acc(acc(LOST, LIQUID), cols[q], chain(L_N));
+                                jac.acc(acc(LOST, GAS), cols[q], chain(G_N));
+                            }
+                            Neighbour::None => {}
+                        }
+                    }
+                }
+                (Scheme::FixedPivot, Some(_)) => {
+                    let fl = fp_levers[pr.size_pair];
+                    let Some(lo) = fl.lo else { return };
+                    let phi = fl.w * grid.pivots[lo] / pr.s_sum;
+                    let tl = grid.cell(lo, pr.p);
+                    for q in 0..6 {
+                        jac.add(3 * tl + QF, cols[q], fl.w * de[q]);
+                        jac.add(3 * tl + QL, cols[q], phi * dlb[q]);
+                        jac.add(3 * tl + QG, cols[q], phi * dgb[q]);
+                        match fl.hi {
+                            Neighbour::Size(j) => {
+                                let th = grid.cell(j, pr.p);
+                                jac.add(3 * th + QF, cols[q], (1.0 - fl.w) * de[q]);
+                                jac.add(3 * th + QL, cols[q], (1.0 - phi) * dlb[q]);
+                                jac.add(3 * th + QG, cols[q], (1.0 - phi) * dgb[q]);
+                            }
+                            Neighbour::Lost | Neighbour::None => {
+                                jac.acc(acc(LOST, NUMBER), cols[q], (1.0 - fl.w) * de[q]);
+                                jac.acc(acc(LOST, SOLID), cols[q], (pr.s_sum - fl.w * grid.pivots[lo]) * de[q]);
+                                jac.acc(acc(LOST, LIQUID), cols[q], (1.0 - phi) * dlb[q]);
+                                jac.acc(acc(LOST, GAS), cols[q], (1.0 - phi) * dgb[q]);
+                            }
+                        }
+                    }
+                }
+            }
+        });
+    }
+
+    /// Per-granule liquid and gas of every cell; empty cells get dry granules at the bin's mid porosity.
+    fn per_particle(&self, grid: &Grid, sg: f64, y: &[f64], ws: &mut AggWork) {
+        let k = grid.n_cells();
+        let np = grid.n_porosity();
+        ws.l.resize(k, 0.0);
+        ws.g.resize(k, 0.0);
+        for c in 0..k {
+            let f = y[3 * c];
+            let (l, g) = if f > 0.0 { (y[3 * c + 1] / f, y[3 * c + 2] / f) } else { (f64::NAN, f64::NAN) };
+            if l.is_finite() && g.is_finite() && l >= 0.0 && g >= 0.0 {
+                ws.l[c] = l;
+                ws.g[c] = g;
+            } else {
+                let (s, e) = (grid.pivots[c / np], grid.porosity_mid[c % np]);
+                ws.l[c] = 0.0;
+                ws.g[c] = super::grid::gas_for_porosity(s, 0.0, e, sg);
+            }
+        }
+    }
+}
+
+/// Fixed pivot: the pair's newborn (count e, liquid lb, gas gb) shared between its two pivots.
+fn fp_deposit(grid: &Grid, pr: &Pair, fl: FpLever, v: [f64; 3], dy: &mut [f64], accs: &mut [f64; N_ACC]) {
+    let [e, lb, gb] = v;
+    let Some(lo) = fl.lo else {
+        lose(accs, [e, e * pr.s_sum, lb, gb]);
+        return;
+    };
+    let phi = fl.w * grid.pivots[lo] / pr.s_sum;
+    let tl = grid.cell(lo, pr.p);
+    dy[3 * tl + QF] += fl.w * e;
+    dy[3 * tl + QL] += phi * lb;
+    dy[3 * tl + QG] += phi * gb;
+    match fl.hi {
+        Neighbour::Size(j) => {
+            let th = grid.cell(j, pr.p);
+            dy[3 * th + QF] += (1.0 - fl.w) * e;
+            dy[3 * th + QL] += (1.0 - phi) * lb;
+            dy[3 * th + QG] += (1.0 - phi) * gb;
+        }
+        Neighbour::Lost | Neighbour::None => lose(
+            accs,
+            [(1.0 - fl.w) * e, (pr.s_sum - fl.w * grid.pivots[lo]) * e, (1.0 - phi) * lb, (1.0 - phi) * gb],
+        ),
+    }
+}
+
+/// β_ab = factor · C_ab · Ψ_ab (model.md §3.1) for every cell pair from the current per-granule liquid: surface
+/// layer h = l_ext/(π d²) (mean of the two granules), envelope diameter d from s + l_int + g, mass from solid and
+/// all liquid; Ψ_ab = P(u < u_crit) from the table's impact-speed distribution of the class pair.
+fn mechanistic_beta(m: &Mechanistic, grid: &Grid, sg: f64, factor: f64, ws: &mut AggWork) {
+    let k = grid.n_cells();
+    let np = grid.n_porosity();
+    let mat = &m.material;
+    let props: Vec<(f64, f64, f64)> = (0..k)
+        .map(|c| {
+            let s = grid.pivots[c / np];
+            let (l, g) = (ws.l[c], ws.g[c]);
+            let lint = pore_liquid(l, g, sg);
+            let d = (6.0 * (s + lint + g) / PI).cbrt();
+            let mass = mat.solid_density_kg_m3 * s + mat.liquid_density_kg_m3 * l;
+            (d, mass, (l - lint).max(0.0) / (PI * d * d))
+        })
+        .collect();
+    ws.beta.resize(k * k, 0.0);
+    for a in 0..k {
+        for b in a..k {
+            let h = 0.5 * (props[a].2 + props[b].2);
+            let u = critical_speed(&m.params, mat.binder_viscosity_pa_s, (props[a].0, props[b].0), (props[a].1, props[b].1), h);
+            let (ca, cb) = (m.class[a], m.class[b]);
+            let psi = if u > 0.0 { m.table.speed_cdf(ca, cb, u) } else { 0.0 };
+            ws.beta[a * k + b] = factor * m.table.collision_coeff(ca, cb) * psi;
+        }
+    }
+}

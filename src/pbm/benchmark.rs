@@ -1,0 +1,3 @@
+pub struct BenchmarkCase;
+pub struct BenchmarkConfig;
+pub fn run_benchmarks() {}

@@ -1,0 +1,604 @@
+//! Configuration of the PBM stage, written for a pharmaceutical engineer: SI units throughout, every default
+//! documented, validation naming the key path (relative to `[stages.pbm.params]`) and the allowed range.
+//!
+//! The default is a ConsiGma-25-like twin-screw granulator: six compartments in series (feed conveying, liquid
+//! addition, kneading, conveying, kneading, discharge; 2 s each), a 15 kg/h lactose-like feed, liquid added in
+//! compartment 2 at L/S = 0.1, analytic kernels (so it runs without a DEM kernel table), 40 size × 12 porosity bins.
+use crate::core::Validator;
+use crate::core::hash::{CacheKey, KeyHasher};
+use serde::{Deserialize, Serialize};
+
+/// Top-level PBM parameters (`[stages.pbm.params]`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct PbmConfig {
+    /// Size × porosity grid.
+    pub grid: GridConfig,
+    /// Compartments along the screw, feed end first.
+    pub compartments: Vec<CompartmentConfig>,
+    /// `"series"`: first-order transport F_c/τ_c between consecutive compartments, feed into the first;
+    /// `"closed"`: batch compartments (no feed, no outflow).
+    pub transport: Transport,
+    /// Feed into compartment 1 (amounts are per second). Ignored when `transport = "closed"`.
+    pub feed: Distribution,
+    /// Initial content of every compartment (amounts per compartment).
+    pub initial: Distribution,
+    /// Material properties.
+    pub material: MaterialConfig,
+    pub aggregation: AggregationModel,
+    pub breakage: BreakageModel,
+    pub consolidation: ConsolidationModel,
+    pub liquid_addition: LiquidAddition,
+    /// Discretisation of aggregation and breakage births (model.md §7.4).
+    pub scheme: Scheme,
+    pub solver: SolverConfig,
+    /// Output times in s (strictly increasing, > 0); the initial state (t = 0) is always written too.
+    pub output_times_s: Vec<f64>,
+}
+
+/// Geometric grid in granule solid volume × bins in porosity.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct GridConfig {
+    /// Upper edge of the first size cell [0, v_min] in m³ (default 1e-14 m³, a 27 µm sphere).
+    pub min_volume_m3: f64,
+    /// Ratio of consecutive cell edges r > 1 (default √2).
+    pub ratio: f64,
+    /// Number of size cells (default 40; edges 0, v_min, v_min·r, …, v_min·r^(n−2)).
+    pub n_size: usize,
+    /// Porosity bin edges, strictly increasing in (0, 1) (default 13 edges 0.15, 0.20, …, 0.75).
+    pub porosity_edges: Vec<f64>,
+}
+
+/// One well-mixed compartment.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct CompartmentConfig {
+    /// Label used in reports (e.g. "kneading 1").
+    pub name: String,
+    /// Mean residence time τ_c in s (outflow rate F_c/τ_c, model.md §2.2).
+    pub residence_time_s: f64,
+    /// Granular hold-up volume V_c in m³; mechanistic aggregation uses β = β0·C_ab·Ψ_ab / V_c (§3.1).
+    pub holdup_volume_m3: f64,
+    /// Multipliers of the aggregation, breakage and consolidation rates in this compartment (≥ 0; 0 switches the
+    /// mechanism off here), e.g. kneading zones aggregate and break more than conveying zones.
+    pub aggregation_scale: f64,
+    pub breakage_scale: f64,
+    pub consolidation_scale: f64,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Transport {
+    Closed,
+    Series,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Scheme {
+    /// Cell average technique (Kumar et al. 2006), 2-D: size lever on the cell's newborn average.
+    CellAverage,
+    /// Fixed pivot technique (Kumar & Ramkrishna 1996): size lever per newborn pair.
+    FixedPivot,
+}
+
+/// A granule population (initial content or feed).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "model", rename_all = "snake_case", deny_unknown_fields)]
+pub enum Distribution {
+    None,
+    /// n(v) = (N/v̄) e^{−v/v̄} (model.md §7 benchmarks), lumped with the lever rule so M0 and M1 are exact.
+    Exponential { number: f64, mean_volume_m3: f64, porosity: f64, liquid_to_solid: f64 },
+    /// All granules at one solid volume (lever rule between the two neighbouring pivots).
+    Monodisperse { number: f64, volume_m3: f64, porosity: f64, liquid_to_solid: f64 },
+    /// Log-normal in solid-equivalent diameter by number, given by its total solid volume.
+    Lognormal { solid_volume_m3: f64, median_diameter_m: f64, geometric_std: f64, porosity: f64, liquid_to_solid: f64 },
+    /// Bivariate exponential in solid volume x and pore gas volume y (model.md §7.1, Gelbard–Seinfeld form):
+    /// n(x, y) = N/(x̄ȳ) e^{−x/x̄ − y/ȳ}, no liquid. The gas distribution of each size cell is lumped into the
+    /// porosity bins (gas y ↔ porosity y/(x+y)).
+    BivariateExponential { number: f64, mean_volume_m3: f64, mean_gas_m3: f64 },
+}
+
+/// Material properties (SI). `liquid_to_solid` in the distributions is a mass ratio converted with these.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct MaterialConfig {
+    /// True solid density (default 1500 kg/m³, lactose/MCC-like).
+    pub solid_density_kg_m3: f64,
+    /// Binder liquid density (default 1000 kg/m³).
+    pub liquid_density_kg_m3: f64,
+    /// Binder viscosity μ (default 0.05 Pa s, a dilute HPMC/PVP solution; R1/R2).
+    pub binder_viscosity_pa_s: f64,
+    /// Pore-saturation factor S_g: pore liquid l_int = min(S_g·g, l), rest surface liquid (§2.1; default 0.5, R2).
+    pub pore_saturation: f64,
+}
+
+/// Analytic aggregation kernel constants: β = beta0 · f(u/v_ref, v/v_ref) in 1/s per granule pair.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct AnalyticAggregation {
+    /// β0 in 1/s (aggregation events per second per pair of granules).
+    pub beta0: f64,
+    /// Reference volume v_ref in m³ for the sum (u+v)/v_ref and product uv/v_ref² kernels.
+    pub reference_volume_m3: f64,
+}
+
+/// Mechanistic aggregation β_ab = β0·C_ab·Ψ_ab/V_c (model.md §3.1): C_ab from the kernel table, Ψ_ab = P(u < u_crit)
+/// from the table's impact-speed distribution with the viscous Stokes criterion.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct MechanisticAggregation {
+    /// Dimensionless calibration constant β0 (default 1).
+    pub beta0: f64,
+    /// Coefficient of restitution e in St* = (1 + 1/e) ln(h/h_a) (default 0.2, R2).
+    pub restitution: f64,
+    /// Asperity height h_a in m (default 5e-6 m, R2).
+    pub asperity_height_m: f64,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "model", rename_all = "snake_case", deny_unknown_fields)]
+pub enum AggregationModel {
+    None,
+    Constant(AnalyticAggregation),
+    Sum(AnalyticAggregation),
+    Product(AnalyticAggregation),
+    Mechanistic(MechanisticAggregation),
+}
+
+/// Selection S = s0·(v/v_ref)^k with uniform binary daughters b(v|v′) = 2/v′ (Ziff & McGrady 1985, §7.2).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct PowerBreakage {
+    /// s0 in 1/s.
+    pub s0: f64,
+    /// Exponent k (0…3).
+    pub exponent: f64,
+    /// v_ref in m³.
+    pub reference_volume_m3: f64,
+}
+
+/// Mechanistic breakage S_a = β_b·f_imp,a·P(U > U_break) (§3.2) with
+/// U_break = (2 St_def*/ρ_g)(9/8)((1−ε)²/ε²)(9π/16)(μ/d_p); uniform binary daughters.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct MechanisticBreakage {
+    /// Calibration constant β_b (dimensionless, default 1).
+    pub beta_b: f64,
+    /// Critical Stokes deformation number St_def* (default 0.2, R1).
+    pub critical_stokes_def: f64,
+    /// Primary particle diameter d_p in m (default 12.4e-6 m).
+    pub primary_particle_diameter_m: f64,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "model", rename_all = "snake_case", deny_unknown_fields)]
+pub enum BreakageModel {
+    None,
+    Power(PowerBreakage),
+    Mechanistic(MechanisticBreakage),
+}
+
+/// dε/dt = −c(ε − ε_min) (Verkoeijen et al. 2002, §3.3) at fixed solid and liquid: pore gas decreases.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ExponentialConsolidation {
+    /// c in 1/s.
+    pub rate_per_s: f64,
+    /// ε_min in (0, 1).
+    pub min_porosity: f64,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "model", rename_all = "snake_case", deny_unknown_fields)]
+pub enum ConsolidationModel {
+    None,
+    Exponential(ExponentialConsolidation),
+}
+
+/// Liquid sprayed into one compartment during a window, distributed in proportion to solid volume (§3.4).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ConstantLiquidAddition {
+    /// 1-based compartment index.
+    pub compartment: usize,
+    pub start_s: f64,
+    pub end_s: f64,
+    /// Q_l in m³/s (= L/S · ṁ_s / ρ_l).
+    pub rate_m3_s: f64,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "model", rename_all = "snake_case", deny_unknown_fields)]
+pub enum LiquidAddition {
+    None,
+    Constant(ConstantLiquidAddition),
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Method {
+    /// Variable-step BDF of order 1–2 with Newton on the analytic sparse Jacobian (faer LU).
+    Bdf,
+    /// Adaptive explicit Bogacki–Shampine RK2(3), for contrast on stiff problems.
+    ExplicitRk23,
+}
+
+/// Time integration settings.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct SolverConfig {
+    pub method: Method,
+    /// Relative tolerance of the local error test, in (0, 0.1] (default 1e-6).
+    pub rtol: f64,
+    /// Absolute tolerance relative to each quantity's total content scale (number, liquid, gas), in (0, 1]
+    /// (default 1e-10).
+    pub atol: f64,
+    /// Step limit; reaching it is an error, never a hang (default 200 000).
+    pub max_steps: u64,
+    /// Largest step in s; 0 = unlimited (default 0).
+    pub max_step_s: f64,
+    /// Newton iterations per step before the step is rejected (default 8).
+    pub max_newton_iterations: u32,
+}
+
+impl Default for PbmConfig {
+    fn default() -> Self {
+        let names = ["feed conveying", "liquid addition", "kneading 1", "conveying", "kneading 2", "discharge"];
+        let knead = [0.1, 0.3, 1.0, 0.1, 1.0, 0.1];
+        let compartments = names
+            .iter()
+            .zip(knead)
+            .map(|(n, k)| CompartmentConfig {
+                name: (*n).to_string(),
+                aggregation_scale: k,
+                breakage_scale: k,
+                consolidation_scale: k,
+                ..CompartmentConfig::default()
+            })
+            .collect();
+        Self {
+            grid: GridConfig::default(),
+            compartments,
+            transport: Transport::Series,
+            // 15 kg/h of 1500 kg/m³ powder: 2.78e-6 m³/s of solid, primary particles ~60 µm.
+            feed: Distribution::Lognormal {
+                solid_volume_m3: 15.0 / 3600.0 / 1500.0,
+                median_diameter_m: 60e-6,
+                geometric_std: 1.5,
+                porosity: 0.6,
+                liquid_to_solid: 0.0,
+            },
+            initial: Distribution::None,
+            material: MaterialConfig::default(),
+            aggregation: AggregationModel::Constant(AnalyticAggregation { beta0: 2e-8, reference_volume_m3: 1e-12 }),
+            breakage: BreakageModel::Power(PowerBreakage { s0: 0.5, exponent: 1.0, reference_volume_m3: 1e-9 }),
+            consolidation: ConsolidationModel::Exponential(ExponentialConsolidation::default()),
+            // L/S = 0.1 (mass) of the 15 kg/h feed: 0.1 · 4.17e-3 kg/s / 1000 kg/m³.
+            liquid_addition: LiquidAddition::Constant(ConstantLiquidAddition {
+                compartment: 2,
+                start_s: 0.0,
+                end_s: 60.0,
+                rate_m3_s: 0.1 * 15.0 / 3600.0 / 1000.0,
+            }),
+            scheme: Scheme::CellAverage,
+            solver: SolverConfig::default(),
+            output_times_s: (1..=12).map(|k| 5.0 * k as f64).collect(),
+        }
+    }
+}
+
+impl Default for GridConfig {
+    fn default() -> Self {
+        Self {
+            min_volume_m3: 1e-14,
+            ratio: std::f64::consts::SQRT_2,
+            n_size: 40,
+            porosity_edges: (0..13).map(|k| 0.15 + 0.05 * k as f64).collect(),
+        }
+    }
+}
+
+impl Default for CompartmentConfig {
+    fn default() -> Self {
+        Self {
+            name: "compartment".into(),
+            residence_time_s: 2.0,
+            holdup_volume_m3: 2e-5,
+            aggregation_scale: 1.0,
+            breakage_scale: 1.0,
+            consolidation_scale: 1.0,
+        }
+    }
+}
+
+impl Default for MaterialConfig {
+    fn default() -> Self {
+        Self {
+            solid_density_kg_m3: 1500.0,
+            liquid_density_kg_m3: 1000.0,
+            binder_viscosity_pa_s: 0.05,
+            pore_saturation: 0.5,
+        }
+    }
+}
+
+impl Default for AnalyticAggregation {
+    fn default() -> Self {
+        Self { beta0: 1e-3, reference_volume_m3: 1e-12 }
+    }
+}
+
+impl Default for MechanisticAggregation {
+    fn default() -> Self {
+        Self { beta0: 1.0, restitution: 0.2, asperity_height_m: 5e-6 }
+    }
+}
+
+impl Default for PowerBreakage {
+    fn default() -> Self {
+        Self { s0: 1.0, exponent: 1.0, reference_volume_m3: 1e-9 }
+    }
+}
+
+impl Default for MechanisticBreakage {
+    fn default() -> Self {
+        Self { beta_b: 1.0, critical_stokes_def: 0.2, primary_particle_diameter_m: 12.4e-6 }
+    }
+}
+
+impl Default for ExponentialConsolidation {
+    fn default() -> Self {
+        Self { rate_per_s: 0.1, min_porosity: 0.2 }
+    }
+}
+
+impl Default for ConstantLiquidAddition {
+    fn default() -> Self {
+        Self { compartment: 1, start_s: 0.0, end_s: 60.0, rate_m3_s: 0.0 }
+    }
+}
+
+impl Default for SolverConfig {
+    fn default() -> Self {
+        Self {
+            method: Method::Bdf,
+            rtol: 1e-6,
+            atol: 1e-10,
+            max_steps: 200_000,
+            max_step_s: 0.0,
+            max_newton_iterations: 8,
+        }
+    }
+}
+
+impl PbmConfig {
+    /// True when a mechanistic kernel needs a [`crate::tables::KernelTable`].
+    pub fn needs_kernel_table(&self) -> bool {
+        matches!(self.aggregation, AggregationModel::Mechanistic(_))
+            || matches!(self.breakage, BreakageModel::Mechanistic(_))
+    }
+
+    /// Checks every parameter; key paths are relative to the stage's params.
+    pub fn validate(&self) -> Result<(), Vec<crate::core::ConfigIssue>> {
+        let mut v = Validator::new();
+        let g = &self.grid;
+        v.positive("grid.min_volume_m3", g.min_volume_m3);
+        if !(g.ratio.is_finite() && g.ratio > 1.0 && g.ratio <= 10.0) {
+            v.push("grid.ratio", format!("must be a finite number in (1, 10], got {}", g.ratio));
+        }
+        v.count("grid.n_size", g.n_size as u64, 2, 400);
+        if g.porosity_edges.len() < 2 {
+            v.push("grid.porosity_edges", "needs at least 2 edges".to_string());
+        }
+        for (k, e) in g.porosity_edges.iter().enumerate() {
+            v.open_range(&format!("grid.porosity_edges[{k}]"), *e, 0.0, 1.0);
+        }
+        if g.porosity_edges.windows(2).any(|w| w[1] <= w[0]) {
+            v.push("grid.porosity_edges", "must be strictly increasing".to_string());
+        }
+        v.count("compartments (length)", self.compartments.len() as u64, 1, 64);
+        for (k, c) in self.compartments.iter().enumerate() {
+            let p = format!("compartments[{k}]");
+            v.positive(&format!("{p}.residence_time_s"), c.residence_time_s);
+            v.positive(&format!("{p}.holdup_volume_m3"), c.holdup_volume_m3);
+            v.non_negative(&format!("{p}.aggregation_scale"), c.aggregation_scale);
+            v.non_negative(&format!("{p}.breakage_scale"), c.breakage_scale);
+            v.non_negative(&format!("{p}.consolidation_scale"), c.consolidation_scale);
+        }
+        validate_distribution(&mut v, "feed", &self.feed);
+        validate_distribution(&mut v, "initial", &self.initial);
+        let m = &self.material;
+        v.positive("material.solid_density_kg_m3", m.solid_density_kg_m3);
+        v.positive("material.liquid_density_kg_m3", m.liquid_density_kg_m3);
+        v.positive("material.binder_viscosity_pa_s", m.binder_viscosity_pa_s);
+        v.range("material.pore_saturation", m.pore_saturation, 0.0, 10.0);
+        match &self.aggregation {
+            AggregationModel::None => {}
+            AggregationModel::Constant(a) | AggregationModel::Sum(a) | AggregationModel::Product(a) => {
+                v.non_negative("aggregation.beta0", a.beta0);
+                v.positive("aggregation.reference_volume_m3", a.reference_volume_m3);
+            }
+            AggregationModel::Mechanistic(a) => {
+                v.non_negative("aggregation.beta0", a.beta0);
+                if !(a.restitution.is_finite() && a.restitution > 0.0 && a.restitution <= 1.0) {
+                    v.push("aggregation.restitution", format!("must be in (0, 1], got {}", a.restitution));
+                }
+                v.positive("aggregation.asperity_height_m", a.asperity_height_m);
+            }
+        }
+        match &self.breakage {
+            BreakageModel::None => {}
+            BreakageModel::Power(b) => {
+                v.non_negative("breakage.s0", b.s0);
+                v.range("breakage.exponent", b.exponent, 0.0, 3.0);
+                v.positive("breakage.reference_volume_m3", b.reference_volume_m3);
+            }
+            BreakageModel::Mechanistic(b) => {
+                v.non_negative("breakage.beta_b", b.beta_b);
+                v.positive("breakage.critical_stokes_def", b.critical_stokes_def);
+                v.positive("breakage.primary_particle_diameter_m", b.primary_particle_diameter_m);
+            }
+        }
+        if let ConsolidationModel::Exponential(c) = &self.consolidation {
+            v.non_negative("consolidation.rate_per_s", c.rate_per_s);
+            v.open_range("consolidation.min_porosity", c.min_porosity, 0.0, 1.0);
+        }
+        if let LiquidAddition::Constant(l) = &self.liquid_addition {
+            v.count("liquid_addition.compartment", l.compartment as u64, 1, self.compartments.len().max(1) as u64);
+            v.non_negative("liquid_addition.start_s", l.start_s);
+            if !(l.end_s.is_finite() && l.end_s > l.start_s) {
+                v.push("liquid_addition.end_s", format!("must be finite and > start_s = {}, got {}", l.start_s, l.end_s));
+            }
+            v.non_negative("liquid_addition.rate_m3_s", l.rate_m3_s);
+        }
+        let s = &self.solver;
+        if !(s.rtol.is_finite() && s.rtol > 0.0 && s.rtol <= 0.1) {
+            v.push("solver.rtol", format!("must be in (0, 0.1], got {}", s.rtol));
+        }
+        if !(s.atol.is_finite() && s.atol > 0.0 && s.atol <= 1.0) {
+            v.push("solver.atol", format!("must be in (0, 1], got {}", s.atol));
+        }
+        v.count("solver.max_steps", s.max_steps, 1, 1_000_000_000);
+        v.non_negative("solver.max_step_s", s.max_step_s);
+        v.count("solver.max_newton_iterations", u64::from(s.max_newton_iterations), 1, 100);
+        if self.output_times_s.is_empty() {
+            v.push("output_times_s", "needs at least one output time".to_string());
+        }
+        for (k, t) in self.output_times_s.iter().enumerate() {
+            v.positive(&format!("output_times_s[{k}]"), *t);
+        }
+        if self.output_times_s.windows(2).any(|w| w[1] <= w[0]) {
+            v.push("output_times_s", "must be strictly increasing".to_string());
+        }
+        v.finish()
+    }
+}
+
+fn validate_distribution(v: &mut Validator, path: &str, d: &Distribution) {
+    let common = |v: &mut Validator, porosity: f64, ls: f64| {
+        if !(porosity.is_finite() && (0.0..1.0).contains(&porosity)) {
+            v.push(format!("{path}.porosity"), format!("must be in [0, 1), got {porosity}"));
+        }
+        v.non_negative(&format!("{path}.liquid_to_solid"), ls);
+    };
+    match d {
+        Distribution::None => {}
+        Distribution::Exponential { number, mean_volume_m3, porosity, liquid_to_solid } => {
+            v.non_negative(&format!("{path}.number"), *number);
+            v.positive(&format!("{path}.mean_volume_m3"), *mean_volume_m3);
+            common(v, *porosity, *liquid_to_solid);
+        }
+        Distribution::Monodisperse { number, volume_m3, porosity, liquid_to_solid } => {
+            v.non_negative(&format!("{path}.number"), *number);
+            v.positive(&format!("{path}.volume_m3"), *volume_m3);
+            common(v, *porosity, *liquid_to_solid);
+        }
+        Distribution::Lognormal { solid_volume_m3, median_diameter_m, geometric_std, porosity, liquid_to_solid } => {
+            v.non_negative(&format!("{path}.solid_volume_m3"), *solid_volume_m3);
+            v.positive(&format!("{path}.median_diameter_m"), *median_diameter_m);
+            if !(geometric_std.is_finite() && *geometric_std > 1.0 && *geometric_std <= 10.0) {
+                v.push(format!("{path}.geometric_std"), format!("must be in (1, 10], got {geometric_std}"));
+            }
+            common(v, *porosity, *liquid_to_solid);
+        }
+        Distribution::BivariateExponential { number, mean_volume_m3, mean_gas_m3 } => {
+            v.non_negative(&format!("{path}.number"), *number);
+            v.positive(&format!("{path}.mean_volume_m3"), *mean_volume_m3);
+            v.positive(&format!("{path}.mean_gas_m3"), *mean_gas_m3);
+        }
+    }
+}
+
+impl CacheKey for PbmConfig {
+    fn hash_into(&self, h: &mut KeyHasher) {
+        let Self {
+            grid,
+            compartments,
+            transport,
+            feed,
+            initial,
+            material,
+            aggregation,
+            breakage,
+            consolidation,
+            liquid_addition,
+            scheme,
+            solver,
+            output_times_s,
+        } = self;
+        h.field("grid", grid)
+            .field("compartments", compartments)
+            .field("transport", transport)
+            .field("feed", feed)
+            .field("initial", initial)
+            .field("material", material)
+            .field("aggregation", aggregation)
+            .field("breakage", breakage)
+            .field("consolidation", consolidation)
+            .field("liquid_addition", liquid_addition)
+            .field("scheme", scheme)
+            .field("solver", solver)
+            .field("output_times_s", output_times_s);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn default_is_valid_and_toml_round_trips() {
+        let c = PbmConfig::default();
+        assert_eq!(c.validate(), Ok(()));
+        let s = toml::to_string(&c).expect("serialises");
+        let back: PbmConfig = toml::from_str(&s).expect("parses");
+        assert_eq!(back, c);
+    }
+
+    #[test]
+    fn pipeline_style_toml_parses() {
+        let src = r#"
+            grid.ratio = 1.4142
+            aggregation.model = "constant"
+            aggregation.beta0 = 1e-3
+            breakage = { model = "none" }
+            transport = "closed"
+            scheme = "fixed_pivot"
+            output_times_s = [1.0, 2.0]
+            [[compartments]]
+            residence_time_s = 3.0
+        "#;
+        let c: PbmConfig = toml::from_str(src).expect("parses");
+        assert_eq!(c.grid.ratio, 1.4142);
+        assert_eq!(c.aggregation, AggregationModel::Constant(AnalyticAggregation { beta0: 1e-3, ..Default::default() }));
+        assert_eq!(c.compartments.len(), 1);
+        assert!(toml::from_str::<PbmConfig>("grid.rato = 2.0").is_err(), "unknown keys are refused");
+    }
+
+    #[test]
+    fn validation_names_paths_and_ranges() {
+        let mut c = PbmConfig::default();
+        c.grid.ratio = 1.0;
+        c.grid.porosity_edges = vec![0.3, 0.2, 1.2];
+        c.solver.rtol = 0.5;
+        let issues = c.validate().expect_err("invalid");
+        let paths: Vec<&str> = issues.iter().map(|i| i.path.as_str()).collect();
+        assert!(paths.contains(&"grid.ratio"));
+        assert!(paths.contains(&"grid.porosity_edges[2]"));
+        assert!(paths.contains(&"grid.porosity_edges"));
+        assert!(paths.contains(&"solver.rtol"));
+        assert!(issues.iter().any(|i| i.message.contains("(0, 0.1]")));
+    }
+
+    #[test]
+    fn cache_key_changes_with_a_parameter() {
+        let a = PbmConfig::default();
+        let mut b = a.clone();
+        b.material.pore_saturation = 0.6;
+        let ka = { let mut h = KeyHasher::new(); a.hash_into(&mut h); h.finish() };
+        let kb = { let mut h = KeyHasher::new(); b.hash_into(&mut h); h.finish() };
+        assert_ne!(ka, kb);
+    }
+}

@@ -1,0 +1,117 @@
+//! Content totals, conservation balances, tolerance scales and the positivity clip.
+//!
+//! Balance of quantity q (number, solid, liquid, gas) over the whole granulator:
+//! error_q = [content_q(t) + out_q + lost_q − feed_q − process_q − content_q(0)] / scale_q, with the accumulators of
+//! [`super::layout`]; scale_q is the larger of the initial content and the amount fed or added until the end time.
+use super::layout::{FEED, GAS, LIQUID, LOST, NUMBER, OUT, PROCESS, SOLID, acc};
+use super::problem::Problem;
+use super::stats::SolverStats;
+
+/// (number, solid m³, liquid m³, gas m³) held in the compartments (all, or one with `only`).
+pub fn content(p: &Problem, y: &[f64], only: Option<usize>) -> [f64; 4] {
+    let l = p.layout;
+    let np = p.grid.n_porosity();
+    let mut t = [0.0; 4];
+    for c in 0..l.n_comp {
+        if only.is_some_and(|o| o != c) {
+            continue;
+        }
+        let yc = &y[l.comp(c)];
+        for k in 0..l.k {
+            t[NUMBER] += yc[3 * k];
+            t[SOLID] += yc[3 * k] * p.grid.pivots[k / np];
+            t[LIQUID] += yc[3 * k + 1];
+            t[GAS] += yc[3 * k + 2];
+        }
+    }
+    t
+}
+
+/// Accumulator value of `kind` for each quantity.
+pub fn accumulated(p: &Problem, y: &[f64], kind: usize) -> [f64; 4] {
+    let nm = p.layout.n_main();
+    [0, 1, 2, 3].map(|q| y[nm + acc(kind, q)])
+}
+
+/// Relative balance errors (number, solid, liquid, gas).
+pub fn balance_errors(p: &Problem, y: &[f64], scales: &[f64; 4]) -> [f64; 4] {
+    let now = content(p, y, None);
+    let init = content(p, &p.y0, None);
+    let (out, lost, feed, proc_) =
+        (accumulated(p, y, OUT), accumulated(p, y, LOST), accumulated(p, y, FEED), accumulated(p, y, PROCESS));
+    [0, 1, 2, 3].map(|q| (now[q] + out[q] + lost[q] - feed[q] - proc_[q] - init[q]) / scales[q])
+}
+
+/// Scale of each quantity for tolerances and relative balance errors.
+pub fn scales(p: &Problem, t_end: f64) -> [f64; 4] {
+    let init = content(p, &p.y0, None);
+    let np = p.grid.n_porosity();
+    let mut fed = [0.0; 4];
+    if p.series {
+        for k in 0..p.layout.k {
+            fed[NUMBER] += p.feed[3 * k] * t_end;
+            fed[SOLID] += p.feed[3 * k] * p.grid.pivots[k / np] * t_end;
+            fed[LIQUID] += p.feed[3 * k + 1] * t_end;
+            fed[GAS] += p.feed[3 * k + 2] * t_end;
+        }
+    }
+    if let Some(s) = p.spray {
+        fed[LIQUID] += s.rate * (s.end.min(t_end) - s.start).max(0.0);
+    }
+    let mut sc = [0.0; 4];
+    for q in 0..4 {
+        sc[q] = init[q].max(fed[q]);
+    }
+    if !(sc[NUMBER] > 0.0) {
+        sc[NUMBER] = 1.0;
+    }
+    let vol = if sc[SOLID] > 0.0 { sc[SOLID] } else { 1.0 };
+    for q in [SOLID, LIQUID, GAS] {
+        if !(sc[q] > 0.0) {
+            sc[q] = vol;
+        }
+    }
+    sc
+}
+
+/// Local error weights: atol_i = atol · scale of the unknown's quantity.
+#[derive(Debug, Clone)]
+pub struct Tolerance {
+    pub rtol: f64,
+    pub atol: Vec<f64>,
+}
+
+impl Tolerance {
+    pub fn new(p: &Problem, rtol: f64, atol: f64, scales: &[f64; 4]) -> Self {
+        let q = [scales[NUMBER], scales[LIQUID], scales[GAS]];
+        Self { rtol, atol: (0..p.layout.n_main()).map(|i| atol * q[i % 3]).collect() }
+    }
+    /// Weighted RMS norm of `v` over the compartment unknowns, weights from `y`.
+    pub fn norm(&self, v: &[f64], y: &[f64]) -> f64 {
+        let n = self.atol.len();
+        let s: f64 = (0..n)
+            .map(|i| {
+                let w = v[i] / (self.atol[i] + self.rtol * y[i].abs());
+                w * w
+            })
+            .sum();
+        (s / n.max(1) as f64).sqrt()
+    }
+    /// Clips negatives above −atol to zero (recording the amounts); `false` if a significant negative appears.
+    pub fn clip(&self, y: &mut [f64], stats: &mut SolverStats) -> bool {
+        if (0..self.atol.len()).any(|i| y[i] < -self.atol[i]) {
+            return false;
+        }
+        for i in 0..self.atol.len() {
+            if y[i] < 0.0 {
+                match i % 3 {
+                    0 => stats.clipped_number -= y[i],
+                    1 => stats.clipped_liquid_m3 -= y[i],
+                    _ => stats.clipped_gas_m3 -= y[i],
+                }
+                y[i] = 0.0;
+            }
+        }
+        true
+    }
+}

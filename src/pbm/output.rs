@@ -1,0 +1,144 @@
+//! Builds the `pbm_state` and `pbm_summary` tables from a solution.
+//!
+//! Size quantiles d10/d50/d90 are of the envelope-volume-weighted distribution of the envelope diameter
+//! d = (6(s + P)/π)^{1/3} (solid plus pore volume P = l_int + g of the cell's mean granule), interpolated linearly
+//! in the cumulative weight over cells sorted by d.
+use super::grid::{pore_liquid, porosity};
+use super::integrator::Solution;
+use super::invariants::{accumulated, balance_errors, scales};
+use super::layout::{LOST, NUMBER, OUT, SOLID};
+use super::problem::Problem;
+use super::schema::{PBM_STATE, PBM_SUMMARY};
+use crate::io::{Column, TableData};
+use std::f64::consts::PI;
+
+pub fn state_table(p: &Problem, sol: &Solution) -> TableData {
+    let l = p.layout;
+    let g = &p.grid;
+    let np = g.n_porosity();
+    let rows = sol.times.len() * l.n_comp * l.k;
+    let (mut t, mut comp, mut sb, mut pb) = (Vec::with_capacity(rows), Vec::with_capacity(rows), Vec::with_capacity(rows), Vec::with_capacity(rows));
+    let (mut sv, mut eps, mut num, mut liq, mut gas) = (Vec::new(), Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    for (time, y) in sol.times.iter().zip(&sol.states) {
+        for c in 0..l.n_comp {
+            let yc = &y[l.comp(c)];
+            for k in 0..l.k {
+                let (i, q) = (k / np, k % np);
+                let (f, lq, gs) = (yc[3 * k], yc[3 * k + 1], yc[3 * k + 2]);
+                t.push(*time);
+                comp.push(c as u32 + 1);
+                sb.push(i as u32);
+                pb.push(q as u32);
+                sv.push(g.pivots[i]);
+                eps.push(if f > 0.0 { porosity(f * g.pivots[i], lq, gs, p.sg) } else { g.porosity_mid[q] });
+                num.push(f);
+                liq.push(lq);
+                gas.push(gs);
+            }
+        }
+    }
+    TableData::new(
+        &PBM_STATE,
+        vec![
+            Column::F64(t),
+            Column::U32(comp),
+            Column::U32(sb),
+            Column::U32(pb),
+            Column::F64(sv),
+            Column::F64(eps),
+            Column::F64(num),
+            Column::F64(liq),
+            Column::F64(gas),
+        ],
+    )
+}
+
+/// Weighted quantile of `(value, weight)` pairs.
+fn quantile(items: &mut [(f64, f64)], q: f64) -> f64 {
+    items.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let total: f64 = items.iter().map(|x| x.1).sum();
+    if !(total > 0.0) {
+        return f64::NAN;
+    }
+    let mut acc = 0.0;
+    for w in items.iter() {
+        if acc + w.1 >= q * total {
+            return w.0;
+        }
+        acc += w.1;
+    }
+    items.last().map_or(f64::NAN, |x| x.0)
+}
+
+pub fn summary_table(p: &Problem, sol: &Solution, t_end: f64) -> TableData {
+    let l = p.layout;
+    let g = &p.grid;
+    let np = g.n_porosity();
+    let sc = scales(p, t_end);
+    let mut cols: Vec<Vec<f64>> = vec![Vec::new(); 19];
+    let (mut comp, mut prog): (Vec<u32>, Vec<[u64; 4]>) = (Vec::new(), Vec::new());
+    for ((time, y), pr) in sol.times.iter().zip(&sol.states).zip(&sol.progress) {
+        let err = balance_errors(p, y, &sc);
+        let lost = accumulated(p, y, LOST);
+        let out = accumulated(p, y, OUT);
+        for c in 0..l.n_comp {
+            let yc = &y[l.comp(c)];
+            let (mut m, mut pore, mut env, mut lsum, mut surf, mut lint) = ([0.0; 3], 0.0, 0.0, 0.0, 0.0, 0.0);
+            let mut dist = Vec::with_capacity(l.k);
+            for k in 0..l.k {
+                let x = g.pivots[k / np];
+                let (f, lq, gs) = (yc[3 * k], yc[3 * k + 1], yc[3 * k + 2]);
+                m[0] += f;
+                m[1] += f * x;
+                m[2] += f * x * x;
+                let li = pore_liquid(lq, gs, p.sg);
+                pore += li + gs.max(0.0);
+                env += f * x + li + gs.max(0.0);
+                lsum += lq;
+                lint += li;
+                surf += (lq - li).max(0.0);
+                if f > 0.0 {
+                    let v_env = x + (li + gs.max(0.0)) / f;
+                    dist.push(((6.0 * v_env / PI).cbrt(), f * v_env));
+                }
+            }
+            let row = [
+                *time,
+                m[0],
+                m[1],
+                m[2],
+                quantile(&mut dist, 0.1),
+                quantile(&mut dist, 0.5),
+                quantile(&mut dist, 0.9),
+                if env > 0.0 { pore / env } else { 0.0 },
+                if m[0] > 0.0 { lsum / m[0] } else { 0.0 },
+                surf,
+                lint,
+                err[0],
+                err[1],
+                err[2],
+                err[3],
+                lost[NUMBER],
+                lost[SOLID],
+                out[SOLID],
+                0.0,
+            ];
+            for (v, x) in cols.iter_mut().zip(row) {
+                v.push(x);
+            }
+            comp.push(c as u32 + 1);
+            prog.push(*pr);
+        }
+    }
+    let mut it = cols.into_iter();
+    let mut next = || Column::F64(it.next().unwrap_or_default());
+    let time = next();
+    let mut columns = vec![time, Column::U32(comp)];
+    for _ in 0..17 {
+        columns.push(next());
+    }
+    for q in 0..4 {
+        columns.push(Column::U64(prog.iter().map(|p| p[q]).collect()));
+    }
+    TableData::new(&PBM_SUMMARY, columns)
+}

@@ -1,0 +1,272 @@
+//! `Problem`: the discretised PBM built from a [`PbmConfig`] — grid, compartments, mechanisms, feed and initial
+//! state — with the right-hand side and its analytic Jacobian (model.md §2.2):
+//!
+//! dF_c/dt = R_agg + R_brk + R_cons + F_{c−1}/τ_{c−1} − F_c/τ_c (feed for c = 1), likewise L_c (plus liquid
+//! addition) and G_c (plus consolidation), and the accumulators of [`super::layout`].
+use super::aggregation::{AggWork, Aggregation, Mechanistic};
+use super::breakage::{Breakage, BrkWork};
+use super::config::{AggregationModel, BreakageModel, ConsolidationModel, LiquidAddition, PbmConfig, Transport};
+use super::error::PbmError;
+use super::grid::Grid;
+use super::initial::lump;
+use super::layout::{JacStore, Layout, N_ACC, QF, QG, QL};
+use super::sources::{Consolidation, LiquidSpray, feed, transport, transport_jac};
+use crate::tables::KernelTable;
+
+#[derive(Debug, Clone)]
+pub struct Problem {
+    pub grid: Grid,
+    pub layout: Layout,
+    pub tau: Vec<f64>,
+    pub series: bool,
+    pub sg: f64,
+    /// Feed rates per unknown of one compartment (3K).
+    pub feed: Vec<f64>,
+    pub y0: Vec<f64>,
+    pub agg: Option<Aggregation>,
+    pub brk: Option<Breakage>,
+    pub cons: Vec<Option<Consolidation>>,
+    pub spray: Option<LiquidSpray>,
+    /// Table cells that had to be clamped to the nearest kernel-table class.
+    pub clamped_classes: usize,
+}
+
+/// Scratch space of one RHS/Jacobian evaluation.
+#[derive(Debug, Clone, Default)]
+pub struct Workspace {
+    agg: AggWork,
+    brk: BrkWork,
+}
+
+impl Problem {
+    pub fn new(cfg: &PbmConfig, table: Option<&KernelTable>) -> Result<Self, PbmError> {
+        cfg.validate().map_err(PbmError::InvalidConfig)?;
+        let grid = Grid::new(&cfg.grid);
+        Self::with_grid(cfg, grid, table)
+    }
+
+    /// Like [`Problem::new`] on an explicit grid (the benchmark grids of §7.6 start at 0 with edges 1e-6·r^k).
+    pub fn with_grid(cfg: &PbmConfig, grid: Grid, table: Option<&KernelTable>) -> Result<Self, PbmError> {
+        let n_comp = cfg.compartments.len();
+        let layout = Layout { n_comp, k: grid.n_cells() };
+        let sg = cfg.material.pore_saturation;
+        let np = grid.n_porosity();
+        let table = if cfg.needs_kernel_table() { Some(table.ok_or(PbmError::MissingKernelTable)?) } else { None };
+        let mut clamped_classes = 0;
+        let class: Vec<usize> = match table {
+            None => Vec::new(),
+            Some(t) => {
+                let nc = t.grid.n_classes();
+                if nc == 0 || t.pairs.len() != nc * (nc + 1) / 2 || t.classes.len() != nc {
+                    return Err(PbmError::BadKernelTable { reason: "pair/class counts do not match the table grid" });
+                }
+                (0..grid.n_cells())
+                    .map(|c| {
+                        let (v, e) = (grid.pivots[c / np], grid.porosity_mid[c % np]);
+                        t.grid.locate(v, e).map(|(a, b)| t.grid.class(a, b)).unwrap_or_else(|_| {
+                            clamped_classes += 1;
+                            let a = nearest(&t.grid.volume_edges_m3, v);
+                            let b = nearest(&t.grid.porosity_edges, e);
+                            t.grid.class(a, b)
+                        })
+                    })
+                    .collect()
+            }
+        };
+        let agg = match &cfg.aggregation {
+            AggregationModel::None => None,
+            model => {
+                let mech = match (model, table) {
+                    (AggregationModel::Mechanistic(p), Some(t)) => Some(Mechanistic {
+                        params: p.clone(),
+                        table: t.clone(),
+                        class: class.clone(),
+                        material: cfg.material.clone(),
+                    }),
+                    _ => None,
+                };
+                let factor = cfg
+                    .compartments
+                    .iter()
+                    .map(|c| match model {
+                        AggregationModel::Mechanistic(p) => p.beta0 * c.aggregation_scale / c.holdup_volume_m3,
+                        _ => c.aggregation_scale,
+                    })
+                    .collect();
+                Some(Aggregation::new(model, cfg.scheme, &grid, factor, mech))
+            }
+        };
+        let brk = match &cfg.breakage {
+            BreakageModel::None => None,
+            model => {
+                let scales: Vec<f64> = cfg.compartments.iter().map(|c| c.breakage_scale).collect();
+                Some(Breakage::new(model, cfg.scheme, &grid, &scales, table.map(|t| (t, class.as_slice())), &cfg.material))
+            }
+        };
+        let cons = cfg
+            .compartments
+            .iter()
+            .map(|c| match &cfg.consolidation {
+                ConsolidationModel::None => None,
+                ConsolidationModel::Exponential(e) => Some(Consolidation {
+                    rate: e.rate_per_s * c.consolidation_scale,
+                    min_porosity: e.min_porosity,
+                    sg,
+                })
+                .filter(|x| x.rate > 0.0),
+            })
+            .collect();
+        let spray = match &cfg.liquid_addition {
+            LiquidAddition::None => None,
+            LiquidAddition::Constant(l) => Some(LiquidSpray {
+                compartment: l.compartment - 1,
+                start: l.start_s,
+                end: l.end_s,
+                rate: l.rate_m3_s,
+            }),
+        };
+        let series = cfg.transport == Transport::Series;
+        let feed = if series { lump(&cfg.feed, &grid, &cfg.material) } else { vec![0.0; layout.nb()] };
+        let one = lump(&cfg.initial, &grid, &cfg.material);
+        let mut y0 = vec![0.0; layout.n()];
+        for c in 0..n_comp {
+            y0[layout.comp(c)].copy_from_slice(&one);
+        }
+        Ok(Self {
+            tau: cfg.compartments.iter().map(|c| c.residence_time_s).collect(),
+            grid,
+            layout,
+            series,
+            sg,
+            feed,
+            y0,
+            agg,
+            brk,
+            cons,
+            spray,
+            clamped_classes,
+        })
+    }
+
+    pub fn n(&self) -> usize {
+        self.layout.n()
+    }
+
+    /// Times where the right-hand side changes discontinuously (liquid window edges).
+    pub fn breakpoints(&self) -> Vec<f64> {
+        self.spray.iter().flat_map(|s| [s.start, s.end]).filter(|t| *t > 0.0).collect()
+    }
+
+    /// dy/dt at regime time `t` (the window test uses it; nothing else depends on time).
+    pub fn rhs(&self, t: f64, y: &[f64], dy: &mut [f64], ws: &mut Workspace) {
+        self.eval(t, y, dy, None, ws);
+    }
+
+    /// Jacobian ∂f/∂y into `jac` (rates written into `dy` as a by-product).
+    pub fn jacobian(&self, t: f64, y: &[f64], dy: &mut [f64], jac: &mut JacStore, ws: &mut Workspace) {
+        jac.clear();
+        self.eval(t, y, dy, Some(jac), ws);
+    }
+
+    fn eval(&self, t: f64, y: &[f64], dy: &mut [f64], mut jac: Option<&mut JacStore>, ws: &mut Workspace) {
+        let l = self.layout;
+        dy.iter_mut().for_each(|v| *v = 0.0);
+        let (main, acc_dy) = dy.split_at_mut(l.n_main());
+        let mut accs = [0.0; N_ACC];
+        for c in 0..l.n_comp {
+            let yc = &y[l.comp(c)];
+            let (before, rest) = main.split_at_mut((c + 1) * l.nb());
+            let dyc = &mut before[c * l.nb()..];
+            let mut cj = jac.as_deref_mut().map(|j| j.comp(c));
+            if let Some(a) = &self.agg {
+                a.apply(c, &self.grid, self.sg, yc, dyc, &mut accs, cj.as_mut(), &mut ws.agg);
+            }
+            if let Some(b) = &self.brk {
+                b.apply(c, &self.grid, yc, dyc, &mut accs, cj.as_mut(), &mut ws.brk);
+            }
+            if let Some(k) = &self.cons[c] {
+                k.apply(&self.grid, yc, dyc, &mut accs, cj.as_mut());
+            }
+            if let Some(s) = self.spray.filter(|s| s.compartment == c && s.active(t)) {
+                s.apply(&self.grid, yc, dyc, &mut accs, cj.as_mut());
+            }
+            if self.series {
+                if c == 0 {
+                    feed(&self.grid, &self.feed, dyc, &mut accs);
+                }
+                let last = c + 1 == l.n_comp;
+                let next = if last { None } else { Some(&mut rest[..l.nb()]) };
+                transport(&self.grid, self.tau[c], last, yc, dyc, next, &mut accs);
+                if let Some(j) = cj.as_mut() {
+                    transport_jac(&self.grid, self.tau[c], last, j);
+                }
+                if !last {
+                    if let Some(j) = jac.as_deref_mut() {
+                        let mut nj = j.comp(c + 1);
+                        for r in 0..l.nb() {
+                            nj.upstream(r, 1.0 / self.tau[c]);
+                        }
+                    }
+                }
+            }
+        }
+        acc_dy.copy_from_slice(&accs);
+    }
+
+    /// Structural non-zeros of the 3K × 3K block of compartment `c` (row-major mask), a superset of every entry
+    /// the Jacobian can write for any state.
+    pub fn block_mask(&self, c: usize) -> Vec<bool> {
+        let nb = self.layout.nb();
+        let k = self.layout.k;
+        let np = self.grid.n_porosity();
+        let mut m = vec![false; nb * nb];
+        let mut set = |r: usize, col: usize| m[r * nb + col] = true;
+        for r in 0..nb {
+            set(r, r);
+        }
+        let dense = |same_bin: bool, set: &mut dyn FnMut(usize, usize)| {
+            for a in 0..k {
+                for b in 0..k {
+                    if same_bin && a % np != b % np {
+                        continue;
+                    }
+                    set(3 * a + QF, 3 * b + QF);
+                    set(3 * a + QL, 3 * b + QF);
+                    set(3 * a + QL, 3 * b + QL);
+                    set(3 * a + QG, 3 * b + QF);
+                    set(3 * a + QG, 3 * b + QG);
+                }
+            }
+        };
+        if self.agg.is_some() {
+            dense(false, &mut set);
+        } else if self.brk.is_some() {
+            dense(true, &mut set);
+        }
+        if self.spray.is_some_and(|s| s.compartment == c) {
+            for a in 0..k {
+                for b in 0..k {
+                    set(3 * a + QL, 3 * b + QF);
+                }
+            }
+        }
+        if self.cons[c].is_some() {
+            for a in 0..k {
+                set(3 * a + QG, 3 * a + QF);
+                set(3 * a + QG, 3 * a + QL);
+                if a % np > 0 {
+                    for q in [QF, QL, QG] {
+                        set(3 * (a - 1) + q, 3 * a + q);
+                    }
+                }
+            }
+        }
+        m
+    }
+}
+
+/// Index of the cell of `edges` nearest to `x` (clamped to the first/last cell).
+fn nearest(edges: &[f64], x: f64) -> usize {
+    let n = edges.len().saturating_sub(1).max(1);
+    edges.partition_point(|&e| e <= x).saturating_sub(1).min(n - 1)
+}

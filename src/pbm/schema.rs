@@ -1,0 +1,92 @@
+//! Output schemas of the PBM stage (SI units, unit suffixes in column names). Conservation errors are relative
+//! balances of the whole granulator (see `invariants.rs`), repeated on every compartment row of a time.
+use crate::core::schema::{DType::*, TableSchema, col};
+
+pub const SCHEMA_VERSION: u32 = 1;
+
+pub static PBM_STATE: TableSchema = TableSchema {
+    name: "pbm_state",
+    version: SCHEMA_VERSION,
+    description: "Cell contents of the size × porosity PBM at each output time, one row per compartment and cell.",
+    columns: &[
+        col("time_s", Float64, "s", "output time"),
+        col("compartment", UInt32, "", "compartment index, 1 = feed end"),
+        col("size_bin", UInt32, "", "size cell index, 0 = smallest"),
+        col("porosity_bin", UInt32, "", "porosity bin index, 0 = lowest porosity"),
+        col("solid_volume_m3", Float64, "m3", "pivot solid volume of the size cell"),
+        col("porosity", Float64, "1", "granule porosity (l_int+g)/(s+l_int+g) of the cell's mean granule; bin mid-point if empty"),
+        col("number", Float64, "1", "number of granules in the cell"),
+        col("liquid_m3", Float64, "m3", "total liquid (pore + surface) of the cell"),
+        col("gas_m3", Float64, "m3", "total pore gas of the cell"),
+    ],
+};
+
+pub static PBM_SUMMARY: TableSchema = TableSchema {
+    name: "pbm_summary",
+    version: SCHEMA_VERSION,
+    description: "Moments, size quantiles, porosity, liquid, conservation errors and solver statistics per output time and compartment.",
+    columns: &[
+        col("time_s", Float64, "s", "output time"),
+        col("compartment", UInt32, "", "compartment index, 1 = feed end"),
+        col("m0", Float64, "1", "number of granules (zeroth moment in solid volume)"),
+        col("m1_m3", Float64, "m3", "total solid volume (first moment)"),
+        col("m2_m6", Float64, "m6", "second moment of solid volume"),
+        col("d10_m", Float64, "m", "10 % quantile of the envelope-volume-weighted distribution of envelope diameter (6(s+P)/π)^(1/3)"),
+        col("d50_m", Float64, "m", "median of the envelope-volume-weighted envelope diameter"),
+        col("d90_m", Float64, "m", "90 % quantile of the envelope-volume-weighted envelope diameter"),
+        col("mean_porosity", Float64, "1", "total pore volume / total envelope volume"),
+        col("mean_liquid_m3", Float64, "m3", "liquid per granule (total liquid / m0)"),
+        col("surface_liquid_m3", Float64, "m3", "total surface liquid Σ(l − l_int)"),
+        col("pore_liquid_m3", Float64, "m3", "total pore liquid Σ l_int, l_int = min(S_g g, l)"),
+        col("number_error", Float64, "1", "relative number balance error of the whole granulator"),
+        col("solid_error", Float64, "1", "relative solid balance error"),
+        col("liquid_error", Float64, "1", "relative liquid balance error"),
+        col("gas_error", Float64, "1", "relative gas balance error"),
+        col("lost_number", Float64, "1", "cumulative number of granules born beyond the top of the grid"),
+        col("lost_solid_m3", Float64, "m3", "cumulative solid born beyond the top of the grid"),
+        col("outflow_solid_m3", Float64, "m3", "cumulative solid discharged from the last compartment"),
+        col("steps", UInt64, "", "accepted steps until this time"),
+        col("rejections", UInt64, "", "rejected step attempts until this time (whole run for the last row)"),
+        col("newton_iterations", UInt64, "", "Newton iterations of the whole run"),
+        col("lu_factorisations", UInt64, "", "numeric LU factorisations of the whole run"),
+    ],
+};
+
+pub static BENCHMARK_ERRORS: TableSchema = TableSchema {
+    name: "benchmark_errors",
+    version: SCHEMA_VERSION,
+    description: "Errors of the PBM against the exact solutions of model.md §7 per case, scheme and grid ratio.",
+    columns: &[
+        col("case", Utf8, "", "exact-solution case (constant, sum, product, bivariate_constant, ziff_mcgrady_1..4, aggregation_breakage)"),
+        col("scheme", Utf8, "", "cell_average | fixed_pivot"),
+        col("grid_ratio", Float64, "1", "ratio of consecutive size-cell edges"),
+        col("m0_rel_error", Float64, "1", "(M0 − exact)/exact at the final time"),
+        col("m1_rel_error", Float64, "1", "(M1 − exact)/exact"),
+        col("m2_rel_error", Float64, "1", "(M2 − exact)/exact (M11 for the bivariate case)"),
+        col("density_error", Float64, "1", "mass-weighted mean of |N_i − N_i,exact|/N_i,exact over cells (§7.6); NaN where not computed"),
+        col("run_time_s", Float64, "s", "wall time of the solve"),
+        col("steps", UInt64, "", "accepted steps"),
+    ],
+};
+
+pub static STIFF_CASES: TableSchema = TableSchema {
+    name: "stiff_cases",
+    version: SCHEMA_VERSION,
+    description: "Stiff and extreme PBM cases solved by the implicit BDF and the explicit RK23.",
+    columns: &[
+        col("case", Utf8, "", "case name"),
+        col("method", Utf8, "", "bdf | explicit_rk23"),
+        col("finite", Boolean, "", "every value of every output state is finite"),
+        col("non_negative", Boolean, "", "no number, liquid or gas below zero at any output"),
+        col("number_error", Float64, "1", "largest relative number balance error over the outputs"),
+        col("solid_error", Float64, "1", "largest relative solid balance error"),
+        col("liquid_error", Float64, "1", "largest relative liquid balance error"),
+        col("gas_error", Float64, "1", "largest relative gas balance error"),
+        col("steps", UInt64, "", "accepted steps (up to the failure for incomplete runs)"),
+        col("rejections", UInt64, "", "rejected step attempts"),
+        col("run_time_s", Float64, "s", "wall time"),
+        col("completed", Boolean, "", "reached the final time (false: step limit or step-size failure)"),
+    ],
+};
+
+pub static ALL_SCHEMAS: &[&TableSchema] = &[&PBM_STATE, &PBM_SUMMARY, &BENCHMARK_ERRORS, &STIFF_CASES];

@@ -1,0 +1,176 @@
+//! Consolidation (§3.3), liquid addition (§3.4) and compartment transport (§2.2).
+//!
+//! Consolidation: dε/dt = −c(ε − ε_min) at fixed solid and liquid. With pore volume P = l_int + g and
+//! ε = P/(s+P), dP/dt = −c(1−ε_min)(s+P)/s·[P − ε_min s/(1−ε_min)] (the §3.3 bracket); gas changes by dP/dt when
+//! the pores are below saturation and by dP/dt/(1+S_g) when saturated (pore liquid S_g g shrinks with the gas
+//! and the squeezed liquid becomes surface liquid). Lumped per cell this is homogeneous of degree one in
+//! (F, L, G). Granules drift down the porosity bins by an upwind finite-volume flux: from bin p to p−1 at rate
+//! κ_p = c·max(0, ε_{p−½} − ε_min)/Δε_p, carrying their own liquid and gas — number, solid and liquid are
+//! conserved exactly and gas decreases by exactly the consolidated amount (the `process` gas accumulator).
+use super::grid::{Grid, pore_liquid};
+use super::layout::{CompJac, FEED, GAS, LIQUID, N_ACC, NUMBER, OUT, PROCESS, QF, QG, QL, SOLID, acc};
+
+/// Consolidation rate parameters of one compartment.
+#[derive(Debug, Clone, Copy)]
+pub struct Consolidation {
+    pub rate: f64,
+    pub min_porosity: f64,
+    pub sg: f64,
+}
+
+impl Consolidation {
+    pub fn apply(&self, grid: &Grid, y: &[f64], dy: &mut [f64], accs: &mut [f64; N_ACC], mut jac: Option<&mut CompJac<'_>>) {
+        if self.rate == 0.0 {
+            return;
+        }
+        let (c, em, sg) = (self.rate, self.min_porosity, self.sg);
+        let em_r = em / (1.0 - em);
+        let np = grid.n_porosity();
+        for cell in 0..grid.n_cells() {
+            let (i, p) = (cell / np, cell % np);
+            let s = grid.pivots[i];
+            let (f, l, g) = (y[3 * cell], y[3 * cell + 1], y[3 * cell + 2]);
+            if f > 0.0 && g > 0.0 {
+                let saturated = sg * g <= l;
+                let pt = pore_liquid(l, g, sg) + g;
+                let a = f * s + pt;
+                let ex = pt - em_r * f * s;
+                if ex > 0.0 {
+                    let sigma = if saturated { 1.0 + sg } else { 1.0 };
+                    let k = c * (1.0 - em) / (s * sigma);
+                    let r = k * a * ex / f;
+                    dy[3 * cell + QG] -= r;
+                    accs[acc(PROCESS, GAS)] -= r;
+                    if let Some(j) = jac.as_deref_mut() {
+                        // r = k (F s + P)(P − ε' F s)/F.
+                        let dr_df = k * ((s * ex - a * em_r * s) / f - a * ex / (f * f));
+                        let dr_dp = k * (ex + a) / f;
+                        let (dp_dl, dp_dg) = if saturated { (0.0, 1.0 + sg) } else { (1.0, 1.0) };
+                        for (col, d) in [(QF, dr_df), (QL, dr_dp * dp_dl), (QG, dr_dp * dp_dg)] {
+                            j.add(3 * cell + QG, 3 * cell + col, -d);
+                            j.acc(acc(PROCESS, GAS), 3 * cell + col, -d);
+                        }
+                    }
+                }
+            }
+            if p > 0 {
+                let kappa = c * (grid.porosity_edges[p] - em).max(0.0) / (grid.porosity_edges[p + 1] - grid.porosity_edges[p]);
+                if kappa > 0.0 {
+                    let down = grid.cell(i, p - 1);
+                    for q in [QF, QL, QG] {
+                        let flux = kappa * y[3 * cell + q];
+                        dy[3 * cell + q] -= flux;
+                        dy[3 * down + q] += flux;
+                        if let Some(j) = jac.as_deref_mut() {
+                            j.add(3 * cell + q, 3 * cell + q, -kappa);
+                            j.add(3 * down + q, 3 * cell + q, kappa);
+                        }
+                    }
+                }
+            }
+        }
+    }
+}
+
+/// Liquid addition Q_l into one compartment, per granule in proportion to solid: L_k gains Q F_k x_k / Σ F x.
+#[derive(Debug, Clone, Copy)]
+pub struct LiquidSpray {
+    pub compartment: usize,
+    pub start: f64,
+    pub end: f64,
+    pub rate: f64,
+}
+
+impl LiquidSpray {
+    /// Active on (start, end]; the integrators pass the midpoint of the current step.
+    pub fn active(&self, t: f64) -> bool {
+        t > self.start && t <= self.end && self.rate > 0.0
+    }
+
+    pub fn apply(&self, grid: &Grid, y: &[f64], dy: &mut [f64], accs: &mut [f64; N_ACC], jac: Option<&mut CompJac<'_>>) {
+        let np = grid.n_porosity();
+        let x = |cell: usize| grid.pivots[cell / np];
+        let total: f64 = (0..grid.n_cells()).map(|k| y[3 * k].max(0.0) * x(k)).sum();
+        if total <= 0.0 {
+            return;
+        }
+        let q = self.rate;
+        for k in 0..grid.n_cells() {
+            dy[3 * k + QL] += q * y[3 * k].max(0.0) * x(k) / total;
+        }
+        accs[acc(PROCESS, LIQUID)] += q;
+        if let Some(j) = jac {
+            for a in 0..grid.n_cells() {
+                let fa = y[3 * a].max(0.0);
+                for b in 0..grid.n_cells() {
+                    let mut d = -q * fa * x(a) * x(b) / (total * total);
+                    if a == b {
+                        d += q * x(a) / total;
+                    }
+                    j.add(3 * a + QL, 3 * b + QF, d);
+                }
+            }
+        }
+    }
+}
+
+/// First-order transport out of compartment `c` (rate y/τ) into the next one, or out of the granulator.
+pub fn transport(
+    grid: &Grid,
+    tau: f64,
+    last: bool,
+    y: &[f64],
+    dy_here: &mut [f64],
+    dy_next: Option<&mut [f64]>,
+    accs: &mut [f64; N_ACC],
+) {
+    let r = 1.0 / tau;
+    for (j, v) in y.iter().enumerate() {
+        dy_here[j] -= r * v;
+    }
+    match dy_next {
+        Some(next) => next.iter_mut().zip(y).for_each(|(d, v)| *d += r * v),
+        None if last => {
+            let np = grid.n_porosity();
+            for k in 0..grid.n_cells() {
+                accs[acc(OUT, NUMBER)] += r * y[3 * k];
+                accs[acc(OUT, SOLID)] += r * y[3 * k] * grid.pivots[k / np];
+                accs[acc(OUT, LIQUID)] += r * y[3 * k + 1];
+                accs[acc(OUT, GAS)] += r * y[3 * k + 2];
+            }
+        }
+        None => {}
+    }
+}
+
+/// Jacobian of [`transport`]: diagonal −1/τ_c in compartment c, +1/τ_c into c+1 (written by the caller via
+/// `next`), and the outflow accumulator rows for the last compartment.
+pub fn transport_jac(grid: &Grid, tau: f64, last: bool, here: &mut CompJac<'_>) {
+    let r = 1.0 / tau;
+    let np = grid.n_porosity();
+    for k in 0..grid.n_cells() {
+        for q in [QF, QL, QG] {
+            here.add(3 * k + q, 3 * k + q, -r);
+        }
+        if last {
+            here.acc(acc(OUT, NUMBER), 3 * k + QF, r);
+            here.acc(acc(OUT, SOLID), 3 * k + QF, r * grid.pivots[k / np]);
+            here.acc(acc(OUT, LIQUID), 3 * k + QL, r);
+            here.acc(acc(OUT, GAS), 3 * k + QG, r);
+        }
+    }
+}
+
+/// Feed into compartment 1: constant rates per unknown plus the feed accumulators.
+pub fn feed(grid: &Grid, rates: &[f64], dy: &mut [f64], accs: &mut [f64; N_ACC]) {
+    let np = grid.n_porosity();
+    for (d, r) in dy.iter_mut().zip(rates) {
+        *d += r;
+    }
+    for k in 0..grid.n_cells() {
+        accs[acc(FEED, NUMBER)] += rates[3 * k];
+        accs[acc(FEED, SOLID)] += rates[3 * k] * grid.pivots[k / np];
+        accs[acc(FEED, LIQUID)] += rates[3 * k + 1];
+        accs[acc(FEED, GAS)] += rates[3 * k + 2];
+    }
+}

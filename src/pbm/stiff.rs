@@ -1,0 +1,2 @@
+pub struct StiffConfig;
+pub fn run_stiff_cases() {}
