@@ -3,13 +3,16 @@
 //! For every unordered cell pair (a, b) the event rate is e = (1 − ½δ_ab) β_ab F_a F_b. Both parents die (each
 //! taking its per-granule liquid l̄ = L/F and gas ḡ = G/F), one newborn with solid x_a + x_b, liquid l̄_a + l̄_b
 //! and gas ḡ_a + ḡ_b is born: its liquid rate is (1 − ½δ) β (L_a F_b + F_a L_b), likewise gas — bilinear in the
-//! unknowns. The newborn's porosity follows from those summed volumes (never from averaging porosities) and picks
-//! its porosity bin; its size is shared between pivots by the cell average technique ([`super::split`]) or, for
+//! unknowns. The newborn's porosity follows from those summed volumes (never from averaging porosities) and is
+//! shared between the two porosity-bin mid-points around it by a lever (continuous in the state); its size is shared between pivots by the cell average technique ([`super::split`]) or, for
 //! the fixed pivot option, by the per-pair lever of Kumar & Ramkrishna (1996). Pairs whose sum reaches the top edge
 //! go into the `lost` accumulators. Number, solid, liquid and gas are conserved exactly (lost included).
 //!
-//! Jacobian: exact for analytic kernels with the porosity-bin choice of each pair held fixed (piecewise constant);
-//! for the mechanistic kernel β is also held at its current value (its dependence on surface liquid is dropped).
+//! Liquid and gas always follow the solid share, so every piece keeps the newborn's porosity ratios and number,
+//! solid, liquid and gas are exact for any lever weights. Jacobian: exact bilinear part; the porosity lever
+//! weights are held fixed (their sensitivity through l̄ = L/F, ḡ = G/F grows like 1/F in nearly empty cells and
+//! spoils Newton) and the mechanistic β is held at its current value. Both omissions cancel in every
+//! conservation sum, so the Newton updates still preserve the invariants exactly.
 use super::config::{AggregationModel, MaterialConfig, MechanisticAggregation, Scheme};
 use super::grid::{Grid, pore_liquid, porosity};
 use super::kernels::{analytic_beta, critical_speed};
@@ -68,7 +71,10 @@ struct Pair {
     hb: f64,
     size: Option<usize>,
     size_pair: usize,
-    p: usize,
+    /// Porosity lever: weight `w` to bin `p_lo`, `1 − w` to `p_hi`.
+    p_lo: usize,
+    p_hi: usize,
+    w: f64,
 }
 
 impl Aggregation {
@@ -139,9 +145,9 @@ impl Aggregation {
                     let s_sum = grid.pivots[i] + grid.pivots[j];
                     let size_pair = i * self.n_size + j;
                     let size = self.target[size_pair];
-                    let eps = porosity(s_sum, ws.l[k1] + ws.l[k2], ws.g[k1] + ws.g[k2], sg);
                     let _ = (p1, p2);
-                    f(&Pair { k1, k2, s_sum, hb, size, size_pair, p: grid.porosity_bin(eps) }, beta);
+                    let (p_lo, p_hi, w) = porosity_lever(grid, sg, s_sum, ws.l[k1] + ws.l[k2], ws.g[k1] + ws.g[k2]);
+                    f(&Pair { k1, k2, s_sum, hb, size, size_pair, p_lo, p_hi, w }, beta);
                 }
             }
         };
@@ -165,15 +171,19 @@ impl Aggregation {
             match (scheme, pr.size) {
                 (_, None) => lose(accs, [e, e * pr.s_sum, lb, gb]),
                 (Scheme::CellAverage, Some(i)) => {
-                    let t = &mut births[grid.cell(i, pr.p)];
-                    t[0] += e;
-                    t[1] += e * pr.s_sum;
-                    t[2] += lb;
-                    t[3] += gb;
+                    for (p, w) in [(pr.p_lo, pr.w), (pr.p_hi, 1.0 - pr.w)] {
+                        let t = &mut births[grid.cell(i, p)];
+                        t[0] += w * e;
+                        t[1] += w * e * pr.s_sum;
+                        t[2] += w * lb;
+                        t[3] += w * gb;
+                    }
                 }
                 (Scheme::FixedPivot, Some(_)) => {
                     let fl = fp_levers[pr.size_pair];
-                    fp_deposit(grid, pr, fl, [e, lb, gb], dy, accs);
+                    for (p, w) in [(pr.p_lo, pr.w), (pr.p_hi, 1.0 - pr.w)] {
+                        fp_deposit(grid, pr, p, fl, [w * e, w * lb, w * gb], dy, accs);
+                    }
                 }
             }
         });
@@ -228,17 +238,19 @@ impl Aggregation {
                     }
                 }
                 (Scheme::CellAverage, Some(i)) => {
-                    let Some(sp) = splits[grid.cell(i, pr.p)] else { return };
+                  for (p, w) in [(pr.p_lo, pr.w), (pr.p_hi, 1.0 - pr.w)] {
+                    let Some(sp) = splits[grid.cell(i, p)] else { continue };
                     for q in 0..6 {
-                        let d = partial(q);
+                        let d0 = partial(q);
+                        let d: [f64; 4] = std::array::from_fn(|a| w * d0[a]);
                         let chain = |o: usize| sp.d[o].iter().zip(d.iter()).map(|(a, b)| a * b).sum::<f64>();
-                        let ti = grid.cell(i, pr.p);
+                        let ti = grid.cell(i, p);
                         jac.add(3 * ti + QF, cols[q], chain(N_I));
                         jac.add(3 * ti + QL, cols[q], chain(L_I));
                         jac.add(3 * ti + QG, cols[q], chain(G_I));
                         match sp.nb {
                             Neighbour::Size(j) => {
-                                let tj = grid.cell(j, pr.p);
+                                let tj = grid.cell(j, p);
                                 jac.add(3 * tj + QF, cols[q], chain(N_N));
                                 jac.add(3 * tj + QL, cols[q], chain(L_N));
                                 jac.add(3 * tj + QG, cols[q], chain(G_N));
@@ -252,19 +264,24 @@ impl Aggregation {
                             Neighbour::None => {}
                         }
                     }
+                  }
                 }
                 (Scheme::FixedPivot, Some(_)) => {
                     let fl = fp_levers[pr.size_pair];
                     let Some(lo) = fl.lo else { return };
                     let phi = fl.w * grid.pivots[lo] / pr.s_sum;
-                    let tl = grid.cell(lo, pr.p);
+                    for (p, w) in [(pr.p_lo, pr.w), (pr.p_hi, 1.0 - pr.w)] {
+                    let tl = grid.cell(lo, p);
+                    let de: [f64; 6] = std::array::from_fn(|q| w * de[q]);
+                    let dlb: [f64; 6] = std::array::from_fn(|q| w * dlb[q]);
+                    let dgb: [f64; 6] = std::array::from_fn(|q| w * dgb[q]);
                     for q in 0..6 {
                         jac.add(3 * tl + QF, cols[q], fl.w * de[q]);
                         jac.add(3 * tl + QL, cols[q], phi * dlb[q]);
                         jac.add(3 * tl + QG, cols[q], phi * dgb[q]);
                         match fl.hi {
                             Neighbour::Size(j) => {
-                                let th = grid.cell(j, pr.p);
+                                let th = grid.cell(j, p);
                                 jac.add(3 * th + QF, cols[q], (1.0 - fl.w) * de[q]);
                                 jac.add(3 * th + QL, cols[q], (1.0 - phi) * dlb[q]);
                                 jac.add(3 * th + QG, cols[q], (1.0 - phi) * dgb[q]);
@@ -276,6 +293,7 @@ impl Aggregation {
                                 jac.acc(acc(LOST, GAS), cols[q], (1.0 - phi) * dgb[q]);
                             }
                         }
+                    }
                     }
                 }
             }
@@ -303,21 +321,39 @@ impl Aggregation {
     }
 }
 
+/// Porosity lever of a newborn with solid `s`, liquid `l` = l̄1 + l̄2 and gas `g` = ḡ1 + ḡ2: its porosity ε (§2.1)
+/// is shared between the two porosity-bin mid-points around it (all to the end bin outside them), so the
+/// placement is continuous in the state. Returns (bin_lo, bin_hi, w_lo).
+fn porosity_lever(grid: &Grid, sg: f64, s: f64, l: f64, g: f64) -> (usize, usize, f64) {
+    let mid = &grid.porosity_mid;
+    let np = mid.len();
+    let eps = porosity(s, l, g, sg);
+    if np == 1 || eps <= mid[0] {
+        return (0, 0, 1.0);
+    }
+    if eps >= mid[np - 1] {
+        return (np - 1, np - 1, 1.0);
+    }
+    let p = mid.partition_point(|&m| m <= eps).saturating_sub(1).min(np - 2);
+    (p, p + 1, (mid[p + 1] - eps) / (mid[p + 1] - mid[p]))
+}
+
 /// Fixed pivot: the pair's newborn (count e, liquid lb, gas gb) shared between its two pivots.
-fn fp_deposit(grid: &Grid, pr: &Pair, fl: FpLever, v: [f64; 3], dy: &mut [f64], accs: &mut [f64; N_ACC]) {
+#[allow(clippy::too_many_arguments)]
+fn fp_deposit(grid: &Grid, pr: &Pair, p: usize, fl: FpLever, v: [f64; 3], dy: &mut [f64], accs: &mut [f64; N_ACC]) {
     let [e, lb, gb] = v;
     let Some(lo) = fl.lo else {
         lose(accs, [e, e * pr.s_sum, lb, gb]);
         return;
     };
     let phi = fl.w * grid.pivots[lo] / pr.s_sum;
-    let tl = grid.cell(lo, pr.p);
+    let tl = grid.cell(lo, p);
     dy[3 * tl + QF] += fl.w * e;
     dy[3 * tl + QL] += phi * lb;
     dy[3 * tl + QG] += phi * gb;
     match fl.hi {
         Neighbour::Size(j) => {
-            let th = grid.cell(j, pr.p);
+            let th = grid.cell(j, p);
             dy[3 * th + QF] += (1.0 - fl.w) * e;
             dy[3 * th + QL] += (1.0 - phi) * lb;
             dy[3 * th + QG] += (1.0 - phi) * gb;
@@ -355,5 +391,28 @@ fn mechanistic_beta(m: &Mechanistic, grid: &Grid, sg: f64, factor: f64, ws: &mut
             let psi = if u > 0.0 { m.table.speed_cdf(ca, cb, u) } else { 0.0 };
             ws.beta[a * k + b] = factor * m.table.collision_coeff(ca, cb) * psi;
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::pbm::config::GridConfig;
+
+    #[test]
+    fn porosity_lever_is_continuous_and_reproduces_the_porosity() {
+        let g = Grid::new(&GridConfig { min_volume_m3: 1.0, ratio: 2.0, n_size: 3, porosity_edges: vec![0.1, 0.3, 0.5, 0.7] });
+        for gas in [0.2, 0.5, 0.6, 1.0, 1.5] {
+            let (lo, hi, w) = porosity_lever(&g, 0.0, 2.0, 0.0, gas);
+            let eps = porosity(2.0, 0.0, gas, 0.0);
+            let mean = w * g.porosity_mid[lo] + (1.0 - w) * g.porosity_mid[hi];
+            let inside = eps >= g.porosity_mid[0] && eps <= g.porosity_mid[2];
+            assert!(!inside || (mean - eps).abs() < 1e-14, "{gas}: {mean} vs {eps}");
+            assert!((0.0..=1.0).contains(&w));
+        }
+        let a = porosity_lever(&g, 0.0, 1.0, 0.0, 0.25 / 0.75 - 1e-12);
+        let b = porosity_lever(&g, 0.0, 1.0, 0.0, 0.25 / 0.75 + 1e-12);
+        let share = |x: (usize, usize, f64)| if x.0 == 1 { x.2 } else if x.1 == 1 { 1.0 - x.2 } else { 0.0 };
+        assert!((share(a) - share(b)).abs() < 1e-9, "weight of bin 1 is continuous across a mid-point");
     }
 }

@@ -21,7 +21,7 @@ use super::stats::SolverStats;
 use std::time::Instant;
 
 /// Newton convergence threshold in the weighted norm (a fraction of the local error tolerance).
-const NEWTON_TOL: f64 = 0.03;
+const NEWTON_TOL: f64 = 0.2;
 const JACOBIAN_MAX_AGE: u32 = 20;
 
 /// States at the output times (t = 0 first) and the solver statistics.
@@ -145,7 +145,8 @@ fn bdf(p: &Problem, outs: &[f64], cfg: &SolverConfig) -> Result<Solution, PbmErr
             if lu_gh.is_none_or(|g| (gh / g - 1.0).abs() > 0.3) {
                 pattern.fill(&jac, gh, &mut vals);
                 stats.lu_factorisations += 1;
-                if lu.factor(&vals).is_err() {
+                if let Err(e) = lu.factor(&vals) {
+                    if std::env::var_os("PBM_DEBUG").is_some() { eprintln!("factor {e}"); }
                     lu_gh = None;
                     return Attempt::Failed;
                 }
@@ -158,7 +159,8 @@ fn bdf(p: &Problem, outs: &[f64], cfg: &SolverConfig) -> Result<Solution, PbmErr
                 for i in 0..n {
                     delta[i] = -(ynew[i] - psi[i] - gh * f[i]);
                 }
-                if lu.solve_in_place(&mut delta).is_err() {
+                if let Err(e) = lu.solve_in_place(&mut delta) {
+                    if std::env::var_os("PBM_DEBUG").is_some() { eprintln!("solve {e}"); }
                     return Attempt::Failed;
                 }
                 for i in 0..n {
@@ -166,18 +168,19 @@ fn bdf(p: &Problem, outs: &[f64], cfg: &SolverConfig) -> Result<Solution, PbmErr
                 }
                 stats.newton_iterations += 1;
                 let nrm = tol.norm(&delta, &ynew);
+                if std::env::var_os("PBM_DEBUG").is_some() { eprintln!("it {it} nrm {nrm}"); }
                 if !nrm.is_finite() {
                     return Attempt::Failed;
                 }
-                if nrm <= 1e-3 * NEWTON_TOL {
+                if nrm <= 1e-2 * NEWTON_TOL {
                     return Attempt::Converged(it + 1);
                 }
                 if it > 0 {
                     let rate = nrm / prev;
-                    if rate > 0.9 {
+                    if rate > 2.0 {
                         return Attempt::Failed;
                     }
-                    if rate / (1.0 - rate) * nrm <= NEWTON_TOL {
+                    if rate < 1.0 && rate / (1.0 - rate) * nrm <= NEWTON_TOL {
                         return Attempt::Converged(it + 1);
                     }
                 }
@@ -188,6 +191,7 @@ fn bdf(p: &Problem, outs: &[f64], cfg: &SolverConfig) -> Result<Solution, PbmErr
         let iterations = match attempt {
             Attempt::Converged(k) => k,
             Attempt::Failed => {
+                if std::env::var_os("PBM_DEBUG").is_some() { eprintln!("newton fail t={t} hh={hh} age={jac_age}"); }
                 stats.newton_failures += 1;
                 stats.rejections += 1;
                 if jac_valid && jac_age > 0 {
@@ -226,12 +230,17 @@ fn bdf(p: &Problem, outs: &[f64], cfg: &SolverConfig) -> Result<Solution, PbmErr
         }
         let err = tol.norm(&le, &ynew);
         if !(err <= 1.0) {
+            if std::env::var_os("PBM_DEBUG").is_some() { eprintln!("err fail t={t} hh={hh} err={err}"); }
             stats.error_test_failures += 1;
             stats.rejections += 1;
             h = hh * if err.is_finite() { (0.9 * err.powf(-1.0 / (q + 1.0))).max(0.2) } else { 0.2 };
             continue;
         }
         if !tol.clip(&mut ynew, &mut stats) {
+            if std::env::var_os("PBM_DEBUG").is_some() {
+                let i = (0..tol.atol.len()).min_by(|&a, &b| (ynew[a] / tol.negative[a]).total_cmp(&(ynew[b] / tol.negative[b]))).unwrap_or(0);
+                eprintln!("neg fail t={t} hh={hh} i={i} y={} thr={}", ynew[i], tol.negative[i]);
+            }
             stats.positivity_rejections += 1;
             stats.rejections += 1;
             h = 0.5 * hh;

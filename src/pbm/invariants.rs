@@ -79,12 +79,20 @@ pub fn scales(p: &Problem, t_end: f64) -> [f64; 4] {
 pub struct Tolerance {
     pub rtol: f64,
     pub atol: Vec<f64>,
+    /// A negative value below −max(atol_i, 1e-12·scale) is significant (step rejected); smaller ones are
+    /// round-off of the linear solves and are clipped.
+    pub negative: Vec<f64>,
 }
 
 impl Tolerance {
     pub fn new(p: &Problem, rtol: f64, atol: f64, scales: &[f64; 4]) -> Self {
         let q = [scales[NUMBER], scales[LIQUID], scales[GAS]];
-        Self { rtol, atol: (0..p.layout.n_main()).map(|i| atol * q[i % 3]).collect() }
+        let nm = p.layout.n_main();
+        Self {
+            rtol,
+            atol: (0..nm).map(|i| atol * q[i % 3]).collect(),
+            negative: (0..nm).map(|i| (atol * q[i % 3]).max(1e-12 * q[i % 3])).collect(),
+        }
     }
     /// Weighted RMS norm of `v` over the compartment unknowns, weights from `y`.
     pub fn norm(&self, v: &[f64], y: &[f64]) -> f64 {
@@ -99,7 +107,7 @@ impl Tolerance {
     }
     /// Clips negatives above −atol to zero (recording the amounts); `false` if a significant negative appears.
     pub fn clip(&self, y: &mut [f64], stats: &mut SolverStats) -> bool {
-        if (0..self.atol.len()).any(|i| y[i] < -self.atol[i]) {
+        if (0..self.atol.len()).any(|i| y[i] < -self.negative[i]) {
             return false;
         }
         for i in 0..self.atol.len() {

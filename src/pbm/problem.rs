@@ -40,13 +40,13 @@ pub struct Workspace {
 
 impl Problem {
     pub fn new(cfg: &PbmConfig, table: Option<&KernelTable>) -> Result<Self, PbmError> {
-        cfg.validate().map_err(PbmError::InvalidConfig)?;
         let grid = Grid::new(&cfg.grid);
         Self::with_grid(cfg, grid, table)
     }
 
     /// Like [`Problem::new`] on an explicit grid (the benchmark grids of §7.6 start at 0 with edges 1e-6·r^k).
     pub fn with_grid(cfg: &PbmConfig, grid: Grid, table: Option<&KernelTable>) -> Result<Self, PbmError> {
+        cfg.validate().map_err(PbmError::InvalidConfig)?;
         let n_comp = cfg.compartments.len();
         let layout = Layout { n_comp, k: grid.n_cells() };
         let sg = cfg.material.pore_saturation;

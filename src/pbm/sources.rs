@@ -30,21 +30,21 @@ impl Consolidation {
             let (i, p) = (cell / np, cell % np);
             let s = grid.pivots[i];
             let (f, l, g) = (y[3 * cell], y[3 * cell + 1], y[3 * cell + 2]);
-            if f > 0.0 && g > 0.0 {
+            if f > 1e-250 && g > 0.0 {
                 let saturated = sg * g <= l;
-                let pt = pore_liquid(l, g, sg) + g;
-                let a = f * s + pt;
-                let ex = pt - em_r * f * s;
-                if ex > 0.0 {
+                // Per-granule pore volume p̄ = (l_int + g)/F keeps every term finite for nearly empty cells.
+                let pbar = (pore_liquid(l, g, sg) + g) / f;
+                let ex = pbar - em_r * s;
+                if ex > 0.0 && pbar.is_finite() {
                     let sigma = if saturated { 1.0 + sg } else { 1.0 };
                     let k = c * (1.0 - em) / (s * sigma);
-                    let r = k * a * ex / f;
+                    // r = k (F s + P)(P − ε' F s)/F = k F (s + p̄)(p̄ − ε' s).
+                    let r = k * f * (s + pbar) * ex;
                     dy[3 * cell + QG] -= r;
                     accs[acc(PROCESS, GAS)] -= r;
                     if let Some(j) = jac.as_deref_mut() {
-                        // r = k (F s + P)(P − ε' F s)/F.
-                        let dr_df = k * ((s * ex - a * em_r * s) / f - a * ex / (f * f));
-                        let dr_dp = k * (ex + a) / f;
+                        let dr_df = k * (s * ex - em_r * s * (s + pbar) - (s + pbar) * ex);
+                        let dr_dp = k * (ex + s + pbar);
                         let (dp_dl, dp_dg) = if saturated { (0.0, 1.0 + sg) } else { (1.0, 1.0) };
                         for (col, d) in [(QF, dr_df), (QL, dr_dp * dp_dl), (QG, dr_dp * dp_dg)] {
                             j.add(3 * cell + QG, 3 * cell + col, -d);

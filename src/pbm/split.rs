@@ -58,8 +58,10 @@ pub fn split(grid: &Grid, i: usize, b: f64, v: f64, lb: f64, gb: f64) -> Split {
         }
     };
     let si = xi * ni;
-    let (phi, dphi_b, dphi_v) = if v > 0.0 {
-        (si / v, xi * dni_b / v, xi * dni_v / v - si / (v * v))
+    // Births below 1e-250 (far tails) keep φ = 1 so the derivatives stay finite.
+    let (phi, dphi_b, dphi_v) = if v > 1e-250 {
+        let phi = (si / v).clamp(0.0, 1.0);
+        (phi, xi * dni_b / v, (xi * dni_v - phi) / v)
     } else {
         (1.0, 0.0, 0.0)
     };
