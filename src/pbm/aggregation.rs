@@ -16,7 +16,7 @@
 use super::config::{AggregationModel, MaterialConfig, MechanisticAggregation, Scheme};
 use super::grid::{Grid, pore_liquid, porosity};
 use super::kernels::{analytic_beta, critical_speed};
-use super::layout::{CompJac, LIQUID, LOST, N_ACC, NUMBER, PROCESS, QF, QG, QL, SOLID, GAS, acc};
+use super::layout::{CompJac, GAS, LIQUID, LOST, N_ACC, NUMBER, PROCESS, QF, QG, QL, SOLID, acc};
 use super::split::{G_I, G_N, L_I, L_N, N_I, N_N, Neighbour, S_N, Split, deposit, lose, split};
 use crate::tables::KernelTable;
 use std::f64::consts::PI;
@@ -78,12 +78,25 @@ struct Pair {
 }
 
 impl Aggregation {
-    pub fn new(model: &AggregationModel, scheme: Scheme, grid: &Grid, factor: Vec<f64>, mech: Option<Mechanistic>) -> Self {
+    pub fn new(
+        model: &AggregationModel,
+        scheme: Scheme,
+        grid: &Grid,
+        factor: Vec<f64>,
+        mech: Option<Mechanistic>,
+    ) -> Self {
         let ns = grid.n_size();
         let x = &grid.pivots;
         let mut base = vec![0.0; ns * ns];
         let mut target = vec![None; ns * ns];
-        let mut fp = vec![FpLever { lo: None, w: 0.0, hi: Neighbour::Lost }; ns * ns];
+        let mut fp = vec![
+            FpLever {
+                lo: None,
+                w: 0.0,
+                hi: Neighbour::Lost
+            };
+            ns * ns
+        ];
         let xv = grid.virtual_pivot();
         for i in 0..ns {
             for j in 0..ns {
@@ -91,15 +104,35 @@ impl Aggregation {
                 base[i * ns + j] = analytic_beta(model, x[i], x[j]).unwrap_or(0.0);
                 target[i * ns + j] = grid.size_cell(s);
                 fp[i * ns + j] = if s >= xv {
-                    FpLever { lo: None, w: 0.0, hi: Neighbour::Lost }
+                    FpLever {
+                        lo: None,
+                        w: 0.0,
+                        hi: Neighbour::Lost,
+                    }
                 } else {
                     let a = x.partition_point(|&p| p <= s).saturating_sub(1);
-                    let (hi, xh) = if a + 1 < ns { (Neighbour::Size(a + 1), x[a + 1]) } else { (Neighbour::Lost, xv) };
-                    FpLever { lo: Some(a), w: (xh - s) / (xh - x[a]), hi }
+                    let (hi, xh) = if a + 1 < ns {
+                        (Neighbour::Size(a + 1), x[a + 1])
+                    } else {
+                        (Neighbour::Lost, xv)
+                    };
+                    FpLever {
+                        lo: Some(a),
+                        w: (xh - s) / (xh - x[a]),
+                        hi,
+                    }
                 };
             }
         }
-        Self { scheme, factor, base, mech, target, fp, n_size: ns }
+        Self {
+            scheme,
+            factor,
+            base,
+            mech,
+            target,
+            fp,
+            n_size: ns,
+        }
     }
 
     /// Adds the aggregation rates of compartment `c` (state `y`, rates `dy`, both 3K long) and, if `jac` is given,
@@ -113,7 +146,7 @@ impl Aggregation {
         y: &[f64],
         dy: &mut [f64],
         accs: &mut [f64; N_ACC],
-        mut jac: Option<&mut CompJac<'_>>,
+        jac: Option<&mut CompJac<'_>>,
         ws: &mut AggWork,
     ) {
         let factor = self.factor[c];
@@ -146,8 +179,22 @@ impl Aggregation {
                     let size_pair = i * self.n_size + j;
                     let size = self.target[size_pair];
                     let _ = (p1, p2);
-                    let (p_lo, p_hi, w) = porosity_lever(grid, sg, s_sum, ws.l[k1] + ws.l[k2], ws.g[k1] + ws.g[k2]);
-                    f(&Pair { k1, k2, s_sum, hb, size, size_pair, p_lo, p_hi, w }, beta);
+                    let (p_lo, p_hi, w) =
+                        porosity_lever(grid, sg, s_sum, ws.l[k1] + ws.l[k2], ws.g[k1] + ws.g[k2]);
+                    f(
+                        &Pair {
+                            k1,
+                            k2,
+                            s_sum,
+                            hb,
+                            size,
+                            size_pair,
+                            p_lo,
+                            p_hi,
+                            w,
+                        },
+                        beta,
+                    );
                 }
             }
         };
@@ -200,7 +247,9 @@ impl Aggregation {
                 ws.splits[t] = Some(sp);
             }
         }
-        let Some(jac) = jac.as_deref_mut() else { return };
+        let Some(jac) = jac else {
+            return;
+        };
         // Pass 2: Jacobian (pair partials chained through the fixed split of each target cell).
         let splits = &ws.splits;
         pairs(&mut |pr: &Pair, _beta| {
@@ -208,7 +257,14 @@ impl Aggregation {
             let (f1, l1, g1) = (y[3 * k1], y[3 * k1 + 1], y[3 * k1 + 2]);
             let (f2, l2, g2) = (y[3 * k2], y[3 * k2 + 1], y[3 * k2 + 2]);
             // Partials of (e, e·s, L_b, G_b) with respect to the six unknowns of the pair.
-            let cols = [3 * k1 + QF, 3 * k2 + QF, 3 * k1 + QL, 3 * k2 + QL, 3 * k1 + QG, 3 * k2 + QG];
+            let cols = [
+                3 * k1 + QF,
+                3 * k2 + QF,
+                3 * k1 + QL,
+                3 * k2 + QL,
+                3 * k1 + QG,
+                3 * k2 + QG,
+            ];
             let de = [hb * f2, hb * f1, 0.0, 0.0, 0.0, 0.0];
             let dlb = [hb * l2, hb * l1, hb * f2, hb * f1, 0.0, 0.0];
             let dgb = [hb * g2, hb * g1, 0.0, 0.0, hb * f2, hb * f1];
@@ -232,68 +288,81 @@ impl Aggregation {
                 (_, None) => {
                     for q in 0..6 {
                         let d = partial(q);
-                        for (m, dv) in [(NUMBER, d[0]), (SOLID, d[1]), (LIQUID, d[2]), (GAS, d[3])] {
+                        for (m, dv) in [(NUMBER, d[0]), (SOLID, d[1]), (LIQUID, d[2]), (GAS, d[3])]
+                        {
                             jac.acc(acc(LOST, m), cols[q], dv);
                         }
                     }
                 }
                 (Scheme::CellAverage, Some(i)) => {
-                  for (p, w) in [(pr.p_lo, pr.w), (pr.p_hi, 1.0 - pr.w)] {
-                    let Some(sp) = splits[grid.cell(i, p)] else { continue };
-                    for q in 0..6 {
-                        let d0 = partial(q);
-                        let d: [f64; 4] = std::array::from_fn(|a| w * d0[a]);
-                        let chain = |o: usize| sp.d[o].iter().zip(d.iter()).map(|(a, b)| a * b).sum::<f64>();
-                        let ti = grid.cell(i, p);
-                        jac.add(3 * ti + QF, cols[q], chain(N_I));
-                        jac.add(3 * ti + QL, cols[q], chain(L_I));
-                        jac.add(3 * ti + QG, cols[q], chain(G_I));
-                        match sp.nb {
-                            Neighbour::Size(j) => {
-                                let tj = grid.cell(j, p);
-                                jac.add(3 * tj + QF, cols[q], chain(N_N));
-                                jac.add(3 * tj + QL, cols[q], chain(L_N));
-                                jac.add(3 * tj + QG, cols[q], chain(G_N));
+                    for (p, w) in [(pr.p_lo, pr.w), (pr.p_hi, 1.0 - pr.w)] {
+                        let Some(sp) = splits[grid.cell(i, p)] else {
+                            continue;
+                        };
+                        for q in 0..6 {
+                            let d0 = partial(q);
+                            let d: [f64; 4] = std::array::from_fn(|a| w * d0[a]);
+                            let chain = |o: usize| {
+                                sp.d[o]
+                                    .iter()
+                                    .zip(d.iter())
+                                    .map(|(a, b)| a * b)
+                                    .sum::<f64>()
+                            };
+                            let ti = grid.cell(i, p);
+                            jac.add(3 * ti + QF, cols[q], chain(N_I));
+                            jac.add(3 * ti + QL, cols[q], chain(L_I));
+                            jac.add(3 * ti + QG, cols[q], chain(G_I));
+                            match sp.nb {
+                                Neighbour::Size(j) => {
+                                    let tj = grid.cell(j, p);
+                                    jac.add(3 * tj + QF, cols[q], chain(N_N));
+                                    jac.add(3 * tj + QL, cols[q], chain(L_N));
+                                    jac.add(3 * tj + QG, cols[q], chain(G_N));
+                                }
+                                Neighbour::Lost => {
+                                    jac.acc(acc(LOST, NUMBER), cols[q], chain(N_N));
+                                    jac.acc(acc(LOST, SOLID), cols[q], chain(S_N));
+                                    jac.acc(acc(LOST, LIQUID), cols[q], chain(L_N));
+                                    jac.acc(acc(LOST, GAS), cols[q], chain(G_N));
+                                }
+                                Neighbour::None => {}
                             }
-                            Neighbour::Lost => {
-                                jac.acc(acc(LOST, NUMBER), cols[q], chain(N_N));
-                                jac.acc(acc(LOST, SOLID), cols[q], chain(S_N));
-                                jac.acc(acc(LOST, LIQUID), cols[q], chain(L_N));
-                                jac.acc(acc(LOST, GAS), cols[q], chain(G_N));
-                            }
-                            Neighbour::None => {}
                         }
                     }
-                  }
                 }
                 (Scheme::FixedPivot, Some(_)) => {
                     let fl = fp_levers[pr.size_pair];
                     let Some(lo) = fl.lo else { return };
                     let phi = fl.w * grid.pivots[lo] / pr.s_sum;
                     for (p, w) in [(pr.p_lo, pr.w), (pr.p_hi, 1.0 - pr.w)] {
-                    let tl = grid.cell(lo, p);
-                    let de: [f64; 6] = std::array::from_fn(|q| w * de[q]);
-                    let dlb: [f64; 6] = std::array::from_fn(|q| w * dlb[q]);
-                    let dgb: [f64; 6] = std::array::from_fn(|q| w * dgb[q]);
-                    for q in 0..6 {
-                        jac.add(3 * tl + QF, cols[q], fl.w * de[q]);
-                        jac.add(3 * tl + QL, cols[q], phi * dlb[q]);
-                        jac.add(3 * tl + QG, cols[q], phi * dgb[q]);
-                        match fl.hi {
-                            Neighbour::Size(j) => {
-                                let th = grid.cell(j, p);
-                                jac.add(3 * th + QF, cols[q], (1.0 - fl.w) * de[q]);
-                                jac.add(3 * th + QL, cols[q], (1.0 - phi) * dlb[q]);
-                                jac.add(3 * th + QG, cols[q], (1.0 - phi) * dgb[q]);
-                            }
-                            Neighbour::Lost | Neighbour::None => {
-                                jac.acc(acc(LOST, NUMBER), cols[q], (1.0 - fl.w) * de[q]);
-                                jac.acc(acc(LOST, SOLID), cols[q], (pr.s_sum - fl.w * grid.pivots[lo]) * de[q]);
-                                jac.acc(acc(LOST, LIQUID), cols[q], (1.0 - phi) * dlb[q]);
-                                jac.acc(acc(LOST, GAS), cols[q], (1.0 - phi) * dgb[q]);
+                        let tl = grid.cell(lo, p);
+                        let de: [f64; 6] = std::array::from_fn(|q| w * de[q]);
+                        let dlb: [f64; 6] = std::array::from_fn(|q| w * dlb[q]);
+                        let dgb: [f64; 6] = std::array::from_fn(|q| w * dgb[q]);
+                        for q in 0..6 {
+                            jac.add(3 * tl + QF, cols[q], fl.w * de[q]);
+                            jac.add(3 * tl + QL, cols[q], phi * dlb[q]);
+                            jac.add(3 * tl + QG, cols[q], phi * dgb[q]);
+                            match fl.hi {
+                                Neighbour::Size(j) => {
+                                    let th = grid.cell(j, p);
+                                    jac.add(3 * th + QF, cols[q], (1.0 - fl.w) * de[q]);
+                                    jac.add(3 * th + QL, cols[q], (1.0 - phi) * dlb[q]);
+                                    jac.add(3 * th + QG, cols[q], (1.0 - phi) * dgb[q]);
+                                }
+                                Neighbour::Lost | Neighbour::None => {
+                                    jac.acc(acc(LOST, NUMBER), cols[q], (1.0 - fl.w) * de[q]);
+                                    jac.acc(
+                                        acc(LOST, SOLID),
+                                        cols[q],
+                                        (pr.s_sum - fl.w * grid.pivots[lo]) * de[q],
+                                    );
+                                    jac.acc(acc(LOST, LIQUID), cols[q], (1.0 - phi) * dlb[q]);
+                                    jac.acc(acc(LOST, GAS), cols[q], (1.0 - phi) * dgb[q]);
+                                }
                             }
                         }
-                    }
                     }
                 }
             }
@@ -308,7 +377,11 @@ impl Aggregation {
         ws.g.resize(k, 0.0);
         for c in 0..k {
             let f = y[3 * c];
-            let (l, g) = if f > 0.0 { (y[3 * c + 1] / f, y[3 * c + 2] / f) } else { (f64::NAN, f64::NAN) };
+            let (l, g) = if f > 0.0 {
+                (y[3 * c + 1] / f, y[3 * c + 2] / f)
+            } else {
+                (f64::NAN, f64::NAN)
+            };
             if l.is_finite() && g.is_finite() && l >= 0.0 && g >= 0.0 {
                 ws.l[c] = l;
                 ws.g[c] = g;
@@ -334,13 +407,24 @@ fn porosity_lever(grid: &Grid, sg: f64, s: f64, l: f64, g: f64) -> (usize, usize
     if eps >= mid[np - 1] {
         return (np - 1, np - 1, 1.0);
     }
-    let p = mid.partition_point(|&m| m <= eps).saturating_sub(1).min(np - 2);
+    let p = mid
+        .partition_point(|&m| m <= eps)
+        .saturating_sub(1)
+        .min(np - 2);
     (p, p + 1, (mid[p + 1] - eps) / (mid[p + 1] - mid[p]))
 }
 
 /// Fixed pivot: the pair's newborn (count e, liquid lb, gas gb) shared between its two pivots.
 #[allow(clippy::too_many_arguments)]
-fn fp_deposit(grid: &Grid, pr: &Pair, p: usize, fl: FpLever, v: [f64; 3], dy: &mut [f64], accs: &mut [f64; N_ACC]) {
+fn fp_deposit(
+    grid: &Grid,
+    pr: &Pair,
+    p: usize,
+    fl: FpLever,
+    v: [f64; 3],
+    dy: &mut [f64],
+    accs: &mut [f64; N_ACC],
+) {
     let [e, lb, gb] = v;
     let Some(lo) = fl.lo else {
         lose(accs, [e, e * pr.s_sum, lb, gb]);
@@ -360,7 +444,12 @@ fn fp_deposit(grid: &Grid, pr: &Pair, p: usize, fl: FpLever, v: [f64; 3], dy: &m
         }
         Neighbour::Lost | Neighbour::None => lose(
             accs,
-            [(1.0 - fl.w) * e, (pr.s_sum - fl.w * grid.pivots[lo]) * e, (1.0 - phi) * lb, (1.0 - phi) * gb],
+            [
+                (1.0 - fl.w) * e,
+                (pr.s_sum - fl.w * grid.pivots[lo]) * e,
+                (1.0 - phi) * lb,
+                (1.0 - phi) * gb,
+            ],
         ),
     }
 }
@@ -386,9 +475,19 @@ fn mechanistic_beta(m: &Mechanistic, grid: &Grid, sg: f64, factor: f64, ws: &mut
     for a in 0..k {
         for b in a..k {
             let h = 0.5 * (props[a].2 + props[b].2);
-            let u = critical_speed(&m.params, mat.binder_viscosity_pa_s, (props[a].0, props[b].0), (props[a].1, props[b].1), h);
+            let u = critical_speed(
+                &m.params,
+                mat.binder_viscosity_pa_s,
+                (props[a].0, props[b].0),
+                (props[a].1, props[b].1),
+                h,
+            );
             let (ca, cb) = (m.class[a], m.class[b]);
-            let psi = if u > 0.0 { m.table.speed_cdf(ca, cb, u) } else { 0.0 };
+            let psi = if u > 0.0 {
+                m.table.speed_cdf(ca, cb, u)
+            } else {
+                0.0
+            };
             ws.beta[a * k + b] = factor * m.table.collision_coeff(ca, cb) * psi;
         }
     }
@@ -401,18 +500,37 @@ mod tests {
 
     #[test]
     fn porosity_lever_is_continuous_and_reproduces_the_porosity() {
-        let g = Grid::new(&GridConfig { min_volume_m3: 1.0, ratio: 2.0, n_size: 3, porosity_edges: vec![0.1, 0.3, 0.5, 0.7] });
+        let g = Grid::new(&GridConfig {
+            min_volume_m3: 1.0,
+            ratio: 2.0,
+            n_size: 3,
+            porosity_edges: vec![0.1, 0.3, 0.5, 0.7],
+        });
         for gas in [0.2, 0.5, 0.6, 1.0, 1.5] {
             let (lo, hi, w) = porosity_lever(&g, 0.0, 2.0, 0.0, gas);
             let eps = porosity(2.0, 0.0, gas, 0.0);
             let mean = w * g.porosity_mid[lo] + (1.0 - w) * g.porosity_mid[hi];
             let inside = eps >= g.porosity_mid[0] && eps <= g.porosity_mid[2];
-            assert!(!inside || (mean - eps).abs() < 1e-14, "{gas}: {mean} vs {eps}");
+            assert!(
+                !inside || (mean - eps).abs() < 1e-14,
+                "{gas}: {mean} vs {eps}"
+            );
             assert!((0.0..=1.0).contains(&w));
         }
         let a = porosity_lever(&g, 0.0, 1.0, 0.0, 0.25 / 0.75 - 1e-12);
         let b = porosity_lever(&g, 0.0, 1.0, 0.0, 0.25 / 0.75 + 1e-12);
-        let share = |x: (usize, usize, f64)| if x.0 == 1 { x.2 } else if x.1 == 1 { 1.0 - x.2 } else { 0.0 };
-        assert!((share(a) - share(b)).abs() < 1e-9, "weight of bin 1 is continuous across a mid-point");
+        let share = |x: (usize, usize, f64)| {
+            if x.0 == 1 {
+                x.2
+            } else if x.1 == 1 {
+                1.0 - x.2
+            } else {
+                0.0
+            }
+        };
+        assert!(
+            (share(a) - share(b)).abs() < 1e-9,
+            "weight of bin 1 is continuous across a mid-point"
+        );
     }
 }

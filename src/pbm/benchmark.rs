@@ -39,7 +39,10 @@ impl BenchmarkConfig {
         let mut v = crate::core::Validator::new();
         for (k, r) in self.grid_ratios.iter().enumerate() {
             if !(r.is_finite() && *r > 1.0 && *r <= 10.0) {
-                v.push(format!("grid_ratios[{k}]"), format!("must be in (1, 10], got {r}"));
+                v.push(
+                    format!("grid_ratios[{k}]"),
+                    format!("must be in (1, 10], got {r}"),
+                );
             }
         }
         if !(self.rtol.is_finite() && self.rtol > 0.0 && self.rtol <= 0.1) {
@@ -51,8 +54,16 @@ impl BenchmarkConfig {
 
 impl crate::core::hash::CacheKey for BenchmarkConfig {
     fn hash_into(&self, h: &mut crate::core::KeyHasher) {
-        let Self { cases, schemes, grid_ratios, rtol } = self;
-        h.field("cases", cases).field("schemes", schemes).field("grid_ratios", grid_ratios).field("rtol", rtol);
+        let Self {
+            cases,
+            schemes,
+            grid_ratios,
+            rtol,
+        } = self;
+        h.field("cases", cases)
+            .field("schemes", schemes)
+            .field("grid_ratios", grid_ratios)
+            .field("rtol", rtol);
     }
 }
 
@@ -60,7 +71,14 @@ impl crate::core::hash::CacheKey for BenchmarkConfig {
 pub fn run_benchmarks(cfg: &BenchmarkConfig) -> Result<TableData, PbmError> {
     cfg.validate().map_err(PbmError::InvalidConfig)?;
     let (mut case, mut scheme, mut ratio) = (Vec::new(), Vec::new(), Vec::new());
-    let (mut e0, mut e1, mut e2, mut dn, mut time, mut steps) = (Vec::new(), Vec::new(), Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    let (mut e0, mut e1, mut e2, mut dn, mut time, mut steps) = (
+        Vec::new(),
+        Vec::new(),
+        Vec::new(),
+        Vec::new(),
+        Vec::new(),
+        Vec::new(),
+    );
     for &c in &cfg.cases {
         for &s in &cfg.schemes {
             for &r in &cfg.grid_ratios {

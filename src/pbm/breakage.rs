@@ -60,14 +60,24 @@ impl Breakage {
                     (BreakageModel::Power(b), _) => power_selection(b, x[i]),
                     (BreakageModel::Mechanistic(b), Some((t, class))) => {
                         let eps = grid.porosity_mid[p];
-                        let u = breakage_speed(b, mat.solid_density_kg_m3 * (1.0 - eps), eps, mat.binder_viscosity_pa_s);
-                        b.beta_b * t.classes[class[c]].impact_freq_per_s * t.impact_exceed(class[c], u)
+                        let u = breakage_speed(
+                            b,
+                            mat.solid_density_kg_m3 * (1.0 - eps),
+                            eps,
+                            mat.binder_viscosity_pa_s,
+                        );
+                        b.beta_b
+                            * t.classes[class[c]].impact_freq_per_s
+                            * t.impact_exceed(class[c], u)
                     }
                     _ => 0.0,
                 }
             })
             .collect();
-        let sel = scales.iter().map(|s| base.iter().map(|b| b * s).collect()).collect();
+        let sel = scales
+            .iter()
+            .map(|s| base.iter().map(|b| b * s).collect())
+            .collect();
         let mut count = vec![0.0; n * n];
         let mut vol = vec![0.0; n * n];
         let mut nfp = vec![0.0; n * n];
@@ -80,12 +90,32 @@ impl Breakage {
                     vol[i * n + k] = (hi * hi - lo * lo) / x[k];
                 }
                 let below = if i == 0 { 0.0 } else { x[i - 1] };
-                nfp[i * n + k] = if i < k { (x[i + 1] - below) / x[k] } else { (x[k] - below) / x[k] };
+                nfp[i * n + k] = if i < k {
+                    (x[i + 1] - below) / x[k]
+                } else {
+                    (x[k] - below) / x[k]
+                };
             }
-            let table_k: f64 = (0..=k).map(|i| if scheme == Scheme::CellAverage { count[i * n + k] } else { nfp[i * n + k] }).sum();
+            let table_k: f64 = (0..=k)
+                .map(|i| {
+                    if scheme == Scheme::CellAverage {
+                        count[i * n + k]
+                    } else {
+                        nfp[i * n + k]
+                    }
+                })
+                .sum();
             net[k] = table_k - 1.0;
         }
-        Self { scheme, sel, count, vol, nfp, net, n }
+        Self {
+            scheme,
+            sel,
+            count,
+            vol,
+            nfp,
+            net,
+            n,
+        }
     }
 
     #[allow(clippy::too_many_arguments)]
@@ -169,7 +199,9 @@ impl Breakage {
                         }
                         ws.splits.push(sp);
                     }
-                    let Some(j) = jac.as_deref_mut() else { continue };
+                    let Some(j) = jac.as_deref_mut() else {
+                        continue;
+                    };
                     for i in 0..n {
                         let sp = &ws.splits[i];
                         let ti = grid.cell(i, p);
@@ -181,12 +213,21 @@ impl Breakage {
                             }
                             let w = s * self.vol[i * n + k] / x[k];
                             let partials = [
-                                (3 * pc + QF, [s * self.count[i * n + k], s * self.vol[i * n + k], 0.0, 0.0]),
+                                (
+                                    3 * pc + QF,
+                                    [s * self.count[i * n + k], s * self.vol[i * n + k], 0.0, 0.0],
+                                ),
                                 (3 * pc + QL, [0.0, 0.0, w, 0.0]),
                                 (3 * pc + QG, [0.0, 0.0, 0.0, w]),
                             ];
                             for (col, d) in partials {
-                                let chain = |o: usize| sp.d[o].iter().zip(d.iter()).map(|(a, b)| a * b).sum::<f64>();
+                                let chain = |o: usize| {
+                                    sp.d[o]
+                                        .iter()
+                                        .zip(d.iter())
+                                        .map(|(a, b)| a * b)
+                                        .sum::<f64>()
+                                };
                                 j.add(3 * ti + QF, col, chain(N_I));
                                 j.add(3 * ti + QL, col, chain(L_I));
                                 j.add(3 * ti + QG, col, chain(G_I));
@@ -222,8 +263,17 @@ mod tests {
 
     #[test]
     fn fragment_tables_conserve_solid() {
-        let g = Grid::new(&GridConfig { min_volume_m3: 1.0, ratio: 1.5, n_size: 12, porosity_edges: vec![0.1, 0.9] });
-        let model = BreakageModel::Power(PowerBreakage { s0: 1.0, exponent: 1.0, reference_volume_m3: 1.0 });
+        let g = Grid::new(&GridConfig {
+            min_volume_m3: 1.0,
+            ratio: 1.5,
+            n_size: 12,
+            porosity_edges: vec![0.1, 0.9],
+        });
+        let model = BreakageModel::Power(PowerBreakage {
+            s0: 1.0,
+            exponent: 1.0,
+            reference_volume_m3: 1.0,
+        });
         for scheme in [Scheme::CellAverage, Scheme::FixedPivot] {
             let b = Breakage::new(&model, scheme, &g, &[1.0], None, &MaterialConfig::default());
             let n = g.n_size();
@@ -231,7 +281,9 @@ mod tests {
                 if scheme == Scheme::CellAverage {
                     let c: f64 = (0..=k).map(|i| b.count[i * n + k]).sum();
                     let v: f64 = (0..=k).map(|i| b.vol[i * n + k]).sum();
-                    assert!((c - 2.0).abs() < 1e-13 && (v - g.pivots[k]).abs() < 1e-12 * g.pivots[k]);
+                    assert!(
+                        (c - 2.0).abs() < 1e-13 && (v - g.pivots[k]).abs() < 1e-12 * g.pivots[k]
+                    );
                 } else {
                     let v: f64 = (0..=k).map(|i| b.nfp[i * n + k] * g.pivots[i]).sum();
                     assert!((v - g.pivots[k]).abs() < 1e-12 * g.pivots[k], "{k}: {v}");

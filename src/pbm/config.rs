@@ -89,15 +89,35 @@ pub enum Scheme {
 pub enum Distribution {
     None,
     /// n(v) = (N/v̄) e^{−v/v̄} (model.md §7 benchmarks), lumped with the lever rule so M0 and M1 are exact.
-    Exponential { number: f64, mean_volume_m3: f64, porosity: f64, liquid_to_solid: f64 },
+    Exponential {
+        number: f64,
+        mean_volume_m3: f64,
+        porosity: f64,
+        liquid_to_solid: f64,
+    },
     /// All granules at one solid volume (lever rule between the two neighbouring pivots).
-    Monodisperse { number: f64, volume_m3: f64, porosity: f64, liquid_to_solid: f64 },
+    Monodisperse {
+        number: f64,
+        volume_m3: f64,
+        porosity: f64,
+        liquid_to_solid: f64,
+    },
     /// Log-normal in solid-equivalent diameter by number, given by its total solid volume.
-    Lognormal { solid_volume_m3: f64, median_diameter_m: f64, geometric_std: f64, porosity: f64, liquid_to_solid: f64 },
+    Lognormal {
+        solid_volume_m3: f64,
+        median_diameter_m: f64,
+        geometric_std: f64,
+        porosity: f64,
+        liquid_to_solid: f64,
+    },
     /// Bivariate exponential in solid volume x and pore gas volume y (model.md §7.1, Gelbard–Seinfeld form):
     /// n(x, y) = N/(x̄ȳ) e^{−x/x̄ − y/ȳ}, no liquid. The gas distribution of each size cell is lumped into the
     /// porosity bins (gas y ↔ porosity y/(x+y)).
-    BivariateExponential { number: f64, mean_volume_m3: f64, mean_gas_m3: f64 },
+    BivariateExponential {
+        number: f64,
+        mean_volume_m3: f64,
+        mean_gas_m3: f64,
+    },
 }
 
 /// Material properties (SI). `liquid_to_solid` in the distributions is a mass ratio converted with these.
@@ -245,7 +265,14 @@ pub struct SolverConfig {
 
 impl Default for PbmConfig {
     fn default() -> Self {
-        let names = ["feed conveying", "liquid addition", "kneading 1", "conveying", "kneading 2", "discharge"];
+        let names = [
+            "feed conveying",
+            "liquid addition",
+            "kneading 1",
+            "conveying",
+            "kneading 2",
+            "discharge",
+        ];
         let knead = [0.1, 0.3, 1.0, 0.1, 1.0, 0.1];
         let compartments = names
             .iter()
@@ -272,8 +299,15 @@ impl Default for PbmConfig {
             },
             initial: Distribution::None,
             material: MaterialConfig::default(),
-            aggregation: AggregationModel::Constant(AnalyticAggregation { beta0: 2e-8, reference_volume_m3: 1e-12 }),
-            breakage: BreakageModel::Power(PowerBreakage { s0: 0.5, exponent: 1.0, reference_volume_m3: 1e-9 }),
+            aggregation: AggregationModel::Constant(AnalyticAggregation {
+                beta0: 2e-8,
+                reference_volume_m3: 1e-12,
+            }),
+            breakage: BreakageModel::Power(PowerBreakage {
+                s0: 0.5,
+                exponent: 1.0,
+                reference_volume_m3: 1e-9,
+            }),
             consolidation: ConsolidationModel::Exponential(ExponentialConsolidation::default()),
             // L/S = 0.1 (mass) of the 15 kg/h feed: 0.1 · 4.17e-3 kg/s / 1000 kg/m³.
             liquid_addition: LiquidAddition::Constant(ConstantLiquidAddition {
@@ -326,37 +360,60 @@ impl Default for MaterialConfig {
 
 impl Default for AnalyticAggregation {
     fn default() -> Self {
-        Self { beta0: 1e-3, reference_volume_m3: 1e-12 }
+        Self {
+            beta0: 1e-3,
+            reference_volume_m3: 1e-12,
+        }
     }
 }
 
 impl Default for MechanisticAggregation {
     fn default() -> Self {
-        Self { beta0: 1.0, restitution: 0.2, asperity_height_m: 5e-6 }
+        Self {
+            beta0: 1.0,
+            restitution: 0.2,
+            asperity_height_m: 5e-6,
+        }
     }
 }
 
 impl Default for PowerBreakage {
     fn default() -> Self {
-        Self { s0: 1.0, exponent: 1.0, reference_volume_m3: 1e-9 }
+        Self {
+            s0: 1.0,
+            exponent: 1.0,
+            reference_volume_m3: 1e-9,
+        }
     }
 }
 
 impl Default for MechanisticBreakage {
     fn default() -> Self {
-        Self { beta_b: 1.0, critical_stokes_def: 0.2, primary_particle_diameter_m: 12.4e-6 }
+        Self {
+            beta_b: 1.0,
+            critical_stokes_def: 0.2,
+            primary_particle_diameter_m: 12.4e-6,
+        }
     }
 }
 
 impl Default for ExponentialConsolidation {
     fn default() -> Self {
-        Self { rate_per_s: 0.1, min_porosity: 0.2 }
+        Self {
+            rate_per_s: 0.1,
+            min_porosity: 0.2,
+        }
     }
 }
 
 impl Default for ConstantLiquidAddition {
     fn default() -> Self {
-        Self { compartment: 1, start_s: 0.0, end_s: 60.0, rate_m3_s: 0.0 }
+        Self {
+            compartment: 1,
+            start_s: 0.0,
+            end_s: 60.0,
+            rate_m3_s: 0.0,
+        }
     }
 }
 
@@ -386,7 +443,10 @@ impl PbmConfig {
         let g = &self.grid;
         v.positive("grid.min_volume_m3", g.min_volume_m3);
         if !(g.ratio.is_finite() && g.ratio > 1.0 && g.ratio <= 10.0) {
-            v.push("grid.ratio", format!("must be a finite number in (1, 10], got {}", g.ratio));
+            v.push(
+                "grid.ratio",
+                format!("must be a finite number in (1, 10], got {}", g.ratio),
+            );
         }
         v.count("grid.n_size", g.n_size as u64, 2, 400);
         if g.porosity_edges.len() < 2 {
@@ -396,9 +456,17 @@ impl PbmConfig {
             v.open_range(&format!("grid.porosity_edges[{k}]"), *e, 0.0, 1.0);
         }
         if g.porosity_edges.windows(2).any(|w| w[1] <= w[0]) {
-            v.push("grid.porosity_edges", "must be strictly increasing".to_string());
+            v.push(
+                "grid.porosity_edges",
+                "must be strictly increasing".to_string(),
+            );
         }
-        v.count("compartments (length)", self.compartments.len() as u64, 1, 64);
+        v.count(
+            "compartments (length)",
+            self.compartments.len() as u64,
+            1,
+            64,
+        );
         for (k, c) in self.compartments.iter().enumerate() {
             let p = format!("compartments[{k}]");
             v.positive(&format!("{p}.residence_time_s"), c.residence_time_s);
@@ -416,14 +484,19 @@ impl PbmConfig {
         v.range("material.pore_saturation", m.pore_saturation, 0.0, 10.0);
         match &self.aggregation {
             AggregationModel::None => {}
-            AggregationModel::Constant(a) | AggregationModel::Sum(a) | AggregationModel::Product(a) => {
+            AggregationModel::Constant(a)
+            | AggregationModel::Sum(a)
+            | AggregationModel::Product(a) => {
                 v.non_negative("aggregation.beta0", a.beta0);
                 v.positive("aggregation.reference_volume_m3", a.reference_volume_m3);
             }
             AggregationModel::Mechanistic(a) => {
                 v.non_negative("aggregation.beta0", a.beta0);
                 if !(a.restitution.is_finite() && a.restitution > 0.0 && a.restitution <= 1.0) {
-                    v.push("aggregation.restitution", format!("must be in (0, 1], got {}", a.restitution));
+                    v.push(
+                        "aggregation.restitution",
+                        format!("must be in (0, 1], got {}", a.restitution),
+                    );
                 }
                 v.positive("aggregation.asperity_height_m", a.asperity_height_m);
             }
@@ -438,7 +511,10 @@ impl PbmConfig {
             BreakageModel::Mechanistic(b) => {
                 v.non_negative("breakage.beta_b", b.beta_b);
                 v.positive("breakage.critical_stokes_def", b.critical_stokes_def);
-                v.positive("breakage.primary_particle_diameter_m", b.primary_particle_diameter_m);
+                v.positive(
+                    "breakage.primary_particle_diameter_m",
+                    b.primary_particle_diameter_m,
+                );
             }
         }
         if let ConsolidationModel::Exponential(c) = &self.consolidation {
@@ -446,25 +522,47 @@ impl PbmConfig {
             v.open_range("consolidation.min_porosity", c.min_porosity, 0.0, 1.0);
         }
         if let LiquidAddition::Constant(l) = &self.liquid_addition {
-            v.count("liquid_addition.compartment", l.compartment as u64, 1, self.compartments.len().max(1) as u64);
+            v.count(
+                "liquid_addition.compartment",
+                l.compartment as u64,
+                1,
+                self.compartments.len().max(1) as u64,
+            );
             v.non_negative("liquid_addition.start_s", l.start_s);
             if !(l.end_s.is_finite() && l.end_s > l.start_s) {
-                v.push("liquid_addition.end_s", format!("must be finite and > start_s = {}, got {}", l.start_s, l.end_s));
+                v.push(
+                    "liquid_addition.end_s",
+                    format!(
+                        "must be finite and > start_s = {}, got {}",
+                        l.start_s, l.end_s
+                    ),
+                );
             }
             v.non_negative("liquid_addition.rate_m3_s", l.rate_m3_s);
         }
         let s = &self.solver;
         if !(s.rtol.is_finite() && s.rtol > 0.0 && s.rtol <= 0.1) {
-            v.push("solver.rtol", format!("must be in (0, 0.1], got {}", s.rtol));
+            v.push(
+                "solver.rtol",
+                format!("must be in (0, 0.1], got {}", s.rtol),
+            );
         }
         if !(s.atol.is_finite() && s.atol > 0.0 && s.atol <= 1.0) {
             v.push("solver.atol", format!("must be in (0, 1], got {}", s.atol));
         }
         v.count("solver.max_steps", s.max_steps, 1, 1_000_000_000);
         v.non_negative("solver.max_step_s", s.max_step_s);
-        v.count("solver.max_newton_iterations", u64::from(s.max_newton_iterations), 1, 100);
+        v.count(
+            "solver.max_newton_iterations",
+            u64::from(s.max_newton_iterations),
+            1,
+            100,
+        );
         if self.output_times_s.is_empty() {
-            v.push("output_times_s", "needs at least one output time".to_string());
+            v.push(
+                "output_times_s",
+                "needs at least one output time".to_string(),
+            );
         }
         for (k, t) in self.output_times_s.iter().enumerate() {
             v.positive(&format!("output_times_s[{k}]"), *t);
@@ -479,31 +577,57 @@ impl PbmConfig {
 fn validate_distribution(v: &mut Validator, path: &str, d: &Distribution) {
     let common = |v: &mut Validator, porosity: f64, ls: f64| {
         if !(porosity.is_finite() && (0.0..1.0).contains(&porosity)) {
-            v.push(format!("{path}.porosity"), format!("must be in [0, 1), got {porosity}"));
+            v.push(
+                format!("{path}.porosity"),
+                format!("must be in [0, 1), got {porosity}"),
+            );
         }
         v.non_negative(&format!("{path}.liquid_to_solid"), ls);
     };
     match d {
         Distribution::None => {}
-        Distribution::Exponential { number, mean_volume_m3, porosity, liquid_to_solid } => {
+        Distribution::Exponential {
+            number,
+            mean_volume_m3,
+            porosity,
+            liquid_to_solid,
+        } => {
             v.non_negative(&format!("{path}.number"), *number);
             v.positive(&format!("{path}.mean_volume_m3"), *mean_volume_m3);
             common(v, *porosity, *liquid_to_solid);
         }
-        Distribution::Monodisperse { number, volume_m3, porosity, liquid_to_solid } => {
+        Distribution::Monodisperse {
+            number,
+            volume_m3,
+            porosity,
+            liquid_to_solid,
+        } => {
             v.non_negative(&format!("{path}.number"), *number);
             v.positive(&format!("{path}.volume_m3"), *volume_m3);
             common(v, *porosity, *liquid_to_solid);
         }
-        Distribution::Lognormal { solid_volume_m3, median_diameter_m, geometric_std, porosity, liquid_to_solid } => {
+        Distribution::Lognormal {
+            solid_volume_m3,
+            median_diameter_m,
+            geometric_std,
+            porosity,
+            liquid_to_solid,
+        } => {
             v.non_negative(&format!("{path}.solid_volume_m3"), *solid_volume_m3);
             v.positive(&format!("{path}.median_diameter_m"), *median_diameter_m);
             if !(geometric_std.is_finite() && *geometric_std > 1.0 && *geometric_std <= 10.0) {
-                v.push(format!("{path}.geometric_std"), format!("must be in (1, 10], got {geometric_std}"));
+                v.push(
+                    format!("{path}.geometric_std"),
+                    format!("must be in (1, 10], got {geometric_std}"),
+                );
             }
             common(v, *porosity, *liquid_to_solid);
         }
-        Distribution::BivariateExponential { number, mean_volume_m3, mean_gas_m3 } => {
+        Distribution::BivariateExponential {
+            number,
+            mean_volume_m3,
+            mean_gas_m3,
+        } => {
             v.non_negative(&format!("{path}.number"), *number);
             v.positive(&format!("{path}.mean_volume_m3"), *mean_volume_m3);
             v.positive(&format!("{path}.mean_gas_m3"), *mean_gas_m3);
@@ -560,7 +684,7 @@ mod tests {
     #[test]
     fn pipeline_style_toml_parses() {
         let src = r#"
-            grid.ratio = 1.4142
+            grid.ratio = 1.5
             aggregation.model = "constant"
             aggregation.beta0 = 1e-3
             breakage = { model = "none" }
@@ -571,10 +695,19 @@ mod tests {
             residence_time_s = 3.0
         "#;
         let c: PbmConfig = toml::from_str(src).expect("parses");
-        assert_eq!(c.grid.ratio, 1.4142);
-        assert_eq!(c.aggregation, AggregationModel::Constant(AnalyticAggregation { beta0: 1e-3, ..Default::default() }));
+        assert_eq!(c.grid.ratio, 1.5);
+        assert_eq!(
+            c.aggregation,
+            AggregationModel::Constant(AnalyticAggregation {
+                beta0: 1e-3,
+                ..Default::default()
+            })
+        );
         assert_eq!(c.compartments.len(), 1);
-        assert!(toml::from_str::<PbmConfig>("grid.rato = 2.0").is_err(), "unknown keys are refused");
+        assert!(
+            toml::from_str::<PbmConfig>("grid.rato = 2.0").is_err(),
+            "unknown keys are refused"
+        );
     }
 
     #[test]
@@ -597,8 +730,16 @@ mod tests {
         let a = PbmConfig::default();
         let mut b = a.clone();
         b.material.pore_saturation = 0.6;
-        let ka = { let mut h = KeyHasher::new(); a.hash_into(&mut h); h.finish() };
-        let kb = { let mut h = KeyHasher::new(); b.hash_into(&mut h); h.finish() };
+        let ka = {
+            let mut h = KeyHasher::new();
+            a.hash_into(&mut h);
+            h.finish()
+        };
+        let kb = {
+            let mut h = KeyHasher::new();
+            b.hash_into(&mut h);
+            h.finish()
+        };
         assert_ne!(ka, kb);
     }
 }

@@ -19,10 +19,19 @@ pub enum PbmError {
     SingularMatrix { t: f64, h: f64 },
     /// The step size fell below the representable minimum (repeated Newton or error-test failures).
     #[error("{method}: step size {h:.3e} s too small at t = {t:.6e} s after {steps} steps")]
-    StepTooSmall { method: &'static str, t: f64, h: f64, steps: u64 },
+    StepTooSmall {
+        method: &'static str,
+        t: f64,
+        h: f64,
+        steps: u64,
+    },
     /// The step limit was reached before the final output time.
     #[error("{method}: maximum of {max_steps} steps reached at t = {t:.6e} s")]
-    MaxSteps { method: &'static str, t: f64, max_steps: u64 },
+    MaxSteps {
+        method: &'static str,
+        t: f64,
+        max_steps: u64,
+    },
     /// A rate or state became non-finite (NaN or infinity).
     #[error("non-finite value in the {what} at t = {t:.6e} s")]
     NonFinite { what: &'static str, t: f64 },

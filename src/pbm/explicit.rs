@@ -15,10 +15,17 @@ pub fn rk23(p: &Problem, outs: &[f64], cfg: &SolverConfig) -> Result<Solution, P
     let t_end = outs.last().copied().unwrap_or(0.0);
     let tol = Tolerance::new(p, cfg.rtol, cfg.atol, &scales(p, t_end));
     let mut ws = Workspace::default();
-    let mut stats = SolverStats { method: "explicit_rk23", ..Default::default() };
+    let mut stats = SolverStats {
+        method: "explicit_rk23",
+        ..Default::default()
+    };
     let breaks = p.breakpoints();
     let stops = stop_times(outs, &breaks);
-    let hmax = if cfg.max_step_s > 0.0 { cfg.max_step_s } else { f64::INFINITY };
+    let hmax = if cfg.max_step_s > 0.0 {
+        cfg.max_step_s
+    } else {
+        f64::INFINITY
+    };
     let mut times = vec![0.0];
     let mut states = vec![p.y0.clone()];
     let mut progress = vec![[0u64; 4]];
@@ -36,11 +43,20 @@ pub fn rk23(p: &Problem, outs: &[f64], cfg: &SolverConfig) -> Result<Solution, P
     while si < stops.len() {
         let target = stops[si];
         if stats.steps >= cfg.max_steps {
-            return Err(PbmError::MaxSteps { method: "explicit_rk23", t, max_steps: cfg.max_steps });
+            return Err(PbmError::MaxSteps {
+                method: "explicit_rk23",
+                t,
+                max_steps: cfg.max_steps,
+            });
         }
         let hmin = 1e-14 * t.abs().max(1e-10 * t_end).max(f64::MIN_POSITIVE);
         if h < hmin {
-            return Err(PbmError::StepTooSmall { method: "explicit_rk23", t, h, steps: stats.steps });
+            return Err(PbmError::StepTooSmall {
+                method: "explicit_rk23",
+                t,
+                h,
+                steps: stats.steps,
+            });
         }
         let mut hh = h.min(hmax);
         let hits = t + hh * (1.0 + 1e-9) >= target;
@@ -67,13 +83,20 @@ pub fn rk23(p: &Problem, outs: &[f64], cfg: &SolverConfig) -> Result<Solution, P
         p.rhs(tm, &ynew, &mut k4, &mut ws);
         stats.rhs_evaluations += 3;
         for i in 0..n {
-            le[i] = hh * (-5.0 / 72.0 * k1[i] + 1.0 / 12.0 * k2[i] + 1.0 / 9.0 * k3[i] - 1.0 / 8.0 * k4[i]);
+            le[i] = hh
+                * (-5.0 / 72.0 * k1[i] + 1.0 / 12.0 * k2[i] + 1.0 / 9.0 * k3[i]
+                    - 1.0 / 8.0 * k4[i]);
         }
         let err = tol.norm(&le, &ynew);
         if !(err <= 1.0) {
             stats.error_test_failures += 1;
             stats.rejections += 1;
-            h = hh * if err.is_finite() { (0.9 * err.powf(-1.0 / 3.0)).max(0.2) } else { 0.2 };
+            h = hh
+                * if err.is_finite() {
+                    (0.9 * err.powf(-1.0 / 3.0)).max(0.2)
+                } else {
+                    0.2
+                };
             continue;
         }
         if !tol.clip(&mut ynew, &mut stats) {
@@ -87,14 +110,23 @@ pub fn rk23(p: &Problem, outs: &[f64], cfg: &SolverConfig) -> Result<Solution, P
         std::mem::swap(&mut k1, &mut k4);
         k1_regime = tm;
         stats.steps += 1;
-        let fac = if err > 0.0 { (0.9 * err.powf(-1.0 / 3.0)).clamp(0.2, 5.0) } else { 5.0 };
+        let fac = if err > 0.0 {
+            (0.9 * err.powf(-1.0 / 3.0)).clamp(0.2, 5.0)
+        } else {
+            5.0
+        };
         h = if hits { (hh * fac).max(h) } else { hh * fac };
         if hits {
             si += 1;
             while next_out < outs.len() && outs[next_out] <= t {
                 times.push(t);
                 states.push(y.clone());
-                progress.push([stats.steps, stats.rejections, stats.newton_iterations, stats.lu_factorisations]);
+                progress.push([
+                    stats.steps,
+                    stats.rejections,
+                    stats.newton_iterations,
+                    stats.lu_factorisations,
+                ]);
                 next_out += 1;
             }
             if breaks.contains(&t) {
@@ -103,5 +135,10 @@ pub fn rk23(p: &Problem, outs: &[f64], cfg: &SolverConfig) -> Result<Solution, P
         }
     }
     stats.wall_time_s = clock.elapsed().as_secs_f64();
-    Ok(Solution { times, states, progress, stats })
+    Ok(Solution {
+        times,
+        states,
+        progress,
+        stats,
+    })
 }

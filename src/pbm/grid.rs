@@ -33,8 +33,16 @@ impl Grid {
     /// A grid from explicit size edges (starting at 0) and porosity edges.
     pub fn from_edges(edges: Vec<f64>, porosity_edges: Vec<f64>) -> Self {
         let pivots = edges.windows(2).map(|w| 0.5 * (w[0] + w[1])).collect();
-        let porosity_mid = porosity_edges.windows(2).map(|w| 0.5 * (w[0] + w[1])).collect();
-        Self { edges, pivots, porosity_edges, porosity_mid }
+        let porosity_mid = porosity_edges
+            .windows(2)
+            .map(|w| 0.5 * (w[0] + w[1]))
+            .collect();
+        Self {
+            edges,
+            pivots,
+            porosity_edges,
+            porosity_mid,
+        }
     }
 
     pub fn n_size(&self) -> usize {
@@ -93,7 +101,11 @@ pub fn porosity(s: f64, l: f64, g: f64, sg: f64) -> f64 {
 /// l_int = min(S_g g, l); saturated (l ≥ S_g g): P = (1+S_g) g, otherwise P = l + g (and g ≥ 0).
 pub fn gas_for_porosity(s: f64, l: f64, eps: f64, sg: f64) -> f64 {
     let p = s * eps / (1.0 - eps);
-    if l * (1.0 + sg) >= sg * p { p / (1.0 + sg) } else { (p - l).max(0.0) }
+    if l * (1.0 + sg) >= sg * p {
+        p / (1.0 + sg)
+    } else {
+        (p - l).max(0.0)
+    }
 }
 
 #[cfg(test)]
@@ -102,7 +114,12 @@ mod tests {
 
     #[test]
     fn geometric_edges_and_midpoint_pivots() {
-        let g = Grid::new(&GridConfig { min_volume_m3: 1.0, ratio: 2.0, n_size: 4, porosity_edges: vec![0.1, 0.5, 0.9] });
+        let g = Grid::new(&GridConfig {
+            min_volume_m3: 1.0,
+            ratio: 2.0,
+            n_size: 4,
+            porosity_edges: vec![0.1, 0.5, 0.9],
+        });
         assert_eq!(g.edges, vec![0.0, 1.0, 2.0, 4.0, 8.0]);
         assert_eq!(g.pivots, vec![0.5, 1.5, 3.0, 6.0]);
         assert_eq!(g.size_cell(1.0), Some(1));
@@ -115,9 +132,17 @@ mod tests {
 
     #[test]
     fn gas_for_porosity_inverts_porosity() {
-        for &(s, l, eps, sg) in &[(1.0, 0.0, 0.4, 0.5), (1.0, 0.1, 0.4, 0.5), (1.0, 2.0, 0.3, 0.5), (2.0, 0.3, 0.6, 0.0)] {
+        for &(s, l, eps, sg) in &[
+            (1.0, 0.0, 0.4, 0.5),
+            (1.0, 0.1, 0.4, 0.5),
+            (1.0, 2.0, 0.3, 0.5),
+            (2.0, 0.3, 0.6, 0.0),
+        ] {
             let g = gas_for_porosity(s, l, eps, sg);
-            assert!((porosity(s, l, g, sg) - eps).abs() < 1e-12, "{s} {l} {eps} {sg}");
+            assert!(
+                (porosity(s, l, g, sg) - eps).abs() < 1e-12,
+                "{s} {l} {eps} {sg}"
+            );
         }
     }
 }

@@ -13,7 +13,12 @@ pub fn lump(dist: &Distribution, grid: &Grid, mat: &MaterialConfig) -> Vec<f64> 
     let vol_ratio = |ls: f64| ls * mat.solid_density_kg_m3 / mat.liquid_density_kg_m3;
     match *dist {
         Distribution::None => {}
-        Distribution::Exponential { number, mean_volume_m3: v0, porosity, liquid_to_solid } => {
+        Distribution::Exponential {
+            number,
+            mean_volume_m3: v0,
+            porosity,
+            liquid_to_solid,
+        } => {
             let cells: Vec<(f64, f64)> = grid
                 .edges
                 .windows(2)
@@ -24,25 +29,57 @@ pub fn lump(dist: &Distribution, grid: &Grid, mat: &MaterialConfig) -> Vec<f64> 
                     (number * n, number * v)
                 })
                 .collect();
-            place(&mut out, grid, &cells, porosity, vol_ratio(liquid_to_solid), mat.pore_saturation);
+            place(
+                &mut out,
+                grid,
+                &cells,
+                porosity,
+                vol_ratio(liquid_to_solid),
+                mat.pore_saturation,
+            );
         }
-        Distribution::Monodisperse { number, volume_m3, porosity, liquid_to_solid } => {
+        Distribution::Monodisperse {
+            number,
+            volume_m3,
+            porosity,
+            liquid_to_solid,
+        } => {
             let mut cells = vec![(0.0, 0.0); grid.n_size()];
             if let Some(i) = grid.size_cell(volume_m3) {
                 cells[i] = (number, number * volume_m3);
             }
-            place(&mut out, grid, &cells, porosity, vol_ratio(liquid_to_solid), mat.pore_saturation);
+            place(
+                &mut out,
+                grid,
+                &cells,
+                porosity,
+                vol_ratio(liquid_to_solid),
+                mat.pore_saturation,
+            );
         }
-        Distribution::Lognormal { solid_volume_m3, median_diameter_m, geometric_std, porosity, liquid_to_solid } => {
+        Distribution::Lognormal {
+            solid_volume_m3,
+            median_diameter_m,
+            geometric_std,
+            porosity,
+            liquid_to_solid,
+        } => {
             // Number density in ln d is normal(ln d50, ln σg); in ln v (v = π d³/6) it is normal(3 ln d50 + ln π/6, 3 ln σg).
             let mu = 3.0 * median_diameter_m.ln() + (std::f64::consts::PI / 6.0).ln();
             let sd = 3.0 * geometric_std.ln();
-            let pdf = |u: f64| (-(u - mu).powi(2) / (2.0 * sd * sd)).exp() / (sd * (2.0 * std::f64::consts::PI).sqrt());
+            let pdf = |u: f64| {
+                (-(u - mu).powi(2) / (2.0 * sd * sd)).exp()
+                    / (sd * (2.0 * std::f64::consts::PI).sqrt())
+            };
             let mut cells: Vec<(f64, f64)> = grid
                 .edges
                 .windows(2)
                 .map(|w| {
-                    let lo = if w[0] > 0.0 { w[0].ln() } else { (mu - 12.0 * sd).min(w[1].ln() - 1.0) };
+                    let lo = if w[0] > 0.0 {
+                        w[0].ln()
+                    } else {
+                        (mu - 12.0 * sd).min(w[1].ln() - 1.0)
+                    };
                     let hi = w[1].ln();
                     gauss_legendre(lo, hi, |u| {
                         let p = pdf(u);
@@ -51,17 +88,37 @@ pub fn lump(dist: &Distribution, grid: &Grid, mat: &MaterialConfig) -> Vec<f64> 
                 })
                 .collect();
             let solid: f64 = cells.iter().map(|c| c.1).sum();
-            let scale = if solid > 0.0 { solid_volume_m3 / solid } else { 0.0 };
-            cells.iter_mut().for_each(|c| *c = (c.0 * scale, c.1 * scale));
-            place(&mut out, grid, &cells, porosity, vol_ratio(liquid_to_solid), mat.pore_saturation);
+            let scale = if solid > 0.0 {
+                solid_volume_m3 / solid
+            } else {
+                0.0
+            };
+            cells
+                .iter_mut()
+                .for_each(|c| *c = (c.0 * scale, c.1 * scale));
+            place(
+                &mut out,
+                grid,
+                &cells,
+                porosity,
+                vol_ratio(liquid_to_solid),
+                mat.pore_saturation,
+            );
         }
-        Distribution::BivariateExponential { number, mean_volume_m3: v0, mean_gas_m3: g0 } => {
+        Distribution::BivariateExponential {
+            number,
+            mean_volume_m3: v0,
+            mean_gas_m3: g0,
+        } => {
             let cells: Vec<(f64, f64)> = grid
                 .edges
                 .windows(2)
                 .map(|w| {
                     let (a, b) = (w[0] / v0, w[1] / v0);
-                    (number * ((-a).exp() - (-b).exp()), number * v0 * ((a + 1.0) * (-a).exp() - (b + 1.0) * (-b).exp()))
+                    (
+                        number * ((-a).exp() - (-b).exp()),
+                        number * v0 * ((a + 1.0) * (-a).exp() - (b + 1.0) * (-b).exp()),
+                    )
                 })
                 .collect();
             let pivot_numbers = lever_to_pivots(grid, &cells);
@@ -70,12 +127,17 @@ pub fn lump(dist: &Distribution, grid: &Grid, mat: &MaterialConfig) -> Vec<f64> 
                 let s = grid.pivots[i];
                 // Gas interval of porosity bin p: y in [s ε_lo/(1−ε_lo), s ε_hi/(1−ε_hi)], first from 0, last to ∞.
                 for p in 0..np {
-                    let y_lo = if p == 0 { 0.0 } else { s * grid.porosity_edges[p] / (1.0 - grid.porosity_edges[p]) };
+                    let y_lo = if p == 0 {
+                        0.0
+                    } else {
+                        s * grid.porosity_edges[p] / (1.0 - grid.porosity_edges[p])
+                    };
                     let (e_lo, ye_lo) = ((-y_lo / g0).exp(), (y_lo + g0) * (-y_lo / g0).exp());
                     let (e_hi, ye_hi) = if p + 1 == np {
                         (0.0, 0.0)
                     } else {
-                        let y_hi = s * grid.porosity_edges[p + 1] / (1.0 - grid.porosity_edges[p + 1]);
+                        let y_hi =
+                            s * grid.porosity_edges[p + 1] / (1.0 - grid.porosity_edges[p + 1]);
                         ((-y_hi / g0).exp(), (y_hi + g0) * (-y_hi / g0).exp())
                     };
                     let k = grid.cell(i, p);
@@ -99,7 +161,11 @@ fn lever_to_pivots(grid: &Grid, cells: &[(f64, f64)]) -> Vec<f64> {
             continue;
         }
         let vbar = v / b;
-        let nb = if vbar >= x[i] { (i + 1 < n).then_some(i + 1) } else { i.checked_sub(1) };
+        let nb = if vbar >= x[i] {
+            (i + 1 < n).then_some(i + 1)
+        } else {
+            i.checked_sub(1)
+        };
         match nb {
             Some(j) => {
                 let lam = ((vbar - x[j]) / (x[i] - x[j])).clamp(0.0, 1.0);
@@ -128,8 +194,18 @@ fn place(out: &mut [f64], grid: &Grid, cells: &[(f64, f64)], eps: f64, liquid_ra
 
 /// 8-point Gauss–Legendre quadrature of a pair-valued function over [a, b].
 pub fn gauss_legendre(a: f64, b: f64, f: impl Fn(f64) -> (f64, f64)) -> (f64, f64) {
-    const X: [f64; 4] = [0.183_434_642_495_649_8, 0.525_532_409_916_329, 0.796_666_477_413_626_7, 0.960_289_856_497_536_3];
-    const W: [f64; 4] = [0.362_683_783_378_362, 0.313_706_645_877_887_3, 0.222_381_034_453_374_5, 0.101_228_536_290_376_3];
+    const X: [f64; 4] = [
+        0.183_434_642_495_649_8,
+        0.525_532_409_916_329,
+        0.796_666_477_413_626_7,
+        0.960_289_856_497_536_3,
+    ];
+    const W: [f64; 4] = [
+        0.362_683_783_378_362,
+        0.313_706_645_877_887_3,
+        0.222_381_034_453_374_5,
+        0.101_228_536_290_376_3,
+    ];
     let (m, r) = (0.5 * (a + b), 0.5 * (b - a));
     let mut s = (0.0, 0.0);
     for k in 0..4 {
@@ -148,17 +224,32 @@ mod tests {
     use crate::pbm::config::GridConfig;
 
     fn grid() -> Grid {
-        Grid::new(&GridConfig { min_volume_m3: 1e-6, ratio: 2.0, n_size: 48, porosity_edges: vec![0.1, 0.3, 0.5, 0.7] })
+        Grid::new(&GridConfig {
+            min_volume_m3: 1e-6,
+            ratio: 2.0,
+            n_size: 48,
+            porosity_edges: vec![0.1, 0.3, 0.5, 0.7],
+        })
     }
 
     #[test]
     fn exponential_lumping_keeps_m0_and_m1() {
         let g = grid();
-        let mat = MaterialConfig { pore_saturation: 0.0, ..Default::default() };
-        let d = Distribution::Exponential { number: 1.0, mean_volume_m3: 1.0, porosity: 0.4, liquid_to_solid: 0.0 };
+        let mat = MaterialConfig {
+            pore_saturation: 0.0,
+            ..Default::default()
+        };
+        let d = Distribution::Exponential {
+            number: 1.0,
+            mean_volume_m3: 1.0,
+            porosity: 0.4,
+            liquid_to_solid: 0.0,
+        };
         let y = lump(&d, &g, &mat);
         let m0: f64 = (0..g.n_cells()).map(|k| y[3 * k]).sum();
-        let m1: f64 = (0..g.n_cells()).map(|k| y[3 * k] * g.pivots[k / g.n_porosity()]).sum();
+        let m1: f64 = (0..g.n_cells())
+            .map(|k| y[3 * k] * g.pivots[k / g.n_porosity()])
+            .sum();
         assert!((m0 - 1.0).abs() < 1e-13, "{m0}");
         assert!((m1 - 1.0).abs() < 1e-13, "{m1}");
     }
@@ -167,9 +258,17 @@ mod tests {
     fn lognormal_lumping_hits_the_solid_volume_and_porosity() {
         let g = grid();
         let mat = MaterialConfig::default();
-        let d = Distribution::Lognormal { solid_volume_m3: 2.0, median_diameter_m: 1.0, geometric_std: 1.5, porosity: 0.4, liquid_to_solid: 0.1 };
+        let d = Distribution::Lognormal {
+            solid_volume_m3: 2.0,
+            median_diameter_m: 1.0,
+            geometric_std: 1.5,
+            porosity: 0.4,
+            liquid_to_solid: 0.1,
+        };
         let y = lump(&d, &g, &mat);
-        let s: f64 = (0..g.n_cells()).map(|k| y[3 * k] * g.pivots[k / g.n_porosity()]).sum();
+        let s: f64 = (0..g.n_cells())
+            .map(|k| y[3 * k] * g.pivots[k / g.n_porosity()])
+            .sum();
         let l: f64 = (0..g.n_cells()).map(|k| y[3 * k + 1]).sum();
         let gas: f64 = (0..g.n_cells()).map(|k| y[3 * k + 2]).sum();
         assert!((s - 2.0).abs() < 1e-12);

@@ -45,7 +45,12 @@ pub fn integrate(p: &Problem, outs: &[f64], cfg: &SolverConfig) -> Result<Soluti
 /// Output times and RHS breakpoints in (0, t_end], sorted, without duplicates.
 pub fn stop_times(outs: &[f64], breaks: &[f64]) -> Vec<f64> {
     let t_end = outs.last().copied().unwrap_or(0.0);
-    let mut s: Vec<f64> = outs.iter().chain(breaks).copied().filter(|t| *t > 0.0 && *t <= t_end).collect();
+    let mut s: Vec<f64> = outs
+        .iter()
+        .chain(breaks)
+        .copied()
+        .filter(|t| *t > 0.0 && *t <= t_end)
+        .collect();
     s.sort_by(f64::total_cmp);
     s.dedup();
     s
@@ -55,7 +60,11 @@ pub fn stop_times(outs: &[f64], breaks: &[f64]) -> Vec<f64> {
 pub fn initial_step(tol: &Tolerance, y0: &[f64], f0: &[f64], first_stop: f64) -> f64 {
     let d0 = tol.norm(y0, y0);
     let d1 = tol.norm(f0, y0);
-    let h = if d0 < 1e-5 || d1 < 1e-5 { 1e-6 * first_stop } else { 0.01 * d0 / d1 };
+    let h = if d0 < 1e-5 || d1 < 1e-5 {
+        1e-6 * first_stop
+    } else {
+        0.01 * d0 / d1
+    };
     h.clamp(1e-12 * first_stop, 0.1 * first_stop)
 }
 
@@ -75,13 +84,21 @@ fn bdf(p: &Problem, outs: &[f64], cfg: &SolverConfig) -> Result<Solution, PbmErr
         .map_err(|_| PbmError::SingularMatrix { t: 0.0, h: 0.0 })?;
     let mut jac = JacStore::new(p.layout);
     let mut ws = Workspace::default();
-    let mut stats = SolverStats { method: "bdf", jacobian_nnz: pattern.nnz() as u64, ..Default::default() };
+    let mut stats = SolverStats {
+        method: "bdf",
+        jacobian_nnz: pattern.nnz() as u64,
+        ..Default::default()
+    };
     let breaks = p.breakpoints();
     let stops = stop_times(outs, &breaks);
     let mut times = vec![0.0];
     let mut states = vec![p.y0.clone()];
     let mut progress = vec![[0u64; 4]];
-    let hmax = if cfg.max_step_s > 0.0 { cfg.max_step_s } else { f64::INFINITY };
+    let hmax = if cfg.max_step_s > 0.0 {
+        cfg.max_step_s
+    } else {
+        f64::INFINITY
+    };
 
     let mut t = 0.0;
     let mut y = p.y0.clone();
@@ -91,7 +108,13 @@ fn bdf(p: &Problem, outs: &[f64], cfg: &SolverConfig) -> Result<Solution, PbmErr
     stats.rhs_evaluations += 1;
     let mut h = initial_step(&tol, &y, &f_n, first).min(hmax);
     let mut hist: Vec<(f64, Vec<f64>)> = vec![(t, y.clone())];
-    let (mut ynew, mut f, mut delta, mut psi, mut le) = (vec![0.0; n], vec![0.0; n], vec![0.0; n], vec![0.0; n], vec![0.0; n]);
+    let (mut ynew, mut f, mut delta, mut psi, mut le) = (
+        vec![0.0; n],
+        vec![0.0; n],
+        vec![0.0; n],
+        vec![0.0; n],
+        vec![0.0; n],
+    );
     let mut scratch = vec![0.0; n];
     let mut vals = Vec::new();
     let (mut jac_valid, mut jac_age, mut lu_gh): (bool, u32, Option<f64>) = (false, 0, None);
@@ -101,10 +124,19 @@ fn bdf(p: &Problem, outs: &[f64], cfg: &SolverConfig) -> Result<Solution, PbmErr
         let target = stops[si];
         let hmin = 1e-14 * t.abs().max(1e-10 * t_end).max(f64::MIN_POSITIVE);
         if h < hmin {
-            return Err(PbmError::StepTooSmall { method: "bdf", t, h, steps: stats.steps });
+            return Err(PbmError::StepTooSmall {
+                method: "bdf",
+                t,
+                h,
+                steps: stats.steps,
+            });
         }
         if stats.steps >= cfg.max_steps {
-            return Err(PbmError::MaxSteps { method: "bdf", t, max_steps: cfg.max_steps });
+            return Err(PbmError::MaxSteps {
+                method: "bdf",
+                t,
+                max_steps: cfg.max_steps,
+            });
         }
         let mut hh = h.min(hmax);
         let hits = t + hh * (1.0 + 1e-9) >= target;
@@ -119,7 +151,10 @@ fn bdf(p: &Problem, outs: &[f64], cfg: &SolverConfig) -> Result<Solution, PbmErr
         let gamma = if order2 {
             let hp = t - hist[hist.len() - 2].0;
             let w = hh / hp;
-            let (a, b) = ((1.0 + w) * (1.0 + w) / (1.0 + 2.0 * w), w * w / (1.0 + 2.0 * w));
+            let (a, b) = (
+                (1.0 + w) * (1.0 + w) / (1.0 + 2.0 * w),
+                w * w / (1.0 + 2.0 * w),
+            );
             let yp = &hist[hist.len() - 2].1;
             for i in 0..n {
                 psi[i] = a * y[i] - b * yp[i];
@@ -145,8 +180,7 @@ fn bdf(p: &Problem, outs: &[f64], cfg: &SolverConfig) -> Result<Solution, PbmErr
             if lu_gh.is_none_or(|g| (gh / g - 1.0).abs() > 0.3) {
                 pattern.fill(&jac, gh, &mut vals);
                 stats.lu_factorisations += 1;
-                if let Err(e) = lu.factor(&vals) {
-                    if std::env::var_os("PBM_DEBUG").is_some() { eprintln!("factor {e}"); }
+                if lu.factor(&vals).is_err() {
                     lu_gh = None;
                     return Attempt::Failed;
                 }
@@ -159,8 +193,7 @@ fn bdf(p: &Problem, outs: &[f64], cfg: &SolverConfig) -> Result<Solution, PbmErr
                 for i in 0..n {
                     delta[i] = -(ynew[i] - psi[i] - gh * f[i]);
                 }
-                if let Err(e) = lu.solve_in_place(&mut delta) {
-                    if std::env::var_os("PBM_DEBUG").is_some() { eprintln!("solve {e}"); }
+                if lu.solve_in_place(&mut delta).is_err() {
                     return Attempt::Failed;
                 }
                 for i in 0..n {
@@ -168,7 +201,6 @@ fn bdf(p: &Problem, outs: &[f64], cfg: &SolverConfig) -> Result<Solution, PbmErr
                 }
                 stats.newton_iterations += 1;
                 let nrm = tol.norm(&delta, &ynew);
-                if std::env::var_os("PBM_DEBUG").is_some() { eprintln!("it {it} nrm {nrm}"); }
                 if !nrm.is_finite() {
                     return Attempt::Failed;
                 }
@@ -191,7 +223,6 @@ fn bdf(p: &Problem, outs: &[f64], cfg: &SolverConfig) -> Result<Solution, PbmErr
         let iterations = match attempt {
             Attempt::Converged(k) => k,
             Attempt::Failed => {
-                if std::env::var_os("PBM_DEBUG").is_some() { eprintln!("newton fail t={t} hh={hh} age={jac_age}"); }
                 stats.newton_failures += 1;
                 stats.rejections += 1;
                 if jac_valid && jac_age > 0 {
@@ -230,17 +261,17 @@ fn bdf(p: &Problem, outs: &[f64], cfg: &SolverConfig) -> Result<Solution, PbmErr
         }
         let err = tol.norm(&le, &ynew);
         if !(err <= 1.0) {
-            if std::env::var_os("PBM_DEBUG").is_some() { eprintln!("err fail t={t} hh={hh} err={err}"); }
             stats.error_test_failures += 1;
             stats.rejections += 1;
-            h = hh * if err.is_finite() { (0.9 * err.powf(-1.0 / (q + 1.0))).max(0.2) } else { 0.2 };
+            h = hh
+                * if err.is_finite() {
+                    (0.9 * err.powf(-1.0 / (q + 1.0))).max(0.2)
+                } else {
+                    0.2
+                };
             continue;
         }
         if !tol.clip(&mut ynew, &mut stats) {
-            if std::env::var_os("PBM_DEBUG").is_some() {
-                let i = (0..tol.atol.len()).min_by(|&a, &b| (ynew[a] / tol.negative[a]).total_cmp(&(ynew[b] / tol.negative[b]))).unwrap_or(0);
-                eprintln!("neg fail t={t} hh={hh} i={i} y={} thr={}", ynew[i], tol.negative[i]);
-            }
             stats.positivity_rejections += 1;
             stats.rejections += 1;
             h = 0.5 * hh;
@@ -261,15 +292,28 @@ fn bdf(p: &Problem, outs: &[f64], cfg: &SolverConfig) -> Result<Solution, PbmErr
         if hist.len() > 3 {
             hist.remove(0);
         }
-        let fac = if err > 0.0 { (0.9 * err.powf(-1.0 / (q + 1.0))).clamp(0.2, 5.0) } else { 5.0 };
+        let fac = if err > 0.0 {
+            (0.9 * err.powf(-1.0 / (q + 1.0))).clamp(0.2, 5.0)
+        } else {
+            5.0
+        };
         let proposal = hh * fac;
-        h = if hits { proposal.max(h.min(proposal * 5.0)) } else { proposal };
+        h = if hits {
+            proposal.max(h.min(proposal * 5.0))
+        } else {
+            proposal
+        };
         if hits {
             si += 1;
             while next_out < outs.len() && outs[next_out] <= t {
                 times.push(t);
                 states.push(y.clone());
-                progress.push([stats.steps, stats.rejections, stats.newton_iterations, stats.lu_factorisations]);
+                progress.push([
+                    stats.steps,
+                    stats.rejections,
+                    stats.newton_iterations,
+                    stats.lu_factorisations,
+                ]);
                 next_out += 1;
             }
             if breaks.contains(&t) {
@@ -281,5 +325,10 @@ fn bdf(p: &Problem, outs: &[f64], cfg: &SolverConfig) -> Result<Solution, PbmErr
         }
     }
     stats.wall_time_s = clock.elapsed().as_secs_f64();
-    Ok(Solution { times, states, progress, stats })
+    Ok(Solution {
+        times,
+        states,
+        progress,
+        stats,
+    })
 }

@@ -37,8 +37,12 @@ pub fn accumulated(p: &Problem, y: &[f64], kind: usize) -> [f64; 4] {
 pub fn balance_errors(p: &Problem, y: &[f64], scales: &[f64; 4]) -> [f64; 4] {
     let now = content(p, y, None);
     let init = content(p, &p.y0, None);
-    let (out, lost, feed, proc_) =
-        (accumulated(p, y, OUT), accumulated(p, y, LOST), accumulated(p, y, FEED), accumulated(p, y, PROCESS));
+    let (out, lost, feed, proc_) = (
+        accumulated(p, y, OUT),
+        accumulated(p, y, LOST),
+        accumulated(p, y, FEED),
+        accumulated(p, y, PROCESS),
+    );
     [0, 1, 2, 3].map(|q| (now[q] + out[q] + lost[q] - feed[q] - proc_[q] - init[q]) / scales[q])
 }
 
@@ -91,7 +95,9 @@ impl Tolerance {
         Self {
             rtol,
             atol: (0..nm).map(|i| atol * q[i % 3]).collect(),
-            negative: (0..nm).map(|i| (atol * q[i % 3]).max(1e-12 * q[i % 3])).collect(),
+            negative: (0..nm)
+                .map(|i| (atol * q[i % 3]).max(1e-12 * q[i % 3]))
+                .collect(),
         }
     }
     /// Weighted RMS norm of `v` over the compartment unknowns, weights from `y`.

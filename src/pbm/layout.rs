@@ -65,7 +65,10 @@ pub struct JacStore {
 impl JacStore {
     pub fn new(layout: Layout) -> Self {
         let len = Self::acc_offset(layout) + N_ACC * layout.n_main();
-        Self { layout, vals: vec![0.0; len] }
+        Self {
+            layout,
+            vals: vec![0.0; len],
+        }
     }
     pub fn transport_offset(l: Layout) -> usize {
         l.n_comp * l.nb() * l.nb()

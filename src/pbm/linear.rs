@@ -28,18 +28,36 @@ pub struct SparseLu {
 
 impl std::fmt::Debug for SparseLu {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(f, "SparseLu {{ n: {}, nnz: {}, factored: {} }}", self.n, self.symbolic.row_idx().len(), self.lu.is_some())
+        write!(
+            f,
+            "SparseLu {{ n: {}, nnz: {}, factored: {} }}",
+            self.n,
+            self.symbolic.row_idx().len(),
+            self.lu.is_some()
+        )
     }
 }
 
 impl SparseLu {
-    pub fn try_new(n: usize, col_ptr: Vec<usize>, row_idx: Vec<usize>) -> Result<Self, LinearError> {
-        if col_ptr.len() != n + 1 || col_ptr.last() != Some(&row_idx.len()) || row_idx.iter().any(|&r| r >= n) {
+    pub fn try_new(
+        n: usize,
+        col_ptr: Vec<usize>,
+        row_idx: Vec<usize>,
+    ) -> Result<Self, LinearError> {
+        if col_ptr.len() != n + 1
+            || col_ptr.last() != Some(&row_idx.len())
+            || row_idx.iter().any(|&r| r >= n)
+        {
             return Err(LinearError::Symbolic);
         }
         let symbolic = SymbolicSparseColMat::new_checked(n, n, col_ptr, None, row_idx);
         let sym_lu = SymbolicLu::try_new(symbolic.as_ref()).map_err(|_| LinearError::Symbolic)?;
-        Ok(Self { n, symbolic, sym_lu, lu: None })
+        Ok(Self {
+            n,
+            symbolic,
+            sym_lu,
+            lu: None,
+        })
     }
 
     /// Numeric LU of the matrix with `values` on the stored pattern.
@@ -49,7 +67,8 @@ impl SparseLu {
             return Err(LinearError::Numeric);
         }
         let a = SparseColMatRef::new(self.symbolic.as_ref(), values);
-        let lu = Lu::try_new_with_symbolic(self.sym_lu.clone(), a).map_err(|_| LinearError::Numeric)?;
+        let lu =
+            Lu::try_new_with_symbolic(self.sym_lu.clone(), a).map_err(|_| LinearError::Numeric)?;
         self.lu = Some(lu);
         Ok(())
     }
@@ -59,7 +78,11 @@ impl SparseLu {
         let lu = self.lu.as_ref().ok_or(LinearError::NotFactored)?;
         let n = self.n;
         lu.solve_in_place(MatMut::from_column_major_slice_mut(rhs, n, 1));
-        if rhs.iter().all(|v| v.is_finite()) { Ok(()) } else { Err(LinearError::NonFinite) }
+        if rhs.iter().all(|v| v.is_finite()) {
+            Ok(())
+        } else {
+            Err(LinearError::NonFinite)
+        }
     }
 }
 
@@ -74,8 +97,13 @@ mod tests {
         lu.factor(&[4.0, 2.0, 1.0, 3.0]).expect("factor");
         let mut b = [6.0, 8.0];
         lu.solve_in_place(&mut b).expect("solve");
-        assert!((b[0] - 1.0).abs() < 1e-14 && (b[1] - 2.0).abs() < 1e-14, "{b:?}");
-        let singular = lu.factor(&[1.0, 2.0, 1.0, 2.0]).and_then(|()| lu.solve_in_place(&mut [1.0, 1.0]));
+        assert!(
+            (b[0] - 1.0).abs() < 1e-14 && (b[1] - 2.0).abs() < 1e-14,
+            "{b:?}"
+        );
+        let singular = lu
+            .factor(&[1.0, 2.0, 1.0, 2.0])
+            .and_then(|()| lu.solve_in_place(&mut [1.0, 1.0]));
         assert!(singular.is_err());
     }
 }

@@ -13,7 +13,12 @@
 //! pivot technique (Kumar & Ramkrishna 1996); consolidation is a conservative drift down the porosity bins; time
 //! integration is variable-step BDF1–2 with Newton on the analytic sparse Jacobian (faer, in `linear.rs` only) or
 //! an explicit RK23 for contrast. Imports: `core`, `io`, `tables` (the plain `KernelTable` type) and faer.
+
+// Numerical kernels index several parallel arrays with one loop variable, and `!(x <= tol)` deliberately treats
+// NaN as a failure; the two lints below would obscure both.
+#![allow(clippy::needless_range_loop, clippy::neg_cmp_op_on_partial_ord)]
 mod aggregation;
+mod benchmark;
 mod breakage;
 pub mod config;
 mod error;
@@ -33,7 +38,6 @@ mod sources;
 mod sparsity;
 mod split;
 mod stats;
-mod benchmark;
 mod stiff;
 
 pub use benchmark::{BenchmarkCase, BenchmarkConfig, run_benchmarks};
@@ -65,7 +69,13 @@ pub fn run(config: &PbmConfig, table: Option<&KernelTable>) -> Result<PbmOutput,
     let summary = output::summary_table(&p, &sol, t_end);
     state.validate()?;
     summary.validate()?;
-    Ok(PbmOutput { state, summary, stats: sol.stats })
+    let mut stats = sol.stats;
+    stats.kernel_table_clamped_cells = p.clamped_classes as u64;
+    Ok(PbmOutput {
+        state,
+        summary,
+        stats,
+    })
 }
 
 /// The twin-screw-sized reference problem used by the benchmarks: the default ConsiGma-25-like configuration
@@ -101,14 +111,21 @@ pub mod bench_support {
                 }
             }
             let n = problem.n();
-            Ok(Self { jac: JacStore::new(l), problem, y, dy: vec![0.0; n], ws: Workspace::default() })
+            Ok(Self {
+                jac: JacStore::new(l),
+                problem,
+                y,
+                dy: vec![0.0; n],
+                ws: Workspace::default(),
+            })
         }
         pub fn rhs(&mut self) -> f64 {
             self.problem.rhs(1.0, &self.y, &mut self.dy, &mut self.ws);
             self.dy[0]
         }
         pub fn jacobian(&mut self) -> f64 {
-            self.problem.jacobian(1.0, &self.y, &mut self.dy, &mut self.jac, &mut self.ws);
+            self.problem
+                .jacobian(1.0, &self.y, &mut self.dy, &mut self.jac, &mut self.ws);
             self.jac.vals[0]
         }
         pub fn unknowns(&self) -> usize {

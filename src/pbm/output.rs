@@ -17,8 +17,14 @@ pub fn state_table(p: &Problem, sol: &Solution) -> TableData {
     let g = &p.grid;
     let np = g.n_porosity();
     let rows = sol.times.len() * l.n_comp * l.k;
-    let (mut t, mut comp, mut sb, mut pb) = (Vec::with_capacity(rows), Vec::with_capacity(rows), Vec::with_capacity(rows), Vec::with_capacity(rows));
-    let (mut sv, mut eps, mut num, mut liq, mut gas) = (Vec::new(), Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    let (mut t, mut comp, mut sb, mut pb) = (
+        Vec::with_capacity(rows),
+        Vec::with_capacity(rows),
+        Vec::with_capacity(rows),
+        Vec::with_capacity(rows),
+    );
+    let (mut sv, mut eps, mut num, mut liq, mut gas) =
+        (Vec::new(), Vec::new(), Vec::new(), Vec::new(), Vec::new());
     for (time, y) in sol.times.iter().zip(&sol.states) {
         for c in 0..l.n_comp {
             let yc = &y[l.comp(c)];
@@ -30,7 +36,11 @@ pub fn state_table(p: &Problem, sol: &Solution) -> TableData {
                 sb.push(i as u32);
                 pb.push(q as u32);
                 sv.push(g.pivots[i]);
-                eps.push(if f > 0.0 { porosity(f * g.pivots[i], lq, gs, p.sg) } else { g.porosity_mid[q] });
+                eps.push(if f > 0.0 {
+                    porosity(f * g.pivots[i], lq, gs, p.sg)
+                } else {
+                    g.porosity_mid[q]
+                });
                 num.push(f);
                 liq.push(lq);
                 gas.push(gs);
@@ -83,7 +93,8 @@ pub fn summary_table(p: &Problem, sol: &Solution, t_end: f64) -> TableData {
         let out = accumulated(p, y, OUT);
         for c in 0..l.n_comp {
             let yc = &y[l.comp(c)];
-            let (mut m, mut pore, mut env, mut lsum, mut surf, mut lint) = ([0.0; 3], 0.0, 0.0, 0.0, 0.0, 0.0);
+            let (mut m, mut pore, mut env, mut lsum, mut surf, mut lint) =
+                ([0.0; 3], 0.0, 0.0, 0.0, 0.0, 0.0);
             let mut dist = Vec::with_capacity(l.k);
             for k in 0..l.k {
                 let x = g.pivots[k / np];

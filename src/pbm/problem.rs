@@ -5,7 +5,9 @@
 //! addition) and G_c (plus consolidation), and the accumulators of [`super::layout`].
 use super::aggregation::{AggWork, Aggregation, Mechanistic};
 use super::breakage::{Breakage, BrkWork};
-use super::config::{AggregationModel, BreakageModel, ConsolidationModel, LiquidAddition, PbmConfig, Transport};
+use super::config::{
+    AggregationModel, BreakageModel, ConsolidationModel, LiquidAddition, PbmConfig, Transport,
+};
 use super::error::PbmError;
 use super::grid::Grid;
 use super::initial::lump;
@@ -27,7 +29,7 @@ pub struct Problem {
     pub brk: Option<Breakage>,
     pub cons: Vec<Option<Consolidation>>,
     pub spray: Option<LiquidSpray>,
-    /// Table cells that had to be clamped to the nearest kernel-table class.
+    /// PBM cells outside the kernel table's grid, mapped to the nearest table class.
     pub clamped_classes: usize,
 }
 
@@ -45,30 +47,46 @@ impl Problem {
     }
 
     /// Like [`Problem::new`] on an explicit grid (the benchmark grids of §7.6 start at 0 with edges 1e-6·r^k).
-    pub fn with_grid(cfg: &PbmConfig, grid: Grid, table: Option<&KernelTable>) -> Result<Self, PbmError> {
+    pub fn with_grid(
+        cfg: &PbmConfig,
+        grid: Grid,
+        table: Option<&KernelTable>,
+    ) -> Result<Self, PbmError> {
         cfg.validate().map_err(PbmError::InvalidConfig)?;
         let n_comp = cfg.compartments.len();
-        let layout = Layout { n_comp, k: grid.n_cells() };
+        let layout = Layout {
+            n_comp,
+            k: grid.n_cells(),
+        };
         let sg = cfg.material.pore_saturation;
         let np = grid.n_porosity();
-        let table = if cfg.needs_kernel_table() { Some(table.ok_or(PbmError::MissingKernelTable)?) } else { None };
+        let table = if cfg.needs_kernel_table() {
+            Some(table.ok_or(PbmError::MissingKernelTable)?)
+        } else {
+            None
+        };
         let mut clamped_classes = 0;
         let class: Vec<usize> = match table {
             None => Vec::new(),
             Some(t) => {
                 let nc = t.grid.n_classes();
                 if nc == 0 || t.pairs.len() != nc * (nc + 1) / 2 || t.classes.len() != nc {
-                    return Err(PbmError::BadKernelTable { reason: "pair/class counts do not match the table grid" });
+                    return Err(PbmError::BadKernelTable {
+                        reason: "pair/class counts do not match the table grid",
+                    });
                 }
                 (0..grid.n_cells())
                     .map(|c| {
                         let (v, e) = (grid.pivots[c / np], grid.porosity_mid[c % np]);
-                        t.grid.locate(v, e).map(|(a, b)| t.grid.class(a, b)).unwrap_or_else(|_| {
-                            clamped_classes += 1;
-                            let a = nearest(&t.grid.volume_edges_m3, v);
-                            let b = nearest(&t.grid.porosity_edges, e);
-                            t.grid.class(a, b)
-                        })
+                        t.grid
+                            .locate(v, e)
+                            .map(|(a, b)| t.grid.class(a, b))
+                            .unwrap_or_else(|_| {
+                                clamped_classes += 1;
+                                let a = nearest(&t.grid.volume_edges_m3, v);
+                                let b = nearest(&t.grid.porosity_edges, e);
+                                t.grid.class(a, b)
+                            })
                     })
                     .collect()
             }
@@ -89,7 +107,9 @@ impl Problem {
                     .compartments
                     .iter()
                     .map(|c| match model {
-                        AggregationModel::Mechanistic(p) => p.beta0 * c.aggregation_scale / c.holdup_volume_m3,
+                        AggregationModel::Mechanistic(p) => {
+                            p.beta0 * c.aggregation_scale / c.holdup_volume_m3
+                        }
                         _ => c.aggregation_scale,
                     })
                     .collect();
@@ -100,7 +120,14 @@ impl Problem {
             BreakageModel::None => None,
             model => {
                 let scales: Vec<f64> = cfg.compartments.iter().map(|c| c.breakage_scale).collect();
-                Some(Breakage::new(model, cfg.scheme, &grid, &scales, table.map(|t| (t, class.as_slice())), &cfg.material))
+                Some(Breakage::new(
+                    model,
+                    cfg.scheme,
+                    &grid,
+                    &scales,
+                    table.map(|t| (t, class.as_slice())),
+                    &cfg.material,
+                ))
             }
         };
         let cons = cfg
@@ -126,14 +153,22 @@ impl Problem {
             }),
         };
         let series = cfg.transport == Transport::Series;
-        let feed = if series { lump(&cfg.feed, &grid, &cfg.material) } else { vec![0.0; layout.nb()] };
+        let feed = if series {
+            lump(&cfg.feed, &grid, &cfg.material)
+        } else {
+            vec![0.0; layout.nb()]
+        };
         let one = lump(&cfg.initial, &grid, &cfg.material);
         let mut y0 = vec![0.0; layout.n()];
         for c in 0..n_comp {
             y0[layout.comp(c)].copy_from_slice(&one);
         }
         Ok(Self {
-            tau: cfg.compartments.iter().map(|c| c.residence_time_s).collect(),
+            tau: cfg
+                .compartments
+                .iter()
+                .map(|c| c.residence_time_s)
+                .collect(),
             grid,
             layout,
             series,
@@ -154,7 +189,11 @@ impl Problem {
 
     /// Times where the right-hand side changes discontinuously (liquid window edges).
     pub fn breakpoints(&self) -> Vec<f64> {
-        self.spray.iter().flat_map(|s| [s.start, s.end]).filter(|t| *t > 0.0).collect()
+        self.spray
+            .iter()
+            .flat_map(|s| [s.start, s.end])
+            .filter(|t| *t > 0.0)
+            .collect()
     }
 
     /// dy/dt at regime time `t` (the window test uses it; nothing else depends on time).
@@ -163,12 +202,26 @@ impl Problem {
     }
 
     /// Jacobian ∂f/∂y into `jac` (rates written into `dy` as a by-product).
-    pub fn jacobian(&self, t: f64, y: &[f64], dy: &mut [f64], jac: &mut JacStore, ws: &mut Workspace) {
+    pub fn jacobian(
+        &self,
+        t: f64,
+        y: &[f64],
+        dy: &mut [f64],
+        jac: &mut JacStore,
+        ws: &mut Workspace,
+    ) {
         jac.clear();
         self.eval(t, y, dy, Some(jac), ws);
     }
 
-    fn eval(&self, t: f64, y: &[f64], dy: &mut [f64], mut jac: Option<&mut JacStore>, ws: &mut Workspace) {
+    fn eval(
+        &self,
+        t: f64,
+        y: &[f64],
+        dy: &mut [f64],
+        mut jac: Option<&mut JacStore>,
+        ws: &mut Workspace,
+    ) {
         let l = self.layout;
         dy.iter_mut().for_each(|v| *v = 0.0);
         let (main, acc_dy) = dy.split_at_mut(l.n_main());
@@ -179,7 +232,16 @@ impl Problem {
             let dyc = &mut before[c * l.nb()..];
             let mut cj = jac.as_deref_mut().map(|j| j.comp(c));
             if let Some(a) = &self.agg {
-                a.apply(c, &self.grid, self.sg, yc, dyc, &mut accs, cj.as_mut(), &mut ws.agg);
+                a.apply(
+                    c,
+                    &self.grid,
+                    self.sg,
+                    yc,
+                    dyc,
+                    &mut accs,
+                    cj.as_mut(),
+                    &mut ws.agg,
+                );
             }
             if let Some(b) = &self.brk {
                 b.apply(c, &self.grid, yc, dyc, &mut accs, cj.as_mut(), &mut ws.brk);
@@ -195,17 +257,19 @@ impl Problem {
                     feed(&self.grid, &self.feed, dyc, &mut accs);
                 }
                 let last = c + 1 == l.n_comp;
-                let next = if last { None } else { Some(&mut rest[..l.nb()]) };
+                let next = if last {
+                    None
+                } else {
+                    Some(&mut rest[..l.nb()])
+                };
                 transport(&self.grid, self.tau[c], last, yc, dyc, next, &mut accs);
                 if let Some(j) = cj.as_mut() {
                     transport_jac(&self.grid, self.tau[c], last, j);
                 }
-                if !last {
-                    if let Some(j) = jac.as_deref_mut() {
-                        let mut nj = j.comp(c + 1);
-                        for r in 0..l.nb() {
-                            nj.upstream(r, 1.0 / self.tau[c]);
-                        }
+                if let (false, Some(j)) = (last, jac.as_deref_mut()) {
+                    let mut nj = j.comp(c + 1);
+                    for r in 0..l.nb() {
+                        nj.upstream(r, 1.0 / self.tau[c]);
                     }
                 }
             }
@@ -268,5 +332,8 @@ impl Problem {
 /// Index of the cell of `edges` nearest to `x` (clamped to the first/last cell).
 fn nearest(edges: &[f64], x: f64) -> usize {
     let n = edges.len().saturating_sub(1).max(1);
-    edges.partition_point(|&e| e <= x).saturating_sub(1).min(n - 1)
+    edges
+        .partition_point(|&e| e <= x)
+        .saturating_sub(1)
+        .min(n - 1)
 }

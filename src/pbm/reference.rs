@@ -2,7 +2,8 @@
 //! (cells [0, 1e-6] and 1e-6·r^k up to 1e8, pivots at mid-points, lever-rule initial lumping, N0 = v0 = 1, unit
 //! kernel constants) and its exact moments and cell numbers, and [`run_case`] runs any scheme on it.
 use super::config::{
-    AggregationModel, AnalyticAggregation, BreakageModel, Distribution, PbmConfig, PowerBreakage, Scheme, Transport,
+    AggregationModel, AnalyticAggregation, BreakageModel, Distribution, PbmConfig, PowerBreakage,
+    Scheme, Transport,
 };
 use super::error::PbmError;
 use super::grid::Grid;
@@ -80,7 +81,11 @@ impl Case {
     /// The §7.6 grid for ratio `r` (one porosity bin, or 6 for the bivariate case).
     pub fn grid(self, r: f64) -> Grid {
         // The bivariate case has 6 porosity bins, so it uses the shorter range [1e-4, 1e4] to stay small.
-        let (lo, hi) = if self == Case::BivariateConstant { (1e-4, 1e4) } else { (1e-6, 1e8) };
+        let (lo, hi) = if self == Case::BivariateConstant {
+            (1e-4, 1e4)
+        } else {
+            (1e-6, 1e8)
+        };
         let mut edges = vec![0.0];
         let mut e = lo;
         while e < hi * (1.0 + 1e-12) {
@@ -101,7 +106,11 @@ impl Case {
     }
 
     pub fn config(self, scheme: Scheme, grid: &Grid, rtol: f64) -> PbmConfig {
-        let mut cfg = PbmConfig { transport: Transport::Closed, scheme, ..PbmConfig::default() };
+        let mut cfg = PbmConfig {
+            transport: Transport::Closed,
+            scheme,
+            ..PbmConfig::default()
+        };
         cfg.compartments.truncate(1);
         cfg.compartments[0].aggregation_scale = 1.0;
         cfg.compartments[0].breakage_scale = 1.0;
@@ -112,9 +121,23 @@ impl Case {
         cfg.solver.rtol = rtol;
         cfg.solver.atol = 1e-4 * rtol;
         cfg.output_times_s = vec![self.t_end()];
-        let unit = AnalyticAggregation { beta0: 1.0, reference_volume_m3: 1.0 };
-        let power = |k: f64, s0: f64| BreakageModel::Power(PowerBreakage { s0, exponent: k, reference_volume_m3: 1.0 });
-        cfg.initial = Distribution::Exponential { number: 1.0, mean_volume_m3: 1.0, porosity: 0.0, liquid_to_solid: 0.0 };
+        let unit = AnalyticAggregation {
+            beta0: 1.0,
+            reference_volume_m3: 1.0,
+        };
+        let power = |k: f64, s0: f64| {
+            BreakageModel::Power(PowerBreakage {
+                s0,
+                exponent: k,
+                reference_volume_m3: 1.0,
+            })
+        };
+        cfg.initial = Distribution::Exponential {
+            number: 1.0,
+            mean_volume_m3: 1.0,
+            porosity: 0.0,
+            liquid_to_solid: 0.0,
+        };
         cfg.aggregation = AggregationModel::None;
         cfg.breakage = BreakageModel::None;
         match self {
@@ -123,7 +146,11 @@ impl Case {
             Case::Product => cfg.aggregation = AggregationModel::Product(unit),
             Case::BivariateConstant => {
                 cfg.aggregation = AggregationModel::Constant(unit);
-                cfg.initial = Distribution::BivariateExponential { number: 1.0, mean_volume_m3: 1.0, mean_gas_m3: 1.0 };
+                cfg.initial = Distribution::BivariateExponential {
+                    number: 1.0,
+                    mean_volume_m3: 1.0,
+                    mean_gas_m3: 1.0,
+                };
             }
             Case::ZiffMcGrady1 => cfg.breakage = power(1.0, 1.0),
             Case::ZiffMcGrady2 => cfg.breakage = power(2.0, 1.0),
@@ -158,10 +185,18 @@ impl Case {
             Case::ZiffMcGrady1 => (1.0 + t).powi(2) * (-(1.0 + t) * v).exp(),
             Case::ZiffMcGrady2 => (-t * v * v - v).exp() * (1.0 + 2.0 * t * (1.0 + v)),
             Case::ZiffMcGrady3 => {
-                if v < l { (-t * v).exp() * (2.0 * t + t * t * (l - v)) } else { 0.0 }
+                if v < l {
+                    (-t * v).exp() * (2.0 * t + t * t * (l - v))
+                } else {
+                    0.0
+                }
             }
             Case::ZiffMcGrady4 => {
-                if v < l { 2.0 * t * l * (-t * v * v).exp() } else { 0.0 }
+                if v < l {
+                    2.0 * t * l * (-t * v * v).exp()
+                } else {
+                    0.0
+                }
             }
             Case::AggregationBreakage => {
                 let n = agg_brk_number(t);
@@ -198,7 +233,10 @@ impl Case {
                 let mut m = [0.0; 3];
                 let panels = 400;
                 for k in 0..panels {
-                    let (a, b) = (hi * k as f64 / panels as f64, hi * (k + 1) as f64 / panels as f64);
+                    let (a, b) = (
+                        hi * k as f64 / panels as f64,
+                        hi * (k + 1) as f64 / panels as f64,
+                    );
                     let f = |v: f64| self.density(v, t, l).unwrap_or(0.0);
                     let (m0, m1) = gauss_legendre(a, b, |v| (f(v), f(v) * v));
                     let (m2, _) = gauss_legendre(a, b, |v| (f(v) * v * v, 0.0));
@@ -324,7 +362,10 @@ pub fn run_case(case: Case, scheme: Scheme, ratio: f64, rtol: f64) -> Result<Cas
     let cfg = case.config(scheme, &grid, rtol);
     let p = Problem::with_grid(&cfg, grid, None)?;
     let sol = integrate(&p, &cfg.output_times_s, &cfg.solver)?;
-    let y = sol.states.last().ok_or(PbmError::NonFinite { what: "solution", t: 0.0 })?;
+    let y = sol.states.last().ok_or(PbmError::NonFinite {
+        what: "solution",
+        t: 0.0,
+    })?;
     let g = &p.grid;
     let np = g.n_porosity();
     let ns = g.n_size();
@@ -337,7 +378,11 @@ pub fn run_case(case: Case, scheme: Scheme, ratio: f64, rtol: f64) -> Result<Cas
         n_i[k / np] += f;
         m[0] += f;
         m[1] += f * x;
-        m[2] += if case == Case::BivariateConstant { x * y[3 * k + 2] } else { f * x * x };
+        m[2] += if case == Case::BivariateConstant {
+            x * y[3 * k + 2]
+        } else {
+            f * x * x
+        };
         gas0 += p.y0[3 * k + 2];
         gas1 += y[3 * k + 2];
     }
@@ -356,8 +401,20 @@ pub fn run_case(case: Case, scheme: Scheme, ratio: f64, rtol: f64) -> Result<Cas
                 .sum()
         }
     };
-    let gas_error = if gas0 > 0.0 { (gas1 - gas0) / gas0 } else { 0.0 };
-    Ok(CaseResult { case, scheme, ratio, moment_errors, density_error, gas_error, stats: sol.stats })
+    let gas_error = if gas0 > 0.0 {
+        (gas1 - gas0) / gas0
+    } else {
+        0.0
+    };
+    Ok(CaseResult {
+        case,
+        scheme,
+        ratio,
+        moment_errors,
+        density_error,
+        gas_error,
+        stats: sol.stats,
+    })
 }
 
 #[cfg(test)]
@@ -375,7 +432,7 @@ mod tests {
                 term *= z * z / 4.0 / (k as f64 * (k as f64 + 1.0));
                 sum += term;
             }
-            sum * (-z as f64).exp()
+            sum * (-z).exp()
         };
         assert!((bessel_i1_scaled(z) - series).abs() < 1e-12 * series);
         // Product density integrates to M0 = 1 − T/2 and M1 = 1 at T = 0.4.
@@ -387,10 +444,15 @@ mod tests {
         }
         for w in edges.windows(2) {
             let (a, b) = (w[0], w[1]);
-            let r = gauss_legendre(a, b, |x| (product_density(x, 0.4), x * product_density(x, 0.4)));
+            let r = gauss_legendre(a, b, |x| {
+                (product_density(x, 0.4), x * product_density(x, 0.4))
+            });
             m0 += r.0;
             m1 += r.1;
         }
-        assert!((m0 - 0.8).abs() < 1e-9 && (m1 - 1.0).abs() < 1e-6, "{m0} {m1}");
+        assert!(
+            (m0 - 0.8).abs() < 1e-9 && (m1 - 1.0).abs() < 1e-6,
+            "{m0} {m1}"
+        );
     }
 }

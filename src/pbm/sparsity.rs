@@ -6,7 +6,6 @@ use super::problem::Problem;
 
 #[derive(Debug, Clone)]
 pub struct Pattern {
-    pub n: usize,
     pub col_ptr: Vec<usize>,
     pub row_idx: Vec<usize>,
     /// Index into `JacStore::vals` of every stored entry (`usize::MAX`: structurally zero, diagonal only).
@@ -56,7 +55,12 @@ impl Pattern {
             src.push(usize::MAX);
             col_ptr.push(row_idx.len());
         }
-        Self { n, col_ptr, row_idx, src, diag }
+        Self {
+            col_ptr,
+            row_idx,
+            src,
+            diag,
+        }
     }
 
     pub fn nnz(&self) -> usize {
@@ -66,12 +70,19 @@ impl Pattern {
     /// Values of I − γh J on the pattern.
     pub fn fill(&self, jac: &JacStore, gamma_h: f64, out: &mut Vec<f64>) {
         out.clear();
-        out.extend(self.src.iter().map(|&s| if s == usize::MAX { 0.0 } else { -gamma_h * jac.vals[s] }));
+        out.extend(self.src.iter().map(|&s| {
+            if s == usize::MAX {
+                0.0
+            } else {
+                -gamma_h * jac.vals[s]
+            }
+        }));
         for &d in &self.diag {
             out[d] += 1.0;
         }
     }
 
+    #[cfg(test)]
     /// True when every non-zero of `jac` lies on the pattern (a consistency check used by the tests).
     pub fn covers(&self, jac: &JacStore) -> bool {
         let mut seen = vec![false; jac.vals.len()];

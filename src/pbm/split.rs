@@ -37,7 +37,11 @@ pub fn split(grid: &Grid, i: usize, b: f64, v: f64, lb: f64, gb: f64) -> Split {
     let n = grid.n_size();
     let xi = grid.pivots[i];
     let (nb, xn) = if b > 0.0 && v >= xi * b {
-        if i + 1 < n { (Neighbour::Size(i + 1), grid.pivots[i + 1]) } else { (Neighbour::Lost, grid.virtual_pivot()) }
+        if i + 1 < n {
+            (Neighbour::Size(i + 1), grid.pivots[i + 1])
+        } else {
+            (Neighbour::Lost, grid.virtual_pivot())
+        }
     } else if b > 0.0 && i > 0 {
         (Neighbour::Size(i - 1), grid.pivots[i - 1])
     } else {
@@ -73,7 +77,15 @@ pub fn split(grid: &Grid, i: usize, b: f64, v: f64, lb: f64, gb: f64) -> Split {
     d[S_N] = [-xi * dni_b, 1.0 - xi * dni_v, 0.0, 0.0];
     d[L_N] = [-lb * dphi_b, -lb * dphi_v, 1.0 - phi, 0.0];
     d[G_N] = [-gb * dphi_b, -gb * dphi_v, 0.0, 1.0 - phi];
-    let out = [ni, lb * phi, gb * phi, b - ni, v - si, lb * (1.0 - phi), gb * (1.0 - phi)];
+    let out = [
+        ni,
+        lb * phi,
+        gb * phi,
+        b - ni,
+        v - si,
+        lb * (1.0 - phi),
+        gb * (1.0 - phi),
+    ];
     Split { nb, out, d }
 }
 
@@ -85,7 +97,14 @@ pub fn lose(accs: &mut [f64; N_ACC], v: [f64; 4]) {
 }
 
 /// Deposits the split births of target (i, p) into the rates (neighbour share beyond the grid into `lost`).
-pub fn deposit(grid: &Grid, i: usize, p: usize, sp: &Split, dy: &mut [f64], accs: &mut [f64; N_ACC]) {
+pub fn deposit(
+    grid: &Grid,
+    i: usize,
+    p: usize,
+    sp: &Split,
+    dy: &mut [f64],
+    accs: &mut [f64; N_ACC],
+) {
     let ti = grid.cell(i, p);
     dy[3 * ti + QF] += sp.out[N_I];
     dy[3 * ti + QL] += sp.out[L_I];
@@ -109,8 +128,17 @@ mod tests {
 
     #[test]
     fn split_conserves_and_matches_finite_differences() {
-        let g = Grid::new(&GridConfig { min_volume_m3: 1.0, ratio: 2.0, n_size: 5, porosity_edges: vec![0.1, 0.9] });
-        for &(i, b, v, l, gg) in &[(2usize, 2.0, 7.0, 0.3, 0.5), (2, 2.0, 5.0, 0.3, 0.5), (4, 1.0, 13.0, 0.1, 0.2)] {
+        let g = Grid::new(&GridConfig {
+            min_volume_m3: 1.0,
+            ratio: 2.0,
+            n_size: 5,
+            porosity_edges: vec![0.1, 0.9],
+        });
+        for &(i, b, v, l, gg) in &[
+            (2usize, 2.0, 7.0, 0.3, 0.5),
+            (2, 2.0, 5.0, 0.3, 0.5),
+            (4, 1.0, 13.0, 0.1, 0.2),
+        ] {
             let s = split(&g, i, b, v, l, gg);
             assert!((s.out[N_I] + s.out[N_N] - b).abs() < 1e-14);
             assert!((s.out[N_I] * g.pivots[i] + s.out[S_N] - v).abs() < 1e-13);
@@ -125,7 +153,11 @@ mod tests {
                 let sp = split(&g, i, xp[0], xp[1], xp[2], xp[3]);
                 for o in 0..7 {
                     let fd = (sp.out[o] - s.out[o]) / eps;
-                    assert!((fd - s.d[o][a]).abs() < 1e-5 * (1.0 + fd.abs()), "out {o} arg {a}: {fd} vs {}", s.d[o][a]);
+                    assert!(
+                        (fd - s.d[o][a]).abs() < 1e-5 * (1.0 + fd.abs()),
+                        "out {o} arg {a}: {fd} vs {}",
+                        s.d[o][a]
+                    );
                 }
             }
         }

@@ -22,5 +22,7 @@ pub struct SolverStats {
     pub clipped_gas_m3: f64,
     /// Non-zeros of the iteration matrix (0 for explicit runs).
     pub jacobian_nnz: u64,
+    /// PBM cells outside the kernel table's grid that were mapped to the nearest table class.
+    pub kernel_table_clamped_cells: u64,
     pub wall_time_s: f64,
 }

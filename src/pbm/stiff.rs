@@ -23,14 +23,22 @@ pub struct StiffConfig {
 
 impl Default for StiffConfig {
     fn default() -> Self {
-        Self { explicit_max_steps: 20_000, rtol: 1e-6 }
+        Self {
+            explicit_max_steps: 20_000,
+            rtol: 1e-6,
+        }
     }
 }
 
 /// The small base problem: 2 compartments × 10 size × 2 porosity bins, lognormal granules with liquid.
 fn base() -> PbmConfig {
     let mut c = PbmConfig {
-        grid: GridConfig { min_volume_m3: 1e-13, ratio: 2.0, n_size: 10, porosity_edges: vec![0.15, 0.4, 0.65] },
+        grid: GridConfig {
+            min_volume_m3: 1e-13,
+            ratio: 2.0,
+            n_size: 10,
+            porosity_edges: vec![0.15, 0.4, 0.65],
+        },
         transport: Transport::Closed,
         feed: Distribution::None,
         initial: Distribution::Lognormal {
@@ -40,9 +48,19 @@ fn base() -> PbmConfig {
             porosity: 0.5,
             liquid_to_solid: 0.1,
         },
-        aggregation: AggregationModel::Constant(AnalyticAggregation { beta0: 2e-7, reference_volume_m3: 1e-12 }),
-        breakage: BreakageModel::Power(PowerBreakage { s0: 1.0, exponent: 1.0, reference_volume_m3: 1e-10 }),
-        consolidation: ConsolidationModel::Exponential(ExponentialConsolidation { rate_per_s: 0.5, min_porosity: 0.2 }),
+        aggregation: AggregationModel::Constant(AnalyticAggregation {
+            beta0: 2e-7,
+            reference_volume_m3: 1e-12,
+        }),
+        breakage: BreakageModel::Power(PowerBreakage {
+            s0: 1.0,
+            exponent: 1.0,
+            reference_volume_m3: 1e-10,
+        }),
+        consolidation: ConsolidationModel::Exponential(ExponentialConsolidation {
+            rate_per_s: 0.5,
+            min_porosity: 0.2,
+        }),
         liquid_addition: LiquidAddition::None,
         output_times_s: vec![1.0, 5.0],
         ..PbmConfig::default()
@@ -60,40 +78,82 @@ pub fn cases() -> Vec<(&'static str, PbmConfig)> {
     c.feed = c.initial.clone();
     c.compartments[0].residence_time_s = 1e-6;
     c.compartments[1].residence_time_s = 1e6;
-    c.breakage = BreakageModel::Power(PowerBreakage { s0: 1e6, exponent: 1.0, reference_volume_m3: 5e-11 });
-    c.consolidation = ConsolidationModel::Exponential(ExponentialConsolidation { rate_per_s: 1e-6, min_porosity: 0.2 });
+    c.breakage = BreakageModel::Power(PowerBreakage {
+        s0: 1e6,
+        exponent: 1.0,
+        reference_volume_m3: 5e-11,
+    });
+    c.consolidation = ConsolidationModel::Exponential(ExponentialConsolidation {
+        rate_per_s: 1e-6,
+        min_porosity: 0.2,
+    });
     out.push(("rates_1e-6_to_1e6", c));
     let mut c = base();
-    c.initial = Distribution::Monodisperse { number: 1e6, volume_m3: 1.5e-12, porosity: 0.5, liquid_to_solid: 0.1 };
+    c.initial = Distribution::Monodisperse {
+        number: 1e6,
+        volume_m3: 1.5e-12,
+        porosity: 0.5,
+        liquid_to_solid: 0.1,
+    };
     out.push(("delta_initial", c));
     let mut c = base();
     c.initial = Distribution::None;
     c.transport = Transport::Series;
-    c.feed = Distribution::Monodisperse { number: 1e5, volume_m3: 3e-13, porosity: 0.5, liquid_to_solid: 0.1 };
+    c.feed = Distribution::Monodisperse {
+        number: 1e5,
+        volume_m3: 3e-13,
+        porosity: 0.5,
+        liquid_to_solid: 0.1,
+    };
     out.push(("empty_bins", c));
     let mut c = base();
-    c.initial = Distribution::Monodisperse { number: 1e5, volume_m3: 3.5e-11, porosity: 0.5, liquid_to_solid: 0.1 };
-    c.aggregation = AggregationModel::Constant(AnalyticAggregation { beta0: 1e-4, reference_volume_m3: 1e-12 });
+    c.initial = Distribution::Monodisperse {
+        number: 1e5,
+        volume_m3: 3.5e-11,
+        porosity: 0.5,
+        liquid_to_solid: 0.1,
+    };
+    c.aggregation = AggregationModel::Constant(AnalyticAggregation {
+        beta0: 1e-4,
+        reference_volume_m3: 1e-12,
+    });
     c.breakage = BreakageModel::None;
     out.push(("mass_near_top", c));
     let mut c = base();
-    if let Distribution::Lognormal { liquid_to_solid, .. } = &mut c.initial {
+    if let Distribution::Lognormal {
+        liquid_to_solid, ..
+    } = &mut c.initial
+    {
         *liquid_to_solid = 0.0;
     }
     c.aggregation = AggregationModel::Mechanistic(MechanisticAggregation::default());
     out.push(("zero_liquid", c));
     let mut c = base();
-    if let Distribution::Lognormal { liquid_to_solid, .. } = &mut c.initial {
+    if let Distribution::Lognormal {
+        liquid_to_solid, ..
+    } = &mut c.initial
+    {
         *liquid_to_solid = 1.0;
     }
-    c.consolidation = ConsolidationModel::Exponential(ExponentialConsolidation { rate_per_s: 20.0, min_porosity: 0.2 });
-    c.liquid_addition = LiquidAddition::Constant(ConstantLiquidAddition { compartment: 1, start_s: 0.5, end_s: 3.0, rate_m3_s: 1e-7 });
+    c.consolidation = ConsolidationModel::Exponential(ExponentialConsolidation {
+        rate_per_s: 20.0,
+        min_porosity: 0.2,
+    });
+    c.liquid_addition = LiquidAddition::Constant(ConstantLiquidAddition {
+        compartment: 1,
+        start_s: 0.5,
+        end_s: 3.0,
+        rate_m3_s: 1e-7,
+    });
     out.push(("saturated_pores", c));
     let mut c = base();
     if let Distribution::Lognormal { porosity, .. } = &mut c.initial {
         *porosity = 0.2;
     }
-    c.consolidation = ConsolidationModel::Exponential(ExponentialConsolidation { rate_per_s: 5.0, min_porosity: 0.2 });
+    c.consolidation = ConsolidationModel::Exponential(ExponentialConsolidation {
+        rate_per_s: 5.0,
+        min_porosity: 0.2,
+    });
     out.push(("porosity_at_min", c));
     let mut c = base();
     c.output_times_s = (1..=50).map(|k| 1e-9 * k as f64).chain([1.0]).collect();
@@ -109,7 +169,10 @@ pub fn cases() -> Vec<(&'static str, PbmConfig)> {
 /// An analytic kernel table for the mechanistic case (constant C, uniform impact speeds up to 2 m/s).
 fn table() -> KernelTable {
     KernelTable::uniform(
-        ClassGrid { volume_edges_m3: vec![1e-14, 1e-12, 1e-10, 1e-8], porosity_edges: vec![0.1, 0.4, 0.7] },
+        ClassGrid {
+            volume_edges_m3: vec![1e-14, 1e-12, 1e-10, 1e-8],
+            porosity_edges: vec![0.1, 0.4, 0.7],
+        },
         1e-10,
         10.0,
         2.0,
@@ -138,10 +201,18 @@ pub fn stiff_rows(cfg: &StiffConfig) -> Result<Vec<StiffRow>, PbmError> {
         for method in [Method::Bdf, Method::ExplicitRk23] {
             c.solver.method = method;
             c.solver.rtol = cfg.rtol;
-            c.solver.max_steps = if method == Method::Bdf { 200_000 } else { cfg.explicit_max_steps };
+            c.solver.max_steps = if method == Method::Bdf {
+                200_000
+            } else {
+                cfg.explicit_max_steps
+            };
             let p = Problem::new(&c, Some(&t))?;
             let clock = Instant::now();
-            let label = if method == Method::Bdf { "bdf" } else { "explicit_rk23" };
+            let label = if method == Method::Bdf {
+                "bdf"
+            } else {
+                "explicit_rk23"
+            };
             let row = match integrate(&p, &c.output_times_s, &c.solver) {
                 Ok(sol) => {
                     let sc = scales(&p, c.output_times_s.last().copied().unwrap_or(1.0));
@@ -156,7 +227,10 @@ pub fn stiff_rows(cfg: &StiffConfig) -> Result<Vec<StiffRow>, PbmError> {
                         case: name,
                         method: label,
                         finite: sol.states.iter().all(|y| y.iter().all(|v| v.is_finite())),
-                        non_negative: sol.states.iter().all(|y| y[..main].iter().all(|v| *v >= 0.0)),
+                        non_negative: sol
+                            .states
+                            .iter()
+                            .all(|y| y[..main].iter().all(|v| *v >= 0.0)),
                         errors,
                         steps: sol.stats.steps,
                         rejections: sol.stats.rejections,
@@ -164,7 +238,9 @@ pub fn stiff_rows(cfg: &StiffConfig) -> Result<Vec<StiffRow>, PbmError> {
                         completed: true,
                     }
                 }
-                Err(PbmError::MaxSteps { max_steps, .. }) => incomplete(name, label, max_steps, clock),
+                Err(PbmError::MaxSteps { max_steps, .. }) => {
+                    incomplete(name, label, max_steps, clock)
+                }
                 Err(PbmError::StepTooSmall { steps, .. }) => incomplete(name, label, steps, clock),
                 Err(e) => return Err(e),
             };
@@ -219,20 +295,50 @@ mod tests {
 
     #[test]
     fn stiff_matrix_implicit_completes_and_explicit_needs_far_more_steps() {
-        let rows = stiff_rows(&StiffConfig { explicit_max_steps: 5_000, rtol: 1e-6 }).expect("matrix");
+        let rows = stiff_rows(&StiffConfig {
+            explicit_max_steps: 5_000,
+            rtol: 1e-6,
+        })
+        .expect("matrix");
         for r in &rows {
             println!(
                 "{:24} {:14} finite {} nonneg {} err {:.1e} {:.1e} {:.1e} {:.1e} steps {} rej {} {:.2}s done {}",
-                r.case, r.method, r.finite, r.non_negative, r.errors[0], r.errors[1], r.errors[2], r.errors[3],
-                r.steps, r.rejections, r.run_time_s, r.completed
+                r.case,
+                r.method,
+                r.finite,
+                r.non_negative,
+                r.errors[0],
+                r.errors[1],
+                r.errors[2],
+                r.errors[3],
+                r.steps,
+                r.rejections,
+                r.run_time_s,
+                r.completed
             );
             if r.method == "bdf" {
                 assert!(r.completed && r.finite && r.non_negative, "{}", r.case);
-                assert!(r.errors.iter().all(|e| *e < 1e-9), "{}: {:?}", r.case, r.errors);
+                assert!(
+                    r.errors.iter().all(|e| *e < 1e-9),
+                    "{}: {:?}",
+                    r.case,
+                    r.errors
+                );
             }
         }
-        let bdf = rows.iter().find(|r| r.case == "rates_1e-6_to_1e6" && r.method == "bdf").map(|r| r.steps).unwrap_or(0);
-        let exp = rows.iter().find(|r| r.case == "rates_1e-6_to_1e6" && r.method != "bdf").expect("explicit row");
-        assert!(!exp.completed || exp.steps >= 100 * bdf, "explicit {} vs implicit {bdf} steps", exp.steps);
+        let bdf = rows
+            .iter()
+            .find(|r| r.case == "rates_1e-6_to_1e6" && r.method == "bdf")
+            .map(|r| r.steps)
+            .unwrap_or(0);
+        let exp = rows
+            .iter()
+            .find(|r| r.case == "rates_1e-6_to_1e6" && r.method != "bdf")
+            .expect("explicit row");
+        assert!(
+            !exp.completed || exp.steps >= 100 * bdf,
+            "explicit {} vs implicit {bdf} steps",
+            exp.steps
+        );
     }
 }

@@ -12,8 +12,19 @@ use crate::tables::{ClassGrid, KernelTable};
 /// A small 2-compartment problem with an irregular positive state.
 fn small(cfg_edit: impl Fn(&mut PbmConfig)) -> (Problem, Vec<f64>) {
     let mut cfg = PbmConfig {
-        grid: GridConfig { min_volume_m3: 1e-12, ratio: 1.7, n_size: 8, porosity_edges: vec![0.1, 0.3, 0.5, 0.7] },
-        compartments: vec![CompartmentConfig::default(), CompartmentConfig { residence_time_s: 3.0, ..Default::default() }],
+        grid: GridConfig {
+            min_volume_m3: 1e-12,
+            ratio: 1.7,
+            n_size: 8,
+            porosity_edges: vec![0.1, 0.3, 0.5, 0.7],
+        },
+        compartments: vec![
+            CompartmentConfig::default(),
+            CompartmentConfig {
+                residence_time_s: 3.0,
+                ..Default::default()
+            },
+        ],
         transport: Transport::Closed,
         feed: Distribution::None,
         initial: Distribution::None,
@@ -25,7 +36,10 @@ fn small(cfg_edit: impl Fn(&mut PbmConfig)) -> (Problem, Vec<f64>) {
     };
     cfg_edit(&mut cfg);
     let table = KernelTable::uniform(
-        ClassGrid { volume_edges_m3: vec![1e-13, 1e-11, 1e-9], porosity_edges: vec![0.1, 0.4, 0.7] },
+        ClassGrid {
+            volume_edges_m3: vec![1e-13, 1e-11, 1e-9],
+            porosity_edges: vec![0.1, 0.4, 0.7],
+        },
         1e-6,
         50.0,
         3.0,
@@ -62,31 +76,104 @@ fn balance_rate(p: &Problem, y: &[f64], dy: &[f64]) -> [f64; 4] {
     })
 }
 
-fn mechanisms() -> Vec<(&'static str, Box<dyn Fn(&mut PbmConfig)>)> {
+type Edit = Box<dyn Fn(&mut PbmConfig)>;
+
+fn mechanisms() -> Vec<(&'static str, Edit)> {
     vec![
-        ("aggregation constant CA", Box::new(|c| c.aggregation = AggregationModel::Constant(AnalyticAggregation { beta0: 1e-4, reference_volume_m3: 1e-12 }))),
-        ("aggregation sum FP", Box::new(|c| {
-            c.aggregation = AggregationModel::Sum(AnalyticAggregation { beta0: 1e-4, reference_volume_m3: 1e-12 });
-            c.scheme = Scheme::FixedPivot;
-        })),
-        ("aggregation product CA", Box::new(|c| c.aggregation = AggregationModel::Product(AnalyticAggregation { beta0: 1e-6, reference_volume_m3: 1e-12 }))),
-        ("aggregation mechanistic", Box::new(|c| {
-            c.aggregation = AggregationModel::Mechanistic(MechanisticAggregation { asperity_height_m: 1e-9, ..Default::default() });
-        })),
-        ("breakage power CA", Box::new(|c| c.breakage = BreakageModel::Power(PowerBreakage { s0: 1.0, exponent: 1.0, reference_volume_m3: 1e-11 }))),
-        ("breakage power FP", Box::new(|c| {
-            c.breakage = BreakageModel::Power(PowerBreakage { s0: 1.0, exponent: 1.0, reference_volume_m3: 1e-11 });
-            c.scheme = Scheme::FixedPivot;
-        })),
-        ("breakage mechanistic", Box::new(|c| c.breakage = BreakageModel::Mechanistic(MechanisticBreakage::default()))),
-        ("consolidation", Box::new(|c| c.consolidation = ConsolidationModel::Exponential(ExponentialConsolidation { rate_per_s: 2.0, min_porosity: 0.2 }))),
-        ("liquid addition", Box::new(|c| {
-            c.liquid_addition = LiquidAddition::Constant(ConstantLiquidAddition { compartment: 2, start_s: 0.0, end_s: 10.0, rate_m3_s: 1e-9 });
-        })),
-        ("transport", Box::new(|c| {
-            c.transport = Transport::Series;
-            c.feed = Distribution::Exponential { number: 1e3, mean_volume_m3: 1e-11, porosity: 0.4, liquid_to_solid: 0.1 };
-        })),
+        (
+            "aggregation constant CA",
+            Box::new(|c| {
+                c.aggregation = AggregationModel::Constant(AnalyticAggregation {
+                    beta0: 1e-4,
+                    reference_volume_m3: 1e-12,
+                })
+            }),
+        ),
+        (
+            "aggregation sum FP",
+            Box::new(|c| {
+                c.aggregation = AggregationModel::Sum(AnalyticAggregation {
+                    beta0: 1e-4,
+                    reference_volume_m3: 1e-12,
+                });
+                c.scheme = Scheme::FixedPivot;
+            }),
+        ),
+        (
+            "aggregation product CA",
+            Box::new(|c| {
+                c.aggregation = AggregationModel::Product(AnalyticAggregation {
+                    beta0: 1e-6,
+                    reference_volume_m3: 1e-12,
+                })
+            }),
+        ),
+        (
+            "aggregation mechanistic",
+            Box::new(|c| {
+                c.aggregation = AggregationModel::Mechanistic(MechanisticAggregation {
+                    asperity_height_m: 1e-9,
+                    ..Default::default()
+                });
+            }),
+        ),
+        (
+            "breakage power CA",
+            Box::new(|c| {
+                c.breakage = BreakageModel::Power(PowerBreakage {
+                    s0: 1.0,
+                    exponent: 1.0,
+                    reference_volume_m3: 1e-11,
+                })
+            }),
+        ),
+        (
+            "breakage power FP",
+            Box::new(|c| {
+                c.breakage = BreakageModel::Power(PowerBreakage {
+                    s0: 1.0,
+                    exponent: 1.0,
+                    reference_volume_m3: 1e-11,
+                });
+                c.scheme = Scheme::FixedPivot;
+            }),
+        ),
+        (
+            "breakage mechanistic",
+            Box::new(|c| c.breakage = BreakageModel::Mechanistic(MechanisticBreakage::default())),
+        ),
+        (
+            "consolidation",
+            Box::new(|c| {
+                c.consolidation = ConsolidationModel::Exponential(ExponentialConsolidation {
+                    rate_per_s: 2.0,
+                    min_porosity: 0.2,
+                })
+            }),
+        ),
+        (
+            "liquid addition",
+            Box::new(|c| {
+                c.liquid_addition = LiquidAddition::Constant(ConstantLiquidAddition {
+                    compartment: 2,
+                    start_s: 0.0,
+                    end_s: 10.0,
+                    rate_m3_s: 1e-9,
+                });
+            }),
+        ),
+        (
+            "transport",
+            Box::new(|c| {
+                c.transport = Transport::Series;
+                c.feed = Distribution::Exponential {
+                    number: 1e3,
+                    mean_volume_m3: 1e-11,
+                    porosity: 0.4,
+                    liquid_to_solid: 0.1,
+                };
+            }),
+        ),
     ]
 }
 
@@ -122,7 +209,10 @@ fn jacobian_matches_finite_differences_and_pattern() {
         let mut f0 = vec![0.0; n];
         p.jacobian(1.0, &y, &mut f0, &mut jac, &mut ws);
         let pat = Pattern::new(&p);
-        assert!(pat.covers(&jac), "{name}: Jacobian entry outside the pattern");
+        assert!(
+            pat.covers(&jac),
+            "{name}: Jacobian entry outside the pattern"
+        );
         // Dense Jacobian from the CSC pattern with γh = −1: values = J (+ I on the diagonal).
         let mut vals = Vec::new();
         pat.fill(&jac, -1.0, &mut vals);
@@ -146,8 +236,11 @@ fn jacobian_matches_finite_differences_and_pattern() {
                 let fd = (f1[r] - f0[r]) / h;
                 let an = dense[r * n + col];
                 let scale = fd.abs().max(an.abs()).max(1e-300);
-                if fd.abs() > 1e-8 * f0.iter().map(|v| v.abs()).fold(0.0, f64::max) / y[col].abs().max(1e-300) {
-                    if (fd - an).abs() / scale > worst {
+                let significant = fd.abs()
+                    > 1e-8 * f0.iter().map(|v| v.abs()).fold(0.0, f64::max)
+                        / y[col].abs().max(1e-300);
+                if significant && (fd - an).abs() / scale > worst {
+                    {
                         worst = (fd - an).abs() / scale;
                         at = (r, col, fd, an);
                     }
@@ -156,24 +249,59 @@ fn jacobian_matches_finite_differences_and_pattern() {
         }
         // Mechanistic aggregation freezes β (its liquid dependence is dropped): only a loose check.
         let tol = if mechanistic { 1.0 } else { 2e-3 };
-        assert!(worst < tol, "{name}: worst relative Jacobian error {worst:e} at (row, col, fd, analytic) {at:?}");
+        assert!(
+            worst < tol,
+            "{name}: worst relative Jacobian error {worst:e} at (row, col, fd, analytic) {at:?}"
+        );
     }
 }
 
-fn check_case(case: Case, scheme: Scheme, ratio: f64, m01: f64, m2: f64) -> super::reference::CaseResult {
+fn check_case(
+    case: Case,
+    scheme: Scheme,
+    ratio: f64,
+    m01: f64,
+    m2: f64,
+) -> super::reference::CaseResult {
     check_case_rtol(case, scheme, ratio, RTOL, m01, m2)
 }
 
-fn check_case_rtol(case: Case, scheme: Scheme, ratio: f64, rtol: f64, m01: f64, m2: f64) -> super::reference::CaseResult {
+fn check_case_rtol(
+    case: Case,
+    scheme: Scheme,
+    ratio: f64,
+    rtol: f64,
+    m01: f64,
+    m2: f64,
+) -> super::reference::CaseResult {
     let r = run_case(case, scheme, ratio, rtol).expect("solve");
     println!(
         "{:?} {:?} r={ratio:.4}: M0 {:+.3e} M1 {:+.3e} M2 {:+.3e} dN {:.3e} gas {:+.1e} steps {} lu {}",
-        case, scheme, r.moment_errors[0], r.moment_errors[1], r.moment_errors[2], r.density_error, r.gas_error,
-        r.stats.steps, r.stats.lu_factorisations
+        case,
+        scheme,
+        r.moment_errors[0],
+        r.moment_errors[1],
+        r.moment_errors[2],
+        r.density_error,
+        r.gas_error,
+        r.stats.steps,
+        r.stats.lu_factorisations
     );
-    assert!(r.moment_errors[0].abs() < m01, "{case:?} M0 {:e}", r.moment_errors[0]);
-    assert!(r.moment_errors[1].abs() < m01, "{case:?} M1 {:e}", r.moment_errors[1]);
-    assert!(r.moment_errors[2].abs() < m2, "{case:?} M2 {:e}", r.moment_errors[2]);
+    assert!(
+        r.moment_errors[0].abs() < m01,
+        "{case:?} M0 {:e}",
+        r.moment_errors[0]
+    );
+    assert!(
+        r.moment_errors[1].abs() < m01,
+        "{case:?} M1 {:e}",
+        r.moment_errors[1]
+    );
+    assert!(
+        r.moment_errors[2].abs() < m2,
+        "{case:?} M2 {:e}",
+        r.moment_errors[2]
+    );
     r
 }
 
@@ -189,7 +317,10 @@ fn constant_kernel_cell_average() {
 
 /// Grid refinement r = 2, √2, 2^¼ (rtol 1e-8 to stay within the debug time budget).
 fn refinement(case: Case, scheme: Scheme, m2: f64) -> Vec<super::reference::CaseResult> {
-    [2.0, SQ2, 2f64.powf(0.25)].iter().map(|&r| check_case_rtol(case, scheme, r, 1e-8, 2e-5, m2)).collect()
+    [2.0, SQ2, 2f64.powf(0.25)]
+        .iter()
+        .map(|&r| check_case_rtol(case, scheme, r, 1e-8, 2e-5, m2))
+        .collect()
 }
 
 #[test]
@@ -197,9 +328,15 @@ fn sum_kernel_cell_average_and_refinement() {
     // Measured: M2 +5.0 %, −8.4 %, −1.8 % (§7.6: +13 %, −6.5 %, −1.2 %), ΔN 7.6 %, 3.5 %, 1.1 %.
     let r = refinement(Case::Sum, Scheme::CellAverage, 0.1);
     let dn: Vec<f64> = r.iter().map(|x| x.density_error).collect();
-    assert!(dn[2] < dn[1] && dn[1] < dn[0], "CAT density errors must shrink: {dn:?}");
+    assert!(
+        dn[2] < dn[1] && dn[1] < dn[0],
+        "CAT density errors must shrink: {dn:?}"
+    );
     let m2: Vec<f64> = r.iter().map(|x| x.moment_errors[2].abs()).collect();
-    assert!(m2[2] < m2[0] && m2[2] < m2[1], "finest grid has the smallest M2 error: {m2:?}");
+    assert!(
+        m2[2] < m2[0] && m2[2] < m2[1],
+        "finest grid has the smallest M2 error: {m2:?}"
+    );
 }
 
 #[test]
@@ -207,8 +344,14 @@ fn sum_kernel_fixed_pivot_refinement() {
     // Measured: M2 +504 %, +64 %, +15 % (§7.6: +549 %, +68 %, +16 %).
     let r = refinement(Case::Sum, Scheme::FixedPivot, 6.0);
     let m2: Vec<f64> = r.iter().map(|x| x.moment_errors[2].abs()).collect();
-    assert!(m2[2] < m2[1] && m2[1] < m2[0], "FP M2 errors must shrink: {m2:?}");
-    assert!(r[1].moment_errors[2] > 0.0, "FP over-predicts the tail (Kumar et al. 2006)");
+    assert!(
+        m2[2] < m2[1] && m2[1] < m2[0],
+        "FP M2 errors must shrink: {m2:?}"
+    );
+    assert!(
+        r[1].moment_errors[2] > 0.0,
+        "FP over-predicts the tail (Kumar et al. 2006)"
+    );
 }
 
 #[test]
@@ -219,7 +362,14 @@ fn product_kernel_cell_average() {
 #[test]
 fn bivariate_constant_kernel_conserves_gas_exactly() {
     // 27 size cells × 6 porosity bins (r = 2) at rtol 1e-8 keeps this 2-D case inside the debug time budget.
-    let r = check_case_rtol(Case::BivariateConstant, Scheme::CellAverage, 2.0, 1e-8, 2e-5, 0.1);
+    let r = check_case_rtol(
+        Case::BivariateConstant,
+        Scheme::CellAverage,
+        2.0,
+        1e-8,
+        2e-5,
+        0.1,
+    );
     assert!(r.gas_error.abs() < 1e-12, "{:e}", r.gas_error);
 }
 
@@ -227,16 +377,31 @@ fn bivariate_constant_kernel_conserves_gas_exactly() {
 fn ziff_mcgrady_breakage_cases() {
     // For S = v² the number rate Σ S(x_i) N_i is a second moment on the pivots, so M0 carries the O(M2)
     // discretisation error (measured −1.1e-3 for case 2); for S = v it is M1, exact.
-    for (case, m0_tol) in [(Case::ZiffMcGrady1, 1e-6), (Case::ZiffMcGrady2, 5e-3), (Case::ZiffMcGrady3, 1e-6), (Case::ZiffMcGrady4, 5e-3)] {
+    for (case, m0_tol) in [
+        (Case::ZiffMcGrady1, 1e-6),
+        (Case::ZiffMcGrady2, 5e-3),
+        (Case::ZiffMcGrady3, 1e-6),
+        (Case::ZiffMcGrady4, 5e-3),
+    ] {
         let r = check_case_rtol(case, Scheme::CellAverage, SQ2, 1e-9, m0_tol, 0.1);
-        assert!(r.moment_errors[1].abs() < 1e-12, "{case:?} solid is conserved: {:e}", r.moment_errors[1]);
+        assert!(
+            r.moment_errors[1].abs() < 1e-12,
+            "{case:?} solid is conserved: {:e}",
+            r.moment_errors[1]
+        );
         assert!(r.density_error < 0.1, "{case:?} {}", r.density_error);
     }
 }
 
 #[test]
 fn combined_aggregation_breakage() {
-    check_case(Case::AggregationBreakage, Scheme::CellAverage, SQ2, 1e-6, 0.05);
+    check_case(
+        Case::AggregationBreakage,
+        Scheme::CellAverage,
+        SQ2,
+        1e-6,
+        0.05,
+    );
 }
 
 #[test]
@@ -246,15 +411,28 @@ fn facade_run_small_twin_screw() {
     cfg.grid.porosity_edges = vec![0.15, 0.3, 0.45, 0.6, 0.75];
     cfg.compartments.truncate(3);
     cfg.output_times_s = vec![2.0, 5.0, 10.0];
-    cfg.liquid_addition = LiquidAddition::Constant(ConstantLiquidAddition { compartment: 2, start_s: 1.0, end_s: 8.0, rate_m3_s: 4e-7 });
+    cfg.liquid_addition = LiquidAddition::Constant(ConstantLiquidAddition {
+        compartment: 2,
+        start_s: 1.0,
+        end_s: 8.0,
+        rate_m3_s: 4e-7,
+    });
     let out = super::run(&cfg, None).expect("run");
     assert_eq!(out.state.rows(), 4 * 3 * 14 * 4);
     assert_eq!(out.summary.rows(), 4 * 3);
     for name in ["number_error", "solid_error", "liquid_error", "gas_error"] {
-        let e = out.summary.col(name).and_then(|c| c.as_f64()).expect("column");
+        let e = out
+            .summary
+            .col(name)
+            .and_then(|c| c.as_f64())
+            .expect("column");
         assert!(e.iter().all(|v| v.abs() < 1e-10), "{name}: {e:?}");
     }
-    let num = out.state.col("number").and_then(|c| c.as_f64()).expect("number");
+    let num = out
+        .state
+        .col("number")
+        .and_then(|c| c.as_f64())
+        .expect("number");
     assert!(num.iter().all(|v| v.is_finite() && *v >= 0.0));
     assert!(out.stats.steps > 0 && out.stats.lu_factorisations > 0);
     println!("{:?}", out.stats);
@@ -262,19 +440,33 @@ fn facade_run_small_twin_screw() {
 
 #[test]
 fn missing_table_and_bad_config_are_errors() {
-    let mut cfg = PbmConfig::default();
-    cfg.aggregation = AggregationModel::Mechanistic(MechanisticAggregation::default());
+    let mut cfg = PbmConfig {
+        aggregation: AggregationModel::Mechanistic(MechanisticAggregation::default()),
+        ..PbmConfig::default()
+    };
     assert!(cfg.needs_kernel_table());
-    assert!(matches!(super::run(&cfg, None), Err(super::PbmError::MissingKernelTable)));
+    assert!(matches!(
+        super::run(&cfg, None),
+        Err(super::PbmError::MissingKernelTable)
+    ));
     cfg.grid.ratio = 0.5;
-    assert!(matches!(super::run(&cfg, None), Err(super::PbmError::InvalidConfig(_))));
+    assert!(matches!(
+        super::run(&cfg, None),
+        Err(super::PbmError::InvalidConfig(_))
+    ));
 }
 
 #[test]
 fn grid_balance_helpers_are_zero_at_start() {
-    let (p, _) = small(|c| c.initial = Distribution::Exponential { number: 10.0, mean_volume_m3: 1e-11, porosity: 0.3, liquid_to_solid: 0.1 });
+    let (p, _) = small(|c| {
+        c.initial = Distribution::Exponential {
+            number: 10.0,
+            mean_volume_m3: 1e-11,
+            porosity: 0.3,
+            liquid_to_solid: 0.1,
+        }
+    });
     let sc = scales(&p, 1.0);
     assert!(balance_errors(&p, &p.y0, &sc).iter().all(|e| *e == 0.0));
     let _ = (Grid::from_edges(vec![0.0, 1.0], vec![0.1, 0.2]), N_ACC);
 }
-
