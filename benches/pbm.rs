@@ -9,9 +9,7 @@ fn sized(n_size: usize, n_por: usize) -> PbmConfig {
     let mut cfg = twin_screw_reference_config();
     cfg.grid.n_size = n_size;
     cfg.grid.ratio = 2f64.powf(19.0 / (n_size as f64 - 2.0));
-    cfg.grid.porosity_edges = (0..=n_por)
-        .map(|k| 0.15 + 0.6 * k as f64 / n_por as f64)
-        .collect();
+    cfg.grid.porosity_edges = (0..=n_por).map(|k| 0.15 + 0.6 * k as f64 / n_por as f64).collect();
     cfg
 }
 
@@ -23,9 +21,7 @@ fn rhs_and_jacobian(c: &mut Criterion) {
             continue;
         };
         group.bench_function(format!("rhs_{ns}x{np}"), |b| b.iter(|| black_box(ev.rhs())));
-        group.bench_function(format!("jacobian_{ns}x{np}"), |b| {
-            b.iter(|| black_box(ev.jacobian()))
-        });
+        group.bench_function(format!("jacobian_{ns}x{np}"), |b| b.iter(|| black_box(ev.jacobian())));
     }
     group.finish();
 }

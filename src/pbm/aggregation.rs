@@ -179,8 +179,7 @@ impl Aggregation {
                     let size_pair = i * self.n_size + j;
                     let size = self.target[size_pair];
                     let _ = (p1, p2);
-                    let (p_lo, p_hi, w) =
-                        porosity_lever(grid, sg, s_sum, ws.l[k1] + ws.l[k2], ws.g[k1] + ws.g[k2]);
+                    let (p_lo, p_hi, w) = porosity_lever(grid, sg, s_sum, ws.l[k1] + ws.l[k2], ws.g[k1] + ws.g[k2]);
                     f(
                         &Pair {
                             k1,
@@ -288,8 +287,7 @@ impl Aggregation {
                 (_, None) => {
                     for q in 0..6 {
                         let d = partial(q);
-                        for (m, dv) in [(NUMBER, d[0]), (SOLID, d[1]), (LIQUID, d[2]), (GAS, d[3])]
-                        {
+                        for (m, dv) in [(NUMBER, d[0]), (SOLID, d[1]), (LIQUID, d[2]), (GAS, d[3])] {
                             jac.acc(acc(LOST, m), cols[q], dv);
                         }
                     }
@@ -302,13 +300,7 @@ impl Aggregation {
                         for q in 0..6 {
                             let d0 = partial(q);
                             let d: [f64; 4] = std::array::from_fn(|a| w * d0[a]);
-                            let chain = |o: usize| {
-                                sp.d[o]
-                                    .iter()
-                                    .zip(d.iter())
-                                    .map(|(a, b)| a * b)
-                                    .sum::<f64>()
-                            };
+                            let chain = |o: usize| sp.d[o].iter().zip(d.iter()).map(|(a, b)| a * b).sum::<f64>();
                             let ti = grid.cell(i, p);
                             jac.add(3 * ti + QF, cols[q], chain(N_I));
                             jac.add(3 * ti + QL, cols[q], chain(L_I));
@@ -353,11 +345,7 @@ impl Aggregation {
                                 }
                                 Neighbour::Lost | Neighbour::None => {
                                     jac.acc(acc(LOST, NUMBER), cols[q], (1.0 - fl.w) * de[q]);
-                                    jac.acc(
-                                        acc(LOST, SOLID),
-                                        cols[q],
-                                        (pr.s_sum - fl.w * grid.pivots[lo]) * de[q],
-                                    );
+                                    jac.acc(acc(LOST, SOLID), cols[q], (pr.s_sum - fl.w * grid.pivots[lo]) * de[q]);
                                     jac.acc(acc(LOST, LIQUID), cols[q], (1.0 - phi) * dlb[q]);
                                     jac.acc(acc(LOST, GAS), cols[q], (1.0 - phi) * dgb[q]);
                                 }
@@ -407,24 +395,13 @@ fn porosity_lever(grid: &Grid, sg: f64, s: f64, l: f64, g: f64) -> (usize, usize
     if eps >= mid[np - 1] {
         return (np - 1, np - 1, 1.0);
     }
-    let p = mid
-        .partition_point(|&m| m <= eps)
-        .saturating_sub(1)
-        .min(np - 2);
+    let p = mid.partition_point(|&m| m <= eps).saturating_sub(1).min(np - 2);
     (p, p + 1, (mid[p + 1] - eps) / (mid[p + 1] - mid[p]))
 }
 
 /// Fixed pivot: the pair's newborn (count e, liquid lb, gas gb) shared between its two pivots.
 #[allow(clippy::too_many_arguments)]
-fn fp_deposit(
-    grid: &Grid,
-    pr: &Pair,
-    p: usize,
-    fl: FpLever,
-    v: [f64; 3],
-    dy: &mut [f64],
-    accs: &mut [f64; N_ACC],
-) {
+fn fp_deposit(grid: &Grid, pr: &Pair, p: usize, fl: FpLever, v: [f64; 3], dy: &mut [f64], accs: &mut [f64; N_ACC]) {
     let [e, lb, gb] = v;
     let Some(lo) = fl.lo else {
         lose(accs, [e, e * pr.s_sum, lb, gb]);
@@ -483,11 +460,7 @@ fn mechanistic_beta(m: &Mechanistic, grid: &Grid, sg: f64, factor: f64, ws: &mut
                 h,
             );
             let (ca, cb) = (m.class[a], m.class[b]);
-            let psi = if u > 0.0 {
-                m.table.speed_cdf(ca, cb, u)
-            } else {
-                0.0
-            };
+            let psi = if u > 0.0 { m.table.speed_cdf(ca, cb, u) } else { 0.0 };
             ws.beta[a * k + b] = factor * m.table.collision_coeff(ca, cb) * psi;
         }
     }
@@ -511,10 +484,7 @@ mod tests {
             let eps = porosity(2.0, 0.0, gas, 0.0);
             let mean = w * g.porosity_mid[lo] + (1.0 - w) * g.porosity_mid[hi];
             let inside = eps >= g.porosity_mid[0] && eps <= g.porosity_mid[2];
-            assert!(
-                !inside || (mean - eps).abs() < 1e-14,
-                "{gas}: {mean} vs {eps}"
-            );
+            assert!(!inside || (mean - eps).abs() < 1e-14, "{gas}: {mean} vs {eps}");
             assert!((0.0..=1.0).contains(&w));
         }
         let a = porosity_lever(&g, 0.0, 1.0, 0.0, 0.25 / 0.75 - 1e-12);

@@ -39,10 +39,7 @@ impl BenchmarkConfig {
         let mut v = crate::core::Validator::new();
         for (k, r) in self.grid_ratios.iter().enumerate() {
             if !(r.is_finite() && *r > 1.0 && *r <= 10.0) {
-                v.push(
-                    format!("grid_ratios[{k}]"),
-                    format!("must be in (1, 10], got {r}"),
-                );
+                v.push(format!("grid_ratios[{k}]"), format!("must be in (1, 10], got {r}"));
             }
         }
         if !(self.rtol.is_finite() && self.rtol > 0.0 && self.rtol <= 0.1) {
@@ -67,27 +64,38 @@ impl crate::core::hash::CacheKey for BenchmarkConfig {
     }
 }
 
-/// Runs every configured benchmark; a failed solve is an error (the table would otherwise hide it).
+/// Runs every configured benchmark. A case whose solve fails (e.g. the fixed pivot "gelling" early on a coarse grid
+/// with the product kernel, Kumar et al. 2006) is kept in the table with NaN errors and the solver's error in
+/// `status`, so the failure is visible instead of stopping the whole study.
 pub fn run_benchmarks(cfg: &BenchmarkConfig) -> Result<TableData, PbmError> {
     cfg.validate().map_err(PbmError::InvalidConfig)?;
     let (mut case, mut scheme, mut ratio) = (Vec::new(), Vec::new(), Vec::new());
-    let (mut e0, mut e1, mut e2, mut dn, mut time, mut steps) = (
-        Vec::new(),
-        Vec::new(),
-        Vec::new(),
-        Vec::new(),
-        Vec::new(),
-        Vec::new(),
-    );
+    let (mut e0, mut e1, mut e2, mut dn, mut time, mut steps) =
+        (Vec::new(), Vec::new(), Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    let mut status = Vec::new();
     for &c in &cfg.cases {
         for &s in &cfg.schemes {
             for &r in &cfg.grid_ratios {
-                let res = run_case(c, s, r, cfg.rtol)?;
+                let res = match run_case(c, s, r, cfg.rtol) {
+                    Ok(res) => {
+                        status.push("ok".to_string());
+                        res
+                    }
+                    Err(e @ (PbmError::StepTooSmall { .. } | PbmError::MaxSteps { .. })) => {
+                        status.push(e.to_string());
+                        case.push(c.name().to_string());
+                        scheme.push(scheme_name(s));
+                        ratio.push(r);
+                        for v in [&mut e0, &mut e1, &mut e2, &mut dn, &mut time] {
+                            v.push(f64::NAN);
+                        }
+                        steps.push(0);
+                        continue;
+                    }
+                    Err(e) => return Err(e),
+                };
                 case.push(c.name().to_string());
-                scheme.push(match s {
-                    Scheme::CellAverage => "cell_average".to_string(),
-                    Scheme::FixedPivot => "fixed_pivot".to_string(),
-                });
+                scheme.push(scheme_name(s));
                 ratio.push(r);
                 e0.push(res.moment_errors[0]);
                 e1.push(res.moment_errors[1]);
@@ -110,8 +118,16 @@ pub fn run_benchmarks(cfg: &BenchmarkConfig) -> Result<TableData, PbmError> {
             Column::F64(dn),
             Column::F64(time),
             Column::U64(steps),
+            Column::Str(status),
         ],
     );
     t.validate()?;
     Ok(t)
+}
+
+fn scheme_name(s: Scheme) -> String {
+    match s {
+        Scheme::CellAverage => "cell_average".to_string(),
+        Scheme::FixedPivot => "fixed_pivot".to_string(),
+    }
 }

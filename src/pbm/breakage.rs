@@ -60,24 +60,15 @@ impl Breakage {
                     (BreakageModel::Power(b), _) => power_selection(b, x[i]),
                     (BreakageModel::Mechanistic(b), Some((t, class))) => {
                         let eps = grid.porosity_mid[p];
-                        let u = breakage_speed(
-                            b,
-                            mat.solid_density_kg_m3 * (1.0 - eps),
-                            eps,
-                            mat.binder_viscosity_pa_s,
-                        );
-                        b.beta_b
-                            * t.classes[class[c]].impact_freq_per_s
-                            * t.impact_exceed(class[c], u)
+                        let u =
+                            breakage_speed(b, mat.solid_density_kg_m3 * (1.0 - eps), eps, mat.binder_viscosity_pa_s);
+                        b.beta_b * t.classes[class[c]].impact_freq_per_s * t.impact_exceed(class[c], u)
                     }
                     _ => 0.0,
                 }
             })
             .collect();
-        let sel = scales
-            .iter()
-            .map(|s| base.iter().map(|b| b * s).collect())
-            .collect();
+        let sel = scales.iter().map(|s| base.iter().map(|b| b * s).collect()).collect();
         let mut count = vec![0.0; n * n];
         let mut vol = vec![0.0; n * n];
         let mut nfp = vec![0.0; n * n];
@@ -221,13 +212,7 @@ impl Breakage {
                                 (3 * pc + QG, [0.0, 0.0, 0.0, w]),
                             ];
                             for (col, d) in partials {
-                                let chain = |o: usize| {
-                                    sp.d[o]
-                                        .iter()
-                                        .zip(d.iter())
-                                        .map(|(a, b)| a * b)
-                                        .sum::<f64>()
-                                };
+                                let chain = |o: usize| sp.d[o].iter().zip(d.iter()).map(|(a, b)| a * b).sum::<f64>();
                                 j.add(3 * ti + QF, col, chain(N_I));
                                 j.add(3 * ti + QL, col, chain(L_I));
                                 j.add(3 * ti + QG, col, chain(G_I));
@@ -281,9 +266,7 @@ mod tests {
                 if scheme == Scheme::CellAverage {
                     let c: f64 = (0..=k).map(|i| b.count[i * n + k]).sum();
                     let v: f64 = (0..=k).map(|i| b.vol[i * n + k]).sum();
-                    assert!(
-                        (c - 2.0).abs() < 1e-13 && (v - g.pivots[k]).abs() < 1e-12 * g.pivots[k]
-                    );
+                    assert!((c - 2.0).abs() < 1e-13 && (v - g.pivots[k]).abs() < 1e-12 * g.pivots[k]);
                 } else {
                     let v: f64 = (0..=k).map(|i| b.nfp[i * n + k] * g.pivots[i]).sum();
                     assert!((v - g.pivots[k]).abs() < 1e-12 * g.pivots[k], "{k}: {v}");

@@ -456,17 +456,9 @@ impl PbmConfig {
             v.open_range(&format!("grid.porosity_edges[{k}]"), *e, 0.0, 1.0);
         }
         if g.porosity_edges.windows(2).any(|w| w[1] <= w[0]) {
-            v.push(
-                "grid.porosity_edges",
-                "must be strictly increasing".to_string(),
-            );
+            v.push("grid.porosity_edges", "must be strictly increasing".to_string());
         }
-        v.count(
-            "compartments (length)",
-            self.compartments.len() as u64,
-            1,
-            64,
-        );
+        v.count("compartments (length)", self.compartments.len() as u64, 1, 64);
         for (k, c) in self.compartments.iter().enumerate() {
             let p = format!("compartments[{k}]");
             v.positive(&format!("{p}.residence_time_s"), c.residence_time_s);
@@ -484,9 +476,7 @@ impl PbmConfig {
         v.range("material.pore_saturation", m.pore_saturation, 0.0, 10.0);
         match &self.aggregation {
             AggregationModel::None => {}
-            AggregationModel::Constant(a)
-            | AggregationModel::Sum(a)
-            | AggregationModel::Product(a) => {
+            AggregationModel::Constant(a) | AggregationModel::Sum(a) | AggregationModel::Product(a) => {
                 v.non_negative("aggregation.beta0", a.beta0);
                 v.positive("aggregation.reference_volume_m3", a.reference_volume_m3);
             }
@@ -511,10 +501,7 @@ impl PbmConfig {
             BreakageModel::Mechanistic(b) => {
                 v.non_negative("breakage.beta_b", b.beta_b);
                 v.positive("breakage.critical_stokes_def", b.critical_stokes_def);
-                v.positive(
-                    "breakage.primary_particle_diameter_m",
-                    b.primary_particle_diameter_m,
-                );
+                v.positive("breakage.primary_particle_diameter_m", b.primary_particle_diameter_m);
             }
         }
         if let ConsolidationModel::Exponential(c) = &self.consolidation {
@@ -532,20 +519,14 @@ impl PbmConfig {
             if !(l.end_s.is_finite() && l.end_s > l.start_s) {
                 v.push(
                     "liquid_addition.end_s",
-                    format!(
-                        "must be finite and > start_s = {}, got {}",
-                        l.start_s, l.end_s
-                    ),
+                    format!("must be finite and > start_s = {}, got {}", l.start_s, l.end_s),
                 );
             }
             v.non_negative("liquid_addition.rate_m3_s", l.rate_m3_s);
         }
         let s = &self.solver;
         if !(s.rtol.is_finite() && s.rtol > 0.0 && s.rtol <= 0.1) {
-            v.push(
-                "solver.rtol",
-                format!("must be in (0, 0.1], got {}", s.rtol),
-            );
+            v.push("solver.rtol", format!("must be in (0, 0.1], got {}", s.rtol));
         }
         if !(s.atol.is_finite() && s.atol > 0.0 && s.atol <= 1.0) {
             v.push("solver.atol", format!("must be in (0, 1], got {}", s.atol));
@@ -559,10 +540,7 @@ impl PbmConfig {
             100,
         );
         if self.output_times_s.is_empty() {
-            v.push(
-                "output_times_s",
-                "needs at least one output time".to_string(),
-            );
+            v.push("output_times_s", "needs at least one output time".to_string());
         }
         for (k, t) in self.output_times_s.iter().enumerate() {
             v.positive(&format!("output_times_s[{k}]"), *t);
@@ -577,10 +555,7 @@ impl PbmConfig {
 fn validate_distribution(v: &mut Validator, path: &str, d: &Distribution) {
     let common = |v: &mut Validator, porosity: f64, ls: f64| {
         if !(porosity.is_finite() && (0.0..1.0).contains(&porosity)) {
-            v.push(
-                format!("{path}.porosity"),
-                format!("must be in [0, 1), got {porosity}"),
-            );
+            v.push(format!("{path}.porosity"), format!("must be in [0, 1), got {porosity}"));
         }
         v.non_negative(&format!("{path}.liquid_to_solid"), ls);
     };

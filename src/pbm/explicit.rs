@@ -83,9 +83,7 @@ pub fn rk23(p: &Problem, outs: &[f64], cfg: &SolverConfig) -> Result<Solution, P
         p.rhs(tm, &ynew, &mut k4, &mut ws);
         stats.rhs_evaluations += 3;
         for i in 0..n {
-            le[i] = hh
-                * (-5.0 / 72.0 * k1[i] + 1.0 / 12.0 * k2[i] + 1.0 / 9.0 * k3[i]
-                    - 1.0 / 8.0 * k4[i]);
+            le[i] = hh * (-5.0 / 72.0 * k1[i] + 1.0 / 12.0 * k2[i] + 1.0 / 9.0 * k3[i] - 1.0 / 8.0 * k4[i]);
         }
         let err = tol.norm(&le, &ynew);
         if !(err <= 1.0) {

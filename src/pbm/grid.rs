@@ -33,10 +33,7 @@ impl Grid {
     /// A grid from explicit size edges (starting at 0) and porosity edges.
     pub fn from_edges(edges: Vec<f64>, porosity_edges: Vec<f64>) -> Self {
         let pivots = edges.windows(2).map(|w| 0.5 * (w[0] + w[1])).collect();
-        let porosity_mid = porosity_edges
-            .windows(2)
-            .map(|w| 0.5 * (w[0] + w[1]))
-            .collect();
+        let porosity_mid = porosity_edges.windows(2).map(|w| 0.5 * (w[0] + w[1])).collect();
         Self {
             edges,
             pivots,
@@ -139,10 +136,7 @@ mod tests {
             (2.0, 0.3, 0.6, 0.0),
         ] {
             let g = gas_for_porosity(s, l, eps, sg);
-            assert!(
-                (porosity(s, l, g, sg) - eps).abs() < 1e-12,
-                "{s} {l} {eps} {sg}"
-            );
+            assert!((porosity(s, l, g, sg) - eps).abs() < 1e-12, "{s} {l} {eps} {sg}");
         }
     }
 }

@@ -67,10 +67,7 @@ pub fn lump(dist: &Distribution, grid: &Grid, mat: &MaterialConfig) -> Vec<f64> 
             // Number density in ln d is normal(ln d50, ln σg); in ln v (v = π d³/6) it is normal(3 ln d50 + ln π/6, 3 ln σg).
             let mu = 3.0 * median_diameter_m.ln() + (std::f64::consts::PI / 6.0).ln();
             let sd = 3.0 * geometric_std.ln();
-            let pdf = |u: f64| {
-                (-(u - mu).powi(2) / (2.0 * sd * sd)).exp()
-                    / (sd * (2.0 * std::f64::consts::PI).sqrt())
-            };
+            let pdf = |u: f64| (-(u - mu).powi(2) / (2.0 * sd * sd)).exp() / (sd * (2.0 * std::f64::consts::PI).sqrt());
             let mut cells: Vec<(f64, f64)> = grid
                 .edges
                 .windows(2)
@@ -88,14 +85,8 @@ pub fn lump(dist: &Distribution, grid: &Grid, mat: &MaterialConfig) -> Vec<f64> 
                 })
                 .collect();
             let solid: f64 = cells.iter().map(|c| c.1).sum();
-            let scale = if solid > 0.0 {
-                solid_volume_m3 / solid
-            } else {
-                0.0
-            };
-            cells
-                .iter_mut()
-                .for_each(|c| *c = (c.0 * scale, c.1 * scale));
+            let scale = if solid > 0.0 { solid_volume_m3 / solid } else { 0.0 };
+            cells.iter_mut().for_each(|c| *c = (c.0 * scale, c.1 * scale));
             place(
                 &mut out,
                 grid,
@@ -136,8 +127,7 @@ pub fn lump(dist: &Distribution, grid: &Grid, mat: &MaterialConfig) -> Vec<f64> 
                     let (e_hi, ye_hi) = if p + 1 == np {
                         (0.0, 0.0)
                     } else {
-                        let y_hi =
-                            s * grid.porosity_edges[p + 1] / (1.0 - grid.porosity_edges[p + 1]);
+                        let y_hi = s * grid.porosity_edges[p + 1] / (1.0 - grid.porosity_edges[p + 1]);
                         ((-y_hi / g0).exp(), (y_hi + g0) * (-y_hi / g0).exp())
                     };
                     let k = grid.cell(i, p);
@@ -247,9 +237,7 @@ mod tests {
         };
         let y = lump(&d, &g, &mat);
         let m0: f64 = (0..g.n_cells()).map(|k| y[3 * k]).sum();
-        let m1: f64 = (0..g.n_cells())
-            .map(|k| y[3 * k] * g.pivots[k / g.n_porosity()])
-            .sum();
+        let m1: f64 = (0..g.n_cells()).map(|k| y[3 * k] * g.pivots[k / g.n_porosity()]).sum();
         assert!((m0 - 1.0).abs() < 1e-13, "{m0}");
         assert!((m1 - 1.0).abs() < 1e-13, "{m1}");
     }
@@ -266,9 +254,7 @@ mod tests {
             liquid_to_solid: 0.1,
         };
         let y = lump(&d, &g, &mat);
-        let s: f64 = (0..g.n_cells())
-            .map(|k| y[3 * k] * g.pivots[k / g.n_porosity()])
-            .sum();
+        let s: f64 = (0..g.n_cells()).map(|k| y[3 * k] * g.pivots[k / g.n_porosity()]).sum();
         let l: f64 = (0..g.n_cells()).map(|k| y[3 * k + 1]).sum();
         let gas: f64 = (0..g.n_cells()).map(|k| y[3 * k + 2]).sum();
         assert!((s - 2.0).abs() < 1e-12);

@@ -108,13 +108,8 @@ fn bdf(p: &Problem, outs: &[f64], cfg: &SolverConfig) -> Result<Solution, PbmErr
     stats.rhs_evaluations += 1;
     let mut h = initial_step(&tol, &y, &f_n, first).min(hmax);
     let mut hist: Vec<(f64, Vec<f64>)> = vec![(t, y.clone())];
-    let (mut ynew, mut f, mut delta, mut psi, mut le) = (
-        vec![0.0; n],
-        vec![0.0; n],
-        vec![0.0; n],
-        vec![0.0; n],
-        vec![0.0; n],
-    );
+    let (mut ynew, mut f, mut delta, mut psi, mut le) =
+        (vec![0.0; n], vec![0.0; n], vec![0.0; n], vec![0.0; n], vec![0.0; n]);
     let mut scratch = vec![0.0; n];
     let mut vals = Vec::new();
     let (mut jac_valid, mut jac_age, mut lu_gh): (bool, u32, Option<f64>) = (false, 0, None);
@@ -151,10 +146,7 @@ fn bdf(p: &Problem, outs: &[f64], cfg: &SolverConfig) -> Result<Solution, PbmErr
         let gamma = if order2 {
             let hp = t - hist[hist.len() - 2].0;
             let w = hh / hp;
-            let (a, b) = (
-                (1.0 + w) * (1.0 + w) / (1.0 + 2.0 * w),
-                w * w / (1.0 + 2.0 * w),
-            );
+            let (a, b) = ((1.0 + w) * (1.0 + w) / (1.0 + 2.0 * w), w * w / (1.0 + 2.0 * w));
             let yp = &hist[hist.len() - 2].1;
             for i in 0..n {
                 psi[i] = a * y[i] - b * yp[i];

@@ -95,9 +95,7 @@ impl Tolerance {
         Self {
             rtol,
             atol: (0..nm).map(|i| atol * q[i % 3]).collect(),
-            negative: (0..nm)
-                .map(|i| (atol * q[i % 3]).max(1e-12 * q[i % 3]))
-                .collect(),
+            negative: (0..nm).map(|i| (atol * q[i % 3]).max(1e-12 * q[i % 3])).collect(),
         }
     }
     /// Weighted RMS norm of `v` over the compartment unknowns, weights from `y`.

@@ -9,9 +9,7 @@ pub fn analytic_beta(model: &AggregationModel, u: f64, v: f64) -> Option<f64> {
     match model {
         AggregationModel::Constant(a) => Some(a.beta0),
         AggregationModel::Sum(a) => Some(a.beta0 * (u + v) / a.reference_volume_m3),
-        AggregationModel::Product(a) => {
-            Some(a.beta0 * u * v / (a.reference_volume_m3 * a.reference_volume_m3))
-        }
+        AggregationModel::Product(a) => Some(a.beta0 * u * v / (a.reference_volume_m3 * a.reference_volume_m3)),
         AggregationModel::None | AggregationModel::Mechanistic(_) => None,
     }
 }
@@ -19,13 +17,7 @@ pub fn analytic_beta(model: &AggregationModel, u: f64, v: f64) -> Option<f64> {
 /// Critical approach speed of the viscous Stokes criterion (Ennis et al. 1991; model.md §3.1):
 /// St_v = 8 m̃ u0/(3π μ d̃²) < St* = (1 + 1/e) ln(h/h_a), m̃ = 2 m_a m_b/(m_a+m_b), d̃ = 2 d_a d_b/(d_a+d_b), so
 /// u_crit = St*·3π μ d̃²/(8 m̃). Zero when the liquid layer h does not exceed the asperities (no coalescence).
-pub fn critical_speed(
-    p: &MechanisticAggregation,
-    mu: f64,
-    d: (f64, f64),
-    m: (f64, f64),
-    h: f64,
-) -> f64 {
+pub fn critical_speed(p: &MechanisticAggregation, mu: f64, d: (f64, f64), m: (f64, f64), h: f64) -> f64 {
     if !(h > p.asperity_height_m) || d.0 <= 0.0 || d.1 <= 0.0 || m.0 <= 0.0 || m.1 <= 0.0 {
         return 0.0;
     }
@@ -39,8 +31,7 @@ pub fn critical_speed(
 /// Y_d = (9/8)((1−ε)²/ε²)(9π/16) μ U/d_p, so U_break = (2 St_def*/ρ_g)(9/8)((1−ε)²/ε²)(9π/16)(μ/d_p).
 pub fn breakage_speed(p: &MechanisticBreakage, rho_g: f64, eps: f64, mu: f64) -> f64 {
     let e = eps.clamp(1e-6, 1.0 - 1e-9);
-    2.0 * p.critical_stokes_def / rho_g * 9.0 / 8.0 * (1.0 - e).powi(2) / (e * e) * 9.0 * PI / 16.0
-        * mu
+    2.0 * p.critical_stokes_def / rho_g * 9.0 / 8.0 * (1.0 - e).powi(2) / (e * e) * 9.0 * PI / 16.0 * mu
         / p.primary_particle_diameter_m
 }
 

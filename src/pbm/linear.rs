@@ -39,15 +39,8 @@ impl std::fmt::Debug for SparseLu {
 }
 
 impl SparseLu {
-    pub fn try_new(
-        n: usize,
-        col_ptr: Vec<usize>,
-        row_idx: Vec<usize>,
-    ) -> Result<Self, LinearError> {
-        if col_ptr.len() != n + 1
-            || col_ptr.last() != Some(&row_idx.len())
-            || row_idx.iter().any(|&r| r >= n)
-        {
+    pub fn try_new(n: usize, col_ptr: Vec<usize>, row_idx: Vec<usize>) -> Result<Self, LinearError> {
+        if col_ptr.len() != n + 1 || col_ptr.last() != Some(&row_idx.len()) || row_idx.iter().any(|&r| r >= n) {
             return Err(LinearError::Symbolic);
         }
         let symbolic = SymbolicSparseColMat::new_checked(n, n, col_ptr, None, row_idx);
@@ -67,8 +60,7 @@ impl SparseLu {
             return Err(LinearError::Numeric);
         }
         let a = SparseColMatRef::new(self.symbolic.as_ref(), values);
-        let lu =
-            Lu::try_new_with_symbolic(self.sym_lu.clone(), a).map_err(|_| LinearError::Numeric)?;
+        let lu = Lu::try_new_with_symbolic(self.sym_lu.clone(), a).map_err(|_| LinearError::Numeric)?;
         self.lu = Some(lu);
         Ok(())
     }
@@ -97,10 +89,7 @@ mod tests {
         lu.factor(&[4.0, 2.0, 1.0, 3.0]).expect("factor");
         let mut b = [6.0, 8.0];
         lu.solve_in_place(&mut b).expect("solve");
-        assert!(
-            (b[0] - 1.0).abs() < 1e-14 && (b[1] - 2.0).abs() < 1e-14,
-            "{b:?}"
-        );
+        assert!((b[0] - 1.0).abs() < 1e-14 && (b[1] - 2.0).abs() < 1e-14, "{b:?}");
         let singular = lu
             .factor(&[1.0, 2.0, 1.0, 2.0])
             .and_then(|()| lu.solve_in_place(&mut [1.0, 1.0]));

@@ -71,11 +71,7 @@ pub fn run(config: &PbmConfig, table: Option<&KernelTable>) -> Result<PbmOutput,
     summary.validate()?;
     let mut stats = sol.stats;
     stats.kernel_table_clamped_cells = p.clamped_classes as u64;
-    Ok(PbmOutput {
-        state,
-        summary,
-        stats,
-    })
+    Ok(PbmOutput { state, summary, stats })
 }
 
 /// The twin-screw-sized reference problem used by the benchmarks: the default ConsiGma-25-like configuration

@@ -23,8 +23,7 @@ pub fn state_table(p: &Problem, sol: &Solution) -> TableData {
         Vec::with_capacity(rows),
         Vec::with_capacity(rows),
     );
-    let (mut sv, mut eps, mut num, mut liq, mut gas) =
-        (Vec::new(), Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    let (mut sv, mut eps, mut num, mut liq, mut gas) = (Vec::new(), Vec::new(), Vec::new(), Vec::new(), Vec::new());
     for (time, y) in sol.times.iter().zip(&sol.states) {
         for c in 0..l.n_comp {
             let yc = &y[l.comp(c)];
@@ -93,8 +92,7 @@ pub fn summary_table(p: &Problem, sol: &Solution, t_end: f64) -> TableData {
         let out = accumulated(p, y, OUT);
         for c in 0..l.n_comp {
             let yc = &y[l.comp(c)];
-            let (mut m, mut pore, mut env, mut lsum, mut surf, mut lint) =
-                ([0.0; 3], 0.0, 0.0, 0.0, 0.0, 0.0);
+            let (mut m, mut pore, mut env, mut lsum, mut surf, mut lint) = ([0.0; 3], 0.0, 0.0, 0.0, 0.0, 0.0);
             let mut dist = Vec::with_capacity(l.k);
             for k in 0..l.k {
                 let x = g.pivots[k / np];

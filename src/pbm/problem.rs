@@ -5,9 +5,7 @@
 //! addition) and G_c (plus consolidation), and the accumulators of [`super::layout`].
 use super::aggregation::{AggWork, Aggregation, Mechanistic};
 use super::breakage::{Breakage, BrkWork};
-use super::config::{
-    AggregationModel, BreakageModel, ConsolidationModel, LiquidAddition, PbmConfig, Transport,
-};
+use super::config::{AggregationModel, BreakageModel, ConsolidationModel, LiquidAddition, PbmConfig, Transport};
 use super::error::PbmError;
 use super::grid::Grid;
 use super::initial::lump;
@@ -47,11 +45,7 @@ impl Problem {
     }
 
     /// Like [`Problem::new`] on an explicit grid (the benchmark grids of §7.6 start at 0 with edges 1e-6·r^k).
-    pub fn with_grid(
-        cfg: &PbmConfig,
-        grid: Grid,
-        table: Option<&KernelTable>,
-    ) -> Result<Self, PbmError> {
+    pub fn with_grid(cfg: &PbmConfig, grid: Grid, table: Option<&KernelTable>) -> Result<Self, PbmError> {
         cfg.validate().map_err(PbmError::InvalidConfig)?;
         let n_comp = cfg.compartments.len();
         let layout = Layout {
@@ -107,9 +101,7 @@ impl Problem {
                     .compartments
                     .iter()
                     .map(|c| match model {
-                        AggregationModel::Mechanistic(p) => {
-                            p.beta0 * c.aggregation_scale / c.holdup_volume_m3
-                        }
+                        AggregationModel::Mechanistic(p) => p.beta0 * c.aggregation_scale / c.holdup_volume_m3,
                         _ => c.aggregation_scale,
                     })
                     .collect();
@@ -164,11 +156,7 @@ impl Problem {
             y0[layout.comp(c)].copy_from_slice(&one);
         }
         Ok(Self {
-            tau: cfg
-                .compartments
-                .iter()
-                .map(|c| c.residence_time_s)
-                .collect(),
+            tau: cfg.compartments.iter().map(|c| c.residence_time_s).collect(),
             grid,
             layout,
             series,
@@ -202,26 +190,12 @@ impl Problem {
     }
 
     /// Jacobian ∂f/∂y into `jac` (rates written into `dy` as a by-product).
-    pub fn jacobian(
-        &self,
-        t: f64,
-        y: &[f64],
-        dy: &mut [f64],
-        jac: &mut JacStore,
-        ws: &mut Workspace,
-    ) {
+    pub fn jacobian(&self, t: f64, y: &[f64], dy: &mut [f64], jac: &mut JacStore, ws: &mut Workspace) {
         jac.clear();
         self.eval(t, y, dy, Some(jac), ws);
     }
 
-    fn eval(
-        &self,
-        t: f64,
-        y: &[f64],
-        dy: &mut [f64],
-        mut jac: Option<&mut JacStore>,
-        ws: &mut Workspace,
-    ) {
+    fn eval(&self, t: f64, y: &[f64], dy: &mut [f64], mut jac: Option<&mut JacStore>, ws: &mut Workspace) {
         let l = self.layout;
         dy.iter_mut().for_each(|v| *v = 0.0);
         let (main, acc_dy) = dy.split_at_mut(l.n_main());
@@ -232,16 +206,7 @@ impl Problem {
             let dyc = &mut before[c * l.nb()..];
             let mut cj = jac.as_deref_mut().map(|j| j.comp(c));
             if let Some(a) = &self.agg {
-                a.apply(
-                    c,
-                    &self.grid,
-                    self.sg,
-                    yc,
-                    dyc,
-                    &mut accs,
-                    cj.as_mut(),
-                    &mut ws.agg,
-                );
+                a.apply(c, &self.grid, self.sg, yc, dyc, &mut accs, cj.as_mut(), &mut ws.agg);
             }
             if let Some(b) = &self.brk {
                 b.apply(c, &self.grid, yc, dyc, &mut accs, cj.as_mut(), &mut ws.brk);
@@ -257,11 +222,7 @@ impl Problem {
                     feed(&self.grid, &self.feed, dyc, &mut accs);
                 }
                 let last = c + 1 == l.n_comp;
-                let next = if last {
-                    None
-                } else {
-                    Some(&mut rest[..l.nb()])
-                };
+                let next = if last { None } else { Some(&mut rest[..l.nb()]) };
                 transport(&self.grid, self.tau[c], last, yc, dyc, next, &mut accs);
                 if let Some(j) = cj.as_mut() {
                     transport_jac(&self.grid, self.tau[c], last, j);
@@ -332,8 +293,5 @@ impl Problem {
 /// Index of the cell of `edges` nearest to `x` (clamped to the first/last cell).
 fn nearest(edges: &[f64], x: f64) -> usize {
     let n = edges.len().saturating_sub(1).max(1);
-    edges
-        .partition_point(|&e| e <= x)
-        .saturating_sub(1)
-        .min(n - 1)
+    edges.partition_point(|&e| e <= x).saturating_sub(1).min(n - 1)
 }

@@ -2,8 +2,7 @@
 //! (cells [0, 1e-6] and 1e-6·r^k up to 1e8, pivots at mid-points, lever-rule initial lumping, N0 = v0 = 1, unit
 //! kernel constants) and its exact moments and cell numbers, and [`run_case`] runs any scheme on it.
 use super::config::{
-    AggregationModel, AnalyticAggregation, BreakageModel, Distribution, PbmConfig, PowerBreakage,
-    Scheme, Transport,
+    AggregationModel, AnalyticAggregation, BreakageModel, Distribution, PbmConfig, PowerBreakage, Scheme, Transport,
 };
 use super::error::PbmError;
 use super::grid::Grid;
@@ -233,10 +232,7 @@ impl Case {
                 let mut m = [0.0; 3];
                 let panels = 400;
                 for k in 0..panels {
-                    let (a, b) = (
-                        hi * k as f64 / panels as f64,
-                        hi * (k + 1) as f64 / panels as f64,
-                    );
+                    let (a, b) = (hi * k as f64 / panels as f64, hi * (k + 1) as f64 / panels as f64);
                     let f = |v: f64| self.density(v, t, l).unwrap_or(0.0);
                     let (m0, m1) = gauss_legendre(a, b, |v| (f(v), f(v) * v));
                     let (m2, _) = gauss_legendre(a, b, |v| (f(v) * v * v, 0.0));
@@ -401,11 +397,7 @@ pub fn run_case(case: Case, scheme: Scheme, ratio: f64, rtol: f64) -> Result<Cas
                 .sum()
         }
     };
-    let gas_error = if gas0 > 0.0 {
-        (gas1 - gas0) / gas0
-    } else {
-        0.0
-    };
+    let gas_error = if gas0 > 0.0 { (gas1 - gas0) / gas0 } else { 0.0 };
     Ok(CaseResult {
         case,
         scheme,
@@ -444,15 +436,10 @@ mod tests {
         }
         for w in edges.windows(2) {
             let (a, b) = (w[0], w[1]);
-            let r = gauss_legendre(a, b, |x| {
-                (product_density(x, 0.4), x * product_density(x, 0.4))
-            });
+            let r = gauss_legendre(a, b, |x| (product_density(x, 0.4), x * product_density(x, 0.4)));
             m0 += r.0;
             m1 += r.1;
         }
-        assert!(
-            (m0 - 0.8).abs() < 1e-9 && (m1 - 1.0).abs() < 1e-6,
-            "{m0} {m1}"
-        );
+        assert!((m0 - 0.8).abs() < 1e-9 && (m1 - 1.0).abs() < 1e-6, "{m0} {m1}");
     }
 }

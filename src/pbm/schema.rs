@@ -12,18 +12,8 @@ pub static PBM_STATE: TableSchema = TableSchema {
         col("time_s", Float64, "s", "output time"),
         col("compartment", UInt32, "", "compartment index, 1 = feed end"),
         col("size_bin", UInt32, "", "size cell index, 0 = smallest"),
-        col(
-            "porosity_bin",
-            UInt32,
-            "",
-            "porosity bin index, 0 = lowest porosity",
-        ),
-        col(
-            "solid_volume_m3",
-            Float64,
-            "m3",
-            "pivot solid volume of the size cell",
-        ),
+        col("porosity_bin", UInt32, "", "porosity bin index, 0 = lowest porosity"),
+        col("solid_volume_m3", Float64, "m3", "pivot solid volume of the size cell"),
         col(
             "porosity",
             Float64,
@@ -31,12 +21,7 @@ pub static PBM_STATE: TableSchema = TableSchema {
             "granule porosity (l_int+g)/(s+l_int+g) of the cell's mean granule; bin mid-point if empty",
         ),
         col("number", Float64, "1", "number of granules in the cell"),
-        col(
-            "liquid_m3",
-            Float64,
-            "m3",
-            "total liquid (pore + surface) of the cell",
-        ),
+        col("liquid_m3", Float64, "m3", "total liquid (pore + surface) of the cell"),
         col("gas_m3", Float64, "m3", "total pore gas of the cell"),
     ],
 };
@@ -48,12 +33,7 @@ pub static PBM_SUMMARY: TableSchema = TableSchema {
     columns: &[
         col("time_s", Float64, "s", "output time"),
         col("compartment", UInt32, "", "compartment index, 1 = feed end"),
-        col(
-            "m0",
-            Float64,
-            "1",
-            "number of granules (zeroth moment in solid volume)",
-        ),
+        col("m0", Float64, "1", "number of granules (zeroth moment in solid volume)"),
         col("m1_m3", Float64, "m3", "total solid volume (first moment)"),
         col("m2_m6", Float64, "m6", "second moment of solid volume"),
         col(
@@ -86,12 +66,7 @@ pub static PBM_SUMMARY: TableSchema = TableSchema {
             "m3",
             "liquid per granule (total liquid / m0)",
         ),
-        col(
-            "surface_liquid_m3",
-            Float64,
-            "m3",
-            "total surface liquid Σ(l − l_int)",
-        ),
+        col("surface_liquid_m3", Float64, "m3", "total surface liquid Σ(l − l_int)"),
         col(
             "pore_liquid_m3",
             Float64,
@@ -105,12 +80,7 @@ pub static PBM_SUMMARY: TableSchema = TableSchema {
             "relative number balance error of the whole granulator",
         ),
         col("solid_error", Float64, "1", "relative solid balance error"),
-        col(
-            "liquid_error",
-            Float64,
-            "1",
-            "relative liquid balance error",
-        ),
+        col("liquid_error", Float64, "1", "relative liquid balance error"),
         col("gas_error", Float64, "1", "relative gas balance error"),
         col(
             "lost_number",
@@ -137,12 +107,7 @@ pub static PBM_SUMMARY: TableSchema = TableSchema {
             "",
             "rejected step attempts until this time (whole run for the last row)",
         ),
-        col(
-            "newton_iterations",
-            UInt64,
-            "",
-            "Newton iterations of the whole run",
-        ),
+        col("newton_iterations", UInt64, "", "Newton iterations of the whole run"),
         col(
             "lu_factorisations",
             UInt64,
@@ -164,18 +129,8 @@ pub static BENCHMARK_ERRORS: TableSchema = TableSchema {
             "exact-solution case (constant, sum, product, bivariate_constant, ziff_mcgrady_1..4, aggregation_breakage)",
         ),
         col("scheme", Utf8, "", "cell_average | fixed_pivot"),
-        col(
-            "grid_ratio",
-            Float64,
-            "1",
-            "ratio of consecutive size-cell edges",
-        ),
-        col(
-            "m0_rel_error",
-            Float64,
-            "1",
-            "(M0 − exact)/exact at the final time",
-        ),
+        col("grid_ratio", Float64, "1", "ratio of consecutive size-cell edges"),
+        col("m0_rel_error", Float64, "1", "(M0 − exact)/exact at the final time"),
         col("m1_rel_error", Float64, "1", "(M1 − exact)/exact"),
         col(
             "m2_rel_error",
@@ -191,6 +146,12 @@ pub static BENCHMARK_ERRORS: TableSchema = TableSchema {
         ),
         col("run_time_s", Float64, "s", "wall time of the solve"),
         col("steps", UInt64, "", "accepted steps"),
+        col(
+            "status",
+            Utf8,
+            "",
+            "ok, or the solver error that stopped this case (its errors are then NaN)",
+        ),
     ],
 };
 
@@ -201,12 +162,7 @@ pub static STIFF_CASES: TableSchema = TableSchema {
     columns: &[
         col("case", Utf8, "", "case name"),
         col("method", Utf8, "", "bdf | explicit_rk23"),
-        col(
-            "finite",
-            Boolean,
-            "",
-            "every value of every output state is finite",
-        ),
+        col("finite", Boolean, "", "every value of every output state is finite"),
         col(
             "non_negative",
             Boolean,
@@ -219,24 +175,9 @@ pub static STIFF_CASES: TableSchema = TableSchema {
             "1",
             "largest relative number balance error over the outputs",
         ),
-        col(
-            "solid_error",
-            Float64,
-            "1",
-            "largest relative solid balance error",
-        ),
-        col(
-            "liquid_error",
-            Float64,
-            "1",
-            "largest relative liquid balance error",
-        ),
-        col(
-            "gas_error",
-            Float64,
-            "1",
-            "largest relative gas balance error",
-        ),
+        col("solid_error", Float64, "1", "largest relative solid balance error"),
+        col("liquid_error", Float64, "1", "largest relative liquid balance error"),
+        col("gas_error", Float64, "1", "largest relative gas balance error"),
         col(
             "steps",
             UInt64,
@@ -254,5 +195,4 @@ pub static STIFF_CASES: TableSchema = TableSchema {
     ],
 };
 
-pub static ALL_SCHEMAS: &[&TableSchema] =
-    &[&PBM_STATE, &PBM_SUMMARY, &BENCHMARK_ERRORS, &STIFF_CASES];
+pub static ALL_SCHEMAS: &[&TableSchema] = &[&PBM_STATE, &PBM_SUMMARY, &BENCHMARK_ERRORS, &STIFF_CASES];

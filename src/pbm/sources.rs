@@ -8,9 +8,7 @@
 //! κ_p = c·max(0, ε_{p−½} − ε_min)/Δε_p, carrying their own liquid and gas — number, solid and liquid are
 //! conserved exactly and gas decreases by exactly the consolidated amount (the `process` gas accumulator).
 use super::grid::{Grid, pore_liquid};
-use super::layout::{
-    CompJac, FEED, GAS, LIQUID, N_ACC, NUMBER, OUT, PROCESS, QF, QG, QL, SOLID, acc,
-};
+use super::layout::{CompJac, FEED, GAS, LIQUID, N_ACC, NUMBER, OUT, PROCESS, QF, QG, QL, SOLID, acc};
 
 /// Consolidation rate parameters of one compartment.
 #[derive(Debug, Clone, Copy)]
@@ -54,11 +52,7 @@ impl Consolidation {
                     if let Some(j) = jac.as_deref_mut() {
                         let dr_df = k * (s * ex - em_r * s * (s + pbar) - (s + pbar) * ex);
                         let dr_dp = k * (ex + s + pbar);
-                        let (dp_dl, dp_dg) = if saturated {
-                            (0.0, 1.0 + sg)
-                        } else {
-                            (1.0, 1.0)
-                        };
+                        let (dp_dl, dp_dg) = if saturated { (0.0, 1.0 + sg) } else { (1.0, 1.0) };
                         for (col, d) in [(QF, dr_df), (QL, dr_dp * dp_dl), (QG, dr_dp * dp_dg)] {
                             j.add(3 * cell + QG, 3 * cell + col, -d);
                             j.acc(acc(PROCESS, GAS), 3 * cell + col, -d);
@@ -67,8 +61,8 @@ impl Consolidation {
                 }
             }
             if p > 0 {
-                let kappa = c * (grid.porosity_edges[p] - em).max(0.0)
-                    / (grid.porosity_edges[p + 1] - grid.porosity_edges[p]);
+                let kappa =
+                    c * (grid.porosity_edges[p] - em).max(0.0) / (grid.porosity_edges[p + 1] - grid.porosity_edges[p]);
                 if kappa > 0.0 {
                     let down = grid.cell(i, p - 1);
                     for q in [QF, QL, QG] {

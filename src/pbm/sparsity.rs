@@ -70,13 +70,11 @@ impl Pattern {
     /// Values of I − γh J on the pattern.
     pub fn fill(&self, jac: &JacStore, gamma_h: f64, out: &mut Vec<f64>) {
         out.clear();
-        out.extend(self.src.iter().map(|&s| {
-            if s == usize::MAX {
-                0.0
-            } else {
-                -gamma_h * jac.vals[s]
-            }
-        }));
+        out.extend(
+            self.src
+                .iter()
+                .map(|&s| if s == usize::MAX { 0.0 } else { -gamma_h * jac.vals[s] }),
+        );
         for &d in &self.diag {
             out[d] += 1.0;
         }

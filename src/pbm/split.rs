@@ -97,14 +97,7 @@ pub fn lose(accs: &mut [f64; N_ACC], v: [f64; 4]) {
 }
 
 /// Deposits the split births of target (i, p) into the rates (neighbour share beyond the grid into `lost`).
-pub fn deposit(
-    grid: &Grid,
-    i: usize,
-    p: usize,
-    sp: &Split,
-    dy: &mut [f64],
-    accs: &mut [f64; N_ACC],
-) {
+pub fn deposit(grid: &Grid, i: usize, p: usize, sp: &Split, dy: &mut [f64], accs: &mut [f64; N_ACC]) {
     let ti = grid.cell(i, p);
     dy[3 * ti + QF] += sp.out[N_I];
     dy[3 * ti + QL] += sp.out[L_I];

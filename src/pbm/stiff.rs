@@ -120,19 +120,13 @@ pub fn cases() -> Vec<(&'static str, PbmConfig)> {
     c.breakage = BreakageModel::None;
     out.push(("mass_near_top", c));
     let mut c = base();
-    if let Distribution::Lognormal {
-        liquid_to_solid, ..
-    } = &mut c.initial
-    {
+    if let Distribution::Lognormal { liquid_to_solid, .. } = &mut c.initial {
         *liquid_to_solid = 0.0;
     }
     c.aggregation = AggregationModel::Mechanistic(MechanisticAggregation::default());
     out.push(("zero_liquid", c));
     let mut c = base();
-    if let Distribution::Lognormal {
-        liquid_to_solid, ..
-    } = &mut c.initial
-    {
+    if let Distribution::Lognormal { liquid_to_solid, .. } = &mut c.initial {
         *liquid_to_solid = 1.0;
     }
     c.consolidation = ConsolidationModel::Exponential(ExponentialConsolidation {
@@ -208,11 +202,7 @@ pub fn stiff_rows(cfg: &StiffConfig) -> Result<Vec<StiffRow>, PbmError> {
             };
             let p = Problem::new(&c, Some(&t))?;
             let clock = Instant::now();
-            let label = if method == Method::Bdf {
-                "bdf"
-            } else {
-                "explicit_rk23"
-            };
+            let label = if method == Method::Bdf { "bdf" } else { "explicit_rk23" };
             let row = match integrate(&p, &c.output_times_s, &c.solver) {
                 Ok(sol) => {
                     let sc = scales(&p, c.output_times_s.last().copied().unwrap_or(1.0));
@@ -227,10 +217,7 @@ pub fn stiff_rows(cfg: &StiffConfig) -> Result<Vec<StiffRow>, PbmError> {
                         case: name,
                         method: label,
                         finite: sol.states.iter().all(|y| y.iter().all(|v| v.is_finite())),
-                        non_negative: sol
-                            .states
-                            .iter()
-                            .all(|y| y[..main].iter().all(|v| *v >= 0.0)),
+                        non_negative: sol.states.iter().all(|y| y[..main].iter().all(|v| *v >= 0.0)),
                         errors,
                         steps: sol.stats.steps,
                         rejections: sol.stats.rejections,
@@ -238,9 +225,7 @@ pub fn stiff_rows(cfg: &StiffConfig) -> Result<Vec<StiffRow>, PbmError> {
                         completed: true,
                     }
                 }
-                Err(PbmError::MaxSteps { max_steps, .. }) => {
-                    incomplete(name, label, max_steps, clock)
-                }
+                Err(PbmError::MaxSteps { max_steps, .. }) => incomplete(name, label, max_steps, clock),
                 Err(PbmError::StepTooSmall { steps, .. }) => incomplete(name, label, steps, clock),
                 Err(e) => return Err(e),
             };
@@ -318,12 +303,7 @@ mod tests {
             );
             if r.method == "bdf" {
                 assert!(r.completed && r.finite && r.non_negative, "{}", r.case);
-                assert!(
-                    r.errors.iter().all(|e| *e < 1e-9),
-                    "{}: {:?}",
-                    r.case,
-                    r.errors
-                );
+                assert!(r.errors.iter().all(|e| *e < 1e-9), "{}: {:?}", r.case, r.errors);
             }
         }
         let bdf = rows

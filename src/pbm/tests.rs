@@ -209,10 +209,7 @@ fn jacobian_matches_finite_differences_and_pattern() {
         let mut f0 = vec![0.0; n];
         p.jacobian(1.0, &y, &mut f0, &mut jac, &mut ws);
         let pat = Pattern::new(&p);
-        assert!(
-            pat.covers(&jac),
-            "{name}: Jacobian entry outside the pattern"
-        );
+        assert!(pat.covers(&jac), "{name}: Jacobian entry outside the pattern");
         // Dense Jacobian from the CSC pattern with γh = −1: values = J (+ I on the diagonal).
         let mut vals = Vec::new();
         pat.fill(&jac, -1.0, &mut vals);
@@ -236,9 +233,8 @@ fn jacobian_matches_finite_differences_and_pattern() {
                 let fd = (f1[r] - f0[r]) / h;
                 let an = dense[r * n + col];
                 let scale = fd.abs().max(an.abs()).max(1e-300);
-                let significant = fd.abs()
-                    > 1e-8 * f0.iter().map(|v| v.abs()).fold(0.0, f64::max)
-                        / y[col].abs().max(1e-300);
+                let significant =
+                    fd.abs() > 1e-8 * f0.iter().map(|v| v.abs()).fold(0.0, f64::max) / y[col].abs().max(1e-300);
                 if significant && (fd - an).abs() / scale > worst {
                     {
                         worst = (fd - an).abs() / scale;
@@ -256,13 +252,7 @@ fn jacobian_matches_finite_differences_and_pattern() {
     }
 }
 
-fn check_case(
-    case: Case,
-    scheme: Scheme,
-    ratio: f64,
-    m01: f64,
-    m2: f64,
-) -> super::reference::CaseResult {
+fn check_case(case: Case, scheme: Scheme, ratio: f64, m01: f64, m2: f64) -> super::reference::CaseResult {
     check_case_rtol(case, scheme, ratio, RTOL, m01, m2)
 }
 
@@ -287,21 +277,9 @@ fn check_case_rtol(
         r.stats.steps,
         r.stats.lu_factorisations
     );
-    assert!(
-        r.moment_errors[0].abs() < m01,
-        "{case:?} M0 {:e}",
-        r.moment_errors[0]
-    );
-    assert!(
-        r.moment_errors[1].abs() < m01,
-        "{case:?} M1 {:e}",
-        r.moment_errors[1]
-    );
-    assert!(
-        r.moment_errors[2].abs() < m2,
-        "{case:?} M2 {:e}",
-        r.moment_errors[2]
-    );
+    assert!(r.moment_errors[0].abs() < m01, "{case:?} M0 {:e}", r.moment_errors[0]);
+    assert!(r.moment_errors[1].abs() < m01, "{case:?} M1 {:e}", r.moment_errors[1]);
+    assert!(r.moment_errors[2].abs() < m2, "{case:?} M2 {:e}", r.moment_errors[2]);
     r
 }
 
@@ -328,10 +306,7 @@ fn sum_kernel_cell_average_and_refinement() {
     // Measured: M2 +5.0 %, −8.4 %, −1.8 % (§7.6: +13 %, −6.5 %, −1.2 %), ΔN 7.6 %, 3.5 %, 1.1 %.
     let r = refinement(Case::Sum, Scheme::CellAverage, 0.1);
     let dn: Vec<f64> = r.iter().map(|x| x.density_error).collect();
-    assert!(
-        dn[2] < dn[1] && dn[1] < dn[0],
-        "CAT density errors must shrink: {dn:?}"
-    );
+    assert!(dn[2] < dn[1] && dn[1] < dn[0], "CAT density errors must shrink: {dn:?}");
     let m2: Vec<f64> = r.iter().map(|x| x.moment_errors[2].abs()).collect();
     assert!(
         m2[2] < m2[0] && m2[2] < m2[1],
@@ -344,10 +319,7 @@ fn sum_kernel_fixed_pivot_refinement() {
     // Measured: M2 +504 %, +64 %, +15 % (§7.6: +549 %, +68 %, +16 %).
     let r = refinement(Case::Sum, Scheme::FixedPivot, 6.0);
     let m2: Vec<f64> = r.iter().map(|x| x.moment_errors[2].abs()).collect();
-    assert!(
-        m2[2] < m2[1] && m2[1] < m2[0],
-        "FP M2 errors must shrink: {m2:?}"
-    );
+    assert!(m2[2] < m2[1] && m2[1] < m2[0], "FP M2 errors must shrink: {m2:?}");
     assert!(
         r[1].moment_errors[2] > 0.0,
         "FP over-predicts the tail (Kumar et al. 2006)"
@@ -362,14 +334,7 @@ fn product_kernel_cell_average() {
 #[test]
 fn bivariate_constant_kernel_conserves_gas_exactly() {
     // 27 size cells × 6 porosity bins (r = 2) at rtol 1e-8 keeps this 2-D case inside the debug time budget.
-    let r = check_case_rtol(
-        Case::BivariateConstant,
-        Scheme::CellAverage,
-        2.0,
-        1e-8,
-        2e-5,
-        0.1,
-    );
+    let r = check_case_rtol(Case::BivariateConstant, Scheme::CellAverage, 2.0, 1e-8, 2e-5, 0.1);
     assert!(r.gas_error.abs() < 1e-12, "{:e}", r.gas_error);
 }
 
@@ -395,13 +360,7 @@ fn ziff_mcgrady_breakage_cases() {
 
 #[test]
 fn combined_aggregation_breakage() {
-    check_case(
-        Case::AggregationBreakage,
-        Scheme::CellAverage,
-        SQ2,
-        1e-6,
-        0.05,
-    );
+    check_case(Case::AggregationBreakage, Scheme::CellAverage, SQ2, 1e-6, 0.05);
 }
 
 #[test]
@@ -421,18 +380,10 @@ fn facade_run_small_twin_screw() {
     assert_eq!(out.state.rows(), 4 * 3 * 14 * 4);
     assert_eq!(out.summary.rows(), 4 * 3);
     for name in ["number_error", "solid_error", "liquid_error", "gas_error"] {
-        let e = out
-            .summary
-            .col(name)
-            .and_then(|c| c.as_f64())
-            .expect("column");
+        let e = out.summary.col(name).and_then(|c| c.as_f64()).expect("column");
         assert!(e.iter().all(|v| v.abs() < 1e-10), "{name}: {e:?}");
     }
-    let num = out
-        .state
-        .col("number")
-        .and_then(|c| c.as_f64())
-        .expect("number");
+    let num = out.state.col("number").and_then(|c| c.as_f64()).expect("number");
     assert!(num.iter().all(|v| v.is_finite() && *v >= 0.0));
     assert!(out.stats.steps > 0 && out.stats.lu_factorisations > 0);
     println!("{:?}", out.stats);
@@ -450,10 +401,7 @@ fn missing_table_and_bad_config_are_errors() {
         Err(super::PbmError::MissingKernelTable)
     ));
     cfg.grid.ratio = 0.5;
-    assert!(matches!(
-        super::run(&cfg, None),
-        Err(super::PbmError::InvalidConfig(_))
-    ));
+    assert!(matches!(super::run(&cfg, None), Err(super::PbmError::InvalidConfig(_))));
 }
 
 #[test]

@@ -21,6 +21,8 @@ pub enum StageError {
     Report(#[from] crate::report::ReportError),
     #[error("DEM: {0}")]
     Dem(#[from] crate::dem::DemError),
+    #[error("PBM: {0}")]
+    Pbm(#[from] crate::pbm::PbmError),
     #[error("kernel tables: {0}")]
     Table(#[from] crate::tables::TableError),
     #[error("test stage asked to fail: {0}")]

@@ -8,6 +8,8 @@ use super::stages::aggregate as aggregate_stage;
 use super::stages::dem as dem_stage;
 use super::stages::engine_comparison::{self, EngineComparisonParams};
 use super::stages::import::{self, ImportParams};
+use super::stages::pbm as pbm_stage;
+use super::stages::pbm_studies;
 use super::stages::report::{self, ReportParams};
 use super::stages::test_values::{self, TestValuesParams};
 use crate::core::hash::{CacheKey, KeyHasher};
@@ -29,6 +31,12 @@ pub enum StageParams {
     Aggregate(Box<crate::tables::config::AggregateConfig>),
     /// Embedded vs external DEM on the same scene → `engine_comparison`.
     EngineComparison(EngineComparisonParams),
+    /// The implicit 2-D population balance model → `pbm_state`, `pbm_summary`.
+    Pbm(Box<crate::pbm::PbmConfig>),
+    /// Exact-solution errors of the PBM schemes → `benchmark_errors`.
+    PbmBenchmarks(crate::pbm::BenchmarkConfig),
+    /// Stiff and extreme PBM cases, implicit vs explicit → `stiff_cases`.
+    StiffCases(crate::pbm::StiffConfig),
 }
 
 impl StageParams {
@@ -48,6 +56,9 @@ impl StageParams {
             "report" => StageParams::Report(de(file, prefix, v)?),
             "dem" => StageParams::Dem(Box::new(de(file, prefix, v)?)),
             "aggregate" => StageParams::Aggregate(Box::new(de(file, prefix, v)?)),
+            "pbm" => StageParams::Pbm(Box::new(de(file, prefix, v)?)),
+            "pbm_benchmarks" => StageParams::PbmBenchmarks(de(file, prefix, v)?),
+            "stiff_cases" => StageParams::StiffCases(de(file, prefix, v)?),
             "engine_comparison" => StageParams::EngineComparison(de(file, prefix, v)?),
             "import" => {
                 let mut p: ImportParams = de(file, prefix, v)?;
@@ -74,6 +85,9 @@ impl StageParams {
             StageParams::Import(_) => "import",
             StageParams::Dem(_) => "dem",
             StageParams::Aggregate(_) => "aggregate",
+            StageParams::Pbm(_) => "pbm",
+            StageParams::PbmBenchmarks(_) => "pbm_benchmarks",
+            StageParams::StiffCases(_) => "stiff_cases",
             StageParams::EngineComparison(_) => "engine_comparison",
         }
     }
@@ -86,6 +100,7 @@ impl StageParams {
             StageParams::Import(_) => 1,
             StageParams::Dem(_) => 1,
             StageParams::Aggregate(_) => 1,
+            StageParams::Pbm(_) | StageParams::PbmBenchmarks(_) | StageParams::StiffCases(_) => 1,
             StageParams::EngineComparison(_) => 1,
         }
     }
@@ -97,6 +112,9 @@ impl StageParams {
             StageParams::Import(p) => p.validate(),
             StageParams::Dem(p) => p.validate(),
             StageParams::Aggregate(p) => p.validate(),
+            StageParams::Pbm(p) => p.validate(),
+            StageParams::PbmBenchmarks(p) => p.validate(),
+            StageParams::StiffCases(p) => pbm_studies::validate_stiff(p),
             StageParams::EngineComparison(p) => p.validate(),
         }
     }
@@ -108,6 +126,9 @@ impl StageParams {
             StageParams::Import(p) => serde_json::to_value(p),
             StageParams::Dem(p) => serde_json::to_value(p),
             StageParams::Aggregate(p) => serde_json::to_value(p),
+            StageParams::Pbm(p) => serde_json::to_value(p),
+            StageParams::PbmBenchmarks(p) => serde_json::to_value(p),
+            StageParams::StiffCases(p) => serde_json::to_value(p),
             StageParams::EngineComparison(p) => serde_json::to_value(p),
         }
         .expect("parameters serialise")
@@ -120,6 +141,9 @@ impl StageParams {
             StageParams::Report(_) | StageParams::Import(_) => vec![],
             StageParams::Dem(_) => vec![&crate::events::COLLISION_EVENTS, &crate::dem::DEM_OBSERVABLES],
             StageParams::Aggregate(_) => crate::tables::schema::ALL_SCHEMAS.to_vec(),
+            StageParams::Pbm(_) => vec![&crate::pbm::PBM_STATE, &crate::pbm::PBM_SUMMARY],
+            StageParams::PbmBenchmarks(_) => vec![&crate::pbm::BENCHMARK_ERRORS],
+            StageParams::StiffCases(_) => vec![&crate::pbm::STIFF_CASES],
             StageParams::EngineComparison(_) => vec![&engine_comparison::ENGINE_COMPARISON],
         }
     }
@@ -145,7 +169,10 @@ impl StageParams {
                     return bad(format!("test_values stages read only test_values stages, not `{k}`"));
                 }
             }
-            StageParams::Import(_) | StageParams::Dem(_) => {
+            StageParams::Import(_)
+            | StageParams::Dem(_)
+            | StageParams::PbmBenchmarks(_)
+            | StageParams::StiffCases(_) => {
                 if !kinds.is_empty() {
                     return bad(format!("a {} stage takes no inputs", self.kind()));
                 }
@@ -167,6 +194,13 @@ impl StageParams {
                     ));
                 }
             }
+            StageParams::Pbm(_) => {
+                if let Some(k) = kinds.iter().find(|k| !matches!(**k, "aggregate" | "import")) {
+                    return bad(format!(
+                        "a pbm stage reads kernel tables from aggregate or import stages, not `{k}`"
+                    ));
+                }
+            }
             StageParams::Report(_) => {
                 if kinds.is_empty() {
                     return bad("a report needs at least one input stage".into());
@@ -179,7 +213,12 @@ impl StageParams {
     /// Whether the stage needs an input of `input_kind` in this scene; `Err(reason)` when it does not, so the
     /// planner leaves that branch out.
     pub fn needs_input(&self, _input_kind: &str, _scene: &SceneSpec) -> Result<(), String> {
-        Ok(())
+        match self {
+            StageParams::Pbm(p) if !p.needs_kernel_table() => {
+                Err("its aggregation and breakage kernels are analytic, so it reads no kernel table".into())
+            }
+            _ => Ok(()),
+        }
     }
 
     pub fn run(&self, ctx: &StageCtx) -> Result<StageOutputs, StageError> {
@@ -189,6 +228,9 @@ impl StageParams {
             StageParams::Import(p) => import::run(p, ctx),
             StageParams::Dem(p) => dem_stage::run(p, ctx),
             StageParams::Aggregate(p) => aggregate_stage::run(p, ctx),
+            StageParams::Pbm(p) => pbm_stage::run(p, ctx),
+            StageParams::PbmBenchmarks(p) => pbm_studies::run_benchmarks(p, ctx),
+            StageParams::StiffCases(p) => pbm_studies::run_stiff(p, ctx),
             StageParams::EngineComparison(p) => engine_comparison::run(p, ctx),
         }
     }
@@ -202,6 +244,9 @@ impl CacheKey for StageParams {
             StageParams::Import(p) => p.hash_into(h),
             StageParams::Dem(p) => p.hash_into(h),
             StageParams::Aggregate(p) => p.hash_into(h),
+            StageParams::Pbm(p) => p.hash_into(h),
+            StageParams::PbmBenchmarks(p) => p.hash_into(h),
+            StageParams::StiffCases(p) => p.hash_into(h),
             StageParams::EngineComparison(p) => p.hash_into(h),
         }
     }
@@ -212,6 +257,7 @@ pub fn all_schemas() -> Vec<&'static crate::core::schema::TableSchema> {
     let mut v: Vec<&'static crate::core::schema::TableSchema> = vec![&crate::events::COLLISION_EVENTS];
     v.extend(crate::dem::ALL_SCHEMAS.iter().copied());
     v.extend(crate::tables::schema::ALL_SCHEMAS.iter().copied());
+    v.extend(crate::pbm::ALL_SCHEMAS.iter().copied());
     v.push(&engine_comparison::ENGINE_COMPARISON);
     v.push(&test_values::TEST_VALUES);
     v

@@ -3,5 +3,7 @@ pub mod aggregate;
 pub mod dem;
 pub mod engine_comparison;
 pub mod import;
+pub mod pbm;
+pub mod pbm_studies;
 pub mod report;
 pub mod test_values;
