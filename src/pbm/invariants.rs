@@ -1,7 +1,8 @@
 //! Content totals, conservation balances, tolerance scales and the positivity clip.
 //!
 //! Balance of quantity q (number, solid, liquid, gas) over the whole granulator:
-//! error_q = [content_q(t) + out_q + lost_q − feed_q − process_q − content_q(0)] / scale_q, with the accumulators of
+//! error_q = [content_q(t) + out_q + lost_q − feed_q − process_q − I_q(0)] / scale_q (I_q(0) = the same sum at the
+//! start, i.e. content_q(0) for a fresh run), with the accumulators of
 //! [`super::layout`]; scale_q is the larger of the initial content and the amount fed or added until the end time.
 use super::layout::{FEED, GAS, LIQUID, LOST, NUMBER, OUT, PROCESS, SOLID, acc};
 use super::problem::Problem;
@@ -36,7 +37,16 @@ pub fn accumulated(p: &Problem, y: &[f64], kind: usize) -> [f64; 4] {
 /// Relative balance errors (number, solid, liquid, gas).
 pub fn balance_errors(p: &Problem, y: &[f64], scales: &[f64; 4]) -> [f64; 4] {
     let now = content(p, y, None);
-    let init = content(p, &p.y0, None);
+    // The conserved invariant at the start: content plus whatever the accumulators already hold (zero for a fresh
+    // run, the earlier history for a segment restarted from a saved state).
+    let start = content(p, &p.y0, None);
+    let (o0, l0, f0, p0) = (
+        accumulated(p, &p.y0, OUT),
+        accumulated(p, &p.y0, LOST),
+        accumulated(p, &p.y0, FEED),
+        accumulated(p, &p.y0, PROCESS),
+    );
+    let init: [f64; 4] = [0, 1, 2, 3].map(|q| start[q] + o0[q] + l0[q] - f0[q] - p0[q]);
     let (out, lost, feed, proc_) = (
         accumulated(p, y, OUT),
         accumulated(p, y, LOST),

@@ -74,6 +74,87 @@ pub fn run(config: &PbmConfig, table: Option<&KernelTable>) -> Result<PbmOutput,
     Ok(PbmOutput { state, summary, stats })
 }
 
+/// One segment of a run restarted from a saved state (the coupled PBM–DEM mode pauses the PBM, refreshes its kernel
+/// table and resumes from where it stopped).
+#[derive(Debug, Clone)]
+pub struct Segment {
+    pub output: PbmOutput,
+    /// The full state vector (cells and accumulators) at the last output time, to resume from.
+    pub final_state: Vec<f64>,
+}
+
+/// Integrates `config` from `start` = (state vector, time t0) — or from the configured initial state at t = 0 —
+/// to each of `output_times_s` (absolute times > t0). Time-dependent inputs (the liquid-addition window) keep their
+/// absolute times; the accumulators continue, so the conservation errors refer to the original start.
+pub fn run_segment(
+    config: &PbmConfig,
+    table: Option<&KernelTable>,
+    start: Option<(&[f64], f64)>,
+    output_times_s: &[f64],
+) -> Result<Segment, PbmError> {
+    let mut p = problem::Problem::new(config, table)?;
+    let t0 = start.map_or(0.0, |(_, t)| t);
+    if let Some((y, _)) = start {
+        if y.len() != p.n() {
+            return Err(PbmError::BadKernelTable {
+                reason: "restart state does not match the grid and compartments",
+            });
+        }
+        p.y0 = y.to_vec();
+    }
+    if let Some(s) = p.spray.as_mut() {
+        s.start -= t0;
+        s.end -= t0;
+    }
+    let outs: Vec<f64> = output_times_s.iter().map(|t| t - t0).filter(|t| *t > 0.0).collect();
+    let mut sol = integrator::integrate(&p, &outs, &config.solver)?;
+    for t in &mut sol.times {
+        *t += t0;
+    }
+    let t_end = outs.last().copied().unwrap_or(0.0);
+    let state = output::state_table(&p, &sol);
+    let summary = output::summary_table(&p, &sol, t_end);
+    state.validate()?;
+    summary.validate()?;
+    let final_state = sol.states.last().cloned().unwrap_or_else(|| p.y0.clone());
+    Ok(Segment {
+        output: PbmOutput {
+            state,
+            summary,
+            stats: sol.stats,
+        },
+        final_state,
+    })
+}
+
+/// The granule population of a state vector: per (size cell, porosity bin) summed over compartments,
+/// `(pivot solid volume m³, porosity, number, liquid m³ per granule)` for cells holding granules.
+pub fn population(config: &PbmConfig, state: &[f64]) -> Vec<(f64, f64, f64, f64)> {
+    let g = grid::Grid::new(&config.grid);
+    let np = g.n_porosity();
+    let k = g.n_cells();
+    let n_comp = config.compartments.len();
+    let sg = config.material.pore_saturation;
+    let mut out = Vec::new();
+    for cell in 0..k {
+        let (mut f, mut l, mut gas) = (0.0, 0.0, 0.0);
+        for c in 0..n_comp {
+            let base = (c * k + cell) * 3;
+            if base + 2 < state.len() {
+                f += state[base];
+                l += state[base + 1];
+                gas += state[base + 2];
+            }
+        }
+        if f > 0.0 {
+            let s = g.pivots[cell / np];
+            let eps = grid::porosity(s, l / f, gas / f, sg);
+            out.push((s, eps, f, l / f));
+        }
+    }
+    out
+}
+
 /// The twin-screw-sized reference problem used by the benchmarks: the default ConsiGma-25-like configuration
 /// (6 compartments × 40 size × 12 porosity bins, 60 s, aggregation + breakage + consolidation + liquid addition).
 pub fn twin_screw_reference_config() -> PbmConfig {
