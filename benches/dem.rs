@@ -13,7 +13,9 @@ fn config(particles: usize) -> DemConfig {
     let mut c = shear_box_dry_s2();
     if particles > 1600 {
         // 50 × 10.5 × 50 d_p at φ = 0.4 ≈ 20 050 particles.
-        let SceneConfig::ShearBox(b) = &mut c.scene;
+        let SceneConfig::ShearBox(b) = &mut c.scene else {
+            unreachable!()
+        };
         (b.length_x_dp, b.length_y_dp, b.length_z_dp) = (50.0, 10.5, 50.0);
     }
     c

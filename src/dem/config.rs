@@ -51,6 +51,8 @@ impl Default for DemConfig {
 #[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
 pub enum SceneConfig {
     ShearBox(ShearBoxConfig),
+    /// Twin-screw kneading zone (S2 §2.3.2; Issue 6), see [`super::geometry::KneadingZoneConfig`].
+    KneadingZone(super::geometry::KneadingZoneConfig),
 }
 
 impl Default for SceneConfig {
@@ -263,16 +265,25 @@ pub enum RunLength {
 impl DemConfig {
     pub fn validate(&self) -> Result<(), Vec<ConfigIssue>> {
         let mut v = Validator::new();
-        let SceneConfig::ShearBox(b) = &self.scene;
-        v.range("scene.length_x_dp", b.length_x_dp, 2.0, 1e4);
-        v.range("scene.length_y_dp", b.length_y_dp, 2.0, 1e4);
-        v.range("scene.length_z_dp", b.length_z_dp, 2.0, 1e4);
-        v.range("scene.solid_fraction", b.solid_fraction, 1e-6, 0.74);
-        match b.shear {
-            ShearRate::Rate { per_s } => v.range("scene.shear.per_s", per_s, -1e9, 1e9),
-            ShearRate::GammaStar { gamma_star } => v.range("scene.shear.gamma_star", gamma_star, -100.0, 100.0),
+        match &self.scene {
+            SceneConfig::ShearBox(b) => {
+                v.range("scene.length_x_dp", b.length_x_dp, 2.0, 1e4);
+                v.range("scene.length_y_dp", b.length_y_dp, 2.0, 1e4);
+                v.range("scene.length_z_dp", b.length_z_dp, 2.0, 1e4);
+                v.range("scene.solid_fraction", b.solid_fraction, 1e-6, 0.74);
+                match b.shear {
+                    ShearRate::Rate { per_s } => v.range("scene.shear.per_s", per_s, -1e9, 1e9),
+                    ShearRate::GammaStar { gamma_star } => v.range("scene.shear.gamma_star", gamma_star, -100.0, 100.0),
+                }
+                v.non_negative("scene.initial_noise_m_s", b.initial_noise_m_s);
+            }
+            SceneConfig::KneadingZone(k) => {
+                k.validate_into(&mut v);
+                if let RunLength::Strain { .. } = self.run {
+                    v.push("run.by", "a kneading zone has no shear strain; use steps or time");
+                }
+            }
         }
-        v.non_negative("scene.initial_noise_m_s", b.initial_noise_m_s);
 
         let p = &self.particles;
         v.positive("particles.diameter_m", p.diameter_m);
@@ -401,7 +412,9 @@ mod tests {
         };
         c.particles.classes[0].number_fraction = 0.5;
         c.contact.normal = NormalModel::Hertz;
-        let SceneConfig::ShearBox(b) = &mut c.scene;
+        let SceneConfig::ShearBox(b) = &mut c.scene else {
+            unreachable!()
+        };
         b.solid_fraction = 0.8;
         let issues = c.validate().unwrap_err();
         let paths: Vec<&str> = issues.iter().map(|i| i.path.as_str()).collect();

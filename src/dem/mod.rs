@@ -15,6 +15,7 @@ pub mod config;
 pub mod contact;
 pub mod contacts;
 pub mod error;
+pub mod geometry;
 pub mod integrate;
 pub mod neighbor;
 pub mod observe;
@@ -23,20 +24,24 @@ pub mod particles;
 pub mod rng;
 pub mod schema;
 pub mod setup;
+pub mod tsg_setup;
 pub mod vec3;
+pub mod walls;
 pub mod world;
 
 #[cfg(test)]
 mod tests;
 #[cfg(test)]
 mod tests_box;
+#[cfg(test)]
+mod tests_tsg;
 
 pub use config::{
     ContactConfig, DemConfig, MaterialConfig, ModulusCorrelation, ParticleClass, ParticlesConfig,
     RestitutionCorrelation, RunLength, SceneConfig, ShearBoxConfig, ShearRate,
 };
 pub use error::DemError;
-pub use schema::{ALL_SCHEMAS, DEM_OBSERVABLES};
+pub use schema::{ALL_SCHEMAS, DEM_ELEMENTS, DEM_OBSERVABLES};
 pub use world::World;
 
 use crate::events::{EventSink, Flow, NullSink};
@@ -74,6 +79,8 @@ pub struct DemOutput {
     pub domain_volume_m3: f64,
     pub duration_s: f64,
     pub particles_per_class: Vec<f64>,
+    /// `dem_elements` table (kneading zone only).
+    pub elements: Option<crate::io::TableData>,
 }
 
 /// Runs one DEM simulation. Events go to `sink` when `config.events` is set (otherwise the sink receives none);
@@ -148,9 +155,13 @@ pub fn run(config: &DemConfig, sink: &mut dyn EventSink, progress: &mut dyn FnMu
     Ok(DemOutput {
         observables: observe::to_table(&rows),
         stats,
-        domain_volume_m3: world.bx.volume(),
+        domain_volume_m3: world
+            .walls
+            .as_ref()
+            .map_or_else(|| world.bx.volume(), |w| w.free_volume),
         duration_s: world.time,
         particles_per_class: setup.particles_per_class,
+        elements: world.walls.as_ref().map(|w| tsg_setup::elements_table(w, world.dt)),
     })
 }
 

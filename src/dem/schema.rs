@@ -70,4 +70,54 @@ pub static DEM_OBSERVABLES: TableSchema = TableSchema {
 };
 
 /// Every schema the DEM stage owns.
-pub static ALL_SCHEMAS: &[&TableSchema] = &[&DEM_OBSERVABLES];
+pub static ALL_SCHEMAS: &[&TableSchema] = &[&DEM_OBSERVABLES, &DEM_ELEMENTS];
+
+/// Per screw element of a kneading-zone run (Issue 6; model.md §4.1 "axial velocity / residence time per
+/// compartment"): time averages over every force evaluation of the run.
+pub static DEM_ELEMENTS: TableSchema = TableSchema {
+    name: "dem_elements",
+    version: 1,
+    description: "Per screw element of a kneading-zone DEM run: axial transport and collision counts.",
+    columns: &[
+        col("element", UInt32, "", "element index from z = 0 upward"),
+        col("kind", Utf8, "", "kneading or conveying"),
+        col("z_start_m", Float64, "m", "element start"),
+        col("z_end_m", Float64, "m", "element end"),
+        col(
+            "mean_particles",
+            Float64,
+            "1",
+            "time-averaged number of particles in the element",
+        ),
+        col(
+            "mean_axial_velocity_m_s",
+            Float64,
+            "m/s",
+            "time-averaged mean particle v_z in the element",
+        ),
+        col(
+            "residence_time_s",
+            Float64,
+            "s",
+            "length / mean axial velocity (negative: net backflow; infinite: no net transport)",
+        ),
+        col(
+            "pp_collisions",
+            UInt64,
+            "",
+            "particle-particle contacts ended, by first-touch z",
+        ),
+        col(
+            "wall_collisions",
+            UInt64,
+            "",
+            "particle-wall contacts ended, by first-touch z",
+        ),
+        col(
+            "pp_collision_frequency_per_s",
+            Float64,
+            "1/s",
+            "pp_collisions / (mean_particles x duration): collisions per particle per second",
+        ),
+    ],
+};

@@ -47,7 +47,9 @@ pub fn apportion(n: usize, f: &[f64]) -> Vec<usize> {
 /// Shear rate from the configuration: direct, or γ = γ* √(k_n/ρ_p) / d_p^{3/2} (S2 eq. 14) with k_n the LIGGGHTS
 /// Hooke stiffness of two reference spheres at the characteristic velocity.
 pub fn shear_rate(config: &DemConfig) -> f64 {
-    let SceneConfig::ShearBox(b) = &config.scene;
+    let SceneConfig::ShearBox(b) = &config.scene else {
+        return 0.0;
+    };
     match b.shear {
         ShearRate::Rate { per_s } => per_s,
         ShearRate::GammaStar { gamma_star } => {
@@ -63,7 +65,10 @@ pub fn shear_rate(config: &DemConfig) -> f64 {
 
 pub fn build(config: &DemConfig, sink: &mut dyn EventSink) -> Result<Setup, DemError> {
     config.validate().map_err(DemError::InvalidConfig)?;
-    let SceneConfig::ShearBox(sb) = &config.scene;
+    let sb = match &config.scene {
+        SceneConfig::ShearBox(sb) => sb,
+        SceneConfig::KneadingZone(kz) => return super::tsg_setup::build(config, kz, sink),
+    };
     let (pc, mc) = (&config.particles, &config.material);
     let model = ContactModel::try_new(
         config.contact.normal,

@@ -12,7 +12,9 @@ use crate::events::{EventSink, NullSink, VecSink};
 /// A small box: 10 × 6 × 10 d_p at φ = 0.3 (344 particles).
 fn small(shear: ShearRate) -> DemConfig {
     let mut c = DemConfig::default();
-    let SceneConfig::ShearBox(b) = &mut c.scene;
+    let SceneConfig::ShearBox(b) = &mut c.scene else {
+        unreachable!()
+    };
     (b.length_x_dp, b.length_y_dp, b.length_z_dp, b.solid_fraction, b.shear) = (10.0, 6.0, 10.0, 0.3, shear);
     c
 }
@@ -110,7 +112,9 @@ fn lees_edwards_keeps_a_linear_profile_and_conserves_momentum() {
 #[test]
 fn neighbour_list_contains_every_contact_of_a_sheared_dense_box() {
     let mut c = small(ShearRate::GammaStar { gamma_star: 0.3 });
-    let SceneConfig::ShearBox(b) = &mut c.scene;
+    let SceneConfig::ShearBox(b) = &mut c.scene else {
+        unreachable!()
+    };
     b.solid_fraction = 0.55;
     let mut w = setup(&c).world;
     let mut sink = NullSink::default();

@@ -57,6 +57,8 @@ pub struct World {
     pub ended_contacts: u64,
     pub tally: StepTally,
     scratch: Vec<PairOut>,
+    /// Kneading-zone walls (Issue 6; `walls.rs`), `None` for the shear box.
+    pub walls: Option<Box<super::walls::WallSet>>,
 }
 
 impl World {
@@ -87,6 +89,7 @@ impl World {
             ended_contacts: 0,
             tally: StepTally::default(),
             scratch: Vec::new(),
+            walls: None,
         };
         let cutoff = w.neighbors.cutoff(&w.particles);
         for axis in 0..3 {
@@ -128,6 +131,7 @@ impl World {
             ended_contacts,
             tally,
             scratch: Vec::new(),
+            walls: None,
         }
     }
 
@@ -210,11 +214,30 @@ impl World {
         for (k, end) in ended {
             self.ended_contacts += 1;
             let [i, j] = self.neighbors.pairs[k];
-            if let Some(c) = self.neighbors.slots[k].take()
-                && emit
-                && flow == Flow::Continue
-            {
-                flow = sink.record(&c.event(&self.particles, i as usize, j as usize, &end, false))?;
+            if let Some(c) = self.neighbors.slots[k].take() {
+                let element = self.walls.as_mut().map(|w| w.note_pair_end(c.axial_position));
+                if emit && flow == Flow::Continue {
+                    let mut ev = c.event(&self.particles, i as usize, j as usize, &end, false);
+                    ev.element = element.unwrap_or(ev.element);
+                    flow = sink.record(&ev)?;
+                }
+            }
+        }
+        // Kneading-zone walls (Issue 6): wall forces after the pair forces.
+        if let Some(w) = self.walls.as_deref_mut() {
+            let emit_walls = emit && flow == Flow::Continue;
+            let f = super::walls::apply(
+                w,
+                &mut self.particles,
+                &self.model,
+                &self.law,
+                self.time,
+                self.dt,
+                sink,
+                emit_walls,
+            )?;
+            if f == Flow::Stop {
+                flow = Flow::Stop;
             }
         }
         self.tally = tally;
@@ -238,11 +261,18 @@ impl World {
                     v_n_sep: 0.0,
                     bridge_ruptured: false,
                 };
-                if sink.record(&c.event(&self.particles, i as usize, j as usize, &end, true))? == Flow::Stop {
-                    break;
+                let mut ev = c.event(&self.particles, i as usize, j as usize, &end, true);
+                if let Some(w) = &self.walls {
+                    ev.element = w.geometry.element_kind_at(ev.axial_position);
+                }
+                if sink.record(&ev)? == Flow::Stop {
+                    return Ok(n);
                 }
                 n += 1;
             }
+        }
+        if let Some(w) = &self.walls {
+            n += w.flush_open(&self.particles, self.time, sink)?;
         }
         Ok(n)
     }

@@ -23,6 +23,15 @@ pub fn run_into(
     let out = dem::run(cfg, &mut sink, &mut prog)?;
     let obs_file = format!("{}.parquet", out.observables.schema.name);
     let obs_rows = crate::io::write_table(&dir.join(&obs_file), &out.observables)?;
+    let mut tables = vec![
+        output_table(&crate::events::COLLISION_EVENTS, events_file, out.stats.events),
+        output_table(out.observables.schema, obs_file, obs_rows),
+    ];
+    if let Some(el) = &out.elements {
+        let file = format!("{}.parquet", el.schema.name);
+        let rows = crate::io::write_table(&dir.join(&file), el)?;
+        tables.push(output_table(el.schema, file, rows));
+    }
     let stats = serde_json::json!({
         "domain_volume_m3": out.domain_volume_m3,
         "duration_s": out.duration_s,
@@ -31,10 +40,7 @@ pub fn run_into(
         "run": out.stats,
     });
     Ok(StageOutputs {
-        tables: vec![
-            output_table(&crate::events::COLLISION_EVENTS, events_file, out.stats.events),
-            output_table(out.observables.schema, obs_file, obs_rows),
-        ],
+        tables,
         files: vec![],
         stats,
         nested: vec![],

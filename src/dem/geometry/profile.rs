@@ -1,0 +1,212 @@
+//! Exact signed distance of the bilobal (n = 2) self-wiping Erdmenger profile (Booy 1978, "Geometry of fully
+//! wiped twin-screw equipment", Polym. Eng. Sci. 18; Erdmenger's construction), in the screw's own frame with
+//! the tips on the ±x axis.
+//!
+//! With outer radius R_o (equal to the barrel bore radius), centre distance a and root radius R_i = a − R_o, the
+//! flank angle is ψ = arccos(a / 2R_o) and the tip angle α = π/2 − 2ψ (needs √2 R_o < a < 2 R_o). In the first
+//! quadrant the boundary is a tip arc (centre 0, radius R_o, polar angle 0 … α/2), a flank arc of radius a
+//! centred on the tip circle at C₁ = R_o(−sin α/2, −cos α/2) (the path of the partner's tip edge: co-rotating
+//! screws translate relative to each other) and a root arc (centre 0, radius R_i, polar angle π/2 − α/2 … π/2);
+//! the other quadrants follow by reflection in both axes. The profile is convex; the distance is the minimum
+//! over the three arcs of the first-quadrant fold (exact), the sign comes from the polar inside test.
+
+/// One circular arc: centre, radius and its two end points (the arc is the short one between them).
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Arc {
+    c: [f64; 2],
+    rho: f64,
+    e0: [f64; 2],
+    e1: [f64; 2],
+}
+
+fn sub(a: [f64; 2], b: [f64; 2]) -> [f64; 2] {
+    [a[0] - b[0], a[1] - b[1]]
+}
+fn cross(a: [f64; 2], b: [f64; 2]) -> f64 {
+    a[0] * b[1] - a[1] * b[0]
+}
+fn norm(a: [f64; 2]) -> f64 {
+    a[0].hypot(a[1])
+}
+
+impl Arc {
+    /// Closest point of the arc to `p`.
+    fn closest(&self, p: [f64; 2]) -> [f64; 2] {
+        let u = sub(p, self.c);
+        let (w0, w1) = (sub(self.e0, self.c), sub(self.e1, self.c));
+        let s = cross(w0, w1).signum();
+        let lu = norm(u);
+        if lu > 0.0 && cross(w0, u) * s >= 0.0 && cross(u, w1) * s >= 0.0 {
+            [self.c[0] + u[0] / lu * self.rho, self.c[1] + u[1] / lu * self.rho]
+        } else if norm(sub(p, self.e0)) <= norm(sub(p, self.e1)) {
+            self.e0
+        } else {
+            self.e1
+        }
+    }
+}
+
+/// The bilobal Erdmenger profile.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BilobalProfile {
+    pub outer_radius: f64,
+    pub centre_distance: f64,
+    pub root_radius: f64,
+    /// Tip angle α (rad).
+    pub tip_angle: f64,
+    arcs: [Arc; 3],
+    flank_centre: [f64; 2],
+}
+
+impl BilobalProfile {
+    /// `None` unless √2 R_o < a < 2 R_o (positive tip angle and root radius).
+    pub fn new(outer_radius: f64, centre_distance: f64) -> Option<Self> {
+        let (ro, a) = (outer_radius, centre_distance);
+        if !(ro > 0.0 && a > std::f64::consts::SQRT_2 * ro && a < 2.0 * ro) {
+            return None;
+        }
+        let psi = (a / (2.0 * ro)).acos();
+        let alpha = std::f64::consts::FRAC_PI_2 - 2.0 * psi;
+        let ri = a - ro;
+        let (s, c) = (0.5 * alpha).sin_cos();
+        let tip_end = [ro * c, ro * s];
+        let root_start = [ri * s, ri * c];
+        let c1 = [-ro * s, -ro * c];
+        let arcs = [
+            Arc {
+                c: [0.0, 0.0],
+                rho: ro,
+                e0: [ro, 0.0],
+                e1: tip_end,
+            },
+            Arc {
+                c: c1,
+                rho: a,
+                e0: tip_end,
+                e1: root_start,
+            },
+            Arc {
+                c: [0.0, 0.0],
+                rho: ri,
+                e0: root_start,
+                e1: [0.0, ri],
+            },
+        ];
+        Some(Self {
+            outer_radius: ro,
+            centre_distance: a,
+            root_radius: ri,
+            tip_angle: alpha,
+            arcs,
+            flank_centre: c1,
+        })
+    }
+
+    fn inside_q1(&self, p: [f64; 2]) -> bool {
+        let th = p[1].atan2(p[0]);
+        let r = norm(p);
+        if th <= 0.5 * self.tip_angle {
+            r < self.outer_radius
+        } else if th >= std::f64::consts::FRAC_PI_2 - 0.5 * self.tip_angle {
+            r < self.root_radius
+        } else {
+            norm(sub(p, self.flank_centre)) < self.centre_distance
+        }
+    }
+
+    /// Signed distance (negative inside the solid) and the outward unit normal at the closest boundary point.
+    pub fn distance(&self, x: f64, y: f64) -> (f64, [f64; 2]) {
+        let (sx, sy) = (if x < 0.0 { -1.0 } else { 1.0 }, if y < 0.0 { -1.0 } else { 1.0 });
+        let p = [x.abs(), y.abs()];
+        let mut best = (f64::INFINITY, [0.0, 0.0], 0usize);
+        for (k, arc) in self.arcs.iter().enumerate() {
+            let cp = arc.closest(p);
+            let d = norm(sub(p, cp));
+            if d < best.0 {
+                best = (d, cp, k);
+            }
+        }
+        let (d, cp, k) = best;
+        let inside = self.inside_q1(p);
+        let mut n = if d > 1e-12 * self.outer_radius {
+            let v = sub(p, cp);
+            let s = if inside { -1.0 } else { 1.0 };
+            [s * v[0] / d, s * v[1] / d]
+        } else {
+            let v = sub(p, self.arcs[k].c);
+            let l = norm(v).max(f64::MIN_POSITIVE);
+            [v[0] / l, v[1] / l]
+        };
+        n = [n[0] * sx, n[1] * sy];
+        (if inside { -d } else { d }, n)
+    }
+
+    /// Cross-section area by the polar integral ½∮ r² dθ of the boundary (numerical, 4 × 2000 steps).
+    pub fn area(&self) -> f64 {
+        let m = 2000;
+        let mut a = 0.0;
+        for k in 0..m {
+            let th = (k as f64 + 0.5) / m as f64 * std::f64::consts::FRAC_PI_2;
+            // Bisection for the boundary radius along the ray.
+            let (mut lo, mut hi) = (0.0, self.outer_radius * 1.0001);
+            for _ in 0..60 {
+                let mid = 0.5 * (lo + hi);
+                if self.inside_q1([mid * th.cos(), mid * th.sin()]) {
+                    lo = mid;
+                } else {
+                    hi = mid;
+                }
+            }
+            a += 0.5 * lo * lo * std::f64::consts::FRAC_PI_2 / m as f64;
+        }
+        4.0 * a
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn profile_is_continuous_and_self_wiping() {
+        let (ro, a) = (12.75e-3, 20e-3);
+        let p = BilobalProfile::new(ro, a).unwrap();
+        // Tip, root, and distances along the axes.
+        assert!((p.distance(ro + 1e-3, 0.0).0 - 1e-3).abs() < 1e-12);
+        assert!((p.distance(0.0, p.root_radius + 1e-3).0 - 1e-3).abs() < 1e-12);
+        assert!((p.distance(0.0, 0.0).0 + p.root_radius).abs() < 1e-12);
+        // Arc end points coincide (continuous boundary).
+        for w in p.arcs.windows(2) {
+            assert!(norm(sub(w[0].e1, w[1].e0)) < 1e-15);
+        }
+        // Self-wiping: the partner (centre at (a, 0), rotated by π/2 + θ while this one is rotated by θ) always
+        // touches with zero gap. Sample the gap as the minimum over partner boundary points of this SDF.
+        for step in 0..24 {
+            let th = step as f64 * std::f64::consts::PI / 24.0;
+            let mut gap = f64::INFINITY;
+            for k in 0..4000 {
+                let phi = k as f64 / 4000.0 * std::f64::consts::TAU;
+                // Boundary point of the partner in its frame: bisection along the ray.
+                let (mut lo, mut hi) = (0.0, ro * 1.001);
+                for _ in 0..50 {
+                    let mid = 0.5 * (lo + hi);
+                    if p.distance(mid * phi.cos(), mid * phi.sin()).0 < 0.0 {
+                        lo = mid;
+                    } else {
+                        hi = mid;
+                    }
+                }
+                let ang = phi + th + std::f64::consts::FRAC_PI_2;
+                let wx = a + lo * ang.cos();
+                let wy = lo * ang.sin();
+                // Into this screw's frame (rotated by th).
+                let (s, c) = th.sin_cos();
+                let (lx, ly) = (c * wx + s * wy, -s * wx + c * wy);
+                gap = gap.min(p.distance(lx, ly).0);
+            }
+            // Touching: no interpenetration, and a gap within the sampling error — the partner's tip corners
+            // (Erdmenger tips are edges) are sampled every ~17 µm of perimeter, so the gap is ≤ ~17 µm · sin(corner).
+            assert!(gap > -1e-12 && gap < 1e-5, "theta {th}: gap {gap:e}");
+        }
+    }
+}

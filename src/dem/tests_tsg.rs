@@ -1,0 +1,238 @@
+//! Kneading-zone verification (Issue 6): containment over every step, periodic axial flux, element tagging and
+//! per-element collision frequencies, rotating-wall velocity, STL vs analytic distances, thread determinism.
+use super::config::{DemConfig, ParticleClass, RunLength, SceneConfig};
+use super::geometry::{KneadingZoneConfig, ScrewElement, TriMesh, WALLS};
+use super::setup;
+use super::vec3::Vec3;
+use super::world::World;
+use crate::events::{ElementKind, NullSink, VecSink};
+
+/// A small soft system: 2 mm particles, E = 1e7 Pa, 1000 rpm, one 2-disc neutral kneading block and one
+/// conveying element (12.5 mm, pitch 25 mm) — 25 mm periodic section, φ = 0.25 of the free volume.
+fn small_config() -> DemConfig {
+    let mut c = DemConfig {
+        scene: SceneConfig::KneadingZone(KneadingZoneConfig {
+            elements: vec![
+                ScrewElement::Kneading {
+                    discs: 2,
+                    disc_thickness_m: 6.25e-3,
+                    stagger_deg: 90.0,
+                },
+                ScrewElement::Conveying {
+                    length_m: 12.5e-3,
+                    pitch_m: 25e-3,
+                },
+            ],
+            screw_speed_rpm: 1000.0,
+            solid_fraction: 0.18,
+            initial_noise_m_s: 0.1,
+            wall_youngs_modulus_pa: 1e7,
+            ..Default::default()
+        }),
+        run: RunLength::Steps { steps: 3000 },
+        ..Default::default()
+    };
+    c.particles.diameter_m = 2e-3;
+    c.particles.classes = vec![
+        ParticleClass {
+            diameter_m: 2e-3,
+            number_fraction: 0.7,
+            ..Default::default()
+        },
+        ParticleClass {
+            diameter_m: 1.6e-3,
+            number_fraction: 0.3,
+            size_class: 1,
+            ..Default::default()
+        },
+    ];
+    c.material.youngs_modulus_pa = 1e7;
+    c
+}
+
+fn build(c: &DemConfig) -> World {
+    setup::build(c, &mut NullSink::default()).unwrap().world
+}
+
+#[test]
+fn particles_stay_in_the_free_space_every_step_and_flux_is_periodic() {
+    let c = small_config();
+    let mut w = build(&c);
+    let n = w.particles.len();
+    let lz = w.walls.as_ref().unwrap().geometry.length;
+    let mut sink = VecSink::default();
+    let mut worst = f64::INFINITY; // min over steps and particles of (free distance / radius)
+    let (mut up, mut down) = (0u64, 0u64);
+    let mut z_prev: Vec<f64> = w.particles.x.iter().map(|x| x.z).collect();
+    for _ in 0..3000 {
+        w.step(&mut sink, true).unwrap();
+        let g = &w.walls.as_ref().unwrap().geometry;
+        assert_eq!(w.particles.len(), n);
+        for i in 0..n {
+            let x = w.particles.x[i];
+            assert!((0.0..lz).contains(&x.z), "z = {} outside [0, {lz})", x.z);
+            let d = g.free_distance(x, w.time);
+            worst = worst.min(d / w.particles.radius[i]);
+            let dz = x.z - z_prev[i];
+            if dz < -0.5 * lz {
+                up += 1;
+            } else if dz > 0.5 * lz {
+                down += 1;
+            }
+            z_prev[i] = x.z;
+        }
+        assert!(
+            worst > 0.0,
+            "a particle centre left the free space (d/r = {worst}) at step {}",
+            w.step
+        );
+    }
+    let ws = w.walls.as_ref().unwrap();
+    let t = &ws.tally;
+    // Particle count conserved and the per-element time-averaged occupancy sums to N.
+    let occ: f64 = t.particle_samples.iter().map(|&s| s as f64).sum::<f64>() / t.evaluations as f64;
+    assert!((occ - n as f64).abs() < 1e-9, "occupancy {occ} vs {n}");
+    let tab = super::tsg_setup::elements_table(ws, w.dt);
+    eprintln!(
+        "containment: N = {n}, min centre-to-wall distance / r = {worst:.3}, crossings +z {up}, -z {down}; \
+         pp collisions {:?}, wall collisions {:?}, mean particles {:?}, duration {:.4} s",
+        t.pp_collisions,
+        t.wall_collisions,
+        t.particle_samples
+            .iter()
+            .map(|&s| s as f64 / t.evaluations as f64)
+            .collect::<Vec<_>>(),
+        t.evaluations as f64 * w.dt
+    );
+    let freq = match &tab.columns[9] {
+        crate::io::Column::F64(v) => v.clone(),
+        _ => unreachable!(),
+    };
+    eprintln!(
+        "pp collision frequency per particle: kneading {:.1} 1/s, conveying {:.1} 1/s",
+        freq[0], freq[1]
+    );
+    assert!(up + down > 0, "no particle crossed the periodic boundary");
+    // Kneading and conveying differ in collision frequency (both non-zero, relative difference > 5 %).
+    assert!(freq[0] > 0.0 && freq[1] > 0.0);
+    assert!((freq[0] - freq[1]).abs() > 0.05 * freq[0].max(freq[1]), "{freq:?}");
+    // Events are tagged: wall events carry the wall index and every event its element by z.
+    let g = &ws.geometry;
+    let mut walls_seen = [0u64; WALLS];
+    for e in &sink.events {
+        assert_eq!(e.element, g.element_kind_at(e.axial_position));
+        assert_ne!(e.element, ElementKind::None);
+        if e.wall {
+            walls_seen[e.j as usize] += 1;
+            assert_eq!(e.radius_j, 0.0);
+        }
+    }
+    eprintln!("wall events per wall (barrel, A, B): {walls_seen:?}");
+    assert!(walls_seen.iter().all(|&k| k > 0));
+}
+
+#[test]
+fn wall_velocity_is_omega_cross_r_and_moves_the_distance_field() {
+    let c = small_config();
+    let SceneConfig::KneadingZone(kz) = &c.scene else {
+        unreachable!()
+    };
+    let g = super::tsg_setup::geometry(kz).unwrap();
+    let mut rng = super::rng::Rng::seed(5);
+    let (mut checked, mut worst_v) = (0, 0.0f64);
+    let mut worst_fd = [0.0f64; 2]; // kneading (exact SDF), conveying (first-order helix SDF, 5 µm off the wall)
+    let t = 1.234e-3;
+    while checked < 300 {
+        let x = Vec3::new(
+            rng.range(g.axes[0][0] - 13e-3, g.axes[1][0] + 13e-3),
+            rng.range(g.axes[0][1] - 13e-3, g.axes[0][1] + 13e-3),
+            rng.range(0.0, g.length),
+        );
+        for w in 1..WALLS {
+            let Some(s0) = g.query(w, x, t, 1e-3) else { continue };
+            if s0.distance < 1e-5 {
+                continue;
+            }
+            // Kneading points at least 1 mm from the conveying element (whose helix SDF is first order).
+            let kind = if (1e-3..11.5e-3).contains(&x.z) {
+                ElementKind::Kneading
+            } else if (13.5e-3..24e-3).contains(&x.z) {
+                ElementKind::Conveying
+            } else {
+                continue;
+            };
+            let x = if kind == ElementKind::Conveying {
+                x - s0.normal * (s0.distance - 5e-6)
+            } else {
+                x
+            };
+            let Some(s) = g.query(w, x, t, 1e-3) else { continue };
+            let c = g.axes[w - 1];
+            let expect = Vec3::new(0.0, 0.0, g.omega).cross(Vec3::new(s.point.x - c[0], s.point.y - c[1], 0.0));
+            worst_v = worst_v.max((s.velocity - expect).norm() / (g.omega * g.tip_radius()));
+            // Rigid motion: ∂d/∂t = −v_w · n at a fixed point.
+            let h = 1e-7;
+            let (Some(a), Some(b)) = (g.query(w, x, t - h, 1e-3), g.query(w, x, t + h, 1e-3)) else {
+                continue;
+            };
+            let dddt = (b.distance - a.distance) / (2.0 * h);
+            let e = (dddt + s.velocity.dot(s.normal)).abs() / (g.omega * g.tip_radius());
+            let k = usize::from(kind == ElementKind::Conveying);
+            worst_fd[k] = worst_fd[k].max(e);
+            checked += 1;
+        }
+    }
+    eprintln!(
+        "wall velocity: max |v − ω×r|/(ωR) = {worst_v:e}; max |∂d/∂t + v·n|/(ωR): kneading {:e}, conveying \
+         (5 µm from the wall) {:e}",
+        worst_fd[0], worst_fd[1]
+    );
+    assert!(worst_v < 1e-12);
+    assert!(worst_fd[0] < 2e-3, "{worst_fd:?}");
+    assert!(worst_fd[1] < 5e-2, "{worst_fd:?}");
+}
+
+#[test]
+fn kneading_zone_is_bit_identical_on_one_and_two_threads() {
+    let mut c = small_config();
+    c.run = RunLength::Steps { steps: 150 };
+    let run = |threads: usize| {
+        crate::core::par::pool(threads).install(|| {
+            let mut w = build(&c);
+            let mut sink = VecSink::default();
+            for _ in 0..150 {
+                w.step(&mut sink, true).unwrap();
+            }
+            w.flush_open_contacts(&mut sink).unwrap();
+            let t = w.walls.as_ref().unwrap().tally.clone();
+            (w.particles.x.clone(), w.particles.v.clone(), sink.events, t)
+        })
+    };
+    let (a, b) = (run(1), run(2));
+    assert!(a.2.iter().any(|e| e.wall), "no wall contacts in the determinism run");
+    assert_eq!(
+        a.0.iter().map(|v| v.to_array().map(f64::to_bits)).collect::<Vec<_>>(),
+        b.0.iter().map(|v| v.to_array().map(f64::to_bits)).collect::<Vec<_>>()
+    );
+    assert_eq!(a.1, b.1);
+    assert_eq!(a.2, b.2);
+    assert_eq!(a.3, b.3);
+}
+
+#[test]
+fn kneading_zone_validation_names_its_keys() {
+    let mut c = small_config();
+    c.run = RunLength::Strain { strain: 1.0 };
+    let SceneConfig::KneadingZone(kz) = &mut c.scene else {
+        unreachable!()
+    };
+    kz.centre_distance_m = 30e-3;
+    kz.elements.clear();
+    let issues = c.validate().unwrap_err();
+    let paths: Vec<&str> = issues.iter().map(|i| i.path.as_str()).collect();
+    for p in ["run.by", "scene.centre_distance_m", "scene.elements"] {
+        assert!(paths.contains(&p), "{p} missing from {paths:?}");
+    }
+    let back: DemConfig = toml::from_str(&toml::to_string(&small_config()).unwrap()).unwrap();
+    assert_eq!(back, small_config());
+}

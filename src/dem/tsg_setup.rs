@@ -1,0 +1,295 @@
+//! Builds the kneading-zone world (Issue 6; S2 §2.3.2): geometry from the parameters (or STL), the free volume,
+//! the particle count N = φ V_free / ⟨v⟩ with classes apportioned by number fraction (`particles.classes`, the
+//! PBM's current distribution), time step (S2 eq. 15) with the contact-time check for particle pairs and
+//! particle–wall contacts, and a jittered FCC packing restricted to sites with wall clearance. The periodic box
+//! is 2.2 × the barrel's extent in x and y (so minimum images never wrap there) and L in z.
+use super::boundary::LeesEdwardsBox;
+use super::config::{DemConfig, RunLength};
+use super::contact::{ContactModel, MaterialLaw, ParticleProps};
+use super::error::DemError;
+use super::geometry::{KneadingZoneConfig, TriMesh, TsgGeometry, WALLS, WallSource};
+use super::integrate::rayleigh_time;
+use super::particles::{ParticleSpec, Particles};
+use super::rng::Rng;
+use super::schema::DEM_ELEMENTS;
+use super::setup::{Setup, apportion, binary_contact_time};
+use super::vec3::Vec3;
+use super::walls::WallSet;
+use super::world::World;
+use crate::events::EventSink;
+use crate::io::{Column, TableData};
+
+/// Box lengths (x, y) and barrel centre for a geometry config.
+pub fn box_layout(kz: &KneadingZoneConfig) -> (f64, f64, [f64; 2]) {
+    let w = kz.centre_distance_m + 2.0 * kz.barrel_radius_m;
+    let h = 2.0 * kz.barrel_radius_m;
+    let (lx, ly) = (2.2 * w, 2.2 * h);
+    (lx, ly, [0.5 * lx, 0.5 * ly])
+}
+
+/// Geometry (analytic, or with STL walls loaded).
+pub fn geometry(kz: &KneadingZoneConfig) -> Result<TsgGeometry, DemError> {
+    let (_, _, centre) = box_layout(kz);
+    let mut g = TsgGeometry::new(kz, centre).ok_or_else(|| {
+        DemError::InvalidConfig(vec![crate::core::ConfigIssue {
+            path: "scene.centre_distance_m".into(),
+            message: "no bilobal self-wiping profile for these dimensions".into(),
+        }])
+    })?;
+    if let WallSource::Stl {
+        barrel,
+        screw_a,
+        screw_b,
+    } = &kz.walls
+    {
+        let read = |p: &str| {
+            TriMesh::read(p).map_err(|e| {
+                DemError::InvalidConfig(vec![crate::core::ConfigIssue {
+                    path: "scene.walls".into(),
+                    message: e.to_string(),
+                }])
+            })
+        };
+        g.meshes = Some(Box::new([read(barrel)?, read(screw_a)?, read(screw_b)?]));
+    }
+    Ok(g)
+}
+
+pub fn build(config: &DemConfig, kz: &KneadingZoneConfig, sink: &mut dyn EventSink) -> Result<Setup, DemError> {
+    let (pc, mc) = (&config.particles, &config.material);
+    let model = ContactModel::try_new(
+        config.contact.normal,
+        config.contact.damping,
+        config.contact.tangential,
+        config.contact.rolling,
+    )?;
+    let law = MaterialLaw {
+        poisson: mc.poisson_ratio,
+        restitution_dry: mc.restitution,
+        friction: mc.friction,
+        characteristic_velocity: mc.characteristic_velocity_m_s,
+        restitution_correlation: mc.restitution_correlation,
+    };
+    let geom = geometry(kz)?;
+    let (lx, ly, _) = box_layout(kz);
+    let length = Vec3::new(lx, ly, geom.length);
+    let free_area = geom.free_area(0.0, 0.1e-3);
+    let free_volume = free_area * geom.length;
+
+    let classes = &pc.classes;
+    let vol = |d: f64| std::f64::consts::PI / 6.0 * d * d * d;
+    let mean_volume: f64 = classes.iter().map(|c| c.number_fraction * vol(c.diameter_m)).sum();
+    let n = (kz.solid_fraction * free_volume / mean_volume).round().max(1.0) as usize;
+    let fractions: Vec<f64> = classes.iter().map(|c| c.number_fraction).collect();
+    let counts = apportion(n, &fractions);
+    let specs: Vec<ParticleSpec> = classes
+        .iter()
+        .map(|c| ParticleSpec {
+            id: 0,
+            radius: 0.5 * c.diameter_m,
+            mass: pc.density_kg_m3 * (1.0 - c.porosity) * vol(c.diameter_m) + pc.liquid_density_kg_m3 * c.liquid_m3,
+            liquid: c.liquid_m3,
+            porosity: c.porosity,
+            youngs: mc.modulus_correlation.youngs(mc.youngs_modulus_pa, c.porosity),
+            size_class: c.size_class,
+            porosity_class: c.porosity_class,
+        })
+        .collect();
+
+    // Time step (S2 eq. 15) and the contact-time check over particle pairs and particle–wall contacts.
+    let r_min = specs.iter().map(|s| s.radius).fold(f64::INFINITY, f64::min);
+    let e_min = specs.iter().map(|s| s.youngs).fold(kz.wall_youngs_modulus_pa, f64::min);
+    let dt_r = rayleigh_time(r_min, pc.density_kg_m3, e_min, mc.poisson_ratio);
+    let dt = config.dt_fraction * dt_r;
+    let probe = WallSet::new(geom.clone(), kz.wall_youngs_modulus_pa, 0, free_volume);
+    let props = |s: &ParticleSpec| ParticleProps {
+        radius: s.radius,
+        inv_mass: 1.0 / s.mass,
+        youngs: s.youngs,
+        liquid: 0.0,
+    };
+    let v_c = mc.characteristic_velocity_m_s;
+    let mut t_c = f64::INFINITY;
+    let present: Vec<&ParticleSpec> = specs
+        .iter()
+        .zip(&counts)
+        .filter(|&(_, &c)| c > 0)
+        .map(|(s, _)| s)
+        .collect();
+    for &a in &present {
+        for &b in &present {
+            t_c = t_c.min(binary_contact_time(model, &law.pair(&props(a), &props(b), v_c), v_c));
+        }
+        t_c = t_c.min(binary_contact_time(
+            model,
+            &probe.coefficients(&law, &props(a), v_c),
+            v_c,
+        ));
+    }
+    let ratio = t_c / dt;
+    if ratio < config.min_steps_per_contact {
+        return Err(DemError::TimeStepTooCoarse {
+            dt,
+            contact_time: t_c,
+            ratio,
+            required: config.min_steps_per_contact,
+        });
+    }
+
+    // Packing: FCC sites (nearest distance ≥ 1.01 d_max) tiling z periodically, kept where every wall is at
+    // least 0.55 d_max away at t = 0; a random subset of N, jittered.
+    let mut rng = Rng::seed(config.seed);
+    let d_max = 2.0 * specs.iter().map(|s| s.radius).fold(0.0, f64::max);
+    let a = 1.01 * d_max * std::f64::consts::SQRT_2;
+    let mz = ((geom.length / a).floor() as usize).max(1);
+    let az = geom.length / mz as f64;
+    let rb = kz.barrel_radius_m;
+    let (x0, y0) = (geom.axes[0][0] - rb, geom.axes[0][1] - rb);
+    let (mx, my) = (
+        ((geom.axes[1][0] + rb - x0) / a).ceil() as usize,
+        ((2.0 * rb) / a).ceil() as usize,
+    );
+    const BASIS: [[f64; 3]; 4] = [
+        [0.25, 0.25, 0.25],
+        [0.75, 0.75, 0.25],
+        [0.75, 0.25, 0.75],
+        [0.25, 0.75, 0.75],
+    ];
+    let clearance = 0.51 * d_max;
+    let jitter = 0.45 * (az.min(a) / std::f64::consts::SQRT_2 - d_max).max(0.0);
+    let mut sites = Vec::new();
+    for i in 0..mx {
+        for j in 0..my {
+            for k in 0..mz {
+                for b in BASIS {
+                    let x = Vec3::new(
+                        x0 + (i as f64 + b[0]) * a,
+                        y0 + (j as f64 + b[1]) * a,
+                        (k as f64 + b[2]) * az,
+                    );
+                    if geom.free_distance(x, 0.0) >= clearance + jitter * 3f64.sqrt() {
+                        sites.push(x);
+                    }
+                }
+            }
+        }
+    }
+    if sites.len() < n {
+        return Err(DemError::PackingInfeasible {
+            particles: n,
+            sites: sites.len(),
+            spacing: a / std::f64::consts::SQRT_2,
+            diameter: d_max,
+        });
+    }
+    for k in 0..n {
+        let r = k + rng.below(sites.len() - k);
+        sites.swap(k, r);
+    }
+    let mut class_of: Vec<usize> = counts
+        .iter()
+        .enumerate()
+        .flat_map(|(k, &c)| std::iter::repeat_n(k, c))
+        .collect();
+    for k in (1..class_of.len()).rev() {
+        let r = rng.below(k + 1);
+        class_of.swap(k, r);
+    }
+    let bx = LeesEdwardsBox::new(length, 0.0);
+    let mut particles = Particles::default();
+    for (id, (x, &k)) in sites[..n].iter().zip(&class_of).enumerate() {
+        let j = Vec3::new(
+            rng.range(-jitter, jitter),
+            rng.range(-jitter, jitter),
+            rng.range(-jitter, jitter),
+        );
+        let mut x = *x + j;
+        x.z = x.z.rem_euclid(geom.length);
+        let v = Vec3::new(rng.normal(), rng.normal(), rng.normal()) * kz.initial_noise_m_s;
+        particles.push(
+            ParticleSpec {
+                id: id as u64,
+                ..specs[k]
+            },
+            x,
+            v,
+            Vec3::ZERO,
+        );
+    }
+
+    let steps = match config.run {
+        RunLength::Steps { steps } => steps,
+        RunLength::Time { duration_s } => (duration_s / dt).ceil() as u64,
+        RunLength::Strain { .. } => 0,
+    };
+    let skin = config.skin_fraction * d_max;
+    let mut world = World::new(particles, bx, model, law, skin, dt, rng, sink)?;
+    world.gravity = Vec3::from_array(kz.gravity_m_s2);
+    let mut ws = Box::new(WallSet::new(geom, kz.wall_youngs_modulus_pa, n, free_volume));
+    super::walls::apply(
+        &mut ws,
+        &mut world.particles,
+        &world.model,
+        &world.law,
+        0.0,
+        dt,
+        sink,
+        config.events,
+    )?;
+    ws.tally = super::walls::ElementTally {
+        evaluations: 0,
+        ..WallSet::new(ws.geometry.clone(), 0.0, 0, 0.0).tally
+    };
+    debug_assert_eq!(ws.slots.len(), WALLS * n);
+    world.walls = Some(ws);
+    Ok(Setup {
+        world,
+        shear_rate: 0.0,
+        rayleigh_time: dt_r,
+        contact_time: t_c,
+        steps,
+        particles_per_class: counts.iter().map(|&c| c as f64).collect(),
+    })
+}
+
+/// The `dem_elements` table from the tallies of a run with time step `dt`.
+pub fn elements_table(ws: &WallSet, dt: f64) -> TableData {
+    let t = &ws.tally;
+    let ev = t.evaluations.max(1) as f64;
+    let duration = t.evaluations as f64 * dt;
+    let g = &ws.geometry;
+    let ne = g.elements.len();
+    let mean_n: Vec<f64> = t.particle_samples.iter().map(|&s| s as f64 / ev).collect();
+    let mean_v: Vec<f64> = (0..ne)
+        .map(|e| {
+            if t.particle_samples[e] > 0 {
+                t.sum_vz[e] / t.particle_samples[e] as f64
+            } else {
+                0.0
+            }
+        })
+        .collect();
+    let len: Vec<f64> = g.elements.iter().map(|e| e.z1 - e.z0).collect();
+    TableData::new(
+        &DEM_ELEMENTS,
+        vec![
+            Column::U32((0..ne as u32).collect()),
+            Column::Str(g.elements.iter().map(|e| e.kind.as_str().to_string()).collect()),
+            Column::F64(g.elements.iter().map(|e| e.z0).collect()),
+            Column::F64(g.elements.iter().map(|e| e.z1).collect()),
+            Column::F64(mean_n.clone()),
+            Column::F64(mean_v.clone()),
+            Column::F64((0..ne).map(|e| len[e] / mean_v[e]).collect()),
+            Column::U64(t.pp_collisions.clone()),
+            Column::U64(t.wall_collisions.clone()),
+            Column::F64(
+                (0..ne)
+                    .map(|e| {
+                        let d = mean_n[e] * duration;
+                        if d > 0.0 { t.pp_collisions[e] as f64 / d } else { 0.0 }
+                    })
+                    .collect(),
+            ),
+        ],
+    )
+}
