@@ -1,6 +1,7 @@
 //! Particle-steps per second of the dry S2 shear box (Table 1, γ* = 1, φ = 0.4) at ~1500 and ~20 000 particles,
 //! on 1 and 2 threads, with events off (NullSink) and on (ParquetSink to a temporary file). One iteration is one
-//! time step of a world that keeps evolving; throughput is reported in particles (= particle-steps/s).
+//! time step of a world that keeps evolving; throughput is reported in particles (= particle-steps/s). Also a
+//! ~20 000-particle kneading zone with rotating screw walls (Issue 6), 1 and 2 threads.
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use granflow::core::par::pool;
 use granflow::dem::{DemConfig, SceneConfig, World, setup, shear_box_dry_s2};
@@ -55,5 +56,38 @@ fn bench_shear_box(cr: &mut Criterion) {
     }
 }
 
-criterion_group!(benches, bench_shear_box);
+/// The S2 §2.3.2 kneading zone with rotating walls: 12 discs of 6.25 mm at 60° (75 mm), 1 mm spheres at φ = 0.3
+/// of the free volume ≈ 19 600 particles, 100 rpm, events off.
+fn bench_kneading_zone(cr: &mut Criterion) {
+    use granflow::dem::geometry::{KneadingZoneConfig, ScrewElement};
+    let c = DemConfig {
+        scene: SceneConfig::KneadingZone(KneadingZoneConfig {
+            elements: vec![ScrewElement::Kneading {
+                discs: 12,
+                disc_thickness_m: 6.25e-3,
+                stagger_deg: 60.0,
+            }],
+            ..Default::default()
+        }),
+        run: granflow::dem::RunLength::Steps { steps: 1 },
+        ..DemConfig::default()
+    };
+    let mut group = cr.benchmark_group("dem_kneading_zone_20000");
+    group
+        .sample_size(10)
+        .warm_up_time(Duration::from_secs(1))
+        .measurement_time(Duration::from_secs(5));
+    for threads in [1usize, 2] {
+        let p = pool(threads);
+        let mut w = p.install(|| world(&c));
+        group.throughput(Throughput::Elements(w.particles.len() as u64));
+        group.bench_function(format!("threads{threads}_events_off"), |b| {
+            let mut sink = NullSink::default();
+            b.iter(|| p.install(|| black_box(w.step(&mut sink, true).expect("step"))));
+        });
+    }
+    group.finish();
+}
+
+criterion_group!(benches, bench_shear_box, bench_kneading_zone);
 criterion_main!(benches);

@@ -1,7 +1,7 @@
 //! Kneading-zone verification (Issue 6): containment over every step, periodic axial flux, element tagging and
 //! per-element collision frequencies, rotating-wall velocity, STL vs analytic distances, thread determinism.
 use super::config::{DemConfig, ParticleClass, RunLength, SceneConfig};
-use super::geometry::{KneadingZoneConfig, ScrewElement, TriMesh, WALLS};
+use super::geometry::{Barrel, KneadingZoneConfig, ScrewElement, TriMesh, WALLS};
 use super::setup;
 use super::vec3::Vec3;
 use super::world::World;
@@ -55,6 +55,7 @@ fn build(c: &DemConfig) -> World {
 }
 
 #[test]
+#[allow(clippy::needless_range_loop)]
 fn particles_stay_in_the_free_space_every_step_and_flux_is_periodic() {
     let c = small_config();
     let mut w = build(&c);
@@ -235,4 +236,57 @@ fn kneading_zone_validation_names_its_keys() {
     }
     let back: DemConfig = toml::from_str(&toml::to_string(&small_config()).unwrap()).unwrap();
     assert_eq!(back, small_config());
+}
+
+/// An inward-facing triangulated cylinder (the free space inside) of radius r about (cx, cy), z ∈ [0, l].
+fn cylinder_mesh(cx: f64, cy: f64, r: f64, l: f64, m: usize) -> TriMesh {
+    let mut tris = Vec::new();
+    let p = |k: usize, z: f64| {
+        let a = k as f64 / m as f64 * std::f64::consts::TAU;
+        Vec3::new(cx + r * a.cos(), cy + r * a.sin(), z)
+    };
+    for k in 0..m {
+        let (a0, a1, b0, b1) = (p(k, 0.0), p(k + 1, 0.0), p(k, l), p(k + 1, l));
+        // Winding with the normal pointing to the axis.
+        tris.push([a0, b0, a1]);
+        tris.push([a1, b0, b1]);
+    }
+    TriMesh::from_triangles(tris)
+}
+
+#[test]
+fn stl_distances_match_the_analytic_barrel_lobe() {
+    let (r, l, m) = (12.75e-3, 25e-3, 512);
+    let mesh = cylinder_mesh(0.0, 0.0, r, l, m);
+    let bin = TriMesh::parse(&mesh.to_binary(), "mem.stl").unwrap();
+    assert_eq!(bin.tris.len(), 2 * m);
+    // ASCII parse of a few facets reproduces them exactly.
+    let mut ascii = String::from("solid t\n");
+    for t in &mesh.tris[..4] {
+        ascii.push_str("facet normal 0 0 0\nouter loop\n");
+        for v in t {
+            ascii.push_str(&format!("vertex {:e} {:e} {:e}\n", v.x, v.y, v.z));
+        }
+        ascii.push_str("endloop\nendfacet\n");
+    }
+    ascii.push_str("endsolid t\n");
+    let asc = TriMesh::parse(ascii.as_bytes(), "mem.stl").unwrap();
+    assert_eq!(asc.tris[..], mesh.tris[..4]);
+    // Against the analytic figure-eight barrel lobe: the sagitta r (1 − cos(π/m)) plus f32 rounding bounds the
+    // difference (points away from the cusps, where the analytic barrel is a single cylinder).
+    let g = Barrel::new([[0.0, 0.0], [20e-3, 0.0]], r);
+    let tol = r * (1.0 - (std::f64::consts::PI / m as f64).cos()) + 1e-8;
+    let mut rng = super::rng::Rng::seed(9);
+    let mut worst = 0.0f64;
+    for _ in 0..300 {
+        let rho = rng.range(r - 1e-3, r - 1e-5);
+        let a = rng.range(0.6 * std::f64::consts::PI, 1.4 * std::f64::consts::PI);
+        let x = Vec3::new(rho * a.cos(), rho * a.sin(), rng.range(2e-3, l - 2e-3));
+        let (d, n) = bin.signed_distance(x, 2e-3).unwrap();
+        let s = g.query(x, 2e-3).unwrap();
+        worst = worst.max((d - s.distance).abs());
+        assert!((n - s.normal).norm() < 0.02, "normal {n:?} vs {:?}", s.normal);
+    }
+    eprintln!("STL vs analytic barrel: max |d_stl − d_exact| = {worst:e} m (tolerance {tol:e} m)");
+    assert!(worst <= tol, "{worst:e} > {tol:e}");
 }

@@ -73,7 +73,8 @@ pub fn build(config: &DemConfig, kz: &KneadingZoneConfig, sink: &mut dyn EventSi
     let geom = geometry(kz)?;
     let (lx, ly, _) = box_layout(kz);
     let length = Vec3::new(lx, ly, geom.length);
-    let free_area = geom.free_area(0.0, 0.1e-3);
+    // At mid-height of the first segment (at a face the cross-sections of two staggered discs would overlap).
+    let free_area = geom.free_area(0.5 * (geom.segments[0].z0 + geom.segments[0].z1), 0.1e-3);
     let free_volume = free_area * geom.length;
 
     let classes = &pc.classes;
@@ -236,10 +237,10 @@ pub fn build(config: &DemConfig, kz: &KneadingZoneConfig, sink: &mut dyn EventSi
         sink,
         config.events,
     )?;
-    ws.tally = super::walls::ElementTally {
-        evaluations: 0,
-        ..WallSet::new(ws.geometry.clone(), 0.0, 0, 0.0).tally
-    };
+    // The initial evaluation does not count towards the element time averages.
+    ws.tally.sum_vz.iter_mut().for_each(|x| *x = 0.0);
+    ws.tally.particle_samples.iter_mut().for_each(|x| *x = 0);
+    ws.tally.evaluations = 0;
     debug_assert_eq!(ws.slots.len(), WALLS * n);
     world.walls = Some(ws);
     Ok(Setup {

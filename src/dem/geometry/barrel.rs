@@ -26,6 +26,7 @@ impl Barrel {
     }
 
     /// Free-space distance to the barrel wall (positive inside the bore) with the normal into the bore.
+    #[allow(clippy::needless_range_loop)] // k indexes both axes and rho, 1 − k the other bore
     pub fn query(&self, x: Vec3, reach: f64) -> Option<SurfacePoint> {
         let rho: [f64; 2] = self.axes.map(|c| (x.x - c[0]).hypot(x.y - c[1]));
         // Deep inside either bore: farther than `reach` from every boundary arc.
