@@ -60,7 +60,13 @@ pub fn deck(cfg: &DemConfig, s: &Setup, e: &ExternalEngine) -> Result<Deck, Exte
     // Only the shear box exists. A kneading-zone scene (mesh walls) will need `fix wall/gran` or
     // `fix surface/global`, which this LAMMPS version lacks for STL: refuse it here with
     // ExternalError::Unsupported when the scene variant is added (this irrefutable pattern then stops compiling).
-    let SceneConfig::ShearBox(_) = &cfg.scene;
+    if let SceneConfig::KneadingZone(_) = &cfg.scene {
+        return Err(ExternalError::Unsupported {
+            engine: "lammps",
+            what: "the kneading-zone scene on LAMMPS (mesh walls need LIGGGHTS `fix mesh/surface`, not implemented)"
+                .into(),
+        });
+    }
     let w = &s.world;
     let p = &w.particles;
     let n = p.len();
@@ -368,6 +374,7 @@ pub fn run(
     };
     Ok(ExternalOutput {
         output: DemOutput {
+            elements: None,
             observables: crate::dem::observe::to_table(&rows),
             stats,
             domain_volume_m3: deck.plan.volume,
