@@ -13,7 +13,9 @@ fn small_box(engine: Engine, strain: f64) -> DemConfig {
         engine,
         ..DemConfig::default()
     };
-    let SceneConfig::ShearBox(b) = &mut c.scene;
+    let SceneConfig::ShearBox(b) = &mut c.scene else {
+        unreachable!("the test builds a shear box")
+    };
     b.length_x_dp = 10.0;
     b.length_z_dp = 10.0;
     b.shear = ShearRate::Rate { per_s: 100.0 };
@@ -160,7 +162,9 @@ fn engine_throughput() {
             engine: e,
             ..DemConfig::default()
         };
-        let SceneConfig::ShearBox(b) = &mut c.scene;
+        let SceneConfig::ShearBox(b) = &mut c.scene else {
+            unreachable!("the test builds a shear box")
+        };
         b.shear = ShearRate::Rate { per_s: 100.0 };
         c
     };
