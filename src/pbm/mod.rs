@@ -127,9 +127,23 @@ pub fn run_segment(
     })
 }
 
-/// The granule population of a state vector: per (size cell, porosity bin) summed over compartments,
-/// `(pivot solid volume m³, porosity, number, liquid m³ per granule)` for cells holding granules.
-pub fn population(config: &PbmConfig, state: &[f64]) -> Vec<(f64, f64, f64, f64)> {
+/// One populated (size cell, porosity bin) of a state, summed over compartments; amounts per granule.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CellPopulation {
+    pub size_bin: usize,
+    /// Pivot solid volume of the size cell (m³).
+    pub solid_volume_m3: f64,
+    /// Granule porosity (l_int + g)/(s + l_int + g) of the cell's mean granule.
+    pub porosity: f64,
+    pub number: f64,
+    /// Liquid per granule (pore + surface), m³.
+    pub liquid_m3: f64,
+    /// Surface liquid per granule l − min(S_g g, l), m³.
+    pub surface_liquid_m3: f64,
+}
+
+/// The granule population of a state vector (cells holding granules, summed over compartments).
+pub fn population(config: &PbmConfig, state: &[f64]) -> Vec<CellPopulation> {
     let g = grid::Grid::new(&config.grid);
     let np = g.n_porosity();
     let k = g.n_cells();
@@ -148,11 +162,23 @@ pub fn population(config: &PbmConfig, state: &[f64]) -> Vec<(f64, f64, f64, f64)
         }
         if f > 0.0 {
             let s = g.pivots[cell / np];
-            let eps = grid::porosity(s, l / f, gas / f, sg);
-            out.push((s, eps, f, l / f));
+            let (lp, gp) = (l / f, gas / f);
+            out.push(CellPopulation {
+                size_bin: cell / np,
+                solid_volume_m3: s,
+                porosity: grid::porosity(s, lp, gp, sg),
+                number: f,
+                liquid_m3: lp,
+                surface_liquid_m3: (lp - grid::pore_liquid(lp, gp, sg)).max(0.0),
+            });
         }
     }
     out
+}
+
+/// Edges of the size cells (m³): 0, v_min, v_min·r, …
+pub fn size_edges(config: &PbmConfig) -> Vec<f64> {
+    grid::Grid::new(&config.grid).edges.clone()
 }
 
 /// The twin-screw-sized reference problem used by the benchmarks: the default ConsiGma-25-like configuration

@@ -5,6 +5,7 @@ use super::manifest::StageOutputs;
 use super::spec::{PipelineSpec, SceneSpec, StageSpec, de};
 use super::stage::StageCtx;
 use super::stages::aggregate as aggregate_stage;
+use super::stages::coupled::{self, CoupledParams};
 use super::stages::dem as dem_stage;
 use super::stages::engine_comparison::{self, EngineComparisonParams};
 use super::stages::import::{self, ImportParams};
@@ -37,12 +38,16 @@ pub enum StageParams {
     PbmBenchmarks(crate::pbm::BenchmarkConfig),
     /// Stiff and extreme PBM cases, implicit vs explicit → `stiff_cases`.
     StiffCases(crate::pbm::StiffConfig),
+    /// Bi-directional PBM–DEM coupling with drift-triggered DEM refreshes → `pbm_state`, `pbm_summary`,
+    /// `refresh_log`.
+    CoupledPbm(Box<CoupledParams>),
 }
 
 impl StageParams {
     /// Stage kinds accepted in pipeline files.
     pub const KINDS: &'static [&'static str] = &[
         "aggregate",
+        "coupled_pbm",
         "dem",
         "engine_comparison",
         "import",
@@ -59,6 +64,7 @@ impl StageParams {
             "pbm" => StageParams::Pbm(Box::new(de(file, prefix, v)?)),
             "pbm_benchmarks" => StageParams::PbmBenchmarks(de(file, prefix, v)?),
             "stiff_cases" => StageParams::StiffCases(de(file, prefix, v)?),
+            "coupled_pbm" => StageParams::CoupledPbm(Box::new(de(file, prefix, v)?)),
             "engine_comparison" => StageParams::EngineComparison(de(file, prefix, v)?),
             "import" => {
                 let mut p: ImportParams = de(file, prefix, v)?;
@@ -88,6 +94,7 @@ impl StageParams {
             StageParams::Pbm(_) => "pbm",
             StageParams::PbmBenchmarks(_) => "pbm_benchmarks",
             StageParams::StiffCases(_) => "stiff_cases",
+            StageParams::CoupledPbm(_) => "coupled_pbm",
             StageParams::EngineComparison(_) => "engine_comparison",
         }
     }
@@ -101,6 +108,7 @@ impl StageParams {
             StageParams::Dem(_) => 1,
             StageParams::Aggregate(_) => 1,
             StageParams::Pbm(_) | StageParams::PbmBenchmarks(_) | StageParams::StiffCases(_) => 1,
+            StageParams::CoupledPbm(_) => 1,
             StageParams::EngineComparison(_) => 1,
         }
     }
@@ -115,6 +123,7 @@ impl StageParams {
             StageParams::Pbm(p) => p.validate(),
             StageParams::PbmBenchmarks(p) => p.validate(),
             StageParams::StiffCases(p) => pbm_studies::validate_stiff(p),
+            StageParams::CoupledPbm(p) => p.validate(),
             StageParams::EngineComparison(p) => p.validate(),
         }
     }
@@ -129,6 +138,7 @@ impl StageParams {
             StageParams::Pbm(p) => serde_json::to_value(p),
             StageParams::PbmBenchmarks(p) => serde_json::to_value(p),
             StageParams::StiffCases(p) => serde_json::to_value(p),
+            StageParams::CoupledPbm(p) => serde_json::to_value(p),
             StageParams::EngineComparison(p) => serde_json::to_value(p),
         }
         .expect("parameters serialise")
@@ -144,6 +154,7 @@ impl StageParams {
             StageParams::Pbm(_) => vec![&crate::pbm::PBM_STATE, &crate::pbm::PBM_SUMMARY],
             StageParams::PbmBenchmarks(_) => vec![&crate::pbm::BENCHMARK_ERRORS],
             StageParams::StiffCases(_) => vec![&crate::pbm::STIFF_CASES],
+            StageParams::CoupledPbm(_) => vec![&crate::pbm::PBM_STATE, &crate::pbm::PBM_SUMMARY, &coupled::REFRESH_LOG],
             StageParams::EngineComparison(_) => vec![&engine_comparison::ENGINE_COMPARISON],
         }
     }
@@ -201,6 +212,14 @@ impl StageParams {
                     ));
                 }
             }
+            StageParams::CoupledPbm(_) => {
+                if kinds != ["aggregate"] {
+                    return bad(format!(
+                        "a coupled_pbm stage reads exactly one aggregate stage (whose DEM it re-runs), got [{}]",
+                        kinds.join(", ")
+                    ));
+                }
+            }
             StageParams::Report(_) => {
                 if kinds.is_empty() {
                     return bad("a report needs at least one input stage".into());
@@ -231,6 +250,7 @@ impl StageParams {
             StageParams::Pbm(p) => pbm_stage::run(p, ctx),
             StageParams::PbmBenchmarks(p) => pbm_studies::run_benchmarks(p, ctx),
             StageParams::StiffCases(p) => pbm_studies::run_stiff(p, ctx),
+            StageParams::CoupledPbm(p) => coupled::run(p, ctx),
             StageParams::EngineComparison(p) => engine_comparison::run(p, ctx),
         }
     }
@@ -247,6 +267,7 @@ impl CacheKey for StageParams {
             StageParams::Pbm(p) => p.hash_into(h),
             StageParams::PbmBenchmarks(p) => p.hash_into(h),
             StageParams::StiffCases(p) => p.hash_into(h),
+            StageParams::CoupledPbm(p) => p.hash_into(h),
             StageParams::EngineComparison(p) => p.hash_into(h),
         }
     }
@@ -258,6 +279,7 @@ pub fn all_schemas() -> Vec<&'static crate::core::schema::TableSchema> {
     v.extend(crate::dem::ALL_SCHEMAS.iter().copied());
     v.extend(crate::tables::schema::ALL_SCHEMAS.iter().copied());
     v.extend(crate::pbm::ALL_SCHEMAS.iter().copied());
+    v.push(&coupled::REFRESH_LOG);
     v.push(&engine_comparison::ENGINE_COMPARISON);
     v.push(&test_values::TEST_VALUES);
     v

@@ -1,9 +1,11 @@
 //! Stage implementations: each turns its inputs' store entries plus its parameters into output tables.
 pub mod aggregate;
+pub mod coupled;
 pub mod dem;
 pub mod engine_comparison;
 pub mod import;
 pub mod pbm;
 pub mod pbm_studies;
+pub mod refresh;
 pub mod report;
 pub mod test_values;

@@ -1,0 +1,334 @@
+//! `coupled_pbm`: the bi-directional PBM–DEM coupling (S1). The PBM (kernel tables from its `aggregate` input)
+//! integrates in segments of `refresh.check_interval_s`; after each segment the drift metrics of `refresh.rs` are
+//! evaluated and, past a threshold (mode `drift`) or at every check (mode `fixed_interval`, the coupled
+//! reference), the DEM of the input's pipeline is re-run with particles sampled from the current PBM population,
+//! re-aggregated with the input's aggregation parameters, and the PBM resumes with the new table. Every refresh is
+//! a nested, cached store entry (its key is the hash of the sampled DEM configuration), logged in `refresh_log`.
+//! Mode `off` is the table-only mode: no DEM; leaving coverage stops the run with an error that names the
+//! classes, unless `refresh.allow_extrapolation`.
+use super::refresh::{self, Metrics, RefreshConfig, RefreshMode, SizeDistribution};
+use crate::core::hash::{CacheKey, KeyHasher};
+use crate::core::schema::{DType::*, TableSchema, col};
+use crate::core::validate::{ConfigIssue, Validator};
+use crate::dem::DemConfig;
+use crate::io::{Column, TableData};
+use crate::pbm::PbmConfig;
+use crate::pipeline::error::StageError;
+use crate::pipeline::manifest::StageOutputs;
+use crate::pipeline::stage::StageCtx;
+use crate::tables::KernelTable;
+use crate::tables::config::AggregateConfig;
+
+pub static REFRESH_LOG: TableSchema = TableSchema {
+    name: "refresh_log",
+    version: 1,
+    description: "Drift checks of the coupled PBM and the DEM refreshes they triggered.",
+    columns: &[
+        col("time_s", Float64, "s", "PBM time of the check"),
+        col("refresh", UInt32, "", "number of DEM refreshes so far (after this check)"),
+        col("trigger", Utf8, "", "initial | coverage | distance | d50 | porosity | interval | none"),
+        col("outside_number_fraction", Float64, "1", "granule number outside the table's coverage"),
+        col("outside_mass_fraction", Float64, "1", "solid volume outside the table's coverage"),
+        col("l1_distance", Float64, "1", "L1 distance of normalised solid-volume size distributions to the table's"),
+        col("d50_m", Float64, "m", "volume-median solid-equivalent diameter of the PBM population"),
+        col("d50_shift", Float64, "1", "relative d50 change since the table's DEM run"),
+        col("porosity_shift", Float64, "1", "absolute mean-porosity change since the table's DEM run"),
+        col("refreshed", Boolean, "", "a DEM refresh ran (or was reused from the store) at this check"),
+        col("dem_key", Utf8, "", "store key of the DEM run behind the table in use after this check"),
+        col("dem_particles", UInt64, "", "particles of that DEM run"),
+        col("dem_wall_time_s", Float64, "s", "wall time of the DEM run (0 when reused from the store)"),
+        col("dem_reused", Boolean, "", "the DEM run was found in the store (cached)"),
+    ],
+};
+
+#[derive(Debug, Clone, PartialEq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct CoupledParams {
+    pub pbm: PbmConfig,
+    pub refresh: RefreshConfig,
+}
+
+impl CoupledParams {
+    pub fn validate(&self) -> Result<(), Vec<ConfigIssue>> {
+        let mut issues = Vec::new();
+        if let Err(e) = self.pbm.validate() {
+            issues.extend(e.into_iter().map(|i| ConfigIssue { path: format!("pbm.{}", i.path), ..i }));
+        }
+        let r = &self.refresh;
+        let mut v = Validator::new();
+        v.positive("refresh.check_interval_s", r.check_interval_s);
+        v.range("refresh.max_outside_number_fraction", r.max_outside_number_fraction, 0.0, 1.0);
+        v.range("refresh.max_outside_mass_fraction", r.max_outside_mass_fraction, 0.0, 1.0);
+        v.range("refresh.max_l1_distance", r.max_l1_distance, 0.0, 2.0);
+        v.range("refresh.max_d50_shift", r.max_d50_shift, 0.0, 100.0);
+        v.range("refresh.max_porosity_shift", r.max_porosity_shift, 0.0, 1.0);
+        v.count("refresh.max_refreshes", u64::from(r.max_refreshes), 0, 1000);
+        v.count("refresh.dem_particles", u64::from(r.dem_particles), 10, 200_000);
+        if !self.pbm.needs_kernel_table() {
+            v.push("pbm.aggregation", "a coupled PBM needs mechanistic aggregation or breakage (kernel-table driven)");
+        }
+        if let Err(e) = v.finish() {
+            issues.extend(e);
+        }
+        if issues.is_empty() { Ok(()) } else { Err(issues) }
+    }
+}
+
+impl CacheKey for CoupledParams {
+    fn hash_into(&self, h: &mut KeyHasher) {
+        let Self { pbm, refresh } = self;
+        pbm.hash_into(h);
+        h.field("refresh", refresh);
+    }
+}
+
+/// Largest ratio between a sampled DEM class diameter and the reference diameter (classes beyond are left out of
+/// the DEM sample; their coverage is then judged by the table's bounded extrapolation).
+const MAX_SIZE_RATIO: f64 = 2.0;
+
+/// What a refresh needs from the input's pipeline: the DEM configuration and aggregation parameters behind it.
+struct Source {
+    dem: DemConfig,
+    aggregate: AggregateConfig,
+    dem_key: String,
+    reference: SizeDistribution,
+    dem_particles: u64,
+}
+
+fn source_of(ctx: &StageCtx, edges: &[f64]) -> Result<(KernelTable, Source), StageError> {
+    let bad = |p: String| StageError::Input { input: ctx.stage.to_string(), problem: p };
+    let agg = ctx
+        .inputs
+        .iter()
+        .find(|i| i.kind == "aggregate")
+        .ok_or_else(|| bad("a coupled_pbm stage needs an aggregate input".into()))?;
+    let table = crate::tables::io::read_kernel_table(&agg.dir)?;
+    let aggregate: AggregateConfig =
+        serde_json::from_value(agg.manifest.params.clone()).map_err(|e| bad(format!("aggregate parameters: {e}")))?;
+    let dem_ref = agg.manifest.inputs.first().ok_or_else(|| bad("the aggregate input has no DEM input".into()))?;
+    let dem_manifest =
+        ctx.store.lookup(&dem_ref.key).ok_or_else(|| bad(format!("DEM entry {} missing from the store", dem_ref.key)))?;
+    let dem: DemConfig =
+        serde_json::from_value(dem_manifest.params.clone()).map_err(|e| bad(format!("DEM parameters: {e}")))?;
+    let (classes, counts) = dem_population(&dem_manifest.outputs.stats).ok_or_else(|| bad("DEM population".into()))?;
+    let reference = SizeDistribution::of_dem(&classes, &counts, edges);
+    let dem_particles = counts.iter().sum::<f64>().round() as u64;
+    Ok((table, Source { dem, aggregate, dem_key: dem_ref.key.clone(), reference, dem_particles }))
+}
+
+fn dem_population(stats: &serde_json::Value) -> Option<(Vec<crate::dem::ParticleClass>, Vec<f64>)> {
+    Some((serde_json::from_value(stats["classes"].clone()).ok()?, serde_json::from_value(stats["particles_per_class"].clone()).ok()?))
+}
+
+/// Runs a refresh: DEM with the sampled population, then aggregation, both as cached nested entries.
+fn refresh_tables(
+    ctx: &StageCtx,
+    src: &mut Source,
+    pop: &[crate::pbm::CellPopulation],
+    n_particles: u32,
+    edges: &[f64],
+    nested: &mut Vec<String>,
+) -> Result<(KernelTable, f64, bool), StageError> {
+    let (classes, d_ref) = refresh::sample_classes(pop, n_particles, MAX_SIZE_RATIO);
+    if classes.is_empty() {
+        return Err(StageError::Input { input: ctx.stage.to_string(), problem: "empty PBM population at a refresh".into() });
+    }
+    let mut dem = src.dem.clone();
+    dem.particles.diameter_m = d_ref;
+    dem.particles.classes = classes;
+    // Keep roughly the requested particle count: scale the box (in reference diameters) to the sampled sizes. The
+    // embedded DEM packs on a lattice sized by the largest particle, so a polydisperse sample cannot reach the
+    // configured solid fraction: cap it at 90 % of what the lattice can hold (documented in the refresh log).
+    if let crate::dem::SceneConfig::ShearBox(b) = &mut dem.scene {
+        let d_max = dem.particles.classes.iter().map(|c| c.diameter_m).fold(0.0, f64::max);
+        let mean_d3: f64 = dem.particles.classes.iter().map(|c| c.number_fraction * c.diameter_m.powi(3)).sum();
+        let phi_fit = 0.9 * 0.74 * mean_d3 / d_max.powi(3);
+        b.solid_fraction = (b.solid_fraction.min(phi_fit) * 1000.0).floor() / 1000.0;
+        let mean_v: f64 = dem
+            .particles
+            .classes
+            .iter()
+            .map(|c| c.number_fraction * std::f64::consts::PI / 6.0 * (c.diameter_m / d_ref).powi(3))
+            .sum();
+        let volume = f64::from(n_particles) * mean_v / b.solid_fraction;
+        let side = (volume / b.length_y_dp).sqrt();
+        b.length_x_dp = (side * 100.0).round() / 100.0;
+        b.length_z_dp = b.length_x_dp;
+    }
+    let mut h = KeyHasher::new();
+    h.field("domain", "granflow.refresh.dem.v1").field("crate_version", env!("CARGO_PKG_VERSION"));
+    dem.hash_into(&mut h);
+    let dem_key = h.finish().short();
+    let dem_json = serde_json::to_value(&dem).unwrap_or_default();
+    let dem_cfg = dem.clone();
+    let progress = ctx.progress;
+    let entry = ctx.nested("refresh-dem", "dem", &dem_key, dem_json, |dir| {
+        super::dem::run_into(&dem_cfg, dir, &dem_key, progress)
+    })?;
+    let wall = if entry.reused { 0.0 } else { entry.manifest.wall_time_s };
+    let mut h = KeyHasher::new();
+    h.field("domain", "granflow.refresh.aggregate.v1").field("dem", &dem_key);
+    src.aggregate.hash_into(&mut h);
+    let agg_key = h.finish().short();
+    let input = super::aggregate::dem_entry_input("refresh-dem", &entry.dir, &entry.manifest)?;
+    let agg_cfg = src.aggregate.clone();
+    let agg_entry = ctx.nested("refresh-aggregate", "aggregate", &agg_key, serde_json::to_value(&agg_cfg).unwrap_or_default(), |dir| {
+        let (tables, stats) = super::aggregate::aggregate_into(&agg_cfg, &input, dir)?;
+        Ok(StageOutputs { tables, files: vec![], stats, nested: vec![] })
+    })?;
+    nested.push(dem_key.clone());
+    nested.push(agg_key);
+    let table = crate::tables::io::read_kernel_table(&agg_entry.dir)?;
+    let (classes, counts) = dem_population(&entry.manifest.outputs.stats)
+        .ok_or_else(|| StageError::Input { input: "refresh-dem".into(), problem: "DEM population".into() })?;
+    src.reference = SizeDistribution::of_dem(&classes, &counts, edges);
+    src.dem_particles = counts.iter().sum::<f64>().round() as u64;
+    src.dem_key = dem_key;
+    Ok((table, wall, entry.reused))
+}
+
+#[derive(Default)]
+struct Log {
+    time: Vec<f64>,
+    refresh: Vec<u32>,
+    trigger: Vec<String>,
+    m: Vec<Metrics>,
+    refreshed: Vec<bool>,
+    dem_key: Vec<String>,
+    particles: Vec<u64>,
+    wall: Vec<f64>,
+    reused: Vec<bool>,
+}
+
+impl Log {
+    fn into_table(self) -> TableData {
+        let f = |g: fn(&Metrics) -> f64| Column::F64(self.m.iter().map(g).collect());
+        TableData::new(
+            &REFRESH_LOG,
+            vec![
+                Column::F64(self.time.clone()),
+                Column::U32(self.refresh.clone()),
+                Column::Str(self.trigger.clone()),
+                f(|m| m.outside_number),
+                f(|m| m.outside_mass),
+                f(|m| m.l1),
+                f(|m| m.d50_m),
+                f(|m| m.d50_shift),
+                f(|m| m.porosity_shift),
+                Column::Bool(self.refreshed.clone()),
+                Column::Str(self.dem_key.clone()),
+                Column::U64(self.particles.clone()),
+                Column::F64(self.wall.clone()),
+                Column::Bool(self.reused.clone()),
+            ],
+        )
+    }
+}
+
+/// Appends the rows of `b` with time > `after` to `a` (segments share their boundary time).
+fn append_rows(a: &mut Option<TableData>, b: TableData, after: Option<f64>) {
+    let Some(acc) = a else {
+        *a = Some(b);
+        return;
+    };
+    let times = b.col("time_s").and_then(Column::as_f64).map(<[f64]>::to_vec).unwrap_or_default();
+    let keep: Vec<bool> = times.iter().map(|t| after.is_none_or(|x| *t > x)).collect();
+    for (dst, src) in acc.columns.iter_mut().zip(b.columns) {
+        macro_rules! ext {
+            ($d:expr, $s:expr) => {
+                $d.extend($s.into_iter().zip(&keep).filter(|(_, k)| **k).map(|(v, _)| v))
+            };
+        }
+        match (dst, src) {
+            (Column::F64(d), Column::F64(s)) => ext!(d, s),
+            (Column::U32(d), Column::U32(s)) => ext!(d, s),
+            (Column::U64(d), Column::U64(s)) => ext!(d, s),
+            (Column::I64(d), Column::I64(s)) => ext!(d, s),
+            (Column::Bool(d), Column::Bool(s)) => ext!(d, s),
+            (Column::Str(d), Column::Str(s)) => ext!(d, s),
+            _ => {}
+        }
+    }
+}
+
+pub fn run(p: &CoupledParams, ctx: &StageCtx) -> Result<StageOutputs, StageError> {
+    let edges = crate::pbm::size_edges(&p.pbm);
+    let (mut table, mut src) = source_of(ctx, &edges)?;
+    let t_end = p.pbm.output_times_s.last().copied().unwrap_or(0.0);
+    let dt = p.refresh.check_interval_s;
+    let mut checks: Vec<f64> = (1..).map(|k| k as f64 * dt).take_while(|t| *t < t_end - 1e-9 * dt).collect();
+    checks.push(t_end);
+    let (mut state_tab, mut summary_tab) = (None, None);
+    let (mut y, mut t0): (Option<Vec<f64>>, f64) = (None, 0.0);
+    let mut log = Log::default();
+    let mut nested = Vec::new();
+    let mut refreshes = 0u32;
+    let mut stats = Vec::new();
+    for &t1 in &checks {
+        let mut outs: Vec<f64> = p.pbm.output_times_s.iter().copied().filter(|t| *t > t0 && *t < t1).collect();
+        outs.push(t1);
+        let seg = crate::pbm::run_segment(&p.pbm, Some(&table), y.as_deref().map(|v| (v, t0)), &outs)?;
+        let after = y.as_ref().map(|_| t0);
+        append_rows(&mut state_tab, seg.output.state, after);
+        append_rows(&mut summary_tab, seg.output.summary, after);
+        stats.push(seg.output.stats);
+        let pop = crate::pbm::population(&p.pbm, &seg.final_state);
+        let m = refresh::metrics(&pop, &table, &src.reference, &edges);
+        let fired = match p.refresh.mode {
+            RefreshMode::Drift => refresh::trigger(&m, &p.refresh),
+            RefreshMode::FixedInterval => Some("interval"),
+            RefreshMode::Off => {
+                if !p.refresh.allow_extrapolation && refresh::trigger(&m, &p.refresh) == Some("coverage") {
+                    return Err(StageError::Input {
+                        input: ctx.stage.to_string(),
+                        problem: format!(
+                            "at t = {t1} s the population left the kernel table's coverage: {:.1} % of granules and \
+                             {:.1} % of solid volume lie in classes the table does not cover (limits {:.1} % / \
+                             {:.1} %), d50 = {:.3e} m; rebuild the tables (refresh.mode = \"drift\") or set \
+                             refresh.allow_extrapolation = true",
+                            100.0 * m.outside_number,
+                            100.0 * m.outside_mass,
+                            100.0 * p.refresh.max_outside_number_fraction,
+                            100.0 * p.refresh.max_outside_mass_fraction,
+                            m.d50_m
+                        ),
+                    });
+                }
+                None
+            }
+        };
+        let mut row = (false, 0.0, false);
+        if let Some(_why) = fired
+            && refreshes < p.refresh.max_refreshes
+            && t1 < t_end
+        {
+            let (new_table, wall, reused) = refresh_tables(ctx, &mut src, &pop, p.refresh.dem_particles, &edges, &mut nested)?;
+            table = new_table;
+            refreshes += 1;
+            row = (true, wall, reused);
+        }
+        log.time.push(t1);
+        log.refresh.push(refreshes);
+        log.trigger.push(fired.unwrap_or("none").to_string());
+        log.m.push(m);
+        log.refreshed.push(row.0);
+        log.dem_key.push(src.dem_key.clone());
+        log.particles.push(src.dem_particles);
+        log.wall.push(row.1);
+        log.reused.push(row.2);
+        (ctx.progress)(t1 / t_end);
+        y = Some(seg.final_state);
+        t0 = t1;
+    }
+    let state = state_tab.unwrap_or_else(|| TableData::new(&crate::pbm::PBM_STATE, vec![]));
+    let summary = summary_tab.unwrap_or_else(|| TableData::new(&crate::pbm::PBM_SUMMARY, vec![]));
+    let tables = vec![ctx.write(&state)?, ctx.write(&summary)?, ctx.write(&log.into_table())?];
+    let steps: u64 = stats.iter().map(|s| s.steps).sum();
+    let wall: f64 = stats.iter().map(|s| s.wall_time_s).sum();
+    Ok(StageOutputs {
+        tables,
+        files: vec![],
+        stats: serde_json::json!({ "refreshes": refreshes, "segments": stats.len(), "pbm_steps": steps, "pbm_wall_time_s": wall }),
+        nested,
+    })
+}

@@ -1,0 +1,269 @@
+//! Drift metrics of the bi-directional coupling (S1's central idea, model.md §4.3) and the PBM → DEM hand-over.
+//!
+//! While the PBM integrates, it is compared with the population the current kernel table was built from:
+//! (a) the fractions of granule number and solid volume in classes the table does not cover (outside its grid, or
+//! a class or pair with too few collisions); (b) the L1 distance between the normalised solid-volume size
+//! distributions, ‖q_now − q_ref‖₁ ∈ [0, 2] on the PBM size cells, and the relative shift of the volume-median
+//! solid-equivalent diameter d50; (c) the shift of the mean granule porosity. Past any configured threshold the DEM
+//! is re-run with particles sampled from the current population.
+use crate::dem::ParticleClass;
+use crate::pbm::CellPopulation;
+use crate::tables::KernelTable;
+use crate::tables::lookup::{Granules, KernelLookup, LookupPolicy};
+
+/// A population on the PBM size cells: solid volume per size cell (for the L1 distance and d50) and mean porosity.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct SizeDistribution {
+    pub solid_per_cell: Vec<f64>,
+    pub mean_porosity: f64,
+}
+
+impl SizeDistribution {
+    pub fn of_population(pop: &[CellPopulation], n_size: usize) -> Self {
+        let mut solid = vec![0.0; n_size];
+        let (mut pore, mut env) = (0.0, 0.0);
+        for c in pop {
+            let s = c.number * c.solid_volume_m3;
+            solid[c.size_bin.min(n_size - 1)] += s;
+            let envelope = s / (1.0 - c.porosity).max(1e-9);
+            pore += envelope - s;
+            env += envelope;
+        }
+        Self { solid_per_cell: solid, mean_porosity: if env > 0.0 { pore / env } else { 0.0 } }
+    }
+
+    /// Distribution of a DEM particle population (classes and counts) on the PBM size cells `edges`.
+    pub fn of_dem(classes: &[ParticleClass], counts: &[f64], edges: &[f64]) -> Self {
+        let n_size = edges.len() - 1;
+        let mut solid = vec![0.0; n_size];
+        let (mut pore, mut env) = (0.0, 0.0);
+        for (c, &n) in classes.iter().zip(counts) {
+            let envelope = std::f64::consts::PI / 6.0 * c.diameter_m.powi(3);
+            let s = envelope * (1.0 - c.porosity);
+            let k = edges.partition_point(|&e| e <= s).saturating_sub(1).min(n_size - 1);
+            solid[k] += n * s;
+            pore += n * (envelope - s);
+            env += n * envelope;
+        }
+        Self { solid_per_cell: solid, mean_porosity: if env > 0.0 { pore / env } else { 0.0 } }
+    }
+
+    fn normalised(&self) -> Vec<f64> {
+        let tot: f64 = self.solid_per_cell.iter().sum();
+        self.solid_per_cell.iter().map(|x| if tot > 0.0 { x / tot } else { 0.0 }).collect()
+    }
+
+    /// Volume-median solid-equivalent diameter (m), interpolating log-linearly inside the median cell.
+    pub fn d50(&self, edges: &[f64]) -> f64 {
+        let q = self.normalised();
+        let mut acc = 0.0;
+        for (k, w) in q.iter().enumerate() {
+            if acc + w >= 0.5 && *w > 0.0 {
+                let lo = edges[k].max(edges[1] / 2.0);
+                let hi = edges[k + 1];
+                let frac = (0.5 - acc) / w;
+                let v = lo * (hi / lo).powf(frac);
+                return (6.0 * v / std::f64::consts::PI).cbrt();
+            }
+            acc += w;
+        }
+        0.0
+    }
+
+    /// ‖q_a − q_b‖₁ of the normalised solid-volume distributions (0 … 2).
+    pub fn l1(&self, other: &Self) -> f64 {
+        self.normalised().iter().zip(other.normalised()).map(|(a, b)| (a - b).abs()).sum()
+    }
+}
+
+/// Refresh thresholds and behaviour.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct RefreshConfig {
+    /// `drift`: re-run the DEM when a metric passes its threshold; `fixed_interval`: at every check (the coupled
+    /// reference, "full coupling"); `off`: table-only — stop with an error when the population leaves coverage,
+    /// unless `allow_extrapolation`.
+    pub mode: RefreshMode,
+    /// Time between metric checks (s); the PBM pauses at each check. Default 1 s.
+    pub check_interval_s: f64,
+    /// Largest fraction of granule number outside the table's coverage. Default 0.05.
+    pub max_outside_number_fraction: f64,
+    /// Largest fraction of solid volume outside the table's coverage. Default 0.10.
+    pub max_outside_mass_fraction: f64,
+    /// Largest L1 distance between the normalised size distributions (0 … 2). Default 0.5.
+    pub max_l1_distance: f64,
+    /// Largest relative shift of d50 since the last DEM run. Default 0.3.
+    pub max_d50_shift: f64,
+    /// Largest absolute shift of the mean porosity. Default 0.05.
+    pub max_porosity_shift: f64,
+    /// Most DEM refreshes in one run. Default 10.
+    pub max_refreshes: u32,
+    /// DEM particles sampled from the PBM population at a refresh (the box size follows). Default 600.
+    pub dem_particles: u32,
+    /// Table-only mode may continue outside coverage (nearest-class values) instead of stopping. Default false.
+    pub allow_extrapolation: bool,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum RefreshMode {
+    Drift,
+    FixedInterval,
+    Off,
+}
+
+impl Default for RefreshConfig {
+    fn default() -> Self {
+        Self {
+            mode: RefreshMode::Drift,
+            check_interval_s: 1.0,
+            max_outside_number_fraction: 0.05,
+            max_outside_mass_fraction: 0.10,
+            max_l1_distance: 0.5,
+            max_d50_shift: 0.3,
+            max_porosity_shift: 0.05,
+            max_refreshes: 10,
+            dem_particles: 600,
+            allow_extrapolation: false,
+        }
+    }
+}
+
+/// Metric values at one check.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Metrics {
+    pub outside_number: f64,
+    pub outside_mass: f64,
+    pub l1: f64,
+    pub d50_m: f64,
+    pub d50_shift: f64,
+    pub porosity_shift: f64,
+    pub mean_porosity: f64,
+}
+
+pub fn metrics(
+    pop: &[CellPopulation],
+    table: &KernelTable,
+    reference: &SizeDistribution,
+    edges: &[f64],
+) -> Metrics {
+    let lookup = KernelLookup::new(table, LookupPolicy::default());
+    let granules: Vec<Granules> = pop
+        .iter()
+        .map(|c| Granules { volume_m3: c.solid_volume_m3, porosity: c.porosity, number: c.number })
+        .collect();
+    let cov = lookup.coverage_report(&granules);
+    let now = SizeDistribution::of_population(pop, edges.len() - 1);
+    let (d_now, d_ref) = (now.d50(edges), reference.d50(edges));
+    Metrics {
+        outside_number: cov.number_uncovered_class,
+        outside_mass: cov.mass_uncovered_class,
+        l1: now.l1(reference),
+        d50_m: d_now,
+        d50_shift: if d_ref > 0.0 { (d_now / d_ref - 1.0).abs() } else { 0.0 },
+        porosity_shift: (now.mean_porosity - reference.mean_porosity).abs(),
+        mean_porosity: now.mean_porosity,
+    }
+}
+
+/// The first threshold a metric passes, as the trigger name.
+pub fn trigger(m: &Metrics, cfg: &RefreshConfig) -> Option<&'static str> {
+    if m.outside_number > cfg.max_outside_number_fraction || m.outside_mass > cfg.max_outside_mass_fraction {
+        Some("coverage")
+    } else if m.l1 > cfg.max_l1_distance {
+        Some("distance")
+    } else if m.d50_shift > cfg.max_d50_shift {
+        Some("d50")
+    } else if m.porosity_shift > cfg.max_porosity_shift {
+        Some("porosity")
+    } else {
+        None
+    }
+}
+
+/// Rounds to `digits` significant digits (keeps sampled DEM populations, and so their cache keys, stable under
+/// round-off-level changes of the PBM state).
+fn round_sig(x: f64, digits: i32) -> f64 {
+    if x == 0.0 || !x.is_finite() {
+        return 0.0;
+    }
+    let p = 10f64.powi(digits - 1 - x.abs().log10().floor() as i32);
+    (x * p).round() / p
+}
+
+/// DEM particle classes sampled from a PBM population: `n_particles` granules shared among the cells by largest
+/// remainder (by number), each class with the cell's envelope diameter (6 s/(π(1−ε)))^⅓, porosity (rounded to
+/// 0.01) and surface liquid (3 significant digits). Cells whose envelope diameter is more than `max_ratio` from the
+/// number-weighted reference diameter are left out (the DEM box is sized in reference diameters). Returns the
+/// classes and the reference diameter.
+pub fn sample_classes(pop: &[CellPopulation], n_particles: u32, max_ratio: f64) -> (Vec<ParticleClass>, f64) {
+    let env = |c: &CellPopulation| (6.0 * c.solid_volume_m3 / (std::f64::consts::PI * (1.0 - c.porosity).max(0.05))).cbrt();
+    let n_tot: f64 = pop.iter().map(|c| c.number).sum();
+    if n_tot <= 0.0 {
+        return (Vec::new(), 0.0);
+    }
+    // Volume-equivalent mean diameter by number.
+    let d3: f64 = pop.iter().map(|c| c.number * env(c).powi(3)).sum::<f64>() / n_tot;
+    let d_ref = round_sig(d3.cbrt(), 3);
+    let kept: Vec<&CellPopulation> =
+        pop.iter().filter(|c| env(c) <= max_ratio * d_ref && env(c) >= d_ref / max_ratio).collect();
+    let n_kept: f64 = kept.iter().map(|c| c.number).sum();
+    let exact: Vec<f64> = kept.iter().map(|c| c.number / n_kept * f64::from(n_particles)).collect();
+    let mut counts: Vec<u32> = exact.iter().map(|x| x.floor() as u32).collect();
+    let mut rest: u32 = n_particles - counts.iter().sum::<u32>();
+    let mut order: Vec<usize> = (0..exact.len()).collect();
+    order.sort_by(|&a, &b| (exact[b] - exact[b].floor()).total_cmp(&(exact[a] - exact[a].floor())).then(a.cmp(&b)));
+    for &k in &order {
+        if rest == 0 {
+            break;
+        }
+        counts[k] += 1;
+        rest -= 1;
+    }
+    let total: u32 = counts.iter().sum();
+    let classes = kept
+        .iter()
+        .zip(&counts)
+        .filter(|(_, n)| **n > 0)
+        .map(|(c, &n)| ParticleClass {
+            diameter_m: round_sig(env(c), 4),
+            number_fraction: f64::from(n) / f64::from(total),
+            porosity: (c.porosity * 100.0).round() / 100.0,
+            liquid_m3: round_sig(c.surface_liquid_m3, 3),
+            size_class: c.size_bin as u32,
+            porosity_class: 0,
+        })
+        .collect();
+    (classes, d_ref)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    fn cell(bin: usize, s: f64, n: f64) -> CellPopulation {
+        CellPopulation { size_bin: bin, solid_volume_m3: s, porosity: 0.4, number: n, liquid_m3: 0.0, surface_liquid_m3: 0.0 }
+    }
+    #[test]
+    fn distance_and_d50_of_shifted_distributions() {
+        let edges = vec![0.0, 1.0, 2.0, 4.0, 8.0];
+        let a = SizeDistribution::of_population(&[cell(1, 1.5, 1.0)], 4);
+        let b = SizeDistribution::of_population(&[cell(2, 3.0, 0.5)], 4);
+        assert!((a.l1(&b) - 2.0).abs() < 1e-12, "disjoint distributions are at distance 2");
+        assert_eq!(a.l1(&a), 0.0);
+        assert!(b.d50(&edges) > a.d50(&edges));
+        assert!((a.mean_porosity - 0.4).abs() < 1e-12);
+    }
+    #[test]
+    fn sampling_preserves_the_particle_count_and_number_fractions() {
+        let pop = [cell(0, 1e-11, 700.0), cell(1, 2e-11, 200.0), cell(2, 4e-11, 100.0)];
+        let (classes, d_ref) = sample_classes(&pop, 600, 5.0);
+        let total: f64 = classes.iter().map(|c| c.number_fraction).sum();
+        assert!((total - 1.0).abs() < 1e-12);
+        assert_eq!(classes.len(), 3);
+        assert!((classes[0].number_fraction - 0.7).abs() < 1e-3);
+        assert!(d_ref > 0.0);
+        // Round-off-level changes of the population give the same classes (stable DEM cache keys).
+        let pop2 = [cell(0, 1e-11, 700.0 * (1.0 + 1e-9)), cell(1, 2e-11, 200.0), cell(2, 4e-11, 100.0)];
+        assert_eq!(sample_classes(&pop2, 600, 5.0), (classes, d_ref));
+    }
+}
