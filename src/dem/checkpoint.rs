@@ -1,11 +1,12 @@
 //! Checkpoint/restart: the complete [`World`] state — particles, box offset, contact law, neighbour list with
 //! every contact's history and first-touch record, clock, RNG state and counters — in a little-endian binary
-//! format with every `f64` stored as its bit pattern, so a restored world continues bit-identically (LIGGGHTS
+//! format with every `f64` stored as its bit pattern (the particles' surface liquid and each contact's bridge
+//! state and volume included; format 2 adds the bridge law), so a restored world continues bit-identically (LIGGGHTS
 //! and LAMMPS granular styles "will not restart exactly", anchors.md A1–A2).
 use super::boundary::LeesEdwardsBox;
 use super::config::RestitutionCorrelation;
 use super::contact::{
-    ContactHistory, ContactModel, DampingModel, MaterialLaw, NormalModel, PairCoefficients, RollingModel,
+    BridgeModel, ContactHistory, MikamiBridge, ContactModel, DampingModel, MaterialLaw, NormalModel, PairCoefficients, RollingModel,
     TangentialModel,
 };
 use super::contacts::Contact;
@@ -16,7 +17,7 @@ use super::rng::Rng;
 use super::vec3::Vec3;
 use super::world::{StepTally, World};
 
-const MAGIC: &[u8; 8] = b"GFDEMCK1";
+const MAGIC: &[u8; 8] = b"GFDEMCK2";
 
 #[derive(Default)]
 struct Writer(Vec<u8>);
@@ -127,6 +128,22 @@ fn write_model(w: &mut Writer, m: &ContactModel) {
             w.f64(rolling_friction);
         }
     }
+    match m.bridge {
+        BridgeModel::None => w.u64(0),
+        BridgeModel::Mikami(b) => {
+            w.u64(1);
+            for x in [
+                b.surface_tension_n_m,
+                b.viscosity_pa_s,
+                b.contact_angle_rad,
+                b.transfer_coefficient,
+                b.min_gap_fraction,
+            ] {
+                w.f64(x);
+            }
+            w.u64(b.viscous as u64);
+        }
+    }
 }
 
 fn read_model(r: &mut Reader) -> Result<ContactModel, DemError> {
@@ -154,7 +171,19 @@ fn read_model(r: &mut Reader) -> Result<ContactModel, DemError> {
         1 => RollingModel::ConstantTorque { rolling_friction: mu_r },
         k => return Err(bad(format!("unknown rolling model {k}"))),
     };
-    ContactModel::try_new(normal, damping, tangential, rolling)
+    let bridge = match r.u64()? {
+        0 => BridgeModel::None,
+        1 => BridgeModel::Mikami(MikamiBridge {
+            surface_tension_n_m: r.f64()?,
+            viscosity_pa_s: r.f64()?,
+            contact_angle_rad: r.f64()?,
+            transfer_coefficient: r.f64()?,
+            min_gap_fraction: r.f64()?,
+            viscous: r.u64()? != 0,
+        }),
+        k => return Err(bad(format!("unknown bridge model {k}"))),
+    };
+    Ok(ContactModel::try_new(normal, damping, tangential, rolling)?.with_bridge(bridge))
 }
 
 fn write_contact(w: &mut Writer, c: &Contact) {

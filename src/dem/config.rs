@@ -3,7 +3,7 @@
 use crate::core::hash::{CacheKey, KeyHasher};
 use crate::core::{ConfigIssue, Validator};
 
-pub use super::contact::{DampingModel, NormalModel, RollingModel, TangentialModel};
+pub use super::contact::{BridgeModel, DampingModel, MikamiBridge, NormalModel, RollingModel, TangentialModel};
 
 /// Top-level configuration of one DEM run.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -13,6 +13,8 @@ pub struct DemConfig {
     pub particles: ParticlesConfig,
     pub material: MaterialConfig,
     pub contact: ContactConfig,
+    /// Surface liquid, liquid bridges and the wetting zone (default: dry).
+    pub liquid: super::liquid::LiquidConfig,
     /// Δt as a fraction of the Rayleigh time (S2 eq. 15). Default 0.2 (S2 §2.3.1).
     pub dt_fraction: f64,
     /// Minimum number of steps per binary contact time; fewer is a validation error. Default 20.
@@ -35,6 +37,7 @@ impl Default for DemConfig {
             particles: ParticlesConfig::default(),
             material: MaterialConfig::default(),
             contact: ContactConfig::default(),
+            liquid: super::liquid::LiquidConfig::default(),
             dt_fraction: 0.2,
             min_steps_per_contact: 20.0,
             skin_fraction: 0.2,
@@ -347,6 +350,7 @@ impl DemConfig {
             RunLength::Strain { strain } => v.positive("run.strain", strain),
         }
         v.positive("output_interval_s", self.output_interval_s);
+        super::liquid::validate(self, &mut v);
         v.finish()
     }
 }
@@ -358,6 +362,7 @@ impl CacheKey for DemConfig {
             particles,
             material,
             contact,
+            liquid,
             dt_fraction,
             min_steps_per_contact,
             skin_fraction,
@@ -370,6 +375,7 @@ impl CacheKey for DemConfig {
             .field("particles", particles)
             .field("material", material)
             .field("contact", contact)
+            .field("liquid", liquid)
             .field("dt_fraction", dt_fraction)
             .field("min_steps_per_contact", min_steps_per_contact)
             .field("skin_fraction", skin_fraction)

@@ -16,6 +16,7 @@ pub mod contact;
 pub mod contacts;
 pub mod error;
 pub mod integrate;
+pub mod liquid;
 pub mod neighbor;
 pub mod observe;
 pub mod packing;
@@ -30,13 +31,16 @@ pub mod world;
 mod tests;
 #[cfg(test)]
 mod tests_box;
+#[cfg(test)]
+mod tests_wet;
 
 pub use config::{
-    ContactConfig, DemConfig, MaterialConfig, ModulusCorrelation, ParticleClass, ParticlesConfig,
+    BridgeModel, ContactConfig, MikamiBridge, DemConfig, MaterialConfig, ModulusCorrelation, ParticleClass, ParticlesConfig,
     RestitutionCorrelation, RunLength, SceneConfig, ShearBoxConfig, ShearRate,
 };
 pub use error::DemError;
-pub use schema::{ALL_SCHEMAS, DEM_OBSERVABLES};
+pub use liquid::{LiquidConfig, WettingZone};
+pub use schema::{ALL_SCHEMAS, DEM_LIQUID, DEM_OBSERVABLES};
 pub use world::World;
 
 use crate::events::{EventSink, Flow, NullSink};
@@ -70,6 +74,10 @@ pub struct DemStats {
 pub struct DemOutput {
     /// `dem_observables` table.
     pub observables: crate::io::TableData,
+    /// `dem_liquid` table (same sampling times; all zero for dry runs).
+    pub liquid: crate::io::TableData,
+    /// Particles wetted by the wetting zone.
+    pub wetted_particles: u64,
     pub stats: DemStats,
     pub domain_volume_m3: f64,
     pub duration_s: f64,
@@ -88,6 +96,7 @@ pub fn run(config: &DemConfig, sink: &mut dyn EventSink, progress: &mut dyn FnMu
     let mut world = setup.world;
     let dt = world.dt;
     let mut rows = vec![observe::sample(&world, 0.0)];
+    let mut liquid_rows = vec![liquid::sample(&world)];
     let (mut last_t, mut last_ended) = (0.0, 0u64);
     let mut next_out = config.output_interval_s;
     let mut stopped = false;
@@ -103,6 +112,7 @@ pub fn run(config: &DemConfig, sink: &mut dyn EventSink, progress: &mut dyn FnMu
                 0.0
             };
             rows.push(observe::sample(&world, rate));
+            liquid_rows.push(liquid::sample(&world));
             (last_t, last_ended) = (world.time, world.ended_contacts);
             while next_out <= world.time + 0.5 * dt {
                 next_out += config.output_interval_s;
@@ -147,6 +157,8 @@ pub fn run(config: &DemConfig, sink: &mut dyn EventSink, progress: &mut dyn FnMu
     };
     Ok(DemOutput {
         observables: observe::to_table(&rows),
+        liquid: liquid::to_table(&liquid_rows),
+        wetted_particles: setup.wetted as u64,
         stats,
         domain_volume_m3: world.bx.volume(),
         duration_s: world.time,

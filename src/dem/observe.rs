@@ -2,7 +2,8 @@
 //!
 //! Granular temperature T = (1/3N) Σ |v_i − u(x_i)|² (mobile particles, u the imposed flow); stress
 //! σ = (1/V)[Σ m v′⊗v′ + Σ_c b⊗F] (compression positive, contact part from the last force evaluation);
-//! coordination Z = 2 C/N.
+//! coordination Z = 2 C/N (C = touching contacts; bridged pairs held apart count only as bridges);
+//! bridges per particle Z̄_b = 2 N_b/N and bridge liquid fraction V_bf (S2 eq. 12–13, see [`super::liquid`]).
 use super::schema::DEM_OBSERVABLES;
 use super::world::World;
 use crate::io::{Column, TableData};
@@ -20,6 +21,10 @@ pub struct ObservableRow {
     pub collision_rate: f64,
     pub kinetic_energy: f64,
     pub solid_fraction: f64,
+    /// Z̄_b = 2 N_b / n_p (S2 eq. 13, each bridge counted once).
+    pub bridges_per_particle: f64,
+    /// V_bf = Σ V_b / (Σ V_b + Σ L) (S2 eq. 12).
+    pub bridge_liquid_fraction: f64,
 }
 
 /// Samples the world; `collision_rate` is supplied by the caller (events in the interval / interval).
@@ -44,7 +49,14 @@ pub fn sample(w: &World, collision_rate: f64) -> ObservableRow {
     for k in 0..9 {
         stress[k] = (kin[k] + w.tally.contact_virial[k]) / vol;
     }
+    let inv = w.liquid_inventory();
     ObservableRow {
+        bridges_per_particle: 2.0 * inv.count as f64 / n.max(1) as f64,
+        bridge_liquid_fraction: if inv.total() > 0.0 {
+            inv.bridges / inv.total()
+        } else {
+            0.0
+        },
         time: w.time,
         step: w.step,
         particles: n as u64,
@@ -75,8 +87,8 @@ pub fn to_table(rows: &[ObservableRow]) -> TableData {
         f(&|r| r.collision_rate),
         f(&|r| r.kinetic_energy),
         f(&|r| r.solid_fraction),
-        f(&|_| 0.0),
-        f(&|_| 0.0),
+        f(&|r| r.bridges_per_particle),
+        f(&|r| r.bridge_liquid_fraction),
     ];
     TableData::new(&DEM_OBSERVABLES, columns)
 }

@@ -58,16 +58,41 @@ pub static DEM_OBSERVABLES: TableSchema = TableSchema {
             "bridges_per_particle",
             Float64,
             "1",
-            "liquid bridges per particle (0 for dry runs)",
+            "liquid bridges per particle Z_b = 2 N_b / n_p, each bridge counted once (S2 eq. 13; 0 for dry runs)",
         ),
         col(
             "bridge_liquid_fraction",
             Float64,
             "1",
-            "liquid in bridges / (bridge + surface liquid) (0 for dry runs)",
+            "V_bf = liquid in bridges / (bridge + surface liquid) (S2 eq. 12; 0 for dry runs)",
         ),
     ],
 };
 
+/// Liquid distribution of a wet DEM run, one row per output interval (first row at t = 0): totals and
+/// quantiles (linear interpolation of order statistics) of the per-particle surface liquid and of the live
+/// bridge volumes.
+pub static DEM_LIQUID: TableSchema = TableSchema {
+    name: "dem_liquid",
+    version: 1,
+    description: "Surface and bridge liquid of a DEM run, one row per output interval (first row at t = 0).",
+    columns: &[
+        col("time_s", Float64, "s", "simulation time"),
+        col("step", UInt64, "", "time-step index"),
+        col("surface_liquid_m3", Float64, "m3", "total surface liquid on the particles"),
+        col("bridge_liquid_m3", Float64, "m3", "total liquid in live bridges"),
+        col("bridges", UInt64, "", "live liquid bridges, each counted once"),
+        col("wet_particles", UInt64, "", "particles with surface liquid > 0"),
+        col("surface_liquid_q10_m3", Float64, "m3", "10 % quantile of surface liquid over particles"),
+        col("surface_liquid_q50_m3", Float64, "m3", "median surface liquid"),
+        col("surface_liquid_q90_m3", Float64, "m3", "90 % quantile of surface liquid"),
+        col("surface_liquid_max_m3", Float64, "m3", "largest surface liquid"),
+        col("bridge_volume_q10_m3", Float64, "m3", "10 % quantile of bridge volume over live bridges (0 if none)"),
+        col("bridge_volume_q50_m3", Float64, "m3", "median bridge volume"),
+        col("bridge_volume_q90_m3", Float64, "m3", "90 % quantile of bridge volume"),
+        col("bridge_volume_max_m3", Float64, "m3", "largest bridge volume"),
+    ],
+};
+
 /// Every schema the DEM stage owns.
-pub static ALL_SCHEMAS: &[&TableSchema] = &[&DEM_OBSERVABLES];
+pub static ALL_SCHEMAS: &[&TableSchema] = &[&DEM_OBSERVABLES, &DEM_LIQUID];

@@ -25,6 +25,8 @@ pub struct Setup {
     /// Steps to run.
     pub steps: u64,
     pub particles_per_class: Vec<f64>,
+    /// Particles wetted by the wetting zone (0 without one).
+    pub wetted: usize,
 }
 
 /// Largest-remainder apportionment of `n` items to the fractions `f` (deterministic, sums to `n`).
@@ -70,7 +72,8 @@ pub fn build(config: &DemConfig, sink: &mut dyn EventSink) -> Result<Setup, DemE
         config.contact.damping,
         config.contact.tangential,
         config.contact.rolling,
-    )?;
+    )?
+    .with_bridge(config.liquid.bridge);
     let law = MaterialLaw {
         poisson: mc.poisson_ratio,
         restitution_dry: mc.restitution,
@@ -164,6 +167,12 @@ pub fn build(config: &DemConfig, sink: &mut dyn EventSink) -> Result<Setup, DemE
         particles.push(spec, *x, bx.mean_flow(*x) + noise, Vec3::ZERO);
     }
 
+    let wetted = super::liquid::apply_wetting_zone(
+        config.liquid.wetting_zone,
+        &mut particles,
+        length.to_array(),
+        d_p,
+    );
     let steps = match config.run {
         RunLength::Steps { steps } => steps,
         RunLength::Time { duration_s } => (duration_s / dt).ceil() as u64,
@@ -184,6 +193,7 @@ pub fn build(config: &DemConfig, sink: &mut dyn EventSink) -> Result<Setup, DemE
         contact_time: t_c,
         steps,
         particles_per_class: counts.iter().map(|&c| c as f64).collect(),
+        wetted,
     })
 }
 

@@ -8,7 +8,7 @@
 use rayon::prelude::*;
 
 use super::boundary::LeesEdwardsBox;
-use super::contact::{ContactForce, ContactGeometry, ContactModel, MaterialLaw};
+use super::contact::{BridgeModel, ContactForce, ContactGeometry, ContactModel, MaterialLaw};
 use super::contacts::{Contact, Ending, crossing_time};
 use super::error::DemError;
 use super::integrate::half_kick;
@@ -26,6 +26,10 @@ enum PairOut {
     Active {
         force: ContactForce,
         branch: Vec3,
+        /// Surfaces overlap (counts towards the coordination number).
+        touching: bool,
+        /// Liquid moved from [i, j] into the bridge this step (m³; zero without a bridge).
+        transfer: [f64; 2],
     },
     Ended(Ending),
 }
@@ -57,6 +61,8 @@ pub struct World {
     pub ended_contacts: u64,
     pub tally: StepTally,
     scratch: Vec<PairOut>,
+    /// Per-particle liquid demanded by its bridges this step, then the outflow scale factor (scratch).
+    outflow: Vec<f64>,
 }
 
 impl World {
@@ -87,6 +93,7 @@ impl World {
             ended_contacts: 0,
             tally: StepTally::default(),
             scratch: Vec::new(),
+            outflow: Vec::new(),
         };
         let cutoff = w.neighbors.cutoff(&w.particles);
         for axis in 0..3 {
@@ -128,6 +135,7 @@ impl World {
             ended_contacts,
             tally,
             scratch: Vec::new(),
+            outflow: Vec::new(),
         }
     }
 
@@ -188,12 +196,17 @@ impl World {
             let (i, j) = (i as usize, j as usize);
             match *out {
                 PairOut::Idle => {}
-                PairOut::Active { force: f, branch } => {
+                PairOut::Active {
+                    force: f,
+                    branch,
+                    touching,
+                    ..
+                } => {
                     force[i] += f.force_i;
                     force[j] -= f.force_i;
                     torque[i] += f.torque_i;
                     torque[j] += f.torque_j;
-                    tally.contacts += 1;
+                    tally.contacts += touching as u64;
                     tally.elastic_energy += f.energy;
                     let (b, fi) = (branch.to_array(), f.force_i.to_array());
                     for (a, ba) in b.iter().enumerate() {
@@ -205,16 +218,25 @@ impl World {
                 PairOut::Ended(end) => ended.push((k, end)),
             }
         }
-        // Ended contacts leave the table in pair order, i.e. sorted by (i, j).
+        if self.model.bridge != BridgeModel::None {
+            self.apply_transfers();
+        }
+        // Ended contacts leave the table in pair order, i.e. sorted by (i, j); a ruptured bridge returns its
+        // liquid 50/50 to the two particles (as LIGGGHTS `easo/capillary/viscous`).
         let mut flow = Flow::Continue;
         for (k, end) in ended {
             self.ended_contacts += 1;
             let [i, j] = self.neighbors.pairs[k];
-            if let Some(c) = self.neighbors.slots[k].take()
-                && emit
-                && flow == Flow::Continue
-            {
-                flow = sink.record(&c.event(&self.particles, i as usize, j as usize, &end, false))?;
+            let (i, j) = (i as usize, j as usize);
+            if let Some(c) = self.neighbors.slots[k].take() {
+                if c.bridge_formed {
+                    let half = 0.5 * c.bridge_volume;
+                    self.particles.liquid[i] += half;
+                    self.particles.liquid[j] += c.bridge_volume - half;
+                }
+                if emit && flow == Flow::Continue {
+                    flow = sink.record(&c.event(&self.particles, i, j, &end, false))?;
+                }
             }
         }
         self.tally = tally;
@@ -225,6 +247,42 @@ impl World {
             });
         }
         Ok(flow)
+    }
+
+    /// Applies this step's bridge filling serially in pair order (deterministic for any thread count). A particle
+    /// whose bridges together demand more than its surface liquid L has every outflow scaled by
+    /// L/demand·(1 − 1e-12), so L never goes negative; each q leaves the particle and enters the bridge with the
+    /// same rounded value, so Σ L + Σ V_b is conserved to round-off.
+    fn apply_transfers(&mut self) {
+        let n = self.particles.len();
+        self.outflow.clear();
+        self.outflow.resize(n, 0.0);
+        for (k, out) in self.scratch.iter().enumerate() {
+            if let PairOut::Active { transfer, .. } = out {
+                let [i, j] = self.neighbors.pairs[k];
+                self.outflow[i as usize] += transfer[0].max(0.0);
+                self.outflow[j as usize] += transfer[1].max(0.0);
+            }
+        }
+        let liquid = &mut self.particles.liquid;
+        for (o, &l) in self.outflow.iter_mut().zip(liquid.iter()) {
+            *o = if *o > l { l / *o * (1.0 - 1e-12) } else { 1.0 };
+        }
+        for (k, out) in self.scratch.iter().enumerate() {
+            if let PairOut::Active { transfer, .. } = out
+                && transfer != &[0.0, 0.0]
+                && let Some(c) = self.neighbors.slots[k].as_mut()
+            {
+                let [i, j] = self.neighbors.pairs[k];
+                let (i, j) = (i as usize, j as usize);
+                let scale = |q: f64, s: f64| if q > 0.0 { q * s } else { q };
+                let (qi, qj) = (scale(transfer[0], self.outflow[i]), scale(transfer[1], self.outflow[j]));
+                liquid[i] -= qi;
+                liquid[j] -= qj;
+                c.bridge_volume += qi;
+                c.bridge_volume += qj;
+            }
+        }
     }
 
     /// Emits one event per contact still open, flagged `open_at_end`, in pair order (the contacts stay live).
@@ -283,21 +341,62 @@ fn evaluate_pair(
     let Some(g) = ContactGeometry::new(branch, dv, p.omega[i], p.omega[j], p.radius[i], p.radius[j]) else {
         return PairOut::Idle;
     };
-    if !model.is_active(&g) {
+    let bridge = match (model.bridge, slot.as_ref()) {
+        (BridgeModel::Mikami(m), Some(c)) if c.bridge_formed => Some((m, c.bridge_volume)),
+        _ => None,
+    };
+    // A bridged contact lives until the gap reaches the Lian rupture distance; a dry one until touch is lost.
+    let (active, end_gap) = match bridge {
+        Some((m, vb)) => {
+            let rup = m.rupture_distance(vb);
+            (-g.overlap < rup, g.overlap + rup)
+        }
+        None => (model.is_active(&g), g.overlap),
+    };
+    if !active {
         return match slot {
             Some(_) => PairOut::Ended(Ending {
-                t_end: crossing_time(t, dt, g.overlap, g.v_n),
+                t_end: crossing_time(t, dt, end_gap, g.v_n),
                 v_n_sep: g.v_n,
-                bridge_ruptured: false,
+                bridge_ruptured: bridge.is_some(),
             }),
             None => PairOut::Idle,
         };
     }
     let c = slot.get_or_insert_with(|| {
         let coeffs = law.pair(&p.props(i), &p.props(j), -g.v_n);
-        Contact::begin(coeffs, &g, t, dt, p, i, j, bx.length.z)
+        let mut c = Contact::begin(coeffs, &g, t, dt, p, i, j, bx.length.z);
+        // A bridge forms at first touch when at least one of the two surfaces carries liquid (S2 §2.2).
+        c.bridge_formed = model.bridge != BridgeModel::None && p.liquid[i] + p.liquid[j] > 0.0;
+        c
     });
-    let force = model.evaluate(&c.coeffs, &g, p.inv_inertia[i] + p.inv_inertia[j], dt, &mut c.history);
+    let touching = g.overlap > 0.0;
+    let mut force = if touching {
+        model.evaluate(&c.coeffs, &g, p.inv_inertia[i] + p.inv_inertia[j], dt, &mut c.history)
+    } else {
+        // Held by the bridge only: no elastic, dashpot or friction force; the tangential spring restarts.
+        c.history.tangential = Vec3::ZERO;
+        ContactForce {
+            force_i: Vec3::ZERO,
+            torque_i: Vec3::ZERO,
+            torque_j: Vec3::ZERO,
+            f_n: 0.0,
+            sliding: false,
+            energy: 0.0,
+        }
+    };
     c.observe(g.overlap, force.f_n);
-    PairOut::Active { force, branch }
+    let mut transfer = [0.0; 2];
+    if let (BridgeModel::Mikami(m), true) = (model.bridge, c.bridge_formed) {
+        let (ri, rj) = (p.radius[i], p.radius[j]);
+        let f_cap = m.capillary_force(ri, rj, c.bridge_volume, -g.overlap);
+        force.force_i += g.normal * (m.viscous_force(&g) - f_cap);
+        transfer = m.transfer(ri, rj, p.liquid[i], p.liquid[j], c.bridge_volume, dt);
+    }
+    PairOut::Active {
+        force,
+        branch,
+        touching,
+        transfer,
+    }
 }

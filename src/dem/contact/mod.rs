@@ -9,6 +9,7 @@
 //! τ_j = (−r_j n) × F_t − M_r; particle j receives −(F_n n + F_t).
 pub mod damping;
 pub mod geometry;
+pub mod liquid_bridge;
 pub mod mixing;
 pub mod normal;
 pub mod rolling;
@@ -16,6 +17,7 @@ pub mod tangential;
 
 pub use damping::DampingModel;
 pub use geometry::ContactGeometry;
+pub use liquid_bridge::{BridgeModel, MikamiBridge};
 pub use mixing::{MaterialLaw, PairCoefficients, ParticleProps};
 pub use normal::NormalModel;
 pub use rolling::RollingModel;
@@ -53,6 +55,8 @@ pub struct ContactModel {
     pub damping: DampingModel,
     pub tangential: TangentialModel,
     pub rolling: RollingModel,
+    /// Liquid-bridge law (`None` for dry runs); set with [`ContactModel::with_bridge`].
+    pub bridge: BridgeModel,
 }
 
 impl ContactModel {
@@ -81,11 +85,18 @@ impl ContactModel {
             damping,
             tangential,
             rolling,
+            bridge: BridgeModel::None,
         })
     }
 
-    /// Extra centre-distance range beyond touch over which a contact stays alive (m). Zero for dry contacts; a
-    /// liquid-bridge sub-model will return its rupture distance here, which the neighbour list adds to its cutoff.
+    /// The same law with a liquid-bridge sub-model.
+    pub fn with_bridge(self, bridge: BridgeModel) -> Self {
+        Self { bridge, ..self }
+    }
+
+    /// Extra centre-distance range beyond touch at which a *new* contact may begin (m). Zero also with bridges:
+    /// a bridge forms only at touch (S2 §2.2, "when wet particles touch"), and the neighbour list keeps every live
+    /// contact whatever its distance, so a stretched bridge never needs a larger cutoff.
     pub fn interaction_range(&self) -> f64 {
         0.0
     }
