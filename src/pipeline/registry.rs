@@ -7,6 +7,7 @@ use super::stage::StageCtx;
 use super::stages::dem as dem_stage;
 use super::stages::import::{self, ImportParams};
 use super::stages::report::{self, ReportParams};
+use super::stages::s2_study::{self, S2StudyParams};
 use super::stages::test_values::{self, TestValuesParams};
 use crate::core::hash::{CacheKey, KeyHasher};
 use crate::core::validate::ConfigIssue;
@@ -23,17 +24,20 @@ pub enum StageParams {
     Import(ImportParams),
     /// The embedded DEM engine → `collision_events`, `dem_observables`.
     Dem(Box<crate::dem::DemConfig>),
+    /// The S2 wet shear-box sweeps → `s2_runs`, `s2_trends`, plots and `s2_study.md`.
+    S2Study(Box<S2StudyParams>),
 }
 
 impl StageParams {
     /// Stage kinds accepted in pipeline files.
-    pub const KINDS: &'static [&'static str] = &["dem", "import", "report", "test_values"];
+    pub const KINDS: &'static [&'static str] = &["dem", "import", "report", "s2_study", "test_values"];
 
     pub fn parse(file: &Path, kind: &str, prefix: &str, v: toml::Value) -> Result<Self, PipelineError> {
         Ok(match kind {
             "test_values" => StageParams::TestValues(de(file, prefix, v)?),
             "report" => StageParams::Report(de(file, prefix, v)?),
             "dem" => StageParams::Dem(Box::new(de(file, prefix, v)?)),
+            "s2_study" => StageParams::S2Study(Box::new(de(file, prefix, v)?)),
             "import" => {
                 let mut p: ImportParams = de(file, prefix, v)?;
                 if p.validate().is_ok() {
@@ -58,6 +62,7 @@ impl StageParams {
             StageParams::Report(_) => "report",
             StageParams::Import(_) => "import",
             StageParams::Dem(_) => "dem",
+            StageParams::S2Study(_) => "s2_study",
         }
     }
 
@@ -68,6 +73,7 @@ impl StageParams {
             StageParams::Report(_) => 1,
             StageParams::Import(_) => 1,
             StageParams::Dem(_) => 1,
+            StageParams::S2Study(_) => 1,
         }
     }
 
@@ -77,6 +83,7 @@ impl StageParams {
             StageParams::Report(p) => p.validate(),
             StageParams::Import(p) => p.validate(),
             StageParams::Dem(p) => p.validate(),
+            StageParams::S2Study(p) => p.validate(),
         }
     }
 
@@ -86,6 +93,7 @@ impl StageParams {
             StageParams::Report(p) => serde_json::to_value(p),
             StageParams::Import(p) => serde_json::to_value(p),
             StageParams::Dem(p) => serde_json::to_value(p),
+            StageParams::S2Study(p) => serde_json::to_value(p),
         }
         .expect("parameters serialise")
     }
@@ -96,6 +104,7 @@ impl StageParams {
             StageParams::TestValues(_) => vec![&test_values::TEST_VALUES],
             StageParams::Report(_) | StageParams::Import(_) => vec![],
             StageParams::Dem(_) => vec![&crate::events::COLLISION_EVENTS, &crate::dem::DEM_OBSERVABLES],
+            StageParams::S2Study(_) => s2_study::ALL_SCHEMAS.to_vec(),
         }
     }
 
@@ -120,7 +129,7 @@ impl StageParams {
                     return bad(format!("test_values stages read only test_values stages, not `{k}`"));
                 }
             }
-            StageParams::Import(_) | StageParams::Dem(_) => {
+            StageParams::Import(_) | StageParams::Dem(_) | StageParams::S2Study(_) => {
                 if !kinds.is_empty() {
                     return bad(format!("a {} stage takes no inputs", self.kind()));
                 }
@@ -146,6 +155,7 @@ impl StageParams {
             StageParams::Report(p) => report::run(p, ctx),
             StageParams::Import(p) => import::run(p, ctx),
             StageParams::Dem(p) => dem_stage::run(p, ctx),
+            StageParams::S2Study(p) => s2_study::run(p, ctx),
         }
     }
 }
@@ -157,6 +167,7 @@ impl CacheKey for StageParams {
             StageParams::Report(p) => p.hash_into(h),
             StageParams::Import(p) => p.hash_into(h),
             StageParams::Dem(p) => p.hash_into(h),
+            StageParams::S2Study(p) => p.hash_into(h),
         }
     }
 }
@@ -165,6 +176,7 @@ impl CacheKey for StageParams {
 pub fn all_schemas() -> Vec<&'static crate::core::schema::TableSchema> {
     let mut v: Vec<&'static crate::core::schema::TableSchema> = vec![&crate::events::COLLISION_EVENTS];
     v.extend(crate::dem::ALL_SCHEMAS.iter().copied());
+    v.extend(s2_study::ALL_SCHEMAS.iter().copied());
     v.push(&test_values::TEST_VALUES);
     v
 }

@@ -2,4 +2,5 @@
 pub mod dem;
 pub mod import;
 pub mod report;
+pub mod s2_study;
 pub mod test_values;

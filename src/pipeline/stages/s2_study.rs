@@ -1,0 +1,842 @@
+//! `s2_study`: the S2 wet shear-box sweeps (S2 §3.1, Figs. 5–7; model.md §6.4 trends T1–T11) run with the
+//! embedded wet DEM. From one base [`DemConfig`] it derives the cases — solid fraction φ at the reference
+//! loading, liquid loading Q_lod at the reference φ (each also at a higher shear rate), and wetting-zone width
+//! WZ at constant total liquid (Q_lod · WZ = const) — runs them one after another (each parallel inside), and
+//! writes `s2_runs` (time series), `s2_trends` (each trend with an explicit criterion evaluated on the measured
+//! series), SVG plots of Z̄_b and V_bf against strain per sweep and `s2_study.md`, published to
+//! `<project>/reports/<pipeline>/`.
+//!
+//! Time axis: shear strain γ t (S2's plot axes carry no units). "t_0" is the first sample after t = 0 (the
+//! jittered lattice starts without overlaps, hence without bridges). Windows: "early" the first third of the
+//! samples after t_0, "late" the last third.
+use std::fmt::Write as _;
+
+use crate::core::hash::{CacheKey, KeyHasher};
+use crate::core::schema::{DType::*, TableSchema, col};
+use crate::core::validate::{ConfigIssue, Validator};
+use crate::dem::{self, BridgeModel, DemConfig, MikamiBridge, RunLength, SceneConfig, ShearRate, WettingZone};
+use crate::events::NullSink;
+use crate::io::{Column, TableData};
+use crate::pipeline::error::StageError;
+use crate::pipeline::manifest::StageOutputs;
+use crate::pipeline::stage::{StageCtx, output_table};
+use crate::report::plot::{LineChart, Scale, Series, render_svg};
+
+pub static S2_RUNS: TableSchema = TableSchema {
+    name: "s2_runs",
+    version: 1,
+    description: "Time series of every S2 shear-box case (one row per case and output time).",
+    columns: &[
+        col("case", Utf8, "", "case name (phi, Q_lod, WZ, shear rate)"),
+        col("solid_fraction", Float64, "1", "target solid fraction"),
+        col("liquid_loading", Float64, "1", "Q_lod of the wetting zone (S2 eq. 10)"),
+        col("wetting_zone_dp", Float64, "1", "wetting-zone width in d_p"),
+        col("shear_rate_per_s", Float64, "1/s", "shear rate"),
+        col("time_s", Float64, "s", "simulation time"),
+        col("strain", Float64, "1", "shear strain gamma t"),
+        col("bridges_per_particle", Float64, "1", "Z_b = 2 N_b / n_p (S2 eq. 13)"),
+        col("bridge_liquid_fraction", Float64, "1", "V_bf (S2 eq. 12)"),
+        col("coordination_number", Float64, "1", "touching contacts per particle"),
+        col("surface_liquid_m3", Float64, "m3", "total surface liquid"),
+        col("bridge_liquid_m3", Float64, "m3", "total bridge liquid"),
+        col("wet_particles", UInt64, "", "particles with surface liquid > 0"),
+        col("bridge_volume_q50_m3", Float64, "m3", "median bridge volume"),
+    ],
+};
+
+pub static S2_TRENDS: TableSchema = TableSchema {
+    name: "s2_trends",
+    version: 1,
+    description: "S2 trends T1–T11 checked against granflow's measured series.",
+    columns: &[
+        col("trend", Utf8, "", "trend id T1..T11 (model.md §6.4)"),
+        col("s2_reports", Utf8, "", "what S2 reports"),
+        col("criterion", Utf8, "", "the explicit test applied to the measured series"),
+        col("granflow_measured", Utf8, "", "what granflow measured (numbers)"),
+        col("holds", Boolean, "", "the criterion is met"),
+    ],
+};
+
+pub static ALL_SCHEMAS: &[&TableSchema] = &[&S2_RUNS, &S2_TRENDS];
+
+/// Parameters: the shared base configuration plus the sweep lists.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct S2StudyParams {
+    /// Base wet DEM configuration (its `run`, `output_interval_s`, `events`, solid fraction, shear rate and
+    /// wetting zone are overridden per case).
+    pub base: DemConfig,
+    /// Run length of every case in shear strain γ t.
+    pub strain: f64,
+    /// Output samples per case (after t = 0).
+    pub samples: u32,
+    /// Shear rate of the base cases (1/s).
+    pub shear_rate_per_s: f64,
+    /// Factor of the "higher shear" runs (S2 gives no value). Default 2.
+    pub high_shear_factor: f64,
+    pub reference_solid_fraction: f64,
+    pub reference_loading: f64,
+    pub reference_width_dp: f64,
+    /// Axis normal to the wetting slab (0 = x, the shear gradient).
+    pub wetting_zone_axis: usize,
+    pub solid_fractions: Vec<f64>,
+    pub liquid_loadings: Vec<f64>,
+    /// Widths at constant total liquid: Q_lod = reference_loading · reference_width_dp / WZ.
+    pub wetting_zone_widths_dp: Vec<f64>,
+}
+
+impl Default for S2StudyParams {
+    fn default() -> Self {
+        let mut base = DemConfig {
+            events: false,
+            ..DemConfig::default()
+        };
+        base.liquid.bridge = BridgeModel::Mikami(MikamiBridge::default());
+        Self {
+            base,
+            strain: 2.0,
+            samples: 40,
+            shear_rate_per_s: 100.0,
+            high_shear_factor: 2.0,
+            reference_solid_fraction: 0.4,
+            reference_loading: 7.5e-4,
+            reference_width_dp: 2.0,
+            wetting_zone_axis: 0,
+            solid_fractions: vec![0.3, 0.4, 0.5],
+            liquid_loadings: vec![3.75e-4, 7.5e-4, 1.5e-3],
+            wetting_zone_widths_dp: vec![2.0, 4.0, 8.0],
+        }
+    }
+}
+
+/// One distinct simulation.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Case {
+    pub name: String,
+    pub solid_fraction: f64,
+    pub loading: f64,
+    pub width_dp: f64,
+    pub rate: f64,
+}
+
+/// A sweep: a title and its members (label, index into the cases).
+pub type Sweep = (&'static str, Vec<(String, usize)>);
+
+impl S2StudyParams {
+    /// The distinct cases and the sweeps (φ, Q_lod with high shear, WZ) referring to them.
+    pub fn cases(&self) -> (Vec<Case>, Vec<Sweep>) {
+        let mut cases: Vec<Case> = Vec::new();
+        let mut add = |phi: f64, q: f64, wz: f64, rate: f64| {
+            let c = Case {
+                name: format!("phi={phi} Q={q:e} WZ={wz} rate={rate}"),
+                solid_fraction: phi,
+                loading: q,
+                width_dp: wz,
+                rate,
+            };
+            match cases.iter().position(|x| *x == c) {
+                Some(k) => k,
+                None => {
+                    cases.push(c);
+                    cases.len() - 1
+                }
+            }
+        };
+        let (phi0, q0, w0, g) = (
+            self.reference_solid_fraction,
+            self.reference_loading,
+            self.reference_width_dp,
+            self.shear_rate_per_s,
+        );
+        let phi: Vec<_> = self
+            .solid_fractions
+            .iter()
+            .map(|&p| (format!("phi = {p}"), add(p, q0, w0, g)))
+            .collect();
+        let mut q: Vec<_> = self
+            .liquid_loadings
+            .iter()
+            .map(|&x| (format!("Q_lod = {x:e}"), add(phi0, x, w0, g)))
+            .collect();
+        let hs: Vec<_> = self
+            .liquid_loadings
+            .iter()
+            .map(|&x| {
+                let r = g * self.high_shear_factor;
+                (format!("Q_lod = {x:e}, {r} 1/s"), add(phi0, x, w0, r))
+            })
+            .collect();
+        q.extend(hs);
+        let wz: Vec<_> = self
+            .wetting_zone_widths_dp
+            .iter()
+            .map(|&w| (format!("WZ = {w} d_p"), add(phi0, q0 * w0 / w, w, g)))
+            .collect();
+        (cases, vec![("solid_fraction", phi), ("liquid_loading", q), ("wetting_zone", wz)])
+    }
+
+    /// The DEM configuration of one case.
+    pub fn case_config(&self, c: &Case) -> DemConfig {
+        let mut cfg = self.base.clone();
+        let SceneConfig::ShearBox(b) = &mut cfg.scene;
+        b.solid_fraction = c.solid_fraction;
+        b.shear = ShearRate::Rate { per_s: c.rate };
+        cfg.liquid.wetting_zone = WettingZone::Slab {
+            axis: self.wetting_zone_axis,
+            width_dp: c.width_dp,
+            liquid_loading: c.loading,
+        };
+        cfg.run = RunLength::Strain { strain: self.strain };
+        cfg.output_interval_s = self.strain / c.rate.abs().max(1e-300) / self.samples.max(1) as f64;
+        cfg.events = false;
+        cfg
+    }
+
+    pub fn validate(&self) -> Result<(), Vec<ConfigIssue>> {
+        let mut v = Validator::new();
+        v.range("strain", self.strain, 1e-4, 1e3);
+        v.count("samples", self.samples as u64, 3, 10_000);
+        v.range("shear_rate_per_s", self.shear_rate_per_s, 1e-3, 1e7);
+        v.range("high_shear_factor", self.high_shear_factor, 1.0, 100.0);
+        for (k, name) in [(0, "solid_fractions"), (1, "liquid_loadings"), (2, "wetting_zone_widths_dp")] {
+            let list = [&self.solid_fractions, &self.liquid_loadings, &self.wetting_zone_widths_dp][k];
+            if list.len() < 2 {
+                v.push(name, format!("must list at least 2 values, got {}", list.len()));
+            }
+        }
+        if !matches!(self.base.liquid.bridge, BridgeModel::Mikami(_)) {
+            v.push("base.liquid.bridge", "the S2 study needs a liquid-bridge model (model = \"mikami\")");
+        }
+        let mut issues = match v.finish() {
+            Ok(()) => vec![],
+            Err(e) => e,
+        };
+        if let Err(e) = self.base.validate() {
+            issues.extend(e.into_iter().map(|i| ConfigIssue {
+                path: format!("base.{}", i.path),
+                message: i.message,
+            }));
+        }
+        if issues.is_empty() {
+            let (cases, _) = self.cases();
+            for c in &cases {
+                if let Err(e) = self.case_config(c).validate() {
+                    issues.extend(e.into_iter().map(|i| ConfigIssue {
+                        path: format!("case `{}`: {}", c.name, i.path),
+                        message: i.message,
+                    }));
+                }
+            }
+        }
+        if issues.is_empty() { Ok(()) } else { Err(issues) }
+    }
+}
+
+impl CacheKey for S2StudyParams {
+    fn hash_into(&self, h: &mut KeyHasher) {
+        let Self {
+            base,
+            strain,
+            samples,
+            shear_rate_per_s,
+            high_shear_factor,
+            reference_solid_fraction,
+            reference_loading,
+            reference_width_dp,
+            wetting_zone_axis,
+            solid_fractions,
+            liquid_loadings,
+            wetting_zone_widths_dp,
+        } = self;
+        h.field("base", base)
+            .field("strain", strain)
+            .field("samples", samples)
+            .field("shear_rate_per_s", shear_rate_per_s)
+            .field("high_shear_factor", high_shear_factor)
+            .field("reference_solid_fraction", reference_solid_fraction)
+            .field("reference_loading", reference_loading)
+            .field("reference_width_dp", reference_width_dp)
+            .field("wetting_zone_axis", wetting_zone_axis)
+            .field("solid_fractions", solid_fractions)
+            .field("liquid_loadings", liquid_loadings)
+            .field("wetting_zone_widths_dp", wetting_zone_widths_dp);
+    }
+}
+
+/// Measured series of one case (strain, Z̄_b, V_bf) plus cost.
+#[derive(Debug, Clone, Default)]
+pub struct CaseResult {
+    pub strain: Vec<f64>,
+    pub z: Vec<f64>,
+    pub v: Vec<f64>,
+    pub particles: u64,
+    pub wetted: u64,
+    pub steps: u64,
+    pub wall_s: f64,
+}
+
+fn col_f64<'a>(t: &'a TableData, name: &str) -> &'a [f64] {
+    let k = t.schema.columns.iter().position(|c| c.name == name);
+    match k.map(|k| &t.columns[k]) {
+        Some(Column::F64(v)) => v,
+        _ => &[],
+    }
+}
+
+/// Runs every case sequentially; appends its rows to the `s2_runs` columns.
+fn run_cases(
+    p: &S2StudyParams,
+    cases: &[Case],
+    ctx_progress: &(dyn Fn(f64) + Sync),
+) -> Result<(Vec<CaseResult>, TableData), StageError> {
+    let mut results = Vec::new();
+    let (mut name, mut phi, mut q, mut wz, mut rate, mut time, mut strain) =
+        (vec![], vec![], vec![], vec![], vec![], vec![], vec![]);
+    let (mut z, mut vbf, mut coord, mut surf, mut brl, mut wet, mut q50) =
+        (vec![], vec![], vec![], vec![], vec![], vec![], vec![]);
+    for (k, c) in cases.iter().enumerate() {
+        let cfg = p.case_config(c);
+        let mut prog = |f: f64| ctx_progress((k as f64 + f) / cases.len() as f64);
+        let out = dem::run(&cfg, &mut NullSink::default(), &mut prog)?;
+        let (o, l) = (&out.observables, &out.liquid);
+        let t = col_f64(o, "time_s");
+        let mut r = CaseResult {
+            particles: out.stats.particles,
+            wetted: out.wetted_particles,
+            steps: out.stats.steps,
+            wall_s: out.stats.wall_time_s,
+            ..Default::default()
+        };
+        let wet_col = match l.schema.columns.iter().position(|c| c.name == "wet_particles") {
+            Some(k) => match &l.columns[k] {
+                Column::U64(v) => v.clone(),
+                _ => vec![],
+            },
+            None => vec![],
+        };
+        for (s, &ts) in t.iter().enumerate() {
+            let g = ts * c.rate;
+            let (zz, vv) = (col_f64(o, "bridges_per_particle")[s], col_f64(o, "bridge_liquid_fraction")[s]);
+            r.strain.push(g);
+            r.z.push(zz);
+            r.v.push(vv);
+            name.push(c.name.clone());
+            phi.push(c.solid_fraction);
+            q.push(c.loading);
+            wz.push(c.width_dp);
+            rate.push(c.rate);
+            time.push(ts);
+            strain.push(g);
+            z.push(zz);
+            vbf.push(vv);
+            coord.push(col_f64(o, "coordination_number")[s]);
+            surf.push(col_f64(l, "surface_liquid_m3")[s]);
+            brl.push(col_f64(l, "bridge_liquid_m3")[s]);
+            wet.push(wet_col.get(s).copied().unwrap_or(0));
+            q50.push(col_f64(l, "bridge_volume_q50_m3")[s]);
+        }
+        results.push(r);
+    }
+    let table = TableData::new(
+        &S2_RUNS,
+        vec![
+            Column::Str(name),
+            Column::F64(phi),
+            Column::F64(q),
+            Column::F64(wz),
+            Column::F64(rate),
+            Column::F64(time),
+            Column::F64(strain),
+            Column::F64(z),
+            Column::F64(vbf),
+            Column::F64(coord),
+            Column::F64(surf),
+            Column::F64(brl),
+            Column::U64(wet),
+            Column::F64(q50),
+        ],
+    );
+    Ok((results, table))
+}
+
+pub fn run(p: &S2StudyParams, ctx: &StageCtx) -> Result<StageOutputs, StageError> {
+    let (cases, sweeps) = p.cases();
+    let (results, runs) = run_cases(p, &cases, ctx.progress)?;
+    let trends = evaluate_trends(p, &cases, &sweeps, &results);
+    let fs_err = |path: std::path::PathBuf, action: &'static str| {
+        move |e: std::io::Error| StageError::Fs {
+            path: path.clone(),
+            action,
+            source: e,
+        }
+    };
+    let runs_rows = crate::io::write_table(&ctx.out_dir.join("s2_runs.parquet"), &runs)?;
+    let trend_table = TableData::new(
+        &S2_TRENDS,
+        vec![
+            Column::Str(trends.iter().map(|t| t.id.to_string()).collect()),
+            Column::Str(trends.iter().map(|t| t.s2.to_string()).collect()),
+            Column::Str(trends.iter().map(|t| t.criterion.to_string()).collect()),
+            Column::Str(trends.iter().map(|t| t.measured.clone()).collect()),
+            Column::Bool(trends.iter().map(|t| t.holds).collect()),
+        ],
+    );
+    let trend_rows = crate::io::write_table(&ctx.out_dir.join("s2_trends.parquet"), &trend_table)?;
+
+    // Plots: Z̄_b and V_bf against strain per sweep (S2 Figs. 5–7).
+    let mut files = Vec::new();
+    for (title, members) in &sweeps {
+        for (what, label) in [("z", "bridges per particle Z_b"), ("v", "bridge liquid fraction V_bf")] {
+            let series = members
+                .iter()
+                .map(|(lab, k)| Series {
+                    label: lab.clone(),
+                    points: results[*k]
+                        .strain
+                        .iter()
+                        .zip(if what == "z" { &results[*k].z } else { &results[*k].v })
+                        .map(|(&a, &b)| (a, b))
+                        .collect(),
+                })
+                .collect();
+            let chart = LineChart {
+                title: format!("{label}, {title} sweep"),
+                x_label: "shear strain".into(),
+                y_label: label.into(),
+                x_scale: Scale::Linear,
+                y_scale: Scale::Linear,
+                series,
+                markers: false,
+            };
+            let svg = render_svg(&chart, 720, 440)?;
+            let file = format!("s2_{title}_{what}.svg");
+            let path = ctx.out_dir.join(&file);
+            std::fs::write(&path, svg).map_err(fs_err(path.clone(), "write"))?;
+            files.push(file);
+        }
+    }
+    let md = markdown(p, &cases, &results, &trends, &files);
+    let md_path = ctx.out_dir.join("s2_study.md");
+    std::fs::write(&md_path, md).map_err(fs_err(md_path.clone(), "write"))?;
+    files.insert(0, "s2_study.md".to_string());
+
+    // Publish a copy to <project>/reports/<pipeline>/.
+    let target = ctx.project_dir.join("reports").join(ctx.pipeline);
+    std::fs::create_dir_all(&target).map_err(fs_err(target.clone(), "create"))?;
+    for f in &files {
+        std::fs::copy(ctx.out_dir.join(f), target.join(f)).map_err(fs_err(target.join(f), "copy report file to"))?;
+    }
+    let stats = serde_json::json!({
+        "cases": cases.iter().zip(&results).map(|(c, r)| serde_json::json!({
+            "case": c.name, "particles": r.particles, "wetted": r.wetted, "steps": r.steps, "wall_time_s": r.wall_s,
+        })).collect::<Vec<_>>(),
+        "trends_holding": trends.iter().filter(|t| t.holds).count(),
+        "trends": trends.len(),
+        "published_to": target.display().to_string(),
+    });
+    Ok(StageOutputs {
+        tables: vec![
+            output_table(&S2_RUNS, "s2_runs.parquet".into(), runs_rows),
+            output_table(&S2_TRENDS, "s2_trends.parquet".into(), trend_rows),
+        ],
+        files,
+        stats,
+        nested: vec![],
+    })
+}
+
+fn markdown(p: &S2StudyParams, cases: &[Case], results: &[CaseResult], trends: &[Trend], files: &[String]) -> String {
+    let mut md = String::new();
+    let _ = writeln!(md, "# S2 wet shear-box study\n");
+    let _ = writeln!(
+        md,
+        "Reproduction of the S2 Lees–Edwards shear-box sweeps (S2 §3.1, Figs. 5–7) with granflow's embedded wet \
+         DEM: Mikami capillary bridges, Mohan model-C filling (S2 eq. 7–9, t_ref with r_eff = 2 r_i r_j/(r_i + \
+         r_j)), Lian rupture at (1 + θ/2) V_b^(1/3), liquid returned 50/50, wetting-zone slab (normal to axis {}) \
+         with L = Q_lod · V_p per wetted particle (S2 eq. 10). Time axis: shear strain γ t; t_0 = first sample after \
+         t = 0. Each case runs {} strain units with {} samples.\n",
+        p.wetting_zone_axis, p.strain, p.samples
+    );
+    let _ = writeln!(md, "## Parameters S2 leaves out (values chosen)\n");
+    let bridge = match p.base.liquid.bridge {
+        BridgeModel::Mikami(m) => m,
+        BridgeModel::None => MikamiBridge::default(),
+    };
+    let SceneConfig::ShearBox(b) = &p.base.scene;
+    let _ = writeln!(
+        md,
+        "- particle density {} kg/m³ (α-lactose monohydrate); surface tension {} N/m, viscosity {} Pa s (water); \
+         contact angle {} rad; c_f = {}; viscous bridge force: {}\n- shear rate {} 1/s set directly (S2 eq. 14 with \
+         γ* = 1 and the Table 1 stiffness gives γ ≈ 1.9e5 1/s, see pipelines/shear_box_dry.toml); \"higher shear\" \
+         = {} × that\n- box {} × {} × {} d_p (quasi-2-D, as the dry pipeline); wetting zone slab normal to axis {} \
+         centred in the box\n- film: Table 1's h_0/r_eff = 1e-2 contradicts Q_lod (it would give L = 0.03 V_p); \
+         eq. 10 is used, implied film h = L/(π d²) = {:.3e} m at the reference Q_lod\n- the WZ sweep keeps the \
+         total liquid: Q_lod = {:e} × {} / WZ\n",
+        p.base.particles.density_kg_m3,
+        bridge.surface_tension_n_m,
+        bridge.viscosity_pa_s,
+        bridge.contact_angle_rad,
+        bridge.transfer_coefficient,
+        bridge.viscous,
+        p.shear_rate_per_s,
+        p.high_shear_factor,
+        b.length_x_dp,
+        b.length_y_dp,
+        b.length_z_dp,
+        p.wetting_zone_axis,
+        p.reference_loading * p.base.particles.diameter_m / 6.0,
+        p.reference_loading,
+        p.reference_width_dp,
+    );
+    let _ = writeln!(md, "## Cases\n\n| case | particles | wetted | steps | wall time (s) | Z_b end | V_bf end |");
+    let _ = writeln!(md, "|---|---|---|---|---|---|---|");
+    for (c, r) in cases.iter().zip(results) {
+        let _ = writeln!(
+            md,
+            "| {} | {} | {} | {} | {:.1} | {:.3} | {:.3} |",
+            c.name,
+            r.particles,
+            r.wetted,
+            r.steps,
+            r.wall_s,
+            r.z.last().copied().unwrap_or(0.0),
+            r.v.last().copied().unwrap_or(0.0)
+        );
+    }
+    let _ = writeln!(md, "\n## Trends (model.md §6.4)\n\n| trend | S2 reports | criterion | granflow measured | holds |");
+    let _ = writeln!(md, "|---|---|---|---|---|");
+    for t in trends {
+        let _ = writeln!(
+            md,
+            "| {} | {} | {} | {} | {} |",
+            t.id,
+            t.s2,
+            t.criterion,
+            t.measured,
+            if t.holds { "yes" } else { "no" }
+        );
+    }
+    let _ = writeln!(md, "\n## Plots\n");
+    for f in files {
+        let _ = writeln!(md, "![{f}]({f})\n");
+    }
+    md
+}
+
+/// One evaluated trend.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Trend {
+    pub id: &'static str,
+    pub s2: &'static str,
+    pub criterion: &'static str,
+    pub measured: String,
+    pub holds: bool,
+}
+
+/// Summary numbers of one series after t_0 (index 1 on): start, early minimum (first half), mid (mean of three
+/// samples around the middle), end (mean of the last three samples), maximum, and the three third-increments.
+#[derive(Debug, Clone, Copy, Default)]
+struct Shape {
+    start: f64,
+    min_first_half: f64,
+    argmin_first_half: usize,
+    mid: f64,
+    end: f64,
+    max: f64,
+    thirds: [f64; 3],
+}
+
+fn mean(x: &[f64]) -> f64 {
+    if x.is_empty() { 0.0 } else { x.iter().sum::<f64>() / x.len() as f64 }
+}
+
+fn shape(x: &[f64]) -> Shape {
+    let s = if x.len() > 1 { &x[1..] } else { x };
+    let m = s.len();
+    if m < 3 {
+        return Shape::default();
+    }
+    let around = |k: usize| mean(&s[k.saturating_sub(1)..(k + 2).min(m)]);
+    let half = &s[..m.div_ceil(2)];
+    let (argmin, min) = half
+        .iter()
+        .enumerate()
+        .fold((0, f64::INFINITY), |(ka, a), (k, &b)| if b < a { (k, b) } else { (ka, a) });
+    let third = |k: usize| around((k * (m - 1)) / 3);
+    Shape {
+        start: s[0],
+        min_first_half: min,
+        argmin_first_half: argmin,
+        mid: around(m / 2),
+        end: mean(&s[m - 3..]),
+        max: s.iter().copied().fold(f64::NEG_INFINITY, f64::max),
+        thirds: [third(1) - third(0), third(2) - third(1), s[m - 1] - third(2)],
+    }
+}
+
+/// Relative change over the last half, (end − mid)/|end|.
+fn late_change(sh: &Shape) -> f64 {
+    (sh.end - sh.mid) / sh.end.abs().max(1e-300)
+}
+
+fn increasing(x: &[f64]) -> bool {
+    x.windows(2).all(|w| w[1] > w[0])
+}
+
+fn list(x: &[f64]) -> String {
+    x.iter().map(|v| format!("{v:.3}")).collect::<Vec<_>>().join(" / ")
+}
+
+/// Evaluates T1–T11 on the measured series (criteria in the `criterion` strings; "equilibrated" means
+/// |late change| ≤ 5 %, "rising" late change > 2 %).
+pub fn evaluate_trends(p: &S2StudyParams, _cases: &[Case], sweeps: &[Sweep], r: &[CaseResult]) -> Vec<Trend> {
+    const EQ: f64 = 0.05;
+    const RISE: f64 = 0.02;
+    let idx = |s: usize| -> Vec<usize> { sweeps[s].1.iter().map(|(_, k)| *k).collect() };
+    let (phi, qall, wz) = (idx(0), idx(1), idx(2));
+    let nq = p.liquid_loadings.len();
+    let (q, qhs) = (qall[..nq].to_vec(), qall[nq..].to_vec());
+    let zs = |k: usize| shape(&r[k].z);
+    let vs = |k: usize| shape(&r[k].v);
+    let mut out = Vec::new();
+    let mut push = |id, s2, criterion, measured: String, holds| {
+        out.push(Trend {
+            id,
+            s2,
+            criterion,
+            measured,
+            holds,
+        })
+    };
+
+    // T1
+    let z0: Vec<f64> = phi.iter().map(|&k| zs(k).start).collect();
+    push(
+        "T1",
+        "At t_0, Z_b is higher for higher phi",
+        "Z_b(t_0) strictly increasing over the phi list",
+        format!("Z_b(t_0) = {} for phi = {}", list(&z0), list(&p.solid_fractions)),
+        increasing(&z0),
+    );
+    // T2
+    let (lo, hi) = (&phi[..phi.len() - 1], phi[phi.len() - 1]);
+    let rises: Vec<bool> = lo.iter().map(|&k| zs(k).end > zs(k).start).collect();
+    let h = zs(hi);
+    let dip = h.min_first_half < h.start && h.end > h.min_first_half;
+    push(
+        "T2",
+        "Under shear Z_b rises for phi = 0.3, 0.4; for 0.5 it first falls, then recovers somewhat",
+        "Z_b(end) > Z_b(t_0) for all but the highest phi; highest phi: min over the first half < Z_b(t_0) and Z_b(end) > that min",
+        format!(
+            "lower phi Z_b t_0 -> end: {}; highest phi: t_0 {:.3}, first-half min {:.3}, end {:.3}",
+            lo.iter().map(|&k| format!("{:.3} -> {:.3}", zs(k).start, zs(k).end)).collect::<Vec<_>>().join(", "),
+            h.start,
+            h.min_first_half,
+            h.end
+        ),
+        rises.iter().all(|&b| b) && dip,
+    );
+    // T3
+    let n = phi.iter().map(|&k| r[k].v.len()).min().unwrap_or(0);
+    let ordered = (1..n).filter(|&s| increasing(&phi.iter().map(|&k| r[k].v[s]).collect::<Vec<_>>())).count();
+    let frac = if n > 1 { ordered as f64 / (n - 1) as f64 } else { 0.0 };
+    let ch: Vec<f64> = phi.iter().map(|&k| late_change(&vs(k))).collect();
+    let eq_hi = ch[1..].iter().all(|c| c.abs() <= EQ);
+    let rise_lo = ch[0] > RISE;
+    push(
+        "T3",
+        "V_bf is higher for higher phi at all times; equilibrates for 0.4, 0.5, keeps rising for 0.3",
+        "V_bf increasing in phi at >= 90 % of samples; late change <= 5 % for all but the lowest phi, > 2 % for the lowest",
+        format!(
+            "ordered at {:.0} % of samples; late V_bf change {} ; V_bf end {}",
+            100.0 * frac,
+            ch.iter().map(|c| format!("{:+.1} %", 100.0 * c)).collect::<Vec<_>>().join(" / "),
+            list(&phi.iter().map(|&k| vs(k).end).collect::<Vec<_>>())
+        ),
+        frac >= 0.9 && eq_hi && rise_lo,
+    );
+    // T4
+    let vh = &r[hi].v;
+    let at = (h.argmin_first_half + 1).min(vh.len().saturating_sub(1));
+    let v_at = vh.get(at).copied().unwrap_or(0.0);
+    let v_t0 = vh.get(1).copied().unwrap_or(0.0);
+    push(
+        "T4",
+        "At phi = 0.5 early shearing lowers Z_b while V_bf rises (elongation then rupture)",
+        "highest phi: at the first-half minimum of Z_b, Z_b < Z_b(t_0) and V_bf > V_bf(t_0)",
+        format!(
+            "Z_b {:.3} -> {:.3}, V_bf {:.3} -> {:.3} (t_0 -> strain {:.2})",
+            h.start,
+            h.min_first_half,
+            v_t0,
+            v_at,
+            r[hi].strain.get(at).copied().unwrap_or(0.0)
+        ),
+        h.min_first_half < h.start && v_at > v_t0,
+    );
+    // T5
+    let zl: Vec<f64> = q.iter().map(|&k| zs(k).end).collect();
+    let vl: Vec<f64> = q.iter().map(|&k| vs(k).end).collect();
+    push(
+        "T5",
+        "Larger Q_lod gives larger Z_b and V_bf",
+        "Z_b(end) and V_bf(end) strictly increasing over the Q_lod list (base shear rate)",
+        format!("Z_b end {}; V_bf end {} for Q_lod {:?}", list(&zl), list(&vl), p.liquid_loadings),
+        increasing(&zl) && increasing(&vl),
+    );
+    // T6
+    let t_lo = zs(q[0]).thirds;
+    let plateau_then_rise = t_lo[0] > 0.0 && t_lo[1] < 0.5 * t_lo[0] && t_lo[2] > t_lo[1];
+    let mono: Vec<bool> = q[1..].iter().map(|&k| zs(k).thirds.iter().all(|&d| d > 0.0)).collect();
+    push(
+        "T6",
+        "Lowest Q_lod: Z_b rises, plateaus, rises again; higher Q_lod: Z_b rises monotonically",
+        "lowest Q_lod: Z_b increments over the three thirds d1 > 0, d2 < d1/2, d3 > d2; others: all three increments > 0",
+        format!(
+            "lowest Q_lod thirds {}; others {}",
+            t_lo.iter().map(|d| format!("{d:+.3}")).collect::<Vec<_>>().join(" "),
+            q[1..]
+                .iter()
+                .map(|&k| zs(k).thirds.iter().map(|d| format!("{d:+.3}")).collect::<Vec<_>>().join(" "))
+                .collect::<Vec<_>>()
+                .join("; ")
+        ),
+        plateau_then_rise && mono.iter().all(|&b| b),
+    );
+    // T7
+    let base = q[nq / 2];
+    let (cz, cv) = (late_change(&zs(base)), late_change(&vs(base)));
+    push(
+        "T7",
+        "V_bf reaches its plateau while Z_b is still rising",
+        "reference case: |late V_bf change| <= 5 % and late Z_b change > 2 %",
+        format!("late change: V_bf {:+.1} %, Z_b {:+.1} %", 100.0 * cv, 100.0 * cz),
+        cv.abs() <= EQ && cz > RISE,
+    );
+    // T8
+    let gain: Vec<f64> = q.iter().zip(&qhs).map(|(&a, &b)| zs(b).end - zs(a).end).collect();
+    push(
+        "T8",
+        "Higher shear raises Z_b further, more so at higher Q_lod",
+        "at equal strain: Z_b(end, high shear) > Z_b(end, base) for every Q_lod, and the gain is increasing in Q_lod",
+        format!("gain in Z_b(end) at {}x shear: {}", p.high_shear_factor, list(&gain)),
+        gain.iter().all(|&g| g > 0.0) && increasing(&gain),
+    );
+    // T9
+    let norm = |k: usize| -> Vec<f64> {
+        let e = vs(k).end.abs().max(1e-300);
+        r[k].v.iter().map(|v| v / e).collect()
+    };
+    let reference = norm(wz[0]);
+    let dev: Vec<f64> = wz[1..]
+        .iter()
+        .map(|&k| {
+            norm(k)
+                .iter()
+                .zip(&reference)
+                .skip(1)
+                .map(|(a, b)| (a - b).abs())
+                .fold(0.0, f64::max)
+        })
+        .collect();
+    push(
+        "T9",
+        "The V_bf rise pattern is essentially unchanged by the WZ width",
+        "max over samples of |V_bf/V_bf(end) - same for the narrowest WZ| <= 0.2 for every width",
+        format!("max deviation of the normalised V_bf curves: {}", list(&dev)),
+        dev.iter().all(|&d| d <= 0.2),
+    );
+    // T10
+    let (wn, ww) = (vs(wz[0]), vs(wz[wz.len() - 1]));
+    let back = wn.end < 0.95 * wn.max;
+    let small_rise = wn.max - wn.start < ww.max - ww.start;
+    push(
+        "T10",
+        "Narrow WZ: later, bridge liquid returns to the surfaces; V_bf rises very little",
+        "narrowest WZ: V_bf(end) < 0.95 max V_bf, and its rise max - V_bf(t_0) smaller than the widest WZ's",
+        format!(
+            "narrowest: V_bf t_0 {:.3}, max {:.3}, end {:.3}; widest: t_0 {:.3}, max {:.3}",
+            wn.start, wn.max, wn.end, ww.start, ww.max
+        ),
+        back && small_rise,
+    );
+    // T11
+    let cvz: Vec<(f64, f64)> = wz.iter().map(|&k| (late_change(&vs(k)), zs(k).end - zs(k).mid)).collect();
+    let all = cvz.iter().all(|&(cv, dz)| cv.abs() <= EQ && dz > 0.0);
+    let wider = cvz[cvz.len() - 1].1 > cvz[0].1;
+    push(
+        "T11",
+        "For all WZ, Z_b keeps rising after V_bf equilibrates; more so for the wider zone",
+        "every WZ: |late V_bf change| <= 5 % and late Z_b rise > 0; late Z_b rise of the widest > narrowest",
+        format!(
+            "late V_bf change / late Z_b rise: {}",
+            cvz.iter().map(|(a, b)| format!("{:+.1} % / {:+.3}", 100.0 * a, b)).collect::<Vec<_>>().join(", ")
+        ),
+        all && wider,
+    );
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Short settings: 8 × 4 × 8 d_p box (~100-160 particles), 0.3 strain at 1000 1/s.
+    fn short() -> S2StudyParams {
+        let mut p = S2StudyParams::default();
+        let SceneConfig::ShearBox(b) = &mut p.base.scene;
+        (b.length_x_dp, b.length_y_dp, b.length_z_dp) = (8.0, 4.0, 8.0);
+        b.initial_noise_m_s = 1.0;
+        p.strain = 0.3;
+        p.samples = 9;
+        p.shear_rate_per_s = 1000.0;
+        p
+    }
+
+    #[test]
+    fn the_pipeline_file_parses_and_validates() {
+        let doc: toml::Value = toml::from_str(include_str!("../../../pipelines/s2_shear_box.toml")).unwrap();
+        let params = doc["stages"]["s2"]["params"].clone();
+        let p: S2StudyParams = params.try_into().unwrap();
+        p.validate().unwrap();
+        assert!(matches!(p.base.liquid.bridge, BridgeModel::Mikami(m) if m.surface_tension_n_m == 0.072));
+        assert!(!p.base.events);
+    }
+
+    #[test]
+    fn cases_deduplicate_and_keep_total_liquid_in_the_wz_sweep() {
+        let p = S2StudyParams::default();
+        p.validate().unwrap();
+        let (cases, sweeps) = p.cases();
+        // 3 phi + 2 new Q + 3 high shear + 2 new WZ = 10 distinct runs.
+        assert_eq!(cases.len(), 10);
+        assert_eq!(sweeps[1].1.len(), 6);
+        for (_, k) in &sweeps[2].1 {
+            let c = &cases[*k];
+            assert!((c.loading * c.width_dp - 7.5e-4 * 2.0).abs() < 1e-18);
+        }
+    }
+
+    #[test]
+    fn short_study_runs_every_case_and_evaluates_every_trend() {
+        let p = short();
+        p.validate().unwrap();
+        let (cases, sweeps) = p.cases();
+        let t = std::time::Instant::now();
+        let (results, table) = run_cases(&p, &cases, &|_| {}).unwrap();
+        let trends = evaluate_trends(&p, &cases, &sweeps, &results);
+        eprintln!("short study: {} cases in {:.1} s", cases.len(), t.elapsed().as_secs_f64());
+        for tr in &trends {
+            eprintln!("{} {} | {}", tr.id, tr.holds, tr.measured);
+        }
+        assert_eq!(trends.len(), 11);
+        assert_eq!(table.columns[0].len(), results.iter().map(|r| r.z.len()).sum::<usize>());
+        // Every case wetted particles and formed bridges; V_bf stays a fraction.
+        for (c, r) in cases.iter().zip(&results) {
+            assert!(r.wetted > 0, "{}", c.name);
+            assert!(r.z.iter().skip(1).any(|&z| z > 0.0), "{}: no bridges", c.name);
+            assert!(r.v.iter().all(|&v| (0.0..=1.0).contains(&v)));
+            assert!((r.strain.last().copied().unwrap_or(0.0) - p.strain).abs() < 0.02);
+        }
+    }
+}
