@@ -1,9 +1,14 @@
 //! Particle-steps per second of the dry S2 shear box (Table 1, γ* = 1, φ = 0.4) at ~1500 and ~20 000 particles,
 //! on 1 and 2 threads, with events off (NullSink) and on (ParquetSink to a temporary file). One iteration is one
 //! time step of a world that keeps evolving; throughput is reported in particles (= particle-steps/s).
+//! `dem_wet_vs_dry_1500` compares the cost per particle-step of the same ~1500-particle box (100 1/s) dry and
+//! wet (Mikami bridges, 8 d_p wetting zone at Q_lod = 7.5e-4, advanced 3000 steps so bridges exist); target: wet
+//! at most 1.3× dry.
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use granflow::core::par::pool;
-use granflow::dem::{DemConfig, SceneConfig, World, setup, shear_box_dry_s2};
+use granflow::dem::{
+    BridgeModel, DemConfig, MikamiBridge, SceneConfig, ShearRate, WettingZone, World, setup, shear_box_dry_s2,
+};
 use granflow::events::NullSink;
 use granflow::events::parquet::ParquetSink;
 use std::hint::black_box;
@@ -53,5 +58,38 @@ fn bench_shear_box(cr: &mut Criterion) {
     }
 }
 
-criterion_group!(benches, bench_shear_box);
+fn bench_wet_vs_dry(cr: &mut Criterion) {
+    let mut dry = shear_box_dry_s2();
+    let SceneConfig::ShearBox(b) = &mut dry.scene;
+    b.shear = ShearRate::Rate { per_s: 100.0 };
+    let mut wet = dry.clone();
+    wet.liquid.bridge = BridgeModel::Mikami(MikamiBridge::default());
+    wet.liquid.wetting_zone = WettingZone::Slab {
+        axis: 0,
+        width_dp: 8.0,
+        liquid_loading: 7.5e-4,
+    };
+    let mut group = cr.benchmark_group("dem_wet_vs_dry_1500");
+    group
+        .sample_size(10)
+        .warm_up_time(Duration::from_secs(1))
+        .measurement_time(Duration::from_secs(5));
+    let p = pool(2);
+    for (name, c) in [("dry", &dry), ("wet", &wet)] {
+        let mut w = p.install(|| world(c));
+        let mut sink = NullSink::default();
+        p.install(|| {
+            for _ in 0..3000 {
+                w.step(&mut sink, true).expect("step");
+            }
+        });
+        group.throughput(Throughput::Elements(w.particles.len() as u64));
+        group.bench_function(format!("{name}_threads2"), |b| {
+            b.iter(|| p.install(|| black_box(w.step(&mut sink, true).expect("step"))));
+        });
+    }
+    group.finish();
+}
+
+criterion_group!(benches, bench_shear_box, bench_wet_vs_dry);
 criterion_main!(benches);

@@ -29,14 +29,33 @@ pub fn jittered_fcc(length: Vec3, n: usize, d_max: f64, rng: &mut Rng) -> Result
             .unwrap_or(0);
         m[k] += 1;
     }
+    let spacing_of = |m: [usize; 3]| {
+        let a: [f64; 3] = [l[0] / m[0] as f64, l[1] / m[1] as f64, l[2] / m[2] as f64];
+        let half_diag = |p: usize, q: usize| 0.5 * (a[p] * a[p] + a[q] * a[q]).sqrt();
+        half_diag(0, 1)
+            .min(half_diag(0, 2))
+            .min(half_diag(1, 2))
+            .min(a[0])
+            .min(a[1])
+            .min(a[2])
+    };
+    let mut spacing = spacing_of(m);
+    if spacing < d_max * (1.0 + 1e-9) {
+        // The greedy refinement can over-refine one axis of a thin box (e.g. 20 × 5 × 20 d_p at φ = 0.5); search
+        // every cell count that still offers n sites for the largest nearest-site distance.
+        let top = l.map(|x| ((x / (d_max / 2f64.sqrt())).floor() as usize).max(1));
+        for mx in 1..=top[0] {
+            for my in 1..=top[1] {
+                for mz in 1..=top[2] {
+                    let c = [mx, my, mz];
+                    if 4 * mx * my * mz >= n && spacing_of(c) > spacing {
+                        (m, spacing) = (c, spacing_of(c));
+                    }
+                }
+            }
+        }
+    }
     let a: [f64; 3] = [l[0] / m[0] as f64, l[1] / m[1] as f64, l[2] / m[2] as f64];
-    let half_diag = |p: usize, q: usize| 0.5 * (a[p] * a[p] + a[q] * a[q]).sqrt();
-    let spacing = half_diag(0, 1)
-        .min(half_diag(0, 2))
-        .min(half_diag(1, 2))
-        .min(a[0])
-        .min(a[1])
-        .min(a[2]);
     let sites = 4 * m[0] * m[1] * m[2];
     if spacing < d_max * (1.0 + 1e-9) {
         return Err(DemError::PackingInfeasible {
@@ -89,6 +108,23 @@ mod tests {
             }
         }
         assert!(min_d2 >= 1.0, "closest pair {:.4} < 1 diameter", min_d2.sqrt());
+    }
+
+    #[test]
+    fn thin_box_at_half_fill_packs_without_overlap() {
+        // 20 × 5 × 20 d at φ = 0.5: the greedy cell refinement fails here, the fallback search must not.
+        let l = Vec3::new(20.0, 5.0, 20.0);
+        let n = (0.5 * 2000.0 / (std::f64::consts::PI / 6.0)).round() as usize;
+        let x = jittered_fcc(l, n, 1.0, &mut Rng::seed(3)).unwrap();
+        assert_eq!(x.len(), 1910);
+        let bx = crate::dem::boundary::LeesEdwardsBox::new(l, 0.0);
+        let mut closest = f64::INFINITY;
+        for i in 0..n {
+            for j in i + 1..n {
+                closest = closest.min(bx.min_image(x[i], x[j]).0.norm());
+            }
+        }
+        assert!(closest >= 1.0, "closest pair {closest}");
     }
 
     #[test]

@@ -279,3 +279,30 @@ fn wet_checkpoint_restart_continues_bit_identically() {
     assert!(wet_bits(&straight) == wet_bits(&restored), "restart diverged");
     assert_eq!(ea.events, eb.events);
 }
+
+/// Rough wet/dry cost ratio per particle-step on the same box (debug profile, timing: run manually with
+/// `cargo test --lib wet_over_dry -- --ignored --nocapture`). Target: wet ≤ 1.3 × dry.
+#[test]
+#[ignore = "timing measurement; run manually on an idle machine"]
+fn wet_over_dry_cost_per_particle_step() {
+    let wet = wet_box(1000.0);
+    let mut dry = wet.clone();
+    dry.liquid = super::liquid::LiquidConfig::default();
+    let time = |c: &DemConfig| {
+        let mut w = build(c, &mut NullSink::default()).unwrap().world;
+        let mut sink = NullSink::default();
+        for _ in 0..1500 {
+            w.step(&mut sink, true).unwrap();
+        }
+        let t = std::time::Instant::now();
+        for _ in 0..3000 {
+            w.step(&mut sink, true).unwrap();
+        }
+        (t.elapsed().as_secs_f64(), w.liquid_inventory().count)
+    };
+    let (td, _) = time(&dry);
+    let (tw, bridges) = time(&wet);
+    eprintln!("debug profile: dry {td:.3} s, wet {tw:.3} s ({bridges} bridges), wet/dry = {:.2}", tw / td);
+    assert!(bridges > 0);
+    assert!(tw / td < 1.3, "wet/dry = {:.2}", tw / td);
+}
