@@ -6,8 +6,8 @@
 use super::boundary::LeesEdwardsBox;
 use super::config::RestitutionCorrelation;
 use super::contact::{
-    BridgeModel, ContactHistory, MikamiBridge, ContactModel, DampingModel, MaterialLaw, NormalModel, PairCoefficients, RollingModel,
-    TangentialModel,
+    BridgeModel, ContactHistory, ContactModel, DampingModel, MaterialLaw, MikamiBridge, NormalModel, PairCoefficients,
+    RollingModel, TangentialModel,
 };
 use super::contacts::Contact;
 use super::error::DemError;

@@ -175,7 +175,12 @@ pub struct LiquidRow {
 pub fn sample(w: &World) -> LiquidRow {
     let qs = |mut v: Vec<f64>| {
         v.sort_by(f64::total_cmp);
-        [quantile(&v, 0.1), quantile(&v, 0.5), quantile(&v, 0.9), quantile(&v, 1.0)]
+        [
+            quantile(&v, 0.1),
+            quantile(&v, 0.5),
+            quantile(&v, 0.9),
+            quantile(&v, 1.0),
+        ]
     };
     LiquidRow {
         time: w.time,

@@ -7,6 +7,13 @@
 //! η_n = −2 ln e √(m* k_n)/√(π² + ln² e) (inverse of S2 eq. 6); Δt = f · π r √(ρ/G)/(0.1631ν + 0.8766)
 //! (S2 eq. 15); γ* = γ d_p^{3/2}/√(k_n/ρ_p) (S2 eq. 14). Axes: x shear gradient, y spanwise, z flow.
 //!
+//! Wet DEM (S2 §2.2, model.md §6.2): with `liquid.bridge = mikami` a bridge forms when two particles touch and at
+//! least one carries surface liquid, fills by Mohan model C towards V_b = ½(φ_i L_i + φ_j L_j) (S2 eq. 7–9, 11),
+//! pulls with the Mikami capillary force, and ruptures at the Lian distance (1 + θ/2) V_b^{1/3}, returning its
+//! liquid 50/50; the contact (and its collision event) ends at rupture. Liquid moves serially in pair order after
+//! the parallel pair evaluation, so Σ L + Σ V_b is conserved to round-off and results do not depend on the thread
+//! count ([`contact::liquid_bridge`], [`liquid`]).
+//!
 //! Entry point: [`run`]. Lower-level pieces ([`World`], [`setup::build`], checkpoints) are public for tests,
 //! benchmarks and later scenes.
 pub mod boundary;
@@ -35,8 +42,8 @@ mod tests_box;
 mod tests_wet;
 
 pub use config::{
-    BridgeModel, ContactConfig, MikamiBridge, DemConfig, MaterialConfig, ModulusCorrelation, ParticleClass, ParticlesConfig,
-    RestitutionCorrelation, RunLength, SceneConfig, ShearBoxConfig, ShearRate,
+    BridgeModel, ContactConfig, DemConfig, MaterialConfig, MikamiBridge, ModulusCorrelation, ParticleClass,
+    ParticlesConfig, RestitutionCorrelation, RunLength, SceneConfig, ShearBoxConfig, ShearRate,
 };
 pub use error::DemError;
 pub use liquid::{LiquidConfig, WettingZone};

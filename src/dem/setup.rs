@@ -167,12 +167,7 @@ pub fn build(config: &DemConfig, sink: &mut dyn EventSink) -> Result<Setup, DemE
         particles.push(spec, *x, bx.mean_flow(*x) + noise, Vec3::ZERO);
     }
 
-    let wetted = super::liquid::apply_wetting_zone(
-        config.liquid.wetting_zone,
-        &mut particles,
-        length.to_array(),
-        d_p,
-    );
+    let wetted = super::liquid::apply_wetting_zone(config.liquid.wetting_zone, &mut particles, length.to_array(), d_p);
     let steps = match config.run {
         RunLength::Steps { steps } => steps,
         RunLength::Time { duration_s } => (duration_s / dt).ceil() as u64,

@@ -132,7 +132,10 @@ fn bridge_ruptures_at_the_lian_distance_and_returns_its_liquid() {
         w.step(&mut sink, true).unwrap();
         let gap = (w.particles.x[0] - w.particles.x[1]).norm() - 2.0 * R;
         if !sink.events.is_empty() {
-            assert!(gap >= rup && last_gap < rup, "ended at gap {gap:e}, previous {last_gap:e}, rup {rup:e}");
+            assert!(
+                gap >= rup && last_gap < rup,
+                "ended at gap {gap:e}, previous {last_gap:e}, rup {rup:e}"
+            );
             break;
         }
         assert!(gap < rup, "still bridged beyond rupture: {gap:e} >= {rup:e}");
@@ -141,13 +144,20 @@ fn bridge_ruptures_at_the_lian_distance_and_returns_its_liquid() {
     assert_eq!(sink.events.len(), 1);
     let e = &sink.events[0];
     assert!(e.bridge_formed && e.bridge_ruptured);
-    assert!((e.bridge_volume - vb).abs() < 1e-7 * vb, "volume at rupture {:e} vs {vb:e}", e.bridge_volume);
+    assert!(
+        (e.bridge_volume - vb).abs() < 1e-7 * vb,
+        "volume at rupture {:e} vs {vb:e}",
+        e.bridge_volume
+    );
     assert_eq!(e.liquid_i, l0, "surface liquid at first touch");
     assert_eq!(e.liquid_j, 0.0);
     // Analytic crossing: the gap grows from −1e-7 m at t0 at the set speed (the velocity reset makes it exact).
     let t_rup = t0 + (rup + 1e-7) / speed;
     let t_end = e.t_first + e.duration;
-    eprintln!("rupture: distance {rup:e} m, t_end - t_analytic = {:e} s (dt {dt:e})", t_end - t_rup);
+    eprintln!(
+        "rupture: distance {rup:e} m, t_end - t_analytic = {:e} s (dt {dt:e})",
+        t_end - t_rup
+    );
     assert!((t_end - t_rup).abs() < 1.5 * dt, "t_end {t_end:e} vs {t_rup:e}");
     assert_eq!(bridge_volume(&w), 0.0);
     let (li2, lj2) = (w.particles.liquid[0], w.particles.liquid[1]);
@@ -190,10 +200,18 @@ fn wetting_zone_carries_q_lod_times_particle_volume() {
     // The initial force evaluation already moved liquid into the bridges of overlapping pairs: count both.
     let inv = s.world.liquid_inventory();
     let expect = 7.5e-3 * vp * in_zone as f64;
-    assert!((inv.total() - expect).abs() < 1e-14 * expect, "{:e} vs {expect:e}", inv.total());
+    assert!(
+        (inv.total() - expect).abs() < 1e-14 * expect,
+        "{:e} vs {expect:e}",
+        inv.total()
+    );
     for i in 0..p.len() {
         if (p.x[i].x - 5e-3).abs() >= 2e-3 {
-            assert!(p.liquid[i] <= 7.5e-3 * vp * 0.2, "dry particle {i} got {:e}", p.liquid[i]);
+            assert!(
+                p.liquid[i] <= 7.5e-3 * vp * 0.2,
+                "dry particle {i} got {:e}",
+                p.liquid[i]
+            );
         }
     }
 }
@@ -302,7 +320,10 @@ fn wet_over_dry_cost_per_particle_step() {
     };
     let (td, _) = time(&dry);
     let (tw, bridges) = time(&wet);
-    eprintln!("debug profile: dry {td:.3} s, wet {tw:.3} s ({bridges} bridges), wet/dry = {:.2}", tw / td);
+    eprintln!(
+        "debug profile: dry {td:.3} s, wet {tw:.3} s ({bridges} bridges), wet/dry = {:.2}",
+        tw / td
+    );
     assert!(bridges > 0);
     assert!(tw / td < 1.3, "wet/dry = {:.2}", tw / td);
 }

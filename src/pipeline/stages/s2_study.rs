@@ -51,7 +51,12 @@ pub static S2_TRENDS: TableSchema = TableSchema {
     columns: &[
         col("trend", Utf8, "", "trend id T1..T11 (model.md §6.4)"),
         col("s2_reports", Utf8, "", "what S2 reports"),
-        col("criterion", Utf8, "", "the explicit test applied to the measured series"),
+        col(
+            "criterion",
+            Utf8,
+            "",
+            "the explicit test applied to the measured series",
+        ),
         col("granflow_measured", Utf8, "", "what granflow measured (numbers)"),
         col("holds", Boolean, "", "the criterion is met"),
     ],
@@ -172,7 +177,10 @@ impl S2StudyParams {
             .iter()
             .map(|&w| (format!("WZ = {w} d_p"), add(phi0, q0 * w0 / w, w, g)))
             .collect();
-        (cases, vec![("solid_fraction", phi), ("liquid_loading", q), ("wetting_zone", wz)])
+        (
+            cases,
+            vec![("solid_fraction", phi), ("liquid_loading", q), ("wetting_zone", wz)],
+        )
     }
 
     /// The DEM configuration of one case.
@@ -198,14 +206,25 @@ impl S2StudyParams {
         v.count("samples", self.samples as u64, 3, 10_000);
         v.range("shear_rate_per_s", self.shear_rate_per_s, 1e-3, 1e7);
         v.range("high_shear_factor", self.high_shear_factor, 1.0, 100.0);
-        for (k, name) in [(0, "solid_fractions"), (1, "liquid_loadings"), (2, "wetting_zone_widths_dp")] {
-            let list = [&self.solid_fractions, &self.liquid_loadings, &self.wetting_zone_widths_dp][k];
+        for (k, name) in [
+            (0, "solid_fractions"),
+            (1, "liquid_loadings"),
+            (2, "wetting_zone_widths_dp"),
+        ] {
+            let list = [
+                &self.solid_fractions,
+                &self.liquid_loadings,
+                &self.wetting_zone_widths_dp,
+            ][k];
             if list.len() < 2 {
                 v.push(name, format!("must list at least 2 values, got {}", list.len()));
             }
         }
         if !matches!(self.base.liquid.bridge, BridgeModel::Mikami(_)) {
-            v.push("base.liquid.bridge", "the S2 study needs a liquid-bridge model (model = \"mikami\")");
+            v.push(
+                "base.liquid.bridge",
+                "the S2 study needs a liquid-bridge model (model = \"mikami\")",
+            );
         }
         let mut issues = match v.finish() {
             Ok(()) => vec![],
@@ -316,7 +335,10 @@ fn run_cases(
         };
         for (s, &ts) in t.iter().enumerate() {
             let g = ts * c.rate;
-            let (zz, vv) = (col_f64(o, "bridges_per_particle")[s], col_f64(o, "bridge_liquid_fraction")[s]);
+            let (zz, vv) = (
+                col_f64(o, "bridges_per_particle")[s],
+                col_f64(o, "bridge_liquid_fraction")[s],
+            );
             r.strain.push(g);
             r.z.push(zz);
             r.v.push(vv);
@@ -488,7 +510,10 @@ fn markdown(p: &S2StudyParams, cases: &[Case], results: &[CaseResult], trends: &
         p.reference_loading,
         p.reference_width_dp,
     );
-    let _ = writeln!(md, "## Cases\n\n| case | particles | wetted | steps | wall time (s) | Z_b end | V_bf end |");
+    let _ = writeln!(
+        md,
+        "## Cases\n\n| case | particles | wetted | steps | wall time (s) | Z_b end | V_bf end |"
+    );
     let _ = writeln!(md, "|---|---|---|---|---|---|---|");
     for (c, r) in cases.iter().zip(results) {
         let _ = writeln!(
@@ -503,7 +528,10 @@ fn markdown(p: &S2StudyParams, cases: &[Case], results: &[CaseResult], trends: &
             r.v.last().copied().unwrap_or(0.0)
         );
     }
-    let _ = writeln!(md, "\n## Trends (model.md §6.4)\n\n| trend | S2 reports | criterion | granflow measured | holds |");
+    let _ = writeln!(
+        md,
+        "\n## Trends (model.md §6.4)\n\n| trend | S2 reports | criterion | granflow measured | holds |"
+    );
     let _ = writeln!(md, "|---|---|---|---|---|");
     for t in trends {
         let _ = writeln!(
@@ -547,7 +575,11 @@ struct Shape {
 }
 
 fn mean(x: &[f64]) -> f64 {
-    if x.is_empty() { 0.0 } else { x.iter().sum::<f64>() / x.len() as f64 }
+    if x.is_empty() {
+        0.0
+    } else {
+        x.iter().sum::<f64>() / x.len() as f64
+    }
 }
 
 fn shape(x: &[f64]) -> Shape {
@@ -558,10 +590,10 @@ fn shape(x: &[f64]) -> Shape {
     }
     let around = |k: usize| mean(&s[k.saturating_sub(1)..(k + 2).min(m)]);
     let half = &s[..m.div_ceil(2)];
-    let (argmin, min) = half
-        .iter()
-        .enumerate()
-        .fold((0, f64::INFINITY), |(ka, a), (k, &b)| if b < a { (k, b) } else { (ka, a) });
+    let (argmin, min) = half.iter().enumerate().fold(
+        (0, f64::INFINITY),
+        |(ka, a), (k, &b)| if b < a { (k, b) } else { (ka, a) },
+    );
     let third = |k: usize| around((k * (m - 1)) / 3);
     Shape {
         start: s[0],
@@ -597,6 +629,13 @@ pub fn evaluate_trends(p: &S2StudyParams, _cases: &[Case], sweeps: &[Sweep], r: 
     let nq = p.liquid_loadings.len();
     let (q, qhs) = (qall[..nq].to_vec(), qall[nq..].to_vec());
     let zs = |k: usize| shape(&r[k].z);
+    // Z_b of case k at the sample nearest to a strain.
+    let z_near = |k: usize, g: f64| {
+        let c = &r[k];
+        (0..c.strain.len())
+            .min_by(|&a, &b| (c.strain[a] - g).abs().total_cmp(&(c.strain[b] - g).abs()))
+            .map_or(0.0, |s| c.z[s])
+    };
     let vs = |k: usize| shape(&r[k].v);
     let mut out = Vec::new();
     let mut push = |id, s2, criterion, measured: String, holds| {
@@ -629,7 +668,10 @@ pub fn evaluate_trends(p: &S2StudyParams, _cases: &[Case], sweeps: &[Sweep], r: 
         "Z_b(end) > Z_b(t_0) for all but the highest phi; highest phi: min over the first half < Z_b(t_0) and Z_b(end) > that min",
         format!(
             "lower phi Z_b t_0 -> end: {}; highest phi: t_0 {:.3}, first-half min {:.3}, end {:.3}",
-            lo.iter().map(|&k| format!("{:.3} -> {:.3}", zs(k).start, zs(k).end)).collect::<Vec<_>>().join(", "),
+            lo.iter()
+                .map(|&k| format!("{:.3} -> {:.3}", zs(k).start, zs(k).end))
+                .collect::<Vec<_>>()
+                .join(", "),
             h.start,
             h.min_first_half,
             h.end
@@ -638,7 +680,9 @@ pub fn evaluate_trends(p: &S2StudyParams, _cases: &[Case], sweeps: &[Sweep], r: 
     );
     // T3
     let n = phi.iter().map(|&k| r[k].v.len()).min().unwrap_or(0);
-    let ordered = (1..n).filter(|&s| increasing(&phi.iter().map(|&k| r[k].v[s]).collect::<Vec<_>>())).count();
+    let ordered = (1..n)
+        .filter(|&s| increasing(&phi.iter().map(|&k| r[k].v[s]).collect::<Vec<_>>()))
+        .count();
     let frac = if n > 1 { ordered as f64 / (n - 1) as f64 } else { 0.0 };
     let ch: Vec<f64> = phi.iter().map(|&k| late_change(&vs(k))).collect();
     let eq_hi = ch[1..].iter().all(|c| c.abs() <= EQ);
@@ -650,7 +694,10 @@ pub fn evaluate_trends(p: &S2StudyParams, _cases: &[Case], sweeps: &[Sweep], r: 
         format!(
             "ordered at {:.0} % of samples; late V_bf change {} ; V_bf end {}",
             100.0 * frac,
-            ch.iter().map(|c| format!("{:+.1} %", 100.0 * c)).collect::<Vec<_>>().join(" / "),
+            ch.iter()
+                .map(|c| format!("{:+.1} %", 100.0 * c))
+                .collect::<Vec<_>>()
+                .join(" / "),
             list(&phi.iter().map(|&k| vs(k).end).collect::<Vec<_>>())
         ),
         frac >= 0.9 && eq_hi && rise_lo,
@@ -681,7 +728,12 @@ pub fn evaluate_trends(p: &S2StudyParams, _cases: &[Case], sweeps: &[Sweep], r: 
         "T5",
         "Larger Q_lod gives larger Z_b and V_bf",
         "Z_b(end) and V_bf(end) strictly increasing over the Q_lod list (base shear rate)",
-        format!("Z_b end {}; V_bf end {} for Q_lod {:?}", list(&zl), list(&vl), p.liquid_loadings),
+        format!(
+            "Z_b end {}; V_bf end {} for Q_lod {:?}",
+            list(&zl),
+            list(&vl),
+            p.liquid_loadings
+        ),
         increasing(&zl) && increasing(&vl),
     );
     // T6
@@ -697,7 +749,12 @@ pub fn evaluate_trends(p: &S2StudyParams, _cases: &[Case], sweeps: &[Sweep], r: 
             t_lo.iter().map(|d| format!("{d:+.3}")).collect::<Vec<_>>().join(" "),
             q[1..]
                 .iter()
-                .map(|&k| zs(k).thirds.iter().map(|d| format!("{d:+.3}")).collect::<Vec<_>>().join(" "))
+                .map(|&k| zs(k)
+                    .thirds
+                    .iter()
+                    .map(|d| format!("{d:+.3}"))
+                    .collect::<Vec<_>>()
+                    .join(" "))
                 .collect::<Vec<_>>()
                 .join("; ")
         ),
@@ -719,7 +776,19 @@ pub fn evaluate_trends(p: &S2StudyParams, _cases: &[Case], sweeps: &[Sweep], r: 
         "T8",
         "Higher shear raises Z_b further, more so at higher Q_lod",
         "at equal strain: Z_b(end, high shear) > Z_b(end, base) for every Q_lod, and the gain is increasing in Q_lod",
-        format!("gain in Z_b(end) at {}x shear: {}", p.high_shear_factor, list(&gain)),
+        format!(
+            "gain in Z_b(end) at {}x shear, equal strain: {}; for information, at equal time (base case at strain \
+             {:.2}): {}",
+            p.high_shear_factor,
+            list(&gain),
+            p.strain / p.high_shear_factor,
+            list(
+                &q.iter()
+                    .zip(&qhs)
+                    .map(|(&a, &b)| zs(b).end - z_near(a, p.strain / p.high_shear_factor))
+                    .collect::<Vec<_>>()
+            )
+        ),
         gain.iter().all(|&g| g > 0.0) && increasing(&gain),
     );
     // T9
@@ -761,7 +830,10 @@ pub fn evaluate_trends(p: &S2StudyParams, _cases: &[Case], sweeps: &[Sweep], r: 
         back && small_rise,
     );
     // T11
-    let cvz: Vec<(f64, f64)> = wz.iter().map(|&k| (late_change(&vs(k)), zs(k).end - zs(k).mid)).collect();
+    let cvz: Vec<(f64, f64)> = wz
+        .iter()
+        .map(|&k| (late_change(&vs(k)), zs(k).end - zs(k).mid))
+        .collect();
     let all = cvz.iter().all(|&(cv, dz)| cv.abs() <= EQ && dz > 0.0);
     let wider = cvz[cvz.len() - 1].1 > cvz[0].1;
     push(
@@ -770,7 +842,10 @@ pub fn evaluate_trends(p: &S2StudyParams, _cases: &[Case], sweeps: &[Sweep], r: 
         "every WZ: |late V_bf change| <= 5 % and late Z_b rise > 0; late Z_b rise of the widest > narrowest",
         format!(
             "late V_bf change / late Z_b rise: {}",
-            cvz.iter().map(|(a, b)| format!("{:+.1} % / {:+.3}", 100.0 * a, b)).collect::<Vec<_>>().join(", ")
+            cvz.iter()
+                .map(|(a, b)| format!("{:+.1} % / {:+.3}", 100.0 * a, b))
+                .collect::<Vec<_>>()
+                .join(", ")
         ),
         all && wider,
     );
@@ -825,7 +900,11 @@ mod tests {
         let t = std::time::Instant::now();
         let (results, table) = run_cases(&p, &cases, &|_| {}).unwrap();
         let trends = evaluate_trends(&p, &cases, &sweeps, &results);
-        eprintln!("short study: {} cases in {:.1} s", cases.len(), t.elapsed().as_secs_f64());
+        eprintln!(
+            "short study: {} cases in {:.1} s",
+            cases.len(),
+            t.elapsed().as_secs_f64()
+        );
         for tr in &trends {
             eprintln!("{} {} | {}", tr.id, tr.holds, tr.measured);
         }
