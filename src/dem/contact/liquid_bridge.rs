@@ -85,7 +85,7 @@ impl MikamiBridge {
         let v = volume / (r * r * r);
         let lv = v.ln();
         let th = self.contact_angle_rad;
-        let a = -1.1 * v.powf(-0.53);
+        let a = -1.1 * (-0.53 * lv).exp(); // V*^−0.53, sharing the logarithm
         let b = (-0.148 * lv - 0.96) * th * th - 0.0082 * lv + 0.48;
         let c = 0.0018 * lv + 0.078;
         let s = gap.max(0.0) / r;
@@ -111,8 +111,10 @@ impl MikamiBridge {
     /// particle), from the surface liquids `li`, `lj` and the bridge volume `vb` (model C, exact for frozen L).
     pub fn transfer(&self, ri: f64, rj: f64, li: f64, lj: f64, vb: f64, dt: f64) -> [f64; 2] {
         let a = -(-self.rate(ri, rj) * dt).exp_m1();
-        let qi = 0.5 * (transfer_fraction(ri, rj) * li - vb);
-        let qj = 0.5 * (transfer_fraction(rj, ri) * lj - vb);
+        let phi_i = transfer_fraction(ri, rj);
+        let phi_j = if ri == rj { phi_i } else { transfer_fraction(rj, ri) };
+        let qi = 0.5 * (phi_i * li - vb);
+        let qj = 0.5 * (phi_j * lj - vb);
         [a * qi, a * qj]
     }
 }
