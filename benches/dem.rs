@@ -4,7 +4,8 @@
 //! ~20 000-particle kneading zone with rotating screw walls (Issue 6), 1 and 2 threads.
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use granflow::core::par::pool;
-use granflow::dem::{DemConfig, SceneConfig, World, setup, shear_box_dry_s2};
+use granflow::dem::contact::{BridgeModel, MikamiBridge};
+use granflow::dem::{DemConfig, SceneConfig, ShearRate, WettingZone, World, setup, shear_box_dry_s2};
 use granflow::events::NullSink;
 use granflow::events::parquet::ParquetSink;
 use std::hint::black_box;
@@ -89,5 +90,40 @@ fn bench_kneading_zone(cr: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, bench_shear_box, bench_kneading_zone);
+fn bench_wet_vs_dry(cr: &mut Criterion) {
+    let mut dry = shear_box_dry_s2();
+    let SceneConfig::ShearBox(b) = &mut dry.scene else {
+        unreachable!("the S2 preset is a shear box")
+    };
+    b.shear = ShearRate::Rate { per_s: 100.0 };
+    let mut wet = dry.clone();
+    wet.liquid.bridge = BridgeModel::Mikami(MikamiBridge::default());
+    wet.liquid.wetting_zone = WettingZone::Slab {
+        axis: 0,
+        width_dp: 8.0,
+        liquid_loading: 7.5e-4,
+    };
+    let mut group = cr.benchmark_group("dem_wet_vs_dry_1500");
+    group
+        .sample_size(10)
+        .warm_up_time(Duration::from_secs(1))
+        .measurement_time(Duration::from_secs(5));
+    let p = pool(2);
+    for (name, c) in [("dry", &dry), ("wet", &wet)] {
+        let mut w = p.install(|| world(c));
+        let mut sink = NullSink::default();
+        p.install(|| {
+            for _ in 0..3000 {
+                w.step(&mut sink, true).expect("step");
+            }
+        });
+        group.throughput(Throughput::Elements(w.particles.len() as u64));
+        group.bench_function(format!("{name}_threads2"), |b| {
+            b.iter(|| p.install(|| black_box(w.step(&mut sink, true).expect("step"))));
+        });
+    }
+    group.finish();
+}
+
+criterion_group!(benches, bench_shear_box, bench_kneading_zone, bench_wet_vs_dry);
 criterion_main!(benches);

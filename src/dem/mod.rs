@@ -7,6 +7,13 @@
 //! η_n = −2 ln e √(m* k_n)/√(π² + ln² e) (inverse of S2 eq. 6); Δt = f · π r √(ρ/G)/(0.1631ν + 0.8766)
 //! (S2 eq. 15); γ* = γ d_p^{3/2}/√(k_n/ρ_p) (S2 eq. 14). Axes: x shear gradient, y spanwise, z flow.
 //!
+//! Wet DEM (S2 §2.2, model.md §6.2): with `liquid.bridge = mikami` a bridge forms when two particles touch and at
+//! least one carries surface liquid, fills by Mohan model C towards V_b = ½(φ_i L_i + φ_j L_j) (S2 eq. 7–9, 11),
+//! pulls with the Mikami capillary force, and ruptures at the Lian distance (1 + θ/2) V_b^{1/3}, returning its
+//! liquid 50/50; the contact (and its collision event) ends at rupture. Liquid moves serially in pair order after
+//! the parallel pair evaluation, so Σ L + Σ V_b is conserved to round-off and results do not depend on the thread
+//! count ([`contact::liquid_bridge`], [`liquid`]).
+//!
 //! Entry point: [`run`]. Lower-level pieces ([`World`], [`setup::build`], checkpoints) are public for tests,
 //! benchmarks and later scenes.
 pub mod boundary;
@@ -18,6 +25,7 @@ pub mod error;
 pub mod external;
 pub mod geometry;
 pub mod integrate;
+pub mod liquid;
 pub mod neighbor;
 pub mod observe;
 pub mod packing;
@@ -36,13 +44,16 @@ mod tests;
 mod tests_box;
 #[cfg(test)]
 mod tests_tsg;
+#[cfg(test)]
+mod tests_wet;
 
 pub use config::{
-    ContactConfig, DemConfig, MaterialConfig, ModulusCorrelation, ParticleClass, ParticlesConfig,
-    RestitutionCorrelation, RunLength, SceneConfig, ShearBoxConfig, ShearRate,
+    BridgeModel, ContactConfig, DemConfig, MaterialConfig, MikamiBridge, ModulusCorrelation, ParticleClass,
+    ParticlesConfig, RestitutionCorrelation, RunLength, SceneConfig, ShearBoxConfig, ShearRate,
 };
 pub use error::DemError;
-pub use schema::{ALL_SCHEMAS, DEM_ELEMENTS, DEM_OBSERVABLES};
+pub use liquid::{LiquidConfig, WettingZone};
+pub use schema::{ALL_SCHEMAS, DEM_ELEMENTS, DEM_LIQUID, DEM_OBSERVABLES};
 pub use world::World;
 
 use crate::events::{EventSink, Flow, NullSink};
@@ -76,6 +87,10 @@ pub struct DemStats {
 pub struct DemOutput {
     /// `dem_observables` table.
     pub observables: crate::io::TableData,
+    /// `dem_liquid` table (same sampling times; all zero for dry runs).
+    pub liquid: crate::io::TableData,
+    /// Particles wetted by the wetting zone.
+    pub wetted_particles: u64,
     pub stats: DemStats,
     pub domain_volume_m3: f64,
     pub duration_s: f64,
@@ -96,6 +111,7 @@ pub fn run(config: &DemConfig, sink: &mut dyn EventSink, progress: &mut dyn FnMu
     let mut world = setup.world;
     let dt = world.dt;
     let mut rows = vec![observe::sample(&world, 0.0)];
+    let mut liquid_rows = vec![liquid::sample(&world)];
     let (mut last_t, mut last_ended) = (0.0, 0u64);
     let mut next_out = config.output_interval_s;
     let mut stopped = false;
@@ -111,6 +127,7 @@ pub fn run(config: &DemConfig, sink: &mut dyn EventSink, progress: &mut dyn FnMu
                 0.0
             };
             rows.push(observe::sample(&world, rate));
+            liquid_rows.push(liquid::sample(&world));
             (last_t, last_ended) = (world.time, world.ended_contacts);
             while next_out <= world.time + 0.5 * dt {
                 next_out += config.output_interval_s;
@@ -155,6 +172,8 @@ pub fn run(config: &DemConfig, sink: &mut dyn EventSink, progress: &mut dyn FnMu
     };
     Ok(DemOutput {
         observables: observe::to_table(&rows),
+        liquid: liquid::to_table(&liquid_rows),
+        wetted_particles: setup.wetted as u64,
         stats,
         domain_volume_m3: world
             .walls

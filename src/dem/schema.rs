@@ -4,7 +4,8 @@ use crate::core::schema::{DType::*, TableSchema, col};
 
 /// Time series of bulk observables of a DEM run. Stresses use the compression-positive convention
 /// σ = (1/V) [Σ_p m v′ ⊗ v′ + Σ_c b ⊗ F], v′ the velocity relative to the imposed shear flow, b = x_i − x_j the
-/// branch vector and F the force on i.
+/// branch vector and F the force on i. `bridges_per_particle` is Z̄_b = 2 N_b / n_p with every bridge counted once
+/// (S2 eq. 13), `bridge_liquid_fraction` is V_bf (S2 eq. 12); see `dem::liquid`.
 pub static DEM_OBSERVABLES: TableSchema = TableSchema {
     name: "dem_observables",
     version: 1,
@@ -69,8 +70,53 @@ pub static DEM_OBSERVABLES: TableSchema = TableSchema {
     ],
 };
 
+/// Liquid distribution of a wet DEM run, one row per output interval (first row at t = 0): totals and
+/// quantiles (linear interpolation of order statistics) of the per-particle surface liquid and of the live
+/// bridge volumes.
+pub static DEM_LIQUID: TableSchema = TableSchema {
+    name: "dem_liquid",
+    version: 1,
+    description: "Surface and bridge liquid of a DEM run, one row per output interval (first row at t = 0).",
+    columns: &[
+        col("time_s", Float64, "s", "simulation time"),
+        col("step", UInt64, "", "time-step index"),
+        col(
+            "surface_liquid_m3",
+            Float64,
+            "m3",
+            "total surface liquid on the particles",
+        ),
+        col("bridge_liquid_m3", Float64, "m3", "total liquid in live bridges"),
+        col("bridges", UInt64, "", "live liquid bridges, each counted once"),
+        col("wet_particles", UInt64, "", "particles with surface liquid > 0"),
+        col(
+            "surface_liquid_q10_m3",
+            Float64,
+            "m3",
+            "10 % quantile of surface liquid over particles",
+        ),
+        col("surface_liquid_q50_m3", Float64, "m3", "median surface liquid"),
+        col(
+            "surface_liquid_q90_m3",
+            Float64,
+            "m3",
+            "90 % quantile of surface liquid",
+        ),
+        col("surface_liquid_max_m3", Float64, "m3", "largest surface liquid"),
+        col(
+            "bridge_volume_q10_m3",
+            Float64,
+            "m3",
+            "10 % quantile of bridge volume over live bridges (0 if none)",
+        ),
+        col("bridge_volume_q50_m3", Float64, "m3", "median bridge volume"),
+        col("bridge_volume_q90_m3", Float64, "m3", "90 % quantile of bridge volume"),
+        col("bridge_volume_max_m3", Float64, "m3", "largest bridge volume"),
+    ],
+};
+
 /// Every schema the DEM stage owns.
-pub static ALL_SCHEMAS: &[&TableSchema] = &[&DEM_OBSERVABLES, &DEM_ELEMENTS];
+pub static ALL_SCHEMAS: &[&TableSchema] = &[&DEM_OBSERVABLES, &DEM_ELEMENTS, &DEM_LIQUID];
 
 /// Per screw element of a kneading-zone run (Issue 6; model.md §4.1 "axial velocity / residence time per
 /// compartment"): time averages over every force evaluation of the run.

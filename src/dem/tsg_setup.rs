@@ -244,6 +244,7 @@ pub fn build(config: &DemConfig, kz: &KneadingZoneConfig, sink: &mut dyn EventSi
     debug_assert_eq!(ws.slots.len(), WALLS * n);
     world.walls = Some(ws);
     Ok(Setup {
+        wetted: 0,
         world,
         shear_rate: 0.0,
         rayleigh_time: dt_r,

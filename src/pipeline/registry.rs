@@ -12,6 +12,7 @@ use super::stages::import::{self, ImportParams};
 use super::stages::pbm as pbm_stage;
 use super::stages::pbm_studies;
 use super::stages::report::{self, ReportParams};
+use super::stages::s2_study::{self, S2StudyParams};
 use super::stages::test_values::{self, TestValuesParams};
 use crate::core::hash::{CacheKey, KeyHasher};
 use crate::core::validate::ConfigIssue;
@@ -41,6 +42,8 @@ pub enum StageParams {
     /// Bi-directional PBM–DEM coupling with drift-triggered DEM refreshes → `pbm_state`, `pbm_summary`,
     /// `refresh_log`.
     CoupledPbm(Box<CoupledParams>),
+    /// The S2 wet shear-box sweeps → `s2_runs`, `s2_trends`, plots and `s2_study.md`.
+    S2Study(Box<S2StudyParams>),
 }
 
 impl StageParams {
@@ -51,7 +54,11 @@ impl StageParams {
         "dem",
         "engine_comparison",
         "import",
+        "pbm",
+        "pbm_benchmarks",
         "report",
+        "s2_study",
+        "stiff_cases",
         "test_values",
     ];
 
@@ -66,6 +73,7 @@ impl StageParams {
             "stiff_cases" => StageParams::StiffCases(de(file, prefix, v)?),
             "coupled_pbm" => StageParams::CoupledPbm(Box::new(de(file, prefix, v)?)),
             "engine_comparison" => StageParams::EngineComparison(de(file, prefix, v)?),
+            "s2_study" => StageParams::S2Study(Box::new(de(file, prefix, v)?)),
             "import" => {
                 let mut p: ImportParams = de(file, prefix, v)?;
                 if p.validate().is_ok() {
@@ -96,6 +104,7 @@ impl StageParams {
             StageParams::StiffCases(_) => "stiff_cases",
             StageParams::CoupledPbm(_) => "coupled_pbm",
             StageParams::EngineComparison(_) => "engine_comparison",
+            StageParams::S2Study(_) => "s2_study",
         }
     }
 
@@ -110,6 +119,7 @@ impl StageParams {
             StageParams::Pbm(_) | StageParams::PbmBenchmarks(_) | StageParams::StiffCases(_) => 1,
             StageParams::CoupledPbm(_) => 1,
             StageParams::EngineComparison(_) => 1,
+            StageParams::S2Study(_) => 1,
         }
     }
 
@@ -125,6 +135,7 @@ impl StageParams {
             StageParams::StiffCases(p) => pbm_studies::validate_stiff(p),
             StageParams::CoupledPbm(p) => p.validate(),
             StageParams::EngineComparison(p) => p.validate(),
+            StageParams::S2Study(p) => p.validate(),
         }
     }
 
@@ -140,6 +151,7 @@ impl StageParams {
             StageParams::StiffCases(p) => serde_json::to_value(p),
             StageParams::CoupledPbm(p) => serde_json::to_value(p),
             StageParams::EngineComparison(p) => serde_json::to_value(p),
+            StageParams::S2Study(p) => serde_json::to_value(p),
         }
         .expect("parameters serialise")
     }
@@ -149,13 +161,18 @@ impl StageParams {
         match self {
             StageParams::TestValues(_) => vec![&test_values::TEST_VALUES],
             StageParams::Report(_) | StageParams::Import(_) => vec![],
-            StageParams::Dem(_) => vec![&crate::events::COLLISION_EVENTS, &crate::dem::DEM_OBSERVABLES],
+            StageParams::Dem(_) => {
+                let mut v = vec![&crate::events::COLLISION_EVENTS];
+                v.extend(crate::dem::ALL_SCHEMAS.iter().copied());
+                v
+            }
             StageParams::Aggregate(_) => crate::tables::schema::ALL_SCHEMAS.to_vec(),
             StageParams::Pbm(_) => vec![&crate::pbm::PBM_STATE, &crate::pbm::PBM_SUMMARY],
             StageParams::PbmBenchmarks(_) => vec![&crate::pbm::BENCHMARK_ERRORS],
             StageParams::StiffCases(_) => vec![&crate::pbm::STIFF_CASES],
             StageParams::CoupledPbm(_) => vec![&crate::pbm::PBM_STATE, &crate::pbm::PBM_SUMMARY, &coupled::REFRESH_LOG],
             StageParams::EngineComparison(_) => vec![&engine_comparison::ENGINE_COMPARISON],
+            StageParams::S2Study(_) => s2_study::ALL_SCHEMAS.to_vec(),
         }
     }
 
@@ -183,7 +200,8 @@ impl StageParams {
             StageParams::Import(_)
             | StageParams::Dem(_)
             | StageParams::PbmBenchmarks(_)
-            | StageParams::StiffCases(_) => {
+            | StageParams::StiffCases(_)
+            | StageParams::S2Study(_) => {
                 if !kinds.is_empty() {
                     return bad(format!("a {} stage takes no inputs", self.kind()));
                 }
@@ -252,6 +270,7 @@ impl StageParams {
             StageParams::StiffCases(p) => pbm_studies::run_stiff(p, ctx),
             StageParams::CoupledPbm(p) => coupled::run(p, ctx),
             StageParams::EngineComparison(p) => engine_comparison::run(p, ctx),
+            StageParams::S2Study(p) => s2_study::run(p, ctx),
         }
     }
 }
@@ -269,6 +288,7 @@ impl CacheKey for StageParams {
             StageParams::StiffCases(p) => p.hash_into(h),
             StageParams::CoupledPbm(p) => p.hash_into(h),
             StageParams::EngineComparison(p) => p.hash_into(h),
+            StageParams::S2Study(p) => p.hash_into(h),
         }
     }
 }
@@ -281,6 +301,7 @@ pub fn all_schemas() -> Vec<&'static crate::core::schema::TableSchema> {
     v.extend(crate::pbm::ALL_SCHEMAS.iter().copied());
     v.push(&coupled::REFRESH_LOG);
     v.push(&engine_comparison::ENGINE_COMPARISON);
+    v.extend(s2_study::ALL_SCHEMAS.iter().copied());
     v.push(&test_values::TEST_VALUES);
     v
 }

@@ -458,6 +458,8 @@ pub fn observables(
             collision_rate: rate,
             kinetic_energy: ke,
             solid_fraction: vol / plan.volume,
+            bridges_per_particle: 0.0,
+            bridge_liquid_fraction: 0.0,
         });
     }
     Ok(rows)

@@ -375,6 +375,8 @@ pub fn run(
     Ok(ExternalOutput {
         output: DemOutput {
             elements: None,
+            liquid: crate::dem::liquid::to_table(&[]),
+            wetted_particles: 0,
             observables: crate::dem::observe::to_table(&rows),
             stats,
             domain_volume_m3: deck.plan.volume,

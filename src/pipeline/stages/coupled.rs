@@ -25,18 +25,73 @@ pub static REFRESH_LOG: TableSchema = TableSchema {
     description: "Drift checks of the coupled PBM and the DEM refreshes they triggered.",
     columns: &[
         col("time_s", Float64, "s", "PBM time of the check"),
-        col("refresh", UInt32, "", "number of DEM refreshes so far (after this check)"),
-        col("trigger", Utf8, "", "initial | coverage | distance | d50 | porosity | interval | none"),
-        col("outside_number_fraction", Float64, "1", "granule number outside the table's coverage"),
-        col("outside_mass_fraction", Float64, "1", "solid volume outside the table's coverage"),
-        col("l1_distance", Float64, "1", "L1 distance of normalised solid-volume size distributions to the table's"),
-        col("d50_m", Float64, "m", "volume-median solid-equivalent diameter of the PBM population"),
-        col("d50_shift", Float64, "1", "relative d50 change since the table's DEM run"),
-        col("porosity_shift", Float64, "1", "absolute mean-porosity change since the table's DEM run"),
-        col("refreshed", Boolean, "", "a DEM refresh ran (or was reused from the store) at this check"),
-        col("dem_key", Utf8, "", "store key of the DEM run behind the table in use after this check"),
+        col(
+            "refresh",
+            UInt32,
+            "",
+            "number of DEM refreshes so far (after this check)",
+        ),
+        col(
+            "trigger",
+            Utf8,
+            "",
+            "initial | coverage | distance | d50 | porosity | interval | none",
+        ),
+        col(
+            "outside_number_fraction",
+            Float64,
+            "1",
+            "granule number outside the table's coverage",
+        ),
+        col(
+            "outside_mass_fraction",
+            Float64,
+            "1",
+            "solid volume outside the table's coverage",
+        ),
+        col(
+            "l1_distance",
+            Float64,
+            "1",
+            "L1 distance of normalised solid-volume size distributions to the table's",
+        ),
+        col(
+            "d50_m",
+            Float64,
+            "m",
+            "volume-median solid-equivalent diameter of the PBM population",
+        ),
+        col(
+            "d50_shift",
+            Float64,
+            "1",
+            "relative d50 change since the table's DEM run",
+        ),
+        col(
+            "porosity_shift",
+            Float64,
+            "1",
+            "absolute mean-porosity change since the table's DEM run",
+        ),
+        col(
+            "refreshed",
+            Boolean,
+            "",
+            "a DEM refresh ran (or was reused from the store) at this check",
+        ),
+        col(
+            "dem_key",
+            Utf8,
+            "",
+            "store key of the DEM run behind the table in use after this check",
+        ),
         col("dem_particles", UInt64, "", "particles of that DEM run"),
-        col("dem_wall_time_s", Float64, "s", "wall time of the DEM run (0 when reused from the store)"),
+        col(
+            "dem_wall_time_s",
+            Float64,
+            "s",
+            "wall time of the DEM run (0 when reused from the store)",
+        ),
         col("dem_reused", Boolean, "", "the DEM run was found in the store (cached)"),
     ],
 };
@@ -52,20 +107,36 @@ impl CoupledParams {
     pub fn validate(&self) -> Result<(), Vec<ConfigIssue>> {
         let mut issues = Vec::new();
         if let Err(e) = self.pbm.validate() {
-            issues.extend(e.into_iter().map(|i| ConfigIssue { path: format!("pbm.{}", i.path), ..i }));
+            issues.extend(e.into_iter().map(|i| ConfigIssue {
+                path: format!("pbm.{}", i.path),
+                ..i
+            }));
         }
         let r = &self.refresh;
         let mut v = Validator::new();
         v.positive("refresh.check_interval_s", r.check_interval_s);
-        v.range("refresh.max_outside_number_fraction", r.max_outside_number_fraction, 0.0, 1.0);
-        v.range("refresh.max_outside_mass_fraction", r.max_outside_mass_fraction, 0.0, 1.0);
+        v.range(
+            "refresh.max_outside_number_fraction",
+            r.max_outside_number_fraction,
+            0.0,
+            1.0,
+        );
+        v.range(
+            "refresh.max_outside_mass_fraction",
+            r.max_outside_mass_fraction,
+            0.0,
+            1.0,
+        );
         v.range("refresh.max_l1_distance", r.max_l1_distance, 0.0, 2.0);
         v.range("refresh.max_d50_shift", r.max_d50_shift, 0.0, 100.0);
         v.range("refresh.max_porosity_shift", r.max_porosity_shift, 0.0, 1.0);
         v.count("refresh.max_refreshes", u64::from(r.max_refreshes), 0, 1000);
         v.count("refresh.dem_particles", u64::from(r.dem_particles), 10, 200_000);
         if !self.pbm.needs_kernel_table() {
-            v.push("pbm.aggregation", "a coupled PBM needs mechanistic aggregation or breakage (kernel-table driven)");
+            v.push(
+                "pbm.aggregation",
+                "a coupled PBM needs mechanistic aggregation or breakage (kernel-table driven)",
+            );
         }
         if let Err(e) = v.finish() {
             issues.extend(e);
@@ -96,7 +167,10 @@ struct Source {
 }
 
 fn source_of(ctx: &StageCtx, edges: &[f64]) -> Result<(KernelTable, Source), StageError> {
-    let bad = |p: String| StageError::Input { input: ctx.stage.to_string(), problem: p };
+    let bad = |p: String| StageError::Input {
+        input: ctx.stage.to_string(),
+        problem: p,
+    };
     let agg = ctx
         .inputs
         .iter()
@@ -105,19 +179,37 @@ fn source_of(ctx: &StageCtx, edges: &[f64]) -> Result<(KernelTable, Source), Sta
     let table = crate::tables::io::read_kernel_table(&agg.dir)?;
     let aggregate: AggregateConfig =
         serde_json::from_value(agg.manifest.params.clone()).map_err(|e| bad(format!("aggregate parameters: {e}")))?;
-    let dem_ref = agg.manifest.inputs.first().ok_or_else(|| bad("the aggregate input has no DEM input".into()))?;
-    let dem_manifest =
-        ctx.store.lookup(&dem_ref.key).ok_or_else(|| bad(format!("DEM entry {} missing from the store", dem_ref.key)))?;
+    let dem_ref = agg
+        .manifest
+        .inputs
+        .first()
+        .ok_or_else(|| bad("the aggregate input has no DEM input".into()))?;
+    let dem_manifest = ctx
+        .store
+        .lookup(&dem_ref.key)
+        .ok_or_else(|| bad(format!("DEM entry {} missing from the store", dem_ref.key)))?;
     let dem: DemConfig =
         serde_json::from_value(dem_manifest.params.clone()).map_err(|e| bad(format!("DEM parameters: {e}")))?;
     let (classes, counts) = dem_population(&dem_manifest.outputs.stats).ok_or_else(|| bad("DEM population".into()))?;
     let reference = SizeDistribution::of_dem(&classes, &counts, edges);
     let dem_particles = counts.iter().sum::<f64>().round() as u64;
-    Ok((table, Source { dem, aggregate, dem_key: dem_ref.key.clone(), reference, dem_particles }))
+    Ok((
+        table,
+        Source {
+            dem,
+            aggregate,
+            dem_key: dem_ref.key.clone(),
+            reference,
+            dem_particles,
+        },
+    ))
 }
 
 fn dem_population(stats: &serde_json::Value) -> Option<(Vec<crate::dem::ParticleClass>, Vec<f64>)> {
-    Some((serde_json::from_value(stats["classes"].clone()).ok()?, serde_json::from_value(stats["particles_per_class"].clone()).ok()?))
+    Some((
+        serde_json::from_value(stats["classes"].clone()).ok()?,
+        serde_json::from_value(stats["particles_per_class"].clone()).ok()?,
+    ))
 }
 
 /// Runs a refresh: DEM with the sampled population, then aggregation, both as cached nested entries.
@@ -131,7 +223,10 @@ fn refresh_tables(
 ) -> Result<(KernelTable, f64, bool), StageError> {
     let (classes, d_ref) = refresh::sample_classes(pop, n_particles, MAX_SIZE_RATIO);
     if classes.is_empty() {
-        return Err(StageError::Input { input: ctx.stage.to_string(), problem: "empty PBM population at a refresh".into() });
+        return Err(StageError::Input {
+            input: ctx.stage.to_string(),
+            problem: "empty PBM population at a refresh".into(),
+        });
     }
     let mut dem = src.dem.clone();
     dem.particles.diameter_m = d_ref;
@@ -141,7 +236,12 @@ fn refresh_tables(
     // configured solid fraction: cap it at 90 % of what the lattice can hold (documented in the refresh log).
     if let crate::dem::SceneConfig::ShearBox(b) = &mut dem.scene {
         let d_max = dem.particles.classes.iter().map(|c| c.diameter_m).fold(0.0, f64::max);
-        let mean_d3: f64 = dem.particles.classes.iter().map(|c| c.number_fraction * c.diameter_m.powi(3)).sum();
+        let mean_d3: f64 = dem
+            .particles
+            .classes
+            .iter()
+            .map(|c| c.number_fraction * c.diameter_m.powi(3))
+            .sum();
         let phi_fit = 0.9 * 0.74 * mean_d3 / d_max.powi(3);
         b.solid_fraction = (b.solid_fraction.min(phi_fit) * 1000.0).floor() / 1000.0;
         let mean_v: f64 = dem
@@ -156,7 +256,8 @@ fn refresh_tables(
         b.length_z_dp = b.length_x_dp;
     }
     let mut h = KeyHasher::new();
-    h.field("domain", "granflow.refresh.dem.v1").field("crate_version", env!("CARGO_PKG_VERSION"));
+    h.field("domain", "granflow.refresh.dem.v1")
+        .field("crate_version", env!("CARGO_PKG_VERSION"));
     dem.hash_into(&mut h);
     let dem_key = h.finish().short();
     let dem_json = serde_json::to_value(&dem).unwrap_or_default();
@@ -167,20 +268,34 @@ fn refresh_tables(
     })?;
     let wall = if entry.reused { 0.0 } else { entry.manifest.wall_time_s };
     let mut h = KeyHasher::new();
-    h.field("domain", "granflow.refresh.aggregate.v1").field("dem", &dem_key);
+    h.field("domain", "granflow.refresh.aggregate.v1")
+        .field("dem", &dem_key);
     src.aggregate.hash_into(&mut h);
     let agg_key = h.finish().short();
     let input = super::aggregate::dem_entry_input("refresh-dem", &entry.dir, &entry.manifest)?;
     let agg_cfg = src.aggregate.clone();
-    let agg_entry = ctx.nested("refresh-aggregate", "aggregate", &agg_key, serde_json::to_value(&agg_cfg).unwrap_or_default(), |dir| {
-        let (tables, stats) = super::aggregate::aggregate_into(&agg_cfg, &input, dir)?;
-        Ok(StageOutputs { tables, files: vec![], stats, nested: vec![] })
-    })?;
+    let agg_entry = ctx.nested(
+        "refresh-aggregate",
+        "aggregate",
+        &agg_key,
+        serde_json::to_value(&agg_cfg).unwrap_or_default(),
+        |dir| {
+            let (tables, stats) = super::aggregate::aggregate_into(&agg_cfg, &input, dir)?;
+            Ok(StageOutputs {
+                tables,
+                files: vec![],
+                stats,
+                nested: vec![],
+            })
+        },
+    )?;
     nested.push(dem_key.clone());
     nested.push(agg_key);
     let table = crate::tables::io::read_kernel_table(&agg_entry.dir)?;
-    let (classes, counts) = dem_population(&entry.manifest.outputs.stats)
-        .ok_or_else(|| StageError::Input { input: "refresh-dem".into(), problem: "DEM population".into() })?;
+    let (classes, counts) = dem_population(&entry.manifest.outputs.stats).ok_or_else(|| StageError::Input {
+        input: "refresh-dem".into(),
+        problem: "DEM population".into(),
+    })?;
     src.reference = SizeDistribution::of_dem(&classes, &counts, edges);
     src.dem_particles = counts.iter().sum::<f64>().round() as u64;
     src.dem_key = dem_key;
@@ -231,7 +346,11 @@ fn append_rows(a: &mut Option<TableData>, b: TableData, after: Option<f64>) {
         *a = Some(b);
         return;
     };
-    let times = b.col("time_s").and_then(Column::as_f64).map(<[f64]>::to_vec).unwrap_or_default();
+    let times = b
+        .col("time_s")
+        .and_then(Column::as_f64)
+        .map(<[f64]>::to_vec)
+        .unwrap_or_default();
     let keep: Vec<bool> = times.iter().map(|t| after.is_none_or(|x| *t > x)).collect();
     for (dst, src) in acc.columns.iter_mut().zip(b.columns) {
         macro_rules! ext {
@@ -256,7 +375,10 @@ pub fn run(p: &CoupledParams, ctx: &StageCtx) -> Result<StageOutputs, StageError
     let (mut table, mut src) = source_of(ctx, &edges)?;
     let t_end = p.pbm.output_times_s.last().copied().unwrap_or(0.0);
     let dt = p.refresh.check_interval_s;
-    let mut checks: Vec<f64> = (1..).map(|k| k as f64 * dt).take_while(|t| *t < t_end - 1e-9 * dt).collect();
+    let mut checks: Vec<f64> = (1..)
+        .map(|k| k as f64 * dt)
+        .take_while(|t| *t < t_end - 1e-9 * dt)
+        .collect();
     checks.push(t_end);
     let (mut state_tab, mut summary_tab) = (None, None);
     let (mut y, mut t0): (Option<Vec<f64>>, f64) = (None, 0.0);
@@ -265,7 +387,13 @@ pub fn run(p: &CoupledParams, ctx: &StageCtx) -> Result<StageOutputs, StageError
     let mut refreshes = 0u32;
     let mut stats = Vec::new();
     for &t1 in &checks {
-        let mut outs: Vec<f64> = p.pbm.output_times_s.iter().copied().filter(|t| *t > t0 && *t < t1).collect();
+        let mut outs: Vec<f64> = p
+            .pbm
+            .output_times_s
+            .iter()
+            .copied()
+            .filter(|t| *t > t0 && *t < t1)
+            .collect();
         outs.push(t1);
         let seg = crate::pbm::run_segment(&p.pbm, Some(&table), y.as_deref().map(|v| (v, t0)), &outs)?;
         let after = y.as_ref().map(|_| t0);
@@ -302,7 +430,8 @@ pub fn run(p: &CoupledParams, ctx: &StageCtx) -> Result<StageOutputs, StageError
             && refreshes < p.refresh.max_refreshes
             && t1 < t_end
         {
-            let (new_table, wall, reused) = refresh_tables(ctx, &mut src, &pop, p.refresh.dem_particles, &edges, &mut nested)?;
+            let (new_table, wall, reused) =
+                refresh_tables(ctx, &mut src, &pop, p.refresh.dem_particles, &edges, &mut nested)?;
             table = new_table;
             refreshes += 1;
             row = (true, wall, reused);

@@ -53,6 +53,11 @@ pub fn run_into(
         output_table(&crate::events::COLLISION_EVENTS, events_file, out.stats.events),
         output_table(out.observables.schema, obs_file, obs_rows),
     ];
+    if out.liquid.rows() > 0 {
+        let file = format!("{}.parquet", out.liquid.schema.name);
+        let rows = crate::io::write_table(&dir.join(&file), &out.liquid)?;
+        tables.push(output_table(out.liquid.schema, file, rows));
+    }
     if let Some(el) = &out.elements {
         let file = format!("{}.parquet", el.schema.name);
         let rows = crate::io::write_table(&dir.join(&file), el)?;
@@ -62,6 +67,7 @@ pub fn run_into(
         "domain_volume_m3": out.domain_volume_m3,
         "duration_s": out.duration_s,
         "particles_per_class": out.particles_per_class,
+        "wetted_particles": out.wetted_particles,
         "classes": cfg.particles.classes,
         "run": out.stats,
         "external": external,

@@ -8,4 +8,5 @@ pub mod pbm;
 pub mod pbm_studies;
 pub mod refresh;
 pub mod report;
+pub mod s2_study;
 pub mod test_values;

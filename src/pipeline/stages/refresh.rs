@@ -29,7 +29,10 @@ impl SizeDistribution {
             pore += envelope - s;
             env += envelope;
         }
-        Self { solid_per_cell: solid, mean_porosity: if env > 0.0 { pore / env } else { 0.0 } }
+        Self {
+            solid_per_cell: solid,
+            mean_porosity: if env > 0.0 { pore / env } else { 0.0 },
+        }
     }
 
     /// Distribution of a DEM particle population (classes and counts) on the PBM size cells `edges`.
@@ -45,12 +48,18 @@ impl SizeDistribution {
             pore += n * (envelope - s);
             env += n * envelope;
         }
-        Self { solid_per_cell: solid, mean_porosity: if env > 0.0 { pore / env } else { 0.0 } }
+        Self {
+            solid_per_cell: solid,
+            mean_porosity: if env > 0.0 { pore / env } else { 0.0 },
+        }
     }
 
     fn normalised(&self) -> Vec<f64> {
         let tot: f64 = self.solid_per_cell.iter().sum();
-        self.solid_per_cell.iter().map(|x| if tot > 0.0 { x / tot } else { 0.0 }).collect()
+        self.solid_per_cell
+            .iter()
+            .map(|x| if tot > 0.0 { x / tot } else { 0.0 })
+            .collect()
     }
 
     /// Volume-median solid-equivalent diameter (m), interpolating log-linearly inside the median cell.
@@ -72,7 +81,11 @@ impl SizeDistribution {
 
     /// ‖q_a − q_b‖₁ of the normalised solid-volume distributions (0 … 2).
     pub fn l1(&self, other: &Self) -> f64 {
-        self.normalised().iter().zip(other.normalised()).map(|(a, b)| (a - b).abs()).sum()
+        self.normalised()
+            .iter()
+            .zip(other.normalised())
+            .map(|(a, b)| (a - b).abs())
+            .sum()
     }
 }
 
@@ -141,16 +154,15 @@ pub struct Metrics {
     pub mean_porosity: f64,
 }
 
-pub fn metrics(
-    pop: &[CellPopulation],
-    table: &KernelTable,
-    reference: &SizeDistribution,
-    edges: &[f64],
-) -> Metrics {
+pub fn metrics(pop: &[CellPopulation], table: &KernelTable, reference: &SizeDistribution, edges: &[f64]) -> Metrics {
     let lookup = KernelLookup::new(table, LookupPolicy::default());
     let granules: Vec<Granules> = pop
         .iter()
-        .map(|c| Granules { volume_m3: c.solid_volume_m3, porosity: c.porosity, number: c.number })
+        .map(|c| Granules {
+            volume_m3: c.solid_volume_m3,
+            porosity: c.porosity,
+            number: c.number,
+        })
         .collect();
     let cov = lookup.coverage_report(&granules);
     let now = SizeDistribution::of_population(pop, edges.len() - 1);
@@ -197,7 +209,8 @@ fn round_sig(x: f64, digits: i32) -> f64 {
 /// number-weighted reference diameter are left out (the DEM box is sized in reference diameters). Returns the
 /// classes and the reference diameter.
 pub fn sample_classes(pop: &[CellPopulation], n_particles: u32, max_ratio: f64) -> (Vec<ParticleClass>, f64) {
-    let env = |c: &CellPopulation| (6.0 * c.solid_volume_m3 / (std::f64::consts::PI * (1.0 - c.porosity).max(0.05))).cbrt();
+    let env =
+        |c: &CellPopulation| (6.0 * c.solid_volume_m3 / (std::f64::consts::PI * (1.0 - c.porosity).max(0.05))).cbrt();
     let n_tot: f64 = pop.iter().map(|c| c.number).sum();
     if n_tot <= 0.0 {
         return (Vec::new(), 0.0);
@@ -205,14 +218,23 @@ pub fn sample_classes(pop: &[CellPopulation], n_particles: u32, max_ratio: f64) 
     // Volume-equivalent mean diameter by number.
     let d3: f64 = pop.iter().map(|c| c.number * env(c).powi(3)).sum::<f64>() / n_tot;
     let d_ref = round_sig(d3.cbrt(), 3);
-    let kept: Vec<&CellPopulation> =
-        pop.iter().filter(|c| env(c) <= max_ratio * d_ref && env(c) >= d_ref / max_ratio).collect();
+    let kept: Vec<&CellPopulation> = pop
+        .iter()
+        .filter(|c| env(c) <= max_ratio * d_ref && env(c) >= d_ref / max_ratio)
+        .collect();
     let n_kept: f64 = kept.iter().map(|c| c.number).sum();
-    let exact: Vec<f64> = kept.iter().map(|c| c.number / n_kept * f64::from(n_particles)).collect();
+    let exact: Vec<f64> = kept
+        .iter()
+        .map(|c| c.number / n_kept * f64::from(n_particles))
+        .collect();
     let mut counts: Vec<u32> = exact.iter().map(|x| x.floor() as u32).collect();
     let mut rest: u32 = n_particles - counts.iter().sum::<u32>();
     let mut order: Vec<usize> = (0..exact.len()).collect();
-    order.sort_by(|&a, &b| (exact[b] - exact[b].floor()).total_cmp(&(exact[a] - exact[a].floor())).then(a.cmp(&b)));
+    order.sort_by(|&a, &b| {
+        (exact[b] - exact[b].floor())
+            .total_cmp(&(exact[a] - exact[a].floor()))
+            .then(a.cmp(&b))
+    });
     for &k in &order {
         if rest == 0 {
             break;
@@ -241,14 +263,24 @@ pub fn sample_classes(pop: &[CellPopulation], n_particles: u32, max_ratio: f64) 
 mod tests {
     use super::*;
     fn cell(bin: usize, s: f64, n: f64) -> CellPopulation {
-        CellPopulation { size_bin: bin, solid_volume_m3: s, porosity: 0.4, number: n, liquid_m3: 0.0, surface_liquid_m3: 0.0 }
+        CellPopulation {
+            size_bin: bin,
+            solid_volume_m3: s,
+            porosity: 0.4,
+            number: n,
+            liquid_m3: 0.0,
+            surface_liquid_m3: 0.0,
+        }
     }
     #[test]
     fn distance_and_d50_of_shifted_distributions() {
         let edges = vec![0.0, 1.0, 2.0, 4.0, 8.0];
         let a = SizeDistribution::of_population(&[cell(1, 1.5, 1.0)], 4);
         let b = SizeDistribution::of_population(&[cell(2, 3.0, 0.5)], 4);
-        assert!((a.l1(&b) - 2.0).abs() < 1e-12, "disjoint distributions are at distance 2");
+        assert!(
+            (a.l1(&b) - 2.0).abs() < 1e-12,
+            "disjoint distributions are at distance 2"
+        );
         assert_eq!(a.l1(&a), 0.0);
         assert!(b.d50(&edges) > a.d50(&edges));
         assert!((a.mean_porosity - 0.4).abs() < 1e-12);
@@ -263,7 +295,11 @@ mod tests {
         assert!((classes[0].number_fraction - 0.7).abs() < 1e-3);
         assert!(d_ref > 0.0);
         // Round-off-level changes of the population give the same classes (stable DEM cache keys).
-        let pop2 = [cell(0, 1e-11, 700.0 * (1.0 + 1e-9)), cell(1, 2e-11, 200.0), cell(2, 4e-11, 100.0)];
+        let pop2 = [
+            cell(0, 1e-11, 700.0 * (1.0 + 1e-9)),
+            cell(1, 2e-11, 200.0),
+            cell(2, 4e-11, 100.0),
+        ];
         assert_eq!(sample_classes(&pop2, 600, 5.0), (classes, d_ref));
     }
 }
