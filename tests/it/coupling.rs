@@ -1,0 +1,168 @@
+//! Bi-directional coupling through the binary: refreshes fire when the PBM population leaves the table's
+//! coverage and not otherwise, tighter thresholds approach the coupled reference, refresh DEM runs are cached.
+use crate::util::TestDir;
+
+/// A small chain: ~200-particle DEM → tables → coupled PBM (3 compartments, 6 s, checks every 2 s).
+fn pipeline(beta0: f64, mode: &str, thresholds: &str, outputs: &str) -> String {
+    let thresholds = if thresholds.is_empty() {
+        DEFAULT_THRESHOLDS
+    } else {
+        thresholds
+    };
+    format!(
+        r#"
+[scene]
+kind = "shear_box"
+[stages.dem]
+kind = "dem"
+[stages.dem.params]
+output_interval_s = 1e-3
+run = {{ by = "strain", strain = 1.0 }}
+scene = {{ kind = "shear_box", length_x_dp = 9.0, length_y_dp = 5.0, length_z_dp = 9.0, solid_fraction = 0.25, shear = {{ by = "rate", per_s = 100.0 }} }}
+[stages.dem.params.particles]
+diameter_m = 4.0e-4
+classes = [
+  {{ diameter_m = 3.5e-4, number_fraction = 0.45, porosity = 0.45 }},
+  {{ diameter_m = 4.5e-4, number_fraction = 0.35, porosity = 0.45 }},
+  {{ diameter_m = 5.5e-4, number_fraction = 0.20, porosity = 0.45 }},
+]
+[stages.tables]
+kind = "aggregate"
+inputs = ["dem"]
+[stages.tables.params]
+min_count = 5
+grid = {{ kind = "geometric", v_min_m3 = 2.0e-12, ratio = 2.0, n_size = 8, porosity_edges = [0.3, 0.6] }}
+[stages.pbm]
+kind = "coupled_pbm"
+inputs = ["tables"]
+[stages.pbm.params.pbm]
+transport = "series"
+output_times_s = [{outputs}]
+feed = {{ model = "lognormal", solid_volume_m3 = 2.78e-6, median_diameter_m = 3.5e-4, geometric_std = 1.25, porosity = 0.45, liquid_to_solid = 0.0 }}
+aggregation = {{ model = "mechanistic", beta0 = {beta0}, restitution = 0.2, asperity_height_m = 5.0e-6 }}
+breakage = {{ model = "none" }}
+consolidation = {{ model = "exponential", rate_per_s = 0.1, min_porosity = 0.25 }}
+liquid_addition = {{ model = "constant", compartment = 1, start_s = 0.0, end_s = 6.0, rate_m3_s = 1.0e-6 }}
+material = {{ pore_saturation = 0.3 }}
+grid = {{ min_volume_m3 = 2.0e-12, ratio = 2.0, n_size = 14, porosity_edges = [0.2, 0.3, 0.4, 0.5, 0.6] }}
+compartments = [
+  {{ name = "a", residence_time_s = 2.0, holdup_volume_m3 = 2.5e-5 }},
+  {{ name = "b", residence_time_s = 2.0, holdup_volume_m3 = 2.5e-5 }},
+  {{ name = "c", residence_time_s = 2.0, holdup_volume_m3 = 2.5e-5 }},
+]
+[stages.pbm.params.refresh]
+mode = "{mode}"
+check_interval_s = 2.0
+dem_particles = 200
+{thresholds}
+"#
+    )
+}
+
+/// The feed is broader than the three DEM classes, so ~10 % of granules (17 % of mass) start outside coverage.
+const DEFAULT_THRESHOLDS: &str =
+    "max_outside_number_fraction = 0.3\nmax_outside_mass_fraction = 0.3\nmax_porosity_shift = 0.1";
+
+const OUTS: &str = "1.0, 2.0, 3.0, 4.0, 5.0, 6.0";
+
+fn query_f64(t: &TestDir, f: &str, sql: &str) -> Vec<f64> {
+    let r = t.run(&["query", f, sql, "--format", "csv"]);
+    r.ok();
+    r.stdout
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').next().unwrap().parse::<f64>().unwrap())
+        .collect()
+}
+
+fn refreshes(t: &TestDir, f: &str) -> f64 {
+    query_f64(t, f, "SELECT max(refresh) AS n FROM refresh_log")[0]
+}
+
+#[test]
+fn refresh_fires_when_growth_leaves_coverage_and_not_when_it_stays_inside() {
+    let t = TestDir::new();
+    let grow = t.pipeline("grow.toml", &pipeline(2e-3, "drift", "", OUTS));
+    t.run(&["build", grow.to_str().unwrap()]).ok();
+    let n_grow = refreshes(&t, grow.to_str().unwrap());
+    let still = t.pipeline("still.toml", &pipeline(1e-9, "drift", "", OUTS));
+    t.run(&["build", still.to_str().unwrap()]).ok();
+    let n_still = refreshes(&t, still.to_str().unwrap());
+    assert!(
+        n_grow >= 1.0,
+        "growth past coverage must trigger a refresh (got {n_grow})"
+    );
+    assert_eq!(
+        n_still, 0.0,
+        "a population that stays inside coverage must not trigger one"
+    );
+    // Table-only mode stops with a clear error once the population leaves coverage.
+    let off = t.pipeline("off.toml", &pipeline(2e-3, "off", "", OUTS));
+    let r = t.run(&["build", off.to_str().unwrap()]);
+    assert_eq!(r.code, 1, "{}", r.stderr);
+    assert!(
+        r.stderr.contains("left the kernel table's coverage") && r.stderr.contains("allow_extrapolation"),
+        "{}",
+        r.stderr
+    );
+}
+
+#[test]
+fn tighter_thresholds_approach_the_coupled_reference_and_refreshes_are_cached() {
+    let t = TestDir::new();
+    let d50 = |f: &str| {
+        query_f64(
+            &t,
+            f,
+            "SELECT d50_m FROM pbm_summary WHERE compartment = 3 ORDER BY time_s DESC LIMIT 1",
+        )[0]
+    };
+    let reference = t.pipeline("ref.toml", &pipeline(2e-3, "fixed_interval", "", OUTS));
+    t.run(&["build", reference.to_str().unwrap()]).ok();
+    let d_ref = d50(reference.to_str().unwrap());
+    let loose_th = "max_outside_number_fraction = 1.0\nmax_outside_mass_fraction = 1.0\nmax_l1_distance = 2.0\nmax_d50_shift = 100.0\nmax_porosity_shift = 1.0";
+    let loose = t.pipeline("loose.toml", &pipeline(2e-3, "drift", loose_th, OUTS));
+    t.run(&["build", loose.to_str().unwrap()]).ok();
+    let tight = t.pipeline(
+        "tight.toml",
+        &pipeline(
+            2e-3,
+            "drift",
+            "max_outside_mass_fraction = 0.0\nmax_outside_number_fraction = 0.0\nmax_porosity_shift = 0.1",
+            OUTS,
+        ),
+    );
+    t.run(&["build", tight.to_str().unwrap()]).ok();
+    let (e_loose, e_tight) = (
+        (d50(loose.to_str().unwrap()) / d_ref - 1.0).abs(),
+        (d50(tight.to_str().unwrap()) / d_ref - 1.0).abs(),
+    );
+    assert_eq!(refreshes(&t, loose.to_str().unwrap()), 0.0);
+    assert!(
+        e_tight <= e_loose,
+        "tight thresholds: d50 error {e_tight:.3e}, loose: {e_loose:.3e}"
+    );
+    assert!(
+        e_tight < 1e-9,
+        "with every check refreshing, drift mode reproduces the reference ({e_tight:.3e})"
+    );
+
+    // A PBM-only change (an extra output time) re-runs the PBM but finds every refresh DEM in the store.
+    std::fs::write(
+        &reference,
+        pipeline(2e-3, "fixed_interval", "", "0.5, 1.0, 2.0, 3.0, 4.0, 5.0, 6.0"),
+    )
+    .unwrap();
+    let r = t.run(&["build", reference.to_str().unwrap()]);
+    r.ok();
+    assert_eq!(r.ran(), ["pbm"], "only the PBM stage re-runs");
+    let reused = query_f64(
+        &t,
+        reference.to_str().unwrap(),
+        "SELECT CAST(dem_reused AS DOUBLE) FROM refresh_log WHERE refreshed",
+    );
+    assert!(
+        !reused.is_empty() && reused.iter().all(|x| *x == 1.0),
+        "refresh DEM runs are reused: {reused:?}"
+    );
+}
