@@ -1,4 +1,5 @@
-//! Particle-steps per second of the dry S2 shear box (Table 1, γ* = 1, φ = 0.4) at ~1500 and ~20 000 particles,
+//! Particle-steps per second of the dry S2 shear box (Table 1, φ = 0.4, sheared at 100 1/s as in
+//! `pipelines/shear_box_dry.toml`; γ* = 1 would be γ ≈ 1.9e5 1/s with overlaps of 0.4 d_p) at ~1500 and ~20 000 particles,
 //! on 1 and 2 threads, with events off (NullSink) and on (ParquetSink to a temporary file). One iteration is one
 //! time step of a world that keeps evolving; throughput is reported in particles (= particle-steps/s). Also a
 //! ~20 000-particle kneading zone with rotating screw walls (Issue 6), 1 and 2 threads.
@@ -13,6 +14,9 @@ use std::time::Duration;
 
 fn config(particles: usize) -> DemConfig {
     let mut c = shear_box_dry_s2();
+    if let SceneConfig::ShearBox(b) = &mut c.scene {
+        b.shear = ShearRate::Rate { per_s: 100.0 };
+    }
     if particles > 1600 {
         // 50 × 10.5 × 50 d_p at φ = 0.4 ≈ 20 050 particles.
         let SceneConfig::ShearBox(b) = &mut c.scene else {
