@@ -70,6 +70,9 @@ pub fn run(cli: Cli) -> Result<(), PipelineError> {
                 out.runs.len()
             );
             print_outputs(&out.outputs);
+            for dir in pipeline::published_reports(&req.file, &req.store)? {
+                println!("report: {}", dir.join("report.md").display());
+            }
             println!(
                 "query them with: pipeline query {} \"SELECT * FROM <table> LIMIT 10\"",
                 req.file.display()

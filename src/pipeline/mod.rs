@@ -108,3 +108,23 @@ pub fn outputs(file: &Path, store_dir: &Path) -> Result<Vec<OutputRow>, Pipeline
 pub fn clean(store_dir: &Path) -> Result<(usize, usize), PipelineError> {
     Store::open(store_dir)?.clean_unreferenced()
 }
+
+/// Report directories published by the latest build of `file` (`reports/<pipeline>/`).
+pub fn published_reports(file: &Path, store_dir: &Path) -> Result<Vec<PathBuf>, PipelineError> {
+    let store = Store::open(store_dir)?;
+    let Some(record) = store.read_record(file) else {
+        return Ok(vec![]);
+    };
+    Ok(record
+        .stages
+        .values()
+        .filter_map(|r| store.lookup(&r.key))
+        .filter_map(|m| {
+            m.outputs
+                .stats
+                .get("published")
+                .and_then(|p| p.as_str())
+                .map(PathBuf::from)
+        })
+        .collect())
+}
