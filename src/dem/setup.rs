@@ -48,6 +48,34 @@ pub fn apportion(n: usize, f: &[f64]) -> Vec<usize> {
 
 /// Shear rate from the configuration: direct, or γ = γ* √(k_n/ρ_p) / d_p^{3/2} (S2 eq. 14) with k_n the LIGGGHTS
 /// Hooke stiffness of two reference spheres at the characteristic velocity.
+/// Particles per class filling `volume` at solid fraction φ (already multiplied in): N = φV/⟨v⟩ apportioned by the
+/// classes' number fractions.
+pub fn class_counts(classes: &[super::config::ParticleClass], solid_volume: f64) -> Vec<usize> {
+    let vol = |d: f64| std::f64::consts::PI / 6.0 * d * d * d;
+    let mean_volume: f64 = classes.iter().map(|c| c.number_fraction * vol(c.diameter_m)).sum();
+    let n = (solid_volume / mean_volume).round().max(1.0) as usize;
+    let fractions: Vec<f64> = classes.iter().map(|c| c.number_fraction).collect();
+    apportion(n, &fractions)
+}
+
+/// Per-class particle specs: mass m = ρ_p (1 − ε) V + ρ_l L, modulus from the porosity correlation (S1 §1.2).
+pub fn class_specs(pc: &super::config::ParticlesConfig, mc: &super::config::MaterialConfig) -> Vec<ParticleSpec> {
+    let vol = |d: f64| std::f64::consts::PI / 6.0 * d * d * d;
+    pc.classes
+        .iter()
+        .map(|c| ParticleSpec {
+            id: 0,
+            radius: 0.5 * c.diameter_m,
+            mass: pc.density_kg_m3 * (1.0 - c.porosity) * vol(c.diameter_m) + pc.liquid_density_kg_m3 * c.liquid_m3,
+            liquid: c.liquid_m3,
+            porosity: c.porosity,
+            youngs: mc.modulus_correlation.youngs(mc.youngs_modulus_pa, c.porosity),
+            size_class: c.size_class,
+            porosity_class: c.porosity_class,
+        })
+        .collect()
+}
+
 pub fn shear_rate(config: &DemConfig) -> f64 {
     let SceneConfig::ShearBox(b) = &config.scene else {
         return 0.0;
@@ -91,28 +119,9 @@ pub fn build(config: &DemConfig, sink: &mut dyn EventSink) -> Result<Setup, DemE
     let gamma = shear_rate(config);
 
     let classes = &pc.classes;
-    let vol = |d: f64| std::f64::consts::PI / 6.0 * d * d * d;
-    let mean_volume: f64 = classes.iter().map(|c| c.number_fraction * vol(c.diameter_m)).sum();
-    let n = (sb.solid_fraction * length.x * length.y * length.z / mean_volume)
-        .round()
-        .max(1.0) as usize;
-    let fractions: Vec<f64> = classes.iter().map(|c| c.number_fraction).collect();
-    let counts = apportion(n, &fractions);
-
-    // Per-class particle specs (mass m = ρ_p (1 − ε) V + ρ_l L; modulus from the porosity correlation).
-    let specs: Vec<ParticleSpec> = classes
-        .iter()
-        .map(|c| ParticleSpec {
-            id: 0,
-            radius: 0.5 * c.diameter_m,
-            mass: pc.density_kg_m3 * (1.0 - c.porosity) * vol(c.diameter_m) + pc.liquid_density_kg_m3 * c.liquid_m3,
-            liquid: c.liquid_m3,
-            porosity: c.porosity,
-            youngs: mc.modulus_correlation.youngs(mc.youngs_modulus_pa, c.porosity),
-            size_class: c.size_class,
-            porosity_class: c.porosity_class,
-        })
-        .collect();
+    let counts = class_counts(classes, sb.solid_fraction * length.x * length.y * length.z);
+    let n: usize = counts.iter().sum();
+    let specs = class_specs(pc, mc);
 
     // Time step: S2 eq. 15 on the smallest radius and softest class, then the contact-time check.
     let r_min = specs.iter().map(|s| s.radius).fold(f64::INFINITY, f64::min);

@@ -12,7 +12,7 @@ use super::integrate::rayleigh_time;
 use super::particles::{ParticleSpec, Particles};
 use super::rng::Rng;
 use super::schema::DEM_ELEMENTS;
-use super::setup::{Setup, apportion, binary_contact_time};
+use super::setup::{Setup, binary_contact_time};
 use super::vec3::Vec3;
 use super::walls::WallSet;
 use super::world::World;
@@ -78,24 +78,9 @@ pub fn build(config: &DemConfig, kz: &KneadingZoneConfig, sink: &mut dyn EventSi
     let free_volume = free_area * geom.length;
 
     let classes = &pc.classes;
-    let vol = |d: f64| std::f64::consts::PI / 6.0 * d * d * d;
-    let mean_volume: f64 = classes.iter().map(|c| c.number_fraction * vol(c.diameter_m)).sum();
-    let n = (kz.solid_fraction * free_volume / mean_volume).round().max(1.0) as usize;
-    let fractions: Vec<f64> = classes.iter().map(|c| c.number_fraction).collect();
-    let counts = apportion(n, &fractions);
-    let specs: Vec<ParticleSpec> = classes
-        .iter()
-        .map(|c| ParticleSpec {
-            id: 0,
-            radius: 0.5 * c.diameter_m,
-            mass: pc.density_kg_m3 * (1.0 - c.porosity) * vol(c.diameter_m) + pc.liquid_density_kg_m3 * c.liquid_m3,
-            liquid: c.liquid_m3,
-            porosity: c.porosity,
-            youngs: mc.modulus_correlation.youngs(mc.youngs_modulus_pa, c.porosity),
-            size_class: c.size_class,
-            porosity_class: c.porosity_class,
-        })
-        .collect();
+    let counts = super::setup::class_counts(classes, kz.solid_fraction * free_volume);
+    let n: usize = counts.iter().sum();
+    let specs = super::setup::class_specs(pc, mc);
 
     // Time step (S2 eq. 15) and the contact-time check over particle pairs and particle–wall contacts.
     let r_min = specs.iter().map(|s| s.radius).fold(f64::INFINITY, f64::min);
