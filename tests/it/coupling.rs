@@ -3,7 +3,7 @@
 use crate::util::TestDir;
 
 /// A small chain: ~200-particle DEM → tables → coupled PBM (3 compartments, 6 s, checks every 2 s).
-fn pipeline(beta0: f64, mode: &str, thresholds: &str, outputs: &str) -> String {
+pub fn pipeline(beta0: f64, mode: &str, thresholds: &str, outputs: &str) -> String {
     let thresholds = if thresholds.is_empty() {
         DEFAULT_THRESHOLDS
     } else {
@@ -63,7 +63,7 @@ dem_particles = 200
 const DEFAULT_THRESHOLDS: &str =
     "max_outside_number_fraction = 0.3\nmax_outside_mass_fraction = 0.3\nmax_porosity_shift = 0.1";
 
-const OUTS: &str = "1.0, 2.0, 3.0, 4.0, 5.0, 6.0";
+pub const OUTS: &str = "1.0, 2.0, 3.0, 4.0, 5.0, 6.0";
 
 fn query_f64(t: &TestDir, f: &str, sql: &str) -> Vec<f64> {
     let r = t.run(&["query", f, sql, "--format", "csv"]);

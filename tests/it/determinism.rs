@@ -97,3 +97,27 @@ fn a_dem_stage_killed_mid_run_resumes_to_identical_outputs() {
         );
     }
 }
+
+#[test]
+fn the_whole_chain_is_bit_identical_for_one_and_two_threads() {
+    // DEM → aggregation (polars) → coupled PBM with refreshes, built with 1 and with 2 worker threads.
+    let text = crate::coupling::pipeline(2e-3, "drift", "", crate::coupling::OUTS);
+    let a = TestDir::new();
+    let b = TestDir::new();
+    let fa = a.pipeline("chain.toml", &text);
+    let fb = b.pipeline("chain.toml", &text);
+    a.run(&["build", fa.to_str().unwrap(), "--threads", "1"]).ok();
+    b.run(&["build", fb.to_str().unwrap(), "--threads", "2"]).ok();
+    for table in [
+        "collision_events",
+        "kernel_table",
+        "kernel_classes",
+        "pbm_state",
+        "pbm_summary",
+        "refresh_log",
+    ] {
+        let x = table_bytes(&a, fa.to_str().unwrap(), table);
+        let y = table_bytes(&b, fb.to_str().unwrap(), table);
+        assert!(x == y, "{table} differs between --threads 1 and --threads 2");
+    }
+}

@@ -87,10 +87,10 @@ pub static REFRESH_LOG: TableSchema = TableSchema {
         ),
         col("dem_particles", UInt64, "", "particles of that DEM run"),
         col(
-            "dem_wall_time_s",
-            Float64,
-            "s",
-            "wall time of the DEM run (0 when reused from the store)",
+            "dem_particle_steps",
+            UInt64,
+            "",
+            "cost of the DEM run in particle-steps (0 when reused; wall times are in the stage manifest)",
         ),
         col("dem_reused", Boolean, "", "the DEM run was found in the store (cached)"),
     ],
@@ -220,7 +220,7 @@ fn refresh_tables(
     n_particles: u32,
     edges: &[f64],
     nested: &mut Vec<String>,
-) -> Result<(KernelTable, f64, bool), StageError> {
+) -> Result<(KernelTable, u64, f64, bool), StageError> {
     let (classes, d_ref) = refresh::sample_classes(pop, n_particles, MAX_SIZE_RATIO);
     if classes.is_empty() {
         return Err(StageError::Input {
@@ -266,6 +266,12 @@ fn refresh_tables(
     let entry = ctx.nested("refresh-dem", "dem", &dem_key, dem_json, |dir| {
         super::dem::run_into(&dem_cfg, dir, &dem_key, progress)
     })?;
+    let run = &entry.manifest.outputs.stats["run"];
+    let cost = if entry.reused {
+        0
+    } else {
+        run["steps"].as_u64().unwrap_or(0) * run["particles"].as_u64().unwrap_or(0)
+    };
     let wall = if entry.reused { 0.0 } else { entry.manifest.wall_time_s };
     let mut h = KeyHasher::new();
     h.field("domain", "granflow.refresh.aggregate.v1")
@@ -299,7 +305,7 @@ fn refresh_tables(
     src.reference = SizeDistribution::of_dem(&classes, &counts, edges);
     src.dem_particles = counts.iter().sum::<f64>().round() as u64;
     src.dem_key = dem_key;
-    Ok((table, wall, entry.reused))
+    Ok((table, cost, wall, entry.reused))
 }
 
 #[derive(Default)]
@@ -311,7 +317,7 @@ struct Log {
     refreshed: Vec<bool>,
     dem_key: Vec<String>,
     particles: Vec<u64>,
-    wall: Vec<f64>,
+    cost: Vec<u64>,
     reused: Vec<bool>,
 }
 
@@ -333,7 +339,7 @@ impl Log {
                 Column::Bool(self.refreshed.clone()),
                 Column::Str(self.dem_key.clone()),
                 Column::U64(self.particles.clone()),
-                Column::F64(self.wall.clone()),
+                Column::U64(self.cost.clone()),
                 Column::Bool(self.reused.clone()),
             ],
         )
@@ -386,6 +392,7 @@ pub fn run(p: &CoupledParams, ctx: &StageCtx) -> Result<StageOutputs, StageError
     let mut nested = Vec::new();
     let mut refreshes = 0u32;
     let mut stats = Vec::new();
+    let mut refresh_walls: Vec<f64> = Vec::new();
     for &t1 in &checks {
         let mut outs: Vec<f64> = p
             .pbm
@@ -425,16 +432,17 @@ pub fn run(p: &CoupledParams, ctx: &StageCtx) -> Result<StageOutputs, StageError
                 None
             }
         };
-        let mut row = (false, 0.0, false);
+        let mut row = (false, 0u64, false);
         if let Some(_why) = fired
             && refreshes < p.refresh.max_refreshes
             && t1 < t_end
         {
-            let (new_table, wall, reused) =
+            let (new_table, cost, wall, reused) =
                 refresh_tables(ctx, &mut src, &pop, p.refresh.dem_particles, &edges, &mut nested)?;
             table = new_table;
             refreshes += 1;
-            row = (true, wall, reused);
+            refresh_walls.push(wall);
+            row = (true, cost, reused);
         }
         log.time.push(t1);
         log.refresh.push(refreshes);
@@ -443,7 +451,7 @@ pub fn run(p: &CoupledParams, ctx: &StageCtx) -> Result<StageOutputs, StageError
         log.refreshed.push(row.0);
         log.dem_key.push(src.dem_key.clone());
         log.particles.push(src.dem_particles);
-        log.wall.push(row.1);
+        log.cost.push(row.1);
         log.reused.push(row.2);
         (ctx.progress)(t1 / t_end);
         y = Some(seg.final_state);
@@ -457,7 +465,7 @@ pub fn run(p: &CoupledParams, ctx: &StageCtx) -> Result<StageOutputs, StageError
     Ok(StageOutputs {
         tables,
         files: vec![],
-        stats: serde_json::json!({ "refreshes": refreshes, "segments": stats.len(), "pbm_steps": steps, "pbm_wall_time_s": wall }),
+        stats: serde_json::json!({ "refreshes": refreshes, "segments": stats.len(), "pbm_steps": steps, "pbm_wall_time_s": wall, "refresh_dem_wall_times_s": refresh_walls }),
         nested,
     })
 }
