@@ -21,6 +21,7 @@ mod aggregation;
 mod benchmark;
 mod breakage;
 pub mod config;
+mod config_validate;
 mod error;
 mod explicit;
 mod grid;
