@@ -76,6 +76,20 @@ pub fn class_specs(pc: &super::config::ParticlesConfig, mc: &super::config::Mate
         .collect()
 }
 
+/// Refuses a time step that resolves the shortest binary contact time `t_c` with fewer than `required` steps.
+pub fn check_steps_per_contact(t_c: f64, dt: f64, required: f64) -> Result<(), DemError> {
+    let ratio = t_c / dt;
+    if ratio < required {
+        return Err(DemError::TimeStepTooCoarse {
+            dt,
+            contact_time: t_c,
+            ratio,
+            required,
+        });
+    }
+    Ok(())
+}
+
 pub fn shear_rate(config: &DemConfig) -> f64 {
     let SceneConfig::ShearBox(b) = &config.scene else {
         return 0.0;
@@ -147,15 +161,7 @@ pub fn build(config: &DemConfig, sink: &mut dyn EventSink) -> Result<Setup, DemE
             t_c = t_c.min(binary_contact_time(model, &c, mc.characteristic_velocity_m_s));
         }
     }
-    let ratio = t_c / dt;
-    if ratio < config.min_steps_per_contact {
-        return Err(DemError::TimeStepTooCoarse {
-            dt,
-            contact_time: t_c,
-            ratio,
-            required: config.min_steps_per_contact,
-        });
-    }
+    check_steps_per_contact(t_c, dt, config.min_steps_per_contact)?;
 
     // Packing and initial velocities: linear shear profile plus Gaussian noise.
     let mut rng = Rng::seed(config.seed);

@@ -112,15 +112,7 @@ pub fn build(config: &DemConfig, kz: &KneadingZoneConfig, sink: &mut dyn EventSi
             v_c,
         ));
     }
-    let ratio = t_c / dt;
-    if ratio < config.min_steps_per_contact {
-        return Err(DemError::TimeStepTooCoarse {
-            dt,
-            contact_time: t_c,
-            ratio,
-            required: config.min_steps_per_contact,
-        });
-    }
+    super::setup::check_steps_per_contact(t_c, dt, config.min_steps_per_contact)?;
 
     // Packing: FCC sites (nearest distance ≥ 1.01 d_max) tiling z periodically, kept where every wall is at
     // least 0.55 d_max away at t = 0; a random subset of N, jittered.
