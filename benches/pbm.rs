@@ -17,11 +17,17 @@ fn rhs_and_jacobian(c: &mut Criterion) {
     let mut group = c.benchmark_group("pbm");
     for (ns, np) in [(20, 6), (40, 12)] {
         let cfg = sized(ns, np);
-        let Ok(mut ev) = Evaluator::new(&cfg, None) else {
+        let Ok(mut ev) = Evaluator::new(&cfg, &[]) else {
             continue;
         };
         group.bench_function(format!("rhs_{ns}x{np}"), |b| b.iter(|| black_box(ev.rhs())));
         group.bench_function(format!("jacobian_{ns}x{np}"), |b| b.iter(|| black_box(ev.jacobian())));
+        group.bench_function(format!("newton_setup_block_{ns}x{np}"), |b| {
+            b.iter(|| black_box(ev.newton_setup(0.1, false).ok()))
+        });
+        group.bench_function(format!("newton_setup_global_{ns}x{np}"), |b| {
+            b.iter(|| black_box(ev.newton_setup(0.1, true).ok()))
+        });
     }
     group.finish();
 }
@@ -32,7 +38,7 @@ fn full_run(c: &mut Criterion) {
     for (ns, np) in [(20, 6), (40, 12)] {
         let cfg = sized(ns, np);
         group.bench_function(format!("twin_screw_run_{ns}x{np}"), |b| {
-            b.iter(|| black_box(run(&cfg, None).map(|o| o.stats.steps)))
+            b.iter(|| black_box(run(&cfg, &[]).map(|o| o.stats.steps)))
         });
     }
     group.finish();

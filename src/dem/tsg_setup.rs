@@ -62,7 +62,9 @@ pub fn build(config: &DemConfig, kz: &KneadingZoneConfig, sink: &mut dyn EventSi
         config.contact.damping,
         config.contact.tangential,
         config.contact.rolling,
-    )?;
+    )?
+    // Particle–particle liquid bridges (S2 §2.2) act as in the shear box; walls carry no liquid.
+    .with_bridge(config.liquid.bridge);
     let law = MaterialLaw {
         poisson: mc.poisson_ratio,
         restitution_dry: mc.restitution,

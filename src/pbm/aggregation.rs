@@ -21,12 +21,14 @@ use super::split::{G_I, G_N, L_I, L_N, N_I, N_N, Neighbour, S_N, Split, deposit,
 use crate::tables::KernelTable;
 use std::f64::consts::PI;
 
-/// Mechanistic kernel data: the table and the table class of every PBM cell.
+/// Mechanistic kernel data: the kernel tables with the table class of every PBM cell, and which table each
+/// compartment reads (per screw element type, S1).
 #[derive(Debug, Clone)]
 pub struct Mechanistic {
     pub params: MechanisticAggregation,
-    pub table: KernelTable,
-    pub class: Vec<usize>,
+    pub tables: Vec<(KernelTable, Vec<usize>)>,
+    /// Index into `tables` per compartment.
+    pub of_comp: Vec<usize>,
     pub material: MaterialConfig,
 }
 
@@ -157,7 +159,7 @@ impl Aggregation {
         let np = grid.n_porosity();
         self.per_particle(grid, sg, y, ws);
         if let Some(m) = &self.mech {
-            mechanistic_beta(m, grid, sg, factor, ws);
+            mechanistic_beta(m, c, grid, sg, factor, ws);
         }
         ws.births.clear();
         ws.births.resize(k, [0.0; 4]);
@@ -434,7 +436,8 @@ fn fp_deposit(grid: &Grid, pr: &Pair, p: usize, fl: FpLever, v: [f64; 3], dy: &m
 /// β_ab = factor · C_ab · Ψ_ab (model.md §3.1) for every cell pair from the current per-granule liquid: surface
 /// layer h = l_ext/(π d²) (mean of the two granules), envelope diameter d from s + l_int + g, mass from solid and
 /// all liquid; Ψ_ab = P(u < u_crit) from the table's impact-speed distribution of the class pair.
-fn mechanistic_beta(m: &Mechanistic, grid: &Grid, sg: f64, factor: f64, ws: &mut AggWork) {
+fn mechanistic_beta(m: &Mechanistic, comp: usize, grid: &Grid, sg: f64, factor: f64, ws: &mut AggWork) {
+    let (table, class) = &m.tables[m.of_comp[comp]];
     let k = grid.n_cells();
     let np = grid.n_porosity();
     let mat = &m.material;
@@ -459,9 +462,9 @@ fn mechanistic_beta(m: &Mechanistic, grid: &Grid, sg: f64, factor: f64, ws: &mut
                 (props[a].1, props[b].1),
                 h,
             );
-            let (ca, cb) = (m.class[a], m.class[b]);
-            let psi = if u > 0.0 { m.table.speed_cdf(ca, cb, u) } else { 0.0 };
-            ws.beta[a * k + b] = factor * m.table.collision_coeff(ca, cb) * psi;
+            let (ca, cb) = (class[a], class[b]);
+            let psi = if u > 0.0 { table.speed_cdf(ca, cb, u) } else { 0.0 };
+            ws.beta[a * k + b] = factor * table.collision_coeff(ca, cb) * psi;
         }
     }
 }

@@ -43,32 +43,47 @@ impl Breakage {
         scheme: Scheme,
         grid: &Grid,
         scales: &[f64],
-        table: Option<(&KernelTable, &[usize])>,
+        tables: &[(KernelTable, Vec<usize>)],
+        of_comp: &[usize],
         mat: &MaterialConfig,
     ) -> Self {
         let n = grid.n_size();
         let np = grid.n_porosity();
         let x = &grid.pivots;
         let e = &grid.edges;
-        let base: Vec<f64> = (0..grid.n_cells())
-            .map(|c| {
-                let (i, p) = (c / np, c % np);
-                if i == 0 {
-                    return 0.0;
-                }
-                match (model, table) {
-                    (BreakageModel::Power(b), _) => power_selection(b, x[i]),
-                    (BreakageModel::Mechanistic(b), Some((t, class))) => {
-                        let eps = grid.porosity_mid[p];
-                        let u =
-                            breakage_speed(b, mat.solid_density_kg_m3 * (1.0 - eps), eps, mat.binder_viscosity_pa_s);
-                        b.beta_b * t.classes[class[c]].impact_freq_per_s * t.impact_exceed(class[c], u)
+        let base = |table: Option<&(KernelTable, Vec<usize>)>| -> Vec<f64> {
+            (0..grid.n_cells())
+                .map(|c| {
+                    let (i, p) = (c / np, c % np);
+                    if i == 0 {
+                        return 0.0;
                     }
-                    _ => 0.0,
-                }
+                    match (model, table) {
+                        (BreakageModel::Power(b), _) => power_selection(b, x[i]),
+                        (BreakageModel::Mechanistic(b), Some((t, class))) => {
+                            let eps = grid.porosity_mid[p];
+                            let rho = mat.solid_density_kg_m3 * (1.0 - eps);
+                            let u = breakage_speed(b, rho, eps, mat.binder_viscosity_pa_s);
+                            b.beta_b * t.classes[class[c]].impact_freq_per_s * t.impact_exceed(class[c], u)
+                        }
+                        _ => 0.0,
+                    }
+                })
+                .collect()
+        };
+        let bases: Vec<Vec<f64>> = if tables.is_empty() {
+            vec![base(None)]
+        } else {
+            tables.iter().map(|t| base(Some(t))).collect()
+        };
+        let sel = scales
+            .iter()
+            .enumerate()
+            .map(|(c, s)| {
+                let b = &bases[of_comp.get(c).copied().unwrap_or(0).min(bases.len() - 1)];
+                b.iter().map(|b| b * s).collect()
             })
             .collect();
-        let sel = scales.iter().map(|s| base.iter().map(|b| b * s).collect()).collect();
         let mut count = vec![0.0; n * n];
         let mut vol = vec![0.0; n * n];
         let mut nfp = vec![0.0; n * n];
@@ -260,7 +275,7 @@ mod tests {
             reference_volume_m3: 1.0,
         });
         for scheme in [Scheme::CellAverage, Scheme::FixedPivot] {
-            let b = Breakage::new(&model, scheme, &g, &[1.0], None, &MaterialConfig::default());
+            let b = Breakage::new(&model, scheme, &g, &[1.0], &[], &[], &MaterialConfig::default());
             let n = g.n_size();
             for k in 1..n {
                 if scheme == Scheme::CellAverage {

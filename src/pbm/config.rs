@@ -64,6 +64,34 @@ pub struct CompartmentConfig {
     pub aggregation_scale: f64,
     pub breakage_scale: f64,
     pub consolidation_scale: f64,
+    /// Screw element type whose kernel table drives this compartment (S1: per-element DEM data; default `any`:
+    /// the single table). With tables per element (`aggregate` stages selecting `element = "kneading"` /
+    /// `"conveying"`), each compartment reads the table of its element type.
+    pub element: CompartmentElement,
+    /// Axial length of the compartment in m (0 = not given). With `residence = { model = "dem" }` in a coupled
+    /// run the residence time becomes length / mean axial velocity of the DEM's elements of this type.
+    pub length_m: f64,
+}
+
+/// Screw element type of a compartment.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum CompartmentElement {
+    #[default]
+    Any,
+    Kneading,
+    Conveying,
+}
+
+impl CompartmentElement {
+    /// The `element` tag of `collision_events` / `dem_elements` this compartment reads (`None`: any).
+    pub fn tag(self) -> Option<&'static str> {
+        match self {
+            CompartmentElement::Any => None,
+            CompartmentElement::Kneading => Some("kneading"),
+            CompartmentElement::Conveying => Some("conveying"),
+        }
+    }
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -209,11 +237,34 @@ pub struct ExponentialConsolidation {
     pub min_porosity: f64,
 }
 
+/// Consolidation driven by the DEM's impacts (S1 §1.2 "evaluates consolidation using DEM data"; exact form not
+/// in S1's first pages [I]): dε/dt = −k_imp · f̄_imp,c · (ε − ε_min), with f̄_imp,c the particle-weighted mean
+/// impact frequency per granule (particle and wall impacts) of compartment c's kernel table — kneading zones,
+/// where granules are hit more often, consolidate faster, and a refreshed table changes the rate.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct CollisionalConsolidation {
+    /// k_imp: porosity relaxation per impact (dimensionless, ≥ 0).
+    pub rate_per_impact: f64,
+    /// ε_min in (0, 1).
+    pub min_porosity: f64,
+}
+
+impl Default for CollisionalConsolidation {
+    fn default() -> Self {
+        Self {
+            rate_per_impact: 1e-3,
+            min_porosity: 0.2,
+        }
+    }
+}
+
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "model", rename_all = "snake_case", deny_unknown_fields)]
 pub enum ConsolidationModel {
     None,
     Exponential(ExponentialConsolidation),
+    Collisional(CollisionalConsolidation),
 }
 
 /// Liquid sprayed into one compartment during a window, distributed in proportion to solid volume (§3.4).
@@ -342,6 +393,8 @@ impl Default for CompartmentConfig {
             aggregation_scale: 1.0,
             breakage_scale: 1.0,
             consolidation_scale: 1.0,
+            element: CompartmentElement::Any,
+            length_m: 0.0,
         }
     }
 }

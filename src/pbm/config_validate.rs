@@ -8,6 +8,7 @@ impl PbmConfig {
     pub fn needs_kernel_table(&self) -> bool {
         matches!(self.aggregation, AggregationModel::Mechanistic(_))
             || matches!(self.breakage, BreakageModel::Mechanistic(_))
+            || matches!(self.consolidation, ConsolidationModel::Collisional(_))
     }
 
     /// Checks every parameter; key paths are relative to the stage's params.
@@ -39,6 +40,7 @@ impl PbmConfig {
             v.non_negative(&format!("{p}.aggregation_scale"), c.aggregation_scale);
             v.non_negative(&format!("{p}.breakage_scale"), c.breakage_scale);
             v.non_negative(&format!("{p}.consolidation_scale"), c.consolidation_scale);
+            v.non_negative(&format!("{p}.length_m"), c.length_m);
         }
         validate_distribution(&mut v, "feed", &self.feed);
         validate_distribution(&mut v, "initial", &self.initial);
@@ -77,9 +79,16 @@ impl PbmConfig {
                 v.positive("breakage.primary_particle_diameter_m", b.primary_particle_diameter_m);
             }
         }
-        if let ConsolidationModel::Exponential(c) = &self.consolidation {
-            v.non_negative("consolidation.rate_per_s", c.rate_per_s);
-            v.open_range("consolidation.min_porosity", c.min_porosity, 0.0, 1.0);
+        match &self.consolidation {
+            ConsolidationModel::None => {}
+            ConsolidationModel::Exponential(c) => {
+                v.non_negative("consolidation.rate_per_s", c.rate_per_s);
+                v.open_range("consolidation.min_porosity", c.min_porosity, 0.0, 1.0);
+            }
+            ConsolidationModel::Collisional(c) => {
+                v.non_negative("consolidation.rate_per_impact", c.rate_per_impact);
+                v.open_range("consolidation.min_porosity", c.min_porosity, 0.0, 1.0);
+            }
         }
         if let LiquidAddition::Constant(l) = &self.liquid_addition {
             v.count(

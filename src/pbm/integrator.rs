@@ -1,5 +1,6 @@
 //! Variable-step BDF of order 1–2 with Newton iterations on the analytic sparse Jacobian (faer LU, symbolic
-//! analysis once), local error control and step rejection.
+//! analysis once; block forward substitution over compartments and quantities, [`super::block_lu`]), local error
+//! control and step rejection.
 //!
 //! BDF2 with step ratio ω = h_n/h_{n−1} (Hairer & Wanner II, §III.5):
 //! y_{n+1} − (1+ω)²/(1+2ω) y_n + ω²/(1+2ω) y_{n−1} = h (1+ω)/(1+2ω) f(y_{n+1}); BDF1 (implicit Euler) on the first two
@@ -10,13 +11,12 @@
 //! an error-test failure shrinks h by 0.9·err^{−1/(q+1)} ≥ 0.2; a significant negative value halves h.
 //! Because every operator conserves the extended state exactly and a linear multistep method preserves linear
 //! invariants, the balances of [`super::invariants`] hold to round-off.
+use super::block_lu::NewtonLinear;
 use super::config::{Method, SolverConfig};
 use super::error::PbmError;
 use super::invariants::{Tolerance, scales};
 use super::layout::JacStore;
-use super::linear::SparseLu;
 use super::problem::{Problem, Workspace};
-use super::sparsity::Pattern;
 use super::stats::SolverStats;
 use std::time::Instant;
 
@@ -79,14 +79,12 @@ fn bdf(p: &Problem, outs: &[f64], cfg: &SolverConfig) -> Result<Solution, PbmErr
     let t_end = outs.last().copied().unwrap_or(0.0);
     let sc = scales(p, t_end);
     let tol = Tolerance::new(p, cfg.rtol, cfg.atol, &sc);
-    let pattern = Pattern::new(p);
-    let mut lu = SparseLu::try_new(n, pattern.col_ptr.clone(), pattern.row_idx.clone())
-        .map_err(|_| PbmError::SingularMatrix { t: 0.0, h: 0.0 })?;
+    let mut lu = NewtonLinear::new(p).map_err(|_| PbmError::SingularMatrix { t: 0.0, h: 0.0 })?;
     let mut jac = JacStore::new(p.layout);
     let mut ws = Workspace::default();
     let mut stats = SolverStats {
         method: "bdf",
-        jacobian_nnz: pattern.nnz() as u64,
+        jacobian_nnz: lu.nnz() as u64,
         ..Default::default()
     };
     let breaks = p.breakpoints();
@@ -111,7 +109,6 @@ fn bdf(p: &Problem, outs: &[f64], cfg: &SolverConfig) -> Result<Solution, PbmErr
     let (mut ynew, mut f, mut delta, mut psi, mut le) =
         (vec![0.0; n], vec![0.0; n], vec![0.0; n], vec![0.0; n], vec![0.0; n]);
     let mut scratch = vec![0.0; n];
-    let mut vals = Vec::new();
     let (mut jac_valid, mut jac_age, mut lu_gh): (bool, u32, Option<f64>) = (false, 0, None);
     let mut next_out = 0;
     let mut si = 0;
@@ -170,9 +167,8 @@ fn bdf(p: &Problem, outs: &[f64], cfg: &SolverConfig) -> Result<Solution, PbmErr
                 lu_gh = None;
             }
             if lu_gh.is_none_or(|g| (gh / g - 1.0).abs() > 0.3) {
-                pattern.fill(&jac, gh, &mut vals);
                 stats.lu_factorisations += 1;
-                if lu.factor(&vals).is_err() {
+                if lu.factor(&jac, gh).is_err() {
                     lu_gh = None;
                     return Attempt::Failed;
                 }
@@ -185,7 +181,7 @@ fn bdf(p: &Problem, outs: &[f64], cfg: &SolverConfig) -> Result<Solution, PbmErr
                 for i in 0..n {
                     delta[i] = -(ynew[i] - psi[i] - gh * f[i]);
                 }
-                if lu.solve_in_place(&mut delta).is_err() {
+                if lu.solve_in_place(&jac, &mut delta).is_err() {
                     return Attempt::Failed;
                 }
                 for i in 0..n {

@@ -19,6 +19,7 @@
 #![allow(clippy::needless_range_loop, clippy::neg_cmp_op_on_partial_ord)]
 mod aggregation;
 mod benchmark;
+mod block_lu;
 mod breakage;
 pub mod config;
 mod config_validate;
@@ -62,8 +63,8 @@ pub struct PbmOutput {
 }
 
 /// Validates `config`, builds the discretised problem and integrates it to every output time.
-pub fn run(config: &PbmConfig, table: Option<&KernelTable>) -> Result<PbmOutput, PbmError> {
-    let p = problem::Problem::new(config, table)?;
+pub fn run(config: &PbmConfig, tables: &[&KernelTable]) -> Result<PbmOutput, PbmError> {
+    let p = problem::Problem::new(config, tables)?;
     let sol = integrator::integrate(&p, &config.output_times_s, &config.solver)?;
     let t_end = config.output_times_s.last().copied().unwrap_or(0.0);
     let state = output::state_table(&p, &sol);
@@ -89,11 +90,11 @@ pub struct Segment {
 /// absolute times; the accumulators continue, so the conservation errors refer to the original start.
 pub fn run_segment(
     config: &PbmConfig,
-    table: Option<&KernelTable>,
+    tables: &[&KernelTable],
     start: Option<(&[f64], f64)>,
     output_times_s: &[f64],
 ) -> Result<Segment, PbmError> {
-    let mut p = problem::Problem::new(config, table)?;
+    let mut p = problem::Problem::new(config, tables)?;
     let t0 = start.map_or(0.0, |(_, t)| t);
     if let Some((y, _)) = start {
         if y.len() != p.n() {
@@ -190,6 +191,7 @@ pub fn twin_screw_reference_config() -> PbmConfig {
 
 /// Benchmark hooks (RHS and Jacobian evaluation of a configuration), for `benches/pbm.rs`.
 pub mod bench_support {
+    use super::block_lu::NewtonLinear;
     use super::layout::JacStore;
     use super::problem::{Problem, Workspace};
     use super::{KernelTable, PbmConfig, PbmError};
@@ -201,12 +203,13 @@ pub mod bench_support {
         dy: Vec<f64>,
         jac: JacStore,
         ws: Workspace,
+        lu: Option<(bool, NewtonLinear)>,
     }
 
     impl Evaluator {
         /// Builds the problem and a state: the initial state plus 1 s worth of feed in every compartment.
-        pub fn new(cfg: &PbmConfig, table: Option<&KernelTable>) -> Result<Self, PbmError> {
-            let problem = Problem::new(cfg, table)?;
+        pub fn new(cfg: &PbmConfig, tables: &[&KernelTable]) -> Result<Self, PbmError> {
+            let problem = Problem::new(cfg, tables)?;
             let mut y = problem.y0.clone();
             let l = problem.layout;
             for c in 0..l.n_comp {
@@ -221,6 +224,7 @@ pub mod bench_support {
                 y,
                 dy: vec![0.0; n],
                 ws: Workspace::default(),
+                lu: None,
             })
         }
         pub fn rhs(&mut self) -> f64 {
@@ -228,12 +232,36 @@ pub mod bench_support {
             self.dy[0]
         }
         pub fn jacobian(&mut self) -> f64 {
+            self.jacobian_into();
+            self.jac.vals[0]
+        }
+        fn jacobian_into(&mut self) {
             self.problem
                 .jacobian(1.0, &self.y, &mut self.dy, &mut self.jac, &mut self.ws);
-            self.jac.vals[0]
         }
         pub fn unknowns(&self) -> usize {
             self.problem.n()
+        }
+        /// Assembles the Newton matrix I − γh J (γh = `gh`) at the current Jacobian and factorises it
+        /// numerically (symbolic analysis once, on the first call): the cost of one Newton setup after the
+        /// Jacobian. `global` selects one sparse LU of the whole matrix instead of the block-triangular solver.
+        /// Returns the number of factorised entries.
+        pub fn newton_setup(&mut self, gh: f64, global: bool) -> Result<usize, PbmError> {
+            let singular = |_| PbmError::SingularMatrix { t: 1.0, h: gh };
+            if self.lu.as_ref().is_none_or(|(g, _)| *g != global) {
+                self.jacobian_into();
+                let lu = if global {
+                    NewtonLinear::global(&self.problem)
+                } else {
+                    NewtonLinear::new(&self.problem)
+                };
+                self.lu = Some((global, lu.map_err(singular)?));
+            }
+            let Some((_, lu)) = self.lu.as_mut() else {
+                return Err(PbmError::SingularMatrix { t: 1.0, h: gh });
+            };
+            lu.factor(&self.jac, gh).map_err(singular)?;
+            Ok(lu.nnz())
         }
     }
 }

@@ -39,13 +39,15 @@ pub struct Workspace {
 }
 
 impl Problem {
-    pub fn new(cfg: &PbmConfig, table: Option<&KernelTable>) -> Result<Self, PbmError> {
+    /// `tables`: none (analytic kernels), one shared by every compartment, or one per compartment (per screw
+    /// element type, S1); tables that are the same object are mapped once.
+    pub fn new(cfg: &PbmConfig, tables: &[&KernelTable]) -> Result<Self, PbmError> {
         let grid = Grid::new(&cfg.grid);
-        Self::with_grid(cfg, grid, table)
+        Self::with_grid(cfg, grid, tables)
     }
 
     /// Like [`Problem::new`] on an explicit grid (the benchmark grids of §7.6 start at 0 with edges 1e-6·r^k).
-    pub fn with_grid(cfg: &PbmConfig, grid: Grid, table: Option<&KernelTable>) -> Result<Self, PbmError> {
+    pub fn with_grid(cfg: &PbmConfig, grid: Grid, tables: &[&KernelTable]) -> Result<Self, PbmError> {
         cfg.validate().map_err(PbmError::InvalidConfig)?;
         let n_comp = cfg.compartments.len();
         let layout = Layout {
@@ -54,45 +56,62 @@ impl Problem {
         };
         let sg = cfg.material.pore_saturation;
         let np = grid.n_porosity();
-        let table = if cfg.needs_kernel_table() {
-            Some(table.ok_or(PbmError::MissingKernelTable)?)
-        } else {
-            None
-        };
-        let mut clamped_classes = 0;
-        let class: Vec<usize> = match table {
-            None => Vec::new(),
-            Some(t) => {
-                let nc = t.grid.n_classes();
-                if nc == 0 || t.pairs.len() != nc * (nc + 1) / 2 || t.classes.len() != nc {
-                    return Err(PbmError::BadKernelTable {
-                        reason: "pair/class counts do not match the table grid",
-                    });
-                }
-                (0..grid.n_cells())
-                    .map(|c| {
-                        let (v, e) = (grid.pivots[c / np], grid.porosity_mid[c % np]);
-                        t.grid
-                            .locate(v, e)
-                            .map(|(a, b)| t.grid.class(a, b))
-                            .unwrap_or_else(|_| {
-                                clamped_classes += 1;
-                                let a = nearest(&t.grid.volume_edges_m3, v);
-                                let b = nearest(&t.grid.porosity_edges, e);
-                                t.grid.class(a, b)
-                            })
-                    })
-                    .collect()
+        if cfg.needs_kernel_table() && tables.is_empty() {
+            return Err(PbmError::MissingKernelTable);
+        }
+        if tables.len() > 1 && tables.len() != n_comp {
+            return Err(PbmError::BadKernelTable {
+                reason: "give one kernel table or one per compartment",
+            });
+        }
+        // Distinct tables (by identity) and the table index of every compartment.
+        let mut distinct: Vec<&KernelTable> = Vec::new();
+        let mut of_comp = vec![0; n_comp];
+        if cfg.needs_kernel_table() {
+            for (c, slot) in of_comp.iter_mut().enumerate() {
+                let t = tables[c.min(tables.len() - 1)];
+                *slot = match distinct.iter().position(|d| std::ptr::eq(*d, t)) {
+                    Some(i) => i,
+                    None => {
+                        distinct.push(t);
+                        distinct.len() - 1
+                    }
+                };
             }
-        };
+        }
+        let mut clamped_classes = 0;
+        let mut mapped: Vec<(KernelTable, Vec<usize>)> = Vec::with_capacity(distinct.len());
+        for t in &distinct {
+            let nc = t.grid.n_classes();
+            if nc == 0 || t.pairs.len() != nc * (nc + 1) / 2 || t.classes.len() != nc {
+                return Err(PbmError::BadKernelTable {
+                    reason: "pair/class counts do not match the table grid",
+                });
+            }
+            let class = (0..grid.n_cells())
+                .map(|c| {
+                    let (v, e) = (grid.pivots[c / np], grid.porosity_mid[c % np]);
+                    t.grid
+                        .locate(v, e)
+                        .map(|(a, b)| t.grid.class(a, b))
+                        .unwrap_or_else(|_| {
+                            clamped_classes += 1;
+                            let a = nearest(&t.grid.volume_edges_m3, v);
+                            let b = nearest(&t.grid.porosity_edges, e);
+                            t.grid.class(a, b)
+                        })
+                })
+                .collect();
+            mapped.push(((*t).clone(), class));
+        }
         let agg = match &cfg.aggregation {
             AggregationModel::None => None,
             model => {
-                let mech = match (model, table) {
-                    (AggregationModel::Mechanistic(p), Some(t)) => Some(Mechanistic {
+                let mech = match model {
+                    AggregationModel::Mechanistic(p) if !mapped.is_empty() => Some(Mechanistic {
                         params: p.clone(),
-                        table: t.clone(),
-                        class: class.clone(),
+                        tables: mapped.clone(),
+                        of_comp: of_comp.clone(),
                         material: cfg.material.clone(),
                     }),
                     _ => None,
@@ -117,7 +136,8 @@ impl Problem {
                     cfg.scheme,
                     &grid,
                     &scales,
-                    table.map(|t| (t, class.as_slice())),
+                    &mapped,
+                    &of_comp,
                     &cfg.material,
                 ))
             }
@@ -125,14 +145,22 @@ impl Problem {
         let cons = cfg
             .compartments
             .iter()
-            .map(|c| match &cfg.consolidation {
-                ConsolidationModel::None => None,
-                ConsolidationModel::Exponential(e) => Some(Consolidation {
-                    rate: e.rate_per_s * c.consolidation_scale,
-                    min_porosity: e.min_porosity,
+            .enumerate()
+            .map(|(i, c)| {
+                let (rate, min_porosity) = match &cfg.consolidation {
+                    ConsolidationModel::None => return None,
+                    ConsolidationModel::Exponential(e) => (e.rate_per_s, e.min_porosity),
+                    ConsolidationModel::Collisional(e) => {
+                        let f = mapped.get(of_comp[i]).map_or(0.0, |(t, _)| mean_impact_frequency(t));
+                        (e.rate_per_impact * f, e.min_porosity)
+                    }
+                };
+                Some(Consolidation {
+                    rate: rate * c.consolidation_scale,
+                    min_porosity,
                     sg,
                 })
-                .filter(|x| x.rate > 0.0),
+                .filter(|x| x.rate > 0.0)
             })
             .collect();
         let spray = match &cfg.liquid_addition {
@@ -288,6 +316,17 @@ impl Problem {
         }
         m
     }
+}
+
+/// Particle-weighted mean impact frequency per granule of a kernel table (particle and wall impacts, 1/s): the
+/// collision frequency that drives [`ConsolidationModel::Collisional`].
+pub fn mean_impact_frequency(t: &KernelTable) -> f64 {
+    let (mut w, mut f) = (0.0, 0.0);
+    for c in &t.classes {
+        w += c.particles_mean;
+        f += c.particles_mean * (c.impact_freq_per_s + c.wall_impact_freq_per_s);
+    }
+    if w > 0.0 { f / w } else { 0.0 }
 }
 
 /// Index of the cell of `edges` nearest to `x` (clamped to the first/last cell).

@@ -356,7 +356,7 @@ pub struct CaseResult {
 pub fn run_case(case: Case, scheme: Scheme, ratio: f64, rtol: f64) -> Result<CaseResult, PbmError> {
     let grid = case.grid(ratio);
     let cfg = case.config(scheme, &grid, rtol);
-    let p = Problem::with_grid(&cfg, grid, None)?;
+    let p = Problem::with_grid(&cfg, grid, &[])?;
     let sol = integrate(&p, &cfg.output_times_s, &cfg.solver)?;
     let y = sol.states.last().ok_or(PbmError::NonFinite {
         what: "solution",

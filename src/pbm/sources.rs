@@ -7,8 +7,27 @@
 //! (F, L, G). Granules drift down the porosity bins by an upwind finite-volume flux: from bin p to p−1 at rate
 //! κ_p = c·max(0, ε_{p−½} − ε_min)/Δε_p, carrying their own liquid and gas — number, solid and liquid are
 //! conserved exactly and gas decreases by exactly the consolidated amount (the `process` gas accumulator).
+//! The switch of the gas rate from dP/dt to dP/dt/(1+S_g) at saturation (l = S_g g) is a jump of the right-hand
+//! side; lumped cells that sit at the threshold (fed from the bin above while consolidating) would make the step
+//! size collapse, so the factor σ = 1 + S_g·w blends over x = l/(S_g g) ∈ [1 − δ, 1 + δ] with the C¹ smoothstep w
+//! (δ = [`SATURATION_BAND`]); the gas removed is still exactly what the `process` accumulator counts.
 use super::grid::{Grid, pore_liquid};
 use super::layout::{CompJac, FEED, GAS, LIQUID, N_ACC, NUMBER, OUT, PROCESS, QF, QG, QL, SOLID, acc};
+
+/// Half-width δ of the saturation blend of the consolidation gas rate (relative to the saturation liquid S_g g).
+pub const SATURATION_BAND: f64 = 0.1;
+
+/// Saturation weight w(x) (0 below 1 − δ, 1 above 1 + δ, smoothstep between) and dw/dx.
+fn saturation_weight(x: f64) -> (f64, f64) {
+    let t = (x - (1.0 - SATURATION_BAND)) / (2.0 * SATURATION_BAND);
+    if t <= 0.0 {
+        (0.0, 0.0)
+    } else if t >= 1.0 {
+        (1.0, 0.0)
+    } else {
+        (t * t * (3.0 - 2.0 * t), 6.0 * t * (1.0 - t) / (2.0 * SATURATION_BAND))
+    }
+}
 
 /// Consolidation rate parameters of one compartment.
 #[derive(Debug, Clone, Copy)]
@@ -43,7 +62,9 @@ impl Consolidation {
                 let pbar = (pore_liquid(l, g, sg) + g) / f;
                 let ex = pbar - em_r * s;
                 if ex > 0.0 && pbar.is_finite() {
-                    let sigma = if saturated { 1.0 + sg } else { 1.0 };
+                    let x = if sg > 0.0 { l / (sg * g) } else { f64::INFINITY };
+                    let (w, dw) = saturation_weight(x);
+                    let sigma = 1.0 + sg * w;
                     let k = c * (1.0 - em) / (s * sigma);
                     // r = k (F s + P)(P − ε' F s)/F = k F (s + p̄)(p̄ − ε' s).
                     let r = k * f * (s + pbar) * ex;
@@ -53,7 +74,12 @@ impl Consolidation {
                         let dr_df = k * (s * ex - em_r * s * (s + pbar) - (s + pbar) * ex);
                         let dr_dp = k * (ex + s + pbar);
                         let (dp_dl, dp_dg) = if saturated { (0.0, 1.0 + sg) } else { (1.0, 1.0) };
-                        for (col, d) in [(QF, dr_df), (QL, dr_dp * dp_dl), (QG, dr_dp * dp_dg)] {
+                        // σ depends on x = l/(S_g g): ∂r/∂σ = −r/σ, ∂σ/∂x = S_g w'(x).
+                        let dr_dx = if dw > 0.0 { -r / sigma * sg * dw } else { 0.0 };
+                        let (dx_dl, dx_dg) = (1.0 / (sg * g), -x / g);
+                        let d_l = dr_dp * dp_dl + dr_dx * dx_dl;
+                        let d_g = dr_dp * dp_dg + dr_dx * dx_dg;
+                        for (col, d) in [(QF, dr_df), (QL, d_l), (QG, d_g)] {
                             j.add(3 * cell + QG, 3 * cell + col, -d);
                             j.acc(acc(PROCESS, GAS), 3 * cell + col, -d);
                         }

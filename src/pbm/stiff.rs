@@ -200,7 +200,7 @@ pub fn stiff_rows(cfg: &StiffConfig) -> Result<Vec<StiffRow>, PbmError> {
             } else {
                 cfg.explicit_max_steps
             };
-            let p = Problem::new(&c, Some(&t))?;
+            let p = Problem::new(&c, &[&t])?;
             let clock = Instant::now();
             let label = if method == Method::Bdf { "bdf" } else { "explicit_rk23" };
             let row = match integrate(&p, &c.output_times_s, &c.solver) {

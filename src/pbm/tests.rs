@@ -44,7 +44,7 @@ fn small(cfg_edit: impl Fn(&mut PbmConfig)) -> (Problem, Vec<f64>) {
         50.0,
         3.0,
     );
-    let p = Problem::new(&cfg, Some(&table)).expect("problem");
+    let p = Problem::new(&cfg, &[&table]).expect("problem");
     let mut y = vec![0.0; p.n()];
     let np = p.grid.n_porosity();
     for (j, v) in y.iter_mut().take(p.layout.n_main()).enumerate() {
@@ -376,7 +376,7 @@ fn facade_run_small_twin_screw() {
         end_s: 8.0,
         rate_m3_s: 4e-7,
     });
-    let out = super::run(&cfg, None).expect("run");
+    let out = super::run(&cfg, &[]).expect("run");
     assert_eq!(out.state.rows(), 4 * 3 * 14 * 4);
     assert_eq!(out.summary.rows(), 4 * 3);
     for name in ["number_error", "solid_error", "liquid_error", "gas_error"] {
@@ -397,11 +397,11 @@ fn missing_table_and_bad_config_are_errors() {
     };
     assert!(cfg.needs_kernel_table());
     assert!(matches!(
-        super::run(&cfg, None),
+        super::run(&cfg, &[]),
         Err(super::PbmError::MissingKernelTable)
     ));
     cfg.grid.ratio = 0.5;
-    assert!(matches!(super::run(&cfg, None), Err(super::PbmError::InvalidConfig(_))));
+    assert!(matches!(super::run(&cfg, &[]), Err(super::PbmError::InvalidConfig(_))));
 }
 
 #[test]
@@ -417,4 +417,70 @@ fn grid_balance_helpers_are_zero_at_start() {
     let sc = scales(&p, 1.0);
     assert!(balance_errors(&p, &p.y0, &sc).iter().all(|e| *e == 0.0));
     let _ = (Grid::from_edges(vec![0.0, 1.0], vec![0.1, 0.2]), N_ACC);
+}
+
+/// Per-compartment kernel tables (one per screw element type): with identical states, the mechanistic aggregation
+/// rate of each compartment scales with its own table's collision coefficient, and the collisional consolidation
+/// rate is k_imp × the table's mean impact frequency (model.md §3.1, §3.3).
+#[test]
+fn compartments_use_their_own_tables() {
+    let grid = || ClassGrid {
+        volume_edges_m3: vec![1e-13, 1e-11, 1e-9],
+        porosity_edges: vec![0.1, 0.4, 0.7],
+    };
+    let (t1, t2) = (
+        KernelTable::uniform(grid(), 1e-6, 50.0, 3.0),
+        KernelTable::uniform(grid(), 4e-6, 200.0, 3.0),
+    );
+    let edit = |c: &mut PbmConfig| {
+        c.aggregation = AggregationModel::Mechanistic(MechanisticAggregation::default());
+        c.consolidation = ConsolidationModel::Collisional(CollisionalConsolidation {
+            rate_per_impact: 1e-3,
+            min_porosity: 0.2,
+        });
+    };
+    let (_, y) = small(edit);
+    let mut cfg = PbmConfig {
+        grid: GridConfig {
+            min_volume_m3: 1e-12,
+            ratio: 1.7,
+            n_size: 8,
+            porosity_edges: vec![0.1, 0.3, 0.5, 0.7],
+        },
+        ..PbmConfig::default()
+    };
+    cfg.compartments = vec![CompartmentConfig::default(); 2];
+    cfg.transport = Transport::Closed;
+    cfg.feed = Distribution::None;
+    cfg.initial = Distribution::None;
+    cfg.breakage = BreakageModel::None;
+    cfg.liquid_addition = LiquidAddition::None;
+    edit(&mut cfg);
+    let p = Problem::new(&cfg, &[&t1, &t2]).expect("two tables");
+    let rates: Vec<f64> = p.cons.iter().map(|c| c.as_ref().map_or(0.0, |c| c.rate)).collect();
+    assert!(
+        (rates[0] - 0.05).abs() < 1e-15 && (rates[1] - 0.2).abs() < 1e-15,
+        "{rates:?}"
+    );
+    // Same state in both compartments, consolidation off: number loss by aggregation scales 1 : 4.
+    cfg.consolidation = ConsolidationModel::None;
+    let p = Problem::new(&cfg, &[&t1, &t2]).expect("two tables");
+    let nb = p.layout.nb();
+    let mut y2 = vec![0.0; p.n()];
+    y2[..nb].copy_from_slice(&y[..nb]);
+    y2[nb..2 * nb].copy_from_slice(&y[..nb]);
+    let mut dy = vec![0.0; p.n()];
+    p.rhs(0.0, &y2, &mut dy, &mut Workspace::default());
+    let loss = |c: usize| -> f64 { (0..p.layout.k).map(|k| dy[c * nb + 3 * k]).sum() };
+    let ratio = loss(1) / loss(0);
+    assert!(
+        loss(0) < 0.0 && (ratio - 4.0).abs() < 1e-9,
+        "number loss {} vs {}",
+        loss(0),
+        loss(1)
+    );
+    assert!(matches!(
+        Problem::new(&cfg, &[&t1, &t2, &t1]),
+        Err(super::PbmError::BadKernelTable { .. })
+    ));
 }

@@ -231,9 +231,10 @@ impl StageParams {
                 }
             }
             StageParams::CoupledPbm(_) => {
-                if kinds != ["aggregate"] {
+                if kinds.is_empty() || kinds.iter().any(|k| *k != "aggregate") {
                     return bad(format!(
-                        "a coupled_pbm stage reads exactly one aggregate stage (whose DEM it re-runs), got [{}]",
+                        "a coupled_pbm stage reads aggregate stages of one DEM run (one over all events, or one per \
+                         screw element type), got [{}]",
                         kinds.join(", ")
                     ));
                 }

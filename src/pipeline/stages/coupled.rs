@@ -7,6 +7,8 @@
 //! Mode `off` is the table-only mode: no DEM; leaving coverage stops the run with an error that names the
 //! classes, unless `refresh.allow_extrapolation`.
 use super::refresh::{self, Metrics, RefreshConfig, RefreshMode, SizeDistribution};
+pub use super::residence::ResidenceSource;
+use super::residence::{axial_velocities, residence_from_dem};
 use crate::core::hash::{CacheKey, KeyHasher};
 use crate::core::schema::{DType::*, TableSchema, col};
 use crate::core::validate::{ConfigIssue, Validator};
@@ -101,6 +103,8 @@ pub static REFRESH_LOG: TableSchema = TableSchema {
 pub struct CoupledParams {
     pub pbm: PbmConfig,
     pub refresh: RefreshConfig,
+    /// Where the compartments' residence times come from.
+    pub residence: ResidenceSource,
 }
 
 impl CoupledParams {
@@ -147,9 +151,13 @@ impl CoupledParams {
 
 impl CacheKey for CoupledParams {
     fn hash_into(&self, h: &mut KeyHasher) {
-        let Self { pbm, refresh } = self;
+        let Self {
+            pbm,
+            refresh,
+            residence,
+        } = self;
         pbm.hash_into(h);
-        h.field("refresh", refresh);
+        h.field("refresh", refresh).field("residence", residence);
     }
 }
 
@@ -157,50 +165,82 @@ impl CacheKey for CoupledParams {
 /// the DEM sample; their coverage is then judged by the table's bounded extrapolation).
 const MAX_SIZE_RATIO: f64 = 2.0;
 
-/// What a refresh needs from the input's pipeline: the DEM configuration and aggregation parameters behind it.
+/// What a refresh needs from the input's pipeline: the DEM configuration and the aggregation parameters of every
+/// table input (one per screw element type, or one over all events).
 struct Source {
     dem: DemConfig,
-    aggregate: AggregateConfig,
+    aggregates: Vec<AggregateConfig>,
     dem_key: String,
     reference: SizeDistribution,
     dem_particles: u64,
+    /// Particle-weighted mean axial velocity per element kind of the DEM run behind the tables (`dem_elements`).
+    axial: Vec<(String, f64)>,
 }
 
-fn source_of(ctx: &StageCtx, edges: &[f64]) -> Result<(KernelTable, Source), StageError> {
+/// The tables of the inputs, the screw element each was aggregated for, and what a refresh needs.
+type Sourced = (Vec<KernelTable>, Vec<Option<String>>, Source);
+
+fn source_of(ctx: &StageCtx, edges: &[f64]) -> Result<Sourced, StageError> {
     let bad = |p: String| StageError::Input {
         input: ctx.stage.to_string(),
         problem: p,
     };
-    let agg = ctx
-        .inputs
+    let aggs: Vec<_> = ctx.inputs_of_kind("aggregate").collect();
+    if aggs.is_empty() {
+        return Err(bad("a coupled_pbm stage needs an aggregate input".into()));
+    }
+    let mut tables = Vec::new();
+    let mut aggregates = Vec::new();
+    let mut dem_keys: Vec<String> = Vec::new();
+    for agg in &aggs {
+        tables.push(crate::tables::io::read_kernel_table(&agg.dir)?);
+        aggregates.push(
+            serde_json::from_value::<AggregateConfig>(agg.manifest.params.clone())
+                .map_err(|e| bad(format!("aggregate parameters: {e}")))?,
+        );
+        let dem_ref = agg
+            .manifest
+            .inputs
+            .first()
+            .ok_or_else(|| bad(format!("the aggregate input `{}` has no DEM input", agg.stage)))?;
+        dem_keys.push(dem_ref.key.clone());
+    }
+    if dem_keys.iter().any(|k| *k != dem_keys[0]) {
+        return Err(bad(
+            "all aggregate inputs of a coupled_pbm stage must reduce the same DEM run (a refresh re-runs it once)"
+                .into(),
+        ));
+    }
+    let elements = aggregates
         .iter()
-        .find(|i| i.kind == "aggregate")
-        .ok_or_else(|| bad("a coupled_pbm stage needs an aggregate input".into()))?;
-    let table = crate::tables::io::read_kernel_table(&agg.dir)?;
-    let aggregate: AggregateConfig =
-        serde_json::from_value(agg.manifest.params.clone()).map_err(|e| bad(format!("aggregate parameters: {e}")))?;
-    let dem_ref = agg
-        .manifest
-        .inputs
-        .first()
-        .ok_or_else(|| bad("the aggregate input has no DEM input".into()))?;
+        .map(|a| {
+            a.element
+                .tag()
+                .filter(|t| *t == "kneading" || *t == "conveying")
+                .map(str::to_string)
+        })
+        .collect();
+    let dem_key = dem_keys[0].clone();
     let dem_manifest = ctx
         .store
-        .lookup(&dem_ref.key)
-        .ok_or_else(|| bad(format!("DEM entry {} missing from the store", dem_ref.key)))?;
+        .lookup(&dem_key)
+        .ok_or_else(|| bad(format!("DEM entry {dem_key} missing from the store")))?;
     let dem: DemConfig =
         serde_json::from_value(dem_manifest.params.clone()).map_err(|e| bad(format!("DEM parameters: {e}")))?;
     let (classes, counts) = dem_population(&dem_manifest.outputs.stats).ok_or_else(|| bad("DEM population".into()))?;
     let reference = SizeDistribution::of_dem(&classes, &counts, edges);
     let dem_particles = counts.iter().sum::<f64>().round() as u64;
+    let axial = axial_velocities(&ctx.store.entry_dir(&dem_key), &dem_manifest)?;
     Ok((
-        table,
+        tables,
+        elements,
         Source {
             dem,
-            aggregate,
-            dem_key: dem_ref.key.clone(),
+            aggregates,
+            dem_key,
             reference,
             dem_particles,
+            axial,
         },
     ))
 }
@@ -220,7 +260,7 @@ fn refresh_tables(
     n_particles: u32,
     edges: &[f64],
     nested: &mut Vec<String>,
-) -> Result<(KernelTable, u64, f64, bool), StageError> {
+) -> Result<(Vec<KernelTable>, u64, f64, bool), StageError> {
     let (classes, d_ref) = refresh::sample_classes(pop, n_particles, MAX_SIZE_RATIO);
     if classes.is_empty() {
         return Err(StageError::Input {
@@ -231,19 +271,24 @@ fn refresh_tables(
     let mut dem = src.dem.clone();
     dem.particles.diameter_m = d_ref;
     dem.particles.classes = classes;
-    // Keep roughly the requested particle count: scale the box (in reference diameters) to the sampled sizes. The
-    // embedded DEM packs on a lattice sized by the largest particle, so a polydisperse sample cannot reach the
+    // The embedded DEM packs on a lattice sized by the largest particle, so a polydisperse sample cannot reach the
     // configured solid fraction: cap it at 90 % of what the lattice can hold (documented in the refresh log).
+    let d_max = dem.particles.classes.iter().map(|c| c.diameter_m).fold(0.0, f64::max);
+    let mean_d3: f64 = dem
+        .particles
+        .classes
+        .iter()
+        .map(|c| c.number_fraction * c.diameter_m.powi(3))
+        .sum();
+    let phi_fit = 0.9 * 0.74 * mean_d3 / d_max.powi(3);
+    let cap = |phi: f64| (phi.min(phi_fit) * 1000.0).floor() / 1000.0;
+    // Shear box: keep roughly the requested particle count by scaling the box (in reference diameters) to the
+    // sampled sizes. Kneading zone: the geometry fixes the free volume, so the particle count follows from it.
+    if let crate::dem::SceneConfig::KneadingZone(k) = &mut dem.scene {
+        k.solid_fraction = cap(k.solid_fraction);
+    }
     if let crate::dem::SceneConfig::ShearBox(b) = &mut dem.scene {
-        let d_max = dem.particles.classes.iter().map(|c| c.diameter_m).fold(0.0, f64::max);
-        let mean_d3: f64 = dem
-            .particles
-            .classes
-            .iter()
-            .map(|c| c.number_fraction * c.diameter_m.powi(3))
-            .sum();
-        let phi_fit = 0.9 * 0.74 * mean_d3 / d_max.powi(3);
-        b.solid_fraction = (b.solid_fraction.min(phi_fit) * 1000.0).floor() / 1000.0;
+        b.solid_fraction = cap(b.solid_fraction);
         let mean_v: f64 = dem
             .particles
             .classes
@@ -273,31 +318,34 @@ fn refresh_tables(
         run["steps"].as_u64().unwrap_or(0) * run["particles"].as_u64().unwrap_or(0)
     };
     let wall = if entry.reused { 0.0 } else { entry.manifest.wall_time_s };
-    let mut h = KeyHasher::new();
-    h.field("domain", "granflow.refresh.aggregate.v1")
-        .field("dem", &dem_key);
-    src.aggregate.hash_into(&mut h);
-    let agg_key = h.finish().short();
     let input = super::aggregate::dem_entry_input("refresh-dem", &entry.dir, &entry.manifest)?;
-    let agg_cfg = src.aggregate.clone();
-    let agg_entry = ctx.nested(
-        "refresh-aggregate",
-        "aggregate",
-        &agg_key,
-        serde_json::to_value(&agg_cfg).unwrap_or_default(),
-        |dir| {
-            let (tables, stats) = super::aggregate::aggregate_into(&agg_cfg, &input, dir)?;
-            Ok(StageOutputs {
-                tables,
-                files: vec![],
-                stats,
-                nested: vec![],
-            })
-        },
-    )?;
     nested.push(dem_key.clone());
-    nested.push(agg_key);
-    let table = crate::tables::io::read_kernel_table(&agg_entry.dir)?;
+    let mut tables = Vec::with_capacity(src.aggregates.len());
+    for agg_cfg in &src.aggregates {
+        let mut h = KeyHasher::new();
+        h.field("domain", "granflow.refresh.aggregate.v1")
+            .field("dem", &dem_key);
+        agg_cfg.hash_into(&mut h);
+        let agg_key = h.finish().short();
+        let agg_entry = ctx.nested(
+            "refresh-aggregate",
+            "aggregate",
+            &agg_key,
+            serde_json::to_value(agg_cfg).unwrap_or_default(),
+            |dir| {
+                let (tables, stats) = super::aggregate::aggregate_into(agg_cfg, &input, dir)?;
+                Ok(StageOutputs {
+                    tables,
+                    files: vec![],
+                    stats,
+                    nested: vec![],
+                })
+            },
+        )?;
+        nested.push(agg_key);
+        tables.push(crate::tables::io::read_kernel_table(&agg_entry.dir)?);
+    }
+    src.axial = axial_velocities(&entry.dir, &entry.manifest)?;
     let (classes, counts) = dem_population(&entry.manifest.outputs.stats).ok_or_else(|| StageError::Input {
         input: "refresh-dem".into(),
         problem: "DEM population".into(),
@@ -305,7 +353,7 @@ fn refresh_tables(
     src.reference = SizeDistribution::of_dem(&classes, &counts, edges);
     src.dem_particles = counts.iter().sum::<f64>().round() as u64;
     src.dem_key = dem_key;
-    Ok((table, cost, wall, entry.reused))
+    Ok((tables, cost, wall, entry.reused))
 }
 
 #[derive(Default)]
@@ -378,7 +426,22 @@ fn append_rows(a: &mut Option<TableData>, b: TableData, after: Option<f64>) {
 
 pub fn run(p: &CoupledParams, ctx: &StageCtx) -> Result<StageOutputs, StageError> {
     let edges = crate::pbm::size_edges(&p.pbm);
-    let (mut table, mut src) = source_of(ctx, &edges)?;
+    let (mut tables, elements, mut src) = source_of(ctx, &edges)?;
+    let bad = |problem: String| StageError::Input {
+        input: ctx.stage.to_string(),
+        problem,
+    };
+    let of_comp = super::pbm::compartment_tables(&p.pbm, &elements).map_err(bad)?;
+    let mut pbm = p.pbm.clone();
+    let mut residence_log: Vec<Vec<f64>> = Vec::new();
+    let mut set_residence = |pbm: &mut PbmConfig, src: &Source| -> Result<(), StageError> {
+        if p.residence == ResidenceSource::Dem {
+            residence_from_dem(pbm, &src.axial, ctx.stage)?;
+        }
+        residence_log.push(pbm.compartments.iter().map(|c| c.residence_time_s).collect());
+        Ok(())
+    };
+    set_residence(&mut pbm, &src)?;
     let t_end = p.pbm.output_times_s.last().copied().unwrap_or(0.0);
     let dt = p.refresh.check_interval_s;
     let mut checks: Vec<f64> = (1..)
@@ -402,13 +465,19 @@ pub fn run(p: &CoupledParams, ctx: &StageCtx) -> Result<StageOutputs, StageError
             .filter(|t| *t > t0 && *t < t1)
             .collect();
         outs.push(t1);
-        let seg = crate::pbm::run_segment(&p.pbm, Some(&table), y.as_deref().map(|v| (v, t0)), &outs)?;
+        let refs = super::pbm::table_refs(&tables, &of_comp);
+        let seg = crate::pbm::run_segment(&pbm, &refs, y.as_deref().map(|v| (v, t0)), &outs)?;
         let after = y.as_ref().map(|_| t0);
         append_rows(&mut state_tab, seg.output.state, after);
         append_rows(&mut summary_tab, seg.output.summary, after);
         stats.push(seg.output.stats);
-        let pop = crate::pbm::population(&p.pbm, &seg.final_state);
-        let m = refresh::metrics(&pop, &table, &src.reference, &edges);
+        let pop = crate::pbm::population(&pbm, &seg.final_state);
+        // Coverage is judged against every table in use; the worst one counts.
+        let m = tables
+            .iter()
+            .map(|t| refresh::metrics(&pop, t, &src.reference, &edges))
+            .max_by(|a, b| a.outside_mass.total_cmp(&b.outside_mass))
+            .ok_or_else(|| bad("no kernel table".into()))?;
         let fired = match p.refresh.mode {
             RefreshMode::Drift => refresh::trigger(&m, &p.refresh),
             RefreshMode::FixedInterval => Some("interval"),
@@ -437,9 +506,10 @@ pub fn run(p: &CoupledParams, ctx: &StageCtx) -> Result<StageOutputs, StageError
             && refreshes < p.refresh.max_refreshes
             && t1 < t_end
         {
-            let (new_table, cost, wall, reused) =
+            let (new_tables, cost, wall, reused) =
                 refresh_tables(ctx, &mut src, &pop, p.refresh.dem_particles, &edges, &mut nested)?;
-            table = new_table;
+            tables = new_tables;
+            set_residence(&mut pbm, &src)?;
             refreshes += 1;
             refresh_walls.push(wall);
             row = (true, cost, reused);
@@ -465,7 +535,7 @@ pub fn run(p: &CoupledParams, ctx: &StageCtx) -> Result<StageOutputs, StageError
     Ok(StageOutputs {
         tables,
         files: vec![],
-        stats: serde_json::json!({ "refreshes": refreshes, "segments": stats.len(), "pbm_steps": steps, "pbm_wall_time_s": wall, "refresh_dem_wall_times_s": refresh_walls }),
+        stats: serde_json::json!({ "refreshes": refreshes, "segments": stats.len(), "pbm_steps": steps, "pbm_wall_time_s": wall, "refresh_dem_wall_times_s": refresh_walls, "residence_times_s": residence_log }),
         nested,
     })
 }

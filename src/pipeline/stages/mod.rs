@@ -8,5 +8,6 @@ pub mod pbm;
 pub mod pbm_studies;
 pub mod refresh;
 pub mod report;
+pub mod residence;
 pub mod s2_study;
 pub mod test_values;

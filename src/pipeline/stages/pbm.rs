@@ -1,37 +1,86 @@
 //! `pbm`: the implicit 2-D population balance model (`crate::pbm`). Reads a kernel table from an `aggregate` or
 //! `import` input when its mechanisms need one (mechanistic aggregation or breakage); with analytic kernels the
-//! planner leaves the DEM and aggregation stages out.
+//! planner leaves the DEM and aggregation stages out. Several aggregate inputs, each selecting one screw element
+//! type (`element = "kneading"` / `"conveying"`), give per-compartment tables: every compartment reads the table
+//! of its `element` (S1: DEM data per screw element).
 use crate::pbm::PbmConfig;
 use crate::pipeline::error::StageError;
 use crate::pipeline::manifest::StageOutputs;
 use crate::pipeline::stage::StageCtx;
 use crate::tables::KernelTable;
 
-/// The kernel table of the first input that holds one.
-pub fn input_table(ctx: &StageCtx) -> Result<Option<KernelTable>, StageError> {
+/// The screw element an input's table was aggregated for (`None`: all events, or an imported table).
+fn input_element(i: &crate::pipeline::stage::InputArtifact) -> Option<String> {
+    if i.kind != "aggregate" {
+        return None;
+    }
+    let tag = i.manifest.params.get("element")?.as_str()?;
+    (tag == "kneading" || tag == "conveying").then(|| tag.to_string())
+}
+
+/// Kernel tables of the inputs that hold one, each with the screw element it was aggregated for.
+pub fn input_tables(ctx: &StageCtx) -> Result<Vec<(Option<String>, KernelTable)>, StageError> {
+    let mut out = Vec::new();
     for i in ctx.inputs {
         if i.manifest.table("kernel_table").is_some() {
-            return Ok(Some(crate::tables::io::read_kernel_table(&i.dir)?));
+            out.push((input_element(i), crate::tables::io::read_kernel_table(&i.dir)?));
         }
     }
-    Ok(None)
+    Ok(out)
+}
+
+/// The table index of every compartment: the table of the compartment's element type; a compartment with
+/// `element = "any"` (or an element without its own table) reads the table over all events, or the only table.
+pub fn compartment_tables(cfg: &PbmConfig, elements: &[Option<String>]) -> Result<Vec<usize>, String> {
+    let any = elements.iter().position(Option::is_none);
+    cfg.compartments
+        .iter()
+        .enumerate()
+        .map(|(k, c)| {
+            let own = c
+                .element
+                .tag()
+                .and_then(|t| elements.iter().position(|e| e.as_deref() == Some(t)));
+            own.or(any).or((elements.len() == 1).then_some(0)).ok_or_else(|| {
+                let have: Vec<&str> = elements.iter().map(|e| e.as_deref().unwrap_or("any")).collect();
+                format!(
+                    "compartments[{k}] (\"{}\", element = {:?}) has no kernel table: the inputs hold tables for \
+                         elements [{}]; set the compartment's `element` to one of them or add an aggregate stage \
+                         over all events",
+                    c.name,
+                    c.element,
+                    have.join(", ")
+                )
+            })
+        })
+        .collect()
+}
+
+/// Per-compartment table references for [`crate::pbm::run`] (empty when the mechanisms need no table).
+pub fn table_refs<'a>(tables: &'a [KernelTable], of_comp: &[usize]) -> Vec<&'a KernelTable> {
+    of_comp.iter().map(|&i| &tables[i]).collect()
 }
 
 pub fn run(cfg: &PbmConfig, ctx: &StageCtx) -> Result<StageOutputs, StageError> {
-    let table = if cfg.needs_kernel_table() {
-        let t = input_table(ctx)?;
-        if t.is_none() {
-            return Err(StageError::Input {
-                input: ctx.stage.to_string(),
-                problem: "mechanistic kernels need a kernel table: add an aggregate or import stage to `inputs`".into(),
-            });
+    let bad = |problem: String| StageError::Input {
+        input: ctx.stage.to_string(),
+        problem,
+    };
+    let (tables, of_comp) = if cfg.needs_kernel_table() {
+        let found = input_tables(ctx)?;
+        if found.is_empty() {
+            return Err(bad(
+                "mechanistic kernels need a kernel table: add an aggregate or import stage to `inputs`".into(),
+            ));
         }
-        t
+        let elements: Vec<Option<String>> = found.iter().map(|(e, _)| e.clone()).collect();
+        let of_comp = compartment_tables(cfg, &elements).map_err(bad)?;
+        (found.into_iter().map(|(_, t)| t).collect::<Vec<_>>(), of_comp)
     } else {
-        None
+        (Vec::new(), Vec::new())
     };
     (ctx.progress)(0.05);
-    let out = crate::pbm::run(cfg, table.as_ref())?;
+    let out = crate::pbm::run(cfg, &table_refs(&tables, &of_comp))?;
     (ctx.progress)(0.95);
     let state = ctx.write(&out.state)?;
     let summary = ctx.write(&out.summary)?;
@@ -41,4 +90,43 @@ pub fn run(cfg: &PbmConfig, ctx: &StageCtx) -> Result<StageOutputs, StageError> 
         stats: serde_json::to_value(&out.stats).unwrap_or_default(),
         nested: vec![],
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::pbm::{CompartmentConfig, CompartmentElement};
+
+    fn cfg(elements: &[CompartmentElement]) -> PbmConfig {
+        PbmConfig {
+            compartments: elements
+                .iter()
+                .map(|e| CompartmentConfig {
+                    element: *e,
+                    ..CompartmentConfig::default()
+                })
+                .collect(),
+            ..PbmConfig::default()
+        }
+    }
+
+    #[test]
+    fn compartments_read_the_table_of_their_element() {
+        use CompartmentElement::*;
+        let per_element = [Some("conveying".to_string()), Some("kneading".to_string())];
+        let c = cfg(&[Conveying, Kneading, Conveying]);
+        assert_eq!(compartment_tables(&c, &per_element).unwrap(), vec![0, 1, 0]);
+        // An `any` compartment needs a table over all events (or a single table).
+        let err = compartment_tables(&cfg(&[Any, Kneading]), &per_element).unwrap_err();
+        assert!(
+            err.contains("compartments[0]") && err.contains("conveying, kneading"),
+            "{err}"
+        );
+        let with_all = [Some("kneading".to_string()), None];
+        assert_eq!(
+            compartment_tables(&cfg(&[Any, Kneading, Conveying]), &with_all).unwrap(),
+            vec![1, 0, 1]
+        );
+        assert_eq!(compartment_tables(&cfg(&[Kneading, Any]), &[None]).unwrap(), vec![0, 0]);
+    }
 }
