@@ -8,6 +8,7 @@ use super::stages::aggregate as aggregate_stage;
 use super::stages::coupled::{self, CoupledParams};
 use super::stages::dem as dem_stage;
 use super::stages::engine_comparison::{self, EngineComparisonParams};
+use super::stages::error_vs_runtime::{self, ErrorVsRuntimeParams};
 use super::stages::import::{self, ImportParams};
 use super::stages::pbm as pbm_stage;
 use super::stages::pbm_studies;
@@ -44,6 +45,8 @@ pub enum StageParams {
     CoupledPbm(Box<CoupledParams>),
     /// The S2 wet shear-box sweeps → `s2_runs`, `s2_trends`, plots and `s2_study.md`.
     S2Study(Box<S2StudyParams>),
+    /// Errors of table-based PBM variants against the coupled reference, with wall times → `error_vs_runtime`.
+    ErrorVsRuntime(Box<ErrorVsRuntimeParams>),
 }
 
 impl StageParams {
@@ -53,6 +56,7 @@ impl StageParams {
         "coupled_pbm",
         "dem",
         "engine_comparison",
+        "error_vs_runtime",
         "import",
         "pbm",
         "pbm_benchmarks",
@@ -74,6 +78,7 @@ impl StageParams {
             "coupled_pbm" => StageParams::CoupledPbm(Box::new(de(file, prefix, v)?)),
             "engine_comparison" => StageParams::EngineComparison(de(file, prefix, v)?),
             "s2_study" => StageParams::S2Study(Box::new(de(file, prefix, v)?)),
+            "error_vs_runtime" => StageParams::ErrorVsRuntime(Box::new(de(file, prefix, v)?)),
             "import" => {
                 let mut p: ImportParams = de(file, prefix, v)?;
                 if p.validate().is_ok() {
@@ -105,6 +110,7 @@ impl StageParams {
             StageParams::CoupledPbm(_) => "coupled_pbm",
             StageParams::EngineComparison(_) => "engine_comparison",
             StageParams::S2Study(_) => "s2_study",
+            StageParams::ErrorVsRuntime(_) => "error_vs_runtime",
         }
     }
 
@@ -120,6 +126,7 @@ impl StageParams {
             StageParams::CoupledPbm(_) => 1,
             StageParams::EngineComparison(_) => 1,
             StageParams::S2Study(_) => 1,
+            StageParams::ErrorVsRuntime(_) => 1,
         }
     }
 
@@ -136,6 +143,7 @@ impl StageParams {
             StageParams::CoupledPbm(p) => p.validate(),
             StageParams::EngineComparison(p) => p.validate(),
             StageParams::S2Study(p) => p.validate(),
+            StageParams::ErrorVsRuntime(p) => p.validate(),
         }
     }
 
@@ -152,6 +160,7 @@ impl StageParams {
             StageParams::CoupledPbm(p) => serde_json::to_value(p),
             StageParams::EngineComparison(p) => serde_json::to_value(p),
             StageParams::S2Study(p) => serde_json::to_value(p),
+            StageParams::ErrorVsRuntime(p) => serde_json::to_value(p),
         }
         .expect("parameters serialise")
     }
@@ -173,6 +182,7 @@ impl StageParams {
             StageParams::CoupledPbm(_) => vec![&crate::pbm::PBM_STATE, &crate::pbm::PBM_SUMMARY, &coupled::REFRESH_LOG],
             StageParams::EngineComparison(_) => vec![&engine_comparison::ENGINE_COMPARISON],
             StageParams::S2Study(_) => s2_study::ALL_SCHEMAS.to_vec(),
+            StageParams::ErrorVsRuntime(_) => vec![&error_vs_runtime::ERROR_VS_RUNTIME],
         }
     }
 
@@ -238,6 +248,17 @@ impl StageParams {
                     ));
                 }
             }
+            StageParams::ErrorVsRuntime(_) => {
+                let aggregates = kinds.iter().filter(|k| **k == "aggregate").count();
+                let benchmarks = kinds.iter().filter(|k| **k == "pbm_benchmarks").count();
+                if aggregates != 1 || benchmarks > 1 || aggregates + benchmarks != kinds.len() {
+                    return bad(format!(
+                        "an error_vs_runtime stage reads exactly one aggregate stage (whose DEM its coupled \
+                         reference re-runs) and at most one pbm_benchmarks stage, got [{}]",
+                        kinds.join(", ")
+                    ));
+                }
+            }
             StageParams::Report(_) => {
                 if kinds.is_empty() {
                     return bad("a report needs at least one input stage".into());
@@ -271,6 +292,7 @@ impl StageParams {
             StageParams::CoupledPbm(p) => coupled::run(p, ctx),
             StageParams::EngineComparison(p) => engine_comparison::run(p, ctx),
             StageParams::S2Study(p) => s2_study::run(p, ctx),
+            StageParams::ErrorVsRuntime(p) => error_vs_runtime::run(p, ctx),
         }
     }
 }
@@ -289,6 +311,7 @@ impl CacheKey for StageParams {
             StageParams::CoupledPbm(p) => p.hash_into(h),
             StageParams::EngineComparison(p) => p.hash_into(h),
             StageParams::S2Study(p) => p.hash_into(h),
+            StageParams::ErrorVsRuntime(p) => p.hash_into(h),
         }
     }
 }
@@ -301,6 +324,7 @@ pub fn all_schemas() -> Vec<&'static crate::core::schema::TableSchema> {
     v.extend(crate::pbm::ALL_SCHEMAS.iter().copied());
     v.push(&coupled::REFRESH_LOG);
     v.push(&engine_comparison::ENGINE_COMPARISON);
+    v.push(&error_vs_runtime::ERROR_VS_RUNTIME);
     v.extend(s2_study::ALL_SCHEMAS.iter().copied());
     v.push(&test_values::TEST_VALUES);
     v

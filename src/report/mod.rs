@@ -3,6 +3,7 @@
 pub mod markdown;
 pub mod plot;
 pub mod sections;
+pub mod studies;
 
 #[derive(Debug, thiserror::Error)]
 pub enum ReportError {

@@ -158,15 +158,19 @@ impl CacheKey for CoupledParams {
 const MAX_SIZE_RATIO: f64 = 2.0;
 
 /// What a refresh needs from the input's pipeline: the DEM configuration and aggregation parameters behind it.
-struct Source {
-    dem: DemConfig,
-    aggregate: AggregateConfig,
-    dem_key: String,
-    reference: SizeDistribution,
-    dem_particles: u64,
+#[derive(Debug, Clone)]
+pub struct Source {
+    pub dem: DemConfig,
+    /// Aggregation parameters of refreshes (those of the input table unless a study overrides them).
+    pub aggregate: AggregateConfig,
+    pub dem_key: String,
+    /// Population of the DEM run behind the table in use, on the PBM size cells.
+    pub reference: SizeDistribution,
+    pub dem_particles: u64,
 }
 
-fn source_of(ctx: &StageCtx, edges: &[f64]) -> Result<(KernelTable, Source), StageError> {
+/// The input's kernel table and refresh source; `edges` are the PBM size-cell edges (`crate::pbm::size_edges`).
+pub fn source_of(ctx: &StageCtx, edges: &[f64]) -> Result<(KernelTable, Source), StageError> {
     let bad = |p: String| StageError::Input {
         input: ctx.stage.to_string(),
         problem: p,
@@ -220,7 +224,7 @@ fn refresh_tables(
     n_particles: u32,
     edges: &[f64],
     nested: &mut Vec<String>,
-) -> Result<(KernelTable, u64, f64, bool), StageError> {
+) -> Result<(KernelTable, u64, f64, f64, bool), StageError> {
     let (classes, d_ref) = refresh::sample_classes(pop, n_particles, MAX_SIZE_RATIO);
     if classes.is_empty() {
         return Err(StageError::Input {
@@ -273,6 +277,7 @@ fn refresh_tables(
         run["steps"].as_u64().unwrap_or(0) * run["particles"].as_u64().unwrap_or(0)
     };
     let wall = if entry.reused { 0.0 } else { entry.manifest.wall_time_s };
+    let mut build_wall = entry.manifest.wall_time_s;
     let mut h = KeyHasher::new();
     h.field("domain", "granflow.refresh.aggregate.v1")
         .field("dem", &dem_key);
@@ -295,6 +300,7 @@ fn refresh_tables(
             })
         },
     )?;
+    build_wall += agg_entry.manifest.wall_time_s;
     nested.push(dem_key.clone());
     nested.push(agg_key);
     let table = crate::tables::io::read_kernel_table(&agg_entry.dir)?;
@@ -305,7 +311,7 @@ fn refresh_tables(
     src.reference = SizeDistribution::of_dem(&classes, &counts, edges);
     src.dem_particles = counts.iter().sum::<f64>().round() as u64;
     src.dem_key = dem_key;
-    Ok((table, cost, wall, entry.reused))
+    Ok((table, cost, wall, build_wall, entry.reused))
 }
 
 #[derive(Default)]
@@ -376,9 +382,49 @@ fn append_rows(a: &mut Option<TableData>, b: TableData, after: Option<f64>) {
     }
 }
 
+/// One coupled (or table-only) PBM run, before its tables are written.
+#[derive(Debug, Clone)]
+pub struct CoupledRun {
+    pub state: TableData,
+    pub summary: TableData,
+    pub refresh_log: TableData,
+    pub refreshes: u32,
+    pub segments: usize,
+    pub pbm_steps: u64,
+    /// Wall time of the PBM integration alone (sum over segments).
+    pub pbm_wall_time_s: f64,
+    /// Wall time this run spent in DEM refreshes (0 for one reused from the store).
+    pub refresh_dem_wall_times_s: Vec<f64>,
+    /// Wall time of each refresh's DEM and aggregation as recorded in their store entries, also when reused (the
+    /// honest cost of a refresh).
+    pub refresh_build_wall_times_s: Vec<f64>,
+    /// Store keys of the nested refresh entries.
+    pub nested: Vec<String>,
+}
+
+/// The stage: [`simulate`] from the input's table, then writes `pbm_state`, `pbm_summary`, `refresh_log`.
 pub fn run(p: &CoupledParams, ctx: &StageCtx) -> Result<StageOutputs, StageError> {
     let edges = crate::pbm::size_edges(&p.pbm);
-    let (mut table, mut src) = source_of(ctx, &edges)?;
+    let (table, src) = source_of(ctx, &edges)?;
+    let r = simulate(p, ctx, table, src)?;
+    let tables = vec![ctx.write(&r.state)?, ctx.write(&r.summary)?, ctx.write(&r.refresh_log)?];
+    Ok(StageOutputs {
+        tables,
+        files: vec![],
+        stats: serde_json::json!({ "refreshes": r.refreshes, "segments": r.segments, "pbm_steps": r.pbm_steps, "pbm_wall_time_s": r.pbm_wall_time_s, "refresh_dem_wall_times_s": r.refresh_dem_wall_times_s }),
+        nested: r.nested,
+    })
+}
+
+/// Integrates the coupled PBM of `p` from `table`, refreshing it from `src` as `p.refresh` says (nested, cached
+/// DEM and aggregation entries in `ctx`'s store).
+pub fn simulate(
+    p: &CoupledParams,
+    ctx: &StageCtx,
+    mut table: KernelTable,
+    mut src: Source,
+) -> Result<CoupledRun, StageError> {
+    let edges = crate::pbm::size_edges(&p.pbm);
     let t_end = p.pbm.output_times_s.last().copied().unwrap_or(0.0);
     let dt = p.refresh.check_interval_s;
     let mut checks: Vec<f64> = (1..)
@@ -393,6 +439,7 @@ pub fn run(p: &CoupledParams, ctx: &StageCtx) -> Result<StageOutputs, StageError
     let mut refreshes = 0u32;
     let mut stats = Vec::new();
     let mut refresh_walls: Vec<f64> = Vec::new();
+    let mut build_walls: Vec<f64> = Vec::new();
     for &t1 in &checks {
         let mut outs: Vec<f64> = p
             .pbm
@@ -437,11 +484,12 @@ pub fn run(p: &CoupledParams, ctx: &StageCtx) -> Result<StageOutputs, StageError
             && refreshes < p.refresh.max_refreshes
             && t1 < t_end
         {
-            let (new_table, cost, wall, reused) =
+            let (new_table, cost, wall, build_wall, reused) =
                 refresh_tables(ctx, &mut src, &pop, p.refresh.dem_particles, &edges, &mut nested)?;
             table = new_table;
             refreshes += 1;
             refresh_walls.push(wall);
+            build_walls.push(build_wall);
             row = (true, cost, reused);
         }
         log.time.push(t1);
@@ -459,13 +507,16 @@ pub fn run(p: &CoupledParams, ctx: &StageCtx) -> Result<StageOutputs, StageError
     }
     let state = state_tab.unwrap_or_else(|| TableData::new(&crate::pbm::PBM_STATE, vec![]));
     let summary = summary_tab.unwrap_or_else(|| TableData::new(&crate::pbm::PBM_SUMMARY, vec![]));
-    let tables = vec![ctx.write(&state)?, ctx.write(&summary)?, ctx.write(&log.into_table())?];
-    let steps: u64 = stats.iter().map(|s| s.steps).sum();
-    let wall: f64 = stats.iter().map(|s| s.wall_time_s).sum();
-    Ok(StageOutputs {
-        tables,
-        files: vec![],
-        stats: serde_json::json!({ "refreshes": refreshes, "segments": stats.len(), "pbm_steps": steps, "pbm_wall_time_s": wall, "refresh_dem_wall_times_s": refresh_walls }),
+    Ok(CoupledRun {
+        state,
+        summary,
+        refresh_log: log.into_table(),
+        refreshes,
+        segments: stats.len(),
+        pbm_steps: stats.iter().map(|s| s.steps).sum(),
+        pbm_wall_time_s: stats.iter().map(|s| s.wall_time_s).sum(),
+        refresh_dem_wall_times_s: refresh_walls,
+        refresh_build_wall_times_s: build_walls,
         nested,
     })
 }

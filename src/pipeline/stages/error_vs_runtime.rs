@@ -1,0 +1,343 @@
+//! `error_vs_runtime`: accuracy against cost of the table-based PBM (issue 9). Runs the coupled reference (the
+//! `coupled_pbm` of `base` with `refresh.mode = fixed_interval`: a DEM refresh at every check) once, then
+//! table-based variants that change one factor at a time — refresh mode, kernel-table resolution (the input's DEM
+//! events re-aggregated on another geometric grid, as nested cached entries), PBM grid ratio, solver tolerance,
+//! explicit RK23 instead of BDF — and writes, per run, the errors of `error_metrics.rs` at the outlet compartment
+//! at the final time against the reference, next to its wall time:
+//!
+//! ```text
+//! total_wall = table_wall (DEM + aggregation behind the first table) + pbm_wall + refresh_wall
+//! speedup    = total_wall(reference) / total_wall(run)
+//! ```
+//!
+//! Refresh wall times are those recorded in the refreshes' store entries, also when a refresh was reused, so a
+//! run's cost does not depend on what an earlier run left in the store. With a `pbm_benchmarks` input its
+//! exact-solution errors (model.md §7.6) are appended as rows with `reference = exact`.
+use super::coupled::{self, CoupledParams, CoupledRun};
+use super::error_metrics::{Errors, OutletPsd};
+use super::refresh::RefreshMode;
+use crate::core::hash::{CacheKey, KeyHasher};
+use crate::core::validate::{ConfigIssue, Validator};
+use crate::pbm::Method;
+use crate::pipeline::error::StageError;
+use crate::pipeline::manifest::StageOutputs;
+use crate::pipeline::stage::StageCtx;
+use crate::tables::config::GridSpec;
+
+pub use super::error_vs_runtime_table::ERROR_VS_RUNTIME;
+use super::error_vs_runtime_table::{Rows, mode_name};
+
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ErrorVsRuntimeParams {
+    /// The coupled PBM every run starts from; the reference is this with `refresh.mode = fixed_interval`.
+    pub base: CoupledParams,
+    /// Refresh modes run at the base settings besides the reference (default: off, drift).
+    pub modes: Vec<RefreshMode>,
+    /// Refresh mode of the one-factor variants below (default off: table-only).
+    pub variant_mode: RefreshMode,
+    /// Kernel-table size-grid ratios: the input's DEM events re-aggregated with this ratio and as many classes as
+    /// cover the input table's volume range (default: none).
+    pub table_grid_ratios: Vec<f64>,
+    /// PBM size-grid ratios (n_size scaled to cover the base grid's volume range; default: none).
+    pub pbm_grid_ratios: Vec<f64>,
+    /// Relative solver tolerances (default: none).
+    pub rtols: Vec<f64>,
+    /// Also run the explicit RK23 at the base tolerance (default true).
+    pub explicit: bool,
+    /// Step limit of the explicit runs; reaching it is recorded in `status` (default 20 000).
+    pub explicit_max_steps: u64,
+}
+
+impl Default for ErrorVsRuntimeParams {
+    fn default() -> Self {
+        Self {
+            base: CoupledParams::default(),
+            modes: vec![RefreshMode::Off, RefreshMode::Drift],
+            variant_mode: RefreshMode::Off,
+            table_grid_ratios: vec![],
+            pbm_grid_ratios: vec![],
+            rtols: vec![],
+            explicit: true,
+            explicit_max_steps: 20_000,
+        }
+    }
+}
+
+impl ErrorVsRuntimeParams {
+    pub fn validate(&self) -> Result<(), Vec<ConfigIssue>> {
+        let mut issues = Vec::new();
+        if let Err(e) = self.base.validate() {
+            issues.extend(e.into_iter().map(|i| ConfigIssue {
+                path: format!("base.{}", i.path),
+                ..i
+            }));
+        }
+        let mut v = Validator::new();
+        for (k, r) in self.table_grid_ratios.iter().enumerate() {
+            v.open_range(&format!("table_grid_ratios[{k}]"), *r, 1.0, 10.0);
+        }
+        for (k, r) in self.pbm_grid_ratios.iter().enumerate() {
+            v.open_range(&format!("pbm_grid_ratios[{k}]"), *r, 1.0, 10.0);
+        }
+        for (k, r) in self.rtols.iter().enumerate() {
+            v.range(&format!("rtols[{k}]"), *r, 1e-14, 0.1);
+        }
+        v.count("explicit_max_steps", self.explicit_max_steps, 10, 100_000_000);
+        let n = self.modes.len() + self.table_grid_ratios.len() + self.pbm_grid_ratios.len() + self.rtols.len();
+        v.count("modes", n as u64 + u64::from(self.explicit), 1, 100);
+        if let Err(e) = v.finish() {
+            issues.extend(e);
+        }
+        if issues.is_empty() { Ok(()) } else { Err(issues) }
+    }
+}
+
+impl CacheKey for ErrorVsRuntimeParams {
+    fn hash_into(&self, h: &mut KeyHasher) {
+        let Self {
+            base,
+            modes,
+            variant_mode,
+            table_grid_ratios,
+            pbm_grid_ratios,
+            rtols,
+            explicit,
+            explicit_max_steps,
+        } = self;
+        base.hash_into(h);
+        h.field("modes", modes)
+            .field("variant_mode", variant_mode)
+            .field("table_grid_ratios", table_grid_ratios)
+            .field("pbm_grid_ratios", pbm_grid_ratios)
+            .field("rtols", rtols)
+            .field("explicit", explicit)
+            .field("explicit_max_steps", explicit_max_steps);
+    }
+}
+
+/// One run of the study: its name, what it changes and its configuration.
+#[derive(Debug, Clone)]
+pub struct Variant {
+    pub name: String,
+    /// reference | mode | table_grid | pbm_grid | rtol | explicit
+    pub factor: &'static str,
+    pub params: CoupledParams,
+    /// Kernel-table grid ratio (`None`: the input's table).
+    pub table_ratio: Option<f64>,
+}
+
+/// Number of cells of ratio `r` that cover `n0` cells of ratio `r0` (same lower edge).
+pub fn cells_covering(n0: usize, r0: f64, r: f64) -> usize {
+    ((n0 as f64 * r0.ln() / r.ln()) - 1e-9).ceil().max(1.0) as usize
+}
+
+/// The reference and every variant of `p`, in the order they are run.
+pub fn variants(p: &ErrorVsRuntimeParams) -> Vec<Variant> {
+    let with_mode = |m: RefreshMode| {
+        let mut c = p.base.clone();
+        c.refresh.mode = m;
+        c
+    };
+    let mut v = vec![Variant {
+        name: "reference (fixed_interval)".into(),
+        factor: "reference",
+        params: with_mode(RefreshMode::FixedInterval),
+        table_ratio: None,
+    }];
+    for &m in &p.modes {
+        v.push(Variant {
+            name: format!("mode {}", mode_name(m)),
+            factor: "mode",
+            params: with_mode(m),
+            table_ratio: None,
+        });
+    }
+    let vm = mode_name(p.variant_mode);
+    for &r in &p.table_grid_ratios {
+        v.push(Variant {
+            name: format!("{vm}, table ratio {r:.3}"),
+            factor: "table_grid",
+            params: with_mode(p.variant_mode),
+            table_ratio: Some(r),
+        });
+    }
+    for &r in &p.pbm_grid_ratios {
+        let mut c = with_mode(p.variant_mode);
+        let g = &mut c.pbm.grid;
+        g.n_size = cells_covering(g.n_size, g.ratio, r);
+        g.ratio = r;
+        v.push(Variant {
+            name: format!("{vm}, PBM ratio {r:.3} ({} cells)", g.n_size),
+            factor: "pbm_grid",
+            params: c,
+            table_ratio: None,
+        });
+    }
+    for &tol in &p.rtols {
+        let mut c = with_mode(p.variant_mode);
+        c.pbm.solver.rtol = tol;
+        v.push(Variant {
+            name: format!("{vm}, rtol {tol:.0e}"),
+            factor: "rtol",
+            params: c,
+            table_ratio: None,
+        });
+    }
+    if p.explicit {
+        let mut c = with_mode(p.variant_mode);
+        c.pbm.solver.method = Method::ExplicitRk23;
+        c.pbm.solver.max_steps = p.explicit_max_steps;
+        v.push(Variant {
+            name: format!("{vm}, explicit RK23"),
+            factor: "explicit",
+            params: c,
+            table_ratio: None,
+        });
+    }
+    v
+}
+
+/// The kernel table of a run and the wall time of the DEM and aggregation behind it.
+fn table_for(
+    ctx: &StageCtx,
+    v: &Variant,
+    edges: &[f64],
+    dem_wall: f64,
+    agg_wall: f64,
+) -> Result<(crate::tables::KernelTable, coupled::Source, f64, u32, f64), StageError> {
+    let (table, mut src) = coupled::source_of(ctx, edges)?;
+    let (ratio0, n0) = match &src.aggregate.grid {
+        GridSpec::Geometric { ratio, n_size, .. } => (*ratio, *n_size),
+        GridSpec::Edges { volume_edges_m3, .. } => (f64::NAN, volume_edges_m3.len().saturating_sub(1) as u32),
+    };
+    let Some(r) = v.table_ratio else {
+        return Ok((table, src, ratio0, n0, dem_wall + agg_wall));
+    };
+    let bad = |problem: String| StageError::Input {
+        input: ctx.stage.to_string(),
+        problem,
+    };
+    let mut agg = src.aggregate.clone();
+    let GridSpec::Geometric { ratio, n_size, .. } = &mut agg.grid else {
+        return Err(bad("table_grid_ratios need a geometric grid in the aggregate input".into()));
+    };
+    *n_size = cells_covering(*n_size as usize, *ratio, r) as u32;
+    *ratio = r;
+    let n = *n_size;
+    let dem_manifest = ctx
+        .store
+        .lookup(&src.dem_key)
+        .ok_or_else(|| bad(format!("DEM entry {} missing from the store", src.dem_key)))?;
+    let input = super::aggregate::dem_entry_input("evr-dem", &ctx.store.entry_dir(&src.dem_key), &dem_manifest)?;
+    let mut h = KeyHasher::new();
+    h.field("domain", "granflow.error_vs_runtime.aggregate.v1")
+        .field("dem", &src.dem_key);
+    agg.hash_into(&mut h);
+    let key = h.finish().short();
+    let cfg = agg.clone();
+    let entry = ctx.nested(
+        "evr-aggregate",
+        "aggregate",
+        &key,
+        serde_json::to_value(&agg).unwrap_or_default(),
+        |dir| {
+            let (tables, stats) = super::aggregate::aggregate_into(&cfg, &input, dir)?;
+            Ok(StageOutputs {
+                tables,
+                files: vec![],
+                stats,
+                nested: vec![],
+            })
+        },
+    )?;
+    let table = crate::tables::io::read_kernel_table(&entry.dir)?;
+    src.aggregate = agg;
+    Ok((table, src, r, n, dem_wall + entry.manifest.wall_time_s))
+}
+
+/// Wall times of the input aggregate stage and of the DEM behind it (from their manifests).
+fn input_walls(ctx: &StageCtx) -> (f64, f64) {
+    let Some(agg) = ctx.inputs_of_kind("aggregate").next() else {
+        return (0.0, 0.0);
+    };
+    let dem = agg
+        .manifest
+        .inputs
+        .first()
+        .and_then(|i| ctx.store.lookup(&i.key))
+        .map_or(0.0, |m| m.wall_time_s);
+    (dem, agg.manifest.wall_time_s)
+}
+
+pub fn run(p: &ErrorVsRuntimeParams, ctx: &StageCtx) -> Result<StageOutputs, StageError> {
+    let all = variants(p);
+    let (dem_wall, agg_wall) = input_walls(ctx);
+    let outlet = p.base.pbm.compartments.len() as u32;
+    let mut rows = Rows::default();
+    let mut reference: Option<(OutletPsd, f64)> = None;
+    let mut nested = Vec::new();
+    for (k, v) in all.iter().enumerate() {
+        let n = all.len() as f64;
+        let progress = |f: f64| (ctx.progress)((k as f64 + f.clamp(0.0, 1.0)) / n);
+        let sub = StageCtx {
+            progress: &progress,
+            ..*ctx
+        };
+        let edges = crate::pbm::size_edges(&v.params.pbm);
+        let (table, src, t_ratio, t_n, table_wall) = table_for(&sub, v, &edges, dem_wall, agg_wall)?;
+        let clock = std::time::Instant::now();
+        let result = coupled::simulate(&v.params, &sub, table, src);
+        let elapsed = clock.elapsed().as_secs_f64();
+        let (status, run): (String, Option<CoupledRun>) = match result {
+            Ok(r) => ("ok".into(), Some(r)),
+            Err(e) if v.factor != "reference" => (e.to_string(), None),
+            Err(e) => return Err(e),
+        };
+        let psd = run
+            .as_ref()
+            .and_then(|r| OutletPsd::from_state(&r.state, &edges, outlet));
+        let (pbm_wall, refresh_wall) = run.as_ref().map_or((elapsed, 0.0), |r| {
+            (r.pbm_wall_time_s, r.refresh_build_wall_times_s.iter().sum())
+        });
+        let total = table_wall + pbm_wall + refresh_wall;
+        if v.factor == "reference" {
+            let psd = psd.clone().ok_or_else(|| StageError::Input {
+                input: ctx.stage.to_string(),
+                problem: "the coupled reference has no outlet distribution".into(),
+            })?;
+            reference = Some((psd, total));
+        }
+        let (errors, ref_total) = match (&reference, &psd) {
+            (Some((r, t)), Some(x)) => (r.errors_of(x), *t),
+            (Some((_, t)), None) => (Errors::NAN, *t),
+            _ => (Errors::NAN, f64::NAN),
+        };
+        if let Some(r) = &run {
+            nested.extend(r.nested.iter().cloned());
+        }
+        rows.push_run(
+            v,
+            &status,
+            (t_ratio, t_n),
+            run.as_ref().map_or((0, 0), |r| (r.refreshes, r.pbm_steps)),
+            [table_wall, pbm_wall, refresh_wall, total],
+            ref_total / total,
+            errors,
+        );
+    }
+    if let Some(b) = ctx.inputs_of_kind("pbm_benchmarks").next() {
+        let data = crate::io::read_table(&b.table_path("benchmark_errors")?, &crate::pbm::BENCHMARK_ERRORS)?;
+        let rtol = b.manifest.params["rtol"].as_f64().unwrap_or(f64::NAN);
+        rows.push_exact(&data, rtol);
+    }
+    let t = ctx.write(&rows.into_table())?;
+    nested.sort();
+    nested.dedup();
+    Ok(StageOutputs {
+        tables: vec![t],
+        files: vec![],
+        stats: serde_json::json!({ "runs": all.len() }),
+        nested,
+    })
+}

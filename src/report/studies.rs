@@ -1,0 +1,338 @@
+//! Report sections of the issue-9 studies: error against run time (`error_vs_runtime`: Pareto plots, the table,
+//! the speed-up of the table-based runs over the coupled reference) and the stiff and extreme cases
+//! (`stiff_cases`: implicit BDF against explicit RK23 per case, steps plot, measured step ratio).
+use super::ReportError;
+use super::markdown::{num, table};
+use super::plot::{LineChart, Scale, Series, render_svg};
+use super::sections::Section;
+use crate::io::{Column, TableData};
+use std::collections::BTreeMap;
+use std::fmt::Write as _;
+
+fn col<'a, T: ?Sized>(
+    t: &'a TableData,
+    name: &str,
+    get: impl Fn(&'a Column) -> Option<&'a T>,
+) -> Result<&'a T, ReportError> {
+    t.col(name).and_then(get).ok_or_else(|| ReportError::Input {
+        table: t.schema.name.to_string(),
+        message: format!("missing column `{name}`"),
+    })
+}
+
+/// Geometric mean of positive finite values (NaN when none).
+fn geo_mean(xs: &[f64]) -> f64 {
+    let v: Vec<f64> = xs.iter().copied().filter(|x| x.is_finite() && *x > 0.0).collect();
+    if v.is_empty() {
+        return f64::NAN;
+    }
+    (v.iter().map(|x| x.ln()).sum::<f64>() / v.len() as f64).exp()
+}
+
+/// The `error_vs_runtime` section: Pareto plot of the largest size error against total wall time per factor, the
+/// exact-solution errors against run time, the table of runs and the speed-up sentence.
+pub fn error_vs_runtime(stage: &str, t: &TableData) -> Result<Section, ReportError> {
+    let run = col(t, "run", Column::as_str)?;
+    let reference = col(t, "reference", Column::as_str)?;
+    let factor = col(t, "factor", Column::as_str)?;
+    let status = col(t, "status", Column::as_str)?;
+    let f = |n: &str| col(t, n, Column::as_f64);
+    let (pbm, refresh, total, speedup) = (f("pbm_wall_s")?, f("refresh_wall_s")?, f("total_wall_s")?, f("speedup")?);
+    let (table_wall, rtol) = (f("table_wall_s")?, f("rtol")?);
+    let errs = [
+        f("d10_rel_error")?,
+        f("d50_rel_error")?,
+        f("d90_rel_error")?,
+        f("psd_l1")?,
+        f("porosity_abs_error")?,
+    ];
+    let (m2, dens, ratio) = (f("exact_m2_rel_error")?, f("exact_density_error")?, f("pbm_grid_ratio")?);
+    let refreshes = col(t, "refreshes", Column::as_u32)?;
+    let steps = col(t, "pbm_steps", Column::as_u64)?;
+    let coupled: Vec<usize> = (0..t.rows()).filter(|&k| reference[k] == "coupled").collect();
+    let exact: Vec<usize> = (0..t.rows()).filter(|&k| reference[k] == "exact").collect();
+    let max_err = |k: usize| errs[..4].iter().map(|e| e[k]).fold(f64::NAN, f64::max);
+    let mut s = Section::default();
+    let _ = writeln!(s.markdown, "## Error against run time (stage `{stage}`)\n");
+    let r0 = coupled.iter().copied().find(|&k| factor[k] == "reference");
+    let ref_total = r0.map_or(f64::NAN, |r| total[r]);
+    if let Some(r) = r0 {
+        let _ = writeln!(
+            s.markdown,
+            "The coupled reference (a DEM refresh at every check) took {} s in total: {} s for the first DEM \
+             and kernel table, {} s of PBM integration and {} s in {} DEM refreshes (their DEM and aggregation \
+             wall times as recorded in the store).\n",
+            num(total[r]),
+            num(table_wall[r]),
+            num(pbm[r]),
+            num(refresh[r]),
+            refreshes[r]
+        );
+    }
+    let mut lines = Vec::new();
+    for &k in coupled.iter().filter(|&&k| factor[k] == "mode") {
+        let phase = r0.map_or(f64::NAN, |r| (pbm[r] + refresh[r]) / (pbm[k] + refresh[k]));
+        lines.push(format!(
+            "- **{}**: {}× faster than the coupled reference in total ({} s against {} s; {}× for the PBM \
+             and refreshes alone, without the shared first DEM and table), at a d50 error of {}, d90 error {}, \
+             PSD L1 {} and porosity error {}{}.",
+            run[k],
+            num(speedup[k]),
+            num(total[k]),
+            num(ref_total),
+            num(phase),
+            num(errs[1][k]),
+            num(errs[2][k]),
+            num(errs[3][k]),
+            num(errs[4][k]),
+            if status[k] == "ok" {
+                String::new()
+            } else {
+                format!(" (status: {})", status[k])
+            }
+        ));
+    }
+    if !lines.is_empty() {
+        let _ = writeln!(s.markdown, "Speed-up of the table-based runs:\n\n{}\n", lines.join("\n"));
+    }
+    let mut by_factor: BTreeMap<&str, Vec<(f64, f64)>> = BTreeMap::new();
+    for &k in &coupled {
+        if factor[k] != "reference" && status[k] == "ok" {
+            by_factor
+                .entry(factor[k].as_str())
+                .or_default()
+                .push((total[k], max_err(k)));
+        }
+    }
+    let chart = LineChart {
+        title: "error against wall time (outlet, final time)".into(),
+        x_label: "total wall time [s]".into(),
+        y_label: "max(d10, d50, d90 rel. error, PSD L1) [-]".into(),
+        x_scale: Scale::Log,
+        y_scale: Scale::Log,
+        series: by_factor
+            .into_iter()
+            .map(|(label, points)| Series {
+                label: label.to_string(),
+                points: points.into_iter().map(|(x, y)| (x, y.max(1e-6))).collect(),
+            })
+            .collect(),
+        markers: true,
+    };
+    let file = format!("{stage}_pareto.svg");
+    s.files.push((file.clone(), render_svg(&chart, 760, 460)?.into_bytes()));
+    let _ = writeln!(
+        s.markdown,
+        "![error against wall time]({file})\n\nEach point is one run; the y value is the largest of its relative \
+         d10/d50/d90 errors and its PSD L1 distance against the coupled reference (floored at 1e-6 for the log \
+         axis). The coupled reference itself is at {} s.\n",
+        num(ref_total)
+    );
+    let rows: Vec<Vec<String>> = coupled
+        .iter()
+        .map(|&k| {
+            let mut r = vec![run[k].clone(), num(rtol[k]), refreshes[k].to_string(), steps[k].to_string()];
+            r.extend([table_wall[k], pbm[k], refresh[k], total[k], speedup[k]].map(num));
+            r.extend(errs.iter().map(|e| num(e[k])));
+            r.push(status[k].clone());
+            r
+        })
+        .collect();
+    s.markdown.push_str(&table(
+        &[
+            "run",
+            "rtol",
+            "refreshes",
+            "PBM steps",
+            "table [s]",
+            "PBM [s]",
+            "refreshes [s]",
+            "total [s]",
+            "speed-up",
+            "d10 err",
+            "d50 err",
+            "d90 err",
+            "PSD L1",
+            "porosity err",
+            "status",
+        ],
+        &rows,
+    ));
+    s.markdown.push('\n');
+    if !exact.is_empty() {
+        let mut by_case: BTreeMap<&str, Vec<(f64, f64)>> = BTreeMap::new();
+        for &k in &exact {
+            if dens[k].is_finite() {
+                by_case.entry(factor[k].as_str()).or_default().push((pbm[k], dens[k]));
+            }
+        }
+        let chart = LineChart {
+            title: "error against an exact solution vs run time".into(),
+            x_label: "PBM wall time [s]".into(),
+            y_label: "number-density error (§7.6) [-]".into(),
+            x_scale: Scale::Log,
+            y_scale: Scale::Log,
+            series: by_case
+                .into_iter()
+                .map(|(label, points)| Series {
+                    label: label.to_string(),
+                    points,
+                })
+                .collect(),
+            markers: true,
+        };
+        let file = format!("{stage}_exact.svg");
+        s.files.push((file.clone(), render_svg(&chart, 760, 460)?.into_bytes()));
+        let _ = writeln!(
+            s.markdown,
+            "### Against exact solutions\n\n![exact-solution error against run time]({file})\n"
+        );
+        let rows: Vec<Vec<String>> = exact
+            .iter()
+            .map(|&k| {
+                vec![
+                    run[k].clone(),
+                    num(ratio[k]),
+                    steps[k].to_string(),
+                    num(pbm[k]),
+                    num(m2[k]),
+                    num(dens[k]),
+                    status[k].clone(),
+                ]
+            })
+            .collect();
+        s.markdown.push_str(&table(
+            &["case", "grid ratio", "steps", "wall [s]", "M2 rel. error", "density error", "status"],
+            &rows,
+        ));
+        s.markdown.push('\n');
+    }
+    Ok(s)
+}
+
+/// The `stiff_cases` section: BDF and RK23 side by side per case, steps plot and the measured step ratio.
+pub fn stiff_cases(stage: &str, t: &TableData) -> Result<Section, ReportError> {
+    let case = col(t, "case", Column::as_str)?;
+    let method = col(t, "method", Column::as_str)?;
+    let finite = col(t, "finite", Column::as_bool)?;
+    let nonneg = col(t, "non_negative", Column::as_bool)?;
+    let completed = col(t, "completed", Column::as_bool)?;
+    let errs = ["number_error", "solid_error", "liquid_error", "gas_error"]
+        .iter()
+        .map(|n| col(t, n, Column::as_f64))
+        .collect::<Result<Vec<_>, _>>()?;
+    let steps = col(t, "steps", Column::as_u64)?;
+    let rej = col(t, "rejections", Column::as_u64)?;
+    let time = col(t, "run_time_s", Column::as_f64)?;
+    let mut names: Vec<&str> = Vec::new();
+    for c in case {
+        if !names.contains(&c.as_str()) {
+            names.push(c);
+        }
+    }
+    let find = |c: &str, m: &str| (0..t.rows()).find(|&k| case[k] == c && method[k] == m);
+    let yn = |b: bool| if b { "yes" } else { "no" }.to_string();
+    let max_err = |k: usize| errs.iter().map(|e| e[k].abs()).fold(f64::NAN, f64::max);
+    let cell = |k: Option<usize>| -> Vec<String> {
+        match k {
+            Some(k) => vec![
+                format!("{}/{}/{}", yn(completed[k]), yn(finite[k]), yn(nonneg[k])),
+                num(max_err(k)),
+                steps[k].to_string(),
+                rej[k].to_string(),
+                num(time[k]),
+            ],
+            None => vec!["–".into(); 5],
+        }
+    };
+    let mut rows = Vec::new();
+    let (mut ratios, mut failed) = (Vec::new(), Vec::new());
+    let (mut implicit_pts, mut explicit_pts) = (Vec::new(), Vec::new());
+    for (i, c) in names.iter().enumerate() {
+        let (b, e) = (find(c, "bdf"), find(c, "explicit_rk23"));
+        let mut r = vec![format!("{} {c}", i + 1)];
+        r.extend(cell(b));
+        r.extend(cell(e));
+        rows.push(r);
+        let x = (i + 1) as f64;
+        if let Some(b) = b {
+            implicit_pts.push((x, steps[b] as f64));
+        }
+        if let Some(e) = e {
+            explicit_pts.push((x, steps[e] as f64));
+        }
+        if let (Some(b), Some(e)) = (b, e) {
+            if completed[e] && completed[b] {
+                ratios.push((c.to_string(), steps[e] as f64 / steps[b] as f64));
+            } else if !completed[e] && completed[b] {
+                failed.push(format!(
+                    "`{c}` (RK23 stopped after {} steps and {} s; BDF: {} steps, {} s)",
+                    steps[e],
+                    num(time[e]),
+                    steps[b],
+                    num(time[b])
+                ));
+            }
+        }
+    }
+    let mut s = Section::default();
+    let _ = writeln!(s.markdown, "## Stiff and extreme cases (stage `{stage}`)\n");
+    let _ = writeln!(
+        s.markdown,
+        "Per case: completed/finite/non-negative, the largest relative conservation error (number, solid, liquid, \
+         gas) over the outputs, accepted steps, rejected steps and wall time, for the implicit BDF1–2 and the \
+         explicit RK23 at the same tolerance.\n"
+    );
+    let h = ["case", "BDF ok", "BDF cons. err", "BDF steps", "BDF rej.", "BDF [s]"];
+    let he = ["RK23 ok", "RK23 cons. err", "RK23 steps", "RK23 rej.", "RK23 [s]"];
+    let header: Vec<&str> = h.iter().chain(he.iter()).copied().collect();
+    s.markdown.push_str(&table(&header, &rows));
+    s.markdown.push('\n');
+    let chart = LineChart {
+        title: "accepted steps per case".into(),
+        x_label: "case (numbered as in the table)".into(),
+        y_label: "steps".into(),
+        x_scale: Scale::Linear,
+        y_scale: Scale::Log,
+        series: vec![
+            Series {
+                label: "implicit BDF".into(),
+                points: implicit_pts,
+            },
+            Series {
+                label: "explicit RK23".into(),
+                points: explicit_pts,
+            },
+        ],
+        markers: true,
+    };
+    let file = format!("{stage}_steps.svg");
+    s.files.push((file.clone(), render_svg(&chart, 760, 420)?.into_bytes()));
+    let _ = writeln!(s.markdown, "![steps per case]({file})\n");
+    let rs: Vec<f64> = ratios.iter().map(|r| r.1).collect();
+    if !rs.is_empty() {
+        let (lo, hi) = rs
+            .iter()
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), x| (a.min(*x), b.max(*x)));
+        let _ = writeln!(
+            s.markdown,
+            "Measured step ratio (explicit RK23 / implicit BDF) on the {} cases both complete: {} to {} \
+             (geometric mean {}).",
+            rs.len(),
+            num(lo),
+            num(hi),
+            num(geo_mean(&rs))
+        );
+    }
+    if !failed.is_empty() {
+        let _ = writeln!(
+            s.markdown,
+            "The explicit method does not survive {} case(s): {}; there the step ratio is above the limit's \
+             ratio to the BDF steps.",
+            failed.len(),
+            failed.join("; ")
+        );
+    }
+    s.markdown.push('\n');
+    Ok(s)
+}
