@@ -37,7 +37,12 @@ pub fn error_vs_runtime(stage: &str, t: &TableData) -> Result<Section, ReportErr
     let factor = col(t, "factor", Column::as_str)?;
     let status = col(t, "status", Column::as_str)?;
     let f = |n: &str| col(t, n, Column::as_f64);
-    let (pbm, refresh, total, speedup) = (f("pbm_wall_s")?, f("refresh_wall_s")?, f("total_wall_s")?, f("speedup")?);
+    let (pbm, refresh, total, speedup) = (
+        f("pbm_wall_s")?,
+        f("refresh_wall_s")?,
+        f("total_wall_s")?,
+        f("speedup")?,
+    );
     let (table_wall, rtol) = (f("table_wall_s")?, f("rtol")?);
     let errs = [
         f("d10_rel_error")?,
@@ -46,7 +51,11 @@ pub fn error_vs_runtime(stage: &str, t: &TableData) -> Result<Section, ReportErr
         f("psd_l1")?,
         f("porosity_abs_error")?,
     ];
-    let (m2, dens, ratio) = (f("exact_m2_rel_error")?, f("exact_density_error")?, f("pbm_grid_ratio")?);
+    let (m2, dens, ratio) = (
+        f("exact_m2_rel_error")?,
+        f("exact_density_error")?,
+        f("pbm_grid_ratio")?,
+    );
     let refreshes = col(t, "refreshes", Column::as_u32)?;
     let steps = col(t, "pbm_steps", Column::as_u64)?;
     let coupled: Vec<usize> = (0..t.rows()).filter(|&k| reference[k] == "coupled").collect();
@@ -73,7 +82,7 @@ pub fn error_vs_runtime(stage: &str, t: &TableData) -> Result<Section, ReportErr
     for &k in coupled.iter().filter(|&&k| factor[k] == "mode") {
         let phase = r0.map_or(f64::NAN, |r| (pbm[r] + refresh[r]) / (pbm[k] + refresh[k]));
         lines.push(format!(
-            "- **{}**: {}× faster than the coupled reference in total ({} s against {} s; {}× for the PBM \
+            "- **{}**: speed-up {} over the coupled reference in total ({} s against {} s; {} for the PBM \
              and refreshes alone, without the shared first DEM and table), at a d50 error of {}, d90 error {}, \
              PSD L1 {} and porosity error {}{}.",
             run[k],
@@ -93,7 +102,11 @@ pub fn error_vs_runtime(stage: &str, t: &TableData) -> Result<Section, ReportErr
         ));
     }
     if !lines.is_empty() {
-        let _ = writeln!(s.markdown, "Speed-up of the table-based runs:\n\n{}\n", lines.join("\n"));
+        let _ = writeln!(
+            s.markdown,
+            "Speed-up of the table-based runs:\n\n{}\n",
+            lines.join("\n")
+        );
     }
     let mut by_factor: BTreeMap<&str, Vec<(f64, f64)>> = BTreeMap::new();
     for &k in &coupled {
@@ -131,7 +144,12 @@ pub fn error_vs_runtime(stage: &str, t: &TableData) -> Result<Section, ReportErr
     let rows: Vec<Vec<String>> = coupled
         .iter()
         .map(|&k| {
-            let mut r = vec![run[k].clone(), num(rtol[k]), refreshes[k].to_string(), steps[k].to_string()];
+            let mut r = vec![
+                run[k].clone(),
+                num(rtol[k]),
+                refreshes[k].to_string(),
+                steps[k].to_string(),
+            ];
             r.extend([table_wall[k], pbm[k], refresh[k], total[k], speedup[k]].map(num));
             r.extend(errs.iter().map(|e| num(e[k])));
             r.push(status[k].clone());
@@ -202,7 +220,15 @@ pub fn error_vs_runtime(stage: &str, t: &TableData) -> Result<Section, ReportErr
             })
             .collect();
         s.markdown.push_str(&table(
-            &["case", "grid ratio", "steps", "wall [s]", "M2 rel. error", "density error", "status"],
+            &[
+                "case",
+                "grid ratio",
+                "steps",
+                "wall [s]",
+                "M2 rel. error",
+                "density error",
+                "status",
+            ],
             &rows,
         ));
         s.markdown.push('\n');
@@ -266,11 +292,13 @@ pub fn stiff_cases(stage: &str, t: &TableData) -> Result<Section, ReportError> {
                 ratios.push((c.to_string(), steps[e] as f64 / steps[b] as f64));
             } else if !completed[e] && completed[b] {
                 failed.push(format!(
-                    "`{c}` (RK23 stopped after {} steps and {} s; BDF: {} steps, {} s)",
+                    "`{c}` (RK23 stopped after {} steps and {} s, BDF completed in {} steps and {} s: step ratio \
+                     above {})",
                     steps[e],
                     num(time[e]),
                     steps[b],
-                    num(time[b])
+                    num(time[b]),
+                    num(steps[e] as f64 / steps[b].max(1) as f64)
                 ));
             }
         }
@@ -327,8 +355,7 @@ pub fn stiff_cases(stage: &str, t: &TableData) -> Result<Section, ReportError> {
     if !failed.is_empty() {
         let _ = writeln!(
             s.markdown,
-            "The explicit method does not survive {} case(s): {}; there the step ratio is above the limit's \
-             ratio to the BDF steps.",
+            "The explicit method does not survive {} case(s): {}.",
             failed.len(),
             failed.join("; ")
         );

@@ -5,3 +5,4 @@ mod coupling;
 mod determinism;
 mod schema;
 mod util;
+mod error_vs_runtime;

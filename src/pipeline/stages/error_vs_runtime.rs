@@ -220,7 +220,9 @@ fn table_for(
     };
     let mut agg = src.aggregate.clone();
     let GridSpec::Geometric { ratio, n_size, .. } = &mut agg.grid else {
-        return Err(bad("table_grid_ratios need a geometric grid in the aggregate input".into()));
+        return Err(bad(
+            "table_grid_ratios need a geometric grid in the aggregate input".into()
+        ));
     };
     *n_size = cells_covering(*n_size as usize, *ratio, r) as u32;
     *ratio = r;

@@ -28,7 +28,12 @@ pub static ERROR_VS_RUNTIME: TableSchema = TableSchema {
         col("refresh_mode", Utf8, "", "fixed_interval | drift | off"),
         col("method", Utf8, "", "bdf | explicit_rk23"),
         col("rtol", Float64, "1", "relative solver tolerance"),
-        col("pbm_grid_ratio", Float64, "1", "ratio of consecutive PBM size-cell edges"),
+        col(
+            "pbm_grid_ratio",
+            Float64,
+            "1",
+            "ratio of consecutive PBM size-cell edges",
+        ),
         col("pbm_n_size", UInt32, "", "PBM size cells"),
         col(
             "table_grid_ratio",
@@ -37,7 +42,12 @@ pub static ERROR_VS_RUNTIME: TableSchema = TableSchema {
             "size-class ratio of the kernel table (NaN for explicit edges and exact rows)",
         ),
         col("table_n_size", UInt32, "", "size classes of the kernel table"),
-        col("status", Utf8, "", "ok, or the error that stopped the run (its errors are NaN)"),
+        col(
+            "status",
+            Utf8,
+            "",
+            "ok, or the error that stopped the run (its errors are NaN)",
+        ),
         col("refreshes", UInt32, "", "DEM refreshes of the run"),
         col("pbm_steps", UInt64, "", "accepted PBM steps"),
         col(
@@ -53,7 +63,12 @@ pub static ERROR_VS_RUNTIME: TableSchema = TableSchema {
             "s",
             "wall time of the DEM refreshes (DEM + aggregation, as recorded in their store entries even when reused)",
         ),
-        col("total_wall_s", Float64, "s", "table_wall_s + pbm_wall_s + refresh_wall_s"),
+        col(
+            "total_wall_s",
+            Float64,
+            "s",
+            "table_wall_s + pbm_wall_s + refresh_wall_s",
+        ),
         col(
             "speedup",
             Float64,
@@ -164,8 +179,18 @@ impl Rows {
 
     /// The rows of a `benchmark_errors` table (errors against exact solutions, BDF at `rtol`).
     pub fn push_exact(&mut self, b: &TableData, rtol: f64) {
-        let s = |n: &str| b.col(n).and_then(Column::as_str).map(<[String]>::to_vec).unwrap_or_default();
-        let f = |n: &str| b.col(n).and_then(Column::as_f64).map(<[f64]>::to_vec).unwrap_or_default();
+        let s = |n: &str| {
+            b.col(n)
+                .and_then(Column::as_str)
+                .map(<[String]>::to_vec)
+                .unwrap_or_default()
+        };
+        let f = |n: &str| {
+            b.col(n)
+                .and_then(Column::as_f64)
+                .map(<[f64]>::to_vec)
+                .unwrap_or_default()
+        };
         let (case, scheme, status) = (s("case"), s("scheme"), s("status"));
         let (ratio, m2, dens, time) = (f("grid_ratio"), f("m2_rel_error"), f("density_error"), f("run_time_s"));
         let steps = b
