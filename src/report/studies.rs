@@ -363,3 +363,48 @@ pub fn stiff_cases(stage: &str, t: &TableData) -> Result<Section, ReportError> {
     s.markdown.push('\n');
     Ok(s)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn stiff_section_states_the_measured_step_ratio() {
+        // Case a: both complete, RK23 needs 4× the BDF steps; case b: RK23 hits its limit (1000 vs 10 steps).
+        let t = TableData::new(
+            &crate::pbm::STIFF_CASES,
+            vec![
+                Column::Str(vec!["a".into(), "a".into(), "b".into(), "b".into()]),
+                Column::Str(
+                    ["bdf", "explicit_rk23", "bdf", "explicit_rk23"]
+                        .map(String::from)
+                        .to_vec(),
+                ),
+                Column::Bool(vec![true, true, true, false]),
+                Column::Bool(vec![true, true, true, false]),
+                Column::F64(vec![1e-14, 2e-15, 3e-14, f64::NAN]),
+                Column::F64(vec![0.0; 4]),
+                Column::F64(vec![0.0; 4]),
+                Column::F64(vec![0.0; 4]),
+                Column::U64(vec![100, 400, 10, 1000]),
+                Column::U64(vec![1, 0, 0, 0]),
+                Column::F64(vec![0.1, 0.2, 0.01, 1.0]),
+                Column::Bool(vec![true, true, true, false]),
+            ],
+        );
+        let s = stiff_cases("stiff", &t).unwrap();
+        assert!(
+            s.markdown.contains("on the 1 cases both complete: 4.000 to 4.000"),
+            "{}",
+            s.markdown
+        );
+        assert!(s.markdown.contains("step ratio above 100.0"), "{}", s.markdown);
+        assert!(
+            s.markdown.contains("| 1 a | yes/yes/yes | 1.000e-14 | 100 | 1 |"),
+            "{}",
+            s.markdown
+        );
+        assert_eq!(s.files.len(), 1);
+        assert!(String::from_utf8_lossy(&s.files[0].1).contains("<svg"));
+    }
+}

@@ -3,6 +3,6 @@ mod bad_input;
 mod cli;
 mod coupling;
 mod determinism;
+mod error_vs_runtime;
 mod schema;
 mod util;
-mod error_vs_runtime;
