@@ -167,20 +167,25 @@ const MAX_SIZE_RATIO: f64 = 2.0;
 
 /// What a refresh needs from the input's pipeline: the DEM configuration and the aggregation parameters of every
 /// table input (one per screw element type, or one over all events).
-struct Source {
-    dem: DemConfig,
-    aggregates: Vec<AggregateConfig>,
-    dem_key: String,
-    reference: SizeDistribution,
-    dem_particles: u64,
+#[derive(Debug, Clone)]
+pub struct Source {
+    pub dem: DemConfig,
+    /// Aggregation parameters of refreshes, one per table (those of the inputs unless a study overrides them).
+    pub aggregates: Vec<AggregateConfig>,
+    pub dem_key: String,
+    /// Population of the DEM run behind the tables in use, on the PBM size cells.
+    pub reference: SizeDistribution,
+    pub dem_particles: u64,
     /// Particle-weighted mean axial velocity per element kind of the DEM run behind the tables (`dem_elements`).
-    axial: Vec<(String, f64)>,
+    pub axial: Vec<(String, f64)>,
 }
 
 /// The tables of the inputs, the screw element each was aggregated for, and what a refresh needs.
-type Sourced = (Vec<KernelTable>, Vec<Option<String>>, Source);
+pub type Sourced = (Vec<KernelTable>, Vec<Option<String>>, Source);
 
-fn source_of(ctx: &StageCtx, edges: &[f64]) -> Result<Sourced, StageError> {
+/// The inputs' kernel tables, the screw element of each, and the refresh source; `edges` are the PBM size-cell
+/// edges (`crate::pbm::size_edges`).
+pub fn source_of(ctx: &StageCtx, edges: &[f64]) -> Result<Sourced, StageError> {
     let bad = |p: String| StageError::Input {
         input: ctx.stage.to_string(),
         problem: p,
@@ -252,6 +257,27 @@ fn dem_population(stats: &serde_json::Value) -> Option<(Vec<crate::dem::Particle
     ))
 }
 
+/// The kneading zone packs on a lattice with wall clearances, so a sample with larger granules may not fit at the
+/// configured fill: lower the solid fraction (to 3 decimals, so keys stay stable) until the packing succeeds. Only
+/// the setup is built (cheap); the caller runs the DEM.
+fn fit_kneading_fill(dem: &mut DemConfig) {
+    for _ in 0..8 {
+        let crate::dem::SceneConfig::KneadingZone(k) = &mut dem.scene else {
+            return;
+        };
+        let phi = k.solid_fraction;
+        match crate::dem::setup::build(dem, &mut crate::events::NullSink::default()) {
+            Err(crate::dem::DemError::PackingInfeasible { particles, sites, .. }) if particles > 0 => {
+                let shrink = 0.95 * sites as f64 / particles as f64;
+                if let crate::dem::SceneConfig::KneadingZone(k) = &mut dem.scene {
+                    k.solid_fraction = ((phi * shrink.min(0.95)) * 1000.0).floor() / 1000.0;
+                }
+            }
+            _ => return,
+        }
+    }
+}
+
 /// Runs a refresh: DEM with the sampled population, then aggregation, both as cached nested entries.
 fn refresh_tables(
     ctx: &StageCtx,
@@ -260,7 +286,7 @@ fn refresh_tables(
     n_particles: u32,
     edges: &[f64],
     nested: &mut Vec<String>,
-) -> Result<(Vec<KernelTable>, u64, f64, bool), StageError> {
+) -> Result<(Vec<KernelTable>, u64, f64, f64, bool), StageError> {
     let (classes, d_ref) = refresh::sample_classes(pop, n_particles, MAX_SIZE_RATIO);
     if classes.is_empty() {
         return Err(StageError::Input {
@@ -287,6 +313,7 @@ fn refresh_tables(
     if let crate::dem::SceneConfig::KneadingZone(k) = &mut dem.scene {
         k.solid_fraction = cap(k.solid_fraction);
     }
+    fit_kneading_fill(&mut dem);
     if let crate::dem::SceneConfig::ShearBox(b) = &mut dem.scene {
         b.solid_fraction = cap(b.solid_fraction);
         let mean_v: f64 = dem
@@ -318,6 +345,7 @@ fn refresh_tables(
         run["steps"].as_u64().unwrap_or(0) * run["particles"].as_u64().unwrap_or(0)
     };
     let wall = if entry.reused { 0.0 } else { entry.manifest.wall_time_s };
+    let mut build_wall = entry.manifest.wall_time_s;
     let input = super::aggregate::dem_entry_input("refresh-dem", &entry.dir, &entry.manifest)?;
     nested.push(dem_key.clone());
     let mut tables = Vec::with_capacity(src.aggregates.len());
@@ -343,6 +371,7 @@ fn refresh_tables(
             },
         )?;
         nested.push(agg_key);
+        build_wall += agg_entry.manifest.wall_time_s;
         tables.push(crate::tables::io::read_kernel_table(&agg_entry.dir)?);
     }
     src.axial = axial_velocities(&entry.dir, &entry.manifest)?;
@@ -353,7 +382,7 @@ fn refresh_tables(
     src.reference = SizeDistribution::of_dem(&classes, &counts, edges);
     src.dem_particles = counts.iter().sum::<f64>().round() as u64;
     src.dem_key = dem_key;
-    Ok((tables, cost, wall, entry.reused))
+    Ok((tables, cost, wall, build_wall, entry.reused))
 }
 
 #[derive(Default)]
@@ -424,14 +453,57 @@ fn append_rows(a: &mut Option<TableData>, b: TableData, after: Option<f64>) {
     }
 }
 
+/// One coupled (or table-only) PBM run, before its tables are written.
+#[derive(Debug, Clone)]
+pub struct CoupledRun {
+    pub state: TableData,
+    pub summary: TableData,
+    pub refresh_log: TableData,
+    pub refreshes: u32,
+    pub segments: usize,
+    pub pbm_steps: u64,
+    /// Wall time of the PBM integration alone (sum over segments).
+    pub pbm_wall_time_s: f64,
+    /// Wall time this run spent in DEM refreshes (0 for one reused from the store).
+    pub refresh_dem_wall_times_s: Vec<f64>,
+    /// Wall time of each refresh's DEM and aggregation as recorded in their store entries, also when reused (the
+    /// honest cost of a refresh).
+    pub refresh_build_wall_times_s: Vec<f64>,
+    /// Residence times of the compartments in each table period (changes with `residence = { model = "dem" }`).
+    pub residence_times_s: Vec<Vec<f64>>,
+    /// Store keys of the nested refresh entries.
+    pub nested: Vec<String>,
+}
+
+/// The stage: [`simulate`] from the inputs' tables, then writes `pbm_state`, `pbm_summary`, `refresh_log`.
 pub fn run(p: &CoupledParams, ctx: &StageCtx) -> Result<StageOutputs, StageError> {
     let edges = crate::pbm::size_edges(&p.pbm);
-    let (mut tables, elements, mut src) = source_of(ctx, &edges)?;
+    let (tables, elements, src) = source_of(ctx, &edges)?;
+    let r = simulate(p, ctx, tables, &elements, src)?;
+    let tables = vec![ctx.write(&r.state)?, ctx.write(&r.summary)?, ctx.write(&r.refresh_log)?];
+    Ok(StageOutputs {
+        tables,
+        files: vec![],
+        stats: serde_json::json!({ "refreshes": r.refreshes, "segments": r.segments, "pbm_steps": r.pbm_steps, "pbm_wall_time_s": r.pbm_wall_time_s, "refresh_dem_wall_times_s": r.refresh_dem_wall_times_s, "residence_times_s": r.residence_times_s }),
+        nested: r.nested,
+    })
+}
+
+/// Integrates the coupled PBM of `p` from `tables` (aggregated for `elements`), refreshing them from `src` as
+/// `p.refresh` says (nested, cached DEM and aggregation entries in `ctx`'s store).
+pub fn simulate(
+    p: &CoupledParams,
+    ctx: &StageCtx,
+    mut tables: Vec<KernelTable>,
+    elements: &[Option<String>],
+    mut src: Source,
+) -> Result<CoupledRun, StageError> {
+    let edges = crate::pbm::size_edges(&p.pbm);
     let bad = |problem: String| StageError::Input {
         input: ctx.stage.to_string(),
         problem,
     };
-    let of_comp = super::pbm::compartment_tables(&p.pbm, &elements).map_err(bad)?;
+    let of_comp = super::pbm::compartment_tables(&p.pbm, elements).map_err(bad)?;
     let mut pbm = p.pbm.clone();
     let mut residence_log: Vec<Vec<f64>> = Vec::new();
     let mut set_residence = |pbm: &mut PbmConfig, src: &Source| -> Result<(), StageError> {
@@ -456,6 +528,7 @@ pub fn run(p: &CoupledParams, ctx: &StageCtx) -> Result<StageOutputs, StageError
     let mut refreshes = 0u32;
     let mut stats = Vec::new();
     let mut refresh_walls: Vec<f64> = Vec::new();
+    let mut build_walls: Vec<f64> = Vec::new();
     for &t1 in &checks {
         let mut outs: Vec<f64> = p
             .pbm
@@ -506,12 +579,13 @@ pub fn run(p: &CoupledParams, ctx: &StageCtx) -> Result<StageOutputs, StageError
             && refreshes < p.refresh.max_refreshes
             && t1 < t_end
         {
-            let (new_tables, cost, wall, reused) =
+            let (new_tables, cost, wall, build_wall, reused) =
                 refresh_tables(ctx, &mut src, &pop, p.refresh.dem_particles, &edges, &mut nested)?;
             tables = new_tables;
             set_residence(&mut pbm, &src)?;
             refreshes += 1;
             refresh_walls.push(wall);
+            build_walls.push(build_wall);
             row = (true, cost, reused);
         }
         log.time.push(t1);
@@ -529,13 +603,17 @@ pub fn run(p: &CoupledParams, ctx: &StageCtx) -> Result<StageOutputs, StageError
     }
     let state = state_tab.unwrap_or_else(|| TableData::new(&crate::pbm::PBM_STATE, vec![]));
     let summary = summary_tab.unwrap_or_else(|| TableData::new(&crate::pbm::PBM_SUMMARY, vec![]));
-    let tables = vec![ctx.write(&state)?, ctx.write(&summary)?, ctx.write(&log.into_table())?];
-    let steps: u64 = stats.iter().map(|s| s.steps).sum();
-    let wall: f64 = stats.iter().map(|s| s.wall_time_s).sum();
-    Ok(StageOutputs {
-        tables,
-        files: vec![],
-        stats: serde_json::json!({ "refreshes": refreshes, "segments": stats.len(), "pbm_steps": steps, "pbm_wall_time_s": wall, "refresh_dem_wall_times_s": refresh_walls, "residence_times_s": residence_log }),
+    Ok(CoupledRun {
+        state,
+        summary,
+        refresh_log: log.into_table(),
+        refreshes,
+        segments: stats.len(),
+        pbm_steps: stats.iter().map(|s| s.steps).sum(),
+        pbm_wall_time_s: stats.iter().map(|s| s.wall_time_s).sum(),
+        refresh_dem_wall_times_s: refresh_walls,
+        refresh_build_wall_times_s: build_walls,
+        residence_times_s: residence_log,
         nested,
     })
 }
