@@ -7,7 +7,7 @@ use arrow::record_batch::RecordBatch;
 use parquet::arrow::ArrowWriter;
 use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
 use parquet::basic::{Compression, ZstdLevel};
-use parquet::file::metadata::KeyValue;
+use parquet::file::metadata::{KeyValue, ParquetMetaData};
 use parquet::file::properties::WriterProperties;
 use std::fs::{self, File};
 use std::path::{Path, PathBuf};
@@ -368,6 +368,34 @@ fn check_schema(path: &Path, schema: &'static TableSchema, kv: &[(String, String
     Ok(())
 }
 
+/// Refuses column chunks whose byte range is negative or lies outside the file: the arrow-rs reader asserts on
+/// negative offsets and would panic on such a (corrupt or hostile) footer (found by the `parquet_table` and
+/// `kernel_table` fuzz targets).
+fn check_chunks(path: &Path, meta: &ParquetMetaData, file_len: u64) -> Result<(), IoError> {
+    for (g, rg) in meta.row_groups().iter().enumerate() {
+        for c in rg.columns() {
+            let start = c.dictionary_page_offset().unwrap_or_else(|| c.data_page_offset());
+            let len = c.compressed_size();
+            let inside = u64::try_from(start)
+                .ok()
+                .zip(u64::try_from(len).ok())
+                .and_then(|(a, b)| a.checked_add(b))
+                .is_some_and(|end| end <= file_len);
+            if !inside {
+                return Err(IoError::NotParquet {
+                    path: path.into(),
+                    message: format!(
+                        "row group {g}, column `{}`: chunk at byte {start} with length {len} lies outside the \
+                         file ({file_len} bytes)",
+                        c.column_path().string()
+                    ),
+                });
+            }
+        }
+    }
+    Ok(())
+}
+
 /// Reads a whole table, checking schema name/version metadata, column presence and types.
 pub fn read_table(path: &Path, schema: &'static TableSchema) -> Result<TableData, IoError> {
     let file = File::open(path).map_err(|e| IoError::Fs {
@@ -375,12 +403,21 @@ pub fn read_table(path: &Path, schema: &'static TableSchema) -> Result<TableData
         action: "open",
         source: e,
     })?;
+    let file_len = file
+        .metadata()
+        .map_err(|e| IoError::Fs {
+            path: path.into(),
+            action: "stat",
+            source: e,
+        })?
+        .len();
     let builder = ParquetRecordBatchReaderBuilder::try_new(file).map_err(|e| IoError::NotParquet {
         path: path.into(),
         message: e.to_string(),
     })?;
     let kv = kv_of(builder.metadata().file_metadata().key_value_metadata());
     check_schema(path, schema, &kv)?;
+    check_chunks(path, builder.metadata(), file_len)?;
     let file_schema = builder.schema().clone();
     let mut idx = Vec::with_capacity(schema.columns.len());
     for def in schema.columns {

@@ -110,24 +110,35 @@ impl Store {
         })
     }
 
-    /// Publishes a finished working directory under its key, then writes the manifest last.
+    /// Publishes a finished working directory under its key, then writes the manifest last. On failure (e.g. a
+    /// full disk) nothing half-published is left: the working directory and any manifest-less entry are removed.
     pub fn commit(&self, entry: TempEntry, manifest: &Manifest) -> Result<PathBuf, PipelineError> {
-        sync_tree(&entry.dir).map_err(store_err(&entry.dir, "fsync"))?;
         let target = self.entry_dir(&entry.key);
+        let result = self.publish(&entry, &target, manifest);
+        if result.is_err() {
+            let _ = fs::remove_dir_all(&entry.dir);
+            if target.exists() && self.lookup(&entry.key).is_none() {
+                let _ = fs::remove_dir_all(&target);
+            }
+        }
+        result.map(|()| target)
+    }
+
+    fn publish(&self, entry: &TempEntry, target: &Path, manifest: &Manifest) -> Result<(), PipelineError> {
+        sync_tree(&entry.dir).map_err(store_err(&entry.dir, "fsync"))?;
         if target.exists() {
             // A forced re-run or an incomplete leftover: move it aside first so the rename below is atomic.
             let trash = self
                 .root
                 .join("tmp")
                 .join(format!("trash-{}-{}", entry.key, std::process::id()));
-            fs::rename(&target, &trash).map_err(store_err(&target, "move aside"))?;
+            fs::rename(target, &trash).map_err(store_err(target, "move aside"))?;
             fs::remove_dir_all(&trash).map_err(store_err(&trash, "remove"))?;
         }
-        fs::rename(&entry.dir, &target).map_err(store_err(&target, "rename into place"))?;
-        sync_dir(&self.root.join("objects")).map_err(store_err(&target, "fsync"))?;
+        fs::rename(&entry.dir, target).map_err(store_err(target, "rename into place"))?;
+        sync_dir(&self.root.join("objects")).map_err(store_err(target, "fsync"))?;
         let json = serde_json::to_vec_pretty(manifest).expect("manifest serialises");
-        write_atomic(&target.join(MANIFEST), &json).map_err(store_err(&target, "write manifest"))?;
-        Ok(target)
+        write_atomic(&target.join(MANIFEST), &json).map_err(store_err(target, "write manifest"))
     }
 
     /// Removes entries without a manifest and working directories of processes that are no longer running.

@@ -1,5 +1,5 @@
 //! The runner through the binary: caching, targets, forced stages, interruption, bad pipeline files.
-use crate::util::{TestDir, manifestless};
+use crate::util::{TestDir, kill_build_during, manifestless};
 
 const CHAIN: &str = r#"
 [pipeline]
@@ -92,30 +92,9 @@ fn a_killed_build_leaves_nothing_half_written_and_resumes() {
     );
     let f = t.pipeline("chain.toml", &text);
     let fs = f.to_str().unwrap();
-    let mut child = t
-        .cmd()
-        .args(["build", fs])
-        .stderr(std::process::Stdio::null())
-        .spawn()
-        .unwrap();
-    // Wait until stage b is running (its working directory exists in tmp/).
-    let deadline = std::time::Instant::now() + std::time::Duration::from_secs(60);
-    loop {
-        let tmp = std::fs::read_dir(t.store().join("tmp")).map(|r| r.count()).unwrap_or(0);
-        let a_done = t
-            .store()
-            .join("builds")
-            .read_dir()
-            .map(|r| r.count() > 0)
-            .unwrap_or(false);
-        if tmp > 0 && a_done {
-            break;
-        }
-        assert!(std::time::Instant::now() < deadline, "stage b never started");
-        std::thread::sleep(std::time::Duration::from_millis(20));
-    }
-    child.kill().unwrap();
-    child.wait().unwrap();
+    // Killed once stage b is running (a has finished and been recorded).
+    let killed = kill_build_during(&t, &f, "b", &|_| true);
+    assert!(killed.interrupted && killed.finished() == ["a"], "{}", killed.stderr);
     assert!(manifestless(&t.store()).is_empty());
     let partial = t.run(&["outputs", fs]);
     partial.ok();

@@ -1,5 +1,5 @@
 //! Same inputs, bit-identical outputs whatever the thread count; an interrupted DEM stage resumes to the same bits.
-use crate::util::{TestDir, manifestless};
+use crate::util::{TestDir, assert_kill_and_resume, table_bytes, tmp_has_files};
 
 /// A small dry shear box (about 300 particles, 0.3 strain units) that runs in seconds.
 pub const SMALL_DEM: &str = r#"
@@ -20,19 +20,6 @@ solid_fraction = 0.4
 shear = { by = "rate", per_s = 100.0 }
 "#;
 
-fn table_bytes(t: &TestDir, file: &str, table: &str) -> Vec<u8> {
-    let out = t.run(&["outputs", file, "--json"]);
-    out.ok();
-    let rows: serde_json::Value = serde_json::from_str(&out.stdout).unwrap();
-    let row = rows
-        .as_array()
-        .unwrap()
-        .iter()
-        .find(|r| r["table"] == table)
-        .unwrap_or_else(|| panic!("no {table}"));
-    std::fs::read(row["path"].as_str().unwrap()).unwrap()
-}
-
 #[test]
 fn dem_outputs_are_bit_identical_for_one_and_two_threads() {
     let a = TestDir::new();
@@ -51,51 +38,13 @@ fn dem_outputs_are_bit_identical_for_one_and_two_threads() {
 
 #[test]
 fn a_dem_stage_killed_mid_run_resumes_to_identical_outputs() {
-    let reference = TestDir::new();
-    let fr = reference.pipeline("small.toml", SMALL_DEM);
-    reference.run(&["build", fr.to_str().unwrap()]).ok();
-
-    let t = TestDir::new();
-    let f = t.pipeline("small.toml", SMALL_DEM);
-    let mut child = t
-        .cmd()
-        .args(["build", f.to_str().unwrap()])
-        .stderr(std::process::Stdio::null())
-        .spawn()
-        .unwrap();
-    let deadline = std::time::Instant::now() + std::time::Duration::from_secs(120);
-    // Kill as soon as the DEM stage has a working directory with a partial events file.
-    loop {
-        let busy = std::fs::read_dir(t.store().join("tmp"))
-            .map(|d| {
-                d.flatten()
-                    .any(|e| e.path().is_dir() && std::fs::read_dir(e.path()).map(|x| x.count() > 0).unwrap_or(false))
-            })
-            .unwrap_or(false);
-        if busy {
-            break;
-        }
-        if let Ok(Some(_)) = child.try_wait() {
-            break; // finished before we could interrupt it: still a valid (if weaker) run of the test
-        }
-        assert!(std::time::Instant::now() < deadline, "DEM stage never started");
-        std::thread::sleep(std::time::Duration::from_millis(5));
-    }
-    let _ = child.kill();
-    child.wait().unwrap();
-    assert!(
-        manifestless(&t.store()).is_empty(),
-        "no manifest-less entry may be left readable"
+    // Killed as soon as the DEM stage's working directory holds a partial events file.
+    assert_kill_and_resume(
+        SMALL_DEM,
+        "dem",
+        &["collision_events", "dem_observables"],
+        &tmp_has_files,
     );
-    t.run(&["build", f.to_str().unwrap()]).ok();
-    for table in ["collision_events", "dem_observables"] {
-        let x = table_bytes(&reference, fr.to_str().unwrap(), table);
-        let y = table_bytes(&t, f.to_str().unwrap(), table);
-        assert!(
-            x == y,
-            "{table} after an interrupted build differs from an uninterrupted build"
-        );
-    }
 }
 
 #[test]

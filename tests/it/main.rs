@@ -3,5 +3,8 @@ mod bad_input;
 mod cli;
 mod coupling;
 mod determinism;
+mod disk_full;
+mod fuzz_regressions;
+mod kill;
 mod schema;
 mod util;
