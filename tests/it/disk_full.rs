@@ -81,6 +81,7 @@ fn a_full_disk_gives_a_clean_error_and_no_partial_entry() {
     // Free the disk 4 KiB (one tmpfs page) at a time: the builds fail at every point of writing — store
     // creation, Parquet data, fsync/rename, manifest, build record — until one succeeds.
     let (mut failures, mut free) = (0, 0u64);
+    let mut causes = std::collections::BTreeSet::<String>::new();
     let done = loop {
         let r = build();
         if r.code == 0 {
@@ -102,6 +103,12 @@ fn a_full_disk_gives_a_clean_error_and_no_partial_entry() {
             manifestless(&store).is_empty(),
             "free {free} B: partial entry left in the store"
         );
+        // The first `cannot <action>` or `not a readable Parquet file` of the message: where writing failed.
+        let first = r.stderr.lines().find(|l| l.starts_with("error:")).unwrap_or_default();
+        let cause = first
+            .split(": ")
+            .find(|p| p.starts_with("cannot ") || p.starts_with("not a readable"));
+        causes.insert(cause.unwrap_or(first).to_string());
         let tmp = std::fs::read_dir(store.join("tmp")).map(|d| d.count()).unwrap_or(0);
         assert_eq!(tmp, 0, "free {free} B: working directory left behind\n{}", r.stderr);
         free += 4096;
@@ -113,7 +120,7 @@ fn a_full_disk_gives_a_clean_error_and_no_partial_entry() {
             .set_len(full - free)
             .unwrap();
     };
-    eprintln!("{failures} builds failed cleanly before the build fit into {free} B of free space");
+    eprintln!("{failures} builds failed cleanly before the build fit into {free} B of free space; causes: {causes:?}");
     assert!(
         failures >= 5,
         "the sweep must hit the disk limit several times, got {failures}"
