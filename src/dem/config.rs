@@ -31,6 +31,13 @@ pub struct DemConfig {
     /// Engine that runs the scene: `"embedded"` (default) or an external engine (`"lammps"`, see
     /// `crate::dem::external`).
     pub engine: super::external::Engine,
+    /// VTK snapshots for ParaView (`{ model = "none" }` default, `{ model = "every_steps", steps = N }`,
+    /// `{ model = "times", times_s = [...] }`), written by the `dem` stage under `snapshots/`
+    /// ([`super::snapshot`]).
+    pub snapshots: super::snapshot::SnapshotSchedule,
+    /// Write start/end PNG views (`renders/`; shear box: side and front views coloured by surface liquid;
+    /// kneading zone: a cross-section coloured by bridge liquid). Default false.
+    pub renders: bool,
 }
 
 impl Default for DemConfig {
@@ -49,6 +56,8 @@ impl Default for DemConfig {
             seed: 1,
             events: true,
             engine: super::external::Engine::Embedded,
+            snapshots: super::snapshot::SnapshotSchedule::None,
+            renders: false,
         }
     }
 }
@@ -367,6 +376,7 @@ impl DemConfig {
         v.positive("output_interval_s", self.output_interval_s);
         super::external::validate_engine(self, &mut v);
         super::liquid::validate(self, &mut v);
+        super::snapshot::SnapshotSchedule::validate_into(self, &mut v);
         v.finish()
     }
 }
@@ -387,6 +397,8 @@ impl CacheKey for DemConfig {
             seed,
             events,
             engine,
+            snapshots,
+            renders,
         } = self;
         h.field("scene", scene)
             .field("particles", particles)
@@ -400,7 +412,9 @@ impl CacheKey for DemConfig {
             .field("output_interval_s", output_interval_s)
             .field("seed", seed)
             .field("events", events)
-            .field("engine", engine);
+            .field("engine", engine)
+            .field("snapshots", snapshots)
+            .field("renders", renders);
     }
 }
 
@@ -455,6 +469,12 @@ mod tests {
         c.material.friction = 0.2;
         assert_ne!(key(&a), key(&b));
         assert_ne!(key(&a), key(&c));
+        let mut d = a.clone();
+        d.snapshots = crate::dem::snapshot::SnapshotSchedule::EverySteps { steps: 10 };
+        let mut e = a.clone();
+        e.renders = true;
+        assert_ne!(key(&a), key(&d));
+        assert_ne!(key(&a), key(&e));
         assert_eq!(key(&a), key(&a.clone()));
     }
 }

@@ -33,6 +33,7 @@ pub mod particles;
 pub mod rng;
 pub mod schema;
 pub mod setup;
+pub mod snapshot;
 pub mod tsg_setup;
 pub mod vec3;
 pub mod walls;
@@ -103,6 +104,17 @@ pub struct DemOutput {
 /// `sink.finish()` is called at the end either way. `progress` receives the fraction done (0–1) about every 1 %.
 /// The thread count is that of the caller's rayon pool; results do not depend on it.
 pub fn run(config: &DemConfig, sink: &mut dyn EventSink, progress: &mut dyn FnMut(f64)) -> Result<DemOutput, DemError> {
+    run_observed(config, sink, progress, &mut snapshot::NoFrames)
+}
+
+/// [`run`] with a [`snapshot::FrameObserver`] asked after the initial state and after every step whether it wants
+/// the state, and then handed `&World` (read-only: observing never changes the trajectory).
+pub fn run_observed<O: snapshot::FrameObserver + ?Sized>(
+    config: &DemConfig,
+    sink: &mut dyn EventSink,
+    progress: &mut dyn FnMut(f64),
+    observer: &mut O,
+) -> Result<DemOutput, O::Error> {
     let start = Instant::now();
     let mut null = NullSink::default();
     let events_on = config.events;
@@ -116,9 +128,15 @@ pub fn run(config: &DemConfig, sink: &mut dyn EventSink, progress: &mut dyn FnMu
     let mut next_out = config.output_interval_s;
     let mut stopped = false;
     let report_every = (setup.steps / 100).max(1);
+    if observer.wants(0, world.time, dt, setup.steps == 0) {
+        observer.observe(&world)?;
+    }
     for s in 1..=setup.steps {
         let flow = world.step(target, true)?;
         stopped = flow == Flow::Stop;
+        if observer.wants(world.step, world.time, dt, s == setup.steps || stopped) {
+            observer.observe(&world)?;
+        }
         if world.time >= next_out - 0.5 * dt || s == setup.steps || stopped {
             let span = world.time - last_t;
             let rate = if span > 0.0 {
@@ -142,9 +160,9 @@ pub fn run(config: &DemConfig, sink: &mut dyn EventSink, progress: &mut dyn FnMu
     }
     let open = if stopped { 0 } else { world.flush_open_contacts(target)? };
     let events = if events_on {
-        sink.finish()?
+        sink.finish().map_err(DemError::from)?
     } else {
-        sink.finish()?;
+        sink.finish().map_err(DemError::from)?;
         0
     };
     progress(1.0);

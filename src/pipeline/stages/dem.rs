@@ -5,6 +5,9 @@
 //! With `engine` set to an external engine (`crate::dem::external`, e.g. `engine = "lammps"`) the same scene
 //! runs in that engine inside `<entry>/engine/` and its dumps are converted into the same two tables; engine
 //! failures become `StageError::Input` naming the engine, with the command line and the output tail.
+//!
+//! With `snapshots` or `renders` set (embedded engine only), [`super::dem_pictures`] writes VTK snapshots under
+//! `snapshots/` and start/end PNG views under `renders/`; they are listed in the manifest's `files`.
 use crate::dem::{self, DemConfig};
 use crate::events::parquet::ParquetSink;
 use crate::pipeline::error::StageError;
@@ -44,6 +47,10 @@ pub fn run_into(
             "convert_time_s": ext.convert_time_s,
         });
         ext.output
+    } else if let Some(mut pictures) = super::dem_pictures::PictureWriter::new(cfg, dir)? {
+        let out = dem::run_observed(cfg, &mut sink, &mut prog, &mut pictures)?;
+        files.extend(pictures.finish()?);
+        out
     } else {
         dem::run(cfg, &mut sink, &mut prog)?
     };

@@ -2,6 +2,7 @@
 pub mod aggregate;
 pub mod coupled;
 pub mod dem;
+pub mod dem_pictures;
 pub mod engine_comparison;
 pub mod import;
 pub mod pbm;

@@ -14,6 +14,7 @@ use std::fmt::Write as _;
 use crate::core::hash::{CacheKey, KeyHasher};
 use crate::core::schema::{DType::*, TableSchema, col};
 use crate::core::validate::{ConfigIssue, Validator};
+use crate::dem::snapshot::StartEnd;
 use crate::dem::{self, BridgeModel, DemConfig, MikamiBridge, RunLength, SceneConfig, ShearRate, WettingZone};
 use crate::events::NullSink;
 use crate::io::{Column, TableData};
@@ -310,12 +311,25 @@ fn col_f64<'a>(t: &'a TableData, name: &str) -> &'a [f64] {
     }
 }
 
-/// Runs every case sequentially; appends its rows to the `s2_runs` columns.
+/// Index of the base case (reference φ, Q_lod, WZ and shear rate).
+pub fn base_case(p: &S2StudyParams, cases: &[Case]) -> Option<usize> {
+    cases.iter().position(|c| {
+        c.solid_fraction == p.reference_solid_fraction
+            && c.loading == p.reference_loading
+            && c.width_dp == p.reference_width_dp
+            && c.rate == p.shear_rate_per_s
+    })
+}
+
+/// Runs every case sequentially; appends its rows to the `s2_runs` columns. The start and end states of case
+/// `capture` are returned for the pictures (read-only observation: the run is unchanged).
 fn run_cases(
     p: &S2StudyParams,
     cases: &[Case],
+    capture: Option<usize>,
     ctx_progress: &(dyn Fn(f64) + Sync),
-) -> Result<(Vec<CaseResult>, TableData), StageError> {
+) -> Result<(Vec<CaseResult>, TableData, StartEnd), StageError> {
+    let mut frames = StartEnd::default();
     let mut results = Vec::new();
     let (mut name, mut phi, mut q, mut wz, mut rate, mut time, mut strain) =
         (vec![], vec![], vec![], vec![], vec![], vec![], vec![]);
@@ -324,7 +338,11 @@ fn run_cases(
     for (k, c) in cases.iter().enumerate() {
         let cfg = p.case_config(c);
         let mut prog = |f: f64| ctx_progress((k as f64 + f) / cases.len() as f64);
-        let out = dem::run(&cfg, &mut NullSink::default(), &mut prog)?;
+        let out = if capture == Some(k) {
+            dem::run_observed(&cfg, &mut NullSink::default(), &mut prog, &mut frames)?
+        } else {
+            dem::run(&cfg, &mut NullSink::default(), &mut prog)?
+        };
         let (o, l) = (&out.observables, &out.liquid);
         let t = col_f64(o, "time_s");
         let mut r = CaseResult {
@@ -386,12 +404,13 @@ fn run_cases(
             Column::F64(q50),
         ],
     );
-    Ok((results, table))
+    Ok((results, table, frames))
 }
 
 pub fn run(p: &S2StudyParams, ctx: &StageCtx) -> Result<StageOutputs, StageError> {
     let (cases, sweeps) = p.cases();
-    let (results, runs) = run_cases(p, &cases, ctx.progress)?;
+    let base = base_case(p, &cases);
+    let (results, runs, frames) = run_cases(p, &cases, base, ctx.progress)?;
     let trends = evaluate_trends(p, &cases, &sweeps, &results);
     let fs_err = |path: std::path::PathBuf, action: &'static str| {
         move |e: std::io::Error| StageError::Fs {
@@ -445,7 +464,10 @@ pub fn run(p: &S2StudyParams, ctx: &StageCtx) -> Result<StageOutputs, StageError
             files.push(file);
         }
     }
-    let md = markdown(p, &cases, &results, &trends, &files);
+    let pictures = base_pictures(ctx.out_dir, base.map(|k| &cases[k]), &frames)?;
+    let mut md = markdown(p, &cases, &results, &trends, &files);
+    md.push_str(&pictures.0);
+    files.extend(pictures.1);
     let md_path = ctx.out_dir.join("s2_study.md");
     std::fs::write(&md_path, md).map_err(fs_err(md_path.clone(), "write"))?;
     files.insert(0, "s2_study.md".to_string());
@@ -561,7 +583,9 @@ fn markdown(p: &S2StudyParams, cases: &[Case], results: &[CaseResult], trends: &
     md
 }
 
+mod pictures;
 mod trends;
+use pictures::base_pictures;
 pub use trends::{Trend, evaluate_trends};
 
 #[cfg(test)]
@@ -612,7 +636,12 @@ mod tests {
         p.validate().unwrap();
         let (cases, sweeps) = p.cases();
         let t = std::time::Instant::now();
-        let (results, table) = run_cases(&p, &cases, &|_| {}).unwrap();
+        let base = base_case(&p, &cases);
+        assert_eq!(base, Some(1), "phi = 0.4 is the second case");
+        let (results, table, frames) = run_cases(&p, &cases, base, &|_| {}).unwrap();
+        let (start, end) = (frames.start.unwrap(), frames.end.unwrap());
+        assert_eq!((start.step, end.step), (0, results[1].steps));
+        assert_eq!(end.len() as u64, results[1].particles);
         let trends = evaluate_trends(&p, &cases, &sweeps, &results);
         eprintln!(
             "short study: {} cases in {:.1} s",

@@ -1,0 +1,223 @@
+//! Rendered particle pictures without ParaView (Issue 12; like S2 figs. 2, 4 and 8): spheres projected onto a
+//! view plane as filled circles of their radius, coloured by a value through the viridis colormap, painted
+//! back-to-front by depth (painter's algorithm), with wall outlines as polylines and a colour bar drawn as
+//! rectangles on the right (no text: the numeric range goes into the Markdown next to the image).
+//!
+//! Mapping: pixel = margin + (u − u₀)·s horizontally, y = H − margin − (v − v₀)·s (v upwards), with one scale
+//! s (px/m) for both axes chosen so the view box fits the plot area. [`render_rgb`] is pure (RGB bytes);
+//! [`write_png`] encodes them and writes the file atomically (temp sibling + rename).
+use super::ReportError;
+use plotters::prelude::*;
+use std::path::Path;
+
+/// A sphere projected onto the view: (u, v) in the picture plane, `depth` increasing away from the viewer.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Disc {
+    pub u: f64,
+    pub v: f64,
+    pub depth: f64,
+    pub radius: f64,
+    pub value: f64,
+}
+
+/// One picture: view box, discs, outlines and the colour range.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Picture {
+    /// Width in pixels; the height follows from the view box's aspect ratio.
+    pub width: u32,
+    /// View box [u₀, u₁, v₀, v₁] (m).
+    pub bounds: [f64; 4],
+    pub discs: Vec<Disc>,
+    /// Polylines in (u, v) (m), drawn black over the discs.
+    pub outlines: Vec<Vec<[f64; 2]>>,
+    /// Values mapped to the ends of the colormap; values outside are clamped; lo == hi maps all to the low end.
+    pub value_range: (f64, f64),
+}
+
+/// Margin around the plot area (px).
+pub const MARGIN: u32 = 8;
+/// Width of the colour bar and the gap before it (px).
+pub const BAR: u32 = 14;
+const BAR_GAP: u32 = 10;
+
+/// Viridis (matplotlib, van der Walt & Smith 2015) sampled at 0, 0.1, …, 1; linear in between.
+const VIRIDIS: [(u8, u8, u8); 11] = [
+    (68, 1, 84),
+    (72, 36, 117),
+    (65, 68, 135),
+    (49, 104, 142),
+    (42, 120, 142),
+    (33, 145, 140),
+    (34, 168, 132),
+    (68, 191, 112),
+    (122, 209, 81),
+    (189, 223, 38),
+    (253, 231, 37),
+];
+
+/// Viridis colour of `t` ∈ [0, 1] (clamped; NaN maps to 0).
+pub fn viridis(t: f64) -> RGBColor {
+    let t = if t.is_nan() { 0.0 } else { t.clamp(0.0, 1.0) };
+    let h = t * 10.0;
+    let k = (h.floor() as usize).min(9);
+    let f = h - k as f64;
+    let (a, b) = (VIRIDIS[k], VIRIDIS[k + 1]);
+    let mix = |x: u8, y: u8| (x as f64 + f * (y as f64 - x as f64)).round() as u8;
+    RGBColor(mix(a.0, b.0), mix(a.1, b.1), mix(a.2, b.2))
+}
+
+impl Picture {
+    /// Pixel scale s (px/m) and the picture height.
+    pub fn layout(&self) -> (f64, u32) {
+        let [u0, u1, v0, v1] = self.bounds;
+        let plot_w = self.width.saturating_sub(2 * MARGIN + BAR + BAR_GAP).max(16) as f64;
+        let s = plot_w / (u1 - u0).max(f64::MIN_POSITIVE);
+        let h = ((v1 - v0) * s).ceil().max(16.0) as u32 + 2 * MARGIN;
+        (s, h)
+    }
+
+    /// Normalised colour coordinate of `value`.
+    pub fn colour_of(&self, value: f64) -> RGBColor {
+        let (lo, hi) = self.value_range;
+        viridis(if hi > lo { (value - lo) / (hi - lo) } else { 0.0 })
+    }
+}
+
+fn plot_err(e: impl std::fmt::Display) -> ReportError {
+    ReportError::Plot {
+        plot: "particle render".into(),
+        message: e.to_string(),
+    }
+}
+
+/// Renders `p` into RGB bytes (row-major, 3 per pixel); returns (width, height, bytes).
+pub fn render_rgb(p: &Picture) -> Result<(u32, u32, Vec<u8>), ReportError> {
+    let [u0, u1, v0, v1] = p.bounds;
+    if !(p.width >= 64 && p.width <= 8192 && u1 > u0 && v1 > v0 && p.bounds.iter().all(|b| b.is_finite())) {
+        return Err(plot_err(format!(
+            "bad picture layout: width {} px, bounds {:?}",
+            p.width, p.bounds
+        )));
+    }
+    let (s, h) = p.layout();
+    if h > 8192 {
+        return Err(plot_err(format!("picture height {h} px exceeds 8192")));
+    }
+    let w = p.width;
+    let mut buf = vec![255u8; (w * h * 3) as usize];
+    {
+        let root = BitMapBackend::with_buffer(&mut buf, (w, h)).into_drawing_area();
+        root.fill(&WHITE).map_err(plot_err)?;
+        let px = |u: f64, v: f64| {
+            (
+                (MARGIN as f64 + (u - u0) * s).round() as i32,
+                (h as f64 - MARGIN as f64 - (v - v0) * s).round() as i32,
+            )
+        };
+        let mut order: Vec<usize> = (0..p.discs.len()).collect();
+        order.sort_by(|&a, &b| p.discs[b].depth.total_cmp(&p.discs[a].depth));
+        for k in order {
+            let d = &p.discs[k];
+            let r = (d.radius * s).round().max(1.0) as i32;
+            let c = p.colour_of(d.value);
+            let edge = RGBColor(c.0 / 2, c.1 / 2, c.2 / 2);
+            root.draw(&Circle::new(px(d.u, d.v), r, c.filled())).map_err(plot_err)?;
+            if r >= 3 {
+                root.draw(&Circle::new(px(d.u, d.v), r, edge.stroke_width(1)))
+                    .map_err(plot_err)?;
+            }
+        }
+        for line in &p.outlines {
+            let pts: Vec<(i32, i32)> = line.iter().map(|q| px(q[0], q[1])).collect();
+            root.draw(&PathElement::new(pts, BLACK.stroke_width(2)))
+                .map_err(plot_err)?;
+        }
+        // Colour bar: low end at the bottom.
+        let (x0, x1) = ((w - MARGIN - BAR) as i32, (w - MARGIN) as i32);
+        let (top, bottom) = (MARGIN as i32, (h - MARGIN) as i32);
+        let n = (bottom - top).max(1);
+        for k in 0..n {
+            let t = (k as f64 + 0.5) / n as f64;
+            let y = bottom - k;
+            root.draw(&Rectangle::new([(x0, y - 1), (x1, y)], viridis(t).filled()))
+                .map_err(plot_err)?;
+        }
+        root.draw(&Rectangle::new([(x0, top), (x1, bottom)], BLACK.stroke_width(1)))
+            .map_err(plot_err)?;
+        root.present().map_err(plot_err)?;
+    }
+    Ok((w, h, buf))
+}
+
+/// Renders `p` and writes it as a PNG to `target` atomically (a `.png` temp sibling, then rename).
+pub fn write_png(target: &Path, p: &Picture) -> Result<(u32, u32), ReportError> {
+    let (w, h, rgb) = render_rgb(p)?;
+    let name = target
+        .file_name()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    let dir = target.parent().unwrap_or_else(|| Path::new("."));
+    let tmp = dir.join(format!(".{name}.tmp-{}.png", std::process::id()));
+    let result = (|| {
+        {
+            let mut backend = BitMapBackend::new(&tmp, (w, h));
+            backend.blit_bitmap((0, 0), (w, h), &rgb).map_err(plot_err)?;
+            backend.present().map_err(plot_err)?;
+        }
+        std::fs::rename(&tmp, target).map_err(plot_err)?;
+        crate::core::atomic::sync_dir(dir).map_err(plot_err)
+    })();
+    if result.is_err() {
+        let _ = std::fs::remove_file(&tmp);
+    }
+    result.map(|()| (w, h))
+}
+
+/// Side (x–y) and front (z–y) views of a box [0, L] (S2 figs. 2 and 4): the side view looks along −z (depth
+/// = L_z − z), the front view along +x (depth = x). `x`, `radius`, `value` are per sphere.
+pub fn box_views(
+    x: &[[f64; 3]],
+    radius: &[f64],
+    value: &[f64],
+    length: [f64; 3],
+    value_range: (f64, f64),
+    width: u32,
+) -> [Picture; 2] {
+    let rect = |a: f64, b: f64| vec![vec![[0.0, 0.0], [a, 0.0], [a, b], [0.0, b], [0.0, 0.0]]];
+    let discs = |f: &dyn Fn(&[f64; 3]) -> (f64, f64, f64)| {
+        x.iter()
+            .zip(radius)
+            .zip(value)
+            .map(|((p, &r), &val)| {
+                let (u, v, depth) = f(p);
+                Disc {
+                    u,
+                    v,
+                    depth,
+                    radius: r,
+                    value: val,
+                }
+            })
+            .collect()
+    };
+    let [lx, ly, lz] = length;
+    [
+        Picture {
+            width,
+            bounds: [0.0, lx, 0.0, ly],
+            discs: discs(&|p| (p[0], p[1], lz - p[2])),
+            outlines: rect(lx, ly),
+            value_range,
+        },
+        Picture {
+            width,
+            bounds: [0.0, lz, 0.0, ly],
+            discs: discs(&|p| (p[2], p[1], p[0])),
+            outlines: rect(lz, ly),
+            value_range,
+        },
+    ]
+}
+
+#[cfg(test)]
+mod tests;

@@ -1,0 +1,69 @@
+use super::*;
+
+fn grid_box() -> ([f64; 3], Vec<[f64; 3]>, Vec<f64>, Vec<f64>) {
+    // 4 × 2 × 4 spheres of radius 0.4 on a unit lattice in a 4 × 2 × 4 box, value = x.
+    let mut x = Vec::new();
+    for i in 0..4 {
+        for j in 0..2 {
+            for k in 0..4 {
+                x.push([i as f64 + 0.5, j as f64 + 0.5, k as f64 + 0.5]);
+            }
+        }
+    }
+    let r = vec![0.4; x.len()];
+    let v = x.iter().map(|p| p[0]).collect();
+    ([4.0, 2.0, 4.0], x, r, v)
+}
+
+#[test]
+fn viridis_ends_and_clamping() {
+    assert_eq!(viridis(0.0), RGBColor(68, 1, 84));
+    assert_eq!(viridis(1.0), RGBColor(253, 231, 37));
+    assert_eq!(viridis(-3.0), viridis(0.0));
+    assert_eq!(viridis(f64::NAN), viridis(0.0));
+    assert_eq!(
+        viridis(0.55),
+        RGBColor(34, 157, 136),
+        "midpoint of the 0.5 and 0.6 anchors"
+    );
+}
+
+#[test]
+fn box_view_pixels_match_the_layout() {
+    let (l, x, r, v) = grid_box();
+    let [side, _] = box_views(&x, &r, &v, l, (0.0, 4.0), 200);
+    let (s, h) = side.layout();
+    let (w, h2, rgb) = render_rgb(&side).unwrap();
+    assert_eq!((w, h2), (200, h));
+    // Plot width 200 - 16 - 24 = 160 px for 4 m: 40 px/m; height 2 m · 40 + 16 = 96 px.
+    assert_eq!((s, h), (40.0, 96));
+    let at = |px: u32, py: u32| {
+        let o = 3 * (py * w + px) as usize;
+        RGBColor(rgb[o], rgb[o + 1], rgb[o + 2])
+    };
+    // Centre of the sphere at (x, y) = (0.5, 0.5): pixel (8 + 20, 96 - 8 - 20); value 0.5 of 4 → t = 0.125.
+    assert_eq!(at(28, 68), viridis(0.125));
+    // Sphere at x = 3.5 → t = 0.875.
+    assert_eq!(at(8 + 140, 68), viridis(0.875));
+    // Between spheres (gap of 0.2 m = 8 px at u = 1.0 m, v = 1.0 m) the background is white.
+    assert_eq!(at(8 + 40, 96 - 8 - 40), WHITE);
+}
+
+#[test]
+fn png_decodes_with_size_and_colours() {
+    let (l, x, r, v) = grid_box();
+    let [_, front] = box_views(&x, &r, &v, l, (0.0, 4.0), 240);
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("front.png");
+    let (w, h) = write_png(&path, &front).unwrap();
+    let img = image::open(&path).unwrap().to_rgb8();
+    assert_eq!((img.width(), img.height()), (w, h));
+    let distinct: std::collections::BTreeSet<[u8; 3]> = img.pixels().map(|p| p.0).collect();
+    assert!(distinct.len() > 10, "{} colours", distinct.len());
+    // Front view (z–y): the nearest spheres (x = 0.5, value 0.5) hide the others: every sphere centre shows
+    // viridis(0.125).
+    let c = viridis(0.125);
+    let n = img.pixels().filter(|p| p.0 == [c.0, c.1, c.2]).count();
+    assert!(n > 8 * 200, "{n} front pixels");
+    assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 1, "no temp file left");
+}
