@@ -376,4 +376,47 @@ mod tests {
         let md = std::fs::read_to_string(b.path().join("renders/renders.md")).unwrap();
         assert_eq!(md.matches(".png)").count(), 4);
     }
+
+    #[test]
+    fn kneading_section_render_shows_outline_and_particles() {
+        let doc: toml::Value = toml::from_str(include_str!("../../../pipelines/tsg_kneading.toml")).unwrap();
+        let mut c: DemConfig = doc["stages"]["dem"]["params"].clone().try_into().unwrap();
+        c.validate().unwrap();
+        assert!(c.renders && c.snapshots == SnapshotSchedule::EverySteps { steps: 10000 });
+        if let SceneConfig::KneadingZone(k) = &mut c.scene {
+            k.solid_fraction = 0.15;
+        }
+        let w = crate::dem::setup::build(&c, &mut crate::events::NullSink::default())
+            .unwrap()
+            .world;
+        let rf = RenderFrame::capture(&w);
+        let p = section_picture(&rf, 0.0, RENDER_WIDTH).unwrap();
+        let n = p.discs.len();
+        assert!(n > 20, "{n} particles in the slab");
+        assert_eq!(p.outlines.len(), 3, "barrel and two screws");
+        let dir = tempfile::tempdir().unwrap();
+        let files = render_pair(dir.path(), &rf, &rf).unwrap();
+        assert_eq!(files, ["renders.md", "start_section.png", "end_section.png"]);
+        let img = image::open(dir.path().join("start_section.png")).unwrap().to_rgb8();
+        if let Ok(d) = std::env::var("GRANFLOW_PICTURES_DIR") {
+            std::fs::copy(
+                dir.path().join("start_section.png"),
+                Path::new(&d).join("kneading_section.png"),
+            )
+            .unwrap();
+        }
+        let total = (img.width() * img.height()) as usize;
+        let black = img.pixels().filter(|q| q.0 == [0, 0, 0]).count();
+        let dry = crate::report::render::viridis(0.0);
+        let dry_px = img.pixels().filter(|q| q.0 == [dry.0, dry.1, dry.2]).count();
+        eprintln!(
+            "section: {}x{}, {n} particles, {black} outline px, {dry_px} particle px",
+            img.width(),
+            img.height()
+        );
+        assert_eq!(img.width(), RENDER_WIDTH);
+        assert!(black > 2000 && dry_px > total / 20, "{dry_px} of {total}");
+        let md = std::fs::read_to_string(dir.path().join("renders.md")).unwrap();
+        assert!(md.contains("dry run"));
+    }
 }
