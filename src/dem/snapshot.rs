@@ -97,7 +97,7 @@ impl Scheduler {
     pub fn due(&mut self, step: u64, time: f64, dt: f64, last: bool) -> bool {
         match &self.schedule {
             SnapshotSchedule::None => false,
-            SnapshotSchedule::EverySteps { steps } => step % (*steps).max(1) == 0 || last,
+            SnapshotSchedule::EverySteps { steps } => step.is_multiple_of((*steps).max(1)) || last,
             SnapshotSchedule::Times { times_s } => {
                 let mut hit = false;
                 while self.next < times_s.len() && times_s[self.next] <= time + 0.5 * dt {

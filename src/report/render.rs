@@ -173,6 +173,9 @@ pub fn write_png(target: &Path, p: &Picture) -> Result<(u32, u32), ReportError> 
     result.map(|()| (w, h))
 }
 
+/// Maps a point to (u, v, depth).
+type Projection<'a> = dyn Fn(&[f64; 3]) -> (f64, f64, f64) + 'a;
+
 /// Side (x–y) and front (z–y) views of a box [0, L] (S2 figs. 2 and 4): the side view looks along −z (depth
 /// = L_z − z), the front view along +x (depth = x). `x`, `radius`, `value` are per sphere.
 pub fn box_views(
@@ -184,7 +187,7 @@ pub fn box_views(
     width: u32,
 ) -> [Picture; 2] {
     let rect = |a: f64, b: f64| vec![vec![[0.0, 0.0], [a, 0.0], [a, b], [0.0, b], [0.0, 0.0]]];
-    let discs = |f: &dyn Fn(&[f64; 3]) -> (f64, f64, f64)| {
+    let discs = |f: &Projection<'_>| {
         x.iter()
             .zip(radius)
             .zip(value)
