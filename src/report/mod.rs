@@ -1,5 +1,6 @@
 //! Reports: pure render-to-bytes (Markdown text, SVG plots via plotters, particle pictures as RGB pixels); the
-//! pipeline's report stage writes the files ([`render::write_png`] is the one writer: PNG encoding needs a path). Imports `core`, `io`, `tables`, `pbm`.
+//! pipeline's report stage writes the files ([`render::write_png`] is the one writer: PNG encoding needs a
+//! path). Imports `core`, `io`, `tables`, `pbm`.
 pub mod markdown;
 pub mod plot;
 pub mod render;

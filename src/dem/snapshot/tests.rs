@@ -263,7 +263,8 @@ fn kneading_walls_and_section_outline() {
             assert!(d.abs() < 2e-6, "outline point {p:?} at distance {d:e}");
         }
     }
-    // Surface: 2 × 96 barrel quads (two bore arcs); discs 96 quads + 2 caps each; the conveying flight (180° twist) 36 slices.
+    // Surface: 2 × 96 barrel quads (two bore arcs); discs 96 quads + 2 caps each; the conveying flight
+    // (180° twist) 36 slices of 96 quads + 2 caps.
     let pd = surface::walls(&w);
     let expect = 2 * 96 + 2 * (2 * (96 + 2) + (36 * 96 + 2));
     assert_eq!(pd.cells.len(), expect);
