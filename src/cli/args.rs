@@ -98,6 +98,11 @@ pub enum Command {
         #[arg(long, value_name = "DIR")]
         write: Option<PathBuf>,
     },
+    /// Benchmarks (see README "Aggregation speed").
+    Bench {
+        #[command(subcommand)]
+        which: BenchCommand,
+    },
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -106,4 +111,43 @@ pub enum QueryFormat {
     Csv,
     Json,
     Parquet,
+}
+
+#[derive(Debug, Subcommand)]
+pub enum BenchCommand {
+    /// Events per second of the kernel-table reduction on a synthetic `collision_events` file, against a plain
+    /// arrow-rs scan of the same columns; peak RSS of each phase.
+    #[command(after_help = concat!(
+        "Examples:\n",
+        "  pipeline bench aggregate                 # 1e7 events, all cores\n",
+        "  pipeline bench aggregate --events 1e8 --threads 2\n",
+        "  pipeline bench aggregate --events 1e6 --dump target/bench-out\n\n",
+        "The last output line is a JSON object for scripts. Exit codes: 0 ok, 1 a phase failed."
+    ))]
+    Aggregate {
+        /// Number of synthetic events (integer or scientific notation, e.g. 1e7).
+        #[arg(long, default_value = "1e7", value_parser = crate::cli::bench::parse_count)]
+        events: u64,
+        /// Worker threads for polars and rayon (0 = all cores).
+        #[arg(long, default_value_t = 0)]
+        threads: usize,
+        /// Seed of the synthetic events.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// Where generated event files are cached (by event count, seed and generator version).
+        #[arg(long, env = "GRANFLOW_BENCH_DIR", default_value = "target/bench-data")]
+        cache_dir: PathBuf,
+        /// Also write the granflow table as CSV (pairs.csv, classes.csv, bench.json) into this directory.
+        #[arg(long, value_name = "DIR")]
+        dump: Option<PathBuf>,
+        /// Internal: run one measured phase in this process.
+        #[arg(long, value_enum, hide = true)]
+        phase: Option<BenchPhase>,
+    },
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum BenchPhase {
+    Baseline,
+    Granflow,
 }

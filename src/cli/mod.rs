@@ -1,6 +1,7 @@
 //! The `pipeline` command line: parse (clap, `args`), resolve paths, call the pipeline layer, print, and map
 //! errors to exit codes (0 ok, 1 stage failure, 2 usage/config). clap and anyhow live only here.
 pub mod args;
+pub mod bench;
 
 use crate::pipeline::{self, BuildRequest, PipelineError};
 use args::{Cli, Command};
@@ -122,6 +123,24 @@ pub fn run(cli: Cli) -> Result<(), PipelineError> {
             println!("removed {removed} unreferenced store entr(ies), kept {kept}");
             Ok(())
         }
+        Command::Bench {
+            which:
+                args::BenchCommand::Aggregate {
+                    events,
+                    threads,
+                    seed,
+                    cache_dir,
+                    dump,
+                    phase,
+                },
+        } => bench::run(&bench::AggregateBench {
+            events,
+            threads,
+            seed,
+            cache_dir,
+            dump,
+            phase,
+        }),
         Command::Schemas { write } => {
             let all = pipeline::registry::all_schemas();
             match write {

@@ -36,6 +36,9 @@ pub enum TableError {
     /// Collisions were recorded for a class that holds no particles: the inputs are inconsistent.
     #[error("{impacts} impacts recorded for class {class}, which holds no particles on average")]
     ImpactsWithoutParticles { class: usize, impacts: u64 },
+    /// The grid has more classes than the aggregation's packed group keys can hold.
+    #[error("the grid has {classes} classes, the aggregation supports at most {max}")]
+    TooManyClasses { classes: usize, max: usize },
     #[error(transparent)]
     OutOfSupport(#[from] OutOfSupport),
     /// A pair inside the grid without enough collisions, and no surrogate allowed or available to fill it.

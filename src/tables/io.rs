@@ -31,6 +31,7 @@ const META_MIN_COUNT: &str = "granflow.kernel.min_count";
 const META_SURROGATE: &str = "granflow.kernel.surrogate";
 const META_SURROGATE_CV: &str = "granflow.kernel.surrogate_cv_rmse_ln";
 const META_PROVENANCE: &str = "granflow.kernel.provenance";
+const META_SPEED_RESOLUTION: &str = "granflow.kernel.speed_quantile_resolution";
 
 /// Writes `table` into `dir` (created if missing) as the two kernel-table files; returns
 /// `(table name, path, rows)` per file.
@@ -151,7 +152,20 @@ fn metadata(t: &KernelTable) -> Vec<(String, String)> {
         (META_SURROGATE.into(), json(&t.surrogate)),
         (META_SURROGATE_CV.into(), cv),
         (META_PROVENANCE.into(), json(&t.provenance)),
+        (META_SPEED_RESOLUTION.into(), speed_resolution()),
     ]
+}
+
+/// How the speed quantiles were computed (the aggregation's histogram), as JSON.
+fn speed_resolution() -> String {
+    use super::aggregate::{SPEED_BIN_HI_M_S, SPEED_BIN_LO_M_S, SPEED_BIN_RELATIVE_WIDTH, SPEED_BINS_PER_EFOLD};
+    serde_json::json!({
+        "method": "log-spaced histogram with exact per-bin extremes",
+        "bins_per_efold": SPEED_BINS_PER_EFOLD,
+        "relative_bin_width": SPEED_BIN_RELATIVE_WIDTH,
+        "range_m_s": [SPEED_BIN_LO_M_S, SPEED_BIN_HI_M_S],
+    })
+    .to_string()
 }
 
 /// JSON encoding of a metadata value (plain structs, enums and string pairs: serialisation cannot fail).

@@ -1,22 +1,28 @@
 //! Schemas of the kernel-table files (SI units, unit suffix in the column name):
 //! `kernel_table` (one row per unordered class pair `a ≤ b`, covered or not, in [`super::KernelTable::pair_index`]
 //! order) and `kernel_classes` (one row per class). Quantile columns `qKK_m_s` hold the normal impact-speed
-//! quantile at `p = KK/20` (linear interpolation between order statistics, [`super::N_QUANTILES`] = 21).
+//! quantile at `p = KK/20` (linear interpolation between order statistics, [`super::N_QUANTILES`] = 21), derived
+//! from a fixed log-spaced speed histogram with a relative resolution of 0.50 % (200 bins per e-fold, see
+//! [`super::aggregate::SPEED_BIN_RELATIVE_WIDTH`]; exact at p = 0 and 1).
 //!
 //! Key-value metadata (both files, [`super::io`]): the grid edges as JSON, DEM volume and duration, `min_count`,
 //! the surrogate (JSON, including its cross-validated RMSE of `ln C`) and the provenance pairs (DEM stage cache
-//! key and parameters, the aggregation parameters) as JSON, besides the schema name and version.
+//! key and parameters, the aggregation parameters) as JSON, the speed-quantile resolution
+//! (`speed_quantile_resolution`), besides the schema name and version.
+//!
+//! Version 2: quantiles from the bounded-memory speed histogram (version 1: from all speeds in memory).
 use crate::core::schema::{DType::*, TableSchema, col};
 
 /// Version of both kernel-table schemas (bump on any column or metadata change).
-pub const SCHEMA_VERSION: u32 = 1;
+pub const SCHEMA_VERSION: u32 = 2;
 
 pub static KERNEL_TABLE: TableSchema = TableSchema {
     name: "kernel_table",
     version: SCHEMA_VERSION,
     description: "Collision statistics per unordered class pair (a <= b) of the PBM size x porosity grid, from DEM \
                   collision events: count, exposure, collision-frequency coefficient C_ab with its Poisson interval, \
-                  normal impact-speed quantiles, liquid-bridge statistics, coverage and surrogate fill.",
+                  normal impact-speed quantiles (log-spaced histogram, relative resolution 0.5 %), liquid-bridge \
+                  statistics, coverage and surrogate fill.",
     columns: &[
         col(
             "class_a",

@@ -1,29 +1,38 @@
 //! The aggregation stage: `collision_events` Parquet files → [`KernelTable`] (the only polars user in the crate).
 //!
-//! Pipeline (lazy, one scan per query, projection and predicate pushdown into the Parquet reader, streaming engine
-//! by default): select events with `t0 + skip ≤ t_first_s < t1` (and the chosen screw element / axial slice),
-//! re-bin both partners onto the target grid from radius and porosity (solid volume `(4/3) π r³ (1 − ε)`), then
-//! reduce (i) per unordered class pair: count, sorted speeds, bridge count and sorted bridge volumes
-//! ([`collision_rate`]), (ii) per class: impacts from both sides of particle–particle events plus wall impacts
-//! ([`impacts`]), (iii) the [`BinningReport`] of what fell outside the grid. The exposure, `C_ab`, its Garwood
-//! interval and the frequencies follow in plain Rust (model.md §3.1, §3.2; definitions in [`crate::tables`]).
+//! Pipeline (lazy, projection and predicate pushdown into the Parquet reader, streaming engine by default): select
+//! events with `t0 + skip ≤ t_first_s < t1` (and the chosen screw element / axial slice), re-bin both partners onto
+//! the target grid from radius and porosity (solid volume `(4/3) π r³ (1 − ε)`, [`scan`]), then reduce in two
+//! `group_by` queries ([`reduce`]): counts and a fixed log-spaced impact-speed histogram per (kind, class pair,
+//! speed bin), folded into (i) per unordered class pair: count, speed quantiles, bridge count ([`collision_rate`]),
+//! (ii) per class: impacts from both sides of particle–particle events plus wall impacts ([`impacts`]), (iii) the
+//! [`BinningReport`] of what fell outside the grid; and integer mantissa sums of the bridge volumes per pair. The
+//! exposure, `C_ab`, its Garwood interval and the frequencies follow in plain Rust (model.md §3.1, §3.2;
+//! definitions in [`crate::tables`]).
 //!
-//! Determinism: every float statistic is computed in Rust from per-group data sorted by polars (quantiles on
-//! sorted data, sums in sorted order); counts are integers; groups are sorted by key before collecting. Results
-//! are therefore identical for any thread count and either engine (`deterministic_across_runs_and_engines`).
+//! Memory is bounded by the number of (pair, speed bin) groups, not by the number of events: the speed quantiles
+//! come from the histogram ([`histogram`]) with a relative resolution of [`SPEED_BIN_RELATIVE_WIDTH`] (0.50 %).
+//!
+//! Determinism: counts and mantissa sums are integers, extremes are min/max, groups are sorted by key before
+//! collecting and every float statistic is computed in Rust from the sorted groups. Results are therefore identical
+//! for any thread count and either engine (`deterministic_across_runs_and_engines`).
 //!
 //! Events still open at the end of the run (`open_at_end`) are real collisions (their first touch lies in the
-//! window) and are counted. Memory: the group-wise sorted speed lists hold one f64 per selected event.
+//! window) and are counted. [`synthetic`] writes event files with known rates for the tests and the benchmark.
 mod collision_rate;
+mod histogram;
 mod impacts;
+mod reduce;
 mod scan;
+pub mod synthetic;
 #[cfg(test)]
 mod tests;
 
 use super::config::{AggregateConfig, SurrogateSpec};
 use super::{ClassGrid, KernelTable, SurrogateState, TableError, solid_volume, surrogate};
-use collision_rate::{exposure, pair_rows, pair_stats};
-use impacts::{class_rows, class_stats};
+use collision_rate::{exposure, pair_stats};
+pub use histogram::{SPEED_BIN_HI_M_S, SPEED_BIN_LO_M_S, SPEED_BIN_RELATIVE_WIDTH, SPEED_BINS_PER_EFOLD};
+use impacts::class_stats;
 use std::path::PathBuf;
 
 /// How many DEM particles each class of the target grid holds (`N_a` of model.md §3.1).
@@ -102,10 +111,12 @@ pub fn aggregate(config: &AggregateConfig, input: &AggregateInput) -> Result<(Ke
         t1_s: t1,
     };
     let events = scan::binned_events(&input.events, &sel, &grid)?;
-    let mut report = scan::binning_report(events.clone(), config.engine)?;
+    let reduce::Reduction {
+        mut report,
+        pairs: pair_rows,
+        classes: class_rows,
+    } = reduce::reduce(events, config.engine, grid.n_classes())?;
     report.particles_outside = particles_outside;
-    let pair_rows = pair_rows(events.clone(), config.engine)?;
-    let class_rows = class_rows(events, config.engine)?;
 
     let n = grid.n_classes();
     let mut class_row = vec![None; n];

@@ -1,11 +1,10 @@
 //! The shared front of every aggregation query: a lazy scan of the `collision_events` files with projection and
-//! predicate pushdown (time window, element, axial slice), re-binning of both partners onto the target grid, and
-//! the [`BinningReport`] query.
+//! predicate pushdown (time window, element, axial slice) and re-binning of both partners onto the target grid
+//! (the reductions are in [`super::reduce`]).
 //!
 //! Binning (model.md §2.1, §4.1): solid volume `v = (4/3) π r³ (1 − ε)` evaluated in the same order as
 //! [`crate::tables::solid_volume`]; size class `k = #{interior edges e_m ≤ v}`, the same rule as
 //! [`ClassGrid::locate`] (the last edge belongs to the last class); likewise for porosity.
-use super::BinningReport;
 use crate::tables::config::{AggregateConfig, AxialSelect, EngineChoice};
 use crate::tables::{ClassGrid, FOUR_THIRDS_PI, TableError};
 use polars::prelude::*;
@@ -24,9 +23,9 @@ pub(super) const STATUS_J: &str = "status_j";
 
 /// Side status codes: inside the grid, volume below / above it, volume inside but porosity outside.
 pub(super) const INSIDE: i32 = 0;
-const BELOW: i32 = 1;
-const ABOVE: i32 = 2;
-const POROSITY_OUTSIDE: i32 = 3;
+pub(super) const BELOW: i32 = 1;
+pub(super) const ABOVE: i32 = 2;
+pub(super) const POROSITY_OUTSIDE: i32 = 3;
 
 /// The time window and selection applied at the scan.
 pub(super) struct Selection<'a> {
@@ -124,85 +123,4 @@ pub(super) fn collect(lf: LazyFrame, engine: EngineChoice, query: &'static str) 
     lf.collect_with_engine(engine)
         .map(|r| r.unwrap_single())
         .map_err(|source| TableError::Polars { query, source })
-}
-
-/// Counts of events by wall flag, finiteness and the status of both sides, folded into a [`BinningReport`].
-pub(super) fn binning_report(lf: LazyFrame, engine: EngineChoice) -> Result<BinningReport, TableError> {
-    const Q: &str = "binning_report";
-    let df = collect(
-        lf.group_by([col(WALL), col(FINITE), col(STATUS_I), col(STATUS_J)])
-            .agg([len().cast(DataType::UInt64).alias("n")])
-            .sort([WALL, FINITE, STATUS_I, STATUS_J], SortMultipleOptions::default()),
-        engine,
-        Q,
-    )?;
-    let wall = bools(&df, WALL, Q)?;
-    let finite = bools(&df, FINITE, Q)?;
-    let si = i32s(&df, STATUS_I, Q)?;
-    let sj = i32s(&df, STATUS_J, Q)?;
-    let n = u64s(&df, "n", Q)?;
-    let mut r = BinningReport::default();
-    for k in 0..df.height() {
-        r.total += n[k];
-        if !finite[k] {
-            r.non_finite += n[k];
-            continue;
-        }
-        let sides: &[i32] = if wall[k] { &[si[k]] } else { &[si[k], sj[k]] };
-        for &s in sides {
-            match s {
-                BELOW => r.outside_low += n[k],
-                ABOVE => r.outside_high += n[k],
-                POROSITY_OUTSIDE => r.porosity_outside += n[k],
-                _ => {}
-            }
-        }
-        if wall[k] {
-            r.wall_events += n[k];
-        } else {
-            r.particle_events += n[k];
-            if si[k] != INSIDE || sj[k] != INSIDE {
-                r.pairs_dropped += n[k];
-            }
-        }
-    }
-    Ok(r)
-}
-
-/// A whole result column as plain values (errors on a missing column, wrong type or nulls).
-pub(super) fn u64s(df: &DataFrame, name: &'static str, query: &'static str) -> Result<Vec<u64>, TableError> {
-    let err = || TableError::ResultColumn { query, column: name };
-    let c = df.column(name).map_err(|_| err())?.u64().map_err(|_| err())?;
-    c.iter().map(|x| x.ok_or_else(err)).collect()
-}
-
-pub(super) fn u32s(df: &DataFrame, name: &'static str, query: &'static str) -> Result<Vec<u32>, TableError> {
-    let err = || TableError::ResultColumn { query, column: name };
-    let c = df.column(name).map_err(|_| err())?.u32().map_err(|_| err())?;
-    c.iter().map(|x| x.ok_or_else(err)).collect()
-}
-
-fn i32s(df: &DataFrame, name: &'static str, query: &'static str) -> Result<Vec<i32>, TableError> {
-    let err = || TableError::ResultColumn { query, column: name };
-    let c = df.column(name).map_err(|_| err())?.i32().map_err(|_| err())?;
-    c.iter().map(|x| x.ok_or_else(err)).collect()
-}
-
-fn bools(df: &DataFrame, name: &'static str, query: &'static str) -> Result<Vec<bool>, TableError> {
-    let err = || TableError::ResultColumn { query, column: name };
-    let c = df.column(name).map_err(|_| err())?.bool().map_err(|_| err())?;
-    c.iter().map(|x| x.ok_or_else(err)).collect()
-}
-
-/// A list-of-f64 result column (one sorted list per group).
-pub(super) fn f64_lists(df: &DataFrame, name: &'static str, query: &'static str) -> Result<Vec<Vec<f64>>, TableError> {
-    let err = || TableError::ResultColumn { query, column: name };
-    let c = df.column(name).map_err(|_| err())?.list().map_err(|_| err())?;
-    c.series_iter()
-        .map(|s| {
-            let s = s.ok_or_else(err)?;
-            let v = s.f64().map_err(|_| err())?;
-            v.iter().map(|x| x.ok_or_else(err)).collect()
-        })
-        .collect()
 }

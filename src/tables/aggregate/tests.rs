@@ -1,5 +1,6 @@
 //! Verification of the aggregation on synthetic event sets with known rates (Poisson collisions between classes
 //! with chosen `C_ab`, known `N_a`, `V`, `T`), known speed distributions, edge cases and determinism.
+use super::synthetic::{Rng, poisson_times, pp_event, wall_event};
 use super::*;
 use crate::events::parquet::ParquetSink;
 use crate::events::{CollisionEvent, ElementKind, EventSink};
@@ -7,26 +8,6 @@ use crate::tables::config::{AxialSelect, ElementSelect, EngineChoice, GridSpec};
 use crate::tables::{FOUR_THIRDS_PI, N_QUANTILES};
 use std::collections::BTreeMap;
 use std::path::Path;
-
-/// SplitMix64: a small deterministic generator for test data.
-struct Rng(u64);
-
-impl Rng {
-    fn next_u64(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
-    }
-    /// Uniform in [0, 1).
-    fn uniform(&mut self) -> f64 {
-        (self.next_u64() >> 11) as f64 / (1u64 << 53) as f64
-    }
-    fn range(&mut self, lo: f64, hi: f64) -> f64 {
-        lo + (hi - lo) * self.uniform()
-    }
-}
 
 const V_DEM: f64 = 1e-6;
 const RUN: (f64, f64) = (0.0, 2.5);
@@ -51,59 +32,6 @@ fn config() -> AggregateConfig {
 
 fn grid() -> ClassGrid {
     config().grid.to_grid()
-}
-
-/// Radius and porosity of a random granule well inside class `c` (1 % margin from every edge).
-fn granule(rng: &mut Rng, g: &ClassGrid, c: usize) -> (f64, f64) {
-    let (s, p) = g.class_parts(c);
-    let (vlo, vhi) = (g.volume_edges_m3[s], g.volume_edges_m3[s + 1]);
-    let (plo, phi) = (g.porosity_edges[p], g.porosity_edges[p + 1]);
-    let v = vlo + (vhi - vlo) * rng.range(0.01, 0.99);
-    let eps = plo + (phi - plo) * rng.range(0.01, 0.99);
-    ((v / (FOUR_THIRDS_PI * (1.0 - eps))).cbrt(), eps)
-}
-
-fn pp_event(rng: &mut Rng, g: &ClassGrid, a: usize, b: usize, t: f64, speed: f64) -> CollisionEvent {
-    let (a, b) = if rng.uniform() < 0.5 { (a, b) } else { (b, a) };
-    let (ri, ei) = granule(rng, g, a);
-    let (rj, ej) = granule(rng, g, b);
-    CollisionEvent {
-        i: rng.next_u64() % 1000,
-        j: rng.next_u64() % 1000,
-        radius_i: ri,
-        radius_j: rj,
-        porosity_i: ei,
-        porosity_j: ej,
-        size_class_i: 99, // the DEM's own classes must be ignored
-        t_first: t,
-        v_n_first: speed,
-        ..Default::default()
-    }
-}
-
-fn wall_event(rng: &mut Rng, g: &ClassGrid, c: usize, t: f64, speed: f64) -> CollisionEvent {
-    let (ri, ei) = granule(rng, g, c);
-    CollisionEvent {
-        wall: true,
-        radius_i: ri,
-        porosity_i: ei,
-        t_first: t,
-        v_n_first: speed,
-        ..Default::default()
-    }
-}
-
-/// Arrival times of a Poisson process of rate `rate` on `[t0, t1)`.
-fn poisson_times(rng: &mut Rng, rate: f64, t0: f64, t1: f64) -> Vec<f64> {
-    let mut out = Vec::new();
-    let mut t = t0;
-    loop {
-        t += -(1.0 - rng.uniform()).ln() / rate;
-        if t >= t1 {
-            return out;
-        }
-        out.push(t);
-    }
 }
 
 fn write_events(path: &Path, events: &[CollisionEvent]) {
@@ -226,10 +154,19 @@ fn recovers_known_rates_within_confidence_intervals() {
         }
         let sigma = c_true / (p.count as f64).sqrt();
         worst_sigma = worst_sigma.max((p.collision_coeff_m3_s - c_true).abs() / sigma);
-        // Speeds: exactly the type-7 quantiles of the generated speeds; close to the uniform law's 2p.
+        // Speeds: the type-7 quantiles of the generated speeds within the histogram resolution (0.5 % relative;
+        // exact at p = 0 and 1); close to the uniform law's 2p.
         let mut sorted = speeds.clone();
         sorted.sort_by(f64::total_cmp);
-        assert_eq!(p.speed_quantiles_m_s, collision_rate::sorted_quantiles(&sorted));
+        let exact = histogram::exact_quantiles(&sorted);
+        assert!(
+            histogram::within_resolution(&p.speed_quantiles_m_s, &exact),
+            "pair ({a},{b})"
+        );
+        assert_eq!(
+            (p.speed_quantiles_m_s[0], p.speed_quantiles_m_s[20]),
+            (exact[0], exact[20])
+        );
         // Sampling error of a quantile of U(0, 2): 2 √(p(1−p)/n); allow 4 of it, plus 10 spacings 2/n for the
         // extremes (P(min > 20/n) ≈ e^{-10}).
         let n = speeds.len() as f64;
@@ -246,7 +183,8 @@ fn recovers_known_rates_within_confidence_intervals() {
         let bridges = truth.pair_bridges.get(&(a, b)).cloned().unwrap_or_default();
         assert_eq!(p.bridge_count, bridges.len() as u64);
         let mean = bridges.iter().sum::<f64>() / bridges.len() as f64;
-        assert!((p.bridge_volume_mean_m3 / mean - 1.0).abs() < 1e-12);
+        // Integer mantissa sums: 2^-33 relative rounding per volume.
+        assert!((p.bridge_volume_mean_m3 / mean - 1.0).abs() < 1e-9);
         assert!((p.bridge_fraction() - 0.3).abs() < 0.15);
     }
     eprintln!("95 % intervals missing the truth: {misses} of 21; worst deviation {worst_sigma:.2} sigma");
@@ -262,7 +200,11 @@ fn recovers_known_rates_within_confidence_intervals() {
         assert_eq!(s.wall_impact_count, wall.len() as u64);
         let mut sorted = wall.clone();
         sorted.sort_by(f64::total_cmp);
-        assert_eq!(s.wall_speed_quantiles_m_s, collision_rate::sorted_quantiles(&sorted));
+        let exact = histogram::exact_quantiles(&sorted);
+        assert!(
+            histogram::within_resolution(&s.wall_speed_quantiles_m_s, &exact),
+            "class {c}"
+        );
         assert!((s.wall_speed_quantiles_m_s[10] - 2.0).abs() < 0.25);
         assert!(s.covered);
     }
