@@ -110,12 +110,11 @@ pub fn aggregate(config: &AggregateConfig, input: &AggregateInput) -> Result<(Ke
         t0_s: t0,
         t1_s: t1,
     };
-    let events = scan::binned_events(&input.events, &sel, &grid)?;
     let reduce::Reduction {
         mut report,
         pairs: pair_rows,
         classes: class_rows,
-    } = reduce::reduce(events, config.engine, grid.n_classes())?;
+    } = reduce::reduce(&input.events, &sel, &grid, config.engine)?;
     report.particles_outside = particles_outside;
 
     let n = grid.n_classes();

@@ -1,5 +1,6 @@
-//! The aggregation's reductions in two streaming `group_by` queries whose results are bounded by the grid and the
-//! speed histogram, not by the number of events (issue #7):
+//! The aggregation's reductions, in chunks of [`CHUNK_ROWS`] events (binned by a streaming query, grouped in
+//! memory, merged exactly), so that memory is bounded by the chunk, the grid and the speed histogram, not by the
+//! number of events (issue #7). Two groupings per chunk:
 //!
 //! 1. one row per `(kind, side a, side b, speed bin)` with count, bridge count and exact speed extremes, from which
 //!    the [`BinningReport`], the per-pair rows ([`PairRow`]) and the per-class rows ([`ClassRow`]) are folded in
@@ -16,7 +17,10 @@ use super::BinningReport;
 use super::collision_rate::PairRow;
 use super::histogram::{Bin, histogram_quantiles, speed_bin};
 use super::impacts::ClassRow;
-use super::scan::{BRIDGE, BRIDGE_VOLUME, CLASS_I, CLASS_J, FINITE, INSIDE, SPEED, STATUS_I, STATUS_J, WALL, collect};
+use super::scan::{
+    self, BRIDGE, BRIDGE_VOLUME, CLASS_I, CLASS_J, FINITE, INSIDE, SPEED, STATUS_I, STATUS_J, Selection, WALL, collect,
+};
+use crate::tables::ClassGrid;
 use crate::tables::TableError;
 use crate::tables::config::EngineChoice;
 use polars::prelude::*;
@@ -73,17 +77,66 @@ fn lo_hi(x: Expr, y: Expr) -> (Expr, Expr) {
     )
 }
 
-/// Runs both queries on the binned events of [`super::scan::binned_events`] and folds their results.
-pub(super) fn reduce(lf: LazyFrame, engine: EngineChoice, n_classes: usize) -> Result<Reduction, TableError> {
+/// Rows read per chunk: each chunk is binned by a streaming query and reduced in memory, and the partial results
+/// (integer counts and sums, min/max) are merged exactly, so memory is bounded by the chunk and the group count.
+/// (polars' streaming `group_by` keeps rows of keys outside its small hot table in memory until the end, i.e. memory
+/// linear in the events for the ~10⁶ groups of a fine histogram; chunking avoids that.)
+pub(super) const CHUNK_ROWS: u64 = 1 << 22;
+
+/// Merged histogram group: count, bridge count, speed extremes.
+#[derive(Clone, Copy)]
+struct HistAcc {
+    n: u64,
+    bridges: u64,
+    min: f64,
+    max: f64,
+}
+
+/// Runs the reduction over every file in chunks of [`CHUNK_ROWS`] rows and folds the merged results.
+pub(super) fn reduce(
+    paths: &[std::path::PathBuf],
+    sel: &Selection,
+    grid: &ClassGrid,
+    engine: EngineChoice,
+) -> Result<Reduction, TableError> {
+    let n_classes = grid.n_classes();
     if n_classes as u64 >= CODE_BASE {
         return Err(TableError::TooManyClasses {
             classes: n_classes,
             max: CODE_BASE as usize - 1,
         });
     }
-    let rows = histogram_rows(lf.clone(), engine)?;
-    let bridges = bridge_means(lf, engine)?;
-    Ok(fold(&rows, &bridges))
+    let mut hist: BTreeMap<u64, HistAcc> = BTreeMap::new();
+    let mut bridges: BTreeMap<u64, (u64, u64)> = BTreeMap::new();
+    for path in paths {
+        let rows = scan::row_count(path)?;
+        let mut offset = 0u64;
+        loop {
+            let len = CHUNK_ROWS.min(rows - offset);
+            let lf = scan::binned_events(
+                std::slice::from_ref(path),
+                sel,
+                grid,
+                Some((offset as i64, len as IdxSize)),
+            )?;
+            reduce_chunk(lf, engine, &mut hist, &mut bridges)?;
+            offset += len;
+            if offset >= rows {
+                break;
+            }
+        }
+    }
+    let rows: Vec<HistRow> = hist
+        .into_iter()
+        .map(|(key, h)| HistRow {
+            key,
+            n: h.n,
+            bridges: h.bridges,
+            min: h.min,
+            max: h.max,
+        })
+        .collect();
+    Ok(fold(&rows, &bridge_means(&bridges)))
 }
 
 /// One histogram group: packed key, count, bridge count, speed extremes.
@@ -95,48 +148,25 @@ struct HistRow {
     max: f64,
 }
 
-fn histogram_rows(lf: LazyFrame, engine: EngineChoice) -> Result<Vec<HistRow>, TableError> {
+/// Bins one chunk (streaming or in-memory engine, as configured), then groups it in memory and merges the groups.
+fn reduce_chunk(
+    lf: LazyFrame,
+    engine: EngineChoice,
+    hist: &mut BTreeMap<u64, HistAcc>,
+    bridges: &mut BTreeMap<u64, (u64, u64)>,
+) -> Result<(), TableError> {
     const Q: &str = "speed_histogram";
+    const QB: &str = "bridge_volumes";
     let si = side(CLASS_I, STATUS_I);
     let sj = when(col(WALL)).then(lit(WALL_SIDE)).otherwise(side(CLASS_J, STATUS_J));
     let (a, b) = lo_hi(si, sj);
     let kind = when(col(WALL))
         .then(lit(KIND_WALL << 60))
         .otherwise(lit(KIND_PARTICLE << 60));
-    let packed = kind + a * lit(1u64 << 40) + b * lit(1u64 << 20) + speed_bin(col(SPEED));
+    let packed = kind + a.clone() * lit(1u64 << 40) + b.clone() * lit(1u64 << 20) + speed_bin(col(SPEED));
     let key = when(col(FINITE)).then(packed).otherwise(lit(0u64)).alias("key");
-    let q = lf
-        .select([key, col(SPEED), col(BRIDGE)])
-        .group_by([col("key")])
-        .agg([
-            len().cast(DataType::UInt64).alias("n"),
-            col(BRIDGE).cast(DataType::UInt64).sum().alias("bridges"),
-            col(SPEED).min().alias("min"),
-            col(SPEED).max().alias("max"),
-        ])
-        .sort(["key"], SortMultipleOptions::default());
-    let df = collect(q, engine, Q)?;
-    let key = u64s(&df, "key", Q)?;
-    let n = u64s(&df, "n", Q)?;
-    let bridges = u64s(&df, "bridges", Q)?;
-    // Extremes are null only for the non-finite group (key 0), whose speeds are never used.
-    let min = f64s_or_nan(&df, "min", Q)?;
-    let max = f64s_or_nan(&df, "max", Q)?;
-    Ok((0..df.height())
-        .map(|k| HistRow {
-            key: key[k],
-            n: n[k],
-            bridges: bridges[k],
-            min: min[k],
-            max: max[k],
-        })
-        .collect())
-}
 
-/// `(a, b) → (Σ volumes, n)` over the bridge-forming particle–particle events with a finite bridge volume.
-fn bridge_means(lf: LazyFrame, engine: EngineChoice) -> Result<BTreeMap<(u64, u64), f64>, TableError> {
-    const Q: &str = "bridge_volumes";
-    let (a, b) = lo_hi(col(CLASS_I).cast(DataType::UInt64), col(CLASS_J).cast(DataType::UInt64));
+    // Bridge volumes: binary exponent e and integer mantissa m = round(v 2^{32−e}) (module docs).
     let v = col(BRIDGE_VOLUME);
     let positive = v.clone().gt(lit(0.0));
     let e = when(positive.clone())
@@ -146,34 +176,91 @@ fn bridge_means(lf: LazyFrame, engine: EngineChoice) -> Result<BTreeMap<(u64, u6
         .then((v.clone() * lit(2.0).pow(lit(f64::from(MANTISSA_BITS)) - e.clone()) + lit(0.5)).floor())
         .otherwise(lit(0.0))
         .cast(DataType::UInt64);
-    let key =
+    let bkey =
         a * lit(1u64 << 40) + b * lit(1u64 << 20) + (e.cast(DataType::Int64) + lit(EXP_OFFSET)).cast(DataType::UInt64);
-    let q = lf
-        .filter(
-            col(FINITE)
-                .and(col(WALL).not())
-                .and(col(BRIDGE))
-                .and(v.clone().is_finite())
-                .and(col(STATUS_I).eq(lit(INSIDE)))
-                .and(col(STATUS_J).eq(lit(INSIDE))),
-        )
-        .select([key.alias("key"), m.alias("m")])
-        .group_by([col("key")])
-        .agg([len().cast(DataType::UInt64).alias("n"), col("m").sum().alias("m_sum")])
-        .sort(["key"], SortMultipleOptions::default());
-    let df = collect(q, engine, Q)?;
+    let bridge_ok = col(FINITE)
+        .and(col(WALL).not())
+        .and(col(BRIDGE))
+        .and(v.is_finite())
+        .and(col(STATUS_I).eq(lit(INSIDE)))
+        .and(col(STATUS_J).eq(lit(INSIDE)));
+    let chunk = collect(
+        lf.select([
+            key,
+            col(SPEED),
+            col(BRIDGE),
+            bridge_ok.alias("bridge_ok"),
+            bkey.alias("bkey"),
+            m.alias("m"),
+        ]),
+        engine,
+        Q,
+    )?;
+
+    let df = collect(
+        chunk.clone().lazy().group_by([col("key")]).agg([
+            len().cast(DataType::UInt64).alias("n"),
+            col(BRIDGE).cast(DataType::UInt64).sum().alias("bridges"),
+            col(SPEED).min().alias("min"),
+            col(SPEED).max().alias("max"),
+        ]),
+        EngineChoice::InMemory,
+        Q,
+    )?;
     let key = u64s(&df, "key", Q)?;
     let n = u64s(&df, "n", Q)?;
-    let m_sum = u64s(&df, "m_sum", Q)?;
-    let mut sums: BTreeMap<(u64, u64), (f64, u64)> = BTreeMap::new();
+    let nb = u64s(&df, "bridges", Q)?;
+    // Extremes are null only for the non-finite group (key 0), whose speeds are never used.
+    let min = f64s_or_nan(&df, "min", Q)?;
+    let max = f64s_or_nan(&df, "max", Q)?;
     for k in 0..df.height() {
-        let (a, b) = ((key[k] >> 40) & MASK20, (key[k] >> 20) & MASK20);
-        let e = (key[k] & MASK20) as i64 - EXP_OFFSET;
-        let s = sums.entry((a, b)).or_default();
-        s.0 += m_sum[k] as f64 * 2f64.powi(e as i32 - MANTISSA_BITS);
-        s.1 += n[k];
+        let h = HistAcc {
+            n: n[k],
+            bridges: nb[k],
+            min: min[k],
+            max: max[k],
+        };
+        hist.entry(key[k])
+            .and_modify(|x| {
+                x.n += h.n;
+                x.bridges += h.bridges;
+                x.min = x.min.min(h.min);
+                x.max = x.max.max(h.max);
+            })
+            .or_insert(h);
     }
-    Ok(sums.into_iter().map(|(p, (s, n))| (p, s / n as f64)).collect())
+
+    let df = collect(
+        chunk
+            .lazy()
+            .filter(col("bridge_ok"))
+            .group_by([col("bkey")])
+            .agg([len().cast(DataType::UInt64).alias("n"), col("m").sum().alias("m_sum")]),
+        EngineChoice::InMemory,
+        QB,
+    )?;
+    let key = u64s(&df, "bkey", QB)?;
+    let n = u64s(&df, "n", QB)?;
+    let m_sum = u64s(&df, "m_sum", QB)?;
+    for k in 0..df.height() {
+        let x = bridges.entry(key[k]).or_default();
+        x.0 += n[k];
+        x.1 += m_sum[k];
+    }
+    Ok(())
+}
+
+/// `(a, b) → mean bridge volume` from the merged `(pair, exponent) → (n, Σ m)` groups, summed in key order.
+fn bridge_means(groups: &BTreeMap<u64, (u64, u64)>) -> BTreeMap<(u64, u64), f64> {
+    let mut sums: BTreeMap<(u64, u64), (f64, u64)> = BTreeMap::new();
+    for (&key, &(n, m_sum)) in groups {
+        let (a, b) = ((key >> 40) & MASK20, (key >> 20) & MASK20);
+        let e = (key & MASK20) as i64 - EXP_OFFSET;
+        let s = sums.entry((a, b)).or_default();
+        s.0 += m_sum as f64 * 2f64.powi(e as i32 - MANTISSA_BITS);
+        s.1 += n;
+    }
+    sums.into_iter().map(|(p, (s, n))| (p, s / n as f64)).collect()
 }
 
 /// Folds the histogram groups (sorted by key) into the report, pair rows and class rows.

@@ -37,7 +37,14 @@ pub(super) struct Selection<'a> {
 /// Lazy frame of the selected events with columns `wall, v_n_first_m_s, bridge_formed, bridge_volume_m3, finite,
 /// class_i, status_i, class_j, status_j`. `finite` is false when a radius, porosity or speed used is not finite;
 /// classes are meaningful only where the status is [`INSIDE`] (and, for `j`, not for wall events).
-pub(super) fn binned_events(paths: &[PathBuf], sel: &Selection, grid: &ClassGrid) -> Result<LazyFrame, TableError> {
+/// With `rows = Some((offset, len))` only those rows of the (concatenated) files are read (slice pushdown into the
+/// Parquet reader), before the selection.
+pub(super) fn binned_events(
+    paths: &[PathBuf],
+    sel: &Selection,
+    grid: &ClassGrid,
+    rows: Option<(i64, IdxSize)>,
+) -> Result<LazyFrame, TableError> {
     let mut scans = Vec::with_capacity(paths.len());
     for p in paths {
         let s = p.to_str().ok_or_else(|| TableError::NonUtf8Path { path: p.clone() })?;
@@ -51,6 +58,10 @@ pub(super) fn binned_events(paths: &[PathBuf], sel: &Selection, grid: &ClassGrid
         concat(scans, UnionArgs::default()).map_err(|source| TableError::Polars { query: "scan", source })?
     };
 
+    let lf = match rows {
+        Some((offset, len)) => lf.slice(offset, len),
+        None => lf,
+    };
     let t = col("t_first_s");
     let mut pred = t.clone().gt_eq(lit(sel.t0_s)).and(t.lt(lit(sel.t1_s)));
     if let Some(tag) = sel.config.element.tag() {
@@ -112,6 +123,26 @@ fn status(v: Expr, eps: Expr, grid: &ClassGrid) -> Expr {
         .when(eps.clone().lt(lit(p_lo)).or(eps.gt(lit(p_hi))))
         .then(lit(POROSITY_OUTSIDE))
         .otherwise(lit(INSIDE))
+}
+
+/// Number of rows of a Parquet file (from its metadata).
+pub(super) fn row_count(path: &std::path::Path) -> Result<u64, TableError> {
+    const Q: &str = "row_count";
+    let s = path.to_str().ok_or_else(|| TableError::NonUtf8Path {
+        path: path.to_path_buf(),
+    })?;
+    let df = LazyFrame::scan_parquet(PlRefPath::new(s), ScanArgsParquet::default())
+        .map_err(|source| TableError::Polars { query: Q, source })?
+        .select([len().cast(DataType::UInt64).alias("n")])
+        .collect()
+        .map_err(|source| TableError::Polars { query: Q, source })?;
+    let err = || TableError::ResultColumn { query: Q, column: "n" };
+    df.column("n")
+        .map_err(|_| err())?
+        .u64()
+        .map_err(|_| err())?
+        .get(0)
+        .ok_or_else(err)
 }
 
 /// Runs a query on the chosen engine.

@@ -465,7 +465,7 @@ fn scan_pushes_projection_and_predicate_into_parquet() {
         t0_s: 0.5,
         t1_s: 2.5,
     };
-    let plan = scan::binned_events(&[path], &sel, &grid())
+    let plan = scan::binned_events(&[path], &sel, &grid(), None)
         .unwrap()
         .explain(true)
         .unwrap();
