@@ -133,6 +133,9 @@ mod tests {
     use super::*;
     use crate::tables::aggregate::synthetic::Rng;
 
+    /// A test law: name, sampler, quantile function.
+    type Law = (&'static str, Box<dyn Fn(&mut Rng) -> f64>, Box<dyn Fn(f64) -> f64>);
+
     /// Bins the data through the polars expression and the accumulation, as the reduction does.
     fn through_polars(x: &[f64]) -> Vec<f64> {
         let df = df!("u" => x).unwrap();
@@ -191,7 +194,7 @@ mod tests {
         // to the law's.
         let mut rng = Rng(23);
         let n = 200_000;
-        let laws: [(&str, Box<dyn Fn(&mut Rng) -> f64>, Box<dyn Fn(f64) -> f64>); 3] = [
+        let laws: [Law; 3] = [
             (
                 "lognormal",
                 Box::new(|r: &mut Rng| 0.3 * (0.8 * r.normal()).exp()),
@@ -222,9 +225,9 @@ mod tests {
             eprintln!("{name}: worst relative quantile error {worst:.2e} (resolution {SPEED_BIN_RELATIVE_WIDTH:.2e})");
             assert!(within_resolution(&got, &want), "{name}: {got:?} vs {want:?}");
             assert_eq!((got[0], got[20]), (0.0, 2e3));
-            for k in 2..=18 {
+            for (k, g) in got.iter().enumerate().take(19).skip(2) {
                 let p = k as f64 / 20.0;
-                assert!((got[k] / quantile(p) - 1.0).abs() < 0.03, "{name} q{k}");
+                assert!((g / quantile(p) - 1.0).abs() < 0.03, "{name} q{k}");
             }
         }
     }
