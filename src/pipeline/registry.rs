@@ -14,6 +14,7 @@ use super::stages::pbm as pbm_stage;
 use super::stages::pbm_studies;
 use super::stages::report::{self, ReportParams};
 use super::stages::s2_study::{self, S2StudyParams};
+use super::stages::sensitivities::{self, SensitivityParams};
 use super::stages::test_values::{self, TestValuesParams};
 use crate::core::hash::{CacheKey, KeyHasher};
 use crate::core::validate::ConfigIssue;
@@ -47,6 +48,8 @@ pub enum StageParams {
     S2Study(Box<S2StudyParams>),
     /// Errors of table-based PBM variants against the coupled reference, with wall times → `error_vs_runtime`.
     ErrorVsRuntime(Box<ErrorVsRuntimeParams>),
+    /// One-factor sensitivities of the coupled kneading-zone model against H1–H5 → `sensitivities`.
+    Sensitivities(Box<SensitivityParams>),
 }
 
 impl StageParams {
@@ -62,6 +65,7 @@ impl StageParams {
         "pbm_benchmarks",
         "report",
         "s2_study",
+        "sensitivities",
         "stiff_cases",
         "test_values",
     ];
@@ -79,6 +83,7 @@ impl StageParams {
             "engine_comparison" => StageParams::EngineComparison(de(file, prefix, v)?),
             "s2_study" => StageParams::S2Study(Box::new(de(file, prefix, v)?)),
             "error_vs_runtime" => StageParams::ErrorVsRuntime(Box::new(de(file, prefix, v)?)),
+            "sensitivities" => StageParams::Sensitivities(Box::new(de(file, prefix, v)?)),
             "import" => {
                 let mut p: ImportParams = de(file, prefix, v)?;
                 if p.validate().is_ok() {
@@ -111,6 +116,7 @@ impl StageParams {
             StageParams::EngineComparison(_) => "engine_comparison",
             StageParams::S2Study(_) => "s2_study",
             StageParams::ErrorVsRuntime(_) => "error_vs_runtime",
+            StageParams::Sensitivities(_) => "sensitivities",
         }
     }
 
@@ -127,6 +133,7 @@ impl StageParams {
             StageParams::EngineComparison(_) => 1,
             StageParams::S2Study(_) => 1,
             StageParams::ErrorVsRuntime(_) => 1,
+            StageParams::Sensitivities(_) => 1,
         }
     }
 
@@ -144,6 +151,7 @@ impl StageParams {
             StageParams::EngineComparison(p) => p.validate(),
             StageParams::S2Study(p) => p.validate(),
             StageParams::ErrorVsRuntime(p) => p.validate(),
+            StageParams::Sensitivities(p) => p.validate(),
         }
     }
 
@@ -161,6 +169,7 @@ impl StageParams {
             StageParams::EngineComparison(p) => serde_json::to_value(p),
             StageParams::S2Study(p) => serde_json::to_value(p),
             StageParams::ErrorVsRuntime(p) => serde_json::to_value(p),
+            StageParams::Sensitivities(p) => serde_json::to_value(p),
         }
         .expect("parameters serialise")
     }
@@ -183,6 +192,7 @@ impl StageParams {
             StageParams::EngineComparison(_) => vec![&engine_comparison::ENGINE_COMPARISON],
             StageParams::S2Study(_) => s2_study::ALL_SCHEMAS.to_vec(),
             StageParams::ErrorVsRuntime(_) => vec![&error_vs_runtime::ERROR_VS_RUNTIME],
+            StageParams::Sensitivities(_) => vec![&sensitivities::SENSITIVITIES],
         }
     }
 
@@ -240,7 +250,7 @@ impl StageParams {
                     ));
                 }
             }
-            StageParams::CoupledPbm(_) => {
+            StageParams::CoupledPbm(_) | StageParams::Sensitivities(_) => {
                 if kinds.is_empty() || kinds.iter().any(|k| *k != "aggregate") {
                     return bad(format!(
                         "a coupled_pbm stage reads aggregate stages of one DEM run (one over all events, or one per \
@@ -294,6 +304,7 @@ impl StageParams {
             StageParams::EngineComparison(p) => engine_comparison::run(p, ctx),
             StageParams::S2Study(p) => s2_study::run(p, ctx),
             StageParams::ErrorVsRuntime(p) => error_vs_runtime::run(p, ctx),
+            StageParams::Sensitivities(p) => sensitivities::run(p, ctx),
         }
     }
 }
@@ -313,6 +324,7 @@ impl CacheKey for StageParams {
             StageParams::EngineComparison(p) => p.hash_into(h),
             StageParams::S2Study(p) => p.hash_into(h),
             StageParams::ErrorVsRuntime(p) => p.hash_into(h),
+            StageParams::Sensitivities(p) => p.hash_into(h),
         }
     }
 }
@@ -326,6 +338,7 @@ pub fn all_schemas() -> Vec<&'static crate::core::schema::TableSchema> {
     v.push(&coupled::REFRESH_LOG);
     v.push(&engine_comparison::ENGINE_COMPARISON);
     v.push(&error_vs_runtime::ERROR_VS_RUNTIME);
+    v.push(&sensitivities::SENSITIVITIES);
     v.extend(s2_study::ALL_SCHEMAS.iter().copied());
     v.push(&test_values::TEST_VALUES);
     v

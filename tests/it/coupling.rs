@@ -166,3 +166,43 @@ fn tighter_thresholds_approach_the_coupled_reference_and_refreshes_are_cached() 
         "refresh DEM runs are reused: {reused:?}"
     );
 }
+
+/// The `sensitivities` stage on the small chain (table-only levels, so it runs in seconds): two factors, five
+/// coupled runs; more liquid (H2) and a more viscous binder (H3) must raise the outlet d50 of this kernel set, and
+/// the verdict column reports the comparison with the hypotheses.
+#[test]
+fn sensitivities_report_directions_against_the_hypotheses() {
+    let t = TestDir::new();
+    let text = pipeline(2e-3, "off", "allow_extrapolation = true", OUTS)
+        .replace(
+            "[stages.pbm]\nkind = \"coupled_pbm\"",
+            "[stages.pbm]\nkind = \"sensitivities\"",
+        )
+        .replace("[stages.pbm.params.pbm]", "[stages.pbm.params]\nliquid_to_solid_scale = [0.5, 2.0]\nbinder_viscosity_pa_s = [0.005, 0.2]\n[stages.pbm.params.base.pbm]")
+        .replace("[stages.pbm.params.refresh]", "[stages.pbm.params.base.refresh]");
+    let f = t.pipeline("sens.toml", &text);
+    let f = f.to_str().unwrap();
+    t.run(&["build", f]).ok();
+    let r = t.run(&[
+        "query",
+        f,
+        "SELECT factor, hypothesis, d50_change, verdict FROM sensitivities ORDER BY factor",
+        "--format",
+        "csv",
+    ]);
+    r.ok();
+    let rows: Vec<Vec<String>> = r
+        .stdout
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').map(str::to_string).collect())
+        .collect();
+    assert_eq!(rows.len(), 2, "{}", r.stdout);
+    assert_eq!((rows[0][0].as_str(), rows[0][1].as_str()), ("binder_viscosity", "H3"));
+    assert_eq!((rows[1][0].as_str(), rows[1][1].as_str()), ("liquid_to_solid", "H2"));
+    for row in &rows {
+        let change: f64 = row[2].parse().unwrap();
+        assert!(change > 0.01, "{} should raise d50: change {change}", row[0]);
+        assert_eq!(row[3], "agree", "{row:?}");
+    }
+}

@@ -6,14 +6,13 @@
 //! a nested, cached store entry (its key is the hash of the sampled DEM configuration), logged in `refresh_log`.
 //! Mode `off` is the table-only mode: no DEM; leaving coverage stops the run with an error that names the
 //! classes, unless `refresh.allow_extrapolation`.
-use super::refresh::{self, Metrics, RefreshConfig, RefreshMode, SizeDistribution};
+use super::refresh::{self, RefreshConfig, RefreshMode, SizeDistribution};
 pub use super::residence::ResidenceSource;
 use super::residence::{axial_velocities, residence_from_dem};
 use crate::core::hash::{CacheKey, KeyHasher};
-use crate::core::schema::{DType::*, TableSchema, col};
 use crate::core::validate::{ConfigIssue, Validator};
 use crate::dem::DemConfig;
-use crate::io::{Column, TableData};
+use crate::io::TableData;
 use crate::pbm::PbmConfig;
 use crate::pipeline::error::StageError;
 use crate::pipeline::manifest::StageOutputs;
@@ -21,82 +20,8 @@ use crate::pipeline::stage::StageCtx;
 use crate::tables::KernelTable;
 use crate::tables::config::AggregateConfig;
 
-pub static REFRESH_LOG: TableSchema = TableSchema {
-    name: "refresh_log",
-    version: 1,
-    description: "Drift checks of the coupled PBM and the DEM refreshes they triggered.",
-    columns: &[
-        col("time_s", Float64, "s", "PBM time of the check"),
-        col(
-            "refresh",
-            UInt32,
-            "",
-            "number of DEM refreshes so far (after this check)",
-        ),
-        col(
-            "trigger",
-            Utf8,
-            "",
-            "initial | coverage | distance | d50 | porosity | interval | none",
-        ),
-        col(
-            "outside_number_fraction",
-            Float64,
-            "1",
-            "granule number outside the table's coverage",
-        ),
-        col(
-            "outside_mass_fraction",
-            Float64,
-            "1",
-            "solid volume outside the table's coverage",
-        ),
-        col(
-            "l1_distance",
-            Float64,
-            "1",
-            "L1 distance of normalised solid-volume size distributions to the table's",
-        ),
-        col(
-            "d50_m",
-            Float64,
-            "m",
-            "volume-median solid-equivalent diameter of the PBM population",
-        ),
-        col(
-            "d50_shift",
-            Float64,
-            "1",
-            "relative d50 change since the table's DEM run",
-        ),
-        col(
-            "porosity_shift",
-            Float64,
-            "1",
-            "absolute mean-porosity change since the table's DEM run",
-        ),
-        col(
-            "refreshed",
-            Boolean,
-            "",
-            "a DEM refresh ran (or was reused from the store) at this check",
-        ),
-        col(
-            "dem_key",
-            Utf8,
-            "",
-            "store key of the DEM run behind the table in use after this check",
-        ),
-        col("dem_particles", UInt64, "", "particles of that DEM run"),
-        col(
-            "dem_particle_steps",
-            UInt64,
-            "",
-            "cost of the DEM run in particle-steps (0 when reused; wall times are in the stage manifest)",
-        ),
-        col("dem_reused", Boolean, "", "the DEM run was found in the store (cached)"),
-    ],
-};
+pub use super::refresh_log::REFRESH_LOG;
+use super::refresh_log::{Log, append_rows};
 
 #[derive(Debug, Clone, PartialEq, Default, serde::Serialize, serde::Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -327,6 +252,19 @@ fn refresh_tables(
         b.length_x_dp = (side * 100.0).round() / 100.0;
         b.length_z_dp = b.length_x_dp;
     }
+    rebuild_tables(ctx, src, dem, edges, nested)
+}
+
+/// Runs the DEM of `dem` and re-aggregates every table of `src` on its events, both as cached nested entries, and
+/// makes that DEM run the new reference of `src`. Returns the tables, the DEM cost in particle-steps (0 when
+/// reused), its wall time this run, the recorded wall time of DEM + aggregation, and whether it was reused.
+pub fn rebuild_tables(
+    ctx: &StageCtx,
+    src: &mut Source,
+    dem: DemConfig,
+    edges: &[f64],
+    nested: &mut Vec<String>,
+) -> Result<(Vec<KernelTable>, u64, f64, f64, bool), StageError> {
     let mut h = KeyHasher::new();
     h.field("domain", "granflow.refresh.dem.v1")
         .field("crate_version", env!("CARGO_PKG_VERSION"));
@@ -383,74 +321,6 @@ fn refresh_tables(
     src.dem_particles = counts.iter().sum::<f64>().round() as u64;
     src.dem_key = dem_key;
     Ok((tables, cost, wall, build_wall, entry.reused))
-}
-
-#[derive(Default)]
-struct Log {
-    time: Vec<f64>,
-    refresh: Vec<u32>,
-    trigger: Vec<String>,
-    m: Vec<Metrics>,
-    refreshed: Vec<bool>,
-    dem_key: Vec<String>,
-    particles: Vec<u64>,
-    cost: Vec<u64>,
-    reused: Vec<bool>,
-}
-
-impl Log {
-    fn into_table(self) -> TableData {
-        let f = |g: fn(&Metrics) -> f64| Column::F64(self.m.iter().map(g).collect());
-        TableData::new(
-            &REFRESH_LOG,
-            vec![
-                Column::F64(self.time.clone()),
-                Column::U32(self.refresh.clone()),
-                Column::Str(self.trigger.clone()),
-                f(|m| m.outside_number),
-                f(|m| m.outside_mass),
-                f(|m| m.l1),
-                f(|m| m.d50_m),
-                f(|m| m.d50_shift),
-                f(|m| m.porosity_shift),
-                Column::Bool(self.refreshed.clone()),
-                Column::Str(self.dem_key.clone()),
-                Column::U64(self.particles.clone()),
-                Column::U64(self.cost.clone()),
-                Column::Bool(self.reused.clone()),
-            ],
-        )
-    }
-}
-
-/// Appends the rows of `b` with time > `after` to `a` (segments share their boundary time).
-fn append_rows(a: &mut Option<TableData>, b: TableData, after: Option<f64>) {
-    let Some(acc) = a else {
-        *a = Some(b);
-        return;
-    };
-    let times = b
-        .col("time_s")
-        .and_then(Column::as_f64)
-        .map(<[f64]>::to_vec)
-        .unwrap_or_default();
-    let keep: Vec<bool> = times.iter().map(|t| after.is_none_or(|x| *t > x)).collect();
-    for (dst, src) in acc.columns.iter_mut().zip(b.columns) {
-        macro_rules! ext {
-            ($d:expr, $s:expr) => {
-                $d.extend($s.into_iter().zip(&keep).filter(|(_, k)| **k).map(|(v, _)| v))
-            };
-        }
-        match (dst, src) {
-            (Column::F64(d), Column::F64(s)) => ext!(d, s),
-            (Column::U32(d), Column::U32(s)) => ext!(d, s),
-            (Column::U64(d), Column::U64(s)) => ext!(d, s),
-            (Column::I64(d), Column::I64(s)) => ext!(d, s),
-            (Column::Bool(d), Column::Bool(s)) => ext!(d, s),
-            (Column::Str(d), Column::Str(s)) => ext!(d, s),
-            _ => {}
-        }
-    }
 }
 
 /// One coupled (or table-only) PBM run, before its tables are written.
