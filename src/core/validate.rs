@@ -12,6 +12,19 @@ pub struct ConfigIssue {
     pub message: String,
 }
 
+/// The issues of a nested configuration's validation with their key paths under `prefix` (e.g. `base.`).
+pub fn prefixed(prefix: &str, result: Result<(), Vec<ConfigIssue>>) -> Vec<ConfigIssue> {
+    result
+        .err()
+        .unwrap_or_default()
+        .into_iter()
+        .map(|i| ConfigIssue {
+            path: format!("{prefix}{}", i.path),
+            ..i
+        })
+        .collect()
+}
+
 impl fmt::Display for ConfigIssue {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         write!(f, "`{}` {}", self.path, self.message)

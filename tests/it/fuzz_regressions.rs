@@ -42,12 +42,41 @@ fn replay(dir: &Path, f: Target) -> (usize, usize, Vec<String>) {
     (ok, err, panics)
 }
 
+/// A `parquet_table` seed is named after its schema; its selector byte is re-pointed at that schema's current index
+/// in `all_schemas()`, so adding a table does not invalidate the committed seeds.
+fn reselect(path: &Path, mut bytes: Vec<u8>) -> Vec<u8> {
+    let stem = path.file_stem().and_then(|s| s.to_str()).unwrap_or("");
+    let all = granflow::pipeline::registry::all_schemas();
+    if let (Some(i), Some(b)) = (all.iter().position(|s| s.name == stem), bytes.first_mut()) {
+        *b = i as u8;
+    }
+    bytes
+}
+
 #[test]
 fn seed_corpora_replay_and_read_back() {
     for (name, f) in TARGETS {
-        let (ok, err, panics) = replay(&repo().join("fuzz/seeds").join(name), f);
+        let dir = repo().join("fuzz/seeds").join(name);
+        let (mut ok, mut err, mut panics) = (0, 0, Vec::new());
+        for p in files(&dir) {
+            let raw = std::fs::read(&p).unwrap();
+            let bytes = if name == "parquet_table" {
+                reselect(&p, raw)
+            } else {
+                raw
+            };
+            match std::panic::catch_unwind(|| f(&bytes)) {
+                Ok(Ok(())) => ok += 1,
+                Ok(Err(e)) => {
+                    err += 1;
+                    eprintln!("{}: {e}", p.display());
+                }
+                Err(_) => panics.push(p.display().to_string()),
+            }
+        }
         assert!(panics.is_empty(), "{name}: seeds panicked: {panics:?}");
-        // Seeds are valid inputs written by granflow itself: every one must read back.
+        // Seeds are valid inputs written by granflow itself: every one must read back (after a schema version bump,
+        // regenerate them: `cargo test --test it -- --ignored write_fuzz_seeds`).
         assert_eq!(err, 0, "{name}: {err} seeds were rejected");
         assert!(ok >= 1, "{name}: no seeds");
     }

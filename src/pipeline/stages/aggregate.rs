@@ -110,3 +110,36 @@ pub fn run(cfg: &AggregateConfig, ctx: &StageCtx) -> Result<StageOutputs, StageE
         nested: vec![],
     })
 }
+
+/// Aggregation of `input` (the events of DEM entry `dem_key`) with `cfg` as a nested, cached store entry of `ctx`
+/// keyed by `domain`, the DEM key and the aggregation parameters. Returns the entry key and the entry.
+pub fn nested_aggregate(
+    ctx: &crate::pipeline::stage::StageCtx,
+    label: &str,
+    domain: &str,
+    dem_key: &str,
+    input: &AggregateInput,
+    cfg: &AggregateConfig,
+) -> Result<(String, crate::pipeline::stage::Nested), StageError> {
+    use crate::core::hash::{CacheKey, KeyHasher};
+    let mut h = KeyHasher::new();
+    h.field("domain", domain).field("dem", dem_key);
+    cfg.hash_into(&mut h);
+    let key = h.finish().short();
+    let entry = ctx.nested(
+        label,
+        "aggregate",
+        &key,
+        serde_json::to_value(cfg).unwrap_or_default(),
+        |dir| {
+            let (tables, stats) = aggregate_into(cfg, input, dir)?;
+            Ok(StageOutputs {
+                tables,
+                files: vec![],
+                stats,
+                nested: vec![],
+            })
+        },
+    )?;
+    Ok((key, entry))
+}

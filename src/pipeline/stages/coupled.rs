@@ -34,13 +34,7 @@ pub struct CoupledParams {
 
 impl CoupledParams {
     pub fn validate(&self) -> Result<(), Vec<ConfigIssue>> {
-        let mut issues = Vec::new();
-        if let Err(e) = self.pbm.validate() {
-            issues.extend(e.into_iter().map(|i| ConfigIssue {
-                path: format!("pbm.{}", i.path),
-                ..i
-            }));
-        }
+        let mut issues = crate::core::validate::prefixed("pbm.", self.pbm.validate());
         let r = &self.refresh;
         let mut v = Validator::new();
         v.positive("refresh.check_interval_s", r.check_interval_s);
@@ -288,25 +282,13 @@ pub fn rebuild_tables(
     nested.push(dem_key.clone());
     let mut tables = Vec::with_capacity(src.aggregates.len());
     for agg_cfg in &src.aggregates {
-        let mut h = KeyHasher::new();
-        h.field("domain", "granflow.refresh.aggregate.v1")
-            .field("dem", &dem_key);
-        agg_cfg.hash_into(&mut h);
-        let agg_key = h.finish().short();
-        let agg_entry = ctx.nested(
+        let (agg_key, agg_entry) = super::aggregate::nested_aggregate(
+            ctx,
             "refresh-aggregate",
-            "aggregate",
-            &agg_key,
-            serde_json::to_value(agg_cfg).unwrap_or_default(),
-            |dir| {
-                let (tables, stats) = super::aggregate::aggregate_into(agg_cfg, &input, dir)?;
-                Ok(StageOutputs {
-                    tables,
-                    files: vec![],
-                    stats,
-                    nested: vec![],
-                })
-            },
+            "granflow.refresh.aggregate.v1",
+            &dem_key,
+            &input,
+            agg_cfg,
         )?;
         nested.push(agg_key);
         build_wall += agg_entry.manifest.wall_time_s;

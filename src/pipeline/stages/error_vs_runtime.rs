@@ -66,13 +66,7 @@ impl Default for ErrorVsRuntimeParams {
 
 impl ErrorVsRuntimeParams {
     pub fn validate(&self) -> Result<(), Vec<ConfigIssue>> {
-        let mut issues = Vec::new();
-        if let Err(e) = self.base.validate() {
-            issues.extend(e.into_iter().map(|i| ConfigIssue {
-                path: format!("base.{}", i.path),
-                ..i
-            }));
-        }
+        let mut issues = crate::core::validate::prefixed("base.", self.base.validate());
         let mut v = Validator::new();
         for (k, r) in self.table_grid_ratios.iter().enumerate() {
             v.open_range(&format!("table_grid_ratios[{k}]"), *r, 1.0, 10.0);
@@ -235,26 +229,13 @@ fn table_for(
         .lookup(&src.dem_key)
         .ok_or_else(|| bad(format!("DEM entry {} missing from the store", src.dem_key)))?;
     let input = super::aggregate::dem_entry_input("evr-dem", &ctx.store.entry_dir(&src.dem_key), &dem_manifest)?;
-    let mut h = KeyHasher::new();
-    h.field("domain", "granflow.error_vs_runtime.aggregate.v1")
-        .field("dem", &src.dem_key);
-    agg.hash_into(&mut h);
-    let key = h.finish().short();
-    let cfg = agg.clone();
-    let entry = ctx.nested(
+    let (_, entry) = super::aggregate::nested_aggregate(
+        ctx,
         "evr-aggregate",
-        "aggregate",
-        &key,
-        serde_json::to_value(&agg).unwrap_or_default(),
-        |dir| {
-            let (tables, stats) = super::aggregate::aggregate_into(&cfg, &input, dir)?;
-            Ok(StageOutputs {
-                tables,
-                files: vec![],
-                stats,
-                nested: vec![],
-            })
-        },
+        "granflow.error_vs_runtime.aggregate.v1",
+        &src.dem_key,
+        &input,
+        &agg,
     )?;
     let table = crate::tables::io::read_kernel_table(&entry.dir)?;
     src.aggregates = vec![agg];

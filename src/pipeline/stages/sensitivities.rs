@@ -100,13 +100,7 @@ pub struct SensitivityParams {
 
 impl SensitivityParams {
     pub fn validate(&self) -> Result<(), Vec<ConfigIssue>> {
-        let mut issues = Vec::new();
-        if let Err(e) = self.base.validate() {
-            issues.extend(e.into_iter().map(|i| ConfigIssue {
-                path: format!("base.{}", i.path),
-                ..i
-            }));
-        }
+        let mut issues = crate::core::validate::prefixed("base.", self.base.validate());
         let mut v = Validator::new();
         let two = |v: &mut Validator, name: &str, xs: &[f64], lo: f64, hi: f64| {
             if !(xs.is_empty() || xs.len() == 2) {
