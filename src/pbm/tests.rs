@@ -484,3 +484,15 @@ fn compartments_use_their_own_tables() {
         Err(super::PbmError::BadKernelTable { .. })
     ));
 }
+
+/// M0 of the constant kernel is limited only by the solver tolerance: the cell average technique keeps the M0 ODE
+/// exact, so its error is the BDF2 time error and falls like rtol^(2/3) (measured at r = √2: 2.9e-7, 6.2e-8, 1.3e-8
+/// at rtol 1e-10, 1e-11, 1e-12 — 1e-8 needs rtol ≈ 6e-13). Checked here on the r = 2 grid (M0 does not depend on it).
+#[test]
+fn constant_kernel_m0_error_falls_with_the_solver_tolerance() {
+    let e = |rtol: f64| run_case(Case::Constant, Scheme::CellAverage, 2.0, rtol).expect("solve").moment_errors[0];
+    let (coarse, fine) = (e(1e-9), e(1e-10));
+    let ratio = coarse / fine;
+    assert!(fine.abs() < 5e-7, "M0 error {fine:e} at rtol 1e-10");
+    assert!((3.0..8.0).contains(&ratio), "M0 error ratio per decade of rtol {ratio} (expected ≈ 10^(2/3) = 4.6)");
+}
