@@ -490,9 +490,16 @@ fn compartments_use_their_own_tables() {
 /// at rtol 1e-10, 1e-11, 1e-12 — 1e-8 needs rtol ≈ 6e-13). Checked here on the r = 2 grid (M0 does not depend on it).
 #[test]
 fn constant_kernel_m0_error_falls_with_the_solver_tolerance() {
-    let e = |rtol: f64| run_case(Case::Constant, Scheme::CellAverage, 2.0, rtol).expect("solve").moment_errors[0];
+    let e = |rtol: f64| {
+        run_case(Case::Constant, Scheme::CellAverage, 2.0, rtol)
+            .expect("solve")
+            .moment_errors[0]
+    };
     let (coarse, fine) = (e(1e-9), e(1e-10));
     let ratio = coarse / fine;
     assert!(fine.abs() < 5e-7, "M0 error {fine:e} at rtol 1e-10");
-    assert!((3.0..8.0).contains(&ratio), "M0 error ratio per decade of rtol {ratio} (expected ≈ 10^(2/3) = 4.6)");
+    assert!(
+        (3.0..8.0).contains(&ratio),
+        "M0 error ratio per decade of rtol {ratio} (expected ≈ 10^(2/3) = 4.6)"
+    );
 }
