@@ -183,21 +183,11 @@ fn sensitivities_report_directions_against_the_hypotheses() {
     let f = t.pipeline("sens.toml", &text);
     let f = f.to_str().unwrap();
     t.run(&["build", f]).ok();
-    let r = t.run(&[
-        "query",
+    let rows = t.query_rows(
         f,
         "SELECT factor, hypothesis, d50_change, verdict FROM sensitivities ORDER BY factor",
-        "--format",
-        "csv",
-    ]);
-    r.ok();
-    let rows: Vec<Vec<String>> = r
-        .stdout
-        .lines()
-        .skip(1)
-        .map(|l| l.split(',').map(str::to_string).collect())
-        .collect();
-    assert_eq!(rows.len(), 2, "{}", r.stdout);
+    );
+    assert_eq!(rows.len(), 2, "{rows:?}");
     assert_eq!((rows[0][0].as_str(), rows[0][1].as_str()), ("binder_viscosity", "H3"));
     assert_eq!((rows[1][0].as_str(), rows[1][1].as_str()), ("liquid_to_solid", "H2"));
     for row in &rows {

@@ -22,22 +22,12 @@ fn error_vs_runtime_has_a_zero_error_reference_and_positive_wall_times() {
     let t = TestDir::new();
     let f = t.pipeline("evr.toml", &study());
     t.run(&["build", f.to_str().unwrap()]).ok();
-    let r = t.run(&[
-        "query",
+    let rows = t.query_rows(
         f.to_str().unwrap(),
         "SELECT factor, status, refreshes, total_wall_s, pbm_wall_s, d50_rel_error, psd_l1, porosity_abs_error, \
          speedup FROM error_vs_runtime",
-        "--format",
-        "csv",
-    ]);
-    r.ok();
-    let rows: Vec<Vec<String>> = r
-        .stdout
-        .lines()
-        .skip(1)
-        .map(|l| l.split(',').map(str::to_string).collect())
-        .collect();
-    assert_eq!(rows.len(), 3, "reference, mode off, rtol 1e-3: {}", r.stdout);
+    );
+    assert_eq!(rows.len(), 3, "reference, mode off, rtol 1e-3: {rows:?}");
     let num = |s: &str| s.parse::<f64>().unwrap_or(f64::NAN);
     let reference = &rows[0];
     assert_eq!(reference[0], "reference");

@@ -40,6 +40,16 @@ impl TestDir {
     pub fn run(&self, args: &[&str]) -> Run {
         self.run_in(&self.store(), args)
     }
+    /// `pipeline query FILE SQL --format csv`, as rows of fields (header dropped); the query must succeed.
+    pub fn query_rows(&self, file: &str, sql: &str) -> Vec<Vec<String>> {
+        let r = self.run(&["query", file, sql, "--format", "csv"]);
+        r.ok();
+        r.stdout
+            .lines()
+            .skip(1)
+            .map(|l| l.split(',').map(str::to_string).collect())
+            .collect()
+    }
     pub fn run_in(&self, store: &Path, args: &[&str]) -> Run {
         let out = self.cmd_in(store).args(args).output().expect("binary runs");
         Run::from(out)
