@@ -44,7 +44,7 @@ mod tests;
 #[cfg(test)]
 mod tests_box;
 #[cfg(test)]
-mod tests_tsg;
+pub(crate) mod tests_tsg;
 #[cfg(test)]
 mod tests_wet;
 

@@ -9,7 +9,7 @@ use crate::events::{ElementKind, NullSink, VecSink};
 
 /// A small soft system: 2 mm particles, E = 1e7 Pa, 1000 rpm, one 2-disc neutral kneading block and one
 /// conveying element (12.5 mm, pitch 25 mm) — 25 mm periodic section, φ = 0.25 of the free volume.
-fn small_config() -> DemConfig {
+pub(crate) fn small_config() -> DemConfig {
     let mut c = DemConfig {
         scene: SceneConfig::KneadingZone(KneadingZoneConfig {
             elements: vec![

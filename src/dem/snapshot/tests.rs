@@ -3,7 +3,6 @@
 //! around the screws.
 use super::*;
 use crate::dem::config::{DemConfig, RunLength, SceneConfig};
-use crate::dem::geometry::{KneadingZoneConfig, ScrewElement};
 use crate::events::VecSink;
 
 /// The wet box of `tests_wet` shortened to 300 steps (458 particles; bridges form within ~100 steps).
@@ -217,26 +216,12 @@ fn validation_names_snapshot_keys_and_ranges() {
 
 #[test]
 fn kneading_walls_and_section_outline() {
-    let mut c = DemConfig {
-        scene: SceneConfig::KneadingZone(KneadingZoneConfig {
-            elements: vec![
-                ScrewElement::Kneading {
-                    discs: 2,
-                    disc_thickness_m: 6.25e-3,
-                    stagger_deg: 90.0,
-                },
-                ScrewElement::Conveying {
-                    length_m: 12.5e-3,
-                    pitch_m: 25e-3,
-                },
-            ],
-            solid_fraction: 0.05,
-            wall_youngs_modulus_pa: 1e7,
-            ..Default::default()
-        }),
-        run: RunLength::Steps { steps: 1 },
-        ..Default::default()
-    };
+    // The small soft kneading scene of the kneading-zone tests, nearly empty: only the walls matter here.
+    let mut c = crate::dem::tests_tsg::small_config();
+    if let SceneConfig::KneadingZone(k) = &mut c.scene {
+        k.solid_fraction = 0.05;
+    }
+    c.run = RunLength::Steps { steps: 1 };
     c.material.youngs_modulus_pa = 1e7;
     let w = crate::dem::setup::build(&c, &mut VecSink::default()).unwrap().world;
     let ws = w.walls.as_deref().unwrap();
