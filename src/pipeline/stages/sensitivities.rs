@@ -201,7 +201,7 @@ fn run_level(
 ) -> Result<Outlet, StageError> {
     let clock = std::time::Instant::now();
     let mut params = p.base.clone();
-    let (mut tables, mut elements, mut src) = base.clone();
+    let (mut tables, elements, mut src) = base.clone();
     let edges = crate::pbm::size_edges(&params.pbm);
     let mut dem = None;
     match change {
@@ -244,7 +244,6 @@ fn run_level(
         src.dem = d.clone();
         let (t, ..) = coupled::rebuild_tables(ctx, &mut src, d, &edges, nested)?;
         tables = t;
-        elements = base.1.clone();
     }
     let r = coupled::simulate(&params, ctx, tables, &elements, src)?;
     nested.extend(r.nested.iter().cloned());
@@ -311,7 +310,7 @@ pub fn run(p: &SensitivityParams, ctx: &StageCtx) -> Result<StageOutputs, StageE
     let total = (2 * factors.len() + 1) as f64;
     let base_out = run_level(p, ctx, &base, None, &mut nested)?;
     (ctx.progress)(1.0 / total);
-    let mut cols: Vec<Vec<f64>> = vec![Vec::new(); 16];
+    let mut cols: Vec<Vec<f64>> = vec![Vec::new(); 15];
     let (mut names, mut hyp, mut exp_d, mut exp_p, mut verdicts) = (vec![], vec![], vec![], vec![], vec![]);
     let (mut refreshes, mut walls) = (vec![], vec![]);
     for (k, (name, h, ed, ep, lo, hi, make)) in factors.iter().enumerate() {
@@ -359,7 +358,6 @@ pub fn run(p: &SensitivityParams, ctx: &StageCtx) -> Result<StageOutputs, StageE
             u.liquid,
             d50_change,
             por_change,
-            0.0,
         ]) {
             c.push(v);
         }
@@ -371,7 +369,6 @@ pub fn run(p: &SensitivityParams, ctx: &StageCtx) -> Result<StageOutputs, StageE
         refreshes.push(l.refreshes + u.refreshes);
         walls.push(l.wall + u.wall);
     }
-    cols.truncate(15);
     let mut columns = vec![Column::Str(names), Column::Str(hyp)];
     columns.extend(cols.into_iter().map(Column::F64));
     columns.extend([
