@@ -144,6 +144,29 @@ pub enum BenchCommand {
         #[arg(long, value_enum, hide = true)]
         phase: Option<BenchPhase>,
     },
+    /// Cost of the table-based PBM solver on the twin-screw-sized problem: time split, steps, setups by cause,
+    /// the stiff variant and the M0 error of the constant-kernel exact solution at rtol 1e-8.
+    #[command(after_help = concat!(
+        "Examples:\n",
+        "  cargo run --release -- bench pbm                   # 20x6 cells and its stiff variant\n",
+        "  cargo run --release -- bench pbm --cells 40x12\n",
+        "  cargo run --release -- bench pbm --sweep           # also 20x6 and 80x24 cells\n\n",
+        "The last output line is a JSON object for scripts."
+    ))]
+    Pbm {
+        /// Grid of the main case, SIZESxPOROSITIES.
+        #[arg(long, default_value = "20x6", value_parser = crate::cli::bench_pbm::parse_cells)]
+        cells: (usize, usize),
+        /// Also measure 20x6 and 80x24 cells.
+        #[arg(long)]
+        sweep: bool,
+        /// Highest BDF order, 1-5 (default: the solver default, 2).
+        #[arg(long, value_parser = clap::value_parser!(u32).range(1..=5))]
+        max_order: Option<u32>,
+        /// Worker threads (0 = all cores).
+        #[arg(long, default_value_t = 0)]
+        threads: usize,
+    },
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]

@@ -2,6 +2,7 @@
 //! errors to exit codes (0 ok, 1 stage failure, 2 usage/config). clap and anyhow live only here.
 pub mod args;
 pub mod bench;
+pub mod bench_pbm;
 
 use crate::pipeline::{self, BuildRequest, PipelineError};
 use args::{Cli, Command};
@@ -140,6 +141,20 @@ pub fn run(cli: Cli) -> Result<(), PipelineError> {
             cache_dir,
             dump,
             phase,
+        }),
+        Command::Bench {
+            which:
+                args::BenchCommand::Pbm {
+                    cells,
+                    sweep,
+                    max_order,
+                    threads,
+                },
+        } => bench_pbm::run(&bench_pbm::PbmBench {
+            sweep,
+            threads,
+            max_order,
+            cells,
         }),
         Command::Schemas { write } => {
             let all = pipeline::registry::all_schemas();

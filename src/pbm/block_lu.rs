@@ -5,7 +5,8 @@
 //! gas: number rows depend on numbers only, liquid rows on numbers and liquid, gas rows on all three (the masks of
 //! [`Problem::block_mask`]); the 16 accumulator rows depend on everything and nothing depends on them. So
 //! M x = b is solved exactly by factorising only the diagonal blocks — one K × K block per compartment and
-//! quantity (K cells), each a faer sparse LU with its symbolic analysis done once — and substituting forward:
+//! quantity (K cells), each a faer dense LU with partial pivoting when the block is full (aggregation couples every
+//! cell to every cell) or a sparse LU with its symbolic analysis done once otherwise — and substituting forward:
 //!
 //! x_{c,q} = M_{cq,cq}⁻¹ (b_{c,q} − Σ_{q' < q} M_{cq,cq'} x_{c,q'} − M_{cq,(c−1)q} x_{c−1,q}),
 //! x_acc = b_acc − Σ M_{acc,·} x.
@@ -16,9 +17,13 @@
 //! count). When a configuration breaks the triangular structure, [`BlockLu::try_new`] returns `None` and the
 //! integrator falls back to the global sparse LU of [`super::sparsity`].
 use super::layout::{JacStore, Layout, N_ACC};
-use super::linear::{LinearError, SparseLu};
+use super::linear::{DenseLu, LinearError, SparseLu};
 use super::problem::Problem;
 use rayon::prelude::*;
+
+/// Blocks whose stored fraction of the K² entries is above this are factorised by the dense LU (aggregation
+/// makes the number block full); sparser ones (breakage within a porosity bin, transport only) by the sparse LU.
+pub const DENSE_FILL: f64 = 0.2;
 
 /// One diagonal block: the CSC pattern over the K cells, where each entry's Jacobian value is stored, and its LU.
 struct Block {
@@ -26,7 +31,31 @@ struct Block {
     src: Vec<usize>,
     /// Position of the diagonal entry of every column.
     diag: Vec<usize>,
-    lu: SparseLu,
+    lu: BlockSolver,
+}
+
+enum BlockSolver {
+    Sparse(Box<SparseLu>),
+    Dense {
+        col_ptr: Vec<usize>,
+        row_idx: Vec<usize>,
+        lu: DenseLu,
+    },
+}
+
+impl BlockSolver {
+    fn factor(&mut self, vals: &[f64]) -> Result<(), LinearError> {
+        match self {
+            BlockSolver::Sparse(lu) => lu.factor(vals),
+            BlockSolver::Dense { col_ptr, row_idx, lu } => lu.factor(col_ptr, row_idx, vals),
+        }
+    }
+    fn solve_in_place(&mut self, rhs: &mut [f64]) -> Result<(), LinearError> {
+        match self {
+            BlockSolver::Sparse(lu) => lu.solve_in_place(rhs),
+            BlockSolver::Dense { lu, .. } => lu.solve_in_place(rhs),
+        }
+    }
 }
 
 /// The block-triangular Newton solver of one grid and mechanism set.
@@ -107,13 +136,30 @@ impl BlockLu {
             }
             col_ptr.push(row_idx.len());
         }
-        let lu = SparseLu::try_new(k, col_ptr, row_idx)?;
+        let lu = if src.len() as f64 > DENSE_FILL * (k * k) as f64 {
+            BlockSolver::Dense {
+                col_ptr,
+                row_idx,
+                lu: DenseLu::new(k),
+            }
+        } else {
+            BlockSolver::Sparse(Box::new(SparseLu::try_new(k, col_ptr, row_idx)?))
+        };
         Ok(Block { src, diag, lu })
     }
 
     /// Stored entries of the diagonal blocks.
     pub fn nnz(&self) -> usize {
         self.blocks.iter().map(|b| b.src.len()).sum()
+    }
+
+    /// Diagonal blocks factorised densely.
+    #[cfg(test)]
+    pub fn dense_blocks(&self) -> usize {
+        self.blocks
+            .iter()
+            .filter(|b| matches!(b.lu, BlockSolver::Dense { .. }))
+            .count()
     }
 
     /// Numeric LU of every diagonal block of I − γh J (in parallel; each block independently).
@@ -282,5 +328,7 @@ mod tests {
         let worst = x1.iter().zip(&x2).fold(0.0f64, |m, (a, b)| m.max((a - b).abs()));
         assert!(worst <= 1e-10 * scale, "max |Δx| = {worst:e} (scale {scale:e})");
         assert!(block.nnz() < pattern.nnz());
+        // Aggregation fills every number, liquid and gas block: all 3 per compartment are factorised densely.
+        assert_eq!(block.dense_blocks(), 3 * l.n_comp);
     }
 }

@@ -289,7 +289,8 @@ pub enum LiquidAddition {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Method {
-    /// Variable-step BDF of order 1–2 with Newton on the analytic sparse Jacobian (faer LU).
+    /// Variable-order (1–5), variable-step BDF (Shampine–Reichelt backward differences) with simplified Newton on
+    /// the analytic Jacobian, reused across steps as in CVODE (block-triangular dense/sparse faer LU).
     Bdf,
     /// Adaptive explicit Bogacki–Shampine RK2(3), for contrast on stiff problems.
     ExplicitRk23,
@@ -309,8 +310,12 @@ pub struct SolverConfig {
     pub max_steps: u64,
     /// Largest step in s; 0 = unlimited (default 0).
     pub max_step_s: f64,
-    /// Newton iterations per step before the step is rejected (default 8).
+    /// Newton iterations per step before the step is rejected (default 4).
     pub max_newton_iterations: u32,
+    /// Highest BDF order, 1–5 (default 2). Orders 3–5 take fewer steps at tight tolerances, but the rescaled
+    /// high-order differences accumulate round-off in the conservation balances (measured: gas balance 3.1e-9
+    /// on the stiff 1e-6…1e6 1/s case and solid 6.7e-12 on Ziff–McGrady case 1, against ≤ 1e-12 at order 2).
+    pub max_order: u32,
 }
 
 impl Default for PbmConfig {
@@ -477,7 +482,8 @@ impl Default for SolverConfig {
             atol: 1e-10,
             max_steps: 200_000,
             max_step_s: 0.0,
-            max_newton_iterations: 8,
+            max_newton_iterations: 4,
+            max_order: 2,
         }
     }
 }

@@ -121,6 +121,7 @@ impl PbmConfig {
             1,
             100,
         );
+        v.count("solver.max_order", u64::from(s.max_order), 1, 5);
         if self.output_times_s.is_empty() {
             v.push("output_times_s", "needs at least one output time".to_string());
         }

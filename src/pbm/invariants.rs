@@ -88,24 +88,40 @@ pub fn scales(p: &Problem, t_end: f64) -> [f64; 4] {
     sc
 }
 
-/// Local error weights: atol_i = atol · scale of the unknown's quantity.
+/// Local error weights. Number unknowns: atol_F = atol · (number scale). Liquid and gas unknowns of a cell with
+/// pivot solid volume x: atol_F · x, the liquid or gas of atol_F granules of that size — so one tolerance in
+/// granules holds for all three unknowns of a cell. (A single liquid/gas tolerance for the whole grid, atol ·
+/// total gas, is the gas of ~10⁻⁶ of the largest granules: round-off contents of nearly empty large cells then
+/// dominated the Newton and error norms and the step size collapsed.)
 #[derive(Debug, Clone)]
 pub struct Tolerance {
     pub rtol: f64,
     pub atol: Vec<f64>,
-    /// A negative value below −max(atol_i, 1e-12·scale) is significant (step rejected); smaller ones are
-    /// round-off of the linear solves and are clipped.
+    /// A negative value below −atol_i is significant for the explicit method (step rejected); smaller ones are
+    /// clipped there. The BDF keeps them (see [`super::bdf`]).
     pub negative: Vec<f64>,
 }
 
 impl Tolerance {
     pub fn new(p: &Problem, rtol: f64, atol: f64, scales: &[f64; 4]) -> Self {
-        let q = [scales[NUMBER], scales[LIQUID], scales[GAS]];
         let nm = p.layout.n_main();
+        let k = p.layout.k;
+        let np = p.grid.n_porosity();
+        let atol_f = atol * scales[NUMBER];
+        let abs: Vec<f64> = (0..nm)
+            .map(|i| {
+                let cell = (i / 3) % k;
+                if i % 3 == 0 {
+                    atol_f
+                } else {
+                    atol_f * p.grid.pivots[cell / np]
+                }
+            })
+            .collect();
         Self {
             rtol,
-            atol: (0..nm).map(|i| atol * q[i % 3]).collect(),
-            negative: (0..nm).map(|i| (atol * q[i % 3]).max(1e-12 * q[i % 3])).collect(),
+            negative: abs.clone(),
+            atol: abs,
         }
     }
     /// Weighted RMS norm of `v` over the compartment unknowns, weights from `y`.

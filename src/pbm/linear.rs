@@ -1,10 +1,15 @@
 //! The only faer import of the crate: sparse LU with the symbolic analysis done once per pattern and a numeric
-//! refactorisation per Newton setup (`SymbolicLu::try_new` then `Lu::try_new_with_symbolic`). Failures are error
-//! values (never panics) so the integrator can reject the step and shrink h.
-use faer::MatMut;
+//! refactorisation per Newton setup (`SymbolicLu::try_new` then `Lu::try_new_with_symbolic`), and a dense LU with
+//! partial pivoting for blocks whose fill is high (faer's blocked `lu_in_place`, sequential inside a block so the
+//! result does not depend on the thread count; blocks run in parallel one level up). Failures are error values
+//! (never panics) so the integrator can reject the step and shrink h.
+use faer::dyn_stack::{MemBuffer, MemStack};
+use faer::linalg::lu::partial_pivoting::{factor as pp_factor, solve as pp_solve};
 use faer::linalg::solvers::Solve;
+use faer::perm::PermRef;
 use faer::sparse::linalg::solvers::{Lu, SymbolicLu};
 use faer::sparse::{SparseColMatRef, SymbolicSparseColMat};
+use faer::{Conj, Mat, MatMut, Par};
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
 pub enum LinearError {
@@ -78,9 +83,113 @@ impl SparseLu {
     }
 }
 
+/// Dense LU with partial pivoting of an n × n matrix given on a CSC pattern (missing entries are zero).
+pub struct DenseLu {
+    n: usize,
+    lu: Mat<f64>,
+    perm: Vec<usize>,
+    perm_inv: Vec<usize>,
+    buf: MemBuffer,
+    factored: bool,
+}
+
+impl std::fmt::Debug for DenseLu {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "DenseLu {{ n: {}, factored: {} }}", self.n, self.factored)
+    }
+}
+
+impl DenseLu {
+    pub fn new(n: usize) -> Self {
+        let req = pp_factor::lu_in_place_scratch::<usize, f64>(n, n, Par::Seq, Default::default())
+            .or(pp_solve::solve_in_place_scratch::<usize, f64>(n, 1, Par::Seq));
+        Self {
+            n,
+            lu: Mat::zeros(n, n),
+            perm: vec![0; n],
+            perm_inv: vec![0; n],
+            buf: MemBuffer::new(req),
+            factored: false,
+        }
+    }
+
+    /// Factorises the matrix with `values` on the CSC pattern (`col_ptr`, `row_idx`).
+    pub fn factor(&mut self, col_ptr: &[usize], row_idx: &[usize], values: &[f64]) -> Result<(), LinearError> {
+        self.factored = false;
+        if values.iter().any(|v| !v.is_finite()) || col_ptr.len() != self.n + 1 {
+            return Err(LinearError::Numeric);
+        }
+        for j in 0..self.n {
+            let col = self.lu.col_as_slice_mut(j);
+            col.iter_mut().for_each(|v| *v = 0.0);
+            for e in col_ptr[j]..col_ptr[j + 1] {
+                col[row_idx[e]] = values[e];
+            }
+        }
+        pp_factor::lu_in_place(
+            self.lu.as_mut(),
+            &mut self.perm,
+            &mut self.perm_inv,
+            Par::Seq,
+            MemStack::new(&mut self.buf),
+            Default::default(),
+        );
+        // Partial pivoting never stops; a zero or non-finite pivot is a singular matrix.
+        if (0..self.n).any(|i| {
+            let u = self.lu[(i, i)];
+            u == 0.0 || !u.is_finite()
+        }) {
+            return Err(LinearError::Numeric);
+        }
+        self.factored = true;
+        Ok(())
+    }
+
+    /// Solves A x = b in place with the latest factorisation.
+    pub fn solve_in_place(&mut self, rhs: &mut [f64]) -> Result<(), LinearError> {
+        if !self.factored {
+            return Err(LinearError::NotFactored);
+        }
+        let n = self.n;
+        let perm = PermRef::new_checked(&self.perm, &self.perm_inv, n);
+        pp_solve::solve_in_place_with_conj(
+            self.lu.as_ref(),
+            self.lu.as_ref(),
+            perm,
+            Conj::No,
+            MatMut::from_column_major_slice_mut(rhs, n, 1),
+            Par::Seq,
+            MemStack::new(&mut self.buf),
+        );
+        if rhs.iter().all(|v| v.is_finite()) {
+            Ok(())
+        } else {
+            Err(LinearError::NonFinite)
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn dense_lu_solves_with_pivoting_and_reports_singularity() {
+        // [[0, 1, 2], [3, 0, 1], [1, 1, 0]] needs a row exchange; CSC with every entry stored.
+        let col_ptr = [0, 3, 6, 9];
+        let row_idx = [0, 1, 2, 0, 1, 2, 0, 1, 2];
+        let vals = [0.0, 3.0, 1.0, 1.0, 0.0, 1.0, 2.0, 1.0, 0.0];
+        let mut lu = DenseLu::new(3);
+        lu.factor(&col_ptr, &row_idx, &vals).expect("factor");
+        // x = (1, 2, 3): b = (0+2+6, 3+0+3, 1+2+0).
+        let mut b = [8.0, 6.0, 3.0];
+        lu.solve_in_place(&mut b).expect("solve");
+        for (x, want) in b.iter().zip([1.0, 2.0, 3.0]) {
+            assert!((x - want).abs() < 1e-14, "{b:?}");
+        }
+        let singular = [1.0, 2.0, 3.0, 0.0, 0.0, 0.0, 0.0, 1.0, 1.0];
+        assert!(lu.factor(&col_ptr, &row_idx, &singular).is_err());
+    }
 
     #[test]
     fn solves_a_small_system_and_reports_singularity() {

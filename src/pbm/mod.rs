@@ -11,16 +11,18 @@
 //!
 //! Aggregation and breakage births are placed by the cell average technique (Kumar et al. 2006) or the fixed
 //! pivot technique (Kumar & Ramkrishna 1996); consolidation is a conservative drift down the porosity bins; time
-//! integration is variable-step BDF1–2 with Newton on the analytic sparse Jacobian (faer, in `linear.rs` only) or
-//! an explicit RK23 for contrast. Imports: `core`, `io`, `tables` (the plain `KernelTable` type) and faer.
+//! integration is variable-order BDF1–5 with simplified Newton on the analytic Jacobian, reused across steps
+//! (faer, in `linear.rs` only), or an explicit RK23 for contrast. Imports: `core`, `io`, `tables` (the plain `KernelTable` type) and faer.
 
 // Numerical kernels index several parallel arrays with one loop variable, and `!(x <= tol)` deliberately treats
 // NaN as a failure; the two lints below would obscure both.
 #![allow(clippy::needless_range_loop, clippy::neg_cmp_op_on_partial_ord)]
 mod aggregation;
+mod bdf;
 mod benchmark;
 mod block_lu;
 mod breakage;
+pub mod cases;
 pub mod config;
 mod config_validate;
 mod error;
@@ -46,7 +48,7 @@ pub use benchmark::{BenchmarkCase, BenchmarkConfig, run_benchmarks};
 pub use config::*;
 pub use error::PbmError;
 pub use schema::{ALL_SCHEMAS, BENCHMARK_ERRORS, PBM_STATE, PBM_SUMMARY, STIFF_CASES};
-pub use stats::SolverStats;
+pub use stats::{SetupCause, SolverStats};
 pub use stiff::{StiffConfig, run_stiff_cases};
 
 use crate::io::TableData;
@@ -268,3 +270,5 @@ pub mod bench_support {
 
 #[cfg(test)]
 mod tests;
+#[cfg(test)]
+mod tests_solver;

@@ -40,9 +40,11 @@ pub fn state_table(p: &Problem, sol: &Solution) -> TableData {
                 } else {
                     g.porosity_mid[q]
                 });
-                num.push(f);
-                liq.push(lq);
-                gas.push(gs);
+                // The solver keeps round-off-sized negatives inside its tolerance (clipping would break the
+                // balances); the table shows them as empty.
+                num.push(f.max(0.0));
+                liq.push(lq.max(0.0));
+                gas.push(gs.max(0.0));
             }
         }
     }
@@ -62,21 +64,51 @@ pub fn state_table(p: &Problem, sol: &Solution) -> TableData {
     )
 }
 
-/// Weighted quantile of `(value, weight)` pairs.
+/// Weighted quantile of `(value, weight)` pairs (positive values): each cell's weight is centred on its value and
+/// the cumulative weight is interpolated linearly in ln(value) between neighbouring centres (clamped to the
+/// smallest and largest value outside them), so the quantile moves continuously with the state.
 fn quantile(items: &mut [(f64, f64)], q: f64) -> f64 {
     items.sort_by(|a, b| a.0.total_cmp(&b.0));
-    let total: f64 = items.iter().map(|x| x.1).sum();
-    if !(total > 0.0) {
+    let total: f64 = items.iter().map(|x| x.1.max(0.0)).sum();
+    if !(total > 0.0) || items.is_empty() {
         return f64::NAN;
     }
+    let target = q * total;
     let mut acc = 0.0;
-    for w in items.iter() {
-        if acc + w.1 >= q * total {
-            return w.0;
+    let mut prev: Option<(f64, f64)> = None;
+    for &(v, w) in items.iter() {
+        let w = w.max(0.0);
+        let centre = acc + 0.5 * w;
+        if centre >= target {
+            return match prev {
+                None => v,
+                Some((pv, pc)) if centre > pc => {
+                    let s = (target - pc) / (centre - pc);
+                    (pv.ln() + s * (v.ln() - pv.ln())).exp()
+                }
+                Some(_) => v,
+            };
         }
-        acc += w.1;
+        prev = Some((v, centre));
+        acc += w;
     }
     items.last().map_or(f64::NAN, |x| x.0)
+}
+
+/// (envelope diameter, envelope volume) of every populated cell of one compartment's unknowns `yc`.
+fn envelope_distribution(p: &Problem, yc: &[f64]) -> Vec<(f64, f64)> {
+    let np = p.grid.n_porosity();
+    let mut dist = Vec::with_capacity(p.layout.k);
+    for k in 0..p.layout.k {
+        let x = p.grid.pivots[k / np];
+        let (f, lq, gs) = (yc[3 * k], yc[3 * k + 1], yc[3 * k + 2]);
+        if f > 0.0 {
+            let li = pore_liquid(lq, gs, p.sg);
+            let v_env = x + (li + gs.max(0.0)) / f;
+            dist.push(((6.0 * v_env / PI).cbrt(), f * v_env));
+        }
+    }
+    dist
 }
 
 pub fn summary_table(p: &Problem, sol: &Solution, t_end: f64) -> TableData {
@@ -93,7 +125,7 @@ pub fn summary_table(p: &Problem, sol: &Solution, t_end: f64) -> TableData {
         for c in 0..l.n_comp {
             let yc = &y[l.comp(c)];
             let (mut m, mut pore, mut env, mut lsum, mut surf, mut lint) = ([0.0; 3], 0.0, 0.0, 0.0, 0.0, 0.0);
-            let mut dist = Vec::with_capacity(l.k);
+            let mut dist = envelope_distribution(p, yc);
             for k in 0..l.k {
                 let x = g.pivots[k / np];
                 let (f, lq, gs) = (yc[3 * k], yc[3 * k + 1], yc[3 * k + 2]);
@@ -106,10 +138,6 @@ pub fn summary_table(p: &Problem, sol: &Solution, t_end: f64) -> TableData {
                 lsum += lq;
                 lint += li;
                 surf += (lq - li).max(0.0);
-                if f > 0.0 {
-                    let v_env = x + (li + gs.max(0.0)) / f;
-                    dist.push(((6.0 * v_env / PI).cbrt(), f * v_env));
-                }
             }
             let row = [
                 *time,

@@ -10,7 +10,7 @@ use super::error::PbmError;
 use super::grid::Grid;
 use super::initial::lump;
 use super::layout::{JacStore, Layout, N_ACC, QF, QG, QL};
-use super::sources::{Consolidation, LiquidSpray, feed, transport, transport_jac};
+use super::sources::{Consolidation, LiquidSpray, POROSITY_CAP, feed, transport, transport_jac};
 use crate::tables::KernelTable;
 
 #[derive(Debug, Clone)]
@@ -36,6 +36,8 @@ pub struct Problem {
 pub struct Workspace {
     agg: AggWork,
     brk: BrkWork,
+    /// The effective content of one compartment's unknowns.
+    pos: Vec<f64>,
 }
 
 impl Problem {
@@ -203,6 +205,28 @@ impl Problem {
         self.layout.n()
     }
 
+    /// The effective content of one compartment's unknowns `yc` seen by aggregation and breakage (see
+    /// [`Problem::eval`]) written into `out`; `false` (and `out` untouched) when it equals `yc`.
+    fn effective_content(&self, yc: &[f64], out: &mut Vec<f64>) -> bool {
+        let np = self.grid.n_porosity();
+        let r = POROSITY_CAP / (1.0 - POROSITY_CAP);
+        let cap = |k: usize, f: f64| f.max(0.0) * r * self.grid.pivots[k / np];
+        let differs = (0..self.layout.k).any(|k| {
+            let (f, l, g) = (yc[3 * k], yc[3 * k + 1], yc[3 * k + 2]);
+            let c = cap(k, f);
+            f < 0.0 || l < 0.0 || g < 0.0 || l > c || g > c
+        });
+        if differs {
+            out.clear();
+            for k in 0..self.layout.k {
+                let (f, l, g) = (yc[3 * k], yc[3 * k + 1], yc[3 * k + 2]);
+                let c = cap(k, f);
+                out.extend([f.max(0.0), l.clamp(0.0, c), g.clamp(0.0, c)]);
+            }
+        }
+        differs
+    }
+
     /// Times where the right-hand side changes discontinuously (liquid window edges).
     pub fn breakpoints(&self) -> Vec<f64> {
         self.spray
@@ -233,11 +257,25 @@ impl Problem {
             let (before, rest) = main.split_at_mut((c + 1) * l.nb());
             let dyc = &mut before[c * l.nb()..];
             let mut cj = jac.as_deref_mut().map(|j| j.comp(c));
+            // Aggregation and breakage see each cell's effective content: F⁺ = max(F, 0) and per-granule liquid
+            // and gas between 0 and the pore volume of a granule of porosity POROSITY_CAP (L ∈ [0, F⁺ v_cap],
+            // G likewise). A negative content (round-off of an empty cell, or a Newton iterate) is an empty
+            // cell, and an empty cell carries no liquid or gas: every pair event and fragment count is then
+            // ≥ 0, the births collected in a cell have a mean volume inside the cell and bounded liquid and gas
+            // per granule, so the cell-average split is continuous and conservative and its derivatives stay
+            // bounded. Births and deaths come from the same effective state, so the operators stay exactly
+            // conservative. Physical states (F ≥ 0, porosity below the cap) are unchanged.
+            // The Jacobian is ∂f/∂y⁺ at y⁺ (the positive-side derivative): with the exact derivative of max a
+            // negative entry's column would be zero, and a Newton matrix built where a nearly empty cell is
+            // slightly negative would lack that cell's death rate (h·D ≫ 1 for large granules) and diverge as
+            // soon as the cell turns positive; the positive-side slope can only slow the contraction there.
+            let Workspace { agg, brk, pos } = &mut *ws;
+            let ypos: &[f64] = if self.effective_content(yc, pos) { pos } else { yc };
             if let Some(a) = &self.agg {
-                a.apply(c, &self.grid, self.sg, yc, dyc, &mut accs, cj.as_mut(), &mut ws.agg);
+                a.apply(c, &self.grid, self.sg, ypos, dyc, &mut accs, cj.as_mut(), agg);
             }
             if let Some(b) = &self.brk {
-                b.apply(c, &self.grid, yc, dyc, &mut accs, cj.as_mut(), &mut ws.brk);
+                b.apply(c, &self.grid, ypos, dyc, &mut accs, cj.as_mut(), brk);
             }
             if let Some(k) = &self.cons[c] {
                 k.apply(&self.grid, yc, dyc, &mut accs, cj.as_mut());

@@ -167,7 +167,7 @@ pub static STIFF_CASES: TableSchema = TableSchema {
             "non_negative",
             Boolean,
             "",
-            "no number, liquid or gas below zero at any output",
+            "no number, liquid or gas below −atol (empty to the solver tolerance) at any output",
         ),
         col(
             "number_error",

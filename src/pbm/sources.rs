@@ -14,6 +14,11 @@
 use super::grid::{Grid, pore_liquid};
 use super::layout::{CompJac, FEED, GAS, LIQUID, N_ACC, NUMBER, OUT, PROCESS, QF, QG, QL, SOLID, acc};
 
+/// Largest granule porosity the consolidation rate sees: the per-granule pore volume p̄ = (l_int + g)/F is capped
+/// at the value of this porosity. Real granules never reach it; in a nearly empty cell (F → 0 with G from
+/// round-off) the uncapped rate k F (s + p̄)(p̄ − ε′s) ≈ k G²/F is unbounded and its Jacobian entries explode.
+pub const POROSITY_CAP: f64 = 0.95;
+
 /// Half-width δ of the saturation blend of the consolidation gas rate (relative to the saturation liquid S_g g).
 pub const SATURATION_BAND: f64 = 0.1;
 
@@ -58,10 +63,13 @@ impl Consolidation {
             let (f, l, g) = (y[3 * cell], y[3 * cell + 1], y[3 * cell + 2]);
             if f > 1e-250 && g > 0.0 {
                 let saturated = sg * g <= l;
-                // Per-granule pore volume p̄ = (l_int + g)/F keeps every term finite for nearly empty cells.
-                let pbar = (pore_liquid(l, g, sg) + g) / f;
+                // Per-granule pore volume p̄ = (l_int + g)/F, capped at POROSITY_CAP.
+                let p_cap = s * POROSITY_CAP / (1.0 - POROSITY_CAP);
+                let raw = (pore_liquid(l, g, sg) + g) / f;
+                let capped = !(raw < p_cap);
+                let pbar = if capped { p_cap } else { raw };
                 let ex = pbar - em_r * s;
-                if ex > 0.0 && pbar.is_finite() {
+                if ex > 0.0 {
                     let x = if sg > 0.0 { l / (sg * g) } else { f64::INFINITY };
                     let (w, dw) = saturation_weight(x);
                     let sigma = 1.0 + sg * w;
@@ -71,14 +79,25 @@ impl Consolidation {
                     dy[3 * cell + QG] -= r;
                     accs[acc(PROCESS, GAS)] -= r;
                     if let Some(j) = jac.as_deref_mut() {
-                        let dr_df = k * (s * ex - em_r * s * (s + pbar) - (s + pbar) * ex);
-                        let dr_dp = k * (ex + s + pbar);
+                        // r = k F (s + p̄)(p̄ − ε′s), p̄ = P/F (or the cap, which does not depend on the state).
+                        let (dr_df, dr_dp) = if capped {
+                            (k * (s + pbar) * ex, 0.0)
+                        } else {
+                            (
+                                k * (s * ex - em_r * s * (s + pbar) - (s + pbar) * ex),
+                                k * (ex + s + pbar),
+                            )
+                        };
                         let (dp_dl, dp_dg) = if saturated { (0.0, 1.0 + sg) } else { (1.0, 1.0) };
-                        // σ depends on x = l/(S_g g): ∂r/∂σ = −r/σ, ∂σ/∂x = S_g w'(x).
-                        let dr_dx = if dw > 0.0 { -r / sigma * sg * dw } else { 0.0 };
-                        let (dx_dl, dx_dg) = (1.0 / (sg * g), -x / g);
-                        let d_l = dr_dp * dp_dl + dr_dx * dx_dl;
-                        let d_g = dr_dp * dp_dg + dr_dx * dx_dg;
+                        // σ depends on x = l/(S_g g): ∂r/∂σ = −r/σ, ∂σ/∂x = S_g w'(x) (only inside the blend).
+                        let (dx_l, dx_g) = if dw > 0.0 {
+                            let dr_dx = -r / sigma * sg * dw;
+                            (dr_dx / (sg * g), -dr_dx * x / g)
+                        } else {
+                            (0.0, 0.0)
+                        };
+                        let d_l = dr_dp * dp_dl + dx_l;
+                        let d_g = dr_dp * dp_dg + dx_g;
                         for (col, d) in [(QF, dr_df), (QL, d_l), (QG, d_g)] {
                             j.add(3 * cell + QG, 3 * cell + col, -d);
                             j.acc(acc(PROCESS, GAS), 3 * cell + col, -d);

@@ -4,7 +4,7 @@
 use super::config::*;
 use super::error::PbmError;
 use super::integrator::integrate;
-use super::invariants::{balance_errors, scales};
+use super::invariants::{Tolerance, balance_errors, scales};
 use super::problem::Problem;
 use super::schema::STIFF_CASES;
 use crate::io::{Column, TableData};
@@ -212,12 +212,14 @@ pub fn stiff_rows(cfg: &StiffConfig) -> Result<Vec<StiffRow>, PbmError> {
                             *e = e.max(b.abs());
                         }
                     }
-                    let main = p.layout.n_main();
+                    let tol = Tolerance::new(&p, c.solver.rtol, c.solver.atol, &sc);
                     StiffRow {
                         case: name,
                         method: label,
                         finite: sol.states.iter().all(|y| y.iter().all(|v| v.is_finite())),
-                        non_negative: sol.states.iter().all(|y| y[..main].iter().all(|v| *v >= 0.0)),
+                        // Negatives inside the absolute tolerance are round-off of an empty cell (kept: clipping
+                        // them would break the balances); anything below −atol counts as negative.
+                        non_negative: sol.states.iter().all(|y| tol.atol.iter().zip(y).all(|(a, v)| *v >= -a)),
                         errors,
                         steps: sol.stats.steps,
                         rejections: sol.stats.rejections,

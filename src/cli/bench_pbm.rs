@@ -1,0 +1,200 @@
+//! `pipeline bench pbm`: the table-based PBM's solver cost on the twin-screw-sized problem
+//! ([`crate::pbm::cases::twin_screw_bench`]: 6 compartments × 40 sizes × 12 porosities, sum-kernel aggregation,
+//! exponential consolidation, liquid addition, series transport, 60 s, rtol 1e-6), measured in this process:
+//! - the time split of the variable-order BDF (right-hand sides, Jacobians, factorisations, solves), steps by
+//!   order, Newton iterations, setups by cause, balance errors and the outlet d50;
+//! - the stiff variant (consolidation k·τ = 1e4) and its time against the ordinary case;
+//! - the M0 error of the constant-kernel exact solution at rtol 1e-8;
+//! - optionally (`--sweep`) the cost against cells (20×6, 40×12, 80×24);
+//! - optionally (`--max-order N`) the same runs with BDF orders up to N.
+//!
+//! The last output line is a JSON object for scripts.
+use crate::pbm::cases::twin_screw_bench;
+use crate::pbm::reference::{Case, run_case};
+use crate::pbm::{PbmConfig, PbmOutput, Scheme, SolverStats};
+use crate::pipeline::PipelineError;
+use crate::pipeline::error::StageError;
+use serde_json::json;
+use std::time::Instant;
+
+/// Arguments of `pipeline bench pbm`.
+#[derive(Debug, Clone)]
+pub struct PbmBench {
+    pub sweep: bool,
+    pub threads: usize,
+    /// Highest BDF order (None: the configured default).
+    pub max_order: Option<u32>,
+    /// Grid of the main case, (sizes, porosity bins).
+    pub cells: (usize, usize),
+}
+
+/// Parses `SIZESxPOROSITIES`, e.g. `40x12`.
+pub fn parse_cells(s: &str) -> Result<(usize, usize), String> {
+    let (a, b) = s
+        .split_once('x')
+        .ok_or_else(|| format!("expected SIZESxPOROSITIES, got {s}"))?;
+    let parse = |v: &str| v.parse::<usize>().map_err(|_| format!("not a count: {v}"));
+    let (ns, np) = (parse(a)?, parse(b)?);
+    if !(4..=200).contains(&ns) || !(1..=100).contains(&np) {
+        return Err(format!(
+            "sizes must be in 4..=200 and porosity bins in 1..=100, got {s}"
+        ));
+    }
+    Ok((ns, np))
+}
+
+fn fail(problem: impl Into<String>) -> PipelineError {
+    PipelineError::Stage {
+        stage: "bench".into(),
+        kind: "pbm",
+        source: Box::new(StageError::Input {
+            input: "bench".into(),
+            problem: problem.into(),
+        }),
+    }
+}
+
+/// One measured run.
+struct Measured {
+    label: String,
+    cells: usize,
+    wall_s: f64,
+    stats: SolverStats,
+    worst_balance: f64,
+    outlet_d50_m: f64,
+}
+
+fn measure(label: &str, cfg: &PbmConfig) -> Result<Measured, PipelineError> {
+    let clock = Instant::now();
+    let out: PbmOutput = crate::pbm::run(cfg, &[]).map_err(|e| fail(format!("{label}: {e}")))?;
+    let wall_s = clock.elapsed().as_secs_f64();
+    let mut worst = 0.0f64;
+    for name in ["number_error", "solid_error", "liquid_error", "gas_error"] {
+        let col = out
+            .summary
+            .col(name)
+            .and_then(|c| c.as_f64())
+            .ok_or_else(|| fail("summary column"))?;
+        worst = col.iter().fold(worst, |m, v| m.max(v.abs()));
+    }
+    let d50 = out
+        .summary
+        .col("d50_m")
+        .and_then(|c| c.as_f64())
+        .ok_or_else(|| fail("summary d50"))?;
+    Ok(Measured {
+        label: label.into(),
+        cells: cfg.grid.n_size * (cfg.grid.porosity_edges.len() - 1),
+        wall_s,
+        worst_balance: worst,
+        outlet_d50_m: d50.last().copied().unwrap_or(f64::NAN),
+        stats: out.stats,
+    })
+}
+
+fn print_run(m: &Measured) {
+    let s = &m.stats;
+    let other = (m.wall_s - s.time_rhs_s - s.time_jacobian_s - s.time_factor_s - s.time_solve_s).max(0.0);
+    println!(
+        "{:<28} {:>8.3} s  steps {:>4} (rej {:>3}, by order {:?})  Newton {:>4}  RHS {:>4}",
+        m.label, m.wall_s, s.steps, s.rejections, s.steps_by_order, s.newton_iterations, s.rhs_evaluations
+    );
+    println!(
+        "{:<28} time split: RHS {:.3} s, Jacobian {:.3} s ({}), factorisation {:.3} s ({}), solves {:.3} s, other {:.3} s",
+        "",
+        s.time_rhs_s,
+        s.time_jacobian_s,
+        causes(&s.jacobian_by_cause),
+        s.time_factor_s,
+        causes(&s.lu_by_cause),
+        s.time_solve_s,
+        other
+    );
+    println!(
+        "{:<28} balance ≤ {:.1e}, outlet d50 {:.4} mm",
+        "",
+        m.worst_balance,
+        m.outlet_d50_m * 1e3
+    );
+}
+
+fn causes(c: &[u64; 4]) -> String {
+    let names = crate::pbm::SetupCause::NAMES;
+    let total: u64 = c.iter().sum();
+    let parts: Vec<String> = names
+        .iter()
+        .zip(c)
+        .filter(|(_, n)| **n > 0)
+        .map(|(name, n)| format!("{name} {n}"))
+        .collect();
+    format!("{total}: {}", parts.join(", "))
+}
+
+/// Runs the benchmark.
+pub fn run(b: &PbmBench) -> Result<(), PipelineError> {
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(b.threads)
+        .build()
+        .map_err(|e| fail(e.to_string()))?;
+    pool.install(|| run_inner(b))
+}
+
+fn run_inner(b: &PbmBench) -> Result<(), PipelineError> {
+    println!(
+        "PBM solver benchmark: twin-screw problem, 6 compartments, sum kernel, consolidation, liquid addition, 60 s, rtol 1e-6 ({} threads)",
+        rayon::current_num_threads()
+    );
+    let case = |ns: usize, np: usize, ktau: f64| {
+        let mut c = twin_screw_bench(ns, np, ktau);
+        if let Some(o) = b.max_order {
+            c.solver.max_order = o;
+        }
+        c
+    };
+    let (ns, np) = b.cells;
+    let base = measure(&format!("{ns}x{np} (k*tau = 0.2)"), &case(ns, np, 0.2))?;
+    print_run(&base);
+    let stiff = measure(&format!("{ns}x{np} stiff (k*tau = 1e4)"), &case(ns, np, 1e4))?;
+    print_run(&stiff);
+    println!("stiff / ordinary wall time: {:.2}", stiff.wall_s / base.wall_s);
+    let mut sweep = Vec::new();
+    if b.sweep {
+        for (ns, np) in [(20, 6), (40, 12), (80, 24)].into_iter().filter(|c| *c != b.cells) {
+            let m = measure(&format!("{ns}x{np}"), &case(ns, np, 0.2))?;
+            print_run(&m);
+            sweep.push(m);
+        }
+    }
+    let m0 = {
+        let clock = Instant::now();
+        let r = run_case(Case::Constant, Scheme::CellAverage, std::f64::consts::SQRT_2, 1e-8)
+            .map_err(|e| fail(format!("constant-kernel case: {e}")))?;
+        (r.moment_errors[0], clock.elapsed().as_secs_f64(), r.stats.steps)
+    };
+    println!(
+        "constant-kernel exact solution, r = sqrt 2, rtol 1e-8: M0 error {:.2e} ({} steps, {:.2} s)",
+        m0.0, m0.2, m0.1
+    );
+    let run_json = |m: &Measured| {
+        json!({
+            "label": m.label, "cells": m.cells, "wall_s": m.wall_s, "steps": m.stats.steps,
+            "rejections": m.stats.rejections, "newton_iterations": m.stats.newton_iterations,
+            "rhs_evaluations": m.stats.rhs_evaluations, "jacobian_evaluations": m.stats.jacobian_evaluations,
+            "lu_factorisations": m.stats.lu_factorisations, "steps_by_order": m.stats.steps_by_order,
+            "time_rhs_s": m.stats.time_rhs_s, "time_jacobian_s": m.stats.time_jacobian_s,
+            "time_factor_s": m.stats.time_factor_s, "time_solve_s": m.stats.time_solve_s,
+            "worst_balance": m.worst_balance, "outlet_d50_m": m.outlet_d50_m,
+        })
+    };
+    let summary = json!({
+        "bench": "pbm",
+        "threads": rayon::current_num_threads(),
+        "base": run_json(&base),
+        "stiff": run_json(&stiff),
+        "stiff_ratio": stiff.wall_s / base.wall_s,
+        "sweep": sweep.iter().map(run_json).collect::<Vec<_>>(),
+        "m0_error_rtol_1e-8": m0.0,
+    });
+    println!("{summary}");
+    Ok(())
+}
