@@ -26,7 +26,7 @@
 use super::block_lu::NewtonLinear;
 use super::config::SolverConfig;
 use super::error::PbmError;
-use super::integrator::{Solution, initial_step, stop_times};
+use super::integrator::{Record, Solution, initial_step, max_step, stop_times};
 use super::invariants::{Tolerance, scales};
 use super::layout::JacStore;
 use super::problem::{Problem, Workspace};
@@ -147,14 +147,8 @@ pub fn integrate(p: &Problem, outs: &[f64], cfg: &SolverConfig) -> Result<Soluti
     };
     let breaks = p.breakpoints();
     let stops = stop_times(outs, &breaks);
-    let hmax = if cfg.max_step_s > 0.0 {
-        cfg.max_step_s
-    } else {
-        f64::INFINITY
-    };
-    let mut times = vec![0.0];
-    let mut states = vec![p.y0.clone()];
-    let mut progress = vec![[0u64; 4]];
+    let hmax = max_step(cfg);
+    let mut record = Record::new(&p.y0);
 
     let rows = MAX_ORDER + 3;
     let mut dd = vec![0.0; rows * n];
@@ -179,7 +173,6 @@ pub fn integrate(p: &Problem, outs: &[f64], cfg: &SolverConfig) -> Result<Soluti
     }
     let mut order = 1usize;
     let mut n_equal = 0usize;
-    let mut next_out = 0;
     let mut si = 0;
     // Step to restore after landing on a stop time.
     let mut h_before_landing: Option<f64> = None;
@@ -311,17 +304,7 @@ pub fn integrate(p: &Problem, outs: &[f64], cfg: &SolverConfig) -> Result<Soluti
                 );
                 if hits {
                     si += 1;
-                    while next_out < outs.len() && outs[next_out] <= t {
-                        times.push(t);
-                        states.push(dd[..n].to_vec());
-                        progress.push([
-                            stats.steps,
-                            stats.rejections,
-                            stats.newton_iterations,
-                            stats.lu_factorisations,
-                        ]);
-                        next_out += 1;
-                    }
+                    record.reach(outs, t, &dd[..n], &stats);
                     if breaks.contains(&t) {
                         // Restart at order 1 in the new regime.
                         let hr = h_before_landing.take().unwrap_or(h).min(hmax);
@@ -420,12 +403,7 @@ pub fn integrate(p: &Problem, outs: &[f64], cfg: &SolverConfig) -> Result<Soluti
         }
     }
     stats.wall_time_s = clock.elapsed().as_secs_f64();
-    Ok(Solution {
-        times,
-        states,
-        progress,
-        stats,
-    })
+    Ok(record.finish(stats))
 }
 
 fn rms(v: &[f64]) -> f64 {

@@ -3,7 +3,7 @@
 //! need orders of magnitude more steps or hit `max_steps`, which is reported as an error, never a hang.
 use super::config::SolverConfig;
 use super::error::PbmError;
-use super::integrator::{Solution, initial_step, stop_times};
+use super::integrator::{Record, Solution, initial_step, max_step, stop_times};
 use super::invariants::{Tolerance, scales};
 use super::problem::{Problem, Workspace};
 use super::stats::SolverStats;
@@ -21,14 +21,8 @@ pub fn rk23(p: &Problem, outs: &[f64], cfg: &SolverConfig) -> Result<Solution, P
     };
     let breaks = p.breakpoints();
     let stops = stop_times(outs, &breaks);
-    let hmax = if cfg.max_step_s > 0.0 {
-        cfg.max_step_s
-    } else {
-        f64::INFINITY
-    };
-    let mut times = vec![0.0];
-    let mut states = vec![p.y0.clone()];
-    let mut progress = vec![[0u64; 4]];
+    let hmax = max_step(cfg);
+    let mut record = Record::new(&p.y0);
     let mut t = 0.0;
     let mut y = p.y0.clone();
     let (mut k1, mut k2, mut k3, mut k4) = (vec![0.0; n], vec![0.0; n], vec![0.0; n], vec![0.0; n]);
@@ -38,7 +32,6 @@ pub fn rk23(p: &Problem, outs: &[f64], cfg: &SolverConfig) -> Result<Solution, P
     stats.rhs_evaluations += 1;
     let mut h = initial_step(&tol, &y, &k1, first).min(hmax);
     let mut k1_regime = f64::NAN;
-    let mut next_out = 0;
     let mut si = 0;
     while si < stops.len() {
         let target = stops[si];
@@ -116,27 +109,12 @@ pub fn rk23(p: &Problem, outs: &[f64], cfg: &SolverConfig) -> Result<Solution, P
         h = if hits { (hh * fac).max(h) } else { hh * fac };
         if hits {
             si += 1;
-            while next_out < outs.len() && outs[next_out] <= t {
-                times.push(t);
-                states.push(y.clone());
-                progress.push([
-                    stats.steps,
-                    stats.rejections,
-                    stats.newton_iterations,
-                    stats.lu_factorisations,
-                ]);
-                next_out += 1;
-            }
+            record.reach(outs, t, &y, &stats);
             if breaks.contains(&t) {
                 k1_regime = f64::NAN;
             }
         }
     }
     stats.wall_time_s = clock.elapsed().as_secs_f64();
-    Ok(Solution {
-        times,
-        states,
-        progress,
-        stats,
-    })
+    Ok(record.finish(stats))
 }

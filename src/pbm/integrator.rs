@@ -17,6 +17,59 @@ pub struct Solution {
     pub stats: SolverStats,
 }
 
+/// The output record shared by the integrators: the state at t = 0 and at every output time, with the solver
+/// statistics reached there.
+pub struct Record {
+    times: Vec<f64>,
+    states: Vec<Vec<f64>>,
+    progress: Vec<[u64; 4]>,
+    next_out: usize,
+}
+
+impl Record {
+    pub fn new(y0: &[f64]) -> Self {
+        Self {
+            times: vec![0.0],
+            states: vec![y0.to_vec()],
+            progress: vec![[0u64; 4]],
+            next_out: 0,
+        }
+    }
+
+    /// Records `y` at `t` for every output time ≤ t not yet recorded.
+    pub fn reach(&mut self, outs: &[f64], t: f64, y: &[f64], stats: &SolverStats) {
+        while self.next_out < outs.len() && outs[self.next_out] <= t {
+            self.times.push(t);
+            self.states.push(y.to_vec());
+            self.progress.push([
+                stats.steps,
+                stats.rejections,
+                stats.newton_iterations,
+                stats.lu_factorisations,
+            ]);
+            self.next_out += 1;
+        }
+    }
+
+    pub fn finish(self, stats: SolverStats) -> Solution {
+        Solution {
+            times: self.times,
+            states: self.states,
+            progress: self.progress,
+            stats,
+        }
+    }
+}
+
+/// The largest step of `cfg` (`max_step_s` = 0 means unlimited).
+pub fn max_step(cfg: &SolverConfig) -> f64 {
+    if cfg.max_step_s > 0.0 {
+        cfg.max_step_s
+    } else {
+        f64::INFINITY
+    }
+}
+
 /// Integrates `p` to every time in `outs` (strictly increasing, > 0) with the configured method.
 pub fn integrate(p: &Problem, outs: &[f64], cfg: &SolverConfig) -> Result<Solution, PbmError> {
     match cfg.method {
