@@ -97,9 +97,6 @@ pub fn scales(p: &Problem, t_end: f64) -> [f64; 4] {
 pub struct Tolerance {
     pub rtol: f64,
     pub atol: Vec<f64>,
-    /// A negative value below −atol_i is significant for the explicit method (step rejected); smaller ones are
-    /// clipped there. The BDF keeps them (see [`super::bdf`]).
-    pub negative: Vec<f64>,
 }
 
 impl Tolerance {
@@ -118,11 +115,7 @@ impl Tolerance {
                 }
             })
             .collect();
-        Self {
-            rtol,
-            negative: abs.clone(),
-            atol: abs,
-        }
+        Self { rtol, atol: abs }
     }
     /// Weighted RMS norm of `v` over the compartment unknowns, weights from `y`.
     pub fn norm(&self, v: &[f64], y: &[f64]) -> f64 {
@@ -135,9 +128,10 @@ impl Tolerance {
             .sum();
         (s / n.max(1) as f64).sqrt()
     }
-    /// Clips negatives above −atol to zero (recording the amounts); `false` if a significant negative appears.
+    /// Explicit method: clips negatives above −atol_i to zero (recording the amounts); `false` if a value lies below
+    /// −atol_i (significant: the step is rejected). The BDF keeps negatives (see [`super::bdf`]).
     pub fn clip(&self, y: &mut [f64], stats: &mut SolverStats) -> bool {
-        if (0..self.atol.len()).any(|i| y[i] < -self.negative[i]) {
+        if (0..self.atol.len()).any(|i| y[i] < -self.atol[i]) {
             return false;
         }
         for i in 0..self.atol.len() {
