@@ -148,21 +148,26 @@ pub enum BenchCommand {
     /// the stiff variant and the M0 error of the constant-kernel exact solution at rtol 1e-8.
     #[command(after_help = concat!(
         "Examples:\n",
-        "  cargo run --release -- bench pbm                   # 20x6 cells and its stiff variant\n",
-        "  cargo run --release -- bench pbm --cells 40x12\n",
+        "  cargo run --release -- bench pbm                   # 40x12 cells, its stiff variant, SciPy BDF\n",
+        "  cargo run --release -- bench pbm --cells 20x6 --no-scipy\n",
         "  cargo run --release -- bench pbm --sweep           # also 20x6 and 80x24 cells\n\n",
+        "The SciPy baseline (scripts/bench-pbm-scipy.sh) installs numpy and scipy into a venv on first use and is\n",
+        "skipped with the reason printed when python3, venv or pip is missing.\n",
         "The last output line is a JSON object for scripts."
     ))]
     Pbm {
         /// Grid of the main case, SIZESxPOROSITIES.
-        #[arg(long, default_value = "20x6", value_parser = crate::cli::bench_pbm::parse_cells)]
+        #[arg(long, default_value = "40x12", value_parser = crate::cli::bench_pbm::parse_cells)]
         cells: (usize, usize),
         /// Also measure 20x6 and 80x24 cells.
         #[arg(long)]
         sweep: bool,
-        /// Highest BDF order, 1-5 (default: the solver default, 2).
+        /// Highest BDF order, 1-5 (default: the solver default, 5).
         #[arg(long, value_parser = clap::value_parser!(u32).range(1..=5))]
         max_order: Option<u32>,
+        /// Skip the SciPy BDF baseline of the main case.
+        #[arg(long)]
+        no_scipy: bool,
         /// Worker threads (0 = all cores).
         #[arg(long, default_value_t = 0)]
         threads: usize,

@@ -1,12 +1,15 @@
 //! `pipeline bench pbm`: the table-based PBM's solver cost on the twin-screw-sized problem
-//! ([`crate::pbm::cases::twin_screw_bench`]: 6 compartments × 40 sizes × 12 porosities, sum-kernel aggregation,
+//! ([`crate::pbm::cases::twin_screw_bench`]: 6 compartments × 40 sizes × 12 porosities by default, sum-kernel aggregation,
 //! exponential consolidation, liquid addition, series transport, 60 s, rtol 1e-6), measured in this process:
 //! - the time split of the variable-order BDF (right-hand sides, Jacobians, factorisations, solves), steps by
 //!   order, Newton iterations, setups by cause, balance errors and the outlet d50;
 //! - the stiff variant (consolidation k·τ = 1e4) and its time against the ordinary case;
 //! - the M0 error of the constant-kernel exact solution at rtol 1e-8;
 //! - optionally (`--sweep`) the cost against cells (20×6, 40×12, 80×24);
-//! - optionally (`--max-order N`) the same runs with BDF orders up to N.
+//! - optionally (`--max-order N`) the same runs with BDF orders up to N;
+//! - the SciPy `BDF` baseline of the main case (`scripts/bench-pbm-scipy.sh`: an independent numpy model of the
+//!   same discretisation with an analytic sparse Jacobian), its wall time against granflow's and the outlet d50
+//!   difference; skipped with the script's reason when Python is unavailable (`--no-scipy` skips it).
 //!
 //! The last output line is a JSON object for scripts.
 use crate::pbm::cases::twin_screw_bench;
@@ -26,6 +29,8 @@ pub struct PbmBench {
     pub max_order: Option<u32>,
     /// Grid of the main case, (sizes, porosity bins).
     pub cells: (usize, usize),
+    /// Run the SciPy BDF baseline of the main case (skipped with a reason when Python is unavailable).
+    pub scipy: bool,
 }
 
 /// Parses `SIZESxPOROSITIES`, e.g. `40x12`.
@@ -165,6 +170,7 @@ fn run_inner(b: &PbmBench) -> Result<(), PipelineError> {
             sweep.push(m);
         }
     }
+    let scipy = if b.scipy { scipy_baseline(b.cells, &base) } else { None };
     let m0 = {
         let clock = Instant::now();
         let r = run_case(Case::Constant, Scheme::CellAverage, std::f64::consts::SQRT_2, 1e-8)
@@ -194,7 +200,82 @@ fn run_inner(b: &PbmBench) -> Result<(), PipelineError> {
         "stiff_ratio": stiff.wall_s / base.wall_s,
         "sweep": sweep.iter().map(run_json).collect::<Vec<_>>(),
         "m0_error_rtol_1e-8": m0.0,
+        "scipy": scipy,
     });
     println!("{summary}");
     Ok(())
+}
+
+/// Runs the SciPy baseline on the main case and prints its cost against `base`; `None` when skipped or failed
+/// (the reason is printed).
+fn scipy_baseline(cells: (usize, usize), base: &Measured) -> Option<serde_json::Value> {
+    let script = [
+        "scripts/bench-pbm-scipy.sh",
+        concat!(env!("CARGO_MANIFEST_DIR"), "/scripts/bench-pbm-scipy.sh"),
+    ]
+    .into_iter()
+    .map(std::path::PathBuf::from)
+    .find(|p| p.is_file());
+    let Some(script) = script else {
+        println!("SciPy BDF baseline: skipped (scripts/bench-pbm-scipy.sh not found)");
+        return None;
+    };
+    let dir = std::env::temp_dir().join(format!("granflow-bench-scipy-{}", std::process::id()));
+    if std::fs::create_dir_all(&dir).is_err() {
+        println!("SciPy BDF baseline: skipped (cannot create {})", dir.display());
+        return None;
+    }
+    let result = dir.join("result.json");
+    println!(
+        "SciPy BDF baseline: running {} (first use installs numpy and scipy) ...",
+        script.display()
+    );
+    let out = std::process::Command::new("bash")
+        .arg(&script)
+        .args([
+            "--case",
+            "twin_screw_bench",
+            "--cells",
+            &format!("{}x{}", cells.0, cells.1),
+        ])
+        .args(["--k-tau", "0.2"])
+        .arg(&result)
+        .output();
+    let report = match out {
+        Err(e) => Err(format!("cannot run bash: {e}")),
+        Ok(o) if o.status.code() == Some(3) => Err(String::from_utf8_lossy(&o.stderr).trim().to_string()),
+        Ok(o) if !o.status.success() => Err(format!(
+            "failed ({}): {}",
+            o.status,
+            String::from_utf8_lossy(&o.stderr).lines().last().unwrap_or("")
+        )),
+        Ok(_) => std::fs::read_to_string(&result)
+            .map_err(|e| format!("no result file: {e}"))
+            .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).map_err(|e| format!("bad result: {e}"))),
+    };
+    let _ = std::fs::remove_dir_all(&dir);
+    match report {
+        Err(reason) => {
+            println!("SciPy BDF baseline: skipped ({reason})");
+            None
+        }
+        Ok(v) => {
+            let wall = v["wall_s"].as_f64().unwrap_or(f64::NAN);
+            let d50 = v["outlet_d50_m"].as_f64().unwrap_or(f64::NAN);
+            let ok = v["success"].as_bool().unwrap_or(false);
+            println!(
+                "SciPy BDF baseline: {:.2} s, {} steps, {} LU, success {ok}, outlet d50 {:.4} mm",
+                wall,
+                v["steps"],
+                v["nlu"],
+                d50 * 1e3
+            );
+            println!(
+                "granflow / SciPy: {:.1}x faster, outlet d50 differs by {:.3} %",
+                wall / base.wall_s,
+                100.0 * (base.outlet_d50_m / d50 - 1.0)
+            );
+            Some(v)
+        }
+    }
 }

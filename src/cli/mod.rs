@@ -148,6 +148,7 @@ pub fn run(cli: Cli) -> Result<(), PipelineError> {
                     cells,
                     sweep,
                     max_order,
+                    no_scipy,
                     threads,
                 },
         } => bench_pbm::run(&bench_pbm::PbmBench {
@@ -155,6 +156,7 @@ pub fn run(cli: Cli) -> Result<(), PipelineError> {
             threads,
             max_order,
             cells,
+            scipy: !no_scipy,
         }),
         Command::Schemas { write } => {
             let all = pipeline::registry::all_schemas();

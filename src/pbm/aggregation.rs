@@ -3,16 +3,27 @@
 //! For every unordered cell pair (a, b) the event rate is e = (1 − ½δ_ab) β_ab F_a F_b. Both parents die (each
 //! taking its per-granule liquid l̄ = L/F and gas ḡ = G/F), one newborn with solid x_a + x_b, liquid l̄_a + l̄_b
 //! and gas ḡ_a + ḡ_b is born: its liquid rate is (1 − ½δ) β (L_a F_b + F_a L_b), likewise gas — bilinear in the
-//! unknowns. The newborn's porosity follows from those summed volumes (never from averaging porosities) and is
-//! shared between the two porosity-bin mid-points around it by a lever (continuous in the state); its size is shared between pivots by the cell average technique ([`super::split`]) or, for
-//! the fixed pivot option, by the per-pair lever of Kumar & Ramkrishna (1996). Pairs whose sum reaches the top edge
-//! go into the `lost` accumulators. Number, solid, liquid and gas are conserved exactly (lost included).
+//! unknowns. The newborn's number is placed in porosity by the two-dimensional fixed-pivot rule (Chakraborty &
+//! Kumar 2007, Chem. Eng. Sci. 62, 4112): each parent is represented by its cell's pivot — solid x_i and the pore
+//! volume x_i ε_p/(1 − ε_p) at the bin's mid porosity ε_p — the newborn's porosity follows from the summed pivot
+//! volumes (never from averaging porosities) and is shared between the two bin mid-points around it by a lever that
+//! keeps its mean porosity. Its size is shared between pivots by the cell average technique ([`super::split`]) or,
+//! for the fixed pivot option, by the per-pair lever of Kumar & Ramkrishna (1996). Pairs whose sum reaches the top
+//! edge go into the `lost` accumulators. Number, solid, liquid and gas are conserved exactly (lost included).
+//!
+//! The porosity lever is a fixed map of the cell pair, not a function of the per-granule contents l̄ = L/F,
+//! ḡ = G/F: with l̄, ḡ the births into a bin depended on 1/F of nearly empty parent cells (the top size cells the
+//! sum kernel feeds), the Jacobian lacked that sensitivity (about ten times the bilinear terms there) and, the
+//! number rows then depending on L and G, the Newton matrix lost its block-triangular form; the Newton iteration
+//! failed on almost every step (1472 failures in 1901 steps over the first 5 s of the twin-screw bench case,
+//! all in the top three size cells of the kneading compartments). As with consolidation (which moves number down
+//! the bins at the bin-geometry rate κ_p), the bin is the granules' porosity coordinate and the cell's G is carried
+//! with exact conservation.
 //!
 //! Liquid and gas always follow the solid share, so every piece keeps the newborn's porosity ratios and number,
-//! solid, liquid and gas are exact for any lever weights. Jacobian: exact bilinear part; the porosity lever
-//! weights are held fixed (their sensitivity through l̄ = L/F, ḡ = G/F grows like 1/F in nearly empty cells and
-//! spoils Newton) and the mechanistic β is held at its current value. Both omissions cancel in every
-//! conservation sum, so the Newton updates still preserve the invariants exactly.
+//! solid, liquid and gas are exact for any lever weights. Jacobian: exact (bilinear) for analytic kernels; the
+//! mechanistic β is held at its current value (its dependence on the surface liquid cancels in every conservation
+//! sum, so the Newton updates still preserve the invariants exactly).
 use super::config::{AggregationModel, MaterialConfig, MechanisticAggregation, Scheme};
 use super::grid::{Grid, pore_liquid, porosity};
 use super::kernels::{analytic_beta, critical_speed};
@@ -52,6 +63,8 @@ pub struct Aggregation {
     target: Vec<Option<usize>>,
     fp: Vec<FpLever>,
     n_size: usize,
+    /// Pore volume of a granule at the pivot of each cell: s_i ε_p/(1 − ε_p) at the bin's mid porosity.
+    pivot_pores: Vec<f64>,
 }
 
 /// Scratch space reused between evaluations.
@@ -126,6 +139,13 @@ impl Aggregation {
                 };
             }
         }
+        let np = grid.n_porosity();
+        let pivot_pores = (0..grid.n_cells())
+            .map(|c| {
+                let e = grid.porosity_mid[c % np];
+                x[c / np] * e / (1.0 - e)
+            })
+            .collect();
         Self {
             scheme,
             factor,
@@ -134,6 +154,7 @@ impl Aggregation {
             target,
             fp,
             n_size: ns,
+            pivot_pores,
         }
     }
 
@@ -157,8 +178,8 @@ impl Aggregation {
         }
         let k = grid.n_cells();
         let np = grid.n_porosity();
-        self.per_particle(grid, sg, y, ws);
         if let Some(m) = &self.mech {
+            self.per_particle(grid, sg, y, ws);
             mechanistic_beta(m, c, grid, sg, factor, ws);
         }
         ws.births.clear();
@@ -181,7 +202,8 @@ impl Aggregation {
                     let size_pair = i * self.n_size + j;
                     let size = self.target[size_pair];
                     let _ = (p1, p2);
-                    let (p_lo, p_hi, w) = porosity_lever(grid, sg, s_sum, ws.l[k1] + ws.l[k2], ws.g[k1] + ws.g[k2]);
+                    let pores = self.pivot_pores[k1] + self.pivot_pores[k2];
+                    let (p_lo, p_hi, w) = porosity_lever(grid, sg, s_sum, 0.0, pores);
                     f(
                         &Pair {
                             k1,
@@ -314,13 +336,12 @@ impl Aggregation {
                                     jac.add(3 * tj + QL, cols[q], chain(L_N));
                                     jac.add(3 * tj + QG, cols[q], chain(G_N));
                                 }
-                                Neighbour::Lost => {
+                                Neighbour::Lost | Neighbour::None => {
                                     jac.acc(acc(LOST, NUMBER), cols[q], chain(N_N));
                                     jac.acc(acc(LOST, SOLID), cols[q], chain(S_N));
                                     jac.acc(acc(LOST, LIQUID), cols[q], chain(L_N));
                                     jac.acc(acc(LOST, GAS), cols[q], chain(G_N));
                                 }
-                                Neighbour::None => {}
                             }
                         }
                     }

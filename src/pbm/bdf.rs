@@ -255,6 +255,9 @@ pub fn integrate(p: &Problem, outs: &[f64], cfg: &SolverConfig) -> Result<Soluti
                 }
                 let err_norm = rms(&err);
                 if !(err_norm <= 1.0) {
+                    if tracing::enabled!(tracing::Level::TRACE) {
+                        trace_worst(p, "error test failed", t, h, order, &err);
+                    }
                     stats.error_test_failures += 1;
                     stats.rejections += 1;
                     let safety = 0.9 * (2 * cfg.max_newton_iterations + 1) as f64
@@ -406,6 +409,24 @@ pub fn integrate(p: &Problem, outs: &[f64], cfg: &SolverConfig) -> Result<Soluti
     Ok(record.finish(stats))
 }
 
+/// Logs (at TRACE level) the four unknowns with the largest weighted value in `w` — where a rejected step's
+/// error or Newton correction sits (compartment, size cell, porosity bin, quantity 0/1/2 = number/liquid/gas).
+fn trace_worst(p: &Problem, what: &str, t: f64, h: f64, order: usize, w: &[f64]) {
+    let mut idx: Vec<usize> = (0..w.len()).collect();
+    idx.sort_by(|a, b| w[*b].abs().total_cmp(&w[*a].abs()));
+    let k3 = 3 * p.layout.k;
+    let np = p.grid.n_porosity();
+    let worst: Vec<String> = idx
+        .iter()
+        .take(4)
+        .map(|&x| {
+            let (comp, cell, q) = (x / k3, (x % k3) / 3, x % 3);
+            format!("c{comp} i{} p{} q{q}: {:.2e}", cell / np, cell % np, w[x])
+        })
+        .collect();
+    tracing::trace!(t, h, order, worst = %worst.join(", "), "{what}");
+}
+
 fn rms(v: &[f64]) -> f64 {
     let s: f64 = v.iter().map(|x| x * x).sum();
     (s / v.len().max(1) as f64).sqrt()
@@ -510,6 +531,10 @@ fn newton(
         }
         let rate = if it > 0 { nrm / prev } else { lin.rate };
         if it > 0 && (rate >= 1.0 || rate.powi((maxit - it) as i32) / (1.0 - rate) * nrm > tol) {
+            if tracing::enabled!(tracing::Level::TRACE) {
+                let w: Vec<f64> = (0..nm).map(|x| delta[x] / scale[x]).collect();
+                trace_worst(p, "Newton iteration diverged", tm, c, it as usize, &w);
+            }
             return Newton::Failed;
         }
         for x in 0..n {

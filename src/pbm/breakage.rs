@@ -238,14 +238,13 @@ impl Breakage {
                                         j.add(3 * tm + QL, col, chain(L_N));
                                         j.add(3 * tm + QG, col, chain(G_N));
                                     }
-                                    Neighbour::Lost => {
+                                    Neighbour::Lost | Neighbour::None => {
                                         use super::layout::{GAS, LIQUID, LOST, SOLID};
                                         j.acc(acc(LOST, NUMBER), col, chain(N_N));
                                         j.acc(acc(LOST, SOLID), col, chain(S_N));
                                         j.acc(acc(LOST, LIQUID), col, chain(L_N));
                                         j.acc(acc(LOST, GAS), col, chain(G_N));
                                     }
-                                    Neighbour::None => {}
                                 }
                             }
                         }

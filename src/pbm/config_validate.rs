@@ -90,6 +90,30 @@ impl PbmConfig {
                 v.open_range("consolidation.min_porosity", c.min_porosity, 0.0, 1.0);
             }
         }
+        let min_porosity = match &self.consolidation {
+            ConsolidationModel::None => None,
+            ConsolidationModel::Exponential(c) => Some(c.min_porosity),
+            ConsolidationModel::Collisional(c) => Some(c.min_porosity),
+        };
+        if let Some(em) = min_porosity {
+            for (path, d) in [("feed", &self.feed), ("initial", &self.initial)] {
+                let eps = match d {
+                    Distribution::Exponential { porosity, .. }
+                    | Distribution::Monodisperse { porosity, .. }
+                    | Distribution::Lognormal { porosity, .. } => Some(*porosity),
+                    _ => None,
+                };
+                if let Some(e) = eps.filter(|e| *e < em) {
+                    v.push(
+                        format!("{path}.porosity"),
+                        format!(
+                            "must be at least consolidation.min_porosity = {em} (consolidation only lowers porosity \
+                             towards it), got {e}"
+                        ),
+                    );
+                }
+            }
+        }
         if let LiquidAddition::Constant(l) = &self.liquid_addition {
             v.count(
                 "liquid_addition.compartment",

@@ -346,6 +346,9 @@ pub struct CaseResult {
     pub ratio: f64,
     /// Relative errors of M0, M1, M2 (M11 for the bivariate case).
     pub moment_errors: [f64; 3],
+    /// Solid balance error (content + `lost` against the start, relative): round-off for a conservative scheme,
+    /// whereas M1 against the exact solution also carries the grid's bottom-edge effect.
+    pub solid_balance: f64,
     /// Mass-weighted mean relative cell-number error (§7.6), NaN for the bivariate case.
     pub density_error: f64,
     /// Relative change of the second (gas) coordinate total: exactly conserved by aggregation.
@@ -398,6 +401,8 @@ pub fn run_case(case: Case, scheme: Scheme, ratio: f64, rtol: f64) -> Result<Cas
         }
     };
     let gas_error = if gas0 > 0.0 { (gas1 - gas0) / gas0 } else { 0.0 };
+    let sc = super::invariants::scales(&p, t);
+    let solid_balance = super::invariants::balance_errors(&p, y, &sc)[super::layout::SOLID];
     Ok(CaseResult {
         case,
         scheme,
@@ -405,6 +410,7 @@ pub fn run_case(case: Case, scheme: Scheme, ratio: f64, rtol: f64) -> Result<Cas
         moment_errors,
         density_error,
         gas_error,
+        solid_balance,
         stats: sol.stats,
     })
 }

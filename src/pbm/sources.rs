@@ -1,6 +1,11 @@
 //! Consolidation (§3.3), liquid addition (§3.4) and compartment transport (§2.2).
 //!
-//! Consolidation: dε/dt = −c(ε − ε_min) at fixed solid and liquid. With pore volume P = l_int + g and
+//! Consolidation: dε/dt = −c(ε − ε_min) at fixed solid and liquid — Verkoeijen et al. (2002)'s relaxation,
+//! applied on both sides of ε_min as model.md §3.3 writes it. (A one-sided rate c·max(ε − ε_min, 0) puts a kink
+//! at the equilibrium every consolidated cell approaches; with k·τ = 1e4 the iterates straddle it, the chord
+//! Jacobian has the slope of the wrong side and the Newton iteration failed 2689 times in 2856 steps. No granule
+//! starts below ε_min — [`super::config`] rejects feed and hold-up porosities below it — and newborn porosities
+//! lie between their parents', so the lower side only ever sees the integrator's error.) With pore volume P = l_int + g and
 //! ε = P/(s+P), dP/dt = −c(1−ε_min)(s+P)/s·[P − ε_min s/(1−ε_min)] (the §3.3 bracket); gas changes by dP/dt when
 //! the pores are below saturation and by dP/dt/(1+S_g) when saturated (pore liquid S_g g shrinks with the gas
 //! and the squeezed liquid becomes surface liquid). Lumped per cell this is homogeneous of degree one in
@@ -11,7 +16,7 @@
 //! side; lumped cells that sit at the threshold (fed from the bin above while consolidating) would make the step
 //! size collapse, so the factor σ = 1 + S_g·w blends over x = l/(S_g g) ∈ [1 − δ, 1 + δ] with the C¹ smoothstep w
 //! (δ = [`SATURATION_BAND`]); the gas removed is still exactly what the `process` accumulator counts.
-use super::grid::{Grid, pore_liquid};
+use super::grid::Grid;
 use super::layout::{CompJac, FEED, GAS, LIQUID, N_ACC, NUMBER, OUT, PROCESS, QF, QG, QL, SOLID, acc};
 
 /// Largest granule porosity the consolidation rate sees: the per-granule pore volume p̄ = (l_int + g)/F is capped
@@ -31,6 +36,22 @@ fn saturation_weight(x: f64) -> (f64, f64) {
         (1.0, 0.0)
     } else {
         (t * t * (3.0 - 2.0 * t), 6.0 * t * (1.0 - t) / (2.0 * SATURATION_BAND))
+    }
+}
+
+/// Smoothed min(x, 1) over the same band: m(x) = x below 1 − δ, 1 above 1 + δ, x − (x − 1 + δ)²/(4δ) between
+/// (C¹), and m′(x). The pore liquid of a lumped cell is l_int = S_g g · m(l/(S_g g)); the kink of
+/// min(S_g g, l) at saturation made the Newton iteration fail in the stiff consolidation variant, where the bottom
+/// bin's gas sits at that threshold.
+fn saturation_min(x: f64) -> (f64, f64) {
+    let a = 1.0 - SATURATION_BAND;
+    if x <= a {
+        (x, 1.0)
+    } else if x >= 1.0 + SATURATION_BAND {
+        (1.0, 0.0)
+    } else {
+        let u = x - a;
+        (x - u * u / (4.0 * SATURATION_BAND), 1.0 - u / (2.0 * SATURATION_BAND))
     }
 }
 
@@ -61,47 +82,61 @@ impl Consolidation {
             let (i, p) = (cell / np, cell % np);
             let s = grid.pivots[i];
             let (f, l, g) = (y[3 * cell], y[3 * cell + 1], y[3 * cell + 2]);
-            if f > 1e-250 && g > 0.0 {
-                let saturated = sg * g <= l;
-                // Per-granule pore volume p̄ = (l_int + g)/F, capped at POROSITY_CAP.
+            if f > 1e-250 {
+                // Pore liquid l_int = S_g g m(l/(S_g g)) (smoothed min(S_g g, l)), continued linearly through
+                // g ≤ 0 (a round-off of a nearly empty bin) so the rate stays smooth there; per-granule pore volume p̄ = (l_int + g)/F, capped
+                // at POROSITY_CAP; the factor (s + p̄) = s/(1 − ε) is held at s for p̄ < 0, so the rate is
+                // linear, not quadratic, in a negative p̄ and stays bounded for F → 0.
+                let x = if sg > 0.0 && g > 0.0 {
+                    l / (sg * g)
+                } else {
+                    f64::INFINITY
+                };
+                let (m, dm) = saturation_min(x);
+                let lint = if x.is_finite() { sg * g * m } else { (sg * g).min(l) };
                 let p_cap = s * POROSITY_CAP / (1.0 - POROSITY_CAP);
-                let raw = (pore_liquid(l, g, sg) + g) / f;
+                let raw = (lint + g) / f;
                 let capped = !(raw < p_cap);
                 let pbar = if capped { p_cap } else { raw };
+                let pp = pbar.max(0.0);
                 let ex = pbar - em_r * s;
-                if ex > 0.0 {
-                    let x = if sg > 0.0 { l / (sg * g) } else { f64::INFINITY };
-                    let (w, dw) = saturation_weight(x);
-                    let sigma = 1.0 + sg * w;
-                    let k = c * (1.0 - em) / (s * sigma);
-                    // r = k (F s + P)(P − ε' F s)/F = k F (s + p̄)(p̄ − ε' s).
-                    let r = k * f * (s + pbar) * ex;
-                    dy[3 * cell + QG] -= r;
-                    accs[acc(PROCESS, GAS)] -= r;
-                    if let Some(j) = jac.as_deref_mut() {
-                        // r = k F (s + p̄)(p̄ − ε′s), p̄ = P/F (or the cap, which does not depend on the state).
-                        let (dr_df, dr_dp) = if capped {
-                            (k * (s + pbar) * ex, 0.0)
-                        } else {
-                            (
-                                k * (s * ex - em_r * s * (s + pbar) - (s + pbar) * ex),
-                                k * (ex + s + pbar),
-                            )
-                        };
-                        let (dp_dl, dp_dg) = if saturated { (0.0, 1.0 + sg) } else { (1.0, 1.0) };
-                        // σ depends on x = l/(S_g g): ∂r/∂σ = −r/σ, ∂σ/∂x = S_g w'(x) (only inside the blend).
-                        let (dx_l, dx_g) = if dw > 0.0 {
-                            let dr_dx = -r / sigma * sg * dw;
-                            (dr_dx / (sg * g), -dr_dx * x / g)
-                        } else {
-                            (0.0, 0.0)
-                        };
-                        let d_l = dr_dp * dp_dl + dx_l;
-                        let d_g = dr_dp * dp_dg + dx_g;
-                        for (col, d) in [(QF, dr_df), (QL, d_l), (QG, d_g)] {
-                            j.add(3 * cell + QG, 3 * cell + col, -d);
-                            j.acc(acc(PROCESS, GAS), 3 * cell + col, -d);
-                        }
+                let (w, dw) = saturation_weight(x);
+                let sigma = 1.0 + sg * w;
+                let k = c * (1.0 - em) / (s * sigma);
+                // r = k (F s + P)(P − ε' F s)/F = k F (s + p̄)(p̄ − ε' s).
+                let r = k * f * (s + pp) * ex;
+                dy[3 * cell + QG] -= r;
+                accs[acc(PROCESS, GAS)] -= r;
+                if let Some(j) = jac.as_deref_mut() {
+                    // ∂r/∂F at fixed P and ∂r/∂P (p̄ = P/F; the cap does not depend on the state).
+                    let (dr_df, dr_dp) = if capped {
+                        (k * (s + pp) * ex, 0.0)
+                    } else if pbar > 0.0 {
+                        (k * (s * ex - (s + pbar) * pbar), k * (ex + s + pbar))
+                    } else {
+                        (-k * s * em_r * s, k * s)
+                    };
+                    // P = S_g g m(x) + g: ∂P/∂l = m′, ∂P/∂g = 1 + S_g (m − x m′); outside the band (or g ≤ 0)
+                    // the two branches of min(S_g g, l).
+                    let (dp_dl, dp_dg) = if x.is_finite() {
+                        (dm, 1.0 + sg * (m - x * dm))
+                    } else if sg * g <= l {
+                        (0.0, 1.0 + sg)
+                    } else {
+                        (1.0, 1.0)
+                    };
+                    // σ depends on x = l/(S_g g): ∂r/∂σ = −r/σ, ∂σ/∂x = S_g w'(x) (only inside the blend).
+                    let (dx_l, dx_g) = if dw > 0.0 {
+                        let dr_dx = -r / sigma * sg * dw;
+                        (dr_dx / (sg * g), -dr_dx * x / g)
+                    } else {
+                        (0.0, 0.0)
+                    };
+                    let d_l = dr_dp * dp_dl + dx_l;
+                    let d_g = dr_dp * dp_dg + dx_g;
+                    for (col, d) in [(QF, dr_df), (QL, d_l), (QG, d_g)] {
+                        j.add(3 * cell + QG, 3 * cell + col, -d);
+                        j.acc(acc(PROCESS, GAS), 3 * cell + col, -d);
                     }
                 }
             }

@@ -4,7 +4,10 @@
 //! the neighbour x_n on the side of their mean v̄ = V/B: n_i = (V − x_n B)/(x_i − x_n), n_n = B − n_i, so number
 //! and solid are exact. Liquid and gas follow the solid share φ = x_i n_i / V, which keeps every newborn's
 //! porosity (ε depends only on l/s and g/s), hence the porosity bin p. Beyond the last pivot the neighbour is a
-//! virtual pivot and its share is counted as lost; below the first pivot (no neighbour) everything stays at x_0.
+//! virtual pivot and its share is counted as lost. Below the first pivot (no neighbour) the births stay at x_0
+//! with their number, and the solid difference V − x_0 B (negative: fragments lighter than the smallest pivot)
+//! is booked to the `lost` solid accumulator — a discretisation effect of the grid's bottom edge, reported so
+//! the solid balance closes (dropping it left a solid balance error of 1.2e-10 on Ziff–McGrady case 2).
 use super::grid::Grid;
 use super::layout::{LOST, N_ACC, QF, QG, QL, acc};
 
@@ -109,8 +112,7 @@ pub fn deposit(grid: &Grid, i: usize, p: usize, sp: &Split, dy: &mut [f64], accs
             dy[3 * tj + QL] += sp.out[L_N];
             dy[3 * tj + QG] += sp.out[G_N];
         }
-        Neighbour::Lost => lose(accs, [sp.out[N_N], sp.out[S_N], sp.out[L_N], sp.out[G_N]]),
-        Neighbour::None => {}
+        Neighbour::Lost | Neighbour::None => lose(accs, [sp.out[N_N], sp.out[S_N], sp.out[L_N], sp.out[G_N]]),
     }
 }
 

@@ -26,6 +26,9 @@ fn twin_screw_bench_case() {
     if let Some(m) = std::env::var("GF_MAXIT").ok().and_then(|v| v.parse().ok()) {
         cfg.solver.max_newton_iterations = m;
     }
+    if std::env::var("GF_SCHEME").as_deref() == Ok("fp") {
+        cfg.scheme = Scheme::FixedPivot;
+    }
     let out = super::run(&cfg, &[]);
     match out {
         Ok(o) => {
@@ -171,10 +174,10 @@ fn random_description(seed: u64) -> PbmConfig {
 }
 
 /// Every randomly generated realistic description finishes (no step-size collapse, no step limit) with number,
-/// solid, liquid and gas balances ≤ 1e-10. Run by hand in the release build (`GF_CASES` sets the count): in the
-/// dev build 12 cases did not finish within 10 minutes, too long for the CI suite.
+/// solid, liquid and gas balances ≤ 1e-10 (`GF_CASES` sets the count, default 24). Before the fixed-pivot
+/// porosity lever, the two-sided consolidation and the smoothed pore liquid, 12 of these cases did not finish
+/// within 10 minutes in the dev build; now all 24 take 10.6 s there (58–339 steps each).
 #[test]
-#[ignore = "long: run in the release build"]
 fn random_twin_screw_descriptions_never_stall() {
     let cases: u64 = std::env::var("GF_CASES")
         .ok()
@@ -185,6 +188,10 @@ fn random_twin_screw_descriptions_never_stall() {
         let cfg = random_description(1000 + seed);
         match super::run(&cfg, &[]) {
             Ok(out) => {
+                eprintln!(
+                    "seed {seed}: {} steps, {} rejections, {:.2} s",
+                    out.stats.steps, out.stats.rejections, out.stats.wall_time_s
+                );
                 let mut worst = 0.0f64;
                 for name in ["number_error", "solid_error", "liquid_error", "gas_error"] {
                     let e = out.summary.col(name).and_then(|c| c.as_f64()).expect("column");
