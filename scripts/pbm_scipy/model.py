@@ -1,67 +1,40 @@
 #!/usr/bin/env python3
-"""Independent SciPy implementation of granflow's discretised 2-D PBM (size x porosity, lumped liquid and gas).
+"""Independent SciPy baseline of granflow's discretised 2-D PBM (size x porosity, lumped liquid and gas).
 
-Written from the specification (model.md §2.2, §3.3, §3.4, §7.4; Kumar et al. 2006 cell average technique) and
-the discretisation described in the module doc comments of granflow's src/pbm/{grid,aggregation,split,sources,
-kernels}.rs -- NOT translated from the Rust code (the Rust code was consulted only to pin down details of the
-discretisation: end cells, empty-cell fallbacks, clamps). It is the SciPy baseline the Rust BDF solver is benchmarked against: the right-hand side and an
-analytic sparse Jacobian are vectorised with numpy and integrated by scipy.integrate.solve_ivp(method="BDF").
+Written from model.md (§2.1-2.2, §3.3-3.4, §7.4) and the module docs of granflow's src/pbm/{cases,config,grid,
+initial,aggregation,split,problem,sources,invariants,output}.rs; the Rust code was consulted only for details (end
+cells, empty-cell fallbacks, clamps, quadrature). It follows the current formulation (fixed-map porosity lever,
+lost solid below the first pivot, effective content, two-sided consolidation with smoothed pore liquid) and builds
+the twin-screw solver benchmark case itself. RHS and analytic sparse Jacobian are vectorised with numpy and
+integrated by scipy.integrate.solve_ivp(method=BDF subclass, jac -> scipy.sparse.csc_matrix).
 
-Usage:  python model.py PROBLEM.json RESULT.json [--check-only] [--lever-jacobian] [--tuned-lu]
-                                                [--max-wall-s=S] [--progress-s=S]
-(--max-wall-s / GRANFLOW_SCIPY_MAX_WALL_S: stop the integration after S seconds, reported as success=false with
-the states reached so far; --progress-s / GRANFLOW_SCIPY_PROGRESS_S: progress line on stderr every S seconds.)
+Usage:  python model.py --case twin_screw_bench --cells NSxNP [--k-tau K] RESULT.json
+Options: --t-end T, --max-wall-s S (or GRANFLOW_SCIPY_MAX_WALL_S: stop after S s, success=false), --progress-s S
+(or GRANFLOW_SCIPY_PROGRESS_S), --tuned-lu (quantity-major state, splu NATURAL), --plain-lu (one splu of the
+whole matrix, accumulators included), --states (store them). Exit 0 ok, 1 failed or stopped, 2 usage.
 
-State: compartment c, cell k = size*n_por + por, quantity q (0 number F, 1 lumped liquid L, 2 lumped gas G) at
-index (c*K + k)*3 + q.  For compartment c (pivots x_i, porosity mid-points e_p, pore saturation S_g):
+State: (c*K + k)*3 + q for compartment c, cell k = size*n_por + por, q = number F, lumped liquid L, lumped gas G;
+then granflow's 16 accumulators kind*4 + q (kind OUT, LOST, FEED, PROCESS; q number, solid, liquid, gas).
+Aggregation (sum kernel x compartment factor, pairs a <= b, e = (1 - delta/2) beta F_a F_b) sees the effective
+content F+ = max(F, 0), L and G clamped to [0, 19 F+ x_i] (porosity cap 0.95); the newborn's porosity lever is a
+fixed map of the pair (parents' pivot pore volumes x e_p/(1 - e_p) at the bins' mid porosity, shared between the
+two mid-points around the newborn's porosity). Cell average split (Kumar et al. 2006): n_i = (V - x_n B)/(x_i -
+x_n) clamped to [0, B], liquid and gas by the solid share; beyond the last pivot (virtual pivot) lost; no lower
+neighbour: the number stays, V - x_0 B is lost solid. Consolidation (raw state, two-sided): r = k F (s +
+max(pbar, 0))(pbar - eps' s), k = c(1 - eps_min)/(s sigma), pbar = (l_int + G)/F capped at 19 s, l_int = S_g G
+m(L/(S_g G)) with m the C1-smoothed min(., 1) over +-0.1, sigma = 1 + S_g w (smoothstep); drift p -> p-1 at
+c max(0, e_{p-1/2} - eps_min)/de_p. Spray Q F+_k x_k / sum F+ x (raw state), series transport, constant feed.
 
-  dF_c/dt = R_agg(F) + R_drift + F_{c-1}/tau_{c-1} - F_c/tau_c   (+ feed for c = 0)
-  dL_c/dt = R^L_agg + R^L_drift + [spray]  Q F_k x_k / sum_j max(F_j,0) x_j  + transport
-  dG_c/dt = R^G_agg + R^G_drift - r_cons,k + transport
-
-Granule bookkeeping (model.md §2.1): l_int = min(S_g g, l), porosity eps = (l_int+g)/(s+l_int+g).
-
-Aggregation (§2.2, unordered cell pairs a <= b): e = (1 - delta_ab/2) beta_ab F_a F_b with beta_ab =
-factor_c * beta(x_i, x_j) (constant b0, sum b0(u+v)/v_ref, product b0 u v/v_ref^2). Deaths: F_a, L_a, G_a lose
-F_a*sum_b beta_ab F_b, L_a*sum_b beta_ab F_b, G_a*sum_b beta_ab F_b. Newborn: count e, solid e(x_i+x_j), liquid
-(1-delta/2) beta (L_a F_b + F_a L_b), gas likewise; its size cell is the one holding x_i+x_j (lost if >= top
-edge); its porosity eps(x_i+x_j, lbar_a+lbar_b, gbar_a+gbar_b) (lbar = L/F; empty cells: dry granule at the bin
-mid porosity) is shared between the two porosity mid-points around it by a linear lever w (all to the end bin
-outside them).
-
-Cell average (§7.4, Kumar et al. 2006): births (B, V, L_b, G_b) collected in cell (i, p) go to pivot x_i and the
-neighbour x_n on the side of vbar = V/B:  n_i = (V - x_n B)/(x_i - x_n) clamped to [0, B], n_n = B - n_i;
-liquid and gas follow the solid share phi = x_i n_i / V.  Beyond the last pivot the neighbour is a virtual pivot
-(lost share); with no neighbour (first cell) everything stays at x_i. As in granflow, births are deposited only
-where B > 0.
-
-Consolidation (§3.3): dP/dt = -c(1-eps_min)(s+P)/s [P - eps_min s/(1-eps_min)] per granule (P = pore volume);
-lumped: r = k F (s + pbar)(pbar - eps' s), k = c(1-eps_min)/(s sigma), pbar = P/F, with sigma = 1 + S_g w(x),
-x = l/(S_g g), w the C1 smoothstep over [1-0.1, 1+0.1] (saturated pores lose liquid with their gas). Upwind
-porosity drift: every quantity of bin p>0 moves to bin p-1 at rate kappa_p = c max(0, e_{p-1/2} - eps_min)/de_p.
-
-Liquid addition (§3.4) into one compartment on (start, end], in proportion to solid volume.
-Transport: series first-order, feed (constant rates) into compartment 0.
-
-Jacobian: exact except that -- exactly as granflow documents for its own Jacobian -- the porosity-lever weights of
-aggregation births are held fixed (their sensitivity through lbar = L/F, gbar = G/F is omitted). The cell-average
-split derivatives follow the same formulas as the value (phi's clamp is not differentiated, only relevant at
-round-off). selftest.py checks the Jacobian against central differences of the RHS with the levers frozen.
-Integration: solve_ivp(method=BDF subclass that only counts accepted steps, t_eval=output times, rtol, atol per
-unknown, jac -> scipy.sparse.csc_matrix with a fixed pattern: per compartment the dense K x K blocks FF, LF, LL,
-GF, GG, the diagonal GL and the transport coupling to the previous compartment). solve_ivp is restarted at the
-spray window edges; the spray is on in a segment iff it is active at the segment midpoint (as granflow's
-integrators evaluate the window at step midpoints). If y0/atol/checks carry granflow's 16 accumulators after the
-compartment unknowns, they are ignored (only the n_comp*3K unknowns are integrated).
-
-Option --lever-jacobian (not the default, not granflow's choice) adds the lever sensitivity through the parents'
-numbers F_a (d lbar_a/dF_a = -lbar_a/F_a, likewise gbar), which stays inside the block pattern; the L_a and G_a
-columns of the lever sensitivity would leave the pattern and are always omitted.
-Option --tuned-lu (not the default): the state is integrated in quantity-major order and scipy's BDF factorises
-with splu(permc_spec="NATURAL") instead of COLAMD, which keeps each compartment block block-triangular (about
-2.4x cheaper LU on the 6 x 40 x 12 problem). The default is plain solve_ivp(method="BDF").
+Jacobian: analytic and exact for this formulation, the aggregation part at the effective content (granflow's
+positive-side derivative); accumulator rows OUT and PROCESS analytic, LOST from the invariants (-(column sums) +
+PROCESS), so Newton keeps content + out + lost - feed - process constant to round-off. Tolerances as granflow's
+invariants.rs (atol_F = atol x number scale, liquid/gas atol_F x pivot volume, accumulators atol = inf: not in the
+error norm). Outlet d50: output.rs, envelope-volume-weighted quantile of the envelope diameter, last compartment.
+Checked by selftest.py (Jacobian vs finite differences, conservation); not compared with granflow's RHS values.
 """
+import argparse
 import json
+import math
 import os
 import sys
 import time
@@ -70,241 +43,282 @@ import numpy as np
 import scipy
 import scipy.sparse as sp
 from scipy.integrate import BDF, solve_ivp
+from scipy.sparse.linalg import splu
 
 SATURATION_BAND = 0.1
+POROSITY_CAP = 0.95
+N_ACC = 16
+OUT, LOST, FEED, PROC = 0, 1, 2, 3
+GL_X = (0.1834346424956498, 0.525532409916329, 0.7966664774136267, 0.9602898564975363)
+GL_W = (0.362683783378362, 0.3137066458778873, 0.2223810344533745, 0.1012285362903763)
+
+
+# ------------------------------------------------------------------------------------------------ case builder
+def powi(a, b):
+    """LLVM's __powidf2 (Rust f64::powi): repeated squaring."""
+    r = 1.0
+    while True:
+        if b & 1:
+            r *= a
+        b //= 2
+        if b == 0:
+            return r
+        a *= a
+
+
+def gas_for_porosity(s, l, eps, sg):
+    p = s * eps / (1.0 - eps)
+    return p / (1.0 + sg) if l * (1.0 + sg) >= sg * p else max(p - l, 0.0)
+
+
+def lump_lognormal(edges, piv, pe, solid, d50, gsd, eps, liquid_ratio, sg):
+    """granflow's initial.rs: 8-point Gauss-Legendre in ln v per size cell, scaled to the solid volume, lever rule
+    onto the pivots, one porosity bin; returns (K, 3)."""
+    mu = 3.0 * math.log(d50) + math.log(math.pi / 6.0)
+    sd = 3.0 * math.log(gsd)
+    pdf = lambda u: math.exp(-((u - mu) * (u - mu)) / (2.0 * sd * sd)) / (sd * math.sqrt(2.0 * math.pi))
+    cells = []
+    for a, b in zip(edges[:-1], edges[1:]):
+        lo = math.log(a) if a > 0.0 else min(mu - 12.0 * sd, math.log(b) - 1.0)
+        hi = math.log(b)
+        m, r = 0.5 * (lo + hi), 0.5 * (hi - lo)
+        s0 = s1 = 0.0
+        for k in range(4):
+            for sign in (-1.0, 1.0):
+                u = m + sign * r * GL_X[k]
+                p = pdf(u)
+                s0 += GL_W[k] * p
+                s1 += GL_W[k] * (p * math.exp(u))
+        cells.append((s0 * r, s1 * r))
+    tot = 0.0
+    for c in cells:
+        tot += c[1]
+    scale = solid / tot if tot > 0.0 else 0.0
+    cells = [(c0 * scale, c1 * scale) for c0, c1 in cells]
+    n = len(piv)
+    at = [0.0] * n
+    for i, (b, v) in enumerate(cells):
+        if b <= 0.0:
+            continue
+        vbar = v / b
+        j = (i + 1 if i + 1 < n else None) if vbar >= piv[i] else (i - 1 if i > 0 else None)
+        if j is None:
+            at[i] += b
+        else:
+            lam = min(max((vbar - piv[j]) / (piv[i] - piv[j]), 0.0), 1.0)
+            at[i] += b * lam
+            at[j] += b * (1.0 - lam)
+    npor = len(pe) - 1
+    pbin = min(max(int(np.searchsorted(pe, eps, side="right")) - 1, 0), npor - 1)
+    gas_ratio = gas_for_porosity(1.0, liquid_ratio, eps, sg)
+    out = np.zeros((n * npor, 3))
+    for i in range(n):
+        s = at[i] * piv[i]
+        out[i * npor + pbin] += [at[i], liquid_ratio * s, gas_ratio * s]
+    return out
+
+
+def twin_screw_bench(n_size, n_por, k_tau=0.2, t_end=60.0):
+    """granflow's cases.rs twin_screw_bench with config.rs defaults (S_g 0.5, rho_s 1500, rtol 1e-6, atol 1e-10)."""
+    tau, n_comp = 2.0, 6
+    ratio = 2.0 ** (20.0 / n_size)
+    edges = [0.0] + [1e-14 * powi(ratio, k) for k in range(n_size)]
+    piv = [0.5 * (a + b) for a, b in zip(edges[:-1], edges[1:])]
+    pe = [0.15 + 0.6 * k / n_por for k in range(n_por + 1)]
+    pm = [0.5 * (a + b) for a, b in zip(pe[:-1], pe[1:])]
+    sg = 0.5
+    feed_solid = 15.0 / 3600.0 / 1500.0
+    ln = lambda solid: lump_lognormal(edges, piv, pe, solid, 60e-6, 1.5, 0.6, 0.0 * 1500.0 / 1000.0, sg)
+    feed, one = ln(feed_solid), ln(feed_solid * tau)
+    outs = [5.0 * k for k in range(1, 13)]
+    outs = [t for t in outs if t < t_end] + [t_end] if t_end != 60.0 else outs
+    return {
+        "format": "granflow-pbm-problem/1", "case": "twin_screw_bench", "k_tau": k_tau,
+        "n_comp": n_comp, "n_size": n_size, "n_porosity": n_por,
+        "edges_m3": edges, "pivots_m3": piv, "virtual_pivot_m3": piv[-1] * piv[-1] / piv[-2],
+        "porosity_edges": pe, "porosity_mid": pm, "pore_saturation": sg,
+        "residence_time_s": [tau] * n_comp, "transport": "series",
+        "feed": feed.ravel().tolist(), "y0": np.tile(one.ravel(), n_comp).tolist() + [0.0] * N_ACC,
+        "aggregation": {"kernel": "sum", "beta0": 2e-7, "reference_volume_m3": 1e-12,
+                        "factor": [0.1, 0.3, 1.0, 0.1, 1.0, 0.1]},
+        "consolidation": [{"rate_per_s": k_tau / tau * 1.0, "min_porosity": 0.2}] * n_comp,
+        "spray": {"compartment": 0, "start_s": 0.0, "end_s": 60.0, "rate_m3_s": 0.1 * 15.0 / 3600.0 / 1000.0},
+        "output_times_s": outs, "rtol": 1e-6, "atol_relative": 1e-10,
+    }
+
+
+# ------------------------------------------------------------------------------------------------ model
+def sat_min(x):
+    a = 1.0 - SATURATION_BAND
+    u = x - a
+    m = np.where(x <= a, x, np.where(x >= 1.0 + SATURATION_BAND, 1.0, x - u * u / (4.0 * SATURATION_BAND)))
+    dm = np.where(x <= a, 1.0, np.where(x >= 1.0 + SATURATION_BAND, 0.0, 1.0 - u / (2.0 * SATURATION_BAND)))
+    return m, dm
+
+
+def sat_weight(x):
+    t = (x - (1.0 - SATURATION_BAND)) / (2.0 * SATURATION_BAND)
+    inside = (t > 0) & (t < 1)
+    w = np.where(t <= 0, 0.0, np.where(t >= 1, 1.0, t * t * (3 - 2 * t)))
+    return w, np.where(inside, 6 * t * (1 - t) / (2.0 * SATURATION_BAND), 0.0)
 
 
 class Model:
-    def __init__(self, pr, lever_jacobian=False, tuned_lu=False):
-        self.lever_jacobian = lever_jacobian
+    def __init__(self, pr, tuned_lu=False):
         self.tuned_lu = tuned_lu
-        if pr.get("format") != "granflow-pbm-problem/1":
-            raise ValueError(f"unexpected problem format {pr.get('format')!r}")
-        if pr.get("breakage") not in (None, {}, "none"):
-            raise ValueError("breakage is not supported by the SciPy baseline")
-        if pr.get("scheme", "cell_average") not in ("cell_average", "CellAverage", "cell-average"):
-            raise ValueError("only the cell-average scheme is supported")
-        self.C = C = int(pr["n_comp"])
-        self.ns = ns = int(pr["n_size"])
-        self.np_ = npor = int(pr["n_porosity"])
+        self.C, self.ns, self.np_ = C, ns, npor = int(pr["n_comp"]), int(pr["n_size"]), int(pr["n_porosity"])
         self.K = K = ns * npor
-        self.nb = 3 * K
-        self.n = C * self.nb
-        self.edges = np.asarray(pr["edges_m3"], float)
-        self.x = np.asarray(pr["pivots_m3"], float)
-        self.xv = float(pr["virtual_pivot_m3"])
-        self.pe = np.asarray(pr["porosity_edges"], float)
-        self.pm = np.asarray(pr["porosity_mid"], float)
-        self.sg = float(pr["pore_saturation"])
-        self.tau = np.asarray(pr["residence_time_s"], float)
+        self.nb, self.nm, self.n = 3 * K, C * 3 * K, C * 3 * K + N_ACC
+        arr = lambda key: np.asarray(pr[key], float)
+        self.edges, self.x, self.pe, self.pm = arr("edges_m3"), arr("pivots_m3"), arr("porosity_edges"), arr(
+            "porosity_mid")
+        self.xv, self.sg, self.tau = float(pr["virtual_pivot_m3"]), float(pr["pore_saturation"]), arr(
+            "residence_time_s")
         self.series = pr.get("transport", "series") in ("series", "Series")
         self.feed = np.asarray(pr["feed"], float).reshape(K, 3)
-        assert len(self.edges) == ns + 1 and len(self.x) == ns and len(self.pm) == npor
-        self.xc = np.repeat(self.x, npor)            # pivot of every cell
-        self.pc = np.tile(np.arange(npor), ns)       # porosity bin of every cell
-        self.sc = np.repeat(np.arange(ns), npor)     # size index of every cell
-
-        # ---- aggregation
+        self.xc = np.repeat(self.x, npor)
+        self.pc = np.tile(np.arange(npor), ns)
+        self.sc = np.repeat(np.arange(ns), npor)
+        self.capr = POROSITY_CAP / (1.0 - POROSITY_CAP)
         agg = pr.get("aggregation")
         self.agg = agg is not None
         if self.agg:
             b0, vr = float(agg["beta0"]), float(agg.get("reference_volume_m3", 1.0))
-            kern = agg["kernel"]
             u, v = np.meshgrid(self.x, self.x, indexing="ij")
-            if kern == "constant":
-                base = np.full((ns, ns), b0)
-            elif kern == "sum":
-                base = b0 * (u + v) / vr
-            elif kern == "product":
-                base = b0 * u * v / (vr * vr)
-            else:
-                raise ValueError(f"unsupported kernel {kern!r}")
+            base = {"constant": lambda: np.full((ns, ns), b0), "sum": lambda: b0 * (u + v) / vr,
+                    "product": lambda: b0 * u * v / (vr * vr)}[agg["kernel"]]()
             self.factor = np.asarray(agg["factor"], float)
-            # full cell x cell kernel (without factor) for deaths
             self.bcell = base[np.ix_(self.sc, self.sc)]
             k1, k2 = np.triu_indices(K)
             hb = base[self.sc[k1], self.sc[k2]] * np.where(k1 == k2, 0.5, 1.0)
             ssum = self.x[self.sc[k1]] + self.x[self.sc[k2]]
-            tgt = np.searchsorted(self.edges, ssum, side="right") - 1
-            tgt = np.clip(tgt, 0, ns - 1)
+            tsz = np.clip(np.searchsorted(self.edges, ssum, side="right") - 1, 0, ns - 1)
             lost = ~(ssum < self.edges[ns])
-            keep = (hb != 0.0)
-            self.lost_pairs = (k1[keep & lost], k2[keep & lost], hb[keep & lost], ssum[keep & lost])
-            m = keep & ~lost
-            self.k1, self.k2, self.hb, self.ssum, self.tsz = k1[m], k2[m], hb[m], ssum[m], tgt[m]
-            self.tbase = self.tsz * npor             # target cell = tbase + porosity bin
+            keep = hb != 0.0
+            # porosity lever: fixed map of the pair from the pivot pore volumes at the bins' mid porosity
+            pp = self.xc * self.pm[self.pc] / (1.0 - self.pm[self.pc])
+            pores = pp[k1] + pp[k2]
+            eps = np.where(ssum + pores > 0, pores / (ssum + pores), 0.0)
+            if npor == 1:
+                plo, phi, wl = np.zeros(len(k1), int), np.zeros(len(k1), int), np.ones(len(k1))
+            else:
+                lo = np.clip(np.searchsorted(self.pm, eps, side="right") - 1, 0, npor - 2)
+                wl = (self.pm[lo + 1] - eps) / (self.pm[lo + 1] - self.pm[lo])
+                below, above = eps <= self.pm[0], eps >= self.pm[-1]
+                plo = np.where(below, 0, np.where(above, npor - 1, lo))
+                phi = np.where(below, 0, np.where(above, npor - 1, lo + 1))
+                wl = np.where(below | above, 1.0, wl)
             off = (np.arange(C) * K)[:, None]
-            self.toff = (off + self.tbase[None, :]).ravel()   # global target index c*K + cell, minus the bin
-            self.g1 = (off + self.k1[None, :]).ravel()        # global cell indices of the pair partners
-            self.g2 = (off + self.k2[None, :]).ravel()
-            self.hbc = (self.factor[:, None] * self.hb[None, :]).ravel()
-            self.ssc = np.tile(self.ssum, C)
-        # ---- split constants per target cell (size i, neighbour up / down)
+            ml, m = keep & lost, keep & ~lost
+            self.lg1, self.lg2 = (off + k1[ml]).ravel(), (off + k2[ml]).ravel()
+            self.lhbc = (self.factor[:, None] * hb[ml][None, :]).ravel()
+            self.lssc = np.tile(ssum[ml], C)
+            self.k1, self.k2 = k1[m], k2[m]
+            self.g1, self.g2 = (off + k1[m]).ravel(), (off + k2[m]).ravel()
+            self.hbc = (self.factor[:, None] * hb[m][None, :]).ravel()
+            self.ssc = np.tile(ssum[m], C)
+            tb = (off + tsz[m] * npor).ravel()
+            self.ilo, self.ihi = tb + np.tile(plo[m], C), tb + np.tile(phi[m], C)
+            self.wl = np.tile(wl[m], C)
+            self.wh = 1.0 - self.wl
         i = self.sc
         self.up_x = np.where(i + 1 < ns, self.x[np.minimum(i + 1, ns - 1)], self.xv)
-        self.up_cell = np.where(i + 1 < ns, np.arange(K) + npor, -1)     # -1: lost (virtual pivot)
-        self.dn_x = np.where(i > 0, self.x[np.maximum(i - 1, 0)], np.nan)
+        self.up_cell = np.where(i + 1 < ns, np.arange(K) + npor, -1)
+        self.dn_x = np.where(i > 0, self.x[np.maximum(i - 1, 0)], self.x[0])
         self.dn_cell = np.where(i > 0, np.arange(K) - npor, -1)
-        # ---- consolidation
         cons = pr.get("consolidation") or [None] * C
-        self.cons = []
-        for c in range(C):
-            e = cons[c]
-            if e is None or float(e["rate_per_s"]) <= 0.0:
-                self.cons.append(None)
-                continue
-            rate, em = float(e["rate_per_s"]), float(e["min_porosity"])
-            p = self.pc
-            kappa = np.where(
-                p > 0, rate * np.maximum(self.pe[p] - em, 0.0) / (self.pe[p + 1] - self.pe[p]), 0.0)
-            self.cons.append((rate, em, kappa))
-        # ---- spray
+        self.cons_on = np.array([e is not None and float(e["rate_per_s"]) > 0 for e in cons])
+        self.crate = np.array([float(e["rate_per_s"]) if on else 0.0 for e, on in zip(cons, self.cons_on)])
+        self.cem = np.array([float(e["min_porosity"]) if on else 0.5 for e, on in zip(cons, self.cons_on)])
+        p = self.pc
+        de = self.pe[np.minimum(p + 1, npor)] - self.pe[p]
+        self.kappa = np.where((p > 0)[None, :], self.crate[:, None] *
+                              np.maximum(self.pe[p][None, :] - self.cem[:, None], 0.0) / de[None, :], 0.0)
         s = pr.get("spray")
-        self.spray = None
-        if s is not None and float(s["rate_m3_s"]) > 0.0:
-            self.spray = (int(s["compartment"]), float(s["start_s"]), float(s["end_s"]), float(s["rate_m3_s"]))
-        # option tuned_lu: integrate internally in quantity-major order (c, q, k), z = y[perm], so that every
-        # compartment block is block lower triangular (F | L on F, L | G on F, L, G) for an unpermuted LU
+        self.spray = None if s is None or not float(s["rate_m3_s"]) > 0 else (
+            int(s["compartment"]), float(s["start_s"]), float(s["end_s"]), float(s["rate_m3_s"]))
+        # accumulators and balances
+        self.y0 = np.concatenate([arr("y0")[: self.nm], np.zeros(N_ACC)])
+        self.outs = [float(t) for t in pr["output_times_s"]]
+        self.scales = self._scales(self.outs[-1])
+        self.rtol = float(pr["rtol"])
+        af = float(pr["atol_relative"]) * self.scales[0]      # invariants.rs Tolerance::new
+        main = np.where(np.arange(self.nm) % 3 == 0, af, af * np.tile(np.repeat(self.xc, 3), C))
+        self.atol = np.concatenate([main, np.full(N_ACC, np.inf)])
         self.perm = np.arange(self.n)
         if tuned_lu:
-            self.perm = np.array([(c * K + k) * 3 + q for c in range(C) for q in range(3) for k in range(K)])
+            self.perm = np.array([(c * K + k) * 3 + q for c in range(C) for q in range(3) for k in range(K)]
+                                 + list(range(self.nm, self.n)))
         self.iperm = np.argsort(self.perm)
         self._build_pattern()
 
     # ------------------------------------------------------------------------------------------------ helpers
     def spray_active(self, t):
         s = self.spray
-        return s is not None and t > s[1] and t <= s[2]
+        return s is not None and s[1] < t <= s[2]
 
     def breakpoints(self):
-        if self.spray is None:
-            return []
-        return [t for t in (self.spray[1], self.spray[2]) if t > 0.0]
+        return [] if self.spray is None else [t for t in self.spray[1:3] if t > 0.0]
 
-    def per_particle(self, F, L, G):
-        """lbar, gbar per cell; empty/invalid cells: dry granules at the bin mid porosity."""
-        with np.errstate(divide="ignore", invalid="ignore"):
-            l = L / F
-            g = G / F
-        ok = (F > 0) & np.isfinite(l) & np.isfinite(g) & (l >= 0) & (g >= 0)
-        gdef = self.gas_for_porosity(self.xc, 0.0, self.pm[self.pc])
-        self._pp = (np.where(ok, l, 0.0), np.where(ok, g, gdef), ok)
-        return self._pp[0], self._pp[1]
+    def content(self, y):
+        Y = y[: self.nm].reshape(self.C, self.K, 3)
+        return np.array([Y[:, :, 0].sum(), (Y[:, :, 0] * self.xc).sum(), Y[:, :, 1].sum(), Y[:, :, 2].sum()])
 
-    def gas_for_porosity(self, s, l, eps):
-        p = s * eps / (1.0 - eps)
-        sg = self.sg
-        return np.where(l * (1.0 + sg) >= sg * p, p / (1.0 + sg), np.maximum(p - l, 0.0))
+    def _scales(self, t_end):
+        """invariants.rs scales: max(initial content, amount fed or sprayed until t_end) per quantity."""
+        f = self.feed
+        fed = np.array([f[:, 0].sum(), (f[:, 0] * self.xc).sum(), f[:, 1].sum(), f[:, 2].sum()]) * t_end * self.series
+        if self.spray is not None:
+            fed[2] += self.spray[3] * max(min(self.spray[2], t_end) - self.spray[1], 0.0)
+        sc = np.maximum(self.content(self.y0), fed)
+        sc[0] = sc[0] if sc[0] > 0 else 1.0
+        sc[1:] = np.where(sc[1:] > 0, sc[1:], sc[1] if sc[1] > 0 else 1.0)
+        return sc
 
-    def porosity(self, s, l, g):
-        sg = self.sg
-        p = np.maximum(np.minimum(sg * g, l), 0.0) + np.maximum(g, 0.0)
-        d = s + p
-        with np.errstate(divide="ignore", invalid="ignore"):
-            return np.where(d > 0, p / np.where(d > 0, d, 1.0), 0.0)
+    def balance(self, y):
+        """granflow's invariants.rs balance errors (number, solid, liquid, gas)."""
+        a = y[self.nm:].reshape(4, 4)
+        a0 = self.y0[self.nm:].reshape(4, 4)
+        inv = lambda c, a: c + a[OUT] + a[LOST] - a[FEED] - a[PROC]
+        return (inv(self.content(y), a) - inv(self.content(self.y0), a0)) / self.scales
 
-    def levers(self, lbar, gbar):
-        """Porosity lever of every pair (rows: compartments): (p_lo, p_hi, w_lo). The newborn's porosity
-        eps(x_i + x_j, lbar_a + lbar_b, gbar_a + gbar_b) is shared between the mid-points pm[p], pm[p+1] around it;
-        outside [pm[0], pm[-1]] the clipped weight puts everything into the end bin (same as (end, end, 1))."""
-        lb, gb = lbar.ravel(), gbar.ravel()
-        l = lb.take(self.g1) + lb.take(self.g2)
-        g = gb.take(self.g1) + gb.take(self.g2)       # lbar, gbar >= 0 (per_particle), x_i + x_j > 0
-        p = np.minimum(self.sg * g, l) + g
-        eps = p / (self.ssc + p)
-        pm, npor = self.pm, self.np_
-        if npor == 1:
-            z = np.zeros(eps.shape, np.intp)
-            return z, z, np.ones(eps.shape)
-        lo = np.searchsorted(pm, eps, side="right") - 1
-        np.clip(lo, 0, npor - 2, out=lo)
-        w = (pm[lo + 1] - eps) / (pm[lo + 1] - pm[lo])
-        np.clip(w, 0.0, 1.0, out=w)
-        return lo, lo + 1, w
+    def d50(self, y, c):
+        """granflow's output.rs: quantile 0.5 of the envelope-volume-weighted envelope diameter of compartment c."""
+        Y = y[: self.nm].reshape(self.C, self.K, 3)[c]
+        f, lq, gs = Y[:, 0], Y[:, 1], Y[:, 2]
+        ok = f > 0
+        li = np.maximum(np.minimum(self.sg * gs, lq), 0.0)
+        with np.errstate(all="ignore"):
+            venv = self.xc + (li + np.maximum(gs, 0.0)) / f
+        d, w = np.cbrt(6.0 * venv[ok] / math.pi), (f * venv)[ok]
+        order = np.argsort(d, kind="stable")
+        d, w = d[order], np.maximum(w[order], 0.0)
+        total = 0.0
+        for v in w:
+            total += v
+        if not total > 0:
+            return float("nan")
+        target, acc, prev = 0.5 * total, 0.0, None
+        for v, wt in zip(d, w):
+            centre = acc + 0.5 * wt
+            if centre >= target:
+                if prev is None or not centre > prev[1]:
+                    return float(v)
+                s = (target - prev[1]) / (centre - prev[1])
+                return math.exp(math.log(prev[0]) + s * (math.log(v) - math.log(prev[0])))
+            prev = (v, centre)
+            acc += wt
+        return float(d[-1])
 
     # ------------------------------------------------------------------------------------------------ RHS
-    def _agg_births(self, F, L, G, lev, want_jac):
-        """Births collected per target cell (C, K) and, for the Jacobian, d(B,V,Lb,Gb)/d(state) as K x K
-        matrices per compartment: dB/dF = A1, dV/dF = A2, dLb/dF = A3, dLb/dL = A1, dGb/dF = A4, dGb/dG = A1."""
-        C, K = self.C, self.K
-        hb = self.hbc
-        Fc, Lc, Gc = F.ravel(), L.ravel(), G.ravel()
-        g1, g2 = self.g1, self.g2
-        F1, F2 = Fc.take(g1), Fc.take(g2)
-        hF1, hF2 = hb * F1, hb * F2
-        L1, L2, G1, G2 = Lc.take(g1), Lc.take(g2), Gc.take(g1), Gc.take(g2)
-        e = hF2 * F1
-        lb = L1 * hF2 + hF1 * L2
-        gb = G1 * hF2 + hF1 * G2
-        plo, phi, wl = lev
-        ilo = self.toff + plo
-        ihi = self.toff + phi
-        wh = 1.0 - wl
-        n = C * K
-
-        def acc(v):
-            return (np.bincount(ilo, v * wl, n) + np.bincount(ihi, v * wh, n)).reshape(C, K)
-
-        B, V, Lb, Gb = acc(e), acc(e * self.ssc), acc(lb), acc(gb)
-        if not want_jac:
-            return B, V, Lb, Gb, None
-        nk = n * K
-        c1, c2 = np.tile(self.k1, C), np.tile(self.k2, C)
-        jl1, jl2, jh1, jh2 = ilo * K + c1, ilo * K + c2, ihi * K + c1, ihi * K + c2
-
-        def mat(d1, d2):
-            # d1: derivative of the pair quantity with respect to column k1, d2: with respect to k2
-            r = np.bincount(jl1, d1 * wl, nk)
-            r += np.bincount(jl2, d2 * wl, nk)
-            r += np.bincount(jh1, d1 * wh, nk)
-            r += np.bincount(jh2, d2 * wh, nk)
-            return r.reshape(C, K, K)
-
-        A1 = mat(hF2, hF1)
-        A2 = mat(hF2 * self.ssc, hF1 * self.ssc)
-        A3 = mat(hb * L2, hb * L1)
-        A4 = mat(hb * G2, hb * G1)
-        if self.lever_jacobian and self.np_ > 1:
-            # Option (not in granflow's Jacobian): sensitivity of the porosity-lever weight w to the number F_a
-            # of each parent through lbar_a = L_a/F_a, gbar_a = G_a/F_a (valid cells only; the L_a and G_a
-            # columns would leave the block pattern and are still omitted).
-            lbar, gbar, valid = self._pp
-            lbc, gbc = lbar.ravel(), gbar.ravel()
-            l = lbc.take(g1) + lbc.take(g2)
-            g = gbc.take(g1) + gbc.take(g2)
-            sat = self.sg * g <= l                     # min(S_g g, l) = S_g g
-            p = np.where(sat, self.sg * g, l) + g
-            deps_dp = self.ssc / (self.ssc + p) ** 2
-            pm = self.pm
-            dw_deps = np.where((wl > 0) & (wl < 1), -1.0 / (pm[phi] - pm[plo]), 0.0)
-            dp_dl = np.where(sat, 0.0, 1.0)
-            dp_dg = np.where(sat, 1.0 + self.sg, 1.0)
-            vc = valid.ravel()
-            with np.errstate(all="ignore"):
-                inv = np.where(vc, -1.0 / np.where(vc, Fc, 1.0), 0.0)   # d lbar/dF = -lbar/F
-            k = dw_deps * deps_dp
-            dw1 = k * (dp_dl * lbc.take(g1) + dp_dg * gbc.take(g1)) * inv.take(g1)
-            dw2 = k * (dp_dl * lbc.take(g2) + dp_dg * gbc.take(g2)) * inv.take(g2)
-
-            def lmat(v):
-                r = np.bincount(jl1, v * dw1, nk)
-                r += np.bincount(jl2, v * dw2, nk)
-                r -= np.bincount(jh1, v * dw1, nk)
-                r -= np.bincount(jh2, v * dw2, nk)
-                return r.reshape(C, K, K)
-
-            A1F, A2F, A3F, A4F = lmat(e), lmat(e * self.ssc), lmat(lb), lmat(gb)
-            return B, V, Lb, Gb, (A1, A2, A3, A4, A1F, A2F, A3F, A4F)
-        return B, V, Lb, Gb, (A1, A2, A3, A4, None, None, None, None)
-
     def _split(self, B, V):
-        """Cell-average lever for every target cell (C, K): n_i, phi and derivatives; neighbour cell per cell."""
+        """Cell-average lever (split.rs) for every target cell (C, K) with its derivatives."""
         xi = self.xc[None, :]
         pos = B > 0
-        upside = pos & (V >= xi * B)
-        dnside = pos & ~upside & (self.sc[None, :] > 0)
-        none = ~(upside | dnside)
-        xn = np.where(upside, self.up_x[None, :], np.where(dnside, self.dn_x[None, :], xi))
+        up = pos & (V >= xi * B)
+        dn = pos & ~up & (self.sc[None, :] > 0)
+        none = ~(up | dn)
+        xn = np.where(up, self.up_x[None, :], np.where(dn, self.dn_x[None, :], xi))
         den = np.where(none, 1.0, xi - xn)
         ni = (V - xn * B) / den
         dnb, dnv = -xn / den, 1.0 / den
@@ -312,146 +326,161 @@ class Model:
         ni = np.where(neg, 0.0, np.where(big, B, ni))
         dnb = np.where(neg, 0.0, np.where(big, 1.0, dnb))
         dnv = np.where(neg | big, 0.0, dnv)
-        ni = np.where(none, B, ni)
-        dnb = np.where(none, 1.0, dnb)
-        dnv = np.where(none, 0.0, dnv)
+        ni, dnb, dnv = np.where(none, B, ni), np.where(none, 1.0, dnb), np.where(none, 0.0, dnv)
         vok = V > 1e-250
         Vs = np.where(vok, V, 1.0)
         phi = np.where(vok, np.clip(xi * ni / Vs, 0.0, 1.0), 1.0)
         dpb = np.where(vok, xi * dnb / Vs, 0.0)
         dpv = np.where(vok, (xi * dnv - phi) / Vs, 0.0)
-        return upside, dnside, ni, dnb, dnv, phi, dpb, dpv
+        return up, dn, none, ni, dnb, dnv, phi, dpb, dpv
 
-    def rhs_parts(self, t, y, spray_on=None, lev=None, want_jac=False, want_lost=False):
-        # masked branches (empty cells, inactive consolidation) may overflow or divide by zero: harmless
-        with np.errstate(all="ignore"):
-            return self._rhs_parts(t, y, spray_on, lev, want_jac, want_lost)
-
-    def _rhs_parts(self, t, y, spray_on, lev, want_jac, want_lost):
+    def _aggregation(self, Y, dY, acc, want_jac, jd):
         C, K = self.C, self.K
-        Y = y.reshape(C, K, 3)
-        F, L, G = Y[:, :, 0], Y[:, :, 1], Y[:, :, 2]
-        dY = np.zeros((C, K, 3))
-        jd = {}
-        lost = np.zeros((C, 4))
-        if self.agg:
-            lbar, gbar = self.per_particle(F, L, G)
-            if lev is None:
-                lev = self.levers(lbar, gbar)
-            bF = self.factor[:, None] * (F @ self.bcell.T)     # sum_b beta_ab F_b  (bcell symmetric)
-            dY[:, :, 0] -= F * bF
-            dY[:, :, 1] -= L * bF
-            dY[:, :, 2] -= G * bF
-            B, V, Lb, Gb, A = self._agg_births(F, L, G, lev, want_jac)
-            up, dn, ni, dnb, dnv, phi, dpb, dpv = self._split(B, V)
-            pos = B > 0
-            nn = B - ni
-            out_i = np.stack([ni, Lb * phi, Gb * phi], axis=-1) * pos[:, :, None]
-            out_n = np.stack([nn, Lb * (1 - phi), Gb * (1 - phi)], axis=-1) * pos[:, :, None]
-            dY += out_i
-            upc = self.up_cell[None, :]
-            for c in range(C):
-                m = up[c] & (self.up_cell >= 0)
-                dY[c, self.up_cell[m]] += out_n[c, m]
-                m2 = dn[c]
-                dY[c, self.dn_cell[m2]] += out_n[c, m2]
-            if want_lost:
-                lp1, lp2, lhb, lss = self.lost_pairs
-                h = self.factor[:, None] * lhb[None, :]
-                el = h * F[:, lp1] * F[:, lp2]
-                lost[:, 0] += el.sum(1)
-                lost[:, 1] += (el * lss).sum(1)
-                lost[:, 2] += (h * (L[:, lp1] * F[:, lp2] + F[:, lp1] * L[:, lp2])).sum(1)
-                lost[:, 3] += (h * (G[:, lp1] * F[:, lp2] + F[:, lp1] * G[:, lp2])).sum(1)
-                ml = up & (upc < 0)
-                lost[:, 0] += (nn * ml).sum(1)
-                lost[:, 1] += ((V - self.xc[None, :] * ni) * ml * pos).sum(1)
-                lost[:, 2] += (out_n[:, :, 1] * ml).sum(1)
-                lost[:, 3] += (out_n[:, :, 2] * ml).sum(1)
-            if want_jac:
-                jd["agg"] = (bF, A, (up, dn, ni, dnb, dnv, phi, dpb, dpv, Lb, Gb))
-        # consolidation
-        for c in range(C):
-            cn = self.cons[c]
-            if cn is None:
-                continue
-            rate, em, kappa = cn
-            f, l, g = F[c], L[c], G[c]
-            s = self.xc
-            sg = self.sg
-            emr = em / (1.0 - em)
-            act = (f > 1e-250) & (g > 0)
-            fs = np.where(act, f, 1.0)
-            pbar = (np.maximum(np.minimum(sg * g, l), 0.0) + g) / fs
-            ex = pbar - emr * s
-            act &= (ex > 0) & np.isfinite(pbar)
-            if sg > 0:
-                with np.errstate(divide="ignore", invalid="ignore"):
-                    xx = l / (sg * np.where(g > 0, g, 1.0))
-            else:
-                xx = np.full(K, np.inf)
-            tt = (xx - (1.0 - SATURATION_BAND)) / (2.0 * SATURATION_BAND)
-            w = np.where(tt <= 0, 0.0, np.where(tt >= 1, 1.0, tt * tt * (3 - 2 * tt)))
-            dw = np.where((tt > 0) & (tt < 1), 6 * tt * (1 - tt) / (2 * SATURATION_BAND), 0.0)
-            sigma = 1.0 + sg * w
-            k = rate * (1.0 - em) / (s * sigma)
-            r = np.where(act, k * f * (s + pbar) * ex, 0.0)
-            dY[c, :, 2] -= r
-            # drift
-            flux = kappa[:, None] * Y[c]
-            dY[c] -= flux
-            m = self.pc > 0
-            dY[c, np.nonzero(m)[0] - 1] += flux[m]
-            if want_jac:
-                saturated = sg * g <= l
-                drf = k * (s * ex - pbar * (s + pbar))
-                drp = k * (ex + s + pbar)
-                dpl = np.where(saturated, 0.0, 1.0)
-                dpg = np.where(saturated, 1.0 + sg, 1.0)
-                if sg > 0:
-                    gg = np.where(g > 0, g, 1.0)
-                    drx = np.where(dw > 0, -r / sigma * sg * dw, 0.0)
-                    dl_ = drp * dpl + drx / (sg * gg)
-                    dg_ = drp * dpg - drx * xx / gg
-                else:
-                    dl_, dg_ = drp * dpl, drp * dpg
-                jd[("cons", c)] = (np.where(act, drf, 0.0), np.where(act, dl_, 0.0), np.where(act, dg_, 0.0), kappa)
-        # spray
-        if spray_on is None:
-            spray_on = self.spray_active(t)
-        if spray_on and self.spray is not None:
-            c, _, _, q = self.spray
-            fp = np.maximum(F[c], 0.0)
-            tot = float(fp @ self.xc)
-            if tot > 0:
-                dY[c, :, 1] += q * fp * self.xc / tot
-                if want_jac:
+        F = np.maximum(Y[:, :, 0], 0.0)            # effective content (problem.rs effective_content)
+        cap = F * self.capr * self.xc[None, :]
+        L = np.minimum(np.maximum(Y[:, :, 1], 0.0), cap)
+        G = np.minimum(np.maximum(Y[:, :, 2], 0.0), cap)
+        bF = self.factor[:, None] * (F @ self.bcell)
+        dY -= np.stack([F, L, G], axis=-1) * bF[:, :, None]
+        acc[4 * PROC + 0] -= 0.5 * (F * bF).sum()
+        Fc, Lc, Gc = F.ravel(), L.ravel(), G.ravel()
+        hF1, hF2 = self.hbc * Fc.take(self.g1), self.hbc * Fc.take(self.g2)
+        L1, L2, G1, G2 = Lc.take(self.g1), Lc.take(self.g2), Gc.take(self.g1), Gc.take(self.g2)
+        e = hF2 * Fc.take(self.g1)
+        n = C * K
+        coll = lambda v: (np.bincount(self.ilo, v * self.wl, n) + np.bincount(self.ihi, v * self.wh, n)).reshape(C, K)
+        B, V = coll(e), coll(e * self.ssc)
+        Lb, Gb = coll(L1 * hF2 + hF1 * L2), coll(G1 * hF2 + hF1 * G2)
+        up, dn, none, ni, dnb, dnv, phi, dpb, dpv = self._split(B, V)
+        pos = B > 0
+        out_i = np.stack([ni, Lb * phi, Gb * phi], axis=-1) * pos[:, :, None]
+        out_n = np.stack([B - ni, Lb * (1 - phi), Gb * (1 - phi)], axis=-1) * pos[:, :, None]
+        dY += out_i
+        base = (np.arange(C) * K)[:, None]
+        dYf = dY.reshape(n, 3)
+        for side, cell in ((up & (self.up_cell >= 0)[None, :], self.up_cell), (dn, self.dn_cell)):
+            dst = (base + cell[None, :])[side]
+            for q in range(3):
+                dYf[:, q] += np.bincount(dst, out_n[:, :, q][side], n)
+        # lost: pairs beyond the top edge, the split share beyond the last pivot, the bottom cell's solid difference
+        h = self.lhbc
+        F1, F2 = Fc.take(self.lg1), Fc.take(self.lg2)
+        el = h * F1 * F2
+        acc[4 * LOST:4 * LOST + 4] += [el.sum(), (el * self.lssc).sum(),
+                                       (h * (Lc.take(self.lg1) * F2 + F1 * Lc.take(self.lg2))).sum(),
+                                       (h * (Gc.take(self.lg1) * F2 + F1 * Gc.take(self.lg2))).sum()]
+        ml = pos & ((up & (self.up_cell < 0)[None, :]) | none)
+        acc[4 * LOST:4 * LOST + 4] += [out_n[:, :, 0][ml].sum(), (V - self.xc[None, :] * ni)[ml].sum(),
+                                       out_n[:, :, 1][ml].sum(), out_n[:, :, 2][ml].sum()]
+        if not want_jac:
+            return
+        nk = n * K
+        c1, c2 = np.tile(self.k1, C), np.tile(self.k2, C)
+        jl1, jl2, jh1, jh2 = self.ilo * K + c1, self.ilo * K + c2, self.ihi * K + c1, self.ihi * K + c2
+
+        def mat(d1, d2):       # d1: derivative of the pair quantity by column k1, d2: by column k2
+            r = np.bincount(jl1, d1 * self.wl, nk)
+            r += np.bincount(jl2, d2 * self.wl, nk)
+            r += np.bincount(jh1, d1 * self.wh, nk)
+            r += np.bincount(jh2, d2 * self.wh, nk)
+            return r.reshape(C, K, K)
+
+        A = (mat(hF2, hF1), mat(hF2 * self.ssc, hF1 * self.ssc), mat(self.hbc * L2, self.hbc * L1),
+             mat(self.hbc * G2, self.hbc * G1))
+        jd["agg"] = (F, L, G, bF, A, (up, dn, dnb, dnv, phi, dpb, dpv, Lb, Gb))
+
+    def _consolidation(self, Y, dY, acc, want_jac, jd):
+        on = self.cons_on
+        if not on.any():
+            return
+        f, l, g = Y[:, :, 0], Y[:, :, 1], Y[:, :, 2]
+        s = self.xc[None, :]
+        sg = self.sg
+        c, em = self.crate[:, None], self.cem[:, None]
+        emr = em / (1.0 - em)
+        act = (f > 1e-250) & on[:, None]
+        fin = (sg > 0) & (g > 0)
+        x = np.where(fin, l / (sg * np.where(fin, g, 1.0)), np.inf)
+        fin = np.isfinite(x)
+        m, dm = sat_min(x)
+        lint = np.where(fin, sg * g * m, np.minimum(sg * g, l))
+        pcap = s * self.capr
+        raw = (lint + g) / np.where(act, f, 1.0)
+        capped = ~(raw < pcap)
+        pbar = np.where(capped, pcap, raw)
+        pp = np.maximum(pbar, 0.0)
+        ex = pbar - emr * s
+        w, dw = sat_weight(x)
+        sigma = 1.0 + sg * w
+        k = c * (1.0 - em) / (s * sigma)
+        r = np.where(act, k * f * (s + pp) * ex, 0.0)
+        dY[:, :, 2] -= r
+        acc[4 * PROC + 3] -= r.sum()
+        flux = self.kappa[:, :, None] * Y
+        dY -= flux
+        dY[:, :-1] += flux[:, 1:] * (self.pc[1:] > 0)[None, :, None]
+        if want_jac:
+            drf = np.where(capped, k * (s + pp) * ex, np.where(pbar > 0, k * (s * ex - (s + pbar) * pbar),
+                                                                -k * s * emr * s))
+            drp = np.where(capped, 0.0, np.where(pbar > 0, k * (ex + s + pbar), k * s))
+            sat = sg * g <= l
+            dpl = np.where(fin, dm, np.where(sat, 0.0, 1.0))
+            dpg = np.where(fin, 1.0 + sg * (m - x * dm), np.where(sat, 1.0 + sg, 1.0))
+            gs = np.where(fin, g, 1.0)
+            drx = np.where(dw > 0, -r / sigma * sg * dw, 0.0)
+            dxl = np.where(dw > 0, drx / (sg * gs), 0.0)
+            dxg = np.where(dw > 0, -drx * x / gs, 0.0)
+            z = lambda v: np.where(act, v, 0.0)
+            jd["cons"] = (z(drf), z(drp * dpl + dxl), z(drp * dpg + dxg))
+
+    def rhs_parts(self, t, y, spray_on=None, want_jac=False):
+        with np.errstate(all="ignore"):   # masked branches (empty cells, inf saturation ratio) may overflow
+            C, K = self.C, self.K
+            Y = y[: self.nm].reshape(C, K, 3)
+            dY = np.zeros((C, K, 3))
+            acc = np.zeros(N_ACC)
+            jd = {}
+            if self.agg:
+                self._aggregation(Y, dY, acc, want_jac, jd)
+            self._consolidation(Y, dY, acc, want_jac, jd)
+            if spray_on is None:
+                spray_on = self.spray_active(t)
+            if spray_on and self.spray is not None:
+                c, _, _, q = self.spray
+                fp = np.maximum(Y[c, :, 0], 0.0)
+                tot = float(fp @ self.xc)
+                if tot > 0:
+                    dY[c, :, 1] += q * fp * self.xc / tot
+                    acc[4 * PROC + 2] += q
                     jd["spray"] = (c, q, fp, tot)
-        # transport + feed
-        if self.series:
-            dY[0] += self.feed
-            out = Y / self.tau[:, None, None]
-            dY -= out
-            dY[1:] += out[:-1]
-        if want_lost:
-            return dY.ravel(), jd, lost
-        return dY.ravel(), jd
+            if self.series:
+                tot = lambda v: [v[:, 0].sum(), (v[:, 0] * self.xc).sum(), v[:, 1].sum(), v[:, 2].sum()]
+                dY[0] += self.feed
+                acc[4 * FEED:4 * FEED + 4] += tot(self.feed)
+                out = Y / self.tau[:, None, None]
+                dY -= out
+                dY[1:] += out[:-1]
+                acc[4 * OUT:4 * OUT + 4] += tot(out[-1])
+            return np.concatenate([dY.ravel(), acc]), jd
 
     def rhs(self, t, y, spray_on=None):
         return self.rhs_parts(t, y, spray_on)[0]
 
     # ------------------------------------------------------------------------------------------------ Jacobian
+    ROWS = (4 * OUT, 4 * OUT + 1, 4 * OUT + 2, 4 * OUT + 3, 4 * LOST, 4 * LOST + 1, 4 * LOST + 2, 4 * LOST + 3,
+            4 * PROC, 4 * PROC + 3)
+
     def _build_pattern(self):
-        """Sparsity: per compartment 6 K x K blocks (FF, LF, LL, GF, GG, GL) + transport coupling."""
+        """Per compartment 6 K x K blocks (FF, LF, LL, GF, GG, GL), the transport coupling, 10 dense accumulator
+        rows (OUT, LOST, PROCESS number and gas)."""
         C, K = self.C, self.K
         blocks = [(0, 0), (1, 0), (1, 1), (2, 0), (2, 2), (2, 1)]
         eye = np.eye(K, dtype=bool)
         drift = np.zeros((K, K), bool)
-        if any(c is not None for c in self.cons):
+        if self.cons_on.any():
             a = np.nonzero(self.pc > 0)[0]
             drift[a - 1, a] = True
         rows, cols, flat = [], [], []
-        KK = K * K
         for c in range(C):
             for bi, (qr, qc) in enumerate(blocks):
                 if self.agg and bi < 5:
@@ -466,45 +495,45 @@ class Model:
                 rows.append((c * K + a) * 3 + qr)
                 cols.append((c * K + b) * 3 + qc)
                 flat.append(((c * 6 + bi) * K + a) * K + b)
-        nbig = C * 6 * KK
+        off = C * 6 * K * K
         if self.series and C > 1:
             j = np.arange(self.nb)
             for c in range(1, C):
                 rows.append(c * self.nb + j)
                 cols.append((c - 1) * self.nb + j)
-                flat.append(nbig + (c - 1) * self.nb + j)
+                flat.append(off + (c - 1) * self.nb + j)
+        off += max(C - 1, 0) * self.nb
+        j = np.arange(self.nm)
+        for i, r in enumerate(self.ROWS):
+            rows.append(np.full(self.nm, self.nm + r))
+            cols.append(j)
+            flat.append(off + i * self.nm + j)
         rows, cols, flat = np.concatenate(rows), np.concatenate(cols), np.concatenate(flat)
-        rows, cols = self.iperm[rows], self.iperm[cols]      # identity unless tuned_lu
-        order = np.lexsort((rows, cols))   # CSC order: by column, then row
+        rows, cols = self.iperm[rows], self.iperm[cols]
+        order = np.lexsort((rows, cols))
         self.csc_indices = rows[order].astype(np.int32)
         self.csc_indptr = np.concatenate([[0], np.cumsum(np.bincount(cols, minlength=self.n))]).astype(np.int32)
         self.gather = flat[order]
         self.nnz = len(order)
 
-    def jac_blocks(self, t, y, spray_on=None, lev=None):
-        """Dense per-compartment blocks (C, 6, K, K) and coupling vector (as in _build_pattern)."""
+    def jac_parts(self, t, y, spray_on=None):
+        """Dense blocks (C, 6, K, K), coupling vector and accumulator rows (10, nm)."""
         C, K = self.C, self.K
-        Y = y.reshape(C, K, 3)
-        F, L, G = Y[:, :, 0], Y[:, :, 1], Y[:, :, 2]
-        _, jd = self.rhs_parts(t, y, spray_on, lev=lev, want_jac=True)
+        _, jd = self.rhs_parts(t, y, spray_on, want_jac=True)
         J = np.zeros((C, 6, K, K))
         FF, LF, LL, GF, GG, GL = (J[:, i] for i in range(6))
         ar = np.arange(K)
-        if self.agg:
-            bF, (A1, A2, A3, A4, A1F, A2F, A3F, A4F), (up, dn, ni, dnb, dnv, phi, dpb, dpv, Lb, Gb) = jd["agg"]
+        R = np.zeros((len(self.ROWS), C, K, 3))
+        if "agg" in jd:
+            F, L, G, bF, (A1, A2, A3, A4), (up, dn, dnb, dnv, phi, dpb, dpv, Lb, Gb) = jd["agg"]
             fb = self.factor[:, None, None] * self.bcell[None]
-            # deaths
             FF -= F[:, :, None] * fb
             LF -= L[:, :, None] * fb
             GF -= G[:, :, None] * fb
             for M in (FF, LL, GG):
                 M[:, ar, ar] -= bF
-            # births, own cell part
             col = lambda v: v[:, :, None]
             dLL_i = col(phi) * A1
-            dLL_n = A1 - dLL_i
-            if A1F is not None:   # F columns also carry the lever sensitivity (option lever_jacobian)
-                A1, A2, A3, A4 = A1 + A1F, A2 + A2F, A3 + A3F, A4 + A4F
             dN_i = col(dnb) * A1 + col(dnv) * A2
             dLF_i = col(Lb * dpb) * A1 + col(Lb * dpv) * A2 + col(phi) * A3
             dGF_i = col(Gb * dpb) * A1 + col(Gb * dpv) * A2 + col(phi) * A4
@@ -513,35 +542,40 @@ class Model:
             GF += dGF_i
             LL += dLL_i
             GG += dLL_i
-            dN_n = A1 - dN_i
-            dLF_n = A3 - dLF_i
-            dGF_n = A4 - dGF_i
+            nbr = (A1 - dN_i, A3 - dLF_i, A4 - dGF_i, A1 - dLL_i)
             for c in range(C):
                 for side, cellmap in ((up[c] & (self.up_cell >= 0), self.up_cell), (dn[c], self.dn_cell)):
                     src = np.nonzero(side)[0]
                     dst = cellmap[src]
-                    FF[c, dst] += dN_n[c, src]
-                    LF[c, dst] += dLF_n[c, src]
-                    GF[c, dst] += dGF_n[c, src]
-                    LL[c, dst] += dLL_n[c, src]
-                    GG[c, dst] += dLL_n[c, src]
-        for c in range(C):
-            key = ("cons", c)
-            if key not in jd:
-                continue
-            drf, dl_, dg_, kappa = jd[key]
-            GF[c, ar, ar] -= drf
-            GL[c, ar, ar] -= dl_
-            GG[c, ar, ar] -= dg_
+                    FF[c, dst] += nbr[0][c, src]
+                    LF[c, dst] += nbr[1][c, src]
+                    GF[c, dst] += nbr[2][c, src]
+                    LL[c, dst] += nbr[3][c, src]
+                    GG[c, dst] += nbr[3][c, src]
+            R[8, :, :, 0] = -bF                                   # PROCESS number = -events
+        if "cons" in jd:
+            drf, dl_, dg_ = jd["cons"]
+            GF[:, ar, ar] -= drf
+            GL[:, ar, ar] -= dl_
+            GG[:, ar, ar] -= dg_
+            R[9, :, :, 0], R[9, :, :, 1], R[9, :, :, 2] = -drf, -dl_, -dg_   # PROCESS gas
             a = np.nonzero(self.pc > 0)[0]
-            for M in (FF[c], LL[c], GG[c]):
-                M[ar, ar] -= kappa
-                M[a - 1, a] += kappa[a]
+            kap = self.kappa
+            for M in (FF, LL, GG):
+                M[:, ar, ar] -= kap
+                M[:, a - 1, a] += kap[:, a]
         if "spray" in jd:
             c, q, fp, tot = jd["spray"]
             x = self.xc
             LF[c] -= q * np.outer(fp * x, x) / (tot * tot)
             LF[c, ar, ar] += q * x / tot
+        # LOST rows from the invariants: d(lost_q) = -(column sums of the q rows) + d(process_q), transport excluded
+        R[4, :, :, 0] = -FF.sum(1)
+        R[5, :, :, 0] = -(self.xc[None, :, None] * FF).sum(1)
+        R[6, :, :, 0], R[6, :, :, 1] = -LF.sum(1), -LL.sum(1)
+        R[7, :, :, 0], R[7, :, :, 1], R[7, :, :, 2] = -GF.sum(1), -GL.sum(1), -GG.sum(1)
+        R[4] += R[8]
+        R[7] += R[9]
         coup = np.zeros(max(C - 1, 0) * self.nb)
         if self.series:
             r = 1.0 / self.tau
@@ -549,160 +583,150 @@ class Model:
                 M[:, ar, ar] -= r[:, None]
             if C > 1:
                 coup = np.repeat(r[:-1], self.nb)
-        return J, coup
+            R[0, -1, :, 0], R[1, -1, :, 0] = r[-1], r[-1] * self.xc
+            R[2, -1, :, 1], R[3, -1, :, 2] = r[-1], r[-1]
+        return J, coup, R.reshape(len(self.ROWS), self.nm)
 
-    def jac(self, t, y, spray_on=None, lev=None):
-        J, coup = self.jac_blocks(t, y, spray_on, lev)
-        full = np.concatenate([J.ravel(), coup])
-        data = full[self.gather]
+    def jac(self, t, y, spray_on=None):
+        J, coup, R = self.jac_parts(t, y, spray_on)
+        data = np.concatenate([J.ravel(), coup, R.ravel()])[self.gather]
         return sp.csc_matrix((data, self.csc_indices, self.csc_indptr), shape=(self.n, self.n))
 
 
-class CountingBDF(BDF):
-    """scipy's BDF, unchanged, counting accepted steps (solve_ivp's t is the t_eval grid otherwise); optionally
-    stops at a wall-clock deadline (reported as a failure) and prints progress to stderr."""
-    accepted = 0
-    deadline = None
-    progress_s = None
-    _last = 0.0
+# ------------------------------------------------------------------------------------------------ integration
+class GranflowBDF(BDF):
+    """scipy's BDF counting accepted steps, with an optional wall-clock deadline and progress lines. Unless
+    plain_lu: its linear solve is an exact block-triangular one keeping the accumulator rows out of SuperLU (their
+    columns of I - cJ are unit columns): splu of the compartment block (scipy's COLAMD, or NATURAL with
+    --tuned-lu), then x_acc = b_acc - A[acc, main] x_main. Dense accumulator rows in one splu changed its pivoting
+    and ordering (40x12, one sample state: LU 1.1 s against 0.64 s)."""
+    accepted, deadline, progress_s, _last, nm, permc, plain_lu, t_last = 0, None, None, 0.0, 0, "COLAMD", False, 0.0
+
+    def __init__(self, *args, **kw):
+        super().__init__(*args, **kw)
+        if GranflowBDF.plain_lu:
+            return
+        nm, permc = GranflowBDF.nm, GranflowBDF.permc
+
+        def lu(A):
+            self.nlu += 1
+            A = A.tocsc()
+            return splu(A[:nm, :nm].tocsc(), permc_spec=permc), A[nm:, :nm].tocsr()
+
+        def solve_lu(LU, b):
+            xm = LU[0].solve(b[:nm])
+            return np.concatenate([xm, b[nm:] - LU[1] @ xm])
+
+        self.lu, self.solve_lu = lu, solve_lu
 
     def _step_impl(self):
         now = time.perf_counter()
-        if CountingBDF.deadline is not None and now > CountingBDF.deadline:
+        if GranflowBDF.deadline is not None and now > GranflowBDF.deadline:
             return False, "wall-clock limit reached"
         ok, msg = super()._step_impl()
-        if ok:
-            CountingBDF.accepted += 1
-        if CountingBDF.progress_s and now - CountingBDF._last > CountingBDF.progress_s:
-            CountingBDF._last = now
-            print(f"  t={self.t:.6g} h={self.h_abs:.3g} steps={CountingBDF.accepted} nfev={self.nfev} "
+        GranflowBDF.accepted += int(ok)
+        GranflowBDF.t_last = self.t
+        if GranflowBDF.progress_s and now - GranflowBDF._last > GranflowBDF.progress_s:
+            GranflowBDF._last = now
+            print(f"  t={self.t:.6g} h={self.h_abs:.3g} steps={GranflowBDF.accepted} nfev={self.nfev} "
                   f"njev={self.njev} nlu={self.nlu}", file=sys.stderr, flush=True)
         return ok, msg
 
 
-class TunedLUBDF(CountingBDF):
-    """Option --tuned-lu: SuperLU without column reordering (permc_spec="NATURAL") on the quantity-major state."""
-
-    def __init__(self, *args, **kw):
-        super().__init__(*args, **kw)
-        from scipy.sparse.linalg import splu
-
-        def lu(A):
-            self.nlu += 1
-            return splu(A, permc_spec="NATURAL")
-
-        self.lu = lu
-
-
-def integrate(m, pr, max_wall_s=None, progress_s=None):
-    y0 = np.asarray(pr["y0"], float)[: m.n]
-    outs = [float(t) for t in pr["output_times_s"]]
-    t0 = float(pr.get("t0_s", 0.0))
-    rtol = float(pr["rtol"])
-    atol = np.asarray(pr["atol"], float)[: m.n]
+def integrate(m, max_wall_s=None, progress_s=None, plain_lu=False, t0=0.0):
+    outs = m.outs
     tend = outs[-1]
     cuts = sorted({t for t in m.breakpoints() if t0 < t < tend})
     bounds = [t0] + cuts + [tend]
     states = {}
-    if outs and outs[0] <= t0:
-        states[outs[0]] = y0.copy()
     nfev = njev = nlu = 0
-    CountingBDF.accepted = 0
-    success, message = True, ""
+    B = GranflowBDF
+    B.accepted, B.progress_s, B.nm, B.plain_lu, B.t_last = 0, progress_s, m.nm, plain_lu, t0
+    B.permc = "NATURAL" if m.tuned_lu else "COLAMD"
+    B.deadline = None if max_wall_s is None else time.perf_counter() + max_wall_s
+    success, message, t_reached = True, "", t0
     perm, iperm = m.perm, m.iperm
-    y = y0[perm]
-    atol = atol[perm]
-    method = TunedLUBDF if m.tuned_lu else CountingBDF
+    y, atol = m.y0[perm], m.atol[perm]
     wall = 0.0
-    CountingBDF.deadline = None if max_wall_s is None else time.perf_counter() + max_wall_s
-    CountingBDF.progress_s = progress_s
     for a, b in zip(bounds[:-1], bounds[1:]):
         on = m.spray is not None and m.spray_active(0.5 * (a + b))
         te = [t for t in outs if a < t <= b]
-        if m.tuned_lu:
-            fun = lambda t, z, on=on: m.rhs(t, z[iperm], on)[perm]
-            jac = lambda t, z, on=on: m.jac(t, z[iperm], on)     # pattern already permuted
-        else:
-            fun = lambda t, yy, on=on: m.rhs(t, yy, on)
-            jac = lambda t, yy, on=on: m.jac(t, yy, on)
+        fun = lambda t, z, on=on: m.rhs(t, z[iperm], on)[perm]
+        jac = lambda t, z, on=on: m.jac(t, z[iperm], on)     # pattern already permuted
         clock = time.perf_counter()
-        sol = solve_ivp(fun, (a, b), y, method=method, t_eval=te if te else [b], rtol=rtol, atol=atol, jac=jac)
+        sol = solve_ivp(fun, (a, b), y, method=GranflowBDF, t_eval=te if te else [b], rtol=m.rtol, atol=atol, jac=jac)
         wall += time.perf_counter() - clock
-        nfev += sol.nfev
-        njev += sol.njev
-        nlu += sol.nlu
+        nfev, njev, nlu = nfev + sol.nfev, njev + sol.njev, nlu + sol.nlu
         message = sol.message
-        if not sol.success:
-            success = False
-            break
         for i, t in enumerate(sol.t):
             states[float(t)] = sol.y[iperm, i]
+        if not sol.success:
+            success = False
+            t_reached = float(B.t_last)
+            break
+        t_reached = b
         y = sol.y[:, -1]
-    times = [t for t in outs if t in states]
-    return {
-        "format": "granflow-pbm-scipy-result/1",
-        "scipy_version": scipy.__version__,
-        "numpy_version": np.__version__,
-        "wall_time_s": wall,
-        "nfev": int(nfev),
-        "njev": int(njev),
-        "nlu": int(nlu),
-        "steps": int(CountingBDF.accepted),
-        "success": bool(success),
-        "message": str(message),
-        "times_s": times,
-        "states": [states[t].tolist() for t in times],
-    }
+    return {"wall_s": wall, "steps": int(GranflowBDF.accepted), "nfev": int(nfev), "njev": int(njev),
+            "nlu": int(nlu), "success": bool(success), "message": str(message), "t_reached_s": t_reached,
+            "states": states}
 
 
-def check(m, pr):
-    """Compare the RHS with the Rust values; returns the worst relative difference."""
-    worst = 0.0
-    for i, ch in enumerate(pr.get("checks", [])):
-        y = np.asarray(ch["y"], float)[: m.n]
-        fr = np.asarray(ch["f"], float)[: m.n]
-        f = m.rhs(float(ch["t"]), y)
-        parts = []
-        for q, name in enumerate("FLG"):
-            d = np.abs(f[q::3] - fr[q::3]).max()
-            s = np.abs(fr[q::3]).max()
-            rel = d / s if s > 0 else d
-            worst = max(worst, rel)
-            parts.append(f"{name}: max|d|/max|f| = {rel:.3e} (max|f| {s:.3e})")
-        print(f"check {i} t={ch['t']:g}: " + "; ".join(parts))
-    return worst
+def summarise(m, res, meta, keep_states=False):
+    states = res.pop("states")
+    times = sorted(states)
+    out = {"format": "granflow-pbm-scipy-result/2", **meta, **res,
+           "wall_time_s": res["wall_s"], "scipy_version": scipy.__version__, "numpy_version": np.__version__,
+           "unknowns": m.n, "jacobian_nnz": m.nnz, "times_s": times,
+           "outlet_d50_m_by_time": [m.d50(states[t], m.C - 1) for t in times],
+           "balance_by_time": [dict(zip(("number", "solid", "liquid", "gas"), m.balance(states[t]).tolist()))
+                               for t in times]}
+    tend = m.outs[-1]
+    fin = states.get(tend)
+    out["outlet_d50_m"] = m.d50(fin, m.C - 1) if fin is not None else None
+    out["d50_m_final_by_compartment"] = [m.d50(fin, c) for c in range(m.C)] if fin is not None else None
+    out["balance"] = out["balance_by_time"][-1] if times else None
+    if keep_states:
+        out["states"] = [states[t].tolist() for t in times]
+    return out
 
 
 def main(argv):
-    args = [a for a in argv[1:] if not a.startswith("--")]
-    flags = {a for a in argv[1:] if a.startswith("--")}
-    if len(args) < 1 or (len(args) < 2 and "--check-only" not in flags):
-        print(__doc__.split("\n\n")[1], file=sys.stderr)
-        print("usage: model.py PROBLEM.json RESULT.json [--check-only] [--lever-jacobian] [--tuned-lu] "
-              "[--max-wall-s=S] [--progress-s=S]", file=sys.stderr)
-        return 2
-    with open(args[0]) as fh:
-        pr = json.load(fh)
+    env = os.environ.get
+    ap = argparse.ArgumentParser(description="SciPy BDF baseline of granflow's PBM solver benchmark (exit 0 ok, "
+                                 "1 integration failed or stopped, 2 usage)")
+    ap.add_argument("result", help="RESULT.json to write")
+    ap.add_argument("--case", choices=["twin_screw_bench"], required=True)
+    ap.add_argument("--cells", default="40x12", help="SIZESxPOROSITIES")
+    ap.add_argument("--k-tau", type=float, default=0.2)
+    ap.add_argument("--t-end", type=float, default=60.0)
+    ap.add_argument("--max-wall-s", type=float, default=env("GRANFLOW_SCIPY_MAX_WALL_S"))
+    ap.add_argument("--progress-s", type=float, default=env("GRANFLOW_SCIPY_PROGRESS_S"))
+    for flag in ("--tuned-lu", "--plain-lu", "--states"):
+        ap.add_argument(flag, action="store_true")
+    a = ap.parse_args(argv[1:])
+    try:
+        ns, npor = (int(v) for v in a.cells.split("x"))
+    except ValueError:
+        ap.error(f"--cells: expected SIZESxPOROSITIES, got {a.cells}")
+    pr = twin_screw_bench(ns, npor, a.k_tau, a.t_end)
     clock = time.perf_counter()
-    m = Model(pr, lever_jacobian="--lever-jacobian" in flags, tuned_lu="--tuned-lu" in flags)
+    m = Model(pr, tuned_lu=a.tuned_lu)
     setup = time.perf_counter() - clock
-    if pr.get("checks"):
-        worst = check(m, pr)
-        print(f"RHS check: worst relative difference {worst:.3e} ({'ok' if worst <= 1e-10 else 'FAIL'})")
-        if worst > 1e-10:
-            return 1
-    if "--check-only" in flags:
-        return 0
-    opt = {a.split("=", 1)[0]: a.split("=", 1)[1] for a in flags if "=" in a}
-    max_wall = opt.get("--max-wall-s", os.environ.get("GRANFLOW_SCIPY_MAX_WALL_S"))
-    progress = opt.get("--progress-s", os.environ.get("GRANFLOW_SCIPY_PROGRESS_S"))
-    res = integrate(m, pr, float(max_wall) if max_wall else None, float(progress) if progress else None)
-    res["setup_time_s"] = setup
-    with open(args[1], "w") as fh:
-        json.dump(res, fh)
-    print(f"scipy BDF: success={res['success']} wall={res['wall_time_s']:.3f}s setup={setup:.3f}s "
-          f"steps={res['steps']} nfev={res['nfev']} njev={res['njev']} nlu={res['nlu']}")
-    return 0 if res["success"] else 1
+    max_wall = float(a.max_wall_s) if a.max_wall_s else None
+    res = integrate(m, max_wall, float(a.progress_s) if a.progress_s else None, plain_lu=a.plain_lu)
+    meta = {"case": pr["case"], "cells": f"{m.ns}x{m.np_}", "n_comp": m.C,
+            "k_tau": pr.get("k_tau"), "rtol": m.rtol, "atol_relative": pr.get("atol_relative"),
+            "t_end_s": m.outs[-1], "tuned_lu": m.tuned_lu, "plain_lu": a.plain_lu, "setup_time_s": setup,
+            "max_wall_s": max_wall}
+    out = summarise(m, res, meta, keep_states=a.states)
+    with open(a.result, "w") as fh:
+        json.dump(out, fh, indent=1)
+    b = out["balance"] or {}
+    print(f"scipy BDF {out['cells']} k_tau={out['k_tau']}: success={out['success']} wall={out['wall_s']:.2f}s "
+          f"steps={out['steps']} nfev={out['nfev']} njev={out['njev']} nlu={out['nlu']} "
+          f"t={out['t_reached_s']:g} outlet d50={out['outlet_d50_m']} balance "
+          + " ".join(f"{k}={v:.1e}" for k, v in b.items()))
+    return 0 if out["success"] else 1
 
 
 if __name__ == "__main__":

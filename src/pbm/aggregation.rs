@@ -63,8 +63,21 @@ pub struct Aggregation {
     target: Vec<Option<usize>>,
     fp: Vec<FpLever>,
     n_size: usize,
-    /// Pore volume of a granule at the pivot of each cell: s_i ε_p/(1 − ε_p) at the bin's mid porosity.
-    pivot_pores: Vec<f64>,
+    /// Porosity lever of every unordered cell pair k1 ≤ k2 (index [`pair_index`]), from the pivot pore volumes.
+    levers: Vec<PorosityLever>,
+}
+
+/// Newborn porosity placement of a cell pair: weight `w` to bin `lo`, `1 − w` to bin `hi`.
+#[derive(Debug, Clone, Copy)]
+struct PorosityLever {
+    lo: u32,
+    hi: u32,
+    w: f64,
+}
+
+/// Position of the unordered pair k1 ≤ k2 of K cells in row-major upper-triangle order.
+fn pair_index(k: usize, k1: usize, k2: usize) -> usize {
+    k1 * (2 * k - k1 + 1) / 2 + (k2 - k1)
 }
 
 /// Scratch space reused between evaluations.
@@ -140,12 +153,26 @@ impl Aggregation {
             }
         }
         let np = grid.n_porosity();
-        let pivot_pores = (0..grid.n_cells())
+        let kc = grid.n_cells();
+        // Pore volume of a granule at the pivot of each cell: s_i ε_p/(1 − ε_p) at the bin's mid porosity.
+        let pivot_pores: Vec<f64> = (0..kc)
             .map(|c| {
                 let e = grid.porosity_mid[c % np];
                 x[c / np] * e / (1.0 - e)
             })
             .collect();
+        let mut levers = Vec::with_capacity(kc * (kc + 1) / 2);
+        for k1 in 0..kc {
+            for k2 in k1..kc {
+                let s_sum = x[k1 / np] + x[k2 / np];
+                let (lo, hi, w) = porosity_lever(grid, 0.0, s_sum, 0.0, pivot_pores[k1] + pivot_pores[k2]);
+                levers.push(PorosityLever {
+                    lo: lo as u32,
+                    hi: hi as u32,
+                    w,
+                });
+            }
+        }
         Self {
             scheme,
             factor,
@@ -154,7 +181,7 @@ impl Aggregation {
             target,
             fp,
             n_size: ns,
-            pivot_pores,
+            levers,
         }
     }
 
@@ -202,8 +229,8 @@ impl Aggregation {
                     let size_pair = i * self.n_size + j;
                     let size = self.target[size_pair];
                     let _ = (p1, p2);
-                    let pores = self.pivot_pores[k1] + self.pivot_pores[k2];
-                    let (p_lo, p_hi, w) = porosity_lever(grid, sg, s_sum, 0.0, pores);
+                    let lever = self.levers[pair_index(k, k1, k2)];
+                    let (p_lo, p_hi, w) = (lever.lo as usize, lever.hi as usize, lever.w);
                     f(
                         &Pair {
                             k1,

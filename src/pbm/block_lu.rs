@@ -59,13 +59,25 @@ impl BlockSolver {
 }
 
 /// The block-triangular Newton solver of one grid and mechanism set.
+/// One off-diagonal block M_{cq,cq'} = −γh J_{cq,cq'} of a compartment, dense row-major.
+struct OffBlock {
+    q: usize,
+    qp: usize,
+    vals: Vec<f64>,
+}
+
 pub struct BlockLu {
     layout: Layout,
     series: bool,
     /// Block of compartment c and quantity q at `c * 3 + q`.
     blocks: Vec<Block>,
-    /// Per compartment: the strictly lower entries between quantities, (local row, local column).
-    lower: Vec<Vec<(u32, u32)>>,
+    /// Per compartment and row quantity q: the strictly lower entries between quantities, (local row, local
+    /// column).
+    lower: Vec<[Vec<(u32, u32)>; 3]>,
+    /// Per compartment: the non-empty off-diagonal blocks (q, q' < q) of −γh J as dense row-major K × K
+    /// matrices, copied at each factorisation so every solve reads them contiguously (the interleaved Jacobian
+    /// store uses one value in three of every cache line it touches).
+    off: Vec<Vec<OffBlock>>,
     /// γh of the latest factorisation.
     gh: f64,
     vals: Vec<f64>,
@@ -86,7 +98,7 @@ impl BlockLu {
         let mut lower = Vec::with_capacity(l.n_comp);
         for c in 0..l.n_comp {
             let mask = p.block_mask(c);
-            let mut low = Vec::new();
+            let mut low: [Vec<(u32, u32)>; 3] = Default::default();
             for r in 0..nb {
                 for j in 0..nb {
                     if !mask[r * nb + j] {
@@ -94,7 +106,7 @@ impl BlockLu {
                     }
                     match (r % 3).cmp(&(j % 3)) {
                         std::cmp::Ordering::Less => return None,
-                        std::cmp::Ordering::Greater => low.push((r as u32, j as u32)),
+                        std::cmp::Ordering::Greater => low[r % 3].push((r as u32, j as u32)),
                         std::cmp::Ordering::Equal => {}
                     }
                 }
@@ -105,11 +117,30 @@ impl BlockLu {
             }
         }
         let blocks: Result<Vec<Block>, LinearError> = blocks.into_iter().collect();
+        let off = lower
+            .iter()
+            .map(|low| {
+                let mut v = Vec::new();
+                for (q, entries) in low.iter().enumerate() {
+                    for qp in 0..q {
+                        if entries.iter().any(|&(_, j)| j as usize % 3 == qp) {
+                            v.push(OffBlock {
+                                q,
+                                qp,
+                                vals: vec![0.0; l.k * l.k],
+                            });
+                        }
+                    }
+                }
+                v
+            })
+            .collect();
         Some(blocks.map(|blocks| Self {
             layout: l,
             series: p.series,
             blocks,
             lower,
+            off,
             gh: 0.0,
             vals: Vec::new(),
         }))
@@ -165,6 +196,23 @@ impl BlockLu {
     /// Numeric LU of every diagonal block of I − γh J (in parallel; each block independently).
     pub fn factor(&mut self, jac: &JacStore, gh: f64) -> Result<(), LinearError> {
         self.gh = gh;
+        let (k, nb) = (self.layout.k, self.layout.nb());
+        self.off
+            .par_iter_mut()
+            .zip(self.lower.par_iter())
+            .enumerate()
+            .for_each(|(c, (offs, low))| {
+                let jb = c * nb * nb;
+                for ob in offs.iter_mut() {
+                    ob.vals.iter_mut().for_each(|v| *v = 0.0);
+                    for &(row, col) in &low[ob.q] {
+                        let (row, col) = (row as usize, col as usize);
+                        if col % 3 == ob.qp {
+                            ob.vals[(row / 3) * k + col / 3] = -gh * jac.vals[jb + row * nb + col];
+                        }
+                    }
+                }
+            });
         self.blocks.par_iter_mut().try_for_each_init(Vec::new, |vals, b| {
             vals.clear();
             vals.extend(b.src.iter().map(|&s| -gh * jac.vals[s]));
@@ -181,17 +229,20 @@ impl BlockLu {
         let (k, nb, nm) = (l.k, l.nb(), l.n_main());
         let gh = self.gh;
         let t0 = JacStore::transport_offset(l);
-        let mut r = std::mem::take(&mut self.vals);
-        r.resize(k, 0.0);
+        let mut buf = std::mem::take(&mut self.vals);
+        buf.resize(2 * k, 0.0);
+        let (r, xp) = buf.split_at_mut(k);
         for c in 0..l.n_comp {
             let base = c * nb;
-            let jb = c * nb * nb;
             for q in 0..3 {
-                // Earlier quantities of this compartment (already solved): M = −γh J off the diagonal.
-                for &(row, col) in &self.lower[c] {
-                    let (row, col) = (row as usize, col as usize);
-                    if row % 3 == q {
-                        rhs[base + row] += gh * jac.vals[jb + row * nb + col] * rhs[base + col];
+                // b_q −= M_{q,q'} x_{q'} for the solved quantities q' < q (dense, contiguous).
+                for ob in self.off[c].iter().filter(|o| o.q == q) {
+                    for (b, x) in xp.iter_mut().enumerate() {
+                        *x = rhs[base + 3 * b + ob.qp];
+                    }
+                    for (a, row) in ob.vals.chunks_exact(k).enumerate() {
+                        let s: f64 = row.iter().zip(xp.iter()).map(|(m, x)| m * x).sum();
+                        rhs[base + 3 * a + q] -= s;
                     }
                 }
                 if self.series && c > 0 {
@@ -203,13 +254,13 @@ impl BlockLu {
                 for a in 0..k {
                     r[a] = rhs[base + 3 * a + q];
                 }
-                self.blocks[c * 3 + q].lu.solve_in_place(&mut r)?;
+                self.blocks[c * 3 + q].lu.solve_in_place(r)?;
                 for a in 0..k {
                     rhs[base + 3 * a + q] = r[a];
                 }
             }
         }
-        self.vals = r;
+        self.vals = buf;
         let a0 = JacStore::acc_offset(l);
         for a in 0..N_ACC {
             let row = &jac.vals[a0 + a * nm..a0 + (a + 1) * nm];

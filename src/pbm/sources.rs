@@ -20,7 +20,7 @@ use super::grid::Grid;
 use super::layout::{CompJac, FEED, GAS, LIQUID, N_ACC, NUMBER, OUT, PROCESS, QF, QG, QL, SOLID, acc};
 
 /// Largest granule porosity the consolidation rate sees: the per-granule pore volume p̄ = (l_int + g)/F is capped
-/// at the value of this porosity. Real granules never reach it; in a nearly empty cell (F → 0 with G from
+/// at the value of this porosity (smoothly, over the last 10 % below it). Real granules never reach it; in a nearly empty cell (F → 0 with G from
 /// round-off) the uncapped rate k F (s + p̄)(p̄ − ε′s) ≈ k G²/F is unbounded and its Jacobian entries explode.
 pub const POROSITY_CAP: f64 = 0.95;
 
@@ -84,9 +84,11 @@ impl Consolidation {
             let (f, l, g) = (y[3 * cell], y[3 * cell + 1], y[3 * cell + 2]);
             if f > 1e-250 {
                 // Pore liquid l_int = S_g g m(l/(S_g g)) (smoothed min(S_g g, l)), continued linearly through
-                // g ≤ 0 (a round-off of a nearly empty bin) so the rate stays smooth there; per-granule pore volume p̄ = (l_int + g)/F, capped
-                // at POROSITY_CAP; the factor (s + p̄) = s/(1 − ε) is held at s for p̄ < 0, so the rate is
-                // linear, not quadratic, in a negative p̄ and stays bounded for F → 0.
+                // g ≤ 0 (a round-off of a nearly empty bin) so the rate stays smooth there. Per-granule pore
+                // volume p̄ = φ(P/F) with the cap φ(u) = p_cap m(u/p_cap) (the same C¹ smoothed min, so a nearly
+                // empty cell whose P/F crosses the cap does not switch the Jacobian); the factor (s + p̄) =
+                // s/(1 − ε) is held at s for p̄ < 0, so the rate is linear, not quadratic, in a negative p̄ and
+                // stays bounded for F → 0.
                 let x = if sg > 0.0 && g > 0.0 {
                     l / (sg * g)
                 } else {
@@ -96,8 +98,8 @@ impl Consolidation {
                 let lint = if x.is_finite() { sg * g * m } else { (sg * g).min(l) };
                 let p_cap = s * POROSITY_CAP / (1.0 - POROSITY_CAP);
                 let raw = (lint + g) / f;
-                let capped = !(raw < p_cap);
-                let pbar = if capped { p_cap } else { raw };
+                let (mc, dmc) = saturation_min(raw / p_cap);
+                let pbar = p_cap * mc;
                 let pp = pbar.max(0.0);
                 let ex = pbar - em_r * s;
                 let (w, dw) = saturation_weight(x);
@@ -108,14 +110,10 @@ impl Consolidation {
                 dy[3 * cell + QG] -= r;
                 accs[acc(PROCESS, GAS)] -= r;
                 if let Some(j) = jac.as_deref_mut() {
-                    // ∂r/∂F at fixed P and ∂r/∂P (p̄ = P/F; the cap does not depend on the state).
-                    let (dr_df, dr_dp) = if capped {
-                        (k * (s + pp) * ex, 0.0)
-                    } else if pbar > 0.0 {
-                        (k * (s * ex - (s + pbar) * pbar), k * (ex + s + pbar))
-                    } else {
-                        (-k * s * em_r * s, k * s)
-                    };
+                    // ∂r/∂F at fixed P and ∂r/∂P: with A = (s + p̄⁺) + [p̄ > 0](p̄ − ε′s) = ∂r/∂p̄ /(kF) and
+                    // φ′ = m′(P/(F p_cap)): ∂r/∂P = k A φ′, ∂r/∂F = k[(s + p̄⁺)(p̄ − ε′s) − A φ′ P/F].
+                    let a = (s + pp) + if pbar > 0.0 { ex } else { 0.0 };
+                    let (dr_df, dr_dp) = (k * ((s + pp) * ex - a * dmc * raw), k * a * dmc);
                     // P = S_g g m(x) + g: ∂P/∂l = m′, ∂P/∂g = 1 + S_g (m − x m′); outside the band (or g ≤ 0)
                     // the two branches of min(S_g g, l).
                     let (dp_dl, dp_dg) = if x.is_finite() {

@@ -195,14 +195,8 @@ fn each_mechanism_alone_conserves_at_rhs_level() {
 #[test]
 fn jacobian_matches_finite_differences_and_pattern() {
     for (name, edit) in mechanisms() {
-        // Aggregation holds its porosity lever fixed in the Jacobian: compare it exactly on one porosity bin.
-        let one_bin = name.starts_with("aggregation");
-        let (p, y) = small(|c| {
-            edit(c);
-            if one_bin {
-                c.grid.porosity_edges = vec![0.1, 0.7];
-            }
-        });
+        // The aggregation porosity lever is a fixed map of the cell pair, so the Jacobian is exact on every bin.
+        let (p, y) = small(edit);
         let n = p.n();
         let mut ws = Workspace::default();
         let mut jac = JacStore::new(p.layout);

@@ -308,7 +308,7 @@ pub fn stiff_cases(stage: &str, t: &TableData) -> Result<Section, ReportError> {
     let _ = writeln!(
         s.markdown,
         "Per case: completed/finite/non-negative, the largest relative conservation error (number, solid, liquid, \
-         gas) over the outputs, accepted steps, rejected steps and wall time, for the implicit BDF1–2 and the \
+         gas) over the outputs, accepted steps, rejected steps and wall time, for the implicit variable-order BDF 1–5 and the \
          explicit RK23 at the same tolerance.\n"
     );
     let h = ["case", "BDF ok", "BDF cons. err", "BDF steps", "BDF rej.", "BDF [s]"];
