@@ -9,6 +9,7 @@ use super::invariants::{accumulated, balance_errors, scales};
 use super::layout::{LOST, NUMBER, OUT, SOLID};
 use super::problem::Problem;
 use super::schema::{PBM_STATE, PBM_SUMMARY};
+use super::sources::POROSITY_CAP;
 use crate::io::{Column, TableData};
 use std::f64::consts::PI;
 
@@ -66,13 +67,18 @@ pub fn state_table(p: &Problem, sol: &Solution) -> TableData {
 
 /// Weighted quantile of `(value, weight)` pairs (positive values): each cell's weight is centred on its value and
 /// the cumulative weight is interpolated linearly in ln(value) between neighbouring centres (clamped to the
-/// smallest and largest value outside them), so the quantile moves continuously with the state.
-fn quantile(items: &mut [(f64, f64)], q: f64) -> f64 {
-    items.sort_by(|a, b| a.0.total_cmp(&b.0));
+/// smallest and largest value outside them), so the quantile moves continuously with the state. Cells holding
+/// less than 1e-9 of the total weight are left out: they cannot move the cumulative weight, but as interpolation
+/// neighbours their values (round-off contents of nearly empty cells, e.g. envelope diameters from G/F → ∞) made
+/// the stiff bench case's outlet d50 jump by 10 %.
+fn quantile(items: &mut Vec<(f64, f64)>, q: f64) -> f64 {
     let total: f64 = items.iter().map(|x| x.1.max(0.0)).sum();
     if !(total > 0.0) || items.is_empty() {
         return f64::NAN;
     }
+    items.retain(|x| x.1 > 1e-9 * total);
+    items.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let total: f64 = items.iter().map(|x| x.1).sum();
     let target = q * total;
     let mut acc = 0.0;
     let mut prev: Option<(f64, f64)> = None;
@@ -95,16 +101,19 @@ fn quantile(items: &mut [(f64, f64)], q: f64) -> f64 {
     items.last().map_or(f64::NAN, |x| x.0)
 }
 
-/// (envelope diameter, envelope volume) of every populated cell of one compartment's unknowns `yc`.
+/// (envelope diameter, envelope volume) of every populated cell of one compartment's unknowns `yc`. The
+/// per-granule pore volume is capped at porosity [`POROSITY_CAP`], as the mechanisms see it: a nearly empty
+/// cell holding round-off gas (G/F → ∞) would otherwise enter the quantiles as huge granules weighted by that gas.
 fn envelope_distribution(p: &Problem, yc: &[f64]) -> Vec<(f64, f64)> {
     let np = p.grid.n_porosity();
     let mut dist = Vec::with_capacity(p.layout.k);
+    let cap = POROSITY_CAP / (1.0 - POROSITY_CAP);
     for k in 0..p.layout.k {
         let x = p.grid.pivots[k / np];
         let (f, lq, gs) = (yc[3 * k], yc[3 * k + 1], yc[3 * k + 2]);
         if f > 0.0 {
             let li = pore_liquid(lq, gs, p.sg);
-            let v_env = x + (li + gs.max(0.0)) / f;
+            let v_env = x + ((li + gs.max(0.0)) / f).min(cap * x);
             dist.push(((6.0 * v_env / PI).cbrt(), f * v_env));
         }
     }
