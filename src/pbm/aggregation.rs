@@ -165,7 +165,7 @@ impl Aggregation {
         for k1 in 0..kc {
             for k2 in k1..kc {
                 let s_sum = x[k1 / np] + x[k2 / np];
-                let (lo, hi, w) = porosity_lever(grid, 0.0, s_sum, 0.0, pivot_pores[k1] + pivot_pores[k2]);
+                let (lo, hi, w) = porosity_lever(grid, s_sum, pivot_pores[k1] + pivot_pores[k2]);
                 levers.push(PorosityLever {
                     lo: lo as u32,
                     hi: hi as u32,
@@ -432,13 +432,13 @@ impl Aggregation {
     }
 }
 
-/// Porosity lever of a newborn with solid `s`, liquid `l` = l̄1 + l̄2 and gas `g` = ḡ1 + ḡ2: its porosity ε (§2.1)
-/// is shared between the two porosity-bin mid-points around it (all to the end bin outside them), so the
-/// placement is continuous in the state. Returns (bin_lo, bin_hi, w_lo).
-fn porosity_lever(grid: &Grid, sg: f64, s: f64, l: f64, g: f64) -> (usize, usize, f64) {
+/// Porosity lever of a newborn with solid `s` and pore volume `pores` (the parents' pivot pore volumes summed): its
+/// porosity ε = P/(s + P) (§2.1) is shared between the two porosity-bin mid-points around it (all to the end bin
+/// outside them), keeping the mean porosity. Returns (bin_lo, bin_hi, w_lo).
+fn porosity_lever(grid: &Grid, s: f64, pores: f64) -> (usize, usize, f64) {
     let mid = &grid.porosity_mid;
     let np = mid.len();
-    let eps = porosity(s, l, g, sg);
+    let eps = pores / (s + pores);
     if np == 1 || eps <= mid[0] {
         return (0, 0, 1.0);
     }
@@ -531,15 +531,15 @@ mod tests {
             porosity_edges: vec![0.1, 0.3, 0.5, 0.7],
         });
         for gas in [0.2, 0.5, 0.6, 1.0, 1.5] {
-            let (lo, hi, w) = porosity_lever(&g, 0.0, 2.0, 0.0, gas);
+            let (lo, hi, w) = porosity_lever(&g, 2.0, gas);
             let eps = porosity(2.0, 0.0, gas, 0.0);
             let mean = w * g.porosity_mid[lo] + (1.0 - w) * g.porosity_mid[hi];
             let inside = eps >= g.porosity_mid[0] && eps <= g.porosity_mid[2];
             assert!(!inside || (mean - eps).abs() < 1e-14, "{gas}: {mean} vs {eps}");
             assert!((0.0..=1.0).contains(&w));
         }
-        let a = porosity_lever(&g, 0.0, 1.0, 0.0, 0.25 / 0.75 - 1e-12);
-        let b = porosity_lever(&g, 0.0, 1.0, 0.0, 0.25 / 0.75 + 1e-12);
+        let a = porosity_lever(&g, 1.0, 0.25 / 0.75 - 1e-12);
+        let b = porosity_lever(&g, 1.0, 0.25 / 0.75 + 1e-12);
         let share = |x: (usize, usize, f64)| {
             if x.0 == 1 {
                 x.2
