@@ -21,15 +21,16 @@ fixed map of the pair (parents' pivot pore volumes x e_p/(1 - e_p) at the bins' 
 two mid-points around the newborn's porosity). Cell average split (Kumar et al. 2006): n_i = (V - x_n B)/(x_i -
 x_n) clamped to [0, B], liquid and gas by the solid share; beyond the last pivot (virtual pivot) lost; no lower
 neighbour: the number stays, V - x_0 B is lost solid. Consolidation (raw state, two-sided): r = k F (s +
-max(pbar, 0))(pbar - eps' s), k = c(1 - eps_min)/(s sigma), pbar = (l_int + G)/F capped at 19 s, l_int = S_g G
-m(L/(S_g G)) with m the C1-smoothed min(., 1) over +-0.1, sigma = 1 + S_g w (smoothstep); drift p -> p-1 at
+max(pbar, 0))(pbar - eps' s), k = c(1 - eps_min)/(s sigma), pbar = 19 s m((l_int + G)/(19 s F)) (smooth cap),
+l_int = S_g G m(L/(S_g G)), m the C1-smoothed min(., 1) over +-0.1, sigma = 1 + S_g w (smoothstep); drift p -> p-1 at
 c max(0, e_{p-1/2} - eps_min)/de_p. Spray Q F+_k x_k / sum F+ x (raw state), series transport, constant feed.
 
 Jacobian: analytic and exact for this formulation, the aggregation part at the effective content (granflow's
 positive-side derivative); accumulator rows OUT and PROCESS analytic, LOST from the invariants (-(column sums) +
 PROCESS), so Newton keeps content + out + lost - feed - process constant to round-off. Tolerances as granflow's
 invariants.rs (atol_F = atol x number scale, liquid/gas atol_F x pivot volume, accumulators atol = inf: not in the
-error norm). Outlet d50: output.rs, envelope-volume-weighted quantile of the envelope diameter, last compartment.
+error norm). Outlet d10/d50/d90: output.rs, envelope-volume-weighted quantile of the envelope diameter, last
+compartment (pore volume per granule capped at 19 x, items of weight <= 1e-9 x total dropped).
 Checked by selftest.py (Jacobian vs finite differences, conservation); not compared with granflow's RHS values.
 """
 import argparse
@@ -282,24 +283,31 @@ class Model:
         inv = lambda c, a: c + a[OUT] + a[LOST] - a[FEED] - a[PROC]
         return (inv(self.content(y), a) - inv(self.content(self.y0), a0)) / self.scales
 
-    def d50(self, y, c):
-        """granflow's output.rs: quantile 0.5 of the envelope-volume-weighted envelope diameter of compartment c."""
+    def quantile(self, y, c, q):
+        """granflow's output.rs: quantile q of the envelope-volume-weighted envelope diameter of compartment c.
+        envelope_distribution: v_env = x + min((l_int + G+)/F, x cap/(1 - cap)) for F > 0; quantile: drop items of
+        weight <= 1e-9 x total, sort, recompute the total, centre each weight on its value, interpolate in log."""
         Y = y[: self.nm].reshape(self.C, self.K, 3)[c]
         f, lq, gs = Y[:, 0], Y[:, 1], Y[:, 2]
         ok = f > 0
         li = np.maximum(np.minimum(self.sg * gs, lq), 0.0)
         with np.errstate(all="ignore"):
-            venv = self.xc + (li + np.maximum(gs, 0.0)) / f
+            venv = self.xc + np.minimum((li + np.maximum(gs, 0.0)) / f, self.xc * self.capr)
         d, w = np.cbrt(6.0 * venv[ok] / math.pi), (f * venv)[ok]
+        total = 0.0
+        for v in np.maximum(w, 0.0):
+            total += v
+        if not total > 0 or len(w) == 0:
+            return float("nan")
+        keep = w > 1e-9 * total
+        d, w = d[keep], w[keep]
         order = np.argsort(d, kind="stable")
-        d, w = d[order], np.maximum(w[order], 0.0)
+        d, w = d[order], w[order]
         total = 0.0
         for v in w:
             total += v
-        if not total > 0:
-            return float("nan")
-        target, acc, prev = 0.5 * total, 0.0, None
-        for v, wt in zip(d, w):
+        target, acc, prev = q * total, 0.0, None
+        for v, wt in zip(d, np.maximum(w, 0.0)):
             centre = acc + 0.5 * wt
             if centre >= target:
                 if prev is None or not centre > prev[1]:
@@ -308,7 +316,10 @@ class Model:
                 return math.exp(math.log(prev[0]) + s * (math.log(v) - math.log(prev[0])))
             prev = (v, centre)
             acc += wt
-        return float(d[-1])
+        return float(d[-1]) if len(d) else float("nan")
+
+    def d50(self, y, c):
+        return self.quantile(y, c, 0.5)
 
     # ------------------------------------------------------------------------------------------------ RHS
     def _split(self, B, V):
@@ -406,8 +417,8 @@ class Model:
         lint = np.where(fin, sg * g * m, np.minimum(sg * g, l))
         pcap = s * self.capr
         raw = (lint + g) / np.where(act, f, 1.0)
-        capped = ~(raw < pcap)
-        pbar = np.where(capped, pcap, raw)
+        mc, dmc = sat_min(raw / pcap)   # C1-smoothed cap pbar = pcap m(raw/pcap) (sources.rs)
+        pbar = pcap * mc
         pp = np.maximum(pbar, 0.0)
         ex = pbar - emr * s
         w, dw = sat_weight(x)
@@ -420,9 +431,10 @@ class Model:
         dY -= flux
         dY[:, :-1] += flux[:, 1:] * (self.pc[1:] > 0)[None, :, None]
         if want_jac:
-            drf = np.where(capped, k * (s + pp) * ex, np.where(pbar > 0, k * (s * ex - (s + pbar) * pbar),
-                                                                -k * s * emr * s))
-            drp = np.where(capped, 0.0, np.where(pbar > 0, k * (ex + s + pbar), k * s))
+            # dr/dpbar = k F A with A = (s + pbar+) + [pbar > 0] ex; dpbar/dP = m'/F, dpbar/dF = -m' raw/F
+            A = (s + pp) + np.where(pbar > 0, ex, 0.0)
+            drf = k * ((s + pp) * ex - A * dmc * raw)
+            drp = k * A * dmc
             sat = sg * g <= l
             dpl = np.where(fin, dm, np.where(sat, 0.0, 1.0))
             dpg = np.where(fin, 1.0 + sg * (m - x * dm), np.where(sat, 1.0 + sg, 1.0))
@@ -683,6 +695,8 @@ def summarise(m, res, meta, keep_states=False):
     tend = m.outs[-1]
     fin = states.get(tend)
     out["outlet_d50_m"] = m.d50(fin, m.C - 1) if fin is not None else None
+    out["outlet_d10_m"] = m.quantile(fin, m.C - 1, 0.1) if fin is not None else None
+    out["outlet_d90_m"] = m.quantile(fin, m.C - 1, 0.9) if fin is not None else None
     out["d50_m_final_by_compartment"] = [m.d50(fin, c) for c in range(m.C)] if fin is not None else None
     out["balance"] = out["balance_by_time"][-1] if times else None
     if keep_states:

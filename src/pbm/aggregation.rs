@@ -25,7 +25,7 @@
 //! mechanistic β is held at its current value (its dependence on the surface liquid cancels in every conservation
 //! sum, so the Newton updates still preserve the invariants exactly).
 use super::config::{AggregationModel, MaterialConfig, MechanisticAggregation, Scheme};
-use super::grid::{Grid, pore_liquid, porosity};
+use super::grid::{Grid, pore_liquid};
 use super::kernels::{analytic_beta, critical_speed};
 use super::layout::{CompJac, GAS, LIQUID, LOST, N_ACC, NUMBER, PROCESS, QF, QG, QL, SOLID, acc};
 use super::split::{G_I, G_N, L_I, L_N, N_I, N_N, Neighbour, S_N, Split, deposit, lose, split};
@@ -521,6 +521,7 @@ fn mechanistic_beta(m: &Mechanistic, comp: usize, grid: &Grid, sg: f64, factor: 
 mod tests {
     use super::*;
     use crate::pbm::config::GridConfig;
+    use crate::pbm::grid::porosity;
 
     #[test]
     fn porosity_lever_is_continuous_and_reproduces_the_porosity() {
