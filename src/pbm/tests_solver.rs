@@ -4,7 +4,8 @@ use super::cases::twin_screw_bench;
 use super::config::*;
 
 /// Prints the solver statistics of the twin-screw benchmark case (a diagnostic, run by hand in the release
-/// build: `cargo test --release --lib twin_screw_bench_case -- --ignored --nocapture`).
+/// build: `cargo test --release --lib twin_screw_bench_case -- --ignored --nocapture`; with
+/// `RUST_LOG=granflow::pbm=trace` it also logs where every rejected step's error or Newton correction sits).
 #[test]
 #[ignore = "diagnostic: ~seconds in release, minutes in the dev build"]
 fn twin_screw_bench_case() {
@@ -14,6 +15,10 @@ fn twin_screw_bench_case() {
         .ok()
         .and_then(|v| v.parse().ok())
         .unwrap_or(0.2);
+    let _ = tracing_subscriber::fmt()
+        .with_env_filter(tracing_subscriber::EnvFilter::from_default_env())
+        .with_writer(std::io::stderr)
+        .try_init();
     let mut cfg = twin_screw_bench(ns, np, ktau);
     if let Some(o) = std::env::var("GF_MAXORDER").ok().and_then(|v| v.parse().ok()) {
         cfg.solver.max_order = o;
