@@ -61,9 +61,14 @@ struct PhaseResult {
 }
 
 fn fail(problem: impl Into<String>) -> PipelineError {
+    bench_error("aggregate", problem)
+}
+
+/// The error of a `pipeline bench` subcommand (`kind`: which benchmark) that could not run.
+pub(crate) fn bench_error(kind: &'static str, problem: impl Into<String>) -> PipelineError {
     PipelineError::Stage {
         stage: "bench".into(),
-        kind: "aggregate",
+        kind,
         source: Box::new(StageError::Input {
             input: "bench".into(),
             problem: problem.into(),

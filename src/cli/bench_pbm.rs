@@ -16,7 +16,6 @@ use crate::pbm::cases::twin_screw_bench;
 use crate::pbm::reference::{Case, run_case};
 use crate::pbm::{PbmConfig, PbmOutput, Scheme, SolverStats};
 use crate::pipeline::PipelineError;
-use crate::pipeline::error::StageError;
 use serde_json::json;
 use std::time::Instant;
 
@@ -49,14 +48,7 @@ pub fn parse_cells(s: &str) -> Result<(usize, usize), String> {
 }
 
 fn fail(problem: impl Into<String>) -> PipelineError {
-    PipelineError::Stage {
-        stage: "bench".into(),
-        kind: "pbm",
-        source: Box::new(StageError::Input {
-            input: "bench".into(),
-            problem: problem.into(),
-        }),
-    }
+    super::bench::bench_error("pbm", problem)
 }
 
 /// One measured run.
