@@ -1,6 +1,7 @@
 //! Shared vocabulary with no heavy dependencies: table schemas, content hashes, atomic file commits and
 //! deterministic parallel reductions. May import nothing else from the crate.
 pub mod atomic;
+pub mod code;
 pub mod hash;
 pub mod par;
 pub mod schema;

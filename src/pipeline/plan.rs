@@ -1,11 +1,14 @@
 //! Plan before executing: resolve the stage DAG, keep only what the requested targets need (and what the scene
 //! needs), compute every stage's cache key and decide fresh or stale, with the reason.
 //!
-//! Cache key of a stage (blake3, `core::hash`): domain tag, stage kind and version, every parameter (each stage's
-//! `CacheKey` impl destructures its parameters exhaustively), the keys of its needed inputs in declared order, the
-//! names and versions of the schemas it writes, and the crate version. Thread count is not part of the key: outputs
-//! are bit-identical for any thread count.
+//! Cache key of a stage (blake3, `core::hash`; [`stage_key`]): domain tag, stage kind and version, the fingerprint
+//! of the code that computes it (`core::code`: its module and every library module it reaches, so editing the PBM
+//! re-runs PBM stages but keeps cached DEM), every parameter (each stage's `CacheKey` impl destructures its
+//! parameters exhaustively), the keys of its needed inputs in declared order, the names and versions of the schemas
+//! it writes, and the crate version. Thread count is not part of the key: outputs are bit-identical for any thread
+//! count.
 use super::error::PipelineError;
+use super::registry::StageParams;
 use super::spec::PipelineSpec;
 use super::store::{BuildRecord, Store};
 use crate::core::hash::{CacheKey, KeyHasher};
@@ -71,6 +74,30 @@ impl Plan {
         let _ = writeln!(s, "{stale} of {} planned stage(s) to run", self.nodes.len());
         s
     }
+}
+
+/// The cache key of a stage with these parameters reading inputs with these keys (in declared order). Planned
+/// stages and nested entries (refresh DEM runs, re-aggregations) both use it, so equal work shares one entry.
+pub fn stage_key(params: &StageParams, input_keys: &[&str]) -> String {
+    stage_key_with_code(params, input_keys, &params.code_fingerprint())
+}
+
+/// [`stage_key`] with the code fingerprint given (tests substitute edited source trees).
+pub fn stage_key_with_code(params: &StageParams, input_keys: &[&str], code: &str) -> String {
+    let mut h = KeyHasher::new();
+    h.field("domain", "granflow.stage.v2")
+        .field("kind", params.kind())
+        .field("stage_version", &params.version())
+        .field("crate_version", env!("CARGO_PKG_VERSION"))
+        .field("code", code);
+    for schema in params.output_schemas() {
+        h.field("schema", &(schema.name, schema.version));
+    }
+    params.hash_into(&mut h);
+    for input in input_keys {
+        h.field("input", input);
+    }
+    h.finish().short()
 }
 
 /// Topological order of all stages, or the cycle.
@@ -193,19 +220,8 @@ pub fn plan(spec: &PipelineSpec, store: &Store, targets: &[String], force: &[Str
             continue;
         }
         let inputs = needed_inputs.remove(&s.name).unwrap_or_default();
-        let mut h = KeyHasher::new();
-        h.field("domain", "granflow.stage.v1")
-            .field("kind", s.params.kind())
-            .field("stage_version", &s.params.version())
-            .field("crate_version", env!("CARGO_PKG_VERSION"));
-        for schema in s.params.output_schemas() {
-            h.field("schema", &(schema.name, schema.version));
-        }
-        s.params.hash_into(&mut h);
-        for input in &inputs {
-            h.field("input", &keys[input]);
-        }
-        let key = h.finish().short();
+        let input_keys: Vec<&str> = inputs.iter().map(|i| keys[i].as_str()).collect();
+        let key = stage_key(&s.params, &input_keys);
         keys.insert(s.name.clone(), key.clone());
         let (status, reason) = if force.contains(&s.name) {
             (Status::Stale, "forced with --force".to_string())
@@ -291,7 +307,7 @@ fn stale_reason(
         ));
     }
     if changed.is_empty() {
-        "stage version, schema version or crate version changed".into()
+        "the code it depends on changed (or its stage, schema or crate version)".into()
     } else {
         changed.join("; ")
     }

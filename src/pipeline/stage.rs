@@ -51,6 +51,8 @@ pub struct StageCtx<'a> {
 #[derive(Debug, Clone)]
 pub struct Nested {
     pub dir: PathBuf,
+    /// The entry's cache key.
+    pub key: String,
     pub manifest: Manifest,
     pub reused: bool,
 }
@@ -61,31 +63,33 @@ impl StageCtx<'_> {
         self.inputs.iter().filter(move |i| i.kind == kind)
     }
 
-    /// Returns the store entry for `key`, running `build` into a fresh working directory (committed atomically,
-    /// manifest last) when it is not in the store yet. Used for artefacts created while a stage runs, such as
-    /// the DEM re-runs of a coupled PBM, so that they are cached like stages.
+    /// Returns the store entry of the work `params` describes on inputs with `input_keys`, keyed exactly as a
+    /// planned stage would be ([`super::plan::stage_key`]), running `build` into a fresh working directory
+    /// (committed atomically, manifest last) when it is not in the store yet. Used for artefacts created while a
+    /// stage runs, such as the DEM re-runs of a coupled PBM, so that they are cached like stages.
     pub fn nested(
         &self,
         label: &str,
-        kind: &str,
-        key: &str,
-        params: serde_json::Value,
-        build: impl FnOnce(&Path) -> Result<StageOutputs, StageError>,
+        params: &super::registry::StageParams,
+        input_keys: &[&str],
+        build: impl FnOnce(&Path, &str) -> Result<StageOutputs, StageError>,
     ) -> Result<Nested, StageError> {
+        let key = super::plan::stage_key(params, input_keys);
         let store_err = |e: super::error::PipelineError| StageError::Input {
             input: label.to_string(),
             problem: e.to_string(),
         };
-        if let Some(manifest) = self.store.lookup(key) {
+        if let Some(manifest) = self.store.lookup(&key) {
             return Ok(Nested {
-                dir: self.store.entry_dir(key),
+                dir: self.store.entry_dir(&key),
                 manifest,
+                key,
                 reused: true,
             });
         }
-        let entry = self.store.begin(key).map_err(store_err)?;
+        let entry = self.store.begin(&key).map_err(store_err)?;
         let t0 = std::time::Instant::now();
-        let outputs = match build(&entry.dir) {
+        let outputs = match build(&entry.dir, &key) {
             Ok(o) => o,
             Err(e) => {
                 let _ = std::fs::remove_dir_all(&entry.dir);
@@ -93,12 +97,12 @@ impl StageCtx<'_> {
             }
         };
         let manifest = Manifest {
-            key: key.to_string(),
+            key: key.clone(),
             stage: label.to_string(),
-            kind: kind.to_string(),
-            stage_version: 1,
+            kind: params.kind().to_string(),
+            stage_version: params.version(),
             crate_version: env!("CARGO_PKG_VERSION").to_string(),
-            params,
+            params: params.params_json(),
             inputs: vec![InputRef {
                 stage: self.stage.to_string(),
                 key: self.key.to_string(),
@@ -111,6 +115,7 @@ impl StageCtx<'_> {
         Ok(Nested {
             dir,
             manifest,
+            key,
             reused: false,
         })
     }
@@ -129,5 +134,51 @@ pub fn output_table(schema: &TableSchema, file: String, rows: u64) -> OutputTabl
         file,
         rows,
         schema_version: schema.version,
+    }
+}
+
+/// One stage kind: everything the runner needs to parse, validate, plan, key and run it. Each kind implements this
+/// in its own module under `stages/`; `registry.rs` lists the implementations once, and parsing, planning, cache
+/// keys, schemas and dispatch derive from that list.
+pub trait Stage {
+    /// The `kind = "…"` of pipeline files.
+    const KIND: &'static str;
+    /// Bumped when outputs change for the same parameters and code fingerprint (e.g. a dependency upgrade).
+    const VERSION: u32;
+    /// `module_path!()` of the implementing module: the code fingerprinted into the cache key
+    /// (`core::code`).
+    const MODULE: &'static str;
+    /// One line for `KINDS` listings and the parameter reference.
+    const SUMMARY: &'static str;
+    type Params: serde::de::DeserializeOwned
+        + serde::Serialize
+        + crate::core::hash::CacheKey
+        + Clone
+        + std::fmt::Debug
+        + PartialEq;
+
+    /// Every table the stage can write (part of the key, and the source of `data-schema/`).
+    fn schemas() -> Vec<&'static TableSchema>;
+    fn validate(p: &Self::Params) -> Result<(), Vec<crate::core::validate::ConfigIssue>>;
+    /// Resolves parameters against the pipeline file after parsing (e.g. relative paths); `prefix` is the
+    /// parameters' dotted path for error messages.
+    fn prepare(_p: &mut Self::Params, _file: &Path, _prefix: &str) -> Result<(), super::error::PipelineError> {
+        Ok(())
+    }
+    /// Checks the kinds of the declared inputs, in declared order; `Err` is the message for `stages.<name>.inputs`.
+    fn check_inputs(p: &Self::Params, kinds: &[&str]) -> Result<(), String>;
+    /// Whether an input of `input_kind` is needed in this scene; `Err(reason)` drops that branch from the plan.
+    fn needs_input(_p: &Self::Params, _input_kind: &str, _scene: &SceneSpec) -> Result<(), String> {
+        Ok(())
+    }
+    fn run(p: &Self::Params, ctx: &StageCtx) -> Result<StageOutputs, StageError>;
+}
+
+/// `check_inputs` of stages that read nothing.
+pub fn no_inputs(kind: &str, kinds: &[&str]) -> Result<(), String> {
+    if kinds.is_empty() {
+        Ok(())
+    } else {
+        Err(format!("a {kind} stage takes no inputs"))
     }
 }

@@ -1,5 +1,6 @@
 //! Integration tests: one binary, topical modules. CLI tests run the `pipeline` binary in a fresh temp dir each.
 mod bad_input;
+mod cache_keys;
 mod cli;
 mod coupling;
 mod determinism;

@@ -111,35 +111,55 @@ pub fn run(cfg: &AggregateConfig, ctx: &StageCtx) -> Result<StageOutputs, StageE
     })
 }
 
-/// Aggregation of `input` (the events of DEM entry `dem_key`) with `cfg` as a nested, cached store entry of `ctx`
-/// keyed by `domain`, the DEM key and the aggregation parameters. Returns the entry key and the entry.
+/// Aggregation of `input` (the events of DEM entry `dem_key`) with `cfg` as a nested, cached store entry of `ctx`,
+/// keyed as a planned aggregate stage on that DEM entry would be. Returns the entry key and the entry.
 pub fn nested_aggregate(
     ctx: &crate::pipeline::stage::StageCtx,
     label: &str,
-    domain: &str,
     dem_key: &str,
     input: &AggregateInput,
     cfg: &AggregateConfig,
 ) -> Result<(String, crate::pipeline::stage::Nested), StageError> {
-    use crate::core::hash::{CacheKey, KeyHasher};
-    let mut h = KeyHasher::new();
-    h.field("domain", domain).field("dem", dem_key);
-    cfg.hash_into(&mut h);
-    let key = h.finish().short();
-    let entry = ctx.nested(
-        label,
-        "aggregate",
-        &key,
-        serde_json::to_value(cfg).unwrap_or_default(),
-        |dir| {
-            let (tables, stats) = aggregate_into(cfg, input, dir)?;
-            Ok(StageOutputs {
-                tables,
-                files: vec![],
-                stats,
-                nested: vec![],
-            })
-        },
-    )?;
-    Ok((key, entry))
+    let params = crate::pipeline::registry::StageParams::Aggregate(Box::new(cfg.clone()));
+    let entry = ctx.nested(label, &params, &[dem_key], |dir, _key| {
+        let (tables, stats) = aggregate_into(cfg, input, dir)?;
+        Ok(StageOutputs {
+            tables,
+            files: vec![],
+            stats,
+            nested: vec![],
+        })
+    })?;
+    Ok((entry.key.clone(), entry))
+}
+
+/// `aggregate`: collision events -> kernel tables.
+pub struct AggregateStage;
+
+impl crate::pipeline::stage::Stage for AggregateStage {
+    const KIND: &'static str = "aggregate";
+    const VERSION: u32 = 1;
+    const MODULE: &'static str = module_path!();
+    const SUMMARY: &'static str =
+        "collision events -> kernel tables over size x porosity (kernel_table, kernel_classes)";
+    type Params = AggregateConfig;
+    fn schemas() -> Vec<&'static crate::core::schema::TableSchema> {
+        crate::tables::schema::ALL_SCHEMAS.to_vec()
+    }
+    fn validate(p: &AggregateConfig) -> Result<(), Vec<crate::core::validate::ConfigIssue>> {
+        p.validate()
+    }
+    fn check_inputs(_: &AggregateConfig, kinds: &[&str]) -> Result<(), String> {
+        if kinds == ["dem"] {
+            Ok(())
+        } else {
+            Err(format!(
+                "an aggregate stage reads exactly one dem stage, got [{}]",
+                kinds.join(", ")
+            ))
+        }
+    }
+    fn run(p: &AggregateConfig, ctx: &StageCtx) -> Result<StageOutputs, StageError> {
+        run(p, ctx)
+    }
 }

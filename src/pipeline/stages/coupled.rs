@@ -259,17 +259,12 @@ pub fn rebuild_tables(
     edges: &[f64],
     nested: &mut Vec<String>,
 ) -> Result<(Vec<KernelTable>, u64, f64, f64, bool), StageError> {
-    let mut h = KeyHasher::new();
-    h.field("domain", "granflow.refresh.dem.v1")
-        .field("crate_version", env!("CARGO_PKG_VERSION"));
-    dem.hash_into(&mut h);
-    let dem_key = h.finish().short();
-    let dem_json = serde_json::to_value(&dem).unwrap_or_default();
-    let dem_cfg = dem.clone();
     let progress = ctx.progress;
-    let entry = ctx.nested("refresh-dem", "dem", &dem_key, dem_json, |dir| {
-        super::dem::run_into(&dem_cfg, dir, &dem_key, progress)
+    let params = crate::pipeline::registry::StageParams::Dem(Box::new(dem.clone()));
+    let entry = ctx.nested("refresh-dem", &params, &[], |dir, key| {
+        super::dem::run_into(&dem, dir, key, progress)
     })?;
+    let dem_key = entry.key.clone();
     let run = &entry.manifest.outputs.stats["run"];
     let cost = if entry.reused {
         0
@@ -282,14 +277,8 @@ pub fn rebuild_tables(
     nested.push(dem_key.clone());
     let mut tables = Vec::with_capacity(src.aggregates.len());
     for agg_cfg in &src.aggregates {
-        let (agg_key, agg_entry) = super::aggregate::nested_aggregate(
-            ctx,
-            "refresh-aggregate",
-            "granflow.refresh.aggregate.v1",
-            &dem_key,
-            &input,
-            agg_cfg,
-        )?;
+        let (agg_key, agg_entry) =
+            super::aggregate::nested_aggregate(ctx, "refresh-aggregate", &dem_key, &input, agg_cfg)?;
         nested.push(agg_key);
         build_wall += agg_entry.manifest.wall_time_s;
         tables.push(crate::tables::io::read_kernel_table(&agg_entry.dir)?);
@@ -468,4 +457,40 @@ pub fn simulate(
         residence_times_s: residence_log,
         nested,
     })
+}
+
+/// `coupled_pbm`: the PBM with drift-triggered DEM refreshes.
+pub struct CoupledStage;
+
+/// The input contract of the stages that drive the coupled model.
+pub fn check_coupled_inputs(kinds: &[&str]) -> Result<(), String> {
+    if kinds.is_empty() || kinds.iter().any(|k| *k != "aggregate") {
+        return Err(format!(
+            "a coupled_pbm stage reads aggregate stages of one DEM run (one over all events, or one per screw \
+             element type), got [{}]",
+            kinds.join(", ")
+        ));
+    }
+    Ok(())
+}
+
+impl crate::pipeline::stage::Stage for CoupledStage {
+    const KIND: &'static str = "coupled_pbm";
+    const VERSION: u32 = 1;
+    const MODULE: &'static str = module_path!();
+    const SUMMARY: &'static str =
+        "bi-directional PBM-DEM coupling with drift-triggered DEM refreshes -> pbm_state, pbm_summary, refresh_log";
+    type Params = CoupledParams;
+    fn schemas() -> Vec<&'static crate::core::schema::TableSchema> {
+        vec![&crate::pbm::PBM_STATE, &crate::pbm::PBM_SUMMARY, &REFRESH_LOG]
+    }
+    fn validate(p: &CoupledParams) -> Result<(), Vec<crate::core::validate::ConfigIssue>> {
+        p.validate()
+    }
+    fn check_inputs(_: &CoupledParams, kinds: &[&str]) -> Result<(), String> {
+        check_coupled_inputs(kinds)
+    }
+    fn run(p: &CoupledParams, ctx: &StageCtx) -> Result<StageOutputs, StageError> {
+        run(p, ctx)
+    }
 }

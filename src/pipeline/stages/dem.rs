@@ -90,3 +90,28 @@ pub fn run_into(
 pub fn run(cfg: &DemConfig, ctx: &StageCtx) -> Result<StageOutputs, StageError> {
     run_into(cfg, ctx.out_dir, ctx.key, ctx.progress)
 }
+
+/// `dem`: the embedded DEM engine (or an external engine's converted dumps).
+pub struct DemStage;
+
+impl crate::pipeline::stage::Stage for DemStage {
+    const KIND: &'static str = "dem";
+    const VERSION: u32 = 1;
+    const MODULE: &'static str = module_path!();
+    const SUMMARY: &'static str = "DEM run (embedded engine or LAMMPS/LIGGGHTS) -> collision_events, dem_observables";
+    type Params = DemConfig;
+    fn schemas() -> Vec<&'static crate::core::schema::TableSchema> {
+        let mut v = vec![&crate::events::COLLISION_EVENTS];
+        v.extend(crate::dem::ALL_SCHEMAS.iter().copied());
+        v
+    }
+    fn validate(p: &DemConfig) -> Result<(), Vec<crate::core::validate::ConfigIssue>> {
+        p.validate()
+    }
+    fn check_inputs(_: &DemConfig, kinds: &[&str]) -> Result<(), String> {
+        crate::pipeline::stage::no_inputs(Self::KIND, kinds)
+    }
+    fn run(p: &DemConfig, ctx: &StageCtx) -> Result<StageOutputs, StageError> {
+        run(p, ctx)
+    }
+}

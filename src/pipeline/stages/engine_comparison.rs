@@ -259,5 +259,35 @@ pub fn run(p: &EngineComparisonParams, ctx: &StageCtx) -> Result<StageOutputs, S
     })
 }
 
+/// `engine_comparison`: embedded vs external DEM on the same scene.
+pub struct EngineComparisonStage;
+
+impl crate::pipeline::stage::Stage for EngineComparisonStage {
+    const KIND: &'static str = "engine_comparison";
+    const VERSION: u32 = 1;
+    const MODULE: &'static str = module_path!();
+    const SUMMARY: &'static str = "embedded vs external DEM observables on one scene -> engine_comparison";
+    type Params = EngineComparisonParams;
+    fn schemas() -> Vec<&'static crate::core::schema::TableSchema> {
+        vec![&ENGINE_COMPARISON]
+    }
+    fn validate(p: &EngineComparisonParams) -> Result<(), Vec<crate::core::validate::ConfigIssue>> {
+        p.validate()
+    }
+    fn check_inputs(_: &EngineComparisonParams, kinds: &[&str]) -> Result<(), String> {
+        if kinds.len() != 2 || kinds.iter().any(|k| *k != "dem") {
+            return Err(format!(
+                "an engine_comparison stage takes exactly two dem inputs (embedded first, external second), got \
+                 [{}]",
+                kinds.join(", ")
+            ));
+        }
+        Ok(())
+    }
+    fn run(p: &EngineComparisonParams, ctx: &StageCtx) -> Result<StageOutputs, StageError> {
+        run(p, ctx)
+    }
+}
+
 #[cfg(test)]
 mod tests;

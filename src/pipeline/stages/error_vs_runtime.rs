@@ -229,14 +229,7 @@ fn table_for(
         .lookup(&src.dem_key)
         .ok_or_else(|| bad(format!("DEM entry {} missing from the store", src.dem_key)))?;
     let input = super::aggregate::dem_entry_input("evr-dem", &ctx.store.entry_dir(&src.dem_key), &dem_manifest)?;
-    let (_, entry) = super::aggregate::nested_aggregate(
-        ctx,
-        "evr-aggregate",
-        "granflow.error_vs_runtime.aggregate.v1",
-        &src.dem_key,
-        &input,
-        &agg,
-    )?;
+    let (_, entry) = super::aggregate::nested_aggregate(ctx, "evr-aggregate", &src.dem_key, &input, &agg)?;
     let table = crate::tables::io::read_kernel_table(&entry.dir)?;
     src.aggregates = vec![agg];
     Ok((
@@ -331,4 +324,37 @@ pub fn run(p: &ErrorVsRuntimeParams, ctx: &StageCtx) -> Result<StageOutputs, Sta
         stats: serde_json::json!({ "runs": all.len() }),
         nested,
     })
+}
+
+/// `error_vs_runtime`: table-based PBM variants against the coupled reference, with wall times.
+pub struct ErrorVsRuntimeStage;
+
+impl crate::pipeline::stage::Stage for ErrorVsRuntimeStage {
+    const KIND: &'static str = "error_vs_runtime";
+    const VERSION: u32 = 1;
+    const MODULE: &'static str = module_path!();
+    const SUMMARY: &'static str =
+        "table-based PBM variants against the coupled reference, with wall times -> error_vs_runtime";
+    type Params = ErrorVsRuntimeParams;
+    fn schemas() -> Vec<&'static crate::core::schema::TableSchema> {
+        vec![&ERROR_VS_RUNTIME]
+    }
+    fn validate(p: &ErrorVsRuntimeParams) -> Result<(), Vec<ConfigIssue>> {
+        p.validate()
+    }
+    fn check_inputs(_: &ErrorVsRuntimeParams, kinds: &[&str]) -> Result<(), String> {
+        let aggregates = kinds.iter().filter(|k| **k == "aggregate").count();
+        let benchmarks = kinds.iter().filter(|k| **k == "pbm_benchmarks").count();
+        if aggregates != 1 || benchmarks > 1 || aggregates + benchmarks != kinds.len() {
+            return Err(format!(
+                "an error_vs_runtime stage reads exactly one aggregate stage (whose DEM its coupled reference \
+                 re-runs) and at most one pbm_benchmarks stage, got [{}]",
+                kinds.join(", ")
+            ));
+        }
+        Ok(())
+    }
+    fn run(p: &ErrorVsRuntimeParams, ctx: &StageCtx) -> Result<StageOutputs, StageError> {
+        run(p, ctx)
+    }
 }

@@ -142,3 +142,33 @@ pub fn run(p: &ImportParams, ctx: &StageCtx) -> Result<StageOutputs, StageError>
         nested: vec![],
     })
 }
+
+/// `import`: existing Parquet tables brought into the pipeline.
+pub struct ImportStage;
+
+impl crate::pipeline::stage::Stage for ImportStage {
+    const KIND: &'static str = "import";
+    const VERSION: u32 = 1;
+    const MODULE: &'static str = module_path!();
+    const SUMMARY: &'static str = "existing Parquet tables (checked against their schema) brought into the pipeline";
+    type Params = ImportParams;
+    fn schemas() -> Vec<&'static crate::core::schema::TableSchema> {
+        vec![]
+    }
+    fn validate(p: &ImportParams) -> Result<(), Vec<crate::core::validate::ConfigIssue>> {
+        p.validate()
+    }
+    fn prepare(
+        p: &mut ImportParams,
+        file: &std::path::Path,
+        prefix: &str,
+    ) -> Result<(), crate::pipeline::PipelineError> {
+        p.resolve(file, &crate::pipeline::exec::project_dir(file), prefix)
+    }
+    fn check_inputs(_: &ImportParams, kinds: &[&str]) -> Result<(), String> {
+        crate::pipeline::stage::no_inputs(Self::KIND, kinds)
+    }
+    fn run(p: &ImportParams, ctx: &StageCtx) -> Result<StageOutputs, StageError> {
+        run(p, ctx)
+    }
+}

@@ -92,6 +92,41 @@ pub fn run(cfg: &PbmConfig, ctx: &StageCtx) -> Result<StageOutputs, StageError> 
     })
 }
 
+/// `pbm`: the table-driven (or analytic-kernel) 2-D PBM.
+pub struct PbmStage;
+
+impl crate::pipeline::stage::Stage for PbmStage {
+    const KIND: &'static str = "pbm";
+    const VERSION: u32 = 1;
+    const MODULE: &'static str = module_path!();
+    const SUMMARY: &'static str = "implicit 2-D size x porosity PBM along the screw -> pbm_state, pbm_summary";
+    type Params = PbmConfig;
+    fn schemas() -> Vec<&'static crate::core::schema::TableSchema> {
+        vec![&crate::pbm::PBM_STATE, &crate::pbm::PBM_SUMMARY]
+    }
+    fn validate(p: &PbmConfig) -> Result<(), Vec<crate::core::validate::ConfigIssue>> {
+        p.validate()
+    }
+    fn check_inputs(_: &PbmConfig, kinds: &[&str]) -> Result<(), String> {
+        match kinds.iter().find(|k| !matches!(**k, "aggregate" | "import")) {
+            Some(k) => Err(format!(
+                "a pbm stage reads kernel tables from aggregate or import stages, not `{k}`"
+            )),
+            None => Ok(()),
+        }
+    }
+    fn needs_input(p: &PbmConfig, _: &str, _: &crate::pipeline::spec::SceneSpec) -> Result<(), String> {
+        if p.needs_kernel_table() {
+            Ok(())
+        } else {
+            Err("its aggregation and breakage kernels are analytic, so it reads no kernel table".into())
+        }
+    }
+    fn run(p: &PbmConfig, ctx: &StageCtx) -> Result<StageOutputs, StageError> {
+        run(p, ctx)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -48,3 +48,49 @@ impl CacheKey for StiffConfig {
         h.field("explicit_max_steps", explicit_max_steps).field("rtol", rtol);
     }
 }
+
+/// `pbm_benchmarks`: exact-solution errors of the PBM schemes.
+pub struct BenchmarksStage;
+
+impl crate::pipeline::stage::Stage for BenchmarksStage {
+    const KIND: &'static str = "pbm_benchmarks";
+    const VERSION: u32 = 1;
+    const MODULE: &'static str = module_path!();
+    const SUMMARY: &'static str = "PBM schemes against exact solutions (model.md section 7) -> benchmark_errors";
+    type Params = BenchmarkConfig;
+    fn schemas() -> Vec<&'static crate::core::schema::TableSchema> {
+        vec![&crate::pbm::BENCHMARK_ERRORS]
+    }
+    fn validate(p: &BenchmarkConfig) -> Result<(), Vec<ConfigIssue>> {
+        p.validate()
+    }
+    fn check_inputs(_: &BenchmarkConfig, kinds: &[&str]) -> Result<(), String> {
+        crate::pipeline::stage::no_inputs(Self::KIND, kinds)
+    }
+    fn run(p: &BenchmarkConfig, ctx: &StageCtx) -> Result<StageOutputs, StageError> {
+        run_benchmarks(p, ctx)
+    }
+}
+
+/// `stiff_cases`: stiff and extreme PBM cases, implicit vs explicit.
+pub struct StiffStage;
+
+impl crate::pipeline::stage::Stage for StiffStage {
+    const KIND: &'static str = "stiff_cases";
+    const VERSION: u32 = 1;
+    const MODULE: &'static str = module_path!();
+    const SUMMARY: &'static str = "stiff and extreme PBM cases, implicit vs explicit -> stiff_cases";
+    type Params = StiffConfig;
+    fn schemas() -> Vec<&'static crate::core::schema::TableSchema> {
+        vec![&crate::pbm::STIFF_CASES]
+    }
+    fn validate(p: &StiffConfig) -> Result<(), Vec<ConfigIssue>> {
+        validate_stiff(p)
+    }
+    fn check_inputs(_: &StiffConfig, kinds: &[&str]) -> Result<(), String> {
+        crate::pipeline::stage::no_inputs(Self::KIND, kinds)
+    }
+    fn run(p: &StiffConfig, ctx: &StageCtx) -> Result<StageOutputs, StageError> {
+        run_stiff(p, ctx)
+    }
+}

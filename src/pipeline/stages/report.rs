@@ -160,3 +160,30 @@ fn publish(ctx: &StageCtx, names: &[String]) -> Result<std::path::PathBuf, Stage
     }
     Ok(target)
 }
+
+/// `report`: markdown + SVG report from the inputs' tables.
+pub struct ReportStage;
+
+impl crate::pipeline::stage::Stage for ReportStage {
+    const KIND: &'static str = "report";
+    const VERSION: u32 = 1;
+    const MODULE: &'static str = module_path!();
+    const SUMMARY: &'static str = "markdown + SVG report from the inputs' tables, published under reports/";
+    type Params = ReportParams;
+    fn schemas() -> Vec<&'static crate::core::schema::TableSchema> {
+        vec![]
+    }
+    fn validate(p: &ReportParams) -> Result<(), Vec<crate::core::validate::ConfigIssue>> {
+        p.validate()
+    }
+    fn check_inputs(_: &ReportParams, kinds: &[&str]) -> Result<(), String> {
+        if kinds.is_empty() {
+            Err("a report needs at least one input stage".into())
+        } else {
+            Ok(())
+        }
+    }
+    fn run(p: &ReportParams, ctx: &StageCtx) -> Result<StageOutputs, StageError> {
+        run(p, ctx)
+    }
+}

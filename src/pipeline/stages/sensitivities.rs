@@ -388,6 +388,29 @@ pub fn run(p: &SensitivityParams, ctx: &StageCtx) -> Result<StageOutputs, StageE
     })
 }
 
+/// `sensitivities`: one-factor sensitivities of the coupled model against H1-H5.
+pub struct SensitivitiesStage;
+
+impl crate::pipeline::stage::Stage for SensitivitiesStage {
+    const KIND: &'static str = "sensitivities";
+    const VERSION: u32 = 1;
+    const MODULE: &'static str = module_path!();
+    const SUMMARY: &'static str = "one-factor sensitivities of the coupled model against H1-H5 -> sensitivities";
+    type Params = SensitivityParams;
+    fn schemas() -> Vec<&'static crate::core::schema::TableSchema> {
+        vec![&SENSITIVITIES]
+    }
+    fn validate(p: &SensitivityParams) -> Result<(), Vec<crate::core::validate::ConfigIssue>> {
+        p.validate()
+    }
+    fn check_inputs(_: &SensitivityParams, kinds: &[&str]) -> Result<(), String> {
+        coupled::check_coupled_inputs(kinds)
+    }
+    fn run(p: &SensitivityParams, ctx: &StageCtx) -> Result<StageOutputs, StageError> {
+        run(p, ctx)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

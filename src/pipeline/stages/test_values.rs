@@ -101,3 +101,29 @@ pub fn run(p: &TestValuesParams, ctx: &StageCtx) -> Result<StageOutputs, StageEr
         nested: vec![],
     })
 }
+
+/// `test_values`: diagnostic stage for runner tests.
+pub struct TestValuesStage;
+
+impl crate::pipeline::stage::Stage for TestValuesStage {
+    const KIND: &'static str = "test_values";
+    const VERSION: u32 = 1;
+    const MODULE: &'static str = module_path!();
+    const SUMMARY: &'static str = "diagnostic stage for runner tests -> test_values";
+    type Params = TestValuesParams;
+    fn schemas() -> Vec<&'static crate::core::schema::TableSchema> {
+        vec![&TEST_VALUES]
+    }
+    fn validate(p: &TestValuesParams) -> Result<(), Vec<crate::core::validate::ConfigIssue>> {
+        p.validate()
+    }
+    fn check_inputs(_: &TestValuesParams, kinds: &[&str]) -> Result<(), String> {
+        match kinds.iter().find(|k| **k != "test_values") {
+            Some(k) => Err(format!("test_values stages read only test_values stages, not `{k}`")),
+            None => Ok(()),
+        }
+    }
+    fn run(p: &TestValuesParams, ctx: &StageCtx) -> Result<StageOutputs, StageError> {
+        run(p, ctx)
+    }
+}

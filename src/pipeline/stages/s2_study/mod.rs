@@ -588,5 +588,28 @@ mod trends;
 use pictures::base_pictures;
 pub use trends::{Trend, evaluate_trends};
 
+/// `s2_study`: the S2 wet shear-box sweeps and trend verdicts.
+pub struct S2StudyStage;
+
+impl crate::pipeline::stage::Stage for S2StudyStage {
+    const KIND: &'static str = "s2_study";
+    const VERSION: u32 = 1;
+    const MODULE: &'static str = module_path!();
+    const SUMMARY: &'static str = "S2 wet shear-box sweeps and trends T1-T11 -> s2_runs, s2_trends, s2_study.md";
+    type Params = S2StudyParams;
+    fn schemas() -> Vec<&'static TableSchema> {
+        ALL_SCHEMAS.to_vec()
+    }
+    fn validate(p: &S2StudyParams) -> Result<(), Vec<crate::core::validate::ConfigIssue>> {
+        p.validate()
+    }
+    fn check_inputs(_: &S2StudyParams, kinds: &[&str]) -> Result<(), String> {
+        crate::pipeline::stage::no_inputs(Self::KIND, kinds)
+    }
+    fn run(p: &S2StudyParams, ctx: &StageCtx) -> Result<StageOutputs, StageError> {
+        run(p, ctx)
+    }
+}
+
 #[cfg(test)]
 mod tests;

@@ -1,0 +1,143 @@
+use super::*;
+
+/// Allowed direct dependencies of each library layer (data flow dem → events → tables → pbm → report; `pipeline`
+/// and `cli` on top). Tables read collision events, never the engine, so a LAMMPS dump converted to events
+/// aggregates the same way. A new top-level module must be added here, which forces the decision.
+const LAYERS: &[(&str, &[&str])] = &[
+    ("core", &[]),
+    ("io", &["core"]),
+    ("events", &["core", "io"]),
+    ("dem", &["core", "io", "events"]),
+    ("tables", &["core", "io", "events"]),
+    ("pbm", &["core", "io", "events", "tables"]),
+    ("report", &["core", "io", "events", "tables", "pbm"]),
+    ("pipeline", &["core", "io", "events", "dem", "tables", "pbm", "report"]),
+    (
+        "cli",
+        &["core", "io", "events", "dem", "tables", "pbm", "report", "pipeline"],
+    ),
+];
+
+#[test]
+fn library_layers_import_only_downstream_of_the_data_flow() {
+    let tree = SourceTree::embedded();
+    let mut wrong = Vec::new();
+    for comp in tree.components() {
+        // Stage modules live in the pipeline layer.
+        let layer = comp.split('/').next().unwrap_or(comp);
+        let Some((_, allowed)) = LAYERS.iter().find(|(l, _)| *l == layer) else {
+            wrong.push(format!("`{comp}` is not in the layer table of core/code/tests.rs"));
+            continue;
+        };
+        for dep in tree.direct_deps(comp) {
+            let dep_layer = dep.split('/').next().unwrap_or(&dep);
+            if dep_layer != layer && !allowed.contains(&dep_layer) {
+                wrong.push(format!("`{comp}` imports `{dep}`"));
+            }
+        }
+    }
+    assert!(wrong.is_empty(), "layering violations:\n{}", wrong.join("\n"));
+}
+
+#[test]
+fn the_embedded_tree_sees_the_modules_and_their_imports() {
+    let tree = SourceTree::embedded();
+    for c in [
+        "core",
+        "dem",
+        "events",
+        "tables",
+        "pbm",
+        "pipeline/stages/dem",
+        "pipeline/stages/coupled",
+    ] {
+        assert!(tree.components().any(|x| x == c), "component {c} missing");
+    }
+    assert!(tree.direct_deps("dem").contains("events"));
+    assert!(
+        tree.direct_deps("pipeline/stages/coupled")
+            .contains("pipeline/stages/aggregate")
+    );
+    let dem_stage = tree.closure("pipeline/stages/dem");
+    assert!(dem_stage.contains("dem") && !dem_stage.contains("pbm"), "{dem_stage:?}");
+    assert!(
+        !dem_stage.contains("pipeline"),
+        "the runner is not followed: {dem_stage:?}"
+    );
+    assert!(tree.closure("pipeline/stages/coupled").contains("pbm"));
+    assert_eq!(
+        component_of_module("granflow::pipeline::stages::s2_study::trends"),
+        "pipeline/stages/s2_study"
+    );
+    assert_eq!(component_of_module("granflow::pbm::bdf"), "pbm");
+    assert_eq!(
+        component_of_module("granflow::pipeline::stages::dem"),
+        "pipeline/stages/dem"
+    );
+    assert_eq!(component_of("report/render/svg.rs").as_deref(), Some("report/render"));
+    assert_eq!(component_of("report/mod.rs").as_deref(), Some("report"));
+    assert!(
+        dem_stage.contains("report/render") && !dem_stage.contains("report/studies"),
+        "{dem_stage:?}"
+    );
+    assert_eq!(component_of("dem/contact/mod.rs").as_deref(), Some("dem"));
+    assert!(is_test_file("pbm/tests_solver.rs") && is_test_file("dem/external/tests.rs"));
+}
+
+#[test]
+fn comments_tests_and_indentation_do_not_change_the_code_that_is_hashed() {
+    let a = "/// doc\nfn f() -> u32 {\n    1 // one\n}\n\n#[cfg(test)]\nmod tests {\n    #[test]\n    fn t() { assert!(true); }\n}\nconst X: u32 = 2;\n";
+    let b = "/// other words\nfn f() -> u32 {\n  1 // one\n}\n#[cfg(test)]\nmod tests {\n    #[test]\n    fn t() { assert!(false); }\n}\nconst X: u32 = 2;\n";
+    assert_eq!(normalise(a), normalise(b));
+    assert!(
+        normalise(a).contains("const X: u32 = 2;"),
+        "code after the test module is kept"
+    );
+    let c = a.replace("= 2;", "= 3;");
+    assert_ne!(normalise(a), normalise(&c));
+}
+
+#[test]
+fn a_changed_constant_changes_exactly_the_fingerprints_that_reach_it() {
+    let files: Vec<(String, String)> = SOURCES.iter().map(|(p, t)| (p.to_string(), t.to_string())).collect();
+    let base = SourceTree::from_files(files.clone());
+    // Change the first constant of a non-test pbm file, and separately reword a doc comment.
+    let edit = |target: &str, f: &dyn Fn(&str) -> String| -> SourceTree {
+        SourceTree::from_files(
+            files
+                .iter()
+                .map(|(p, t)| (p.clone(), if p == target { f(t) } else { t.clone() })),
+        )
+    };
+    let const_edit = |t: &str| -> String {
+        let line = t
+            .lines()
+            .find(|l| l.trim_start().starts_with("const ") || l.trim_start().starts_with("pub const "));
+        let line = line.expect("a constant in the file");
+        t.replacen(line, &line.replacen(" = ", " = 1 + ", 1), 1)
+    };
+    let pbm_file = files
+        .iter()
+        .map(|(p, _)| p.as_str())
+        .find(|p| {
+            p.starts_with("pbm/") && !is_test_file(p) && {
+                let t = &files.iter().find(|(q, _)| q == p).expect("listed").1;
+                t.lines()
+                    .any(|l| l.trim_start().starts_with("const ") || l.trim_start().starts_with("pub const "))
+            }
+        })
+        .expect("a pbm file with a constant");
+    let changed = edit(pbm_file, &const_edit);
+    for comp in base.components() {
+        let reaches = base.closure(comp).contains("pbm");
+        assert_eq!(
+            base.fingerprint(comp) != changed.fingerprint(comp),
+            reaches,
+            "{comp} (reaches pbm: {reaches}) after editing {pbm_file}"
+        );
+    }
+    let docs = edit(pbm_file, &|t: &str| format!("//! A reworded module comment.\n{t}"));
+    for comp in base.components() {
+        assert_eq!(base.fingerprint(comp), docs.fingerprint(comp), "{comp}");
+    }
+}
