@@ -407,7 +407,8 @@ impl Aggregation {
         });
     }
 
-    /// Per-granule liquid and gas of every cell; empty cells get dry granules at the bin's mid porosity.
+    /// Per-granule liquid and gas of every cell (negative totals clamped to zero); empty cells get dry granules at
+    /// the bin's mid porosity.
     fn per_particle(&self, grid: &Grid, sg: f64, y: &[f64], ws: &mut AggWork) {
         let k = grid.n_cells();
         let np = grid.n_porosity();
@@ -415,12 +416,14 @@ impl Aggregation {
         ws.g.resize(k, 0.0);
         for c in 0..k {
             let f = y[3 * c];
+            // Negative liquid or gas (round-off, or a Newton iterate) is clamped, not replaced by the empty-cell
+            // default, so that β stays continuous in the state.
             let (l, g) = if f > 0.0 {
-                (y[3 * c + 1] / f, y[3 * c + 2] / f)
+                (y[3 * c + 1].max(0.0) / f, y[3 * c + 2].max(0.0) / f)
             } else {
                 (f64::NAN, f64::NAN)
             };
-            if l.is_finite() && g.is_finite() && l >= 0.0 && g >= 0.0 {
+            if l.is_finite() && g.is_finite() {
                 ws.l[c] = l;
                 ws.g[c] = g;
             } else {

@@ -275,22 +275,74 @@ impl KernelTable {
     }
 }
 
-/// Empirical CDF from quantiles `q[k]` at `p_k = k/(m-1)`, linear between them; 0 below `q[0]`, 1 above the max.
+/// Relative half-width over which tied quantiles are spread in [`quantile_cdf`].
+pub const TIE_SPREAD: f64 = 0.05;
+
+/// Empirical CDF from quantiles `q[k]` at `p_k = k/(m-1)`, linear between them; 0 below the first, 1 above the
+/// last. Tied quantiles (a class pair with few impacts, or a speed that repeats) would make the CDF jump, and with it
+/// the mechanistic aggregation kernel Ψ_ab = P(u < u_crit) as the granules' liquid layer moves u_crit across the
+/// tied speed: a discontinuous PBM right-hand side on which Newton diverges at any step size. A run of `r > 1` equal
+/// values `v` is therefore spread evenly over `v(1 ± TIE_SPREAD)`, kept within a third of the gap to the
+/// neighbouring values so that the points stay strictly increasing; the CDF is then continuous (and piecewise
+/// linear) wherever the quantiles are positive, and unchanged where they are distinct.
 pub fn quantile_cdf(q: &[f64], u: f64) -> f64 {
     let m = q.len();
     if m == 0 {
         return 0.0;
     }
-    if u < q[0] {
+    if m == 1 {
+        // One impact speed: a ramp over v(1 ± TIE_SPREAD).
+        let (lo, hi) = (q[0] * (1.0 - TIE_SPREAD), q[0] * (1.0 + TIE_SPREAD));
+        return if u < lo {
+            0.0
+        } else if u >= hi {
+            1.0
+        } else {
+            (u - lo) / (hi - lo)
+        };
+    }
+    // Position of point k after spreading its run of ties.
+    let x = |k: usize| -> f64 {
+        let v = q[k];
+        let (mut i, mut j) = (k, k + 1);
+        while i > 0 && q[i - 1] == v {
+            i -= 1;
+        }
+        while j < m && q[j] == v {
+            j += 1;
+        }
+        if j - i == 1 {
+            return v;
+        }
+        let mut lo = v - TIE_SPREAD * v.abs();
+        let mut hi = v + TIE_SPREAD * v.abs();
+        if i > 0 {
+            lo = lo.max(v - (v - q[i - 1]) / 3.0);
+        }
+        if j < m {
+            hi = hi.min(v + (q[j] - v) / 3.0);
+        }
+        lo + (hi - lo) * (k - i) as f64 / (j - i - 1) as f64
+    };
+    if u < x(0) {
         return 0.0;
     }
-    if u >= q[m - 1] {
+    if u >= x(m - 1) {
         return 1.0;
     }
-    let k = q.partition_point(|&x| x <= u).saturating_sub(1).min(m - 2);
-    let (lo, hi) = (q[k], q[k + 1]);
-    let frac = if hi > lo { (u - lo) / (hi - lo) } else { 1.0 };
-    (k as f64 + frac) / (m - 1) as f64
+    // Largest k with x(k) <= u (x is non-decreasing: strictly where the quantiles are positive).
+    let (mut lo_k, mut hi_k) = (0, m - 1);
+    while hi_k - lo_k > 1 {
+        let mid = (lo_k + hi_k) / 2;
+        if x(mid) <= u {
+            lo_k = mid;
+        } else {
+            hi_k = mid;
+        }
+    }
+    let (a, b) = (x(lo_k), x(lo_k + 1));
+    let frac = if b > a { (u - a) / (b - a) } else { 1.0 };
+    (lo_k as f64 + frac) / (m - 1) as f64
 }
 
 #[cfg(test)]
@@ -315,6 +367,30 @@ mod tests {
         }
         assert!(seen.iter().all(|&s| s));
     }
+    #[test]
+    fn cdf_of_tied_quantiles_is_continuous_and_monotone() {
+        // Ties inside, at the top, and a single-impact pair: no jump larger than the slope allows.
+        for q in [vec![0.1, 0.2, 0.2, 0.2, 0.5], vec![0.1, 0.3, 0.3], vec![0.4, 0.4, 0.4, 0.4], vec![0.25]] {
+            let n = 200_000;
+            let mut prev = quantile_cdf(&q, 0.0);
+            let mut max_jump: f64 = 0.0;
+            for k in 1..=n {
+                let u = 0.6 * k as f64 / n as f64;
+                let c = quantile_cdf(&q, u);
+                assert!(c >= prev - 1e-15, "{q:?}: not monotone at {u}");
+                max_jump = max_jump.max(c - prev);
+                prev = c;
+            }
+            assert!(max_jump < 1e-3, "{q:?}: jump {max_jump}");
+            assert_eq!(prev, 1.0);
+        }
+        // Distinct quantiles are untouched; a tied run keeps its probability mass around the tied speed.
+        assert!((quantile_cdf(&[0.1, 0.2, 0.3, 0.3], 0.15) - 0.5 / 3.0).abs() < 1e-12);
+        let q = [0.1, 0.2, 0.2, 0.2, 0.5];
+        assert!((quantile_cdf(&q, 0.2 * (1.0 - TIE_SPREAD)) - 0.25).abs() < 1e-12);
+        assert!((quantile_cdf(&q, 0.2 * (1.0 + TIE_SPREAD)) - 0.75).abs() < 1e-12);
+    }
+
     #[test]
     fn cdf_of_uniform_quantiles() {
         let q: Vec<f64> = (0..N_QUANTILES).map(|k| k as f64 / 20.0).collect();
