@@ -16,6 +16,7 @@
 //! ```
 pub mod cli;
 pub mod core;
+pub mod coupling;
 pub mod dem;
 pub mod events;
 pub mod io;

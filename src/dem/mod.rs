@@ -61,7 +61,7 @@ use crate::events::{EventSink, Flow, NullSink};
 use std::time::Instant;
 
 /// Run statistics (written into the stage manifest).
-#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct DemStats {
     pub steps: u64,
     pub particles: u64,

@@ -42,6 +42,18 @@ pub enum PbmError {
     /// Writing an output table failed its schema check.
     #[error(transparent)]
     Io(#[from] crate::io::IoError),
+    /// A compartment's screw element has no kernel table among those given.
+    #[error(
+        "compartments[{compartment}] (\"{name}\", element = {element}) has no kernel table: the inputs hold tables \
+         for elements [{}]; set the compartment's `element` to one of them or add an aggregate stage over all events",
+        have.join(", ")
+    )]
+    NoTableForCompartment {
+        compartment: usize,
+        name: String,
+        element: String,
+        have: Vec<String>,
+    },
 }
 
 #[cfg(test)]

@@ -185,6 +185,39 @@ pub fn size_edges(config: &PbmConfig) -> Vec<f64> {
     grid::Grid::new(&config.grid).edges.clone()
 }
 
+/// The table index of every compartment, given the screw element each table was aggregated for (`None`: all
+/// events): a compartment reads the table of its element type; one with `element = "any"` (or an element without
+/// its own table) reads the table over all events, or the only table (S1: DEM data per screw element).
+pub fn compartment_tables(cfg: &PbmConfig, elements: &[Option<String>]) -> Result<Vec<usize>, PbmError> {
+    let any = elements.iter().position(Option::is_none);
+    cfg.compartments
+        .iter()
+        .enumerate()
+        .map(|(k, c)| {
+            let own = c
+                .element
+                .tag()
+                .and_then(|t| elements.iter().position(|e| e.as_deref() == Some(t)));
+            own.or(any)
+                .or((elements.len() == 1).then_some(0))
+                .ok_or_else(|| PbmError::NoTableForCompartment {
+                    compartment: k,
+                    name: c.name.clone(),
+                    element: format!("{:?}", c.element),
+                    have: elements
+                        .iter()
+                        .map(|e| e.as_deref().unwrap_or("any").to_string())
+                        .collect(),
+                })
+        })
+        .collect()
+}
+
+/// Per-compartment table references for [`run`] (empty when the mechanisms need no table).
+pub fn table_refs<'a>(tables: &'a [KernelTable], of_comp: &[usize]) -> Vec<&'a KernelTable> {
+    of_comp.iter().map(|&i| &tables[i]).collect()
+}
+
 /// The twin-screw-sized reference problem used by the benchmarks: the default ConsiGma-25-like configuration
 /// (6 compartments × 40 size × 12 porosity bins, 60 s, aggregation + breakage + consolidation + liquid addition).
 pub fn twin_screw_reference_config() -> PbmConfig {

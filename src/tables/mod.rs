@@ -370,7 +370,12 @@ mod tests {
     #[test]
     fn cdf_of_tied_quantiles_is_continuous_and_monotone() {
         // Ties inside, at the top, and a single-impact pair: no jump larger than the slope allows.
-        for q in [vec![0.1, 0.2, 0.2, 0.2, 0.5], vec![0.1, 0.3, 0.3], vec![0.4, 0.4, 0.4, 0.4], vec![0.25]] {
+        for q in [
+            vec![0.1, 0.2, 0.2, 0.2, 0.5],
+            vec![0.1, 0.3, 0.3],
+            vec![0.4, 0.4, 0.4, 0.4],
+            vec![0.25],
+        ] {
             let n = 200_000;
             let mut prev = quantile_cdf(&q, 0.0);
             let mut max_jump: f64 = 0.0;

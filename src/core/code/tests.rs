@@ -1,7 +1,7 @@
 use super::*;
 
-/// Allowed direct dependencies of each library layer (data flow dem → events → tables → pbm → report; `pipeline`
-/// and `cli` on top). Tables read collision events, never the engine, so a LAMMPS dump converted to events
+/// Allowed direct dependencies of each library layer (data flow dem → events → tables → pbm → coupling → report;
+/// `pipeline` and `cli` on top). Tables read collision events, never the engine, so a LAMMPS dump converted to events
 /// aggregates the same way. A new top-level module must be added here, which forces the decision.
 const LAYERS: &[(&str, &[&str])] = &[
     ("core", &[]),
@@ -11,10 +11,18 @@ const LAYERS: &[(&str, &[&str])] = &[
     ("tables", &["core", "io", "events"]),
     ("pbm", &["core", "io", "events", "tables"]),
     ("report", &["core", "io", "events", "tables", "pbm"]),
-    ("pipeline", &["core", "io", "events", "dem", "tables", "pbm", "report"]),
+    // The coupling loop drives the DEM and the PBM; it never touches the store (the pipeline implements its
+    // `TableSource`).
+    ("coupling", &["core", "io", "events", "dem", "tables", "pbm"]),
+    (
+        "pipeline",
+        &["core", "io", "events", "dem", "tables", "pbm", "coupling", "report"],
+    ),
     (
         "cli",
-        &["core", "io", "events", "dem", "tables", "pbm", "report", "pipeline"],
+        &[
+            "core", "io", "events", "dem", "tables", "pbm", "coupling", "report", "pipeline",
+        ],
     ),
 ];
 

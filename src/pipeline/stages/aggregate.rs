@@ -23,15 +23,16 @@ pub fn dem_entry_input(
         input: label.to_string(),
         problem: format!("manifest lacks {what}"),
     };
-    let stats = &manifest.outputs.stats;
-    let volume = stats["domain_volume_m3"]
-        .as_f64()
-        .ok_or_else(|| bad("domain_volume_m3"))?;
-    let duration = stats["duration_s"].as_f64().ok_or_else(|| bad("duration_s"))?;
-    let counts: Vec<f64> =
-        serde_json::from_value(stats["particles_per_class"].clone()).map_err(|_| bad("particles_per_class"))?;
-    let classes: Vec<crate::dem::ParticleClass> =
-        serde_json::from_value(stats["classes"].clone()).map_err(|_| bad("classes"))?;
+    let run = super::dem::DemRunSummary::of(&manifest.outputs).map_err(|problem| StageError::Input {
+        input: label.to_string(),
+        problem,
+    })?;
+    let (volume, duration, counts, classes) = (
+        run.domain_volume_m3,
+        run.duration_s,
+        run.particles_per_class,
+        run.classes,
+    );
     let (mut radii, mut porosities) = (Vec::new(), Vec::new());
     for (c, n) in classes.iter().zip(&counts) {
         let n = n.round().max(0.0) as usize;

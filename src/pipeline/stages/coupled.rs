@@ -1,106 +1,69 @@
-//! `coupled_pbm`: the bi-directional PBM–DEM coupling (S1). The PBM (kernel tables from its `aggregate` input)
-//! integrates in segments of `refresh.check_interval_s`; after each segment the drift metrics of `refresh.rs` are
-//! evaluated and, past a threshold (mode `drift`) or at every check (mode `fixed_interval`, the coupled
-//! reference), the DEM of the input's pipeline is re-run with particles sampled from the current PBM population,
-//! re-aggregated with the input's aggregation parameters, and the PBM resumes with the new table. Every refresh is
-//! a nested, cached store entry (its key is the hash of the sampled DEM configuration), logged in `refresh_log`.
-//! Mode `off` is the table-only mode: no DEM; leaving coverage stops the run with an error that names the
-//! classes, unless `refresh.allow_extrapolation`.
-use super::refresh::{self, RefreshConfig, RefreshMode, SizeDistribution};
-pub use super::residence::ResidenceSource;
-use super::residence::{axial_velocities, residence_from_dem};
-use crate::core::hash::{CacheKey, KeyHasher};
-use crate::core::validate::{ConfigIssue, Validator};
+//! `coupled_pbm`: the bi-directional PBM–DEM coupling of [`crate::coupling`] as a stage. Reads the kernel tables of
+//! its `aggregate` inputs (one DEM run; one table per screw element type or one over all events) and implements the
+//! coupling's [`TableSource`] with nested, cached store entries: a refresh's DEM run is keyed like a planned `dem`
+//! stage on the sampled configuration, its re-aggregations like planned `aggregate` stages on that run, and both are
+//! listed in `refresh_log`. Writes `pbm_state`, `pbm_summary`, `refresh_log`.
+use crate::coupling::residence::axial_velocities;
+pub use crate::coupling::{CoupledParams, CoupledRun, REFRESH_LOG};
+use crate::coupling::{CouplingError, DemState, Rebuilt, SizeDistribution, TableSource};
 use crate::dem::DemConfig;
-use crate::io::TableData;
-use crate::pbm::PbmConfig;
 use crate::pipeline::error::StageError;
-use crate::pipeline::manifest::StageOutputs;
+use crate::pipeline::manifest::{Manifest, StageOutputs};
 use crate::pipeline::stage::StageCtx;
 use crate::tables::KernelTable;
 use crate::tables::config::AggregateConfig;
+use std::path::Path;
 
-pub use super::refresh_log::REFRESH_LOG;
-use super::refresh_log::{Log, append_rows};
-
-#[derive(Debug, Clone, PartialEq, Default, serde::Serialize, serde::Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct CoupledParams {
-    pub pbm: PbmConfig,
-    pub refresh: RefreshConfig,
-    /// Where the compartments' residence times come from.
-    pub residence: ResidenceSource,
-}
-
-impl CoupledParams {
-    pub fn validate(&self) -> Result<(), Vec<ConfigIssue>> {
-        let mut issues = crate::core::validate::prefixed("pbm.", self.pbm.validate());
-        let r = &self.refresh;
-        let mut v = Validator::new();
-        v.positive("refresh.check_interval_s", r.check_interval_s);
-        v.range(
-            "refresh.max_outside_number_fraction",
-            r.max_outside_number_fraction,
-            0.0,
-            1.0,
-        );
-        v.range(
-            "refresh.max_outside_mass_fraction",
-            r.max_outside_mass_fraction,
-            0.0,
-            1.0,
-        );
-        v.range("refresh.max_l1_distance", r.max_l1_distance, 0.0, 2.0);
-        v.range("refresh.max_d50_shift", r.max_d50_shift, 0.0, 100.0);
-        v.range("refresh.max_porosity_shift", r.max_porosity_shift, 0.0, 1.0);
-        v.count("refresh.max_refreshes", u64::from(r.max_refreshes), 0, 1000);
-        v.count("refresh.dem_particles", u64::from(r.dem_particles), 10, 200_000);
-        if !self.pbm.needs_kernel_table() {
-            v.push(
-                "pbm.aggregation",
-                "a coupled PBM needs mechanistic aggregation or breakage (kernel-table driven)",
-            );
-        }
-        if let Err(e) = v.finish() {
-            issues.extend(e);
-        }
-        if issues.is_empty() { Ok(()) } else { Err(issues) }
-    }
-}
-
-impl CacheKey for CoupledParams {
-    fn hash_into(&self, h: &mut KeyHasher) {
-        let Self {
-            pbm,
-            refresh,
-            residence,
-        } = self;
-        pbm.hash_into(h);
-        h.field("refresh", refresh).field("residence", residence);
-    }
-}
-
-/// Largest ratio between a sampled DEM class diameter and the reference diameter (classes beyond are left out of
-/// the DEM sample; their coverage is then judged by the table's bounded extrapolation).
-const MAX_SIZE_RATIO: f64 = 2.0;
-
-/// What a refresh needs from the input's pipeline: the DEM configuration and the aggregation parameters of every
-/// table input (one per screw element type, or one over all events).
+/// What a refresh needs from the input's pipeline: the DEM configuration, the aggregation parameters of every
+/// table input, and the DEM run behind the tables in use.
 #[derive(Debug, Clone)]
 pub struct Source {
     pub dem: DemConfig,
     /// Aggregation parameters of refreshes, one per table (those of the inputs unless a study overrides them).
     pub aggregates: Vec<AggregateConfig>,
-    pub dem_key: String,
-    /// Population of the DEM run behind the tables in use, on the PBM size cells.
-    pub reference: SizeDistribution,
-    pub dem_particles: u64,
-    /// Particle-weighted mean axial velocity per element kind of the DEM run behind the tables (`dem_elements`).
-    pub axial: Vec<(String, f64)>,
+    pub state: DemState,
 }
 
 /// The tables of the inputs, the screw element each was aggregated for, and what a refresh needs.
 pub type Sourced = (Vec<KernelTable>, Vec<Option<String>>, Source);
+
+/// A coupling error as a stage error: library errors keep their layer, the rest name the stage.
+pub fn stage_error(stage: &str, e: CouplingError) -> StageError {
+    match e {
+        CouplingError::Pbm(e) => StageError::Pbm(e),
+        CouplingError::Dem(e) => StageError::Dem(e),
+        CouplingError::Table(e) => StageError::Table(e),
+        CouplingError::Source(e) => match e.downcast::<StageError>() {
+            Ok(e) => *e,
+            Err(e) => StageError::Input {
+                input: stage.to_string(),
+                problem: e.to_string(),
+            },
+        },
+        other => StageError::Input {
+            input: stage.to_string(),
+            problem: other.to_string(),
+        },
+    }
+}
+
+/// The DEM run's population and axial transport, from its store entry.
+fn dem_state(key: &str, dir: &Path, manifest: &Manifest, edges: &[f64]) -> Result<DemState, StageError> {
+    let run = super::dem::DemRunSummary::of(&manifest.outputs).map_err(|problem| StageError::Input {
+        input: format!("DEM entry {key}"),
+        problem,
+    })?;
+    let axial = match manifest.table("dem_elements") {
+        Some(t) => axial_velocities(&crate::io::read_table(&dir.join(&t.file), &crate::dem::DEM_ELEMENTS)?),
+        None => Vec::new(),
+    };
+    Ok(DemState {
+        dem_key: key.to_string(),
+        reference: SizeDistribution::of_dem(&run.classes, &run.particles_per_class, edges),
+        particles: run.particles_per_class.iter().sum::<f64>().round() as u64,
+        axial,
+    })
+}
 
 /// The inputs' kernel tables, the screw element of each, and the refresh source; `edges` are the PBM size-cell
 /// edges (`crate::pbm::size_edges`).
@@ -151,314 +114,102 @@ pub fn source_of(ctx: &StageCtx, edges: &[f64]) -> Result<Sourced, StageError> {
         .ok_or_else(|| bad(format!("DEM entry {dem_key} missing from the store")))?;
     let dem: DemConfig =
         serde_json::from_value(dem_manifest.params.clone()).map_err(|e| bad(format!("DEM parameters: {e}")))?;
-    let (classes, counts) = dem_population(&dem_manifest.outputs.stats).ok_or_else(|| bad("DEM population".into()))?;
-    let reference = SizeDistribution::of_dem(&classes, &counts, edges);
-    let dem_particles = counts.iter().sum::<f64>().round() as u64;
-    let axial = axial_velocities(&ctx.store.entry_dir(&dem_key), &dem_manifest)?;
-    Ok((
-        tables,
-        elements,
-        Source {
-            dem,
-            aggregates,
-            dem_key,
-            reference,
-            dem_particles,
-            axial,
-        },
-    ))
+    let state = dem_state(&dem_key, &ctx.store.entry_dir(&dem_key), &dem_manifest, edges)?;
+    Ok((tables, elements, Source { dem, aggregates, state }))
 }
 
-fn dem_population(stats: &serde_json::Value) -> Option<(Vec<crate::dem::ParticleClass>, Vec<f64>)> {
-    Some((
-        serde_json::from_value(stats["classes"].clone()).ok()?,
-        serde_json::from_value(stats["particles_per_class"].clone()).ok()?,
-    ))
-}
-
-/// The kneading zone packs on a lattice with wall clearances, so a sample with larger granules may not fit at the
-/// configured fill: lower the solid fraction (to 3 decimals, so keys stay stable) until the packing succeeds. Only
-/// the setup is built (cheap); the caller runs the DEM.
-fn fit_kneading_fill(dem: &mut DemConfig) {
-    for _ in 0..8 {
-        let crate::dem::SceneConfig::KneadingZone(k) = &mut dem.scene else {
-            return;
-        };
-        let phi = k.solid_fraction;
-        match crate::dem::setup::build(dem, &mut crate::events::NullSink::default()) {
-            Err(crate::dem::DemError::PackingInfeasible { particles, sites, .. }) if particles > 0 => {
-                let shrink = 0.95 * sites as f64 / particles as f64;
-                if let crate::dem::SceneConfig::KneadingZone(k) = &mut dem.scene {
-                    k.solid_fraction = ((phi * shrink.min(0.95)) * 1000.0).floor() / 1000.0;
-                }
-            }
-            _ => return,
-        }
-    }
-}
-
-/// Runs a refresh: DEM with the sampled population, then aggregation, both as cached nested entries.
-fn refresh_tables(
-    ctx: &StageCtx,
-    src: &mut Source,
-    pop: &[crate::pbm::CellPopulation],
-    n_particles: u32,
-    edges: &[f64],
-    nested: &mut Vec<String>,
-) -> Result<(Vec<KernelTable>, u64, f64, f64, bool), StageError> {
-    let (classes, d_ref) = refresh::sample_classes(pop, n_particles, MAX_SIZE_RATIO);
-    if classes.is_empty() {
-        return Err(StageError::Input {
-            input: ctx.stage.to_string(),
-            problem: "empty PBM population at a refresh".into(),
-        });
-    }
-    let mut dem = src.dem.clone();
-    dem.particles.diameter_m = d_ref;
-    dem.particles.classes = classes;
-    // The embedded DEM packs on a lattice sized by the largest particle, so a polydisperse sample cannot reach the
-    // configured solid fraction: cap it at 90 % of what the lattice can hold (documented in the refresh log).
-    let d_max = dem.particles.classes.iter().map(|c| c.diameter_m).fold(0.0, f64::max);
-    let mean_d3: f64 = dem
-        .particles
-        .classes
-        .iter()
-        .map(|c| c.number_fraction * c.diameter_m.powi(3))
-        .sum();
-    let phi_fit = 0.9 * 0.74 * mean_d3 / d_max.powi(3);
-    let cap = |phi: f64| (phi.min(phi_fit) * 1000.0).floor() / 1000.0;
-    // Shear box: keep roughly the requested particle count by scaling the box (in reference diameters) to the
-    // sampled sizes. Kneading zone: the geometry fixes the free volume, so the particle count follows from it.
-    if let crate::dem::SceneConfig::KneadingZone(k) = &mut dem.scene {
-        k.solid_fraction = cap(k.solid_fraction);
-    }
-    fit_kneading_fill(&mut dem);
-    if let crate::dem::SceneConfig::ShearBox(b) = &mut dem.scene {
-        b.solid_fraction = cap(b.solid_fraction);
-        let mean_v: f64 = dem
-            .particles
-            .classes
-            .iter()
-            .map(|c| c.number_fraction * std::f64::consts::PI / 6.0 * (c.diameter_m / d_ref).powi(3))
-            .sum();
-        let volume = f64::from(n_particles) * mean_v / b.solid_fraction;
-        let side = (volume / b.length_y_dp).sqrt();
-        b.length_x_dp = (side * 100.0).round() / 100.0;
-        b.length_z_dp = b.length_x_dp;
-    }
-    rebuild_tables(ctx, src, dem, edges, nested)
-}
-
-/// Runs the DEM of `dem` and re-aggregates every table of `src` on its events, both as cached nested entries, and
-/// makes that DEM run the new reference of `src`. Returns the tables, the DEM cost in particle-steps (0 when
-/// reused), its wall time this run, the recorded wall time of DEM + aggregation, and whether it was reused.
+/// Runs the DEM of `dem` and re-aggregates it with every one of `aggregates`, both as cached nested entries of
+/// `ctx` (their keys appended to `nested`).
 pub fn rebuild_tables(
     ctx: &StageCtx,
-    src: &mut Source,
+    aggregates: &[AggregateConfig],
     dem: DemConfig,
     edges: &[f64],
     nested: &mut Vec<String>,
-) -> Result<(Vec<KernelTable>, u64, f64, f64, bool), StageError> {
+) -> Result<Rebuilt, StageError> {
     let progress = ctx.progress;
     let params = crate::pipeline::registry::StageParams::Dem(Box::new(dem.clone()));
     let entry = ctx.nested("refresh-dem", &params, &[], |dir, key| {
         super::dem::run_into(&dem, dir, key, progress)
     })?;
-    let dem_key = entry.key.clone();
-    let run = &entry.manifest.outputs.stats["run"];
-    let cost = if entry.reused {
+    let particle_steps = if entry.reused {
         0
     } else {
-        run["steps"].as_u64().unwrap_or(0) * run["particles"].as_u64().unwrap_or(0)
+        let run = super::dem::DemRunSummary::of(&entry.manifest.outputs).map_err(|problem| StageError::Input {
+            input: "refresh-dem".into(),
+            problem,
+        })?;
+        run.run.steps * run.run.particles
     };
-    let wall = if entry.reused { 0.0 } else { entry.manifest.wall_time_s };
-    let mut build_wall = entry.manifest.wall_time_s;
+    let wall_s = if entry.reused { 0.0 } else { entry.manifest.wall_time_s };
+    let mut build_wall_s = entry.manifest.wall_time_s;
     let input = super::aggregate::dem_entry_input("refresh-dem", &entry.dir, &entry.manifest)?;
-    nested.push(dem_key.clone());
-    let mut tables = Vec::with_capacity(src.aggregates.len());
-    for agg_cfg in &src.aggregates {
+    nested.push(entry.key.clone());
+    let mut tables = Vec::with_capacity(aggregates.len());
+    for agg_cfg in aggregates {
         let (agg_key, agg_entry) =
-            super::aggregate::nested_aggregate(ctx, "refresh-aggregate", &dem_key, &input, agg_cfg)?;
+            super::aggregate::nested_aggregate(ctx, "refresh-aggregate", &entry.key, &input, agg_cfg)?;
         nested.push(agg_key);
-        build_wall += agg_entry.manifest.wall_time_s;
+        build_wall_s += agg_entry.manifest.wall_time_s;
         tables.push(crate::tables::io::read_kernel_table(&agg_entry.dir)?);
     }
-    src.axial = axial_velocities(&entry.dir, &entry.manifest)?;
-    let (classes, counts) = dem_population(&entry.manifest.outputs.stats).ok_or_else(|| StageError::Input {
-        input: "refresh-dem".into(),
-        problem: "DEM population".into(),
-    })?;
-    src.reference = SizeDistribution::of_dem(&classes, &counts, edges);
-    src.dem_particles = counts.iter().sum::<f64>().round() as u64;
-    src.dem_key = dem_key;
-    Ok((tables, cost, wall, build_wall, entry.reused))
+    let state = dem_state(&entry.key, &entry.dir, &entry.manifest, edges)?;
+    Ok(Rebuilt {
+        tables,
+        state,
+        particle_steps,
+        wall_s,
+        build_wall_s,
+        reused: entry.reused,
+    })
 }
 
-/// One coupled (or table-only) PBM run, before its tables are written.
-#[derive(Debug, Clone)]
-pub struct CoupledRun {
-    pub state: TableData,
-    pub summary: TableData,
-    pub refresh_log: TableData,
-    pub refreshes: u32,
-    pub segments: usize,
-    pub pbm_steps: u64,
-    /// Wall time of the PBM integration alone (sum over segments).
-    pub pbm_wall_time_s: f64,
-    /// Wall time this run spent in DEM refreshes (0 for one reused from the store).
-    pub refresh_dem_wall_times_s: Vec<f64>,
-    /// Wall time of each refresh's DEM and aggregation as recorded in their store entries, also when reused (the
-    /// honest cost of a refresh).
-    pub refresh_build_wall_times_s: Vec<f64>,
-    /// Residence times of the compartments in each table period (changes with `residence = { model = "dem" }`).
-    pub residence_times_s: Vec<Vec<f64>>,
-    /// Store keys of the nested refresh entries.
-    pub nested: Vec<String>,
+/// [`TableSource`] over the store: refreshes are nested entries of the running stage.
+struct StoreTables<'a, 'c> {
+    ctx: &'a StageCtx<'c>,
+    aggregates: &'a [AggregateConfig],
+    nested: Vec<String>,
+}
+
+impl TableSource for StoreTables<'_, '_> {
+    fn rebuild(&mut self, dem: DemConfig, edges: &[f64]) -> Result<Rebuilt, CouplingError> {
+        rebuild_tables(self.ctx, self.aggregates, dem, edges, &mut self.nested)
+            .map_err(|e| CouplingError::Source(Box::new(e)))
+    }
+}
+
+/// [`crate::coupling::simulate`] with refreshes from the store; returns the run and the keys of its nested entries.
+pub fn simulate(
+    p: &CoupledParams,
+    ctx: &StageCtx,
+    tables: Vec<KernelTable>,
+    elements: &[Option<String>],
+    src: Source,
+) -> Result<(CoupledRun, Vec<String>), StageError> {
+    let mut store = StoreTables {
+        ctx,
+        aggregates: &src.aggregates,
+        nested: Vec::new(),
+    };
+    let progress = |f: f64| (ctx.progress)(f);
+    let run = crate::coupling::simulate(p, tables, elements, &src.dem, src.state.clone(), &mut store, &progress)
+        .map_err(|e| stage_error(ctx.stage, e))?;
+    Ok((run, store.nested))
 }
 
 /// The stage: [`simulate`] from the inputs' tables, then writes `pbm_state`, `pbm_summary`, `refresh_log`.
 pub fn run(p: &CoupledParams, ctx: &StageCtx) -> Result<StageOutputs, StageError> {
     let edges = crate::pbm::size_edges(&p.pbm);
     let (tables, elements, src) = source_of(ctx, &edges)?;
-    let r = simulate(p, ctx, tables, &elements, src)?;
+    let (r, nested) = simulate(p, ctx, tables, &elements, src)?;
     let tables = vec![ctx.write(&r.state)?, ctx.write(&r.summary)?, ctx.write(&r.refresh_log)?];
     Ok(StageOutputs {
         tables,
         files: vec![],
         stats: serde_json::json!({ "refreshes": r.refreshes, "segments": r.segments, "pbm_steps": r.pbm_steps, "pbm_wall_time_s": r.pbm_wall_time_s, "refresh_dem_wall_times_s": r.refresh_dem_wall_times_s, "residence_times_s": r.residence_times_s }),
-        nested: r.nested,
-    })
-}
-
-/// Integrates the coupled PBM of `p` from `tables` (aggregated for `elements`), refreshing them from `src` as
-/// `p.refresh` says (nested, cached DEM and aggregation entries in `ctx`'s store).
-pub fn simulate(
-    p: &CoupledParams,
-    ctx: &StageCtx,
-    mut tables: Vec<KernelTable>,
-    elements: &[Option<String>],
-    mut src: Source,
-) -> Result<CoupledRun, StageError> {
-    let edges = crate::pbm::size_edges(&p.pbm);
-    let bad = |problem: String| StageError::Input {
-        input: ctx.stage.to_string(),
-        problem,
-    };
-    let of_comp = super::pbm::compartment_tables(&p.pbm, elements).map_err(bad)?;
-    let mut pbm = p.pbm.clone();
-    let mut residence_log: Vec<Vec<f64>> = Vec::new();
-    let mut set_residence = |pbm: &mut PbmConfig, src: &Source| -> Result<(), StageError> {
-        if p.residence == ResidenceSource::Dem {
-            residence_from_dem(pbm, &src.axial, ctx.stage)?;
-        }
-        residence_log.push(pbm.compartments.iter().map(|c| c.residence_time_s).collect());
-        Ok(())
-    };
-    set_residence(&mut pbm, &src)?;
-    let t_end = p.pbm.output_times_s.last().copied().unwrap_or(0.0);
-    let dt = p.refresh.check_interval_s;
-    let mut checks: Vec<f64> = (1..)
-        .map(|k| k as f64 * dt)
-        .take_while(|t| *t < t_end - 1e-9 * dt)
-        .collect();
-    checks.push(t_end);
-    let (mut state_tab, mut summary_tab) = (None, None);
-    let (mut y, mut t0): (Option<Vec<f64>>, f64) = (None, 0.0);
-    let mut log = Log::default();
-    let mut nested = Vec::new();
-    let mut refreshes = 0u32;
-    let mut stats = Vec::new();
-    let mut refresh_walls: Vec<f64> = Vec::new();
-    let mut build_walls: Vec<f64> = Vec::new();
-    for &t1 in &checks {
-        let mut outs: Vec<f64> = p
-            .pbm
-            .output_times_s
-            .iter()
-            .copied()
-            .filter(|t| *t > t0 && *t < t1)
-            .collect();
-        outs.push(t1);
-        let refs = super::pbm::table_refs(&tables, &of_comp);
-        let seg = crate::pbm::run_segment(&pbm, &refs, y.as_deref().map(|v| (v, t0)), &outs)?;
-        let after = y.as_ref().map(|_| t0);
-        append_rows(&mut state_tab, seg.output.state, after);
-        append_rows(&mut summary_tab, seg.output.summary, after);
-        stats.push(seg.output.stats);
-        let pop = crate::pbm::population(&pbm, &seg.final_state);
-        // Coverage is judged against every table in use; the worst one counts.
-        let m = tables
-            .iter()
-            .map(|t| refresh::metrics(&pop, t, &src.reference, &edges))
-            .max_by(|a, b| a.outside_mass.total_cmp(&b.outside_mass))
-            .ok_or_else(|| bad("no kernel table".into()))?;
-        let fired = match p.refresh.mode {
-            RefreshMode::Drift => refresh::trigger(&m, &p.refresh),
-            RefreshMode::FixedInterval => Some("interval"),
-            RefreshMode::Off => {
-                if !p.refresh.allow_extrapolation && refresh::trigger(&m, &p.refresh) == Some("coverage") {
-                    return Err(StageError::Input {
-                        input: ctx.stage.to_string(),
-                        problem: format!(
-                            "at t = {t1} s the population left the kernel table's coverage: {:.1} % of granules and \
-                             {:.1} % of solid volume lie in classes the table does not cover (limits {:.1} % / \
-                             {:.1} %), d50 = {:.3e} m; rebuild the tables (refresh.mode = \"drift\") or set \
-                             refresh.allow_extrapolation = true",
-                            100.0 * m.outside_number,
-                            100.0 * m.outside_mass,
-                            100.0 * p.refresh.max_outside_number_fraction,
-                            100.0 * p.refresh.max_outside_mass_fraction,
-                            m.d50_m
-                        ),
-                    });
-                }
-                None
-            }
-        };
-        let mut row = (false, 0u64, false);
-        if let Some(_why) = fired
-            && refreshes < p.refresh.max_refreshes
-            && t1 < t_end
-        {
-            let (new_tables, cost, wall, build_wall, reused) =
-                refresh_tables(ctx, &mut src, &pop, p.refresh.dem_particles, &edges, &mut nested)?;
-            tables = new_tables;
-            set_residence(&mut pbm, &src)?;
-            refreshes += 1;
-            refresh_walls.push(wall);
-            build_walls.push(build_wall);
-            row = (true, cost, reused);
-        }
-        log.time.push(t1);
-        log.refresh.push(refreshes);
-        log.trigger.push(fired.unwrap_or("none").to_string());
-        log.m.push(m);
-        log.refreshed.push(row.0);
-        log.dem_key.push(src.dem_key.clone());
-        log.particles.push(src.dem_particles);
-        log.cost.push(row.1);
-        log.reused.push(row.2);
-        (ctx.progress)(t1 / t_end);
-        y = Some(seg.final_state);
-        t0 = t1;
-    }
-    let state = state_tab.unwrap_or_else(|| TableData::new(&crate::pbm::PBM_STATE, vec![]));
-    let summary = summary_tab.unwrap_or_else(|| TableData::new(&crate::pbm::PBM_SUMMARY, vec![]));
-    Ok(CoupledRun {
-        state,
-        summary,
-        refresh_log: log.into_table(),
-        refreshes,
-        segments: stats.len(),
-        pbm_steps: stats.iter().map(|s| s.steps).sum(),
-        pbm_wall_time_s: stats.iter().map(|s| s.wall_time_s).sum(),
-        refresh_dem_wall_times_s: refresh_walls,
-        refresh_build_wall_times_s: build_walls,
-        residence_times_s: residence_log,
         nested,
     })
 }
-
 /// `coupled_pbm`: the PBM with drift-triggered DEM refreshes.
 pub struct CoupledStage;
 

@@ -70,21 +70,45 @@ pub fn run_into(
         let rows = crate::io::write_table(&dir.join(&file), el)?;
         tables.push(output_table(el.schema, file, rows));
     }
-    let stats = serde_json::json!({
-        "domain_volume_m3": out.domain_volume_m3,
-        "duration_s": out.duration_s,
-        "particles_per_class": out.particles_per_class,
-        "wetted_particles": out.wetted_particles,
-        "classes": cfg.particles.classes,
-        "run": out.stats,
-        "external": external,
-    });
+    let stats = serde_json::to_value(DemRunSummary {
+        domain_volume_m3: out.domain_volume_m3,
+        duration_s: out.duration_s,
+        particles_per_class: out.particles_per_class,
+        wetted_particles: out.wetted_particles,
+        classes: cfg.particles.classes.clone(),
+        run: out.stats,
+        external,
+    })
+    .expect("DEM summary serialises");
     Ok(StageOutputs {
         tables,
         files,
         stats,
         nested: vec![],
     })
+}
+
+/// What a `dem` stage (or a nested DEM refresh) records in its manifest's `stats`, read back by the stages that
+/// use its events (aggregation: the domain volume and duration that turn counts into rates; the coupling: the
+/// population behind the tables).
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct DemRunSummary {
+    pub domain_volume_m3: f64,
+    pub duration_s: f64,
+    /// Mean number of particles per class over the run.
+    pub particles_per_class: Vec<f64>,
+    pub wetted_particles: u64,
+    pub classes: Vec<crate::dem::ParticleClass>,
+    pub run: crate::dem::DemStats,
+    /// Engine, command and timings of an external engine run (null for the embedded engine).
+    pub external: serde_json::Value,
+}
+
+impl DemRunSummary {
+    /// The summary of a DEM entry's outputs; `Err` names what is missing or malformed.
+    pub fn of(outputs: &StageOutputs) -> Result<Self, String> {
+        serde_json::from_value(outputs.stats.clone()).map_err(|e| format!("manifest lacks a DEM run summary: {e}"))
+    }
 }
 
 pub fn run(cfg: &DemConfig, ctx: &StageCtx) -> Result<StageOutputs, StageError> {

@@ -15,9 +15,9 @@
 //! exact-solution errors (model.md §7.6) are appended as rows with `reference = exact`.
 use super::coupled::{self, CoupledParams, CoupledRun};
 use super::error_metrics::{Errors, OutletPsd};
-use super::refresh::RefreshMode;
 use crate::core::hash::{CacheKey, KeyHasher};
 use crate::core::validate::{ConfigIssue, Validator};
+use crate::coupling::RefreshMode;
 use crate::pbm::Method;
 use crate::pipeline::error::StageError;
 use crate::pipeline::manifest::StageOutputs;
@@ -226,10 +226,10 @@ fn table_for(
     let n = *n_size;
     let dem_manifest = ctx
         .store
-        .lookup(&src.dem_key)
-        .ok_or_else(|| bad(format!("DEM entry {} missing from the store", src.dem_key)))?;
-    let input = super::aggregate::dem_entry_input("evr-dem", &ctx.store.entry_dir(&src.dem_key), &dem_manifest)?;
-    let (_, entry) = super::aggregate::nested_aggregate(ctx, "evr-aggregate", &src.dem_key, &input, &agg)?;
+        .lookup(&src.state.dem_key)
+        .ok_or_else(|| bad(format!("DEM entry {} missing from the store", src.state.dem_key)))?;
+    let input = super::aggregate::dem_entry_input("evr-dem", &ctx.store.entry_dir(&src.state.dem_key), &dem_manifest)?;
+    let (_, entry) = super::aggregate::nested_aggregate(ctx, "evr-aggregate", &src.state.dem_key, &input, &agg)?;
     let table = crate::tables::io::read_kernel_table(&entry.dir)?;
     src.aggregates = vec![agg];
     Ok((
@@ -274,7 +274,10 @@ pub fn run(p: &ErrorVsRuntimeParams, ctx: &StageCtx) -> Result<StageOutputs, Sta
         let result = coupled::simulate(&v.params, &sub, tables, &elements, src);
         let elapsed = clock.elapsed().as_secs_f64();
         let (status, run): (String, Option<CoupledRun>) = match result {
-            Ok(r) => ("ok".into(), Some(r)),
+            Ok((r, run_nested)) => {
+                nested.extend(run_nested);
+                ("ok".into(), Some(r))
+            }
             Err(e) if v.factor != "reference" => (e.to_string(), None),
             Err(e) => return Err(e),
         };
@@ -297,9 +300,6 @@ pub fn run(p: &ErrorVsRuntimeParams, ctx: &StageCtx) -> Result<StageOutputs, Sta
             (Some((_, t)), None) => (Errors::NAN, *t),
             _ => (Errors::NAN, f64::NAN),
         };
-        if let Some(r) = &run {
-            nested.extend(r.nested.iter().cloned());
-        }
         rows.push_run(
             v,
             &status,

@@ -2,8 +2,8 @@
 //! exact-solution benchmark (from a `pbm_benchmarks` input).
 use super::error_metrics::Errors;
 use super::error_vs_runtime::Variant;
-use super::refresh::RefreshMode;
 use crate::core::schema::{DType::*, TableSchema, col};
+use crate::coupling::RefreshMode;
 use crate::io::{Column, TableData};
 
 pub static ERROR_VS_RUNTIME: TableSchema = TableSchema {

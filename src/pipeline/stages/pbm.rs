@@ -29,38 +29,6 @@ pub fn input_tables(ctx: &StageCtx) -> Result<Vec<(Option<String>, KernelTable)>
     Ok(out)
 }
 
-/// The table index of every compartment: the table of the compartment's element type; a compartment with
-/// `element = "any"` (or an element without its own table) reads the table over all events, or the only table.
-pub fn compartment_tables(cfg: &PbmConfig, elements: &[Option<String>]) -> Result<Vec<usize>, String> {
-    let any = elements.iter().position(Option::is_none);
-    cfg.compartments
-        .iter()
-        .enumerate()
-        .map(|(k, c)| {
-            let own = c
-                .element
-                .tag()
-                .and_then(|t| elements.iter().position(|e| e.as_deref() == Some(t)));
-            own.or(any).or((elements.len() == 1).then_some(0)).ok_or_else(|| {
-                let have: Vec<&str> = elements.iter().map(|e| e.as_deref().unwrap_or("any")).collect();
-                format!(
-                    "compartments[{k}] (\"{}\", element = {:?}) has no kernel table: the inputs hold tables for \
-                         elements [{}]; set the compartment's `element` to one of them or add an aggregate stage \
-                         over all events",
-                    c.name,
-                    c.element,
-                    have.join(", ")
-                )
-            })
-        })
-        .collect()
-}
-
-/// Per-compartment table references for [`crate::pbm::run`] (empty when the mechanisms need no table).
-pub fn table_refs<'a>(tables: &'a [KernelTable], of_comp: &[usize]) -> Vec<&'a KernelTable> {
-    of_comp.iter().map(|&i| &tables[i]).collect()
-}
-
 pub fn run(cfg: &PbmConfig, ctx: &StageCtx) -> Result<StageOutputs, StageError> {
     let bad = |problem: String| StageError::Input {
         input: ctx.stage.to_string(),
@@ -74,13 +42,13 @@ pub fn run(cfg: &PbmConfig, ctx: &StageCtx) -> Result<StageOutputs, StageError> 
             ));
         }
         let elements: Vec<Option<String>> = found.iter().map(|(e, _)| e.clone()).collect();
-        let of_comp = compartment_tables(cfg, &elements).map_err(bad)?;
+        let of_comp = crate::pbm::compartment_tables(cfg, &elements).map_err(|e| bad(e.to_string()))?;
         (found.into_iter().map(|(_, t)| t).collect::<Vec<_>>(), of_comp)
     } else {
         (Vec::new(), Vec::new())
     };
     (ctx.progress)(0.05);
-    let out = crate::pbm::run(cfg, &table_refs(&tables, &of_comp))?;
+    let out = crate::pbm::run(cfg, &crate::pbm::table_refs(&tables, &of_comp))?;
     (ctx.progress)(0.95);
     let state = ctx.write(&out.state)?;
     let summary = ctx.write(&out.summary)?;
@@ -129,8 +97,7 @@ impl crate::pipeline::stage::Stage for PbmStage {
 
 #[cfg(test)]
 mod tests {
-    use super::*;
-    use crate::pbm::{CompartmentConfig, CompartmentElement};
+    use crate::pbm::{CompartmentConfig, CompartmentElement, PbmConfig, compartment_tables};
 
     fn cfg(elements: &[CompartmentElement]) -> PbmConfig {
         PbmConfig {
@@ -152,7 +119,9 @@ mod tests {
         let c = cfg(&[Conveying, Kneading, Conveying]);
         assert_eq!(compartment_tables(&c, &per_element).unwrap(), vec![0, 1, 0]);
         // An `any` compartment needs a table over all events (or a single table).
-        let err = compartment_tables(&cfg(&[Any, Kneading]), &per_element).unwrap_err();
+        let err = compartment_tables(&cfg(&[Any, Kneading]), &per_element)
+            .unwrap_err()
+            .to_string();
         assert!(
             err.contains("compartments[0]") && err.contains("conveying, kneading"),
             "{err}"

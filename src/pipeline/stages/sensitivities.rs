@@ -242,11 +242,12 @@ fn run_level(
     }
     if let Some(d) = dem {
         src.dem = d.clone();
-        let (t, ..) = coupled::rebuild_tables(ctx, &mut src, d, &edges, nested)?;
-        tables = t;
+        let rebuilt = coupled::rebuild_tables(ctx, &src.aggregates, d, &edges, nested)?;
+        tables = rebuilt.tables;
+        src.state = rebuilt.state;
     }
-    let r = coupled::simulate(&params, ctx, tables, &elements, src)?;
-    nested.extend(r.nested.iter().cloned());
+    let (r, run_nested) = coupled::simulate(&params, ctx, tables, &elements, src)?;
+    nested.extend(run_nested);
     let n_comp = params.pbm.compartments.len() as u32;
     Ok(outlet(&r, n_comp, clock.elapsed().as_secs_f64()))
 }

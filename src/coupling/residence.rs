@@ -1,9 +1,10 @@
 //! Residence times of the PBM compartments from the DEM's axial transport (model.md §4.1, issue 8): the
 //! particle-weighted mean axial velocity v̄_z of the screw elements of each type in `dem_elements`, and
 //! τ_c = length_c / v̄_z for compartments of that element type.
+use super::CouplingError;
 use crate::io::Column;
+use crate::io::TableData;
 use crate::pbm::PbmConfig;
-use crate::pipeline::error::StageError;
 
 /// Residence times of the compartments.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
@@ -20,20 +21,13 @@ pub enum ResidenceSource {
 
 /// Particle-weighted mean axial velocity v̄_z per element kind from a DEM run's `dem_elements` (empty for scenes
 /// without screw elements).
-pub fn axial_velocities(
-    dir: &std::path::Path,
-    manifest: &crate::pipeline::manifest::Manifest,
-) -> Result<Vec<(String, f64)>, StageError> {
-    let Some(t) = manifest.table("dem_elements") else {
-        return Ok(Vec::new());
-    };
-    let data = crate::io::read_table(&dir.join(&t.file), &crate::dem::DEM_ELEMENTS)?;
+pub fn axial_velocities(elements: &TableData) -> Vec<(String, f64)> {
     let (Some(kind), Some(n), Some(v)) = (
-        data.col("kind").and_then(Column::as_str),
-        data.col("mean_particles").and_then(Column::as_f64),
-        data.col("mean_axial_velocity_m_s").and_then(Column::as_f64),
+        elements.col("kind").and_then(Column::as_str),
+        elements.col("mean_particles").and_then(Column::as_f64),
+        elements.col("mean_axial_velocity_m_s").and_then(Column::as_f64),
     ) else {
-        return Ok(Vec::new());
+        return Vec::new();
     };
     let mut out: Vec<(String, f64, f64)> = Vec::new();
     for ((k, n), v) in kind.iter().zip(n).zip(v) {
@@ -45,14 +39,13 @@ pub fn axial_velocities(
             None => out.push((k.clone(), *n, n * v)),
         }
     }
-    Ok(out
-        .into_iter()
+    out.into_iter()
         .map(|(k, n, nv)| (k, if n > 0.0 { nv / n } else { 0.0 }))
-        .collect())
+        .collect()
 }
 
 /// τ_c = length / v̄_z for compartments of a screw element type with a length (`residence = { model = "dem" }`).
-pub fn residence_from_dem(pbm: &mut PbmConfig, axial: &[(String, f64)], stage: &str) -> Result<(), StageError> {
+pub fn residence_from_dem(pbm: &mut PbmConfig, axial: &[(String, f64)]) -> Result<(), CouplingError> {
     for (k, c) in pbm.compartments.iter_mut().enumerate() {
         let Some(tag) = c.element.tag() else { continue };
         if c.length_m <= 0.0 {
@@ -62,20 +55,15 @@ pub fn residence_from_dem(pbm: &mut PbmConfig, axial: &[(String, f64)], stage: &
             .iter()
             .find(|(kind, _)| kind == tag)
             .map(|(_, v)| *v)
-            .ok_or_else(|| StageError::Input {
-                input: stage.to_string(),
-                problem: format!(
-                    "compartments[{k}] takes its residence time from the DEM, but the DEM run has no `{tag}` element"
-                ),
+            .ok_or_else(|| CouplingError::ResidenceNoElement {
+                compartment: k,
+                element: tag.to_string(),
             })?;
         if v.is_nan() || v <= 0.0 {
-            return Err(StageError::Input {
-                input: stage.to_string(),
-                problem: format!(
-                    "compartments[{k}]: the DEM's mean axial velocity in `{tag}` elements is {v:.3e} m/s (no net \
-                     forward transport), so no residence time follows; run the DEM longer or use residence = \
-                     {{ model = \"config\" }}"
-                ),
+            return Err(CouplingError::ResidenceNoTransport {
+                compartment: k,
+                element: tag.to_string(),
+                velocity_m_s: v,
             });
         }
         c.residence_time_s = c.length_m / v;
@@ -110,20 +98,16 @@ mod tests {
             ..PbmConfig::default()
         };
         let axial = vec![("conveying".to_string(), 0.025), ("kneading".to_string(), 0.004)];
-        residence_from_dem(&mut pbm, &axial, "pbm").expect("residence");
+        residence_from_dem(&mut pbm, &axial).expect("residence");
         let tau: Vec<f64> = pbm.compartments.iter().map(|c| c.residence_time_s).collect();
         assert!(
             (tau[0] - 2.0).abs() < 1e-12 && (tau[1] - 5.0).abs() < 1e-12 && tau[2] == 3.0,
             "{tau:?}"
         );
         // Backflow gives a clear error instead of a negative residence time.
-        let err = residence_from_dem(
-            &mut pbm,
-            &[("conveying".into(), 0.01), ("kneading".into(), -0.001)],
-            "pbm",
-        )
-        .unwrap_err()
-        .to_string();
+        let err = residence_from_dem(&mut pbm, &[("conveying".into(), 0.01), ("kneading".into(), -0.001)])
+            .unwrap_err()
+            .to_string();
         assert!(err.contains("compartments[1]") && err.contains("no net"), "{err}");
     }
 }
