@@ -23,4 +23,5 @@ pub mod io;
 pub mod pbm;
 pub mod pipeline;
 pub mod report;
+pub mod studies;
 pub mod tables;

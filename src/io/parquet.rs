@@ -139,6 +139,40 @@ impl TableData {
     pub fn meta(&self, key: &str) -> Option<&str> {
         self.metadata.iter().find(|(k, _)| k == key).map(|(_, v)| v.as_str())
     }
+    /// A table from columns given by name, in any order: each name must be a column of the schema and every
+    /// schema column must be given, so two swapped columns of the same type cannot pass unnoticed (as they can
+    /// with positional [`TableData::new`]). Checked with [`TableData::validate`].
+    pub fn named(schema: &'static TableSchema, columns: Vec<(&str, Column)>) -> Result<Self, IoError> {
+        let mut slots: Vec<Option<Column>> = (0..schema.columns.len()).map(|_| None).collect();
+        for (name, col) in columns {
+            let Some(k) = schema.columns.iter().position(|c| c.name == name) else {
+                return Err(IoError::InvalidData {
+                    table: schema.name,
+                    column: name.to_string(),
+                    problem: "is not a column of the schema".into(),
+                });
+            };
+            if slots[k].replace(col).is_some() {
+                return Err(IoError::InvalidData {
+                    table: schema.name,
+                    column: name.to_string(),
+                    problem: "given twice".into(),
+                });
+            }
+        }
+        let mut out = Vec::with_capacity(slots.len());
+        for (def, slot) in schema.columns.iter().zip(slots) {
+            out.push(slot.ok_or_else(|| IoError::InvalidData {
+                table: schema.name,
+                column: def.name.to_string(),
+                problem: "missing".into(),
+            })?);
+        }
+        let t = Self::new(schema, out);
+        t.validate()?;
+        Ok(t)
+    }
+
     /// Checks column count, types and equal lengths against the schema.
     pub fn validate(&self) -> Result<(), IoError> {
         let s = self.schema;

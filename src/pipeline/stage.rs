@@ -120,6 +120,18 @@ impl StageCtx<'_> {
         })
     }
 
+    /// Publishes report files of the working directory (`names` relative to it) to
+    /// `<project>/reports/<pipeline>/` atomically ([`crate::report::publish`]). Stages record the returned path as
+    /// `"published"` in their stats, which is where `pipeline build` finds the reports it lists.
+    pub fn publish(&self, names: &[String]) -> Result<PathBuf, StageError> {
+        Ok(crate::report::publish::publish(
+            self.out_dir,
+            names,
+            &self.project_dir.join("reports"),
+            self.pipeline,
+        )?)
+    }
+
     /// Writes a table into the working directory as `<name>.parquet` and describes it for the manifest.
     pub fn write(&self, data: &TableData) -> Result<OutputTable, StageError> {
         let file = format!("{}.parquet", data.schema.name);

@@ -2,8 +2,11 @@
 //! pipeline's report stage writes the files ([`render::write_png`] is the one writer: PNG encoding needs a
 //! path). Imports `core`, `io`, `tables`, `pbm`.
 pub mod markdown;
+pub mod pictures;
 pub mod plot;
+pub mod publish;
 pub mod render;
+pub mod s2;
 pub mod sections;
 pub mod studies;
 
@@ -13,4 +16,13 @@ pub enum ReportError {
     Plot { plot: String, message: String },
     #[error("report input `{table}`: {message}")]
     Input { table: String, message: String },
+    /// The DEM run a picture writer observed failed.
+    #[error("DEM: {0}")]
+    Dem(#[from] crate::dem::DemError),
+    #[error("{path}: cannot {action}: {source}")]
+    Fs {
+        path: std::path::PathBuf,
+        action: &'static str,
+        source: std::io::Error,
+    },
 }

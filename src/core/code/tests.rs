@@ -1,7 +1,7 @@
 use super::*;
 
-/// Allowed direct dependencies of each library layer (data flow dem → events → tables → pbm → coupling → report;
-/// `pipeline` and `cli` on top). Tables read collision events, never the engine, so a LAMMPS dump converted to events
+/// Allowed direct dependencies of each library layer (data flow dem → events → tables → pbm → coupling → studies
+/// → report; `pipeline` and `cli` on top). Tables read collision events, never the engine, so a LAMMPS dump converted to events
 /// aggregates the same way. A new top-level module must be added here, which forces the decision.
 const LAYERS: &[(&str, &[&str])] = &[
     ("core", &[]),
@@ -10,18 +10,26 @@ const LAYERS: &[(&str, &[&str])] = &[
     ("dem", &["core", "io", "events"]),
     ("tables", &["core", "io", "events"]),
     ("pbm", &["core", "io", "events", "tables"]),
-    ("report", &["core", "io", "events", "tables", "pbm"]),
     // The coupling loop drives the DEM and the PBM; it never touches the store (the pipeline implements its
     // `TableSource`).
     ("coupling", &["core", "io", "events", "dem", "tables", "pbm"]),
+    // Studies: typed results of sweeps over the engines and models.
+    ("studies", &["core", "io", "events", "dem", "tables", "pbm", "coupling"]),
+    // Reports render DEM scenes (snapshots, start/end pictures), tables and study results.
+    (
+        "report",
+        &["core", "io", "events", "dem", "tables", "pbm", "coupling", "studies"],
+    ),
     (
         "pipeline",
-        &["core", "io", "events", "dem", "tables", "pbm", "coupling", "report"],
+        &[
+            "core", "io", "events", "dem", "tables", "pbm", "coupling", "studies", "report",
+        ],
     ),
     (
         "cli",
         &[
-            "core", "io", "events", "dem", "tables", "pbm", "coupling", "report", "pipeline",
+            "core", "io", "events", "dem", "tables", "pbm", "coupling", "studies", "report", "pipeline",
         ],
     ),
 ];

@@ -6,7 +6,7 @@
 //! runs in that engine inside `<entry>/engine/` and its dumps are converted into the same two tables; engine
 //! failures become `StageError::Input` naming the engine, with the command line and the output tail.
 //!
-//! With `snapshots` or `renders` set (embedded engine only), [`super::dem_pictures`] writes VTK snapshots under
+//! With `snapshots` or `renders` set (embedded engine only), [`crate::report::pictures`] writes VTK snapshots under
 //! `snapshots/` and start/end PNG views under `renders/`; they are listed in the manifest's `files`.
 use crate::dem::{self, DemConfig};
 use crate::events::parquet::ParquetSink;
@@ -47,7 +47,7 @@ pub fn run_into(
             "convert_time_s": ext.convert_time_s,
         });
         ext.output
-    } else if let Some(mut pictures) = super::dem_pictures::PictureWriter::new(cfg, dir)? {
+    } else if let Some(mut pictures) = crate::report::pictures::PictureWriter::new(cfg, dir)? {
         let out = dem::run_observed(cfg, &mut sink, &mut prog, &mut pictures)?;
         files.extend(pictures.finish()?);
         out

@@ -2,7 +2,6 @@
 pub mod aggregate;
 pub mod coupled;
 pub mod dem;
-pub mod dem_pictures;
 pub mod engine_comparison;
 pub mod error_metrics;
 pub mod error_vs_runtime;

@@ -12,7 +12,6 @@ use crate::report::markdown::machine;
 use crate::report::sections::{self, Section};
 use serde::{Deserialize, Serialize};
 use std::fmt::Write as _;
-use std::path::Path;
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -119,46 +118,13 @@ pub fn run(p: &ReportParams, ctx: &StageCtx) -> Result<StageOutputs, StageError>
     }
     let mut names: Vec<String> = vec![REPORT_FILE.to_string()];
     names.extend(files.iter().map(|(n, _)| n.clone()));
-    let published = if p.publish { Some(publish(ctx, &names)?) } else { None };
+    let published = if p.publish { Some(ctx.publish(&names)?) } else { None };
     Ok(StageOutputs {
         tables: vec![],
         files: names,
         stats: serde_json::json!({ "published": published.map(|p| p.display().to_string()) }),
         nested: vec![],
     })
-}
-
-/// Copies the report files to `<project>/reports/<pipeline>/`, replacing the previous copy atomically.
-fn publish(ctx: &StageCtx, names: &[String]) -> Result<std::path::PathBuf, StageError> {
-    let fs_err = |path: &Path, action: &'static str| {
-        let path = path.to_path_buf();
-        move |e| StageError::Fs {
-            path,
-            action,
-            source: e,
-        }
-    };
-    let reports = ctx.project_dir.join("reports");
-    std::fs::create_dir_all(&reports).map_err(fs_err(&reports, "create"))?;
-    let target = reports.join(ctx.pipeline);
-    let tmp = reports.join(format!(".{}.tmp-{}", ctx.pipeline, std::process::id()));
-    if tmp.exists() {
-        std::fs::remove_dir_all(&tmp).map_err(fs_err(&tmp, "remove"))?;
-    }
-    std::fs::create_dir_all(&tmp).map_err(fs_err(&tmp, "create"))?;
-    for n in names {
-        std::fs::copy(ctx.out_dir.join(n), tmp.join(n)).map_err(fs_err(&tmp.join(n), "copy report file to"))?;
-    }
-    crate::core::atomic::sync_tree(&tmp).map_err(fs_err(&tmp, "fsync"))?;
-    if target.exists() {
-        let old = reports.join(format!(".{}.old-{}", ctx.pipeline, std::process::id()));
-        std::fs::rename(&target, &old).map_err(fs_err(&target, "move aside"))?;
-        std::fs::rename(&tmp, &target).map_err(fs_err(&target, "rename into place"))?;
-        std::fs::remove_dir_all(&old).map_err(fs_err(&old, "remove"))?;
-    } else {
-        std::fs::rename(&tmp, &target).map_err(fs_err(&target, "rename into place"))?;
-    }
-    Ok(target)
 }
 
 /// `report`: markdown + SVG report from the inputs' tables.

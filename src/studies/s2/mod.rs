@@ -2,15 +2,13 @@
 //! embedded wet DEM. From one base [`DemConfig`] it derives the cases — solid fraction φ at the reference
 //! loading, liquid loading Q_lod at the reference φ (each also at a higher shear rate), and wetting-zone width
 //! WZ at constant total liquid (Q_lod · WZ = const) — runs them one after another (each parallel inside), and
-//! writes `s2_runs` (time series), `s2_trends` (each trend with an explicit criterion evaluated on the measured
-//! series), SVG plots of Z̄_b and V_bf against strain per sweep and `s2_study.md`, published to
-//! `<project>/reports/<pipeline>/`.
+//! builds `s2_runs` (time series) and `s2_trends` (each trend with an explicit criterion evaluated on the measured
+//! series). The plots, pictures and `s2_study.md` are rendered by [`crate::report::s2`]; the `s2_study` stage
+//! writes and publishes them.
 //!
 //! Time axis: shear strain γ t (S2's plot axes carry no units). "t_0" is the first sample after t = 0 (the
 //! jittered lattice starts without overlaps, hence without bridges). Windows: "early" the first third of the
 //! samples after t_0, "late" the last third.
-use std::fmt::Write as _;
-
 use crate::core::hash::{CacheKey, KeyHasher};
 use crate::core::schema::{DType::*, TableSchema, col};
 use crate::core::validate::{ConfigIssue, Validator};
@@ -18,10 +16,6 @@ use crate::dem::snapshot::StartEnd;
 use crate::dem::{self, BridgeModel, DemConfig, MikamiBridge, RunLength, SceneConfig, ShearRate, WettingZone};
 use crate::events::NullSink;
 use crate::io::{Column, TableData};
-use crate::pipeline::error::StageError;
-use crate::pipeline::manifest::StageOutputs;
-use crate::pipeline::stage::{StageCtx, output_table};
-use crate::report::plot::{LineChart, Scale, Series, render_svg};
 
 pub static S2_RUNS: TableSchema = TableSchema {
     name: "s2_runs",
@@ -323,12 +317,12 @@ pub fn base_case(p: &S2StudyParams, cases: &[Case]) -> Option<usize> {
 
 /// Runs every case sequentially; appends its rows to the `s2_runs` columns. The start and end states of case
 /// `capture` are returned for the pictures (read-only observation: the run is unchanged).
-fn run_cases(
+pub fn run_cases(
     p: &S2StudyParams,
     cases: &[Case],
     capture: Option<usize>,
     ctx_progress: &(dyn Fn(f64) + Sync),
-) -> Result<(Vec<CaseResult>, TableData, StartEnd), StageError> {
+) -> Result<(Vec<CaseResult>, TableData, StartEnd), crate::dem::DemError> {
     let mut frames = StartEnd::default();
     let mut results = Vec::new();
     let (mut name, mut phi, mut q, mut wz, mut rate, mut time, mut strain) =
@@ -385,230 +379,85 @@ fn run_cases(
         }
         results.push(r);
     }
-    let table = TableData::new(
+    let table = TableData::named(
         &S2_RUNS,
         vec![
-            Column::Str(name),
-            Column::F64(phi),
-            Column::F64(q),
-            Column::F64(wz),
-            Column::F64(rate),
-            Column::F64(time),
-            Column::F64(strain),
-            Column::F64(z),
-            Column::F64(vbf),
-            Column::F64(coord),
-            Column::F64(surf),
-            Column::F64(brl),
-            Column::U64(wet),
-            Column::F64(q50),
+            ("case", Column::Str(name)),
+            ("solid_fraction", Column::F64(phi)),
+            ("liquid_loading", Column::F64(q)),
+            ("wetting_zone_dp", Column::F64(wz)),
+            ("shear_rate_per_s", Column::F64(rate)),
+            ("time_s", Column::F64(time)),
+            ("strain", Column::F64(strain)),
+            ("bridges_per_particle", Column::F64(z)),
+            ("bridge_liquid_fraction", Column::F64(vbf)),
+            ("coordination_number", Column::F64(coord)),
+            ("surface_liquid_m3", Column::F64(surf)),
+            ("bridge_liquid_m3", Column::F64(brl)),
+            ("wet_particles", Column::U64(wet)),
+            ("bridge_volume_q50_m3", Column::F64(q50)),
         ],
-    );
+    )
+    .expect("the s2_runs columns match the schema");
     Ok((results, table, frames))
 }
 
-pub fn run(p: &S2StudyParams, ctx: &StageCtx) -> Result<StageOutputs, StageError> {
+mod trends;
+pub use trends::{Trend, evaluate_trends};
+
+/// Everything one S2 study run produced.
+#[derive(Debug)]
+pub struct S2Results {
+    pub cases: Vec<Case>,
+    pub sweeps: Vec<Sweep>,
+    pub results: Vec<CaseResult>,
+    /// The `s2_runs` table.
+    pub runs: TableData,
+    pub trends: Vec<Trend>,
+    /// Index of the base case, whose start and end states are in `frames`.
+    pub base: Option<usize>,
+    pub frames: StartEnd,
+}
+
+/// Runs every case of `p` and evaluates the trends; `progress` receives the fraction done.
+pub fn run_study(p: &S2StudyParams, progress: &(dyn Fn(f64) + Sync)) -> Result<S2Results, crate::dem::DemError> {
     let (cases, sweeps) = p.cases();
     let base = base_case(p, &cases);
-    let (results, runs, frames) = run_cases(p, &cases, base, ctx.progress)?;
+    let (results, runs, frames) = run_cases(p, &cases, base, progress)?;
     let trends = evaluate_trends(p, &cases, &sweeps, &results);
-    let fs_err = |path: std::path::PathBuf, action: &'static str| {
-        move |e: std::io::Error| StageError::Fs {
-            path: path.clone(),
-            action,
-            source: e,
-        }
-    };
-    let runs_rows = crate::io::write_table(&ctx.out_dir.join("s2_runs.parquet"), &runs)?;
-    let trend_table = TableData::new(
-        &S2_TRENDS,
-        vec![
-            Column::Str(trends.iter().map(|t| t.id.to_string()).collect()),
-            Column::Str(trends.iter().map(|t| t.s2.to_string()).collect()),
-            Column::Str(trends.iter().map(|t| t.criterion.to_string()).collect()),
-            Column::Str(trends.iter().map(|t| t.measured.clone()).collect()),
-            Column::Bool(trends.iter().map(|t| t.holds).collect()),
-        ],
-    );
-    let trend_rows = crate::io::write_table(&ctx.out_dir.join("s2_trends.parquet"), &trend_table)?;
-
-    // Plots: Z̄_b and V_bf against strain per sweep (S2 Figs. 5–7).
-    let mut files = Vec::new();
-    for (title, members) in &sweeps {
-        for (what, label) in [("z", "bridges per particle Z_b"), ("v", "bridge liquid fraction V_bf")] {
-            let series = members
-                .iter()
-                .map(|(lab, k)| Series {
-                    label: lab.clone(),
-                    points: results[*k]
-                        .strain
-                        .iter()
-                        .zip(if what == "z" { &results[*k].z } else { &results[*k].v })
-                        .map(|(&a, &b)| (a, b))
-                        .collect(),
-                })
-                .collect();
-            let chart = LineChart {
-                title: format!("{label}, {title} sweep"),
-                x_label: "shear strain".into(),
-                y_label: label.into(),
-                x_scale: Scale::Linear,
-                y_scale: Scale::Linear,
-                series,
-                markers: false,
-            };
-            let svg = render_svg(&chart, 720, 440)?;
-            let file = format!("s2_{title}_{what}.svg");
-            let path = ctx.out_dir.join(&file);
-            std::fs::write(&path, svg).map_err(fs_err(path.clone(), "write"))?;
-            files.push(file);
-        }
-    }
-    let pictures = base_pictures(ctx.out_dir, base.map(|k| &cases[k]), &frames)?;
-    let mut md = markdown(p, &cases, &results, &trends, &files);
-    md.push_str(&pictures.0);
-    files.extend(pictures.1);
-    let md_path = ctx.out_dir.join("s2_study.md");
-    std::fs::write(&md_path, md).map_err(fs_err(md_path.clone(), "write"))?;
-    files.insert(0, "s2_study.md".to_string());
-
-    // Publish a copy to <project>/reports/<pipeline>/.
-    let target = ctx.project_dir.join("reports").join(ctx.pipeline);
-    std::fs::create_dir_all(&target).map_err(fs_err(target.clone(), "create"))?;
-    for f in &files {
-        std::fs::copy(ctx.out_dir.join(f), target.join(f)).map_err(fs_err(target.join(f), "copy report file to"))?;
-    }
-    let stats = serde_json::json!({
-        "cases": cases.iter().zip(&results).map(|(c, r)| serde_json::json!({
-            "case": c.name, "particles": r.particles, "wetted": r.wetted, "steps": r.steps, "wall_time_s": r.wall_s,
-        })).collect::<Vec<_>>(),
-        "trends_holding": trends.iter().filter(|t| t.holds).count(),
-        "trends": trends.len(),
-        "published_to": target.display().to_string(),
-    });
-    Ok(StageOutputs {
-        tables: vec![
-            output_table(&S2_RUNS, "s2_runs.parquet".into(), runs_rows),
-            output_table(&S2_TRENDS, "s2_trends.parquet".into(), trend_rows),
-        ],
-        files,
-        stats,
-        nested: vec![],
+    Ok(S2Results {
+        cases,
+        sweeps,
+        results,
+        runs,
+        trends,
+        base,
+        frames,
     })
 }
 
-fn markdown(p: &S2StudyParams, cases: &[Case], results: &[CaseResult], trends: &[Trend], files: &[String]) -> String {
-    let mut md = String::new();
-    let _ = writeln!(md, "# S2 wet shear-box study\n");
-    let _ = writeln!(
-        md,
-        "Reproduction of the S2 Lees–Edwards shear-box sweeps (S2 §3.1, Figs. 5–7) with granflow's embedded wet \
-         DEM: Mikami capillary bridges, Mohan model-C filling (S2 eq. 7–9, t_ref with r_eff = 2 r_i r_j/(r_i + \
-         r_j)), Lian rupture at (1 + θ/2) V_b^(1/3), liquid returned 50/50, wetting-zone slab (normal to axis {}) \
-         with L = Q_lod · V_p per wetted particle (S2 eq. 10). Time axis: shear strain γ t; t_0 = first sample after \
-         t = 0. Each case runs {} strain units with {} samples.\n",
-        p.wetting_zone_axis, p.strain, p.samples
-    );
-    let _ = writeln!(md, "## Parameters S2 leaves out (values chosen)\n");
-    let bridge = match p.base.liquid.bridge {
-        BridgeModel::Mikami(m) => m,
-        BridgeModel::None => MikamiBridge::default(),
-    };
-    let SceneConfig::ShearBox(b) = &p.base.scene else {
-        unreachable!("validate() requires a shear-box base scene")
-    };
-    let _ = writeln!(
-        md,
-        "- particle density {} kg/m³ (α-lactose monohydrate); surface tension {} N/m, viscosity {} Pa s (water); \
-         contact angle {} rad; c_f = {}; viscous bridge force: {}\n- shear rate {} 1/s set directly (S2 eq. 14 with \
-         γ* = 1 and the Table 1 stiffness gives γ ≈ 1.9e5 1/s, see pipelines/shear_box_dry.toml); \"higher shear\" \
-         = {} × that\n- box {} × {} × {} d_p (quasi-2-D, as the dry pipeline); wetting zone slab normal to axis {} \
-         centred in the box\n- film: Table 1's h_0/r_eff = 1e-2 contradicts Q_lod (it would give L = 0.03 V_p); \
-         eq. 10 is used, implied film h = L/(π d²) = {:.3e} m at the reference Q_lod\n- the WZ sweep keeps the \
-         total liquid: Q_lod = {:e} × {} / WZ\n",
-        p.base.particles.density_kg_m3,
-        bridge.surface_tension_n_m,
-        bridge.viscosity_pa_s,
-        bridge.contact_angle_rad,
-        bridge.transfer_coefficient,
-        bridge.viscous,
-        p.shear_rate_per_s,
-        p.high_shear_factor,
-        b.length_x_dp,
-        b.length_y_dp,
-        b.length_z_dp,
-        p.wetting_zone_axis,
-        p.reference_loading * p.base.particles.diameter_m / 6.0,
-        p.reference_loading,
-        p.reference_width_dp,
-    );
-    let _ = writeln!(
-        md,
-        "## Cases\n\n| case | particles | wetted | steps | wall time (s) | Z_b end | V_bf end |"
-    );
-    let _ = writeln!(md, "|---|---|---|---|---|---|---|");
-    for (c, r) in cases.iter().zip(results) {
-        let _ = writeln!(
-            md,
-            "| {} | {} | {} | {} | {:.1} | {:.3} | {:.3} |",
-            c.name,
-            r.particles,
-            r.wetted,
-            r.steps,
-            r.wall_s,
-            r.z.last().copied().unwrap_or(0.0),
-            r.v.last().copied().unwrap_or(0.0)
-        );
-    }
-    let _ = writeln!(
-        md,
-        "\n## Trends (model.md §6.4)\n\n| trend | S2 reports | criterion | granflow measured | holds |"
-    );
-    let _ = writeln!(md, "|---|---|---|---|---|");
-    for t in trends {
-        let _ = writeln!(
-            md,
-            "| {} | {} | {} | {} | {} |",
-            t.id,
-            t.s2,
-            t.criterion,
-            t.measured,
-            if t.holds { "yes" } else { "no" }
-        );
-    }
-    let _ = writeln!(md, "\n## Plots\n");
-    for f in files {
-        let _ = writeln!(md, "![{f}]({f})\n");
-    }
-    md
-}
-
-mod pictures;
-mod trends;
-use pictures::base_pictures;
-pub use trends::{Trend, evaluate_trends};
-
-/// `s2_study`: the S2 wet shear-box sweeps and trend verdicts.
-pub struct S2StudyStage;
-
-impl crate::pipeline::stage::Stage for S2StudyStage {
-    const KIND: &'static str = "s2_study";
-    const VERSION: u32 = 1;
-    const MODULE: &'static str = module_path!();
-    const SUMMARY: &'static str = "S2 wet shear-box sweeps and trends T1-T11 -> s2_runs, s2_trends, s2_study.md";
-    type Params = S2StudyParams;
-    fn schemas() -> Vec<&'static TableSchema> {
-        ALL_SCHEMAS.to_vec()
-    }
-    fn validate(p: &S2StudyParams) -> Result<(), Vec<crate::core::validate::ConfigIssue>> {
-        p.validate()
-    }
-    fn check_inputs(_: &S2StudyParams, kinds: &[&str]) -> Result<(), String> {
-        crate::pipeline::stage::no_inputs(Self::KIND, kinds)
-    }
-    fn run(p: &S2StudyParams, ctx: &StageCtx) -> Result<StageOutputs, StageError> {
-        run(p, ctx)
-    }
+/// The `s2_trends` table.
+pub fn trend_table(trends: &[Trend]) -> TableData {
+    TableData::named(
+        &S2_TRENDS,
+        vec![
+            ("trend", Column::Str(trends.iter().map(|t| t.id.to_string()).collect())),
+            (
+                "s2_reports",
+                Column::Str(trends.iter().map(|t| t.s2.to_string()).collect()),
+            ),
+            (
+                "criterion",
+                Column::Str(trends.iter().map(|t| t.criterion.to_string()).collect()),
+            ),
+            (
+                "granflow_measured",
+                Column::Str(trends.iter().map(|t| t.measured.clone()).collect()),
+            ),
+            ("holds", Column::Bool(trends.iter().map(|t| t.holds).collect())),
+        ],
+    )
+    .expect("the s2_trends columns match the schema")
 }
 
 #[cfg(test)]

@@ -6,11 +6,11 @@
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
+use super::ReportError;
+use super::render::{Disc, Picture, box_views, write_png};
 use crate::core::atomic::write_atomic;
 use crate::dem::snapshot::{Frame, FrameObserver, Scheduler, SnapshotSchedule, surface, vtk};
 use crate::dem::world::World;
-use crate::pipeline::error::StageError;
-use crate::report::render::{Disc, Picture, box_views, write_png};
 
 /// Sub-directory of the stage output holding the VTK snapshots.
 pub const SNAPSHOT_DIR: &str = "snapshots";
@@ -19,16 +19,16 @@ pub const RENDER_DIR: &str = "renders";
 /// Width of the rendered pictures (px).
 pub const RENDER_WIDTH: u32 = 800;
 
-fn write(path: &Path, bytes: &[u8]) -> Result<(), StageError> {
-    write_atomic(path, bytes).map_err(|source| StageError::Fs {
+fn write(path: &Path, bytes: &[u8]) -> Result<(), ReportError> {
+    write_atomic(path, bytes).map_err(|source| ReportError::Fs {
         path: path.to_path_buf(),
         action: "write",
         source,
     })
 }
 
-fn create_dir(path: &Path) -> Result<(), StageError> {
-    std::fs::create_dir_all(path).map_err(|source| StageError::Fs {
+fn create_dir(path: &Path) -> Result<(), ReportError> {
+    std::fs::create_dir_all(path).map_err(|source| ReportError::Fs {
         path: path.to_path_buf(),
         action: "create",
         source,
@@ -73,7 +73,7 @@ pub struct PictureWriter {
 impl PictureWriter {
     /// A writer for the run of `cfg` into the stage directory `dir`; `None` when neither snapshots nor renders
     /// are asked for.
-    pub fn new(cfg: &crate::dem::DemConfig, dir: &Path) -> Result<Option<Self>, StageError> {
+    pub fn new(cfg: &crate::dem::DemConfig, dir: &Path) -> Result<Option<Self>, ReportError> {
         if cfg.snapshots == SnapshotSchedule::None && !cfg.renders {
             return Ok(None);
         }
@@ -95,13 +95,13 @@ impl PictureWriter {
         }))
     }
 
-    fn put(&mut self, name: String, text: &str) -> Result<(), StageError> {
+    fn put(&mut self, name: String, text: &str) -> Result<(), ReportError> {
         write(&self.dir.join(SNAPSHOT_DIR).join(&name), text.as_bytes())?;
         self.files.push(format!("{SNAPSHOT_DIR}/{name}"));
         Ok(())
     }
 
-    fn snapshot(&mut self, w: &World) -> Result<(), StageError> {
+    fn snapshot(&mut self, w: &World) -> Result<(), ReportError> {
         let f = Frame::capture(w);
         let (step, t) = (f.step, f.time);
         let name = format!("particles_{step:010}.vtp");
@@ -123,7 +123,7 @@ impl PictureWriter {
     }
 
     /// Writes the `.pvd` collections and the renders; returns every file written (relative paths).
-    pub fn finish(mut self) -> Result<Vec<String>, StageError> {
+    pub fn finish(mut self) -> Result<Vec<String>, ReportError> {
         if !self.particles.is_empty() {
             for (kind, list) in [
                 ("particles", self.particles.clone()),
@@ -147,12 +147,12 @@ impl PictureWriter {
 }
 
 impl FrameObserver for PictureWriter {
-    type Error = StageError;
+    type Error = ReportError;
     fn wants(&mut self, step: u64, time: f64, dt: f64, last: bool) -> bool {
         self.snapshot_due = self.scheduler.due(step, time, dt, last);
         self.snapshot_due || (self.renders && (step == 0 || last))
     }
-    fn observe(&mut self, w: &World) -> Result<(), StageError> {
+    fn observe(&mut self, w: &World) -> Result<(), ReportError> {
         if self.snapshot_due {
             self.snapshot(w)?;
         }
@@ -220,10 +220,10 @@ pub fn section_picture(rf: &RenderFrame, max: f64, width: u32) -> Option<Picture
 }
 
 /// Renders start and end into `dir` (PNG files plus `renders.md`); returns the file names.
-pub fn render_pair(dir: &Path, a: &RenderFrame, b: &RenderFrame) -> Result<Vec<String>, StageError> {
+pub fn render_pair(dir: &Path, a: &RenderFrame, b: &RenderFrame) -> Result<Vec<String>, ReportError> {
     let mut files = vec![];
     let mut md = String::from("# Renders\n\n");
-    let mut png = |name: String, p: &Picture, caption: String, md: &mut String| -> Result<(), StageError> {
+    let mut png = |name: String, p: &Picture, caption: String, md: &mut String| -> Result<(), ReportError> {
         let (w, h) = write_png(&dir.join(&name), p)?;
         let _ = writeln!(md, "![{name}]({name})\n\n{caption} ({w} × {h} px).\n");
         files.push(name);
@@ -309,8 +309,8 @@ mod tests {
         let plain = tiny(SnapshotSchedule::None, false);
         let pics = tiny(SnapshotSchedule::EverySteps { steps: 50 }, true);
         let t = std::time::Instant::now();
-        let oa = super::super::dem::run_into(&plain, a.path(), "k", &|_| {}).unwrap();
-        let ob = super::super::dem::run_into(&pics, b.path(), "k", &|_| {}).unwrap();
+        let oa = crate::pipeline::stages::dem::run_into(&plain, a.path(), "k", &|_| {}).unwrap();
+        let ob = crate::pipeline::stages::dem::run_into(&pics, b.path(), "k", &|_| {}).unwrap();
         eprintln!("two runs in {:.2} s", t.elapsed().as_secs_f64());
         assert!(oa.files.is_empty());
         let (ea, eb) = (events(a.path()), events(b.path()));
@@ -379,7 +379,7 @@ mod tests {
 
     #[test]
     fn kneading_section_render_shows_outline_and_particles() {
-        let doc: toml::Value = toml::from_str(include_str!("../../../pipelines/tsg_kneading.toml")).unwrap();
+        let doc: toml::Value = toml::from_str(include_str!("../../pipelines/tsg_kneading.toml")).unwrap();
         let mut c: DemConfig = doc["stages"]["dem"]["params"].clone().try_into().unwrap();
         c.validate().unwrap();
         assert!(c.renders && c.snapshots == SnapshotSchedule::EverySteps { steps: 10000 });

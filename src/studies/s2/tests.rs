@@ -17,7 +17,7 @@ fn short() -> S2StudyParams {
 
 #[test]
 fn the_pipeline_file_parses_and_validates() {
-    let doc: toml::Value = toml::from_str(include_str!("../../../../pipelines/s2_shear_box.toml")).unwrap();
+    let doc: toml::Value = toml::from_str(include_str!("../../../pipelines/s2_shear_box.toml")).unwrap();
     let params = doc["stages"]["s2"]["params"].clone();
     let p: S2StudyParams = params.try_into().unwrap();
     p.validate().unwrap();

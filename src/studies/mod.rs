@@ -1,0 +1,5 @@
+//! Studies: parameter sweeps and reproductions built from the engines and models below (typed results and the
+//! schemas of their tables); stages in `pipeline/stages/` run them and write their tables, `report/` renders
+//! them.
+pub mod s2;
+pub mod sensitivities;
