@@ -18,6 +18,7 @@ pub mod cli;
 pub mod core;
 pub mod coupling;
 pub mod dem;
+pub mod engines;
 pub mod events;
 pub mod io;
 pub mod pbm;

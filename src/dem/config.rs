@@ -29,8 +29,8 @@ pub struct DemConfig {
     /// Emit collision events into the sink (false: the sink receives nothing).
     pub events: bool,
     /// Engine that runs the scene: `"embedded"` (default) or an external engine (`"lammps"`, see
-    /// `crate::dem::external`).
-    pub engine: super::external::Engine,
+    /// `crate::engines`).
+    pub engine: super::engine::Engine,
     /// VTK snapshots for ParaView (`{ model = "none" }` default, `{ model = "every_steps", steps = N }`,
     /// `{ model = "times", times_s = [...] }`), written by the `dem` stage under `snapshots/`
     /// ([`super::snapshot`]).
@@ -55,7 +55,7 @@ impl Default for DemConfig {
             output_interval_s: 2e-6,
             seed: 1,
             events: true,
-            engine: super::external::Engine::Embedded,
+            engine: super::engine::Engine::Embedded,
             snapshots: super::snapshot::SnapshotSchedule::None,
             renders: false,
         }
@@ -374,7 +374,7 @@ impl DemConfig {
             RunLength::Strain { strain } => v.positive("run.strain", strain),
         }
         v.positive("output_interval_s", self.output_interval_s);
-        super::external::validate_engine(self, &mut v);
+        super::engine::validate_engine(self, &mut v);
         super::liquid::validate(self, &mut v);
         super::snapshot::SnapshotSchedule::validate_into(self, &mut v);
         v.finish()

@@ -8,6 +8,8 @@ const LAYERS: &[(&str, &[&str])] = &[
     ("io", &["core"]),
     ("events", &["core", "io"]),
     ("dem", &["core", "io", "events"]),
+    // External engines (LAMMPS, LIGGGHTS) run the DEM's scenes and convert their dumps to events.
+    ("engines", &["core", "io", "events", "dem"]),
     ("tables", &["core", "io", "events"]),
     ("pbm", &["core", "io", "events", "tables"]),
     // The coupling loop drives the DEM and the PBM; it never touches the store (the pipeline implements its
@@ -23,13 +25,13 @@ const LAYERS: &[(&str, &[&str])] = &[
     (
         "pipeline",
         &[
-            "core", "io", "events", "dem", "tables", "pbm", "coupling", "studies", "report",
+            "core", "io", "events", "dem", "engines", "tables", "pbm", "coupling", "studies", "report",
         ],
     ),
     (
         "cli",
         &[
-            "core", "io", "events", "dem", "tables", "pbm", "coupling", "studies", "report", "pipeline",
+            "core", "io", "events", "dem", "engines", "tables", "pbm", "coupling", "studies", "report", "pipeline",
         ],
     ),
 ];
@@ -97,7 +99,7 @@ fn the_embedded_tree_sees_the_modules_and_their_imports() {
         "{dem_stage:?}"
     );
     assert_eq!(component_of("dem/contact/mod.rs").as_deref(), Some("dem"));
-    assert!(is_test_file("pbm/tests_solver.rs") && is_test_file("dem/external/tests.rs"));
+    assert!(is_test_file("pbm/tests_solver.rs") && is_test_file("engines/tests.rs"));
 }
 
 #[test]

@@ -2,7 +2,7 @@
 //! Parquet, plus the `dem_observables` time series. What the aggregation needs besides the events (DEM volume,
 //! duration, particles per class) goes into the manifest statistics.
 //!
-//! With `engine` set to an external engine (`crate::dem::external`, e.g. `engine = "lammps"`) the same scene
+//! With `engine` set to an external engine (`crate::engines`, e.g. `engine = "lammps"`) the same scene
 //! runs in that engine inside `<entry>/engine/` and its dumps are converted into the same two tables; engine
 //! failures become `StageError::Input` naming the engine, with the command line and the output tail.
 //!
@@ -34,7 +34,7 @@ pub fn run_into(
     let mut files = vec![];
     let out = if cfg.engine.external().is_some() {
         let work = dir.join(ENGINE_DIR);
-        let ext = dem::external::run(cfg, &work, &mut sink, &mut prog).map_err(|e| StageError::Input {
+        let ext = crate::engines::run(cfg, &work, &mut sink, &mut prog).map_err(|e| StageError::Input {
             input: format!("engine `{}`", cfg.engine.label()),
             problem: e.to_string(),
         })?;

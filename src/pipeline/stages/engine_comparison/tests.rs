@@ -1,8 +1,8 @@
 //! The side-by-side validation (skips with a printed reason when `lmp` is not installed) and the unit tests of
 //! the comparison statistics.
 use super::*;
-use crate::dem::external::{self, Engine, ExternalEngine};
 use crate::dem::{DemConfig, RunLength, SceneConfig, ShearRate};
+use crate::engines::{self as external, Engine, ExternalEngine};
 use crate::events::parquet::ParquetSink;
 
 /// The small dry box of pipelines/engine_comparison.toml (382 particles, 100 1/s).

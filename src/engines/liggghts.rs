@@ -11,6 +11,4 @@
 //! conversion is needed), `hard_particles yes` for E > 1e9 Pa in SI units.
 
 /// The refusal message for `engine = "liggghts"` on the shear box.
-pub const SHEAR_BOX_REFUSAL: &str = "LIGGGHTS 3.8 cannot run the sheared periodic box: with a periodic triclinic \
-     box it creates no ghost particles, loses atoms and hangs under MPI (anchors.md §E); use engine = \"lammps\" \
-     (LIGGGHTS is planned for the mesh-wall kneading zone)";
+pub use crate::dem::engine::SHEAR_BOX_REFUSAL;

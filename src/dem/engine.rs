@@ -1,39 +1,19 @@
-//! External, distributed DEM engines behind the `dem` stage (issue 10): granflow writes the engine's input from
-//! the same scene and initial state as the embedded engine, runs it (optionally under `mpirun -np N`), and
-//! converts its per-contact and per-atom dumps into the same `collision_events` and `dem_observables` tables.
-//!
-//! * [`Engine::Lammps`] — LAMMPS (Debian `lammps`, 29 Sep 2021, GRANULAR package): see [`lammps`] for the input
-//!   deck, the axes mapping (LAMMPS X = granflow z flow, Y = x gradient, Z = y spanwise) and the contact-law
-//!   mapping (granflow Hooke k_n, η_n = −2β√(m* k_n) with β = ln e/√(ln²e + π²) — the inverse of S2 eq. 6 —
-//!   ↔ `pair_style granular` `hooke k_n η_n damping velocity tangential linear_history k_t 1 μ`).
-//! * [`Engine::Liggghts`] — refused for the sheared box, see [`liggghts`] for why (LIGGGHTS 3.8 creates no
-//!   ghost particles in a periodic triclinic box, anchors.md §E).
-//!
-//! What the snapshot-based conversion can and cannot recover is documented in [`convert`].
-//!
-//! This module knows nothing of the pipeline: it returns [`ExternalError`], which the `dem` stage maps to a
-//! stage error carrying the command line and the tail of the engine's error output.
-pub mod convert;
-pub mod lammps;
-pub mod liggghts;
-mod process;
-
-#[cfg(test)]
-mod tests;
-
-pub use process::find_executable;
-
-use super::DemOutput;
+//! Which engine runs a DEM stage and how an external one is run and sampled: the `engine` key of a DEM
+//! configuration and its validation. The runners of external engines live in [`crate::engines`], beside (not
+//! inside) the embedded engine, which never touches files or processes.
 use crate::core::ConfigIssue;
 use crate::core::validate::Validator;
-use crate::events::EventSink;
-use std::path::{Path, PathBuf};
+
+/// Why LIGGGHTS is refused for the sheared periodic box (anchors.md §E).
+pub const SHEAR_BOX_REFUSAL: &str = "LIGGGHTS 3.8 cannot run the sheared periodic box: with a periodic triclinic \
+     box it creates no ghost particles, loses atoms and hangs under MPI (anchors.md §E); use engine = \"lammps\" \
+     (LIGGGHTS is planned for the mesh-wall kneading zone)";
 
 /// Which engine runs a DEM stage. TOML: `engine = "embedded"` (default), `engine = "lammps"`, or a table
 /// `engine = { name = "lammps", mpi_procs = 2, dump_every = 1 }` with the fields of [`ExternalEngine`].
 #[derive(Debug, Clone, PartialEq, Default)]
 pub enum Engine {
-    /// granflow's own engine (`crate::dem::run`).
+    /// granflow's own engine ([`crate::dem::run`]).
     #[default]
     Embedded,
     /// LAMMPS with the GRANULAR package.
@@ -217,7 +197,7 @@ pub fn validate_engine(cfg: &super::DemConfig, v: &mut Validator) {
         v.push("engine.mpirun", "must name the MPI launcher when mpi_procs > 1");
     }
     if let Engine::Liggghts(_) = cfg.engine {
-        v.push("engine", liggghts::SHEAR_BOX_REFUSAL);
+        v.push("engine", SHEAR_BOX_REFUSAL);
         return;
     }
     use super::config::{DampingModel, NormalModel, RestitutionCorrelation, RollingModel};
@@ -254,84 +234,4 @@ pub fn engine_issues(cfg: &super::DemConfig) -> Vec<ConfigIssue> {
     let mut v = Validator::new();
     validate_engine(cfg, &mut v);
     v.finish().err().unwrap_or_default()
-}
-
-/// Everything that can go wrong when running an external engine.
-#[derive(Debug, thiserror::Error)]
-pub enum ExternalError {
-    #[error(
-        "engine executable `{program}` not found (searched PATH = {path}); install it with scripts/install-dem-engines.sh"
-    )]
-    NotFound { program: String, path: String },
-    #[error("cannot start `{command}`: {source}")]
-    Spawn { command: String, source: std::io::Error },
-    #[error("`{command}` failed ({status}); last output:\n{tail}")]
-    Failed {
-        command: String,
-        status: String,
-        tail: String,
-    },
-    #[error("{path}: cannot {action}: {source}")]
-    Fs {
-        path: PathBuf,
-        action: &'static str,
-        source: std::io::Error,
-    },
-    #[error("{path}:{line}: {problem}")]
-    Parse { path: PathBuf, line: u64, problem: String },
-    #[error("not supported by the {engine} engine: {what}")]
-    Unsupported { engine: &'static str, what: String },
-    #[error(
-        "per-contact dumps every {dump_interval_s:e} s cannot resolve contacts of {contact_time_s:e} s \
-         (need dump interval < contact time / 4; lower engine.dump_every)"
-    )]
-    DumpTooSparse { dump_interval_s: f64, contact_time_s: f64 },
-    #[error(transparent)]
-    Setup(#[from] super::DemError),
-    #[error(transparent)]
-    Events(#[from] crate::events::EventsError),
-}
-
-impl ExternalError {
-    pub(crate) fn fs(path: &Path, action: &'static str) -> impl FnOnce(std::io::Error) -> Self {
-        let path = path.to_path_buf();
-        move |source| ExternalError::Fs { path, action, source }
-    }
-}
-
-/// An external run: the same outputs as the embedded engine plus the engine's own figures.
-#[derive(Debug, Clone)]
-pub struct ExternalOutput {
-    pub output: DemOutput,
-    /// The command line that ran the engine.
-    pub command: String,
-    /// The engine's own loop time (LAMMPS "Loop time of …") (s).
-    pub engine_loop_time_s: f64,
-    /// Particle-steps per second of the engine loop alone (including its dumping).
-    pub engine_particle_steps_per_s: f64,
-    /// Time spent converting the dumps (s).
-    pub convert_time_s: f64,
-    /// Files left in the work directory (relative names).
-    pub files: Vec<String>,
-}
-
-/// Runs `cfg` (whose `engine` must be external) in `work_dir`, pushing one event per contact into `sink` (when
-/// `cfg.events` is set; `sink.finish()` is called either way) and returning the `dem_observables` table.
-pub fn run(
-    cfg: &super::DemConfig,
-    work_dir: &Path,
-    sink: &mut dyn EventSink,
-    progress: &mut dyn FnMut(f64),
-) -> Result<ExternalOutput, ExternalError> {
-    match &cfg.engine {
-        Engine::Embedded => Err(ExternalError::Unsupported {
-            engine: "external",
-            what: "engine = \"embedded\" runs through crate::dem::run".into(),
-        }),
-        Engine::Liggghts(_) => Err(ExternalError::Unsupported {
-            engine: "liggghts",
-            what: liggghts::SHEAR_BOX_REFUSAL.into(),
-        }),
-        Engine::Lammps(e) => lammps::run(cfg, e, work_dir, sink, progress),
-    }
 }
