@@ -90,7 +90,7 @@ pub struct DemState {
     pub reference: SizeDistribution,
     pub particles: u64,
     /// Particle-weighted mean axial velocity per screw element kind (`dem_elements`).
-    pub axial: Vec<(String, f64)>,
+    pub axial: Vec<(crate::events::ElementKind, f64)>,
 }
 
 /// New kernel tables from a DEM re-run, and what they cost.
@@ -126,17 +126,22 @@ pub enum CouplingError {
     #[error(transparent)]
     Source(Box<dyn std::error::Error + Send + Sync>),
     #[error(
-        "compartments[{compartment}] takes its residence time from the DEM, but the DEM run has no `{element}` element"
+        "compartments[{compartment}] takes its residence time from the DEM, but the DEM run has no `{}` element",
+        element.as_str()
     )]
-    ResidenceNoElement { compartment: usize, element: String },
+    ResidenceNoElement {
+        compartment: usize,
+        element: crate::events::ElementKind,
+    },
     #[error(
-        "compartments[{compartment}]: the DEM's mean axial velocity in `{element}` elements is {velocity_m_s:.3e} m/s \
+        "compartments[{compartment}]: the DEM's mean axial velocity in `{}` elements is {velocity_m_s:.3e} m/s \
          (no net forward transport), so no residence time follows; run the DEM longer or use residence = \
-         {{ model = \"config\" }}"
+         {{ model = \"config\" }}",
+        element.as_str()
     )]
     ResidenceNoTransport {
         compartment: usize,
-        element: String,
+        element: crate::events::ElementKind,
         velocity_m_s: f64,
     },
     #[error("empty PBM population at a refresh")]

@@ -2,6 +2,7 @@
 //! particle-weighted mean axial velocity v̄_z of the screw elements of each type in `dem_elements`, and
 //! τ_c = length_c / v̄_z for compartments of that element type.
 use super::CouplingError;
+use crate::events::ElementKind;
 use crate::io::Column;
 use crate::io::TableData;
 use crate::pbm::PbmConfig;
@@ -21,7 +22,7 @@ pub enum ResidenceSource {
 
 /// Particle-weighted mean axial velocity v̄_z per element kind from a DEM run's `dem_elements` (empty for scenes
 /// without screw elements).
-pub fn axial_velocities(elements: &TableData) -> Vec<(String, f64)> {
+pub fn axial_velocities(elements: &TableData) -> Vec<(ElementKind, f64)> {
     let (Some(kind), Some(n), Some(v)) = (
         elements.col("kind").and_then(Column::as_str),
         elements.col("mean_particles").and_then(Column::as_f64),
@@ -29,14 +30,15 @@ pub fn axial_velocities(elements: &TableData) -> Vec<(String, f64)> {
     ) else {
         return Vec::new();
     };
-    let mut out: Vec<(String, f64, f64)> = Vec::new();
+    let mut out: Vec<(ElementKind, f64, f64)> = Vec::new();
     for ((k, n), v) in kind.iter().zip(n).zip(v) {
-        match out.iter_mut().find(|(kk, _, _)| kk == k) {
+        let Some(k) = ElementKind::parse(k) else { continue };
+        match out.iter_mut().find(|(kk, _, _)| *kk == k) {
             Some(e) => {
                 e.1 += n;
                 e.2 += n * v;
             }
-            None => out.push((k.clone(), *n, n * v)),
+            None => out.push((k, *n, n * v)),
         }
     }
     out.into_iter()
@@ -45,24 +47,22 @@ pub fn axial_velocities(elements: &TableData) -> Vec<(String, f64)> {
 }
 
 /// τ_c = length / v̄_z for compartments of a screw element type with a length (`residence = { model = "dem" }`).
-pub fn residence_from_dem(pbm: &mut PbmConfig, axial: &[(String, f64)]) -> Result<(), CouplingError> {
+pub fn residence_from_dem(pbm: &mut PbmConfig, axial: &[(ElementKind, f64)]) -> Result<(), CouplingError> {
     for (k, c) in pbm.compartments.iter_mut().enumerate() {
-        let Some(tag) = c.element.tag() else { continue };
+        let Some(kind) = c.element.kind() else { continue };
         if c.length_m <= 0.0 {
             continue;
         }
-        let v = axial
-            .iter()
-            .find(|(kind, _)| kind == tag)
-            .map(|(_, v)| *v)
-            .ok_or_else(|| CouplingError::ResidenceNoElement {
+        let v = axial.iter().find(|(k, _)| *k == kind).map(|(_, v)| *v).ok_or_else(|| {
+            CouplingError::ResidenceNoElement {
                 compartment: k,
-                element: tag.to_string(),
-            })?;
+                element: kind,
+            }
+        })?;
         if v.is_nan() || v <= 0.0 {
             return Err(CouplingError::ResidenceNoTransport {
                 compartment: k,
-                element: tag.to_string(),
+                element: kind,
                 velocity_m_s: v,
             });
         }
@@ -97,7 +97,7 @@ mod tests {
             ],
             ..PbmConfig::default()
         };
-        let axial = vec![("conveying".to_string(), 0.025), ("kneading".to_string(), 0.004)];
+        let axial = vec![(ElementKind::Conveying, 0.025), (ElementKind::Kneading, 0.004)];
         residence_from_dem(&mut pbm, &axial).expect("residence");
         let tau: Vec<f64> = pbm.compartments.iter().map(|c| c.residence_time_s).collect();
         assert!(
@@ -105,9 +105,12 @@ mod tests {
             "{tau:?}"
         );
         // Backflow gives a clear error instead of a negative residence time.
-        let err = residence_from_dem(&mut pbm, &[("conveying".into(), 0.01), ("kneading".into(), -0.001)])
-            .unwrap_err()
-            .to_string();
+        let err = residence_from_dem(
+            &mut pbm,
+            &[(ElementKind::Conveying, 0.01), (ElementKind::Kneading, -0.001)],
+        )
+        .unwrap_err()
+        .to_string();
         assert!(err.contains("compartments[1]") && err.contains("no net"), "{err}");
     }
 }

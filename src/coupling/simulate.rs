@@ -34,7 +34,7 @@ pub struct CoupledRun {
 pub fn simulate(
     p: &CoupledParams,
     mut tables: Vec<KernelTable>,
-    elements: &[Option<String>],
+    elements: &[Option<crate::events::ElementKind>],
     base_dem: &DemConfig,
     mut state: DemState,
     source: &mut dyn TableSource,

@@ -17,12 +17,19 @@ pub enum ElementKind {
 }
 
 impl ElementKind {
+    /// The tag as stored in `collision_events.element` and `dem_elements.kind`.
     pub fn as_str(self) -> &'static str {
         match self {
             ElementKind::None => "none",
             ElementKind::Conveying => "conveying",
             ElementKind::Kneading => "kneading",
         }
+    }
+    /// The kind of a stored tag.
+    pub fn parse(tag: &str) -> Option<Self> {
+        [ElementKind::None, ElementKind::Conveying, ElementKind::Kneading]
+            .into_iter()
+            .find(|k| k.as_str() == tag)
     }
 }
 

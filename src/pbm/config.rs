@@ -84,12 +84,12 @@ pub enum CompartmentElement {
 }
 
 impl CompartmentElement {
-    /// The `element` tag of `collision_events` / `dem_elements` this compartment reads (`None`: any).
-    pub fn tag(self) -> Option<&'static str> {
+    /// The screw element this compartment stands for (`None`: any), as tagged on events and DEM elements.
+    pub fn kind(self) -> Option<crate::events::ElementKind> {
         match self {
             CompartmentElement::Any => None,
-            CompartmentElement::Kneading => Some("kneading"),
-            CompartmentElement::Conveying => Some("conveying"),
+            CompartmentElement::Kneading => Some(crate::events::ElementKind::Kneading),
+            CompartmentElement::Conveying => Some(crate::events::ElementKind::Conveying),
         }
     }
 }

@@ -188,7 +188,10 @@ pub fn size_edges(config: &PbmConfig) -> Vec<f64> {
 /// The table index of every compartment, given the screw element each table was aggregated for (`None`: all
 /// events): a compartment reads the table of its element type; one with `element = "any"` (or an element without
 /// its own table) reads the table over all events, or the only table (S1: DEM data per screw element).
-pub fn compartment_tables(cfg: &PbmConfig, elements: &[Option<String>]) -> Result<Vec<usize>, PbmError> {
+pub fn compartment_tables(
+    cfg: &PbmConfig,
+    elements: &[Option<crate::events::ElementKind>],
+) -> Result<Vec<usize>, PbmError> {
     let any = elements.iter().position(Option::is_none);
     cfg.compartments
         .iter()
@@ -196,8 +199,8 @@ pub fn compartment_tables(cfg: &PbmConfig, elements: &[Option<String>]) -> Resul
         .map(|(k, c)| {
             let own = c
                 .element
-                .tag()
-                .and_then(|t| elements.iter().position(|e| e.as_deref() == Some(t)));
+                .kind()
+                .and_then(|k| elements.iter().position(|e| *e == Some(k)));
             own.or(any)
                 .or((elements.len() == 1).then_some(0))
                 .ok_or_else(|| PbmError::NoTableForCompartment {
@@ -206,7 +209,7 @@ pub fn compartment_tables(cfg: &PbmConfig, elements: &[Option<String>]) -> Resul
                     element: format!("{:?}", c.element),
                     have: elements
                         .iter()
-                        .map(|e| e.as_deref().unwrap_or("any").to_string())
+                        .map(|e| e.map_or("any", |k| k.as_str()).to_string())
                         .collect(),
                 })
         })

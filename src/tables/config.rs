@@ -167,14 +167,20 @@ pub enum ElementSelect {
 }
 
 impl ElementSelect {
-    /// The tag value to keep, or `None` for all events.
-    pub fn tag(self) -> Option<&'static str> {
+    /// The element kind to keep, or `None` for all events.
+    pub fn kind(self) -> Option<crate::events::ElementKind> {
+        use crate::events::ElementKind;
         match self {
             ElementSelect::Any => Option::None,
-            ElementSelect::None => Some(crate::events::ElementKind::None.as_str()),
-            ElementSelect::Conveying => Some(crate::events::ElementKind::Conveying.as_str()),
-            ElementSelect::Kneading => Some(crate::events::ElementKind::Kneading.as_str()),
+            ElementSelect::None => Some(ElementKind::None),
+            ElementSelect::Conveying => Some(ElementKind::Conveying),
+            ElementSelect::Kneading => Some(ElementKind::Kneading),
         }
+    }
+    /// The screw element a table of this selection describes: `None` for all events and for scenes without
+    /// screws (both stand for the whole scene).
+    pub fn screw_element(self) -> Option<crate::events::ElementKind> {
+        self.kind().filter(|k| *k != crate::events::ElementKind::None)
     }
 }
 

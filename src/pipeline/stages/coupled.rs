@@ -7,6 +7,7 @@ use crate::coupling::residence::axial_velocities;
 pub use crate::coupling::{CoupledParams, CoupledRun, REFRESH_LOG};
 use crate::coupling::{CouplingError, DemState, Rebuilt, SizeDistribution, TableSource};
 use crate::dem::DemConfig;
+use crate::events::ElementKind;
 use crate::pipeline::error::StageError;
 use crate::pipeline::manifest::{Manifest, StageOutputs};
 use crate::pipeline::stage::StageCtx;
@@ -25,7 +26,7 @@ pub struct Source {
 }
 
 /// The tables of the inputs, the screw element each was aggregated for, and what a refresh needs.
-pub type Sourced = (Vec<KernelTable>, Vec<Option<String>>, Source);
+pub type Sourced = (Vec<KernelTable>, Vec<Option<ElementKind>>, Source);
 
 /// A coupling error as a stage error: library errors keep their layer, the rest name the stage.
 pub fn stage_error(stage: &str, e: CouplingError) -> StageError {
@@ -98,15 +99,7 @@ pub fn source_of(ctx: &StageCtx, edges: &[f64]) -> Result<Sourced, StageError> {
                 .into(),
         ));
     }
-    let elements = aggregates
-        .iter()
-        .map(|a| {
-            a.element
-                .tag()
-                .filter(|t| *t == "kneading" || *t == "conveying")
-                .map(str::to_string)
-        })
-        .collect();
+    let elements = aggregates.iter().map(|a| a.element.screw_element()).collect();
     let dem_key = dem_keys[0].clone();
     let dem_manifest = ctx
         .store
@@ -183,7 +176,7 @@ pub fn simulate(
     p: &CoupledParams,
     ctx: &StageCtx,
     tables: Vec<KernelTable>,
-    elements: &[Option<String>],
+    elements: &[Option<ElementKind>],
     src: Source,
 ) -> Result<(CoupledRun, Vec<String>), StageError> {
     let mut store = StoreTables {

@@ -3,6 +3,7 @@
 //! planner leaves the DEM and aggregation stages out. Several aggregate inputs, each selecting one screw element
 //! type (`element = "kneading"` / `"conveying"`), give per-compartment tables: every compartment reads the table
 //! of its `element` (S1: DEM data per screw element).
+use crate::events::ElementKind;
 use crate::pbm::PbmConfig;
 use crate::pipeline::error::StageError;
 use crate::pipeline::manifest::StageOutputs;
@@ -10,16 +11,16 @@ use crate::pipeline::stage::StageCtx;
 use crate::tables::KernelTable;
 
 /// The screw element an input's table was aggregated for (`None`: all events, or an imported table).
-fn input_element(i: &crate::pipeline::stage::InputArtifact) -> Option<String> {
+fn input_element(i: &crate::pipeline::stage::InputArtifact) -> Option<ElementKind> {
     if i.kind != "aggregate" {
         return None;
     }
-    let tag = i.manifest.params.get("element")?.as_str()?;
-    (tag == "kneading" || tag == "conveying").then(|| tag.to_string())
+    let cfg: crate::tables::config::AggregateConfig = serde_json::from_value(i.manifest.params.clone()).ok()?;
+    cfg.element.screw_element()
 }
 
 /// Kernel tables of the inputs that hold one, each with the screw element it was aggregated for.
-pub fn input_tables(ctx: &StageCtx) -> Result<Vec<(Option<String>, KernelTable)>, StageError> {
+pub fn input_tables(ctx: &StageCtx) -> Result<Vec<(Option<ElementKind>, KernelTable)>, StageError> {
     let mut out = Vec::new();
     for i in ctx.inputs {
         if i.manifest.table("kernel_table").is_some() {
@@ -41,7 +42,7 @@ pub fn run(cfg: &PbmConfig, ctx: &StageCtx) -> Result<StageOutputs, StageError> 
                 "mechanistic kernels need a kernel table: add an aggregate or import stage to `inputs`".into(),
             ));
         }
-        let elements: Vec<Option<String>> = found.iter().map(|(e, _)| e.clone()).collect();
+        let elements: Vec<Option<ElementKind>> = found.iter().map(|(e, _)| *e).collect();
         let of_comp = crate::pbm::compartment_tables(cfg, &elements).map_err(|e| bad(e.to_string()))?;
         (found.into_iter().map(|(_, t)| t).collect::<Vec<_>>(), of_comp)
     } else {
@@ -97,6 +98,7 @@ impl crate::pipeline::stage::Stage for PbmStage {
 
 #[cfg(test)]
 mod tests {
+    use crate::events::ElementKind;
     use crate::pbm::{CompartmentConfig, CompartmentElement, PbmConfig, compartment_tables};
 
     fn cfg(elements: &[CompartmentElement]) -> PbmConfig {
@@ -115,7 +117,7 @@ mod tests {
     #[test]
     fn compartments_read_the_table_of_their_element() {
         use CompartmentElement::*;
-        let per_element = [Some("conveying".to_string()), Some("kneading".to_string())];
+        let per_element = [Some(ElementKind::Conveying), Some(ElementKind::Kneading)];
         let c = cfg(&[Conveying, Kneading, Conveying]);
         assert_eq!(compartment_tables(&c, &per_element).unwrap(), vec![0, 1, 0]);
         // An `any` compartment needs a table over all events (or a single table).
@@ -126,7 +128,7 @@ mod tests {
             err.contains("compartments[0]") && err.contains("conveying, kneading"),
             "{err}"
         );
-        let with_all = [Some("kneading".to_string()), None];
+        let with_all = [Some(ElementKind::Kneading), None];
         assert_eq!(
             compartment_tables(&cfg(&[Any, Kneading, Conveying]), &with_all).unwrap(),
             vec![1, 0, 1]

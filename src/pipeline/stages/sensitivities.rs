@@ -6,6 +6,7 @@
 //! mean porosity and liquid at the final time go into `sensitivities`, next to the direction expected by
 //! hypotheses H1–H5 of model.md §5 and an honest agree/disagree verdict.
 use super::coupled::{self, Source};
+use crate::events::ElementKind;
 use crate::pipeline::error::StageError;
 use crate::pipeline::manifest::StageOutputs;
 use crate::pipeline::stage::StageCtx;
@@ -17,7 +18,7 @@ use crate::tables::KernelTable;
 fn run_level(
     p: &SensitivityParams,
     ctx: &StageCtx,
-    base: &(Vec<KernelTable>, Vec<Option<String>>, Source),
+    base: &(Vec<KernelTable>, Vec<Option<ElementKind>>, Source),
     change: Option<Change>,
     nested: &mut Vec<String>,
 ) -> Result<Outlet, StageError> {

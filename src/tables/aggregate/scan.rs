@@ -64,8 +64,8 @@ pub(super) fn binned_events(
     };
     let t = col("t_first_s");
     let mut pred = t.clone().gt_eq(lit(sel.t0_s)).and(t.lt(lit(sel.t1_s)));
-    if let Some(tag) = sel.config.element.tag() {
-        pred = pred.and(col("element").eq(lit(tag)));
+    if let Some(kind) = sel.config.element.kind() {
+        pred = pred.and(col("element").eq(lit(kind.as_str())));
     }
     if let AxialSelect::Range { lo_m, hi_m } = sel.config.axial {
         let x = col("axial_position_m");
