@@ -126,7 +126,7 @@ pub enum BenchCommand {
     ))]
     Aggregate {
         /// Number of synthetic events (integer or scientific notation, e.g. 1e7).
-        #[arg(long, default_value = "1e7", value_parser = crate::cli::bench::parse_count)]
+        #[arg(long, default_value = "1e7", value_parser = parse_count)]
         events: u64,
         /// Worker threads for polars and rayon (0 = all cores).
         #[arg(long, default_value_t = 0)]
@@ -157,7 +157,7 @@ pub enum BenchCommand {
     ))]
     Pbm {
         /// Grid of the main case, SIZESxPOROSITIES.
-        #[arg(long, default_value = "40x12", value_parser = crate::cli::bench_pbm::parse_cells)]
+        #[arg(long, default_value = "40x12", value_parser = parse_cells)]
         cells: (usize, usize),
         /// Also measure 20x6 and 80x24 cells.
         #[arg(long)]
@@ -178,4 +178,32 @@ pub enum BenchCommand {
 pub enum BenchPhase {
     Baseline,
     Granflow,
+}
+
+/// Parses an event count given as an integer or in scientific notation (`1e7`).
+pub fn parse_count(s: &str) -> Result<u64, String> {
+    if let Ok(n) = s.parse::<u64>() {
+        return Ok(n);
+    }
+    let x: f64 = s.parse().map_err(|_| format!("not a count: {s}"))?;
+    if x.is_finite() && x >= 0.0 && x.fract() == 0.0 && x <= 1e18 {
+        Ok(x as u64)
+    } else {
+        Err(format!("not a whole non-negative count: {s}"))
+    }
+}
+
+/// Parses `SIZESxPOROSITIES`, e.g. `40x12`.
+pub fn parse_cells(s: &str) -> Result<(usize, usize), String> {
+    let (a, b) = s
+        .split_once('x')
+        .ok_or_else(|| format!("expected SIZESxPOROSITIES, got {s}"))?;
+    let parse = |v: &str| v.parse::<usize>().map_err(|_| format!("not a count: {v}"));
+    let (ns, np) = (parse(a)?, parse(b)?);
+    if !(4..=200).contains(&ns) || !(1..=100).contains(&np) {
+        return Err(format!(
+            "sizes must be in 4..=200 and porosity bins in 1..=100, got {s}"
+        ));
+    }
+    Ok((ns, np))
 }

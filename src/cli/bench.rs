@@ -61,19 +61,7 @@ struct PhaseResult {
 }
 
 fn fail(problem: impl Into<String>) -> PipelineError {
-    bench_error("aggregate", problem)
-}
-
-/// The error of a `pipeline bench` subcommand (`kind`: which benchmark) that could not run.
-pub(crate) fn bench_error(kind: &'static str, problem: impl Into<String>) -> PipelineError {
-    PipelineError::Stage {
-        stage: "bench".into(),
-        kind,
-        source: Box::new(StageError::Input {
-            input: "bench".into(),
-            problem: problem.into(),
-        }),
-    }
+    super::bench_error("aggregate", problem)
 }
 
 fn table_err(e: crate::tables::TableError) -> PipelineError {
@@ -359,17 +347,4 @@ fn dump(dir: &Path, t: &KernelTable, input: &AggregateInput, cfg: &AggregateConf
         "speed_bin_relative_width": crate::tables::aggregate::SPEED_BIN_RELATIVE_WIDTH,
     });
     std::fs::write(dir.join("bench.json"), meta.to_string())
-}
-
-/// Parses an event count given as an integer or in scientific notation (`1e7`).
-pub fn parse_count(s: &str) -> Result<u64, String> {
-    if let Ok(n) = s.parse::<u64>() {
-        return Ok(n);
-    }
-    let x: f64 = s.parse().map_err(|_| format!("not a count: {s}"))?;
-    if x.is_finite() && x >= 0.0 && x.fract() == 0.0 && x <= 1e18 {
-        Ok(x as u64)
-    } else {
-        Err(format!("not a whole non-negative count: {s}"))
-    }
 }

@@ -32,23 +32,8 @@ pub struct PbmBench {
     pub scipy: bool,
 }
 
-/// Parses `SIZESxPOROSITIES`, e.g. `40x12`.
-pub fn parse_cells(s: &str) -> Result<(usize, usize), String> {
-    let (a, b) = s
-        .split_once('x')
-        .ok_or_else(|| format!("expected SIZESxPOROSITIES, got {s}"))?;
-    let parse = |v: &str| v.parse::<usize>().map_err(|_| format!("not a count: {v}"));
-    let (ns, np) = (parse(a)?, parse(b)?);
-    if !(4..=200).contains(&ns) || !(1..=100).contains(&np) {
-        return Err(format!(
-            "sizes must be in 4..=200 and porosity bins in 1..=100, got {s}"
-        ));
-    }
-    Ok((ns, np))
-}
-
 fn fail(problem: impl Into<String>) -> PipelineError {
-    super::bench::bench_error("pbm", problem)
+    super::bench_error("pbm", problem)
 }
 
 /// One measured run.

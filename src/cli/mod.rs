@@ -199,3 +199,15 @@ fn print_outputs(rows: &[pipeline::OutputRow]) {
         );
     }
 }
+
+/// The error of a `pipeline bench` subcommand (`kind`: which benchmark) that could not run.
+pub(crate) fn bench_error(kind: &'static str, problem: impl Into<String>) -> PipelineError {
+    PipelineError::Stage {
+        stage: "bench".into(),
+        kind,
+        source: Box::new(crate::pipeline::StageError::Input {
+            input: "bench".into(),
+            problem: problem.into(),
+        }),
+    }
+}

@@ -238,3 +238,63 @@ pub fn component_of_module(module_path: &str) -> String {
 
 #[cfg(test)]
 mod tests;
+
+/// Groups of sub-modules of `module` (its direct children: `dem/contact/…` is `contact`) that import each other
+/// in a cycle (strongly connected components of more than one child), each sorted, from the non-test files of
+/// `files`. An import is `crate::<module>::<child>`, or `super::<child>` in a file directly under the module,
+/// or `super::super::<child>` one level deeper.
+pub fn module_cycles(files: &[(&str, &str)], module: &str) -> Vec<Vec<String>> {
+    let prefix = format!("{module}/");
+    let child_of = |path: &str| -> Option<(String, usize)> {
+        let rest = path.strip_prefix(&prefix)?;
+        let depth = rest.matches('/').count();
+        let first = rest.split('/').next()?.trim_end_matches(".rs").to_string();
+        (first != "mod" && !is_test_file(path)).then_some((first, depth))
+    };
+    let mut children: BTreeSet<String> = BTreeSet::new();
+    for (p, _) in files {
+        if let Some((c, _)) = child_of(p) {
+            children.insert(c);
+        }
+    }
+    let mut edges: BTreeMap<String, BTreeSet<String>> = BTreeMap::new();
+    for (p, text) in files {
+        let Some((from, depth)) = child_of(p) else { continue };
+        let code = normalise(text);
+        let mut to = names_after(&code, &format!("crate::{module}::"));
+        match depth {
+            0 => to.extend(names_after(&code, "super::")),
+            1 => to.extend(names_after(&code, "super::super::")),
+            _ => {}
+        }
+        to.retain(|c| children.contains(c) && *c != from);
+        edges.entry(from).or_default().extend(to);
+    }
+    // Strongly connected components by mutual reachability (the graphs are small).
+    let reach = |a: &str| -> BTreeSet<String> {
+        let mut seen = BTreeSet::new();
+        let mut todo = vec![a.to_string()];
+        while let Some(c) = todo.pop() {
+            for d in edges.get(&c).into_iter().flatten() {
+                if seen.insert(d.clone()) {
+                    todo.push(d.clone());
+                }
+            }
+        }
+        seen
+    };
+    let reaches: BTreeMap<&String, BTreeSet<String>> = children.iter().map(|c| (c, reach(c))).collect();
+    let mut out: Vec<Vec<String>> = Vec::new();
+    for c in &children {
+        if out.iter().any(|g| g.contains(c)) || !reaches[c].contains(c) {
+            continue;
+        }
+        let group: Vec<String> = children
+            .iter()
+            .filter(|d| reaches[c].contains(*d) && reaches[*d].contains(c))
+            .cloned()
+            .collect();
+        out.push(group);
+    }
+    out
+}

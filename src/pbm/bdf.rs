@@ -26,11 +26,11 @@
 use super::block_lu::NewtonLinear;
 use super::config::SolverConfig;
 use super::error::PbmError;
-use super::integrator::{Record, Solution, initial_step, max_step, stop_times};
 use super::invariants::{Tolerance, scales};
 use super::layout::JacStore;
 use super::problem::{Problem, Workspace};
 use super::stats::{SetupCause, SolverStats};
+use super::steps::{Record, Solution, initial_step, max_step, stop_times};
 use std::time::Instant;
 
 pub const MAX_ORDER: usize = 5;

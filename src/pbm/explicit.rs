@@ -3,10 +3,10 @@
 //! need orders of magnitude more steps or hit `max_steps`, which is reported as an error, never a hang.
 use super::config::SolverConfig;
 use super::error::PbmError;
-use super::integrator::{Record, Solution, initial_step, max_step, stop_times};
 use super::invariants::{Tolerance, scales};
 use super::problem::{Problem, Workspace};
 use super::stats::SolverStats;
+use super::steps::{Record, Solution, initial_step, max_step, stop_times};
 use std::time::Instant;
 
 pub fn rk23(p: &Problem, outs: &[f64], cfg: &SolverConfig) -> Result<Solution, PbmError> {

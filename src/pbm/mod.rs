@@ -42,6 +42,7 @@ mod sources;
 mod sparsity;
 mod split;
 mod stats;
+mod steps;
 mod stiff;
 
 pub use benchmark::{BenchmarkCase, BenchmarkConfig, run_benchmarks};

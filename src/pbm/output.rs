@@ -4,12 +4,12 @@
 //! d = (6(s + P)/π)^{1/3} (solid plus pore volume P = l_int + g of the cell's mean granule), interpolated linearly
 //! in the cumulative weight over cells sorted by d.
 use super::grid::{pore_liquid, porosity};
-use super::integrator::Solution;
 use super::invariants::{accumulated, balance_errors, scales};
 use super::layout::{LOST, NUMBER, OUT, SOLID};
 use super::problem::Problem;
 use super::schema::{PBM_STATE, PBM_SUMMARY};
 use super::sources::POROSITY_CAP;
+use super::steps::Solution;
 use crate::io::{Column, TableData};
 use std::f64::consts::PI;
 

@@ -159,3 +159,59 @@ fn a_changed_constant_changes_exactly_the_fingerprints_that_reach_it() {
         assert_eq!(base.fingerprint(comp), docs.fingerprint(comp), "{comp}");
     }
 }
+
+/// Import cycles between sub-modules that are known debt (issue 16 §3): each must go, and no new one may come.
+/// When a cycle is removed, delete its line here.
+const KNOWN_CYCLES: &[(&str, &[&str])] = &[
+    // Every DEM sub-model imports `DemConfig` back from the module that composes it.
+    (
+        "dem",
+        &[
+            "config",
+            "contact",
+            "contacts",
+            "engine",
+            "integrate",
+            "liquid",
+            "neighbor",
+            "particles",
+            "snapshot",
+            "walls",
+            "world",
+        ],
+    ),
+    ("dem", &["setup", "tsg_setup"]),
+    // The runner: specs parse through the registry, which names the stages, which use the runner's types.
+    ("pipeline", &["exec", "plan", "registry", "spec", "stage", "stages"]),
+];
+
+#[test]
+fn no_new_import_cycles_between_sub_modules() {
+    let mut found = Vec::new();
+    for module in [
+        "core", "io", "events", "dem", "engines", "tables", "pbm", "coupling", "studies", "report", "pipeline", "cli",
+    ] {
+        for group in module_cycles(SOURCES, module) {
+            found.push(format!("{module}: {}", group.join(" <-> ")));
+        }
+    }
+    let known: Vec<String> = KNOWN_CYCLES
+        .iter()
+        .map(|(m, g)| format!("{m}: {}", g.join(" <-> ")))
+        .collect();
+    assert_eq!(
+        found, known,
+        "import cycles between sub-modules (left: found, right: KNOWN_CYCLES)"
+    );
+}
+
+#[test]
+fn cycles_are_found_in_a_small_tree() {
+    let files = [
+        ("m/a.rs", "use super::b::X;\n"),
+        ("m/b.rs", "use crate::m::a::Y;\n"),
+        ("m/c/mod.rs", "use super::super::a::Z;\n"),
+        ("m/d.rs", "#[cfg(test)]\nmod tests {\n use super::c::W;\n}\n"),
+    ];
+    assert_eq!(module_cycles(&files, "m"), vec![vec!["a".to_string(), "b".to_string()]]);
+}
