@@ -1,13 +1,13 @@
 //! Checkpoint/restart: the complete [`World`] state — particles, box offset, contact law, neighbour list with
 //! every contact's history and first-touch record, clock, RNG state and counters — in a little-endian binary
 //! format with every `f64` stored as its bit pattern (the particles' surface liquid and each contact's bridge
-//! state and volume included; format 2 adds the bridge law), so a restored world continues bit-identically (LIGGGHTS
+//! state and volume included; format 3 stores the contact sub-models through serde), so a restored world continues bit-identically (LIGGGHTS
 //! and LAMMPS granular styles "will not restart exactly", anchors.md A1–A2).
 use super::boundary::LeesEdwardsBox;
 use super::config::RestitutionCorrelation;
 use super::contact::{
-    BridgeModel, ContactHistory, ContactModel, DampingModel, MaterialLaw, MikamiBridge, NormalModel, PairCoefficients,
-    RollingModel, TangentialModel,
+    BridgeModel, ContactHistory, ContactModel, DampingModel, MaterialLaw, NormalModel, PairCoefficients, RollingModel,
+    TangentialModel,
 };
 use super::contacts::Contact;
 use super::error::DemError;
@@ -17,7 +17,7 @@ use super::rng::Rng;
 use super::vec3::Vec3;
 use super::world::{StepTally, World};
 
-const MAGIC: &[u8; 8] = b"GFDEMCK2";
+const MAGIC: &[u8; 8] = b"GFDEMCK3";
 
 #[derive(Default)]
 struct Writer(Vec<u8>);
@@ -71,6 +71,14 @@ impl Reader<'_> {
     fn f64(&mut self) -> Result<f64, DemError> {
         Ok(f64::from_bits(self.u64()?))
     }
+    fn take(&mut self, n: usize) -> Result<&[u8], DemError> {
+        let s = self
+            .b
+            .get(self.at..self.at + n)
+            .ok_or_else(|| bad(format!("truncated at byte {}", self.at)))?;
+        self.at += n;
+        Ok(s)
+    }
     fn v3(&mut self) -> Result<Vec3, DemError> {
         Ok(Vec3::new(self.f64()?, self.f64()?, self.f64()?))
     }
@@ -104,86 +112,39 @@ impl Reader<'_> {
     }
 }
 
-fn write_model(w: &mut Writer, m: &ContactModel) {
-    w.u64(match m.normal {
-        NormalModel::Hooke => 0,
-        NormalModel::Hertz => 1,
-    });
-    w.u64(match m.damping {
-        DampingModel::None => 0,
-        DampingModel::LinearRestitution => 1,
-        DampingModel::HertzRestitution => 2,
-    });
-    match m.tangential {
-        TangentialModel::None => w.u64(0),
-        TangentialModel::History { tangential_damping } => w.u64(1 + tangential_damping as u64),
-    }
-    match m.rolling {
-        RollingModel::None => {
-            w.u64(0);
-            w.f64(0.0);
-        }
-        RollingModel::ConstantTorque { rolling_friction } => {
-            w.u64(1);
-            w.f64(rolling_friction);
-        }
-    }
-    match m.bridge {
-        BridgeModel::None => w.u64(0),
-        BridgeModel::Mikami(b) => {
-            w.u64(1);
-            for x in [
-                b.surface_tension_n_m,
-                b.viscosity_pa_s,
-                b.contact_angle_rad,
-                b.transfer_coefficient,
-                b.min_gap_fraction,
-            ] {
-                w.f64(x);
-            }
-            w.u64(b.viscous as u64);
-        }
-    }
+/// The contact law's sub-model choices and parameters, encoded through their serde representation (the same as in
+/// pipeline files), so a new sub-model variant needs no checkpoint code. serde_json writes every `f64` in its
+/// shortest round-trip form, so the parameters are restored bit for bit.
+#[derive(serde::Serialize, serde::Deserialize)]
+struct ModelBlock {
+    normal: NormalModel,
+    damping: DampingModel,
+    tangential: TangentialModel,
+    rolling: RollingModel,
+    bridge: BridgeModel,
+    restitution_correlation: RestitutionCorrelation,
 }
 
-fn read_model(r: &mut Reader) -> Result<ContactModel, DemError> {
-    let normal = match r.u64()? {
-        0 => NormalModel::Hooke,
-        1 => NormalModel::Hertz,
-        k => return Err(bad(format!("unknown normal model {k}"))),
+fn write_model(w: &mut Writer, m: &ContactModel, correlation: RestitutionCorrelation) {
+    let block = ModelBlock {
+        normal: m.normal,
+        damping: m.damping,
+        tangential: m.tangential,
+        rolling: m.rolling,
+        bridge: m.bridge,
+        restitution_correlation: correlation,
     };
-    let damping = match r.u64()? {
-        0 => DampingModel::None,
-        1 => DampingModel::LinearRestitution,
-        2 => DampingModel::HertzRestitution,
-        k => return Err(bad(format!("unknown damping model {k}"))),
-    };
-    let tangential = match r.u64()? {
-        0 => TangentialModel::None,
-        k @ (1 | 2) => TangentialModel::History {
-            tangential_damping: k == 2,
-        },
-        k => return Err(bad(format!("unknown tangential model {k}"))),
-    };
-    let (tag, mu_r) = (r.u64()?, r.f64()?);
-    let rolling = match tag {
-        0 => RollingModel::None,
-        1 => RollingModel::ConstantTorque { rolling_friction: mu_r },
-        k => return Err(bad(format!("unknown rolling model {k}"))),
-    };
-    let bridge = match r.u64()? {
-        0 => BridgeModel::None,
-        1 => BridgeModel::Mikami(MikamiBridge {
-            surface_tension_n_m: r.f64()?,
-            viscosity_pa_s: r.f64()?,
-            contact_angle_rad: r.f64()?,
-            transfer_coefficient: r.f64()?,
-            min_gap_fraction: r.f64()?,
-            viscous: r.u64()? != 0,
-        }),
-        k => return Err(bad(format!("unknown bridge model {k}"))),
-    };
-    Ok(ContactModel::try_new(normal, damping, tangential, rolling)?.with_bridge(bridge))
+    let json = serde_json::to_vec(&block).expect("contact sub-models serialise");
+    w.u64(json.len() as u64);
+    w.0.extend_from_slice(&json);
+}
+
+fn read_model(r: &mut Reader) -> Result<(ContactModel, RestitutionCorrelation), DemError> {
+    let n = r.len(None)?;
+    let bytes = r.take(n)?;
+    let b: ModelBlock = serde_json::from_slice(bytes).map_err(|e| bad(format!("contact model: {e}")))?;
+    let model = ContactModel::try_new(b.normal, b.damping, b.tangential, b.rolling)?.with_bridge(b.bridge);
+    Ok((model, b.restitution_correlation))
 }
 
 fn write_contact(w: &mut Writer, c: &Contact) {
@@ -263,25 +224,10 @@ impl World {
         w.v3(self.bx.length);
         w.f64(self.bx.shear_rate);
         w.f64(self.bx.offset);
-        write_model(&mut w, &self.model);
+        write_model(&mut w, &self.model, self.law.restitution_correlation);
         let l = &self.law;
         for x in [l.poisson, l.restitution_dry, l.friction, l.characteristic_velocity] {
             w.f64(x);
-        }
-        match l.restitution_correlation {
-            RestitutionCorrelation::None => {
-                w.u64(0);
-                w.f64(0.0);
-                w.f64(0.0);
-            }
-            RestitutionCorrelation::WetStokes {
-                liquid_viscosity_pa_s,
-                asperity_height_m,
-            } => {
-                w.u64(1);
-                w.f64(liquid_viscosity_pa_s);
-                w.f64(asperity_height_m);
-            }
         }
         let nl = &self.neighbors;
         w.u64(nl.pairs.len() as u64);
@@ -342,17 +288,8 @@ impl World {
             shear_rate: r.f64()?,
             offset: r.f64()?,
         };
-        let model = read_model(&mut r)?;
+        let (model, restitution_correlation) = read_model(&mut r)?;
         let (poisson, restitution_dry, friction, characteristic_velocity) = (r.f64()?, r.f64()?, r.f64()?, r.f64()?);
-        let (tag, a, b) = (r.u64()?, r.f64()?, r.f64()?);
-        let restitution_correlation = match tag {
-            0 => RestitutionCorrelation::None,
-            1 => RestitutionCorrelation::WetStokes {
-                liquid_viscosity_pa_s: a,
-                asperity_height_m: b,
-            },
-            k => return Err(bad(format!("unknown restitution correlation {k}"))),
-        };
         let law = MaterialLaw {
             poisson,
             restitution_dry,
