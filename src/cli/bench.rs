@@ -274,6 +274,7 @@ fn granflow(b: &AggregateBench) -> Result<PhaseResult, PipelineError> {
         dem_volume_m3: V_DEM_M3,
         window: (0.0, s.duration_s),
         particles: ParticlePopulation::MeanPerClass(vec![PARTICLES_PER_CLASS; n]),
+        elements: Vec::new(),
         provenance: vec![("bench".into(), "synthetic".into())],
     };
     let threads = if b.threads == 0 {

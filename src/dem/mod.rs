@@ -83,6 +83,18 @@ pub struct DemStats {
     pub stopped_by_sink: bool,
 }
 
+/// Where the particles of one screw element were: its free volume and time-averaged particles per DEM class.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct ElementExposure {
+    pub kind: crate::events::ElementKind,
+    pub z_start_m: f64,
+    pub z_end_m: f64,
+    /// Volume inside the barrel and outside the screws between `z_start_m` and `z_end_m`.
+    pub free_volume_m3: f64,
+    /// Time-averaged number of particles of each DEM class inside the element (aligned with the run's classes).
+    pub particles_per_class: Vec<f64>,
+}
+
 /// Everything a DEM run returns besides the events.
 #[derive(Debug, Clone)]
 pub struct DemOutput {
@@ -98,6 +110,8 @@ pub struct DemOutput {
     pub particles_per_class: Vec<f64>,
     /// `dem_elements` table (kneading zone only).
     pub elements: Option<crate::io::TableData>,
+    /// Per screw element: free volume and time-averaged particles per class (kneading-zone scenes only).
+    pub element_exposure: Vec<ElementExposure>,
 }
 
 /// Runs one DEM simulation. Events go to `sink` when `config.events` is set (otherwise the sink receives none);
@@ -200,6 +214,11 @@ pub fn run_observed<O: snapshot::FrameObserver + ?Sized>(
         duration_s: world.time,
         particles_per_class: setup.particles_per_class,
         elements: world.walls.as_ref().map(|w| tsg_setup::elements_table(w, world.dt)),
+        element_exposure: world
+            .walls
+            .as_ref()
+            .map(|w| tsg_setup::element_exposure(w))
+            .unwrap_or_default(),
     })
 }
 

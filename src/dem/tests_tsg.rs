@@ -290,3 +290,26 @@ fn stl_distances_match_the_analytic_barrel_lobe() {
     eprintln!("STL vs analytic barrel: max |d_stl − d_exact| = {worst:e} m (tolerance {tol:e} m)");
     assert!(worst <= tol, "{worst:e} > {tol:e}");
 }
+
+/// The per-element exposure that normalises element kernel tables: every particle is in exactly one element at
+/// every evaluation, so the per-class time averages add up to the class counts, and the elements' free volumes
+/// add up to the section's free volume (within the raster and station sampling).
+#[test]
+fn element_exposure_adds_up_to_the_whole_section() {
+    let mut c = small_config();
+    c.run = RunLength::Steps { steps: 60 };
+    let out = crate::dem::run(&c, &mut crate::events::NullSink::default(), &mut |_| {}).unwrap();
+    let ex = &out.element_exposure;
+    assert!(ex.len() >= 2, "{ex:?}");
+    for (k, &n) in out.particles_per_class.iter().enumerate() {
+        let sum: f64 = ex.iter().map(|e| e.particles_per_class[k]).sum();
+        assert!((sum - n).abs() < 1e-9 * n.max(1.0), "class {k}: {sum} vs {n}");
+    }
+    let v: f64 = ex.iter().map(|e| e.free_volume_m3).sum();
+    assert!(
+        (v / out.domain_volume_m3 - 1.0).abs() < 0.05,
+        "{v:e} vs {:e}",
+        out.domain_volume_m3
+    );
+    assert!(ex.iter().all(|e| e.free_volume_m3 > 0.0 && e.z_end_m > e.z_start_m));
+}

@@ -205,7 +205,9 @@ pub fn build(config: &DemConfig, kz: &KneadingZoneConfig, sink: &mut dyn EventSi
     let skin = config.skin_fraction * d_max;
     let mut world = World::new(particles, bx, model, law, skin, dt, rng, sink)?;
     world.gravity = Vec3::from_array(kz.gravity_m_s2);
-    let mut ws = Box::new(WallSet::new(geom, kz.wall_youngs_modulus_pa, n, free_volume));
+    let ids_class: Vec<u32> = class_of.iter().map(|&k| k as u32).collect();
+    let mut ws =
+        Box::new(WallSet::new(geom, kz.wall_youngs_modulus_pa, n, free_volume).with_classes(ids_class, counts.len()));
     super::walls::apply(
         &mut ws,
         &mut world.particles,
@@ -219,6 +221,7 @@ pub fn build(config: &DemConfig, kz: &KneadingZoneConfig, sink: &mut dyn EventSi
     // The initial evaluation does not count towards the element time averages.
     ws.tally.sum_vz.iter_mut().for_each(|x| *x = 0.0);
     ws.tally.particle_samples.iter_mut().for_each(|x| *x = 0);
+    ws.tally.class_samples.iter_mut().for_each(|x| *x = 0);
     ws.tally.evaluations = 0;
     debug_assert_eq!(ws.slots.len(), WALLS * n);
     world.walls = Some(ws);
@@ -231,6 +234,34 @@ pub fn build(config: &DemConfig, kz: &KneadingZoneConfig, sink: &mut dyn EventSi
         steps,
         particles_per_class: counts.iter().map(|&c| c as f64).collect(),
     })
+}
+
+/// Each screw element's free volume and time-averaged particles per DEM class: what normalises a kernel table of
+/// that element's events (C_ab = n_ab V_e / (T N_a,e N_b,e), issue 17 §4).
+pub fn element_exposure(ws: &WallSet) -> Vec<super::ElementExposure> {
+    let t = &ws.tally;
+    let ev = t.evaluations.max(1) as f64;
+    let g = &ws.geometry;
+    let nc = ws.n_classes;
+    g.elements
+        .iter()
+        .enumerate()
+        .map(|(e, el)| {
+            // Free cross-section at four stations (midpoints of quarters), on the 0.1 mm raster of the setup.
+            let free_volume_m3 = (0..4)
+                .map(|q| g.free_area(el.z0 + (q as f64 + 0.5) * 0.25 * (el.z1 - el.z0), 0.1e-3))
+                .sum::<f64>()
+                * 0.25
+                * (el.z1 - el.z0);
+            super::ElementExposure {
+                kind: el.kind,
+                z_start_m: el.z0,
+                z_end_m: el.z1,
+                free_volume_m3,
+                particles_per_class: (0..nc).map(|k| t.class_samples[e * nc + k] as f64 / ev).collect(),
+            }
+        })
+        .collect()
 }
 
 /// The `dem_elements` table from the tallies of a run with time step `dt`.

@@ -51,6 +51,9 @@ pub struct ElementTally {
     pub sum_vz: Vec<f64>,
     /// Σ over evaluations of the particle count in the element.
     pub particle_samples: Vec<u64>,
+    /// Σ over evaluations of the count of particles of each DEM class in the element, `[element * classes + k]`
+    /// (the per-class exposure that normalises element kernel tables).
+    pub class_samples: Vec<u64>,
     pub pp_collisions: Vec<u64>,
     pub wall_collisions: Vec<u64>,
     pub evaluations: u64,
@@ -68,6 +71,10 @@ pub struct WallSet {
     pub free_volume: f64,
     /// Wall contacts ended since the start.
     pub ended: u64,
+    /// DEM class of each particle, by particle id (empty: no per-class tally).
+    pub class_of_id: Vec<u32>,
+    /// Number of DEM classes.
+    pub n_classes: usize,
     scratch: Vec<WallOut>,
 }
 
@@ -81,14 +88,25 @@ impl WallSet {
             tally: ElementTally {
                 sum_vz: vec![0.0; ne],
                 particle_samples: vec![0; ne],
+                class_samples: Vec::new(),
                 pp_collisions: vec![0; ne],
                 wall_collisions: vec![0; ne],
                 evaluations: 0,
             },
             free_volume,
             ended: 0,
+            class_of_id: Vec::new(),
+            n_classes: 0,
             scratch: Vec::new(),
         }
+    }
+
+    /// Tallies each element's particles per DEM class (`class_of_id[id]` for particle `id`, `n_classes` classes).
+    pub fn with_classes(mut self, class_of_id: Vec<u32>, n_classes: usize) -> Self {
+        self.tally.class_samples = vec![0; self.geometry.elements.len() * n_classes];
+        self.class_of_id = class_of_id;
+        self.n_classes = n_classes;
+        self
     }
 
     /// Element tag of a particle–particle contact that ended (counts it in its element).
@@ -297,10 +315,14 @@ pub fn apply(
     }
     ws.scratch = scratch;
     ws.tally.evaluations += 1;
+    let nc = ws.n_classes;
     for i in 0..n {
         let e = ws.geometry.element_at(p.x[i].z);
         ws.tally.sum_vz[e] += p.v[i].z;
         ws.tally.particle_samples[e] += 1;
+        if let Some(&k) = ws.class_of_id.get(p.id[i] as usize) {
+            ws.tally.class_samples[e * nc + k as usize] += 1;
+        }
     }
     Ok(flow)
 }

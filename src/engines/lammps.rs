@@ -375,6 +375,7 @@ pub fn run(
     Ok(ExternalOutput {
         output: DemOutput {
             elements: None,
+            element_exposure: Vec::new(),
             liquid: crate::dem::liquid::to_table(&[]),
             wetted_particles: 0,
             observables: crate::dem::observe::to_table(&rows),

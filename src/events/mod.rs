@@ -8,7 +8,8 @@ pub mod schema;
 pub use schema::COLLISION_EVENTS;
 
 /// Screw-element tag of an event (where on the screw it happened); `None` for scenes without screws.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
 pub enum ElementKind {
     #[default]
     None,

@@ -25,6 +25,9 @@ pub enum TableError {
     NonUtf8Path { path: PathBuf },
     #[error("`{what}` must be a finite number > 0, got {value}")]
     NonPositive { what: &'static str, value: f64 },
+    /// An element-selected table of a kneading-zone run whose DEM has no element of that kind.
+    #[error("element = \"{element}\": the DEM run has no screw element of that kind to normalise the table by")]
+    NoElementRegion { element: &'static str },
     #[error("empty time window: [{t0_s}, {t1_s}) s after skipping the transient")]
     EmptyWindow { t0_s: f64, t1_s: f64 },
     #[error("particle counts given for {found} classes, the grid has {expected}")]

@@ -22,7 +22,7 @@ pub mod poisson;
 pub mod schema;
 pub mod surrogate;
 
-pub use aggregate::{AggregateInput, BinningReport, ParticlePopulation, aggregate};
+pub use aggregate::{AggregateInput, BinningReport, ElementRegion, ParticlePopulation, aggregate};
 pub use config::AggregateConfig;
 pub use error::TableError;
 pub use io::{read_kernel_table, write_kernel_table};

@@ -4,7 +4,7 @@
 use crate::pipeline::error::StageError;
 use crate::pipeline::manifest::{OutputTable, StageOutputs};
 use crate::pipeline::stage::{InputArtifact, StageCtx};
-use crate::tables::aggregate::{AggregateInput, ParticlePopulation};
+use crate::tables::aggregate::{AggregateInput, ElementRegion, ParticlePopulation};
 use crate::tables::config::AggregateConfig;
 use std::path::Path;
 
@@ -27,6 +27,19 @@ pub fn dem_entry_input(
         input: label.to_string(),
         problem,
     })?;
+    let elements = run
+        .element_exposure
+        .iter()
+        .map(|e| ElementRegion {
+            kind: e.kind,
+            volume_m3: e.free_volume_m3,
+            particles: ParticlePopulation::Classes {
+                radii_m: run.classes.iter().map(|c| 0.5 * c.diameter_m).collect(),
+                porosities: run.classes.iter().map(|c| c.porosity).collect(),
+                counts: e.particles_per_class.clone(),
+            },
+        })
+        .collect();
     let (volume, duration, counts, classes) = (
         run.domain_volume_m3,
         run.duration_s,
@@ -51,6 +64,7 @@ pub fn dem_entry_input(
             radii_m: radii,
             porosities,
         },
+        elements,
         provenance: vec![
             ("dem_key".into(), manifest.key.clone()),
             ("dem_stage".into(), label.to_string()),

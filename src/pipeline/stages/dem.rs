@@ -78,6 +78,7 @@ pub fn run_into(
         classes: cfg.particles.classes.clone(),
         run: out.stats,
         external,
+        element_exposure: out.element_exposure,
     })
     .expect("DEM summary serialises");
     Ok(StageOutputs {
@@ -102,6 +103,10 @@ pub struct DemRunSummary {
     pub run: crate::dem::DemStats,
     /// Engine, command and timings of an external engine run (null for the embedded engine).
     pub external: serde_json::Value,
+    /// Per screw element of a kneading-zone run: free volume and time-averaged particles per class (the
+    /// normalisation of element kernel tables).
+    #[serde(default)]
+    pub element_exposure: Vec<crate::dem::ElementExposure>,
 }
 
 impl DemRunSummary {

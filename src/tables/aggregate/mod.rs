@@ -43,6 +43,24 @@ pub enum ParticlePopulation {
     /// Radius and porosity of every DEM particle of a constant population; binned here with
     /// [`ClassGrid::locate`] (particles outside the grid are counted in [`BinningReport::particles_outside`]).
     Particles { radii_m: Vec<f64>, porosities: Vec<f64> },
+    /// DEM particle classes (radius, porosity) with their time-averaged (fractional) counts.
+    Classes {
+        radii_m: Vec<f64>,
+        porosities: Vec<f64>,
+        counts: Vec<f64>,
+    },
+}
+
+/// One screw element of a kneading-zone run: its free volume and the particles that were inside it. A table of one
+/// element type's events is normalised by these (C_ab = n_ab V_e / (T N_a,e N_b,e), issue 17 §4), not by the whole
+/// domain: dividing one element's collisions by all particles and the whole volume biases C_ab by
+/// (particle share)² / (volume share).
+#[derive(Debug, Clone, PartialEq)]
+pub struct ElementRegion {
+    pub kind: crate::events::ElementKind,
+    pub volume_m3: f64,
+    /// Time-averaged particles inside the element, by DEM class.
+    pub particles: ParticlePopulation,
 }
 
 /// What the aggregation reads besides its configuration.
@@ -55,8 +73,72 @@ pub struct AggregateInput {
     /// Time span `(t0, t1)` of the recorded run, s; the configuration's transient is skipped from `t0`.
     pub window: (f64, f64),
     pub particles: ParticlePopulation,
+    /// The screw elements of a kneading-zone run (empty otherwise): element-selected tables are normalised by the
+    /// selected elements' volume and particles.
+    pub elements: Vec<ElementRegion>,
     /// Copied into the table (then `aggregate.config` is appended): DEM stage cache key, parameters, … (key, value).
     pub provenance: Vec<(String, String)>,
+}
+
+/// Volume and particle population that normalise a table of `config`'s events, and a note for the provenance
+/// when they are those of the selected screw elements.
+fn normalisation(
+    config: &AggregateConfig,
+    input: &AggregateInput,
+) -> Result<(f64, ParticlePopulation, Option<String>), TableError> {
+    let Some(kind) = config.element.screw_element().filter(|_| !input.elements.is_empty()) else {
+        return Ok((input.dem_volume_m3, input.particles.clone(), None));
+    };
+    let regions: Vec<&ElementRegion> = input.elements.iter().filter(|r| r.kind == kind).collect();
+    if regions.is_empty() {
+        return Err(TableError::NoElementRegion { element: kind.as_str() });
+    }
+    let volume: f64 = regions.iter().map(|r| r.volume_m3).sum();
+    let (mut radii_m, mut porosities, mut counts) = (Vec::new(), Vec::new(), Vec::new());
+    for r in &regions {
+        match &r.particles {
+            ParticlePopulation::Classes {
+                radii_m: rr,
+                porosities: pp,
+                counts: cc,
+            } => {
+                radii_m.extend_from_slice(rr);
+                porosities.extend_from_slice(pp);
+                counts.extend_from_slice(cc);
+            }
+            ParticlePopulation::Particles {
+                radii_m: rr,
+                porosities: pp,
+            } => {
+                radii_m.extend_from_slice(rr);
+                porosities.extend_from_slice(pp);
+                counts.extend(std::iter::repeat_n(1.0, rr.len()));
+            }
+            ParticlePopulation::MeanPerClass(_) => return Err(TableError::NoElementRegion { element: kind.as_str() }),
+        }
+    }
+    let note = format!(
+        "{} element(s) of kind {}: volume {volume:.6e} m³, {:.2} particles (time average) of {:.6e} m³ and {:.2} in \
+         the whole domain",
+        regions.len(),
+        kind.as_str(),
+        counts.iter().sum::<f64>(),
+        input.dem_volume_m3,
+        match &input.particles {
+            ParticlePopulation::MeanPerClass(v) => v.iter().sum::<f64>(),
+            ParticlePopulation::Particles { radii_m, .. } => radii_m.len() as f64,
+            ParticlePopulation::Classes { counts, .. } => counts.iter().sum::<f64>(),
+        }
+    );
+    Ok((
+        volume,
+        ParticlePopulation::Classes {
+            radii_m,
+            porosities,
+            counts,
+        },
+        Some(note),
+    ))
 }
 
 /// Where the selected events went. `total = non_finite + particle_events + wall_events`; the `outside_*` and
@@ -103,7 +185,8 @@ pub fn aggregate(config: &AggregateConfig, input: &AggregateInput) -> Result<(Ke
     }
     let duration = t1 - t0;
     let grid = config.grid.to_grid();
-    let (particles, particles_outside) = particle_means(&grid, &input.particles)?;
+    let (volume, population, note) = normalisation(config, input)?;
+    let (particles, particles_outside) = particle_means(&grid, &population)?;
 
     let sel = scan::Selection {
         config,
@@ -139,19 +222,19 @@ pub fn aggregate(config: &AggregateConfig, input: &AggregateInput) -> Result<(Ke
     for a in 0..n {
         for b in a..n {
             let row = rows.next_if(|r| (r.a as usize, r.b as usize) == (a, b));
-            let e = exposure(duration, input.dem_volume_m3, particles[a], particles[b], a == b);
+            let e = exposure(duration, volume, particles[a], particles[b], a == b);
             pairs.push(pair_stats(row, e, config.min_count, config.confidence));
         }
     }
 
     let mut table = KernelTable {
         grid,
-        dem_volume_m3: input.dem_volume_m3,
+        dem_volume_m3: volume,
         dem_duration_s: duration,
         min_count: config.min_count,
         pairs,
         classes,
-        provenance: provenance(config, input),
+        provenance: provenance(config, input, note),
         surrogate: SurrogateState::Off,
     };
     if let SurrogateSpec::LinearLog { folds } = config.surrogate {
@@ -162,8 +245,11 @@ pub fn aggregate(config: &AggregateConfig, input: &AggregateInput) -> Result<(Ke
 }
 
 /// The input's provenance followed by the aggregation parameters (`aggregate.config`, JSON).
-fn provenance(config: &AggregateConfig, input: &AggregateInput) -> Vec<(String, String)> {
+fn provenance(config: &AggregateConfig, input: &AggregateInput, note: Option<String>) -> Vec<(String, String)> {
     let mut p = input.provenance.clone();
+    if let Some(n) = note {
+        p.push(("aggregate.normalisation".into(), n));
+    }
     p.push((
         "aggregate.config".into(),
         serde_json::to_string(config).unwrap_or_default(),
@@ -203,6 +289,27 @@ fn particle_means(grid: &ClassGrid, pop: &ParticlePopulation) -> Result<(Vec<f64
                 }
             }
             Ok((counts, outside))
+        }
+        ParticlePopulation::Classes {
+            radii_m,
+            porosities,
+            counts: weights,
+        } => {
+            if radii_m.len() != porosities.len() || radii_m.len() != weights.len() {
+                return Err(TableError::ParticleListLength {
+                    radii: radii_m.len(),
+                    porosities: porosities.len().min(weights.len()),
+                });
+            }
+            let mut counts = vec![0.0; n];
+            let mut outside = 0.0;
+            for ((&r, &eps), &w) in radii_m.iter().zip(porosities).zip(weights) {
+                match grid.locate(solid_volume(r, eps), eps) {
+                    Ok((s, p)) => counts[grid.class(s, p)] += w,
+                    Err(_) => outside += w,
+                }
+            }
+            Ok((counts, f64::round(outside) as u64))
         }
     }
 }

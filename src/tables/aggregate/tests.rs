@@ -1,6 +1,6 @@
 //! Verification of the aggregation on synthetic event sets with known rates (Poisson collisions between classes
 //! with chosen `C_ab`, known `N_a`, `V`, `T`), known speed distributions, edge cases and determinism.
-use super::synthetic::{Rng, poisson_times, pp_event, wall_event};
+use super::synthetic::{Rng, granule, poisson_times, pp_event, wall_event};
 use super::*;
 use crate::events::parquet::ParquetSink;
 use crate::events::{CollisionEvent, ElementKind, EventSink};
@@ -48,6 +48,7 @@ fn input(paths: Vec<PathBuf>, particles: Vec<f64>) -> AggregateInput {
         dem_volume_m3: V_DEM,
         window: RUN,
         particles: ParticlePopulation::MeanPerClass(particles),
+        elements: Vec::new(),
         provenance: vec![("dem.cache_key".into(), "test".into())],
     }
 }
@@ -377,6 +378,103 @@ fn element_and_axial_selection() {
     };
     let (t, _) = aggregate(&slice, &input(vec![path], PARTICLES.to_vec())).unwrap();
     assert_eq!(t.pair(0, 1).count, 10);
+}
+
+/// Issue 17 §4: a kneading element holding 20 % of the volume and 60 % of the particles, a conveying element the
+/// rest, one true C_01 everywhere (well mixed in each element). Normalised by each element's own volume and
+/// particles the two element tables recover C_01 within their Poisson intervals; normalised by the whole domain
+/// (the old rule) they are off by (particle share)² / (volume share) = 1.8 and 0.2, outside the intervals.
+#[test]
+fn element_tables_are_normalised_by_the_elements_volume_and_particles() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut rng = Rng(21);
+    let g = grid();
+    let c_true = 2e-9;
+    let totals = [400.0, 300.0];
+    let shares = [(ElementKind::Kneading, 0.2, 0.6), (ElementKind::Conveying, 0.8, 0.4)];
+    let (r0, e0) = granule(&mut rng, &g, 0);
+    let (r1, e1) = granule(&mut rng, &g, 1);
+    let classes = |counts: Vec<f64>| ParticlePopulation::Classes {
+        radii_m: vec![r0, r1],
+        porosities: vec![e0, e1],
+        counts,
+    };
+    let mut events = Vec::new();
+    let mut regions = Vec::new();
+    for &(kind, f_v, f_n) in &shares {
+        let (v, na, nb) = (f_v * V_DEM, f_n * totals[0], f_n * totals[1]);
+        let mu = c_true * collision_rate::exposure(T, v, na, nb, false);
+        for t in poisson_times(&mut rng, mu / T, RUN.0 + SKIP, RUN.1) {
+            let mut e = pp_event(&mut rng, &g, 0, 1, t, 1.0);
+            e.element = kind;
+            events.push(e);
+        }
+        regions.push(ElementRegion {
+            kind,
+            volume_m3: v,
+            particles: classes(vec![na, nb]),
+        });
+    }
+    let path = dir.path().join("ev.parquet");
+    write_events(&path, &events);
+    let whole = AggregateInput {
+        particles: classes(totals.to_vec()),
+        ..input(vec![path], PARTICLES.to_vec())
+    };
+    let with_regions = AggregateInput {
+        elements: regions,
+        ..whole.clone()
+    };
+    for (select, kind, bias) in [
+        (ElementSelect::Kneading, ElementKind::Kneading, 0.6f64.powi(2) / 0.2),
+        (ElementSelect::Conveying, ElementKind::Conveying, 0.4f64.powi(2) / 0.8),
+    ] {
+        let cfg = AggregateConfig {
+            element: select,
+            ..config()
+        };
+        let (t, _) = aggregate(&cfg, &with_regions).unwrap();
+        let pr = t.pair(0, 1);
+        assert!(
+            pr.coeff_lo_m3_s <= c_true && c_true <= pr.coeff_hi_m3_s,
+            "{kind:?}: C = {:.4e} [{:.4e}, {:.4e}], true {c_true:e} ({} events)",
+            pr.collision_coeff_m3_s,
+            pr.coeff_lo_m3_s,
+            pr.coeff_hi_m3_s,
+            pr.count
+        );
+        let share: f64 = shares.iter().find(|s| s.0 == kind).map(|s| s.1).unwrap();
+        assert!(
+            (t.dem_volume_m3 - share * V_DEM).abs() < 1e-18,
+            "the element's volume is recorded"
+        );
+        assert!(t.provenance.iter().any(|(k, _)| k == "aggregate.normalisation"));
+        // The whole-domain normalisation misses by the predicted factor and is outside the interval.
+        let (old, _) = aggregate(&cfg, &whole).unwrap();
+        let po = old.pair(0, 1);
+        assert!(
+            !(po.coeff_lo_m3_s <= c_true && c_true <= po.coeff_hi_m3_s),
+            "{kind:?}: old rule inside"
+        );
+        let ratio = po.collision_coeff_m3_s / pr.collision_coeff_m3_s;
+        assert!(
+            (ratio / bias - 1.0).abs() < 1e-9,
+            "{kind:?}: old/new = {ratio}, expected {bias}"
+        );
+    }
+    // An element kind the run does not have is an error, not a zero table.
+    let none_of_kind = AggregateInput {
+        elements: with_regions.elements[..1].to_vec(),
+        ..whole
+    };
+    let cfg = AggregateConfig {
+        element: ElementSelect::Conveying,
+        ..config()
+    };
+    assert!(matches!(
+        aggregate(&cfg, &none_of_kind),
+        Err(TableError::NoElementRegion { element: "conveying" })
+    ));
 }
 
 #[test]
