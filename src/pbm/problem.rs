@@ -357,12 +357,13 @@ impl Problem {
 }
 
 /// Particle-weighted mean impact frequency per granule of a kernel table (particle and wall impacts, 1/s): the
-/// collision frequency that drives [`ConsolidationModel::Collisional`].
+/// collision frequency that drives [`ConsolidationModel::Collisional`]. `impact_freq_per_s` already counts wall
+/// impacts (`wall_impact_freq_per_s` is their share), so they are not added again.
 pub fn mean_impact_frequency(t: &KernelTable) -> f64 {
     let (mut w, mut f) = (0.0, 0.0);
     for c in &t.classes {
         w += c.particles_mean;
-        f += c.particles_mean * (c.impact_freq_per_s + c.wall_impact_freq_per_s);
+        f += c.particles_mean * c.impact_freq_per_s;
     }
     if w > 0.0 { f / w } else { 0.0 }
 }

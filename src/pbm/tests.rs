@@ -507,3 +507,19 @@ fn constant_kernel_m0_error_falls_with_the_solver_tolerance() {
         "M0 error ratio per decade of rtol {ratio} (expected ≈ 10^(2/3) = 4.6)"
     );
 }
+
+/// Wall impacts are part of `impact_freq_per_s`; the consolidation frequency must not count them twice.
+#[test]
+fn mean_impact_frequency_counts_wall_impacts_once() {
+    let grid = crate::tables::ClassGrid {
+        volume_edges_m3: vec![1e-12, 2e-12, 4e-12],
+        porosity_edges: vec![0.2, 0.6],
+    };
+    let mut t = crate::tables::KernelTable::uniform(grid, 1e-9, 10.0, 1.0);
+    for (k, c) in t.classes.iter_mut().enumerate() {
+        c.particles_mean = 1.0 + k as f64;
+        c.wall_impact_freq_per_s = 4.0;
+    }
+    let f = super::problem::mean_impact_frequency(&t);
+    assert!((f - 10.0).abs() < 1e-12, "{f}");
+}
