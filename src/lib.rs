@@ -23,6 +23,7 @@ pub mod events;
 pub mod io;
 pub mod pbm;
 pub mod pipeline;
+pub mod psd;
 pub mod report;
 pub mod studies;
 pub mod tables;

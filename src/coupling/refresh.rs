@@ -11,82 +11,24 @@ use crate::pbm::CellPopulation;
 use crate::tables::KernelTable;
 use crate::tables::lookup::{Granules, KernelLookup, LookupPolicy};
 
-/// A population on the PBM size cells: solid volume per size cell (for the L1 distance and d50) and mean porosity.
-#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
-pub struct SizeDistribution {
-    pub solid_per_cell: Vec<f64>,
-    pub mean_porosity: f64,
+/// A population on the PBM size cells (solid volume per cell and mean porosity): [`crate::psd::SolidPsd`].
+pub type SizeDistribution = crate::psd::SolidPsd;
+
+/// The distribution of a PBM population on the size cells `edges`.
+pub fn of_population(pop: &[CellPopulation], edges: &[f64]) -> SizeDistribution {
+    SizeDistribution::from_cells(
+        edges,
+        pop.iter()
+            .map(|c| (c.size_bin, c.number * c.solid_volume_m3, c.porosity)),
+    )
 }
 
-impl SizeDistribution {
-    pub fn of_population(pop: &[CellPopulation], n_size: usize) -> Self {
-        let mut solid = vec![0.0; n_size];
-        let (mut pore, mut env) = (0.0, 0.0);
-        for c in pop {
-            let s = c.number * c.solid_volume_m3;
-            solid[c.size_bin.min(n_size - 1)] += s;
-            let envelope = s / (1.0 - c.porosity).max(1e-9);
-            pore += envelope - s;
-            env += envelope;
-        }
-        Self {
-            solid_per_cell: solid,
-            mean_porosity: if env > 0.0 { pore / env } else { 0.0 },
-        }
-    }
-
-    /// Distribution of a DEM particle population (classes and counts) on the PBM size cells `edges`.
-    pub fn of_dem(classes: &[ParticleClass], counts: &[f64], edges: &[f64]) -> Self {
-        let n_size = edges.len() - 1;
-        let mut solid = vec![0.0; n_size];
-        let (mut pore, mut env) = (0.0, 0.0);
-        for (c, &n) in classes.iter().zip(counts) {
-            let envelope = std::f64::consts::PI / 6.0 * c.diameter_m.powi(3);
-            let s = envelope * (1.0 - c.porosity);
-            let k = edges.partition_point(|&e| e <= s).saturating_sub(1).min(n_size - 1);
-            solid[k] += n * s;
-            pore += n * (envelope - s);
-            env += n * envelope;
-        }
-        Self {
-            solid_per_cell: solid,
-            mean_porosity: if env > 0.0 { pore / env } else { 0.0 },
-        }
-    }
-
-    fn normalised(&self) -> Vec<f64> {
-        let tot: f64 = self.solid_per_cell.iter().sum();
-        self.solid_per_cell
-            .iter()
-            .map(|x| if tot > 0.0 { x / tot } else { 0.0 })
-            .collect()
-    }
-
-    /// Volume-median solid-equivalent diameter (m), interpolating log-linearly inside the median cell.
-    pub fn d50(&self, edges: &[f64]) -> f64 {
-        let q = self.normalised();
-        let mut acc = 0.0;
-        for (k, w) in q.iter().enumerate() {
-            if acc + w >= 0.5 && *w > 0.0 {
-                let lo = edges[k].max(edges[1] / 2.0);
-                let hi = edges[k + 1];
-                let frac = (0.5 - acc) / w;
-                let v = lo * (hi / lo).powf(frac);
-                return (6.0 * v / std::f64::consts::PI).cbrt();
-            }
-            acc += w;
-        }
-        0.0
-    }
-
-    /// ‖q_a − q_b‖₁ of the normalised solid-volume distributions (0 … 2).
-    pub fn l1(&self, other: &Self) -> f64 {
-        self.normalised()
-            .iter()
-            .zip(other.normalised())
-            .map(|(a, b)| (a - b).abs())
-            .sum()
-    }
+/// The distribution of a DEM particle population (classes and counts) on the size cells `edges`.
+pub fn of_dem(classes: &[ParticleClass], counts: &[f64], edges: &[f64]) -> SizeDistribution {
+    SizeDistribution::from_spheres(
+        edges,
+        classes.iter().zip(counts).map(|(c, &n)| (c.diameter_m, c.porosity, n)),
+    )
 }
 
 /// Refresh thresholds and behaviour.
@@ -165,8 +107,8 @@ pub fn metrics(pop: &[CellPopulation], table: &KernelTable, reference: &SizeDist
         })
         .collect();
     let cov = lookup.coverage_report(&granules);
-    let now = SizeDistribution::of_population(pop, edges.len() - 1);
-    let (d_now, d_ref) = (now.d50(edges), reference.d50(edges));
+    let now = of_population(pop, edges);
+    let (d_now, d_ref) = (now.d50_solid_m(), reference.d50_solid_m());
     Metrics {
         outside_number: cov.number_uncovered_class,
         outside_mass: cov.mass_uncovered_class,
@@ -275,14 +217,14 @@ mod tests {
     #[test]
     fn distance_and_d50_of_shifted_distributions() {
         let edges = vec![0.0, 1.0, 2.0, 4.0, 8.0];
-        let a = SizeDistribution::of_population(&[cell(1, 1.5, 1.0)], 4);
-        let b = SizeDistribution::of_population(&[cell(2, 3.0, 0.5)], 4);
+        let a = of_population(&[cell(1, 1.5, 1.0)], &edges);
+        let b = of_population(&[cell(2, 3.0, 0.5)], &edges);
         assert!(
             (a.l1(&b) - 2.0).abs() < 1e-12,
             "disjoint distributions are at distance 2"
         );
         assert_eq!(a.l1(&a), 0.0);
-        assert!(b.d50(&edges) > a.d50(&edges));
+        assert!(b.d50_solid_m() > a.d50_solid_m());
         assert!((a.mean_porosity - 0.4).abs() < 1e-12);
     }
     #[test]

@@ -7,6 +7,8 @@ const LAYERS: &[(&str, &[&str])] = &[
     ("core", &[]),
     ("io", &["core"]),
     ("events", &["core", "io"]),
+    // One size-distribution module (CDF, quantiles, L1, errors against a reference).
+    ("psd", &["core", "io"]),
     ("dem", &["core", "io", "events"]),
     // External engines (LAMMPS, LIGGGHTS) run the DEM's scenes and convert their dumps to events.
     ("engines", &["core", "io", "events", "dem"]),
@@ -14,24 +16,30 @@ const LAYERS: &[(&str, &[&str])] = &[
     ("pbm", &["core", "io", "events", "tables"]),
     // The coupling loop drives the DEM and the PBM; it never touches the store (the pipeline implements its
     // `TableSource`).
-    ("coupling", &["core", "io", "events", "dem", "tables", "pbm"]),
+    ("coupling", &["core", "io", "psd", "events", "dem", "tables", "pbm"]),
     // Studies: typed results of sweeps over the engines and models.
-    ("studies", &["core", "io", "events", "dem", "tables", "pbm", "coupling"]),
+    (
+        "studies",
+        &["core", "io", "psd", "events", "dem", "tables", "pbm", "coupling"],
+    ),
     // Reports render DEM scenes (snapshots, start/end pictures), tables and study results.
     (
         "report",
-        &["core", "io", "events", "dem", "tables", "pbm", "coupling", "studies"],
+        &[
+            "core", "io", "psd", "events", "dem", "tables", "pbm", "coupling", "studies",
+        ],
     ),
     (
         "pipeline",
         &[
-            "core", "io", "events", "dem", "engines", "tables", "pbm", "coupling", "studies", "report",
+            "core", "io", "psd", "events", "dem", "engines", "tables", "pbm", "coupling", "studies", "report",
         ],
     ),
     (
         "cli",
         &[
-            "core", "io", "events", "dem", "engines", "tables", "pbm", "coupling", "studies", "report", "pipeline",
+            "core", "io", "psd", "events", "dem", "engines", "tables", "pbm", "coupling", "studies", "report",
+            "pipeline",
         ],
     ),
 ];
@@ -189,7 +197,8 @@ const KNOWN_CYCLES: &[(&str, &[&str])] = &[
 fn no_new_import_cycles_between_sub_modules() {
     let mut found = Vec::new();
     for module in [
-        "core", "io", "events", "dem", "engines", "tables", "pbm", "coupling", "studies", "report", "pipeline", "cli",
+        "core", "io", "psd", "events", "dem", "engines", "tables", "pbm", "coupling", "studies", "report", "pipeline",
+        "cli",
     ] {
         for group in module_cycles(SOURCES, module) {
             found.push(format!("{module}: {}", group.join(" <-> ")));

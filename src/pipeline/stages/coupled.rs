@@ -5,7 +5,7 @@
 //! listed in `refresh_log`. Writes `pbm_state`, `pbm_summary`, `refresh_log`.
 use crate::coupling::residence::axial_velocities;
 pub use crate::coupling::{CoupledParams, CoupledRun, REFRESH_LOG};
-use crate::coupling::{CouplingError, DemState, Rebuilt, SizeDistribution, TableSource};
+use crate::coupling::{CouplingError, DemState, Rebuilt, TableSource};
 use crate::dem::DemConfig;
 use crate::events::ElementKind;
 use crate::pipeline::error::StageError;
@@ -60,7 +60,7 @@ fn dem_state(key: &str, dir: &Path, manifest: &Manifest, edges: &[f64]) -> Resul
     };
     Ok(DemState {
         dem_key: key.to_string(),
-        reference: SizeDistribution::of_dem(&run.classes, &run.particles_per_class, edges),
+        reference: crate::coupling::refresh::of_dem(&run.classes, &run.particles_per_class, edges),
         particles: run.particles_per_class.iter().sum::<f64>().round() as u64,
         axial,
     })

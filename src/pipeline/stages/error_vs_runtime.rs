@@ -14,7 +14,6 @@
 //! run's cost does not depend on what an earlier run left in the store. With a `pbm_benchmarks` input its
 //! exact-solution errors (model.md §7.6) are appended as rows with `reference = exact`.
 use super::coupled::{self, CoupledParams, CoupledRun};
-use super::error_metrics::{Errors, OutletPsd};
 use crate::core::hash::{CacheKey, KeyHasher};
 use crate::core::validate::{ConfigIssue, Validator};
 use crate::coupling::RefreshMode;
@@ -22,6 +21,7 @@ use crate::pbm::Method;
 use crate::pipeline::error::StageError;
 use crate::pipeline::manifest::StageOutputs;
 use crate::pipeline::stage::StageCtx;
+use crate::psd::{Errors, SolidPsd};
 use crate::tables::config::GridSpec;
 
 pub use super::error_vs_runtime_table::ERROR_VS_RUNTIME;
@@ -259,7 +259,7 @@ pub fn run(p: &ErrorVsRuntimeParams, ctx: &StageCtx) -> Result<StageOutputs, Sta
     let (dem_wall, agg_wall) = input_walls(ctx);
     let outlet = p.base.pbm.compartments.len() as u32;
     let mut rows = Rows::default();
-    let mut reference: Option<(OutletPsd, f64)> = None;
+    let mut reference: Option<(SolidPsd, f64)> = None;
     let mut nested = Vec::new();
     for (k, v) in all.iter().enumerate() {
         let n = all.len() as f64;
@@ -283,7 +283,7 @@ pub fn run(p: &ErrorVsRuntimeParams, ctx: &StageCtx) -> Result<StageOutputs, Sta
         };
         let psd = run
             .as_ref()
-            .and_then(|r| OutletPsd::from_state(&r.state, &edges, outlet));
+            .and_then(|r| SolidPsd::from_pbm_state(&r.state, &edges, outlet));
         let (pbm_wall, refresh_wall) = run.as_ref().map_or((elapsed, 0.0), |r| {
             (r.pbm_wall_time_s, r.refresh_build_wall_times_s.iter().sum())
         });

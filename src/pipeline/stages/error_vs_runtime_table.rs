@@ -1,10 +1,10 @@
 //! The `error_vs_runtime` table: one row per run of the study (coupled reference, table-based variants) and per
 //! exact-solution benchmark (from a `pbm_benchmarks` input).
-use super::error_metrics::Errors;
 use super::error_vs_runtime::Variant;
 use crate::core::schema::{DType::*, TableSchema, col};
 use crate::coupling::RefreshMode;
 use crate::io::{Column, TableData};
+use crate::psd::Errors;
 
 pub static ERROR_VS_RUNTIME: TableSchema = TableSchema {
     name: "error_vs_runtime",

@@ -3,7 +3,6 @@ pub mod aggregate;
 pub mod coupled;
 pub mod dem;
 pub mod engine_comparison;
-pub mod error_metrics;
 pub mod error_vs_runtime;
 pub mod error_vs_runtime_table;
 pub mod import;

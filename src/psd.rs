@@ -1,8 +1,11 @@
-//! Error metrics of a PBM run against a reference run at the outlet compartment (issue 9, "error against run
-//! time"): relative errors of the solid-equivalent size quantiles d10/d50/d90, the L1 distance of the normalised
-//! solid-volume size distributions, and the absolute error of the mean granule porosity.
+//! The one size-distribution module (issue 16 §1, issue 17 §5): a distribution of solid volume over size cells
+//! (edges in solid volume) with its mean granule porosity, its cumulative distribution, log-linearly interpolated
+//! solid-equivalent quantiles d10/d50/d90, the L1 distance between distributions on any two grids, and the errors
+//! of one distribution against a reference. Used by the coupling's drift metrics (`coupling::refresh`) and by the
+//! error-against-run-time study. (The PBM's `pbm_summary` quantiles are of the *envelope* diameter over the 2-D
+//! cells, `pbm::output`; the solid-equivalent ones here are named so: `d50_solid_m`.)
 //!
-//! The outlet distribution is solid volume per PBM size cell, `s_i = Σ_p F_ip v_i` (model.md §2.3, pivots v_i).
+//! The distribution is solid volume per PBM size cell, `s_i = Σ_p F_ip v_i` (model.md §2.3, pivots v_i).
 //! Its cumulative fraction Q(v) is piecewise linear in ln v between cell edges (cell 0 starts at v_1/r instead of
 //! 0), so distributions on different grids compare on one axis: the reference's edges e_k. Then
 //!
@@ -12,13 +15,13 @@
 //! ε̄ = Σ P_ip / Σ (s_ip + P_ip)    (envelope-weighted mean porosity, P = s ε/(1 − ε))
 //! ```
 //!
-//! On identical grids the L1 is the cell-wise distance of `refresh.rs` (model.md §4.3).
+//! On identical grids the L1 is the cell-wise distance ‖q_a − q_b‖₁ of model.md §4.3.
 use crate::io::{Column, TableData};
 use std::f64::consts::PI;
 
-/// Solid volume per size cell of one compartment at one time, with the grid's edges and the mean porosity.
+/// Solid volume per size cell, with the grid's edges and the mean porosity.
 #[derive(Debug, Clone, PartialEq)]
-pub struct OutletPsd {
+pub struct SolidPsd {
     /// Size-cell edges (m³): 0, v_min, v_min r, … (length n_size + 1).
     pub edges: Vec<f64>,
     /// Solid volume per size cell (m³, summed over porosity bins).
@@ -53,33 +56,56 @@ impl Errors {
     }
 }
 
-impl OutletPsd {
+impl SolidPsd {
+    /// A distribution on the size cells `edges` (0, v_min, v_min r, …) from `(size cell, solid volume, porosity)`
+    /// items (cells beyond the last are lumped into it); the mean porosity is envelope-weighted, NaN when empty.
+    pub fn from_cells(edges: &[f64], cells: impl IntoIterator<Item = (usize, f64, f64)>) -> Self {
+        let n_size = edges.len().saturating_sub(1).max(1);
+        let mut solid = vec![0.0; n_size];
+        let (mut pore, mut env) = (0.0, 0.0);
+        for (bin, s, eps) in cells {
+            solid[bin.min(n_size - 1)] += s;
+            let e = s / (1.0 - eps).max(1e-9);
+            pore += e - s;
+            env += e;
+        }
+        Self {
+            edges: edges.to_vec(),
+            solid,
+            mean_porosity: if env > 0.0 { pore / env } else { f64::NAN },
+        }
+    }
+
+    /// A population of spheres (`(envelope diameter, porosity, count)`) on the size cells `edges`.
+    pub fn from_spheres(edges: &[f64], spheres: impl IntoIterator<Item = (f64, f64, f64)>) -> Self {
+        let n_size = edges.len().saturating_sub(1).max(1);
+        Self::from_cells(
+            edges,
+            spheres.into_iter().map(|(d, eps, n)| {
+                let s = PI / 6.0 * d.powi(3) * (1.0 - eps);
+                let k = edges.partition_point(|&e| e <= s).saturating_sub(1).min(n_size - 1);
+                (k, n * s, eps)
+            }),
+        )
+    }
+
+    /// Volume-median solid-equivalent diameter (m).
+    pub fn d50_solid_m(&self) -> f64 {
+        self.quantile_diameter(0.5)
+    }
+
     /// The distribution of compartment `compartment` (1-based) at the latest time of a `pbm_state` table.
-    pub fn from_state(state: &TableData, edges: &[f64], compartment: u32) -> Option<Self> {
+    pub fn from_pbm_state(state: &TableData, edges: &[f64], compartment: u32) -> Option<Self> {
         let f = |n: &str| state.col(n).and_then(Column::as_f64);
         let (time, sv, eps, num) = (f("time_s")?, f("solid_volume_m3")?, f("porosity")?, f("number")?);
         let comp = state.col("compartment").and_then(Column::as_u32)?;
         let bin = state.col("size_bin").and_then(Column::as_u32)?;
         let t_end = time.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-        let n_size = edges.len().checked_sub(1)?;
-        let mut solid = vec![0.0; n_size];
-        let (mut pore, mut env) = (0.0, 0.0);
-        for k in 0..time.len() {
-            if time[k] != t_end || comp[k] != compartment || num[k] <= 0.0 {
-                continue;
-            }
-            let s = num[k] * sv[k];
-            let i = (bin[k] as usize).min(n_size.saturating_sub(1));
-            solid[i] += s;
-            let e = s / (1.0 - eps[k]).max(1e-9);
-            pore += e - s;
-            env += e;
-        }
-        Some(Self {
-            edges: edges.to_vec(),
-            solid,
-            mean_porosity: if env > 0.0 { pore / env } else { f64::NAN },
-        })
+        edges.len().checked_sub(1)?;
+        let cells = (0..time.len())
+            .filter(|&k| time[k] == t_end && comp[k] == compartment && num[k] > 0.0)
+            .map(|k| (bin[k] as usize, num[k] * sv[k], eps[k]));
+        Some(Self::from_cells(edges, cells))
     }
 
     /// Lower bound of cell 0 for the log-linear interpolation (v_1/r, the geometric continuation of the grid).
@@ -123,7 +149,8 @@ impl OutletPsd {
         1.0
     }
 
-    /// Solid-equivalent diameter (m) below which a fraction `q` of the solid volume lies.
+    /// Solid-equivalent diameter (m) below which a fraction `q` of the solid volume lies (log-linear in v inside the
+    /// cell; NaN when empty).
     pub fn quantile_diameter(&self, q: f64) -> f64 {
         let Some(pts) = self.cdf_points() else {
             return f64::NAN;
@@ -180,7 +207,7 @@ mod tests {
 
     /// Solid volume per cell of a lognormal in solid-equivalent diameter (median `d50`, geometric std `sg`), by
     /// the exact cell integrals of the volume-weighted lognormal in ln v (σ_v = 3 ln sg).
-    fn lognormal(edges: &[f64], d50: f64, sg: f64, porosity: f64) -> OutletPsd {
+    fn lognormal(edges: &[f64], d50: f64, sg: f64, porosity: f64) -> SolidPsd {
         let mu = (PI / 6.0 * d50.powi(3)).ln();
         let sigma = 3.0 * sg.ln();
         let phi = |v: f64| {
@@ -191,7 +218,7 @@ mod tests {
             }
         };
         let solid = edges.windows(2).map(|w| phi(w[1]) - phi(w[0])).collect();
-        OutletPsd {
+        SolidPsd {
             edges: edges.to_vec(),
             solid,
             mean_porosity: porosity,
@@ -283,7 +310,7 @@ mod tests {
                 Column::F64(vec![0.0; 4]),
             ],
         );
-        let p = OutletPsd::from_state(&state, &edges, 2).unwrap();
+        let p = SolidPsd::from_pbm_state(&state, &edges, 2).unwrap();
         assert_eq!(p.solid, vec![1e-12, 2.0 * 2e-12]);
         assert!((p.mean_porosity - 0.5).abs() < 1e-12);
     }
