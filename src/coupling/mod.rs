@@ -144,6 +144,9 @@ pub enum CouplingError {
         element: crate::events::ElementKind,
         velocity_m_s: f64,
     },
+    /// With the DEM's residence times a compartment's steady hold-up exceeds the densest packing.
+    #[error("compartments[{compartment}].holdup_volume_m3 with the DEM's residence time: {message}")]
+    HoldupOverfull { compartment: usize, message: String },
     #[error("empty PBM population at a refresh")]
     EmptyPopulation,
     #[error("no kernel table")]

@@ -47,6 +47,17 @@ pub fn simulate(
     let mut set_residence = |pbm: &mut PbmConfig, state: &DemState| -> Result<(), CouplingError> {
         if p.residence == ResidenceSource::Dem {
             residence_from_dem(pbm, &state.axial)?;
+            // The DEM's residence times change the steady hold-up: it must still fit its compartment.
+            for (k, c) in pbm.compartments.iter().enumerate() {
+                if let Some(phi) = pbm.holdup_packing(c.residence_time_s, c.holdup_volume_m3)
+                    && phi > crate::pbm::MAX_HOLDUP_PACKING
+                {
+                    return Err(CouplingError::HoldupOverfull {
+                        compartment: k,
+                        message: crate::pbm::holdup_message(pbm, c, phi),
+                    });
+                }
+            }
         }
         residence_log.push(pbm.compartments.iter().map(|c| c.residence_time_s).collect());
         Ok(())

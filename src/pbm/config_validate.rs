@@ -3,7 +3,71 @@
 use super::config::*;
 use crate::core::Validator;
 
+/// Densest packing of equal spheres, π/(3√2) ≈ 0.74 (Kepler): no compartment can hold granules whose envelopes fill
+/// more of it than this (issue 17 §4).
+pub const MAX_HOLDUP_PACKING: f64 = 0.7405;
+
+/// The error text for a compartment whose steady hold-up would overfill it.
+pub fn holdup_message(cfg: &PbmConfig, c: &CompartmentConfig, phi: f64) -> String {
+    let env = cfg.feed_envelope_rate_m3_s().unwrap_or(f64::NAN);
+    format!(
+        "the steady hold-up (feed envelope {env:.3e} m³/s × residence {:.3} s = {:.3e} m³ of granules) would fill {:.0} % \
+         of the {:.3e} m³ compartment, above the densest sphere packing (74 %): raise holdup_volume_m3 to at least \
+         {:.3e} m³ (or lower the feed rate or residence time)",
+        c.residence_time_s,
+        env * c.residence_time_s,
+        100.0 * phi,
+        c.holdup_volume_m3,
+        env * c.residence_time_s / MAX_HOLDUP_PACKING
+    )
+}
+
 impl PbmConfig {
+    /// Envelope volume of the granules fed per second (solid at the feed porosity), `None` without a feed.
+    pub fn feed_envelope_rate_m3_s(&self) -> Option<f64> {
+        let (solid, eps) = match self.feed {
+            Distribution::None => return None,
+            Distribution::Exponential {
+                number,
+                mean_volume_m3,
+                porosity,
+                ..
+            } => (number * mean_volume_m3, porosity),
+            Distribution::Monodisperse {
+                number,
+                volume_m3,
+                porosity,
+                ..
+            } => (number * volume_m3, porosity),
+            Distribution::Lognormal {
+                solid_volume_m3,
+                porosity,
+                ..
+            } => (solid_volume_m3, porosity),
+            Distribution::BivariateExponential {
+                number,
+                mean_volume_m3,
+                mean_gas_m3,
+            } => return Some(number * (mean_volume_m3 + mean_gas_m3)),
+        };
+        Some(solid / (1.0 - eps).max(1e-9))
+    }
+
+    /// Envelope packing fraction of a compartment's steady hold-up, feed × τ / V (series transport: every compartment
+    /// passes the whole feed). Checked for mechanistic aggregation only, where V turns the DEM's collision
+    /// coefficient C_ab into the PBM's β = β0 C_ab / V, so the hold-up must be a granule density the DEM could
+    /// represent; analytic kernels never read V. `None` without a feed, for a closed (batch) model, or with an
+    /// analytic aggregation kernel.
+    pub fn holdup_packing(&self, residence_time_s: f64, holdup_volume_m3: f64) -> Option<f64> {
+        if self.transport == Transport::Closed
+            || !(holdup_volume_m3 > 0.0)
+            || !matches!(self.aggregation, AggregationModel::Mechanistic(_))
+        {
+            return None;
+        }
+        Some(self.feed_envelope_rate_m3_s()? * residence_time_s / holdup_volume_m3)
+    }
+
     /// True when a mechanistic kernel needs a [`crate::tables::KernelTable`].
     pub fn needs_kernel_table(&self) -> bool {
         matches!(self.aggregation, AggregationModel::Mechanistic(_))
@@ -41,6 +105,16 @@ impl PbmConfig {
             v.non_negative(&format!("{p}.breakage_scale"), c.breakage_scale);
             v.non_negative(&format!("{p}.consolidation_scale"), c.consolidation_scale);
             v.non_negative(&format!("{p}.length_m"), c.length_m);
+        }
+        for (k, c) in self.compartments.iter().enumerate() {
+            if let Some(phi) = self.holdup_packing(c.residence_time_s, c.holdup_volume_m3)
+                && phi > MAX_HOLDUP_PACKING
+            {
+                v.push(
+                    format!("compartments[{k}].holdup_volume_m3"),
+                    holdup_message(self, c, phi),
+                );
+            }
         }
         validate_distribution(&mut v, "feed", &self.feed);
         validate_distribution(&mut v, "initial", &self.initial);

@@ -523,3 +523,42 @@ fn mean_impact_frequency_counts_wall_impacts_once() {
     let f = super::problem::mean_impact_frequency(&t);
     assert!((f - 10.0).abs() < 1e-12, "{f}");
 }
+
+/// A compartment cannot hold more granule envelope than the densest sphere packing: feed × τ / V > 0.74 is a
+/// configuration error naming the compartment's volume and the smallest volume that fits (issue 17 §4).
+#[test]
+fn an_overfull_compartment_is_a_configuration_error() {
+    let mut cfg = super::PbmConfig {
+        transport: super::Transport::Series,
+        aggregation: super::AggregationModel::Mechanistic(Default::default()),
+        ..Default::default()
+    };
+    let (tau, vol) = (
+        cfg.compartments[0].residence_time_s,
+        cfg.compartments[0].holdup_volume_m3,
+    );
+    let set_feed = |cfg: &mut super::PbmConfig, packing: f64| {
+        if let super::Distribution::Lognormal {
+            solid_volume_m3,
+            porosity,
+            ..
+        } = &mut cfg.feed
+        {
+            *solid_volume_m3 = packing * vol / tau * (1.0 - *porosity);
+        }
+    };
+    set_feed(&mut cfg, 0.5);
+    assert!((cfg.holdup_packing(tau, vol).unwrap() - 0.5).abs() < 1e-12);
+    assert!(cfg.validate().is_ok(), "{:?}", cfg.validate());
+    set_feed(&mut cfg, 1.2);
+    let issues = cfg.validate().unwrap_err();
+    let issue = issues
+        .iter()
+        .find(|i| i.path == "compartments[0].holdup_volume_m3")
+        .expect("the overfull compartment is named");
+    assert!(
+        issue.message.contains("120 %") && issue.message.contains("74 %"),
+        "{}",
+        issue.message
+    );
+}
