@@ -92,7 +92,7 @@ pub static PBM_SUMMARY: TableSchema = TableSchema {
             "lost_solid_m3",
             Float64,
             "m3",
-            "cumulative solid born beyond the top of the grid",
+            "cumulative solid booked outside the grid: births beyond its top (> 0) and the solid difference of fragments lighter than its smallest pivot (either sign, round-off size)",
         ),
         col(
             "outflow_solid_m3",

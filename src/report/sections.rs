@@ -99,7 +99,7 @@ pub fn pbm_summary(stage: &str, t: &TableData) -> Result<Section, ReportError> {
     let _ = writeln!(
         s.markdown,
         "\nLargest relative conservation errors over all outputs: number {}, solid {}, liquid {}, gas {}. \
-         Solid born beyond the top of the grid: {} m³. Solver: {} steps, {} rejections, {} Newton iterations, \
+         Solid booked outside the grid (births beyond its top, and fragments below its smallest pivot): {} m³. Solver: {} steps, {} rejections, {} Newton iterations, \
          {} LU factorisations.\n",
         num(max_err[0]),
         num(max_err[1]),
