@@ -286,7 +286,10 @@ pub fn run(p: &ErrorVsRuntimeParams, ctx: &StageCtx) -> Result<StageOutputs, Sta
             .and_then(|r| SolidPsd::from_pbm_state(&r.state, &edges, outlet));
         let (pbm_wall, refresh_wall) = run.as_ref().map_or((elapsed, 0.0), |r| {
             // `+ 0.0`: an empty f64 sum is −0.0, which the table would show for runs without refreshes.
-            (r.pbm_wall_time_s, r.refresh_build_wall_times_s.iter().sum::<f64>() + 0.0)
+            (
+                r.pbm_wall_time_s,
+                r.refresh_build_wall_times_s.iter().sum::<f64>() + 0.0,
+            )
         });
         let total = table_wall + pbm_wall + refresh_wall;
         if v.factor == "reference" {
