@@ -3,19 +3,16 @@
 use super::CouplingError;
 use super::refresh::sample_classes;
 use crate::dem::{DemConfig, SceneConfig};
-use crate::pbm::CellPopulation;
+use crate::pbm::{CLOSE_PACKING, CellPopulation};
 
 /// Largest ratio between a sampled DEM class diameter and the reference diameter (classes beyond are left out of
 /// the DEM sample; their coverage is then judged by the table's bounded extrapolation).
 pub const MAX_SIZE_RATIO: f64 = 2.0;
 
-/// Densest packing of equal spheres, π/(3√2) ≈ 0.7405 (Kepler; FCC/HCP): the embedded DEM packs its start on a
-/// lattice sized by the largest particle, so no sample can start denser than this times (mean d³)/d_max³.
-pub const CLOSE_PACKING: f64 = 0.74;
-
-/// Safety margin on [`CLOSE_PACKING`]: the lattice has wall clearances and jitter, so the start fill is capped at
-/// 90 % of the ideal (chosen so that every refresh of the shipped scenes packs at the first attempt on the shear
-/// box; the kneading zone may still need [`fit_kneading_fill`]).
+/// Safety margin on the densest packing ([`CLOSE_PACKING`]): the embedded DEM packs its start on a lattice sized by
+/// the largest particle, with wall clearances and jitter, so a sample's start fill is capped at 90 % of
+/// `CLOSE_PACKING · (mean d³)/d_max³`. The margin is a chosen value, not a measured one; the kneading zone may still
+/// need [`fit_kneading_fill`].
 pub const PACKING_MARGIN: f64 = 0.9;
 
 /// The DEM configuration of a refresh: `base` with the particle classes sampled from `pop` (about `n_particles` of

@@ -50,7 +50,7 @@ pub fn simulate(
             // The DEM's residence times change the steady hold-up: it must still fit its compartment.
             for (k, c) in pbm.compartments.iter().enumerate() {
                 if let Some(phi) = pbm.holdup_packing(c.residence_time_s, c.holdup_volume_m3)
-                    && phi > crate::pbm::MAX_HOLDUP_PACKING
+                    && phi > crate::pbm::CLOSE_PACKING
                 {
                     return Err(CouplingError::HoldupOverfull {
                         compartment: k,

@@ -3,9 +3,9 @@
 use super::config::*;
 use crate::core::Validator;
 
-/// Densest packing of equal spheres, π/(3√2) ≈ 0.74 (Kepler): no compartment can hold granules whose envelopes fill
-/// more of it than this (issue 17 §4).
-pub const MAX_HOLDUP_PACKING: f64 = 0.7405;
+/// Densest packing of equal spheres, π/(3√2) ≈ 0.74 (Kepler; FCC/HCP): no compartment can hold granules whose
+/// envelopes fill more of it than this, and no DEM start lattice can be denser.
+pub const CLOSE_PACKING: f64 = 0.74;
 
 /// The error text for a compartment whose steady hold-up would overfill it.
 pub fn holdup_message(cfg: &PbmConfig, c: &CompartmentConfig, phi: f64) -> String {
@@ -18,7 +18,7 @@ pub fn holdup_message(cfg: &PbmConfig, c: &CompartmentConfig, phi: f64) -> Strin
         env * c.residence_time_s,
         100.0 * phi,
         c.holdup_volume_m3,
-        env * c.residence_time_s / MAX_HOLDUP_PACKING
+        env * c.residence_time_s / CLOSE_PACKING
     )
 }
 
@@ -108,7 +108,7 @@ impl PbmConfig {
         }
         for (k, c) in self.compartments.iter().enumerate() {
             if let Some(phi) = self.holdup_packing(c.residence_time_s, c.holdup_volume_m3)
-                && phi > MAX_HOLDUP_PACKING
+                && phi > CLOSE_PACKING
             {
                 v.push(
                     format!("compartments[{k}].holdup_volume_m3"),

@@ -47,7 +47,7 @@ mod stiff;
 
 pub use benchmark::{BenchmarkCase, BenchmarkConfig, run_benchmarks};
 pub use config::*;
-pub use config_validate::{MAX_HOLDUP_PACKING, holdup_message};
+pub use config_validate::{CLOSE_PACKING, holdup_message};
 pub use error::PbmError;
 pub use schema::{ALL_SCHEMAS, BENCHMARK_ERRORS, PBM_STATE, PBM_SUMMARY, STIFF_CASES};
 pub use stats::{SetupCause, SolverStats};

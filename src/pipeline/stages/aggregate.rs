@@ -33,11 +33,9 @@ pub fn dem_entry_input(
         .map(|e| ElementRegion {
             kind: e.kind,
             volume_m3: e.free_volume_m3,
-            particles: ParticlePopulation::Classes {
-                radii_m: run.classes.iter().map(|c| 0.5 * c.diameter_m).collect(),
-                porosities: run.classes.iter().map(|c| c.porosity).collect(),
-                counts: e.particles_per_class.clone(),
-            },
+            radii_m: run.classes.iter().map(|c| 0.5 * c.diameter_m).collect(),
+            porosities: run.classes.iter().map(|c| c.porosity).collect(),
+            counts: e.particles_per_class.clone(),
         })
         .collect();
     let (volume, duration, counts, classes) = (

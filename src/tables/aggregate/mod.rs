@@ -59,8 +59,10 @@ pub enum ParticlePopulation {
 pub struct ElementRegion {
     pub kind: crate::events::ElementKind,
     pub volume_m3: f64,
-    /// Time-averaged particles inside the element, by DEM class.
-    pub particles: ParticlePopulation,
+    /// Radius and porosity of each DEM class and its time-averaged number of particles inside the element.
+    pub radii_m: Vec<f64>,
+    pub porosities: Vec<f64>,
+    pub counts: Vec<f64>,
 }
 
 /// What the aggregation reads besides its configuration.
@@ -96,26 +98,9 @@ fn normalisation(
     let volume: f64 = regions.iter().map(|r| r.volume_m3).sum();
     let (mut radii_m, mut porosities, mut counts) = (Vec::new(), Vec::new(), Vec::new());
     for r in &regions {
-        match &r.particles {
-            ParticlePopulation::Classes {
-                radii_m: rr,
-                porosities: pp,
-                counts: cc,
-            } => {
-                radii_m.extend_from_slice(rr);
-                porosities.extend_from_slice(pp);
-                counts.extend_from_slice(cc);
-            }
-            ParticlePopulation::Particles {
-                radii_m: rr,
-                porosities: pp,
-            } => {
-                radii_m.extend_from_slice(rr);
-                porosities.extend_from_slice(pp);
-                counts.extend(std::iter::repeat_n(1.0, rr.len()));
-            }
-            ParticlePopulation::MeanPerClass(_) => return Err(TableError::NoElementRegion { element: kind.as_str() }),
-        }
+        radii_m.extend_from_slice(&r.radii_m);
+        porosities.extend_from_slice(&r.porosities);
+        counts.extend_from_slice(&r.counts);
     }
     let note = format!(
         "{} element(s) of kind {}: volume {volume:.6e} m³, {:.2} particles (time average) of {:.6e} m³ and {:.2} in \
@@ -295,10 +280,16 @@ fn particle_means(grid: &ClassGrid, pop: &ParticlePopulation) -> Result<(Vec<f64
             porosities,
             counts: weights,
         } => {
-            if radii_m.len() != porosities.len() || radii_m.len() != weights.len() {
+            if radii_m.len() != porosities.len() {
                 return Err(TableError::ParticleListLength {
                     radii: radii_m.len(),
-                    porosities: porosities.len().min(weights.len()),
+                    porosities: porosities.len(),
+                });
+            }
+            if weights.len() != radii_m.len() {
+                return Err(TableError::ParticleCountLength {
+                    expected: radii_m.len(),
+                    found: weights.len(),
                 });
             }
             let mut counts = vec![0.0; n];

@@ -412,7 +412,9 @@ fn element_tables_are_normalised_by_the_elements_volume_and_particles() {
         regions.push(ElementRegion {
             kind,
             volume_m3: v,
-            particles: classes(vec![na, nb]),
+            radii_m: vec![r0, r1],
+            porosities: vec![e0, e1],
+            counts: vec![na, nb],
         });
     }
     let path = dir.path().join("ev.parquet");
