@@ -56,6 +56,7 @@ impl CoupledParams {
         v.range("refresh.max_porosity_shift", r.max_porosity_shift, 0.0, 1.0);
         v.count("refresh.max_refreshes", u64::from(r.max_refreshes), 0, 1000);
         v.count("refresh.dem_particles", u64::from(r.dem_particles), 10, 200_000);
+        v.count("refresh.min_per_class", u64::from(r.min_per_class), 1, 10_000);
         if !self.pbm.needs_kernel_table() {
             v.push(
                 "pbm.aggregation",
@@ -149,6 +150,17 @@ pub enum CouplingError {
     HoldupOverfull { compartment: usize, message: String },
     #[error("empty PBM population at a refresh")]
     EmptyPopulation,
+    #[error(
+        "refresh sample: the {classes} PBM cells holding {:.0} % of the solid mass need {min_per_class} particles \
+         each, more than refresh.dem_particles = {particles}; raise dem_particles or lower refresh.min_per_class",
+        100.0 * mass_fraction
+    )]
+    SampleTooSmall {
+        classes: usize,
+        min_per_class: u32,
+        particles: u32,
+        mass_fraction: f64,
+    },
     #[error("no kernel table")]
     NoTable,
     #[error(

@@ -6,6 +6,7 @@
 //! distributions, ‖q_now − q_ref‖₁ ∈ [0, 2] on the PBM size cells, and the relative shift of the volume-median
 //! solid-equivalent diameter d50; (c) the shift of the mean granule porosity. Past any configured threshold the DEM
 //! is re-run with particles sampled from the current population.
+use super::CouplingError;
 use crate::dem::ParticleClass;
 use crate::pbm::CellPopulation;
 use crate::tables::KernelTable;
@@ -55,7 +56,10 @@ pub struct RefreshConfig {
     pub max_refreshes: u32,
     /// DEM particles sampled from the PBM population at a refresh (the box size follows). Default 600.
     pub dem_particles: u32,
-    /// Table-only mode may continue outside coverage (nearest-class values) instead of stopping. Default false.
+    /// Fewest DEM particles of each sampled class (the cells holding 99 % of the solid mass). Default 5.
+    pub min_per_class: u32,
+    /// Table-only mode may continue outside coverage (on the tables' fitted fallbacks, `tables::field`) instead of
+    /// stopping. Default false.
     pub allow_extrapolation: bool,
 }
 
@@ -79,6 +83,7 @@ impl Default for RefreshConfig {
             max_porosity_shift: 0.05,
             max_refreshes: 10,
             dem_particles: 600,
+            min_per_class: 5,
             allow_extrapolation: false,
         }
     }
@@ -145,43 +150,72 @@ fn round_sig(x: f64, digits: i32) -> f64 {
     (x * p).round() / p
 }
 
-/// DEM particle classes sampled from a PBM population: `n_particles` granules shared among the cells by largest
-/// remainder (by number), each class with the cell's envelope diameter (6 s/(π(1−ε)))^⅓, porosity (rounded to
-/// 0.01) and surface liquid (3 significant digits). Cells whose envelope diameter is more than `max_ratio` from the
-/// number-weighted reference diameter are left out (the DEM box is sized in reference diameters). Returns the
-/// classes and the reference diameter.
-pub fn sample_classes(pop: &[CellPopulation], n_particles: u32, max_ratio: f64) -> (Vec<ParticleClass>, f64) {
+/// Share of the PBM's solid mass the DEM sample of a refresh represents (issue: mass-aware samples).
+pub const MASS_COVERAGE: f64 = 0.99;
+
+/// DEM particle classes sampled from a PBM population, mass-aware: the heaviest cells (by solid mass F·s) that
+/// together hold [`MASS_COVERAGE`] of the solid are sampled, whatever their size (no size-ratio cap: the DEM packs
+/// wide mixtures by random sequential addition), each with at least `min_per_class` of the `n_particles`; the
+/// rest are shared by number (largest remainder). Kernel tables stay unbiased: their exposure counts the DEM's
+/// own particles per class, so over-sampling the few large granules only buys statistics. Each class has the
+/// cell's envelope diameter (6 s/(π(1−ε)))^⅓, porosity (rounded to 0.01) and surface liquid (3 significant digits).
+/// Returns the classes and the reference diameter (number-weighted over the sampled cells), or
+/// [`CouplingError::SampleTooSmall`] when the sampled cells need more than `n_particles`.
+pub fn sample_classes(
+    pop: &[CellPopulation],
+    n_particles: u32,
+    min_per_class: u32,
+) -> Result<(Vec<ParticleClass>, f64), CouplingError> {
     let env =
         |c: &CellPopulation| (6.0 * c.solid_volume_m3 / (std::f64::consts::PI * (1.0 - c.porosity).max(0.05))).cbrt();
-    let n_tot: f64 = pop.iter().map(|c| c.number).sum();
-    if n_tot <= 0.0 {
-        return (Vec::new(), 0.0);
+    // Numbers and masses at 3 significant digits: a PBM solved along a different step sequence (e.g. one more
+    // output time) differs at the tolerance level, and that must not change the sample (the refresh DEM's key).
+    let number = |c: &CellPopulation| round_sig(c.number.max(0.0), 3);
+    let mass = |c: &CellPopulation| round_sig(c.number.max(0.0) * c.solid_volume_m3, 3);
+    let total: f64 = pop.iter().map(mass).sum();
+    if total.is_nan() || total <= 0.0 {
+        return Err(CouplingError::EmptyPopulation);
     }
-    // Volume-equivalent mean diameter by number.
-    let d3: f64 = pop.iter().map(|c| c.number * env(c).powi(3)).sum::<f64>() / n_tot;
+    let mut by_mass: Vec<usize> = (0..pop.len()).filter(|&i| mass(&pop[i]) > 0.0).collect();
+    by_mass.sort_by(|&a, &b| mass(&pop[b]).total_cmp(&mass(&pop[a])).then(a.cmp(&b)));
+    let mut keep = Vec::new();
+    let mut acc = 0.0;
+    for i in by_mass {
+        if acc >= MASS_COVERAGE * total {
+            break;
+        }
+        acc += mass(&pop[i]);
+        keep.push(i);
+    }
+    keep.sort_unstable();
+    let kept: Vec<&CellPopulation> = keep.iter().map(|&i| &pop[i]).collect();
+    let k = kept.len() as u32;
+    if k * min_per_class > n_particles {
+        return Err(CouplingError::SampleTooSmall {
+            classes: kept.len(),
+            min_per_class,
+            particles: n_particles,
+            mass_fraction: MASS_COVERAGE,
+        });
+    }
+    let n_kept: f64 = kept.iter().map(|c| number(c)).sum();
+    let d3: f64 = kept.iter().map(|c| number(c) * env(c).powi(3)).sum::<f64>() / n_kept;
     let d_ref = round_sig(d3.cbrt(), 3);
-    let kept: Vec<&CellPopulation> = pop
-        .iter()
-        .filter(|c| env(c) <= max_ratio * d_ref && env(c) >= d_ref / max_ratio)
-        .collect();
-    let n_kept: f64 = kept.iter().map(|c| c.number).sum();
-    let exact: Vec<f64> = kept
-        .iter()
-        .map(|c| c.number / n_kept * f64::from(n_particles))
-        .collect();
-    let mut counts: Vec<u32> = exact.iter().map(|x| x.floor() as u32).collect();
-    let mut rest: u32 = n_particles - counts.iter().sum::<u32>();
+    let free = f64::from(n_particles - k * min_per_class);
+    let exact: Vec<f64> = kept.iter().map(|c| number(c) / n_kept * free).collect();
+    let mut counts: Vec<u32> = exact.iter().map(|x| min_per_class + x.floor() as u32).collect();
+    let mut rest: u32 = n_particles.saturating_sub(counts.iter().sum::<u32>());
     let mut order: Vec<usize> = (0..exact.len()).collect();
     order.sort_by(|&a, &b| {
         (exact[b] - exact[b].floor())
             .total_cmp(&(exact[a] - exact[a].floor()))
             .then(a.cmp(&b))
     });
-    for &k in &order {
+    for &i in order.iter().cycle().take(order.len() * 2) {
         if rest == 0 {
             break;
         }
-        counts[k] += 1;
+        counts[i] += 1;
         rest -= 1;
     }
     let total: u32 = counts.iter().sum();
@@ -198,7 +232,7 @@ pub fn sample_classes(pop: &[CellPopulation], n_particles: u32, max_ratio: f64) 
             porosity_class: 0,
         })
         .collect();
-    (classes, d_ref)
+    Ok((classes, d_ref))
 }
 
 #[cfg(test)]
@@ -230,11 +264,11 @@ mod tests {
     #[test]
     fn sampling_preserves_the_particle_count_and_number_fractions() {
         let pop = [cell(0, 1e-11, 700.0), cell(1, 2e-11, 200.0), cell(2, 4e-11, 100.0)];
-        let (classes, d_ref) = sample_classes(&pop, 600, 5.0);
+        let (classes, d_ref) = sample_classes(&pop, 600, 5).unwrap();
         let total: f64 = classes.iter().map(|c| c.number_fraction).sum();
         assert!((total - 1.0).abs() < 1e-12);
         assert_eq!(classes.len(), 3);
-        assert!((classes[0].number_fraction - 0.7).abs() < 1e-3);
+        assert!((classes[0].number_fraction - 0.7).abs() < 0.01);
         assert!(d_ref > 0.0);
         // Round-off-level changes of the population give the same classes (stable DEM cache keys).
         let pop2 = [
@@ -242,6 +276,32 @@ mod tests {
             cell(1, 2e-11, 200.0),
             cell(2, 4e-11, 100.0),
         ];
-        assert_eq!(sample_classes(&pop2, 600, 5.0), (classes, d_ref));
+        assert_eq!(sample_classes(&pop2, 600, 5).unwrap(), (classes, d_ref));
+    }
+    #[test]
+    fn sampling_keeps_the_heavy_tail_whatever_its_size() {
+        // By number the 10x-diameter granules are 0.1 % of the population, by mass 50 %; the lightest cell
+        // holds < 1 % of the mass and is left out.
+        let pop = [cell(0, 1e-15, 10.0), cell(1, 1e-12, 100_000.0), cell(2, 1e-9, 100.0)];
+        let (classes, _) = sample_classes(&pop, 500, 8).unwrap();
+        assert_eq!(classes.len(), 2);
+        let big = classes.iter().find(|c| c.size_class == 2).unwrap();
+        assert!(big.number_fraction * 500.0 >= 8.0 - 1e-9, "{big:?}");
+        let d: Vec<f64> = classes.iter().map(|c| c.diameter_m).collect();
+        assert!(d[1] / d[0] > 9.9, "{d:?}");
+        // Too many classes for the particles: a clear error with the numbers.
+        let many: Vec<CellPopulation> = (0..30).map(|i| cell(i, 1e-12 * (i + 1) as f64, 10.0)).collect();
+        let e = sample_classes(&many, 100, 5).unwrap_err();
+        assert!(
+            matches!(
+                e,
+                CouplingError::SampleTooSmall {
+                    min_per_class: 5,
+                    particles: 100,
+                    ..
+                }
+            ),
+            "{e}"
+        );
     }
 }

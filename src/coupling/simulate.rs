@@ -118,7 +118,7 @@ pub fn simulate(
         };
         let mut row = (false, 0u64, false);
         if fired.is_some() && refreshes < p.refresh.max_refreshes && t1 < t_end {
-            let dem = super::sample::refresh_dem(base_dem, &pop, p.refresh.dem_particles)?;
+            let dem = super::sample::refresh_dem(base_dem, &pop, p.refresh.dem_particles, p.refresh.min_per_class)?;
             let rebuilt = source.rebuild(dem, &edges)?;
             tables = rebuilt.tables;
             state = rebuilt.state;

@@ -30,6 +30,17 @@ pub enum DemError {
         spacing: f64,
         diameter: f64,
     },
+    #[error(
+        "cannot place {particles} particles without overlap by random sequential addition: {placed} placed, the \
+         next (diameter {diameter:e} m) found no free position in {attempts} attempts; lower the solid fraction \
+         or the size spread"
+    )]
+    RandomPackingFailed {
+        particles: usize,
+        placed: usize,
+        diameter: f64,
+        attempts: usize,
+    },
     #[error("the box length {length:e} m along axis {axis} is shorter than twice the neighbour cutoff {cutoff:e} m")]
     BoxTooSmall { axis: usize, length: f64, cutoff: f64 },
     #[error("non-finite state at step {step} (particle {particle}): the time step is too large or overlaps diverged")]

@@ -85,6 +85,103 @@ pub fn jittered_fcc(length: Vec3, n: usize, d_max: f64, rng: &mut Rng) -> Result
     Ok(out)
 }
 
+/// Attempts per particle of [`random_sequential`] before it gives up.
+pub const RSA_ATTEMPTS: usize = 20_000;
+
+/// Random sequential addition (Widom 1966; Feder 1980) of spheres of the given `radii` in the box `[lo, lo + L)`:
+/// the largest first (a 10:1 size ratio cannot be placed the other way round at useful fills), each at uniformly
+/// random positions until it overlaps no sphere placed before (minimum image along the `periodic` axes) and
+/// `accepts(x, r)` (walls) holds. Reaches solid fractions near the polydisperse RSA limit (≈ 0.38 monodisperse,
+/// more for wide size distributions); beyond that [`DemError::RandomPackingFailed`] reports how far it got.
+/// Returns positions in the order of `radii`.
+pub fn random_sequential(
+    lo: Vec3,
+    length: Vec3,
+    periodic: [bool; 3],
+    radii: &[f64],
+    rng: &mut Rng,
+    accepts: impl Fn(Vec3, f64) -> bool,
+) -> Result<Vec<Vec3>, DemError> {
+    let n = radii.len();
+    let r_max = radii.iter().copied().fold(0.0, f64::max);
+    let l = length.to_array();
+    let o = lo.to_array();
+    // Cells of edge ≥ 2 r_max: every overlapping pair sits in neighbouring cells.
+    let m: [usize; 3] = l.map(|x| ((x / (2.0 * r_max)).floor() as usize).clamp(1, 256));
+    let cell_of = |x: [f64; 3]| -> [usize; 3] {
+        std::array::from_fn(|k| {
+            ((((x[k] - o[k]) / l[k]) * m[k] as f64).floor() as isize).clamp(0, m[k] as isize - 1) as usize
+        })
+    };
+    let index = |c: [usize; 3]| (c[0] * m[1] + c[1]) * m[2] + c[2];
+    let mut cells: Vec<Vec<usize>> = vec![Vec::new(); m[0] * m[1] * m[2]];
+    let mut order: Vec<usize> = (0..n).collect();
+    order.sort_by(|&a, &b| radii[b].total_cmp(&radii[a]).then(a.cmp(&b)));
+    let mut pos = vec![Vec3::ZERO; n];
+    for (placed, &i) in order.iter().enumerate() {
+        let r = radii[i];
+        let mut done = false;
+        for _ in 0..RSA_ATTEMPTS {
+            let x: [f64; 3] = std::array::from_fn(|k| o[k] + rng.uniform() * l[k]);
+            if !accepts(Vec3::from_array(x), r) {
+                continue;
+            }
+            let c = cell_of(x);
+            let mut free = true;
+            'search: for d0 in -1isize..=1 {
+                for d1 in -1isize..=1 {
+                    for d2 in -1isize..=1 {
+                        let d = [d0, d1, d2];
+                        let mut nc = [0usize; 3];
+                        for k in 0..3 {
+                            let j = c[k] as isize + d[k];
+                            let mk = m[k] as isize;
+                            if periodic[k] {
+                                nc[k] = j.rem_euclid(mk) as usize;
+                            } else if (0..mk).contains(&j) {
+                                nc[k] = j as usize;
+                            } else {
+                                continue 'search;
+                            }
+                        }
+                        for &q in &cells[index(nc)] {
+                            let y = pos[q].to_array();
+                            let mut d2sum = 0.0;
+                            for k in 0..3 {
+                                let mut dx = x[k] - y[k];
+                                if periodic[k] {
+                                    dx -= l[k] * (dx / l[k]).round();
+                                }
+                                d2sum += dx * dx;
+                            }
+                            let s = r + radii[q];
+                            if d2sum < s * s {
+                                free = false;
+                                break 'search;
+                            }
+                        }
+                    }
+                }
+            }
+            if free {
+                pos[i] = Vec3::from_array(x);
+                cells[index(c)].push(i);
+                done = true;
+                break;
+            }
+        }
+        if !done {
+            return Err(DemError::RandomPackingFailed {
+                particles: n,
+                placed,
+                diameter: 2.0 * r,
+                attempts: RSA_ATTEMPTS,
+            });
+        }
+    }
+    Ok(pos)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -135,5 +232,57 @@ mod tests {
             jittered_fcc(l, n, 1.0, &mut Rng::seed(1)),
             Err(DemError::PackingInfeasible { .. })
         ));
+    }
+
+    #[test]
+    fn random_sequential_places_a_ten_to_one_mixture_without_overlap() {
+        // 12 spheres of 2 mm and 1500 of 0.2 mm at φ ≈ 0.25 in a periodic box.
+        let mut radii = vec![1e-3; 12];
+        radii.extend(std::iter::repeat_n(1e-4, 1500));
+        let v: f64 = radii.iter().map(|r| 4.0 / 3.0 * std::f64::consts::PI * r * r * r).sum();
+        let side = (v / 0.25).cbrt();
+        let l = Vec3::new(side, side, side);
+        let mut rng = Rng::seed(3);
+        let x = random_sequential(Vec3::ZERO, l, [true; 3], &radii, &mut rng, |_, _| true).unwrap();
+        let la = l.to_array();
+        for i in 0..x.len() {
+            for j in 0..i {
+                let (a, b) = (x[i].to_array(), x[j].to_array());
+                let d2: f64 = (0..3)
+                    .map(|k| {
+                        let d = a[k] - b[k];
+                        let d = d - la[k] * (d / la[k]).round();
+                        d * d
+                    })
+                    .sum();
+                assert!(d2.sqrt() >= radii[i] + radii[j], "overlap {i} {j}");
+            }
+        }
+        // Walls are honoured: a slab x < side/2 only, at a fill the half box can hold.
+        let half = &radii[9..209];
+        let y = random_sequential(Vec3::ZERO, l, [false, true, true], half, &mut rng, |p, r| {
+            p.x + r <= 0.5 * side && p.x >= r
+        })
+        .unwrap();
+        assert!(y.iter().zip(half).all(|(p, r)| p.x + r <= 0.5 * side && p.x >= *r));
+    }
+
+    #[test]
+    fn random_sequential_reports_an_overfull_box() {
+        let radii = vec![1e-3; 400];
+        let side = 8e-3; // φ = 400 · 4.19e-9 / 5.12e-7 ≈ 3.3
+        let mut rng = Rng::seed(1);
+        let e = random_sequential(
+            Vec3::ZERO,
+            Vec3::new(side, side, side),
+            [true; 3],
+            &radii,
+            &mut rng,
+            |_, _| true,
+        );
+        assert!(
+            matches!(e, Err(DemError::RandomPackingFailed { particles: 400, .. })),
+            "{e:?}"
+        );
     }
 }

@@ -166,16 +166,31 @@ pub fn build(config: &DemConfig, sink: &mut dyn EventSink) -> Result<Setup, DemE
     // Packing and initial velocities: linear shear profile plus Gaussian noise.
     let mut rng = Rng::seed(config.seed);
     let d_max = 2.0 * specs.iter().map(|s| s.radius).fold(0.0, f64::max);
-    let positions = jittered_fcc(length, n, d_max, &mut rng)?;
+    // A jittered lattice where it holds the sample (sites sized by the largest diameter); otherwise (wide size
+    // distributions, e.g. a PBM refresh sample) random sequential addition, largest first.
     let mut class_of: Vec<usize> = counts
         .iter()
         .enumerate()
         .flat_map(|(k, &c)| std::iter::repeat_n(k, c))
         .collect();
-    for k in (1..class_of.len()).rev() {
-        let r = rng.below(k + 1);
-        class_of.swap(k, r);
-    }
+    let shuffle = |class_of: &mut Vec<usize>, rng: &mut Rng| {
+        for k in (1..class_of.len()).rev() {
+            let r = rng.below(k + 1);
+            class_of.swap(k, r);
+        }
+    };
+    let positions = match jittered_fcc(length, n, d_max, &mut rng) {
+        Ok(p) => {
+            shuffle(&mut class_of, &mut rng);
+            p
+        }
+        Err(DemError::PackingInfeasible { .. }) => {
+            shuffle(&mut class_of, &mut rng);
+            let radii: Vec<f64> = class_of.iter().map(|&k| specs[k].radius).collect();
+            super::packing::random_sequential(Vec3::ZERO, length, [true; 3], &radii, &mut rng, |_, _| true)?
+        }
+        Err(e) => return Err(e),
+    };
     let bx = LeesEdwardsBox::new(length, gamma);
     let mut particles = Particles::default();
     for (id, (x, &k)) in positions.iter().zip(&class_of).enumerate() {

@@ -154,17 +154,14 @@ pub fn build(config: &DemConfig, kz: &KneadingZoneConfig, sink: &mut dyn EventSi
             }
         }
     }
-    if sites.len() < n {
-        return Err(DemError::PackingInfeasible {
-            particles: n,
-            sites: sites.len(),
-            spacing: a / std::f64::consts::SQRT_2,
-            diameter: d_max,
-        });
-    }
-    for k in 0..n {
-        let r = k + rng.below(sites.len() - k);
-        sites.swap(k, r);
+    // Where the lattice cannot hold the sample (wide size distributions: its sites are sized by the largest
+    // diameter), random sequential addition, largest first, with the same wall clearance per particle.
+    let lattice = sites.len() >= n;
+    if lattice {
+        for k in 0..n {
+            let r = k + rng.below(sites.len() - k);
+            sites.swap(k, r);
+        }
     }
     let mut class_of: Vec<usize> = counts
         .iter()
@@ -175,15 +172,26 @@ pub fn build(config: &DemConfig, kz: &KneadingZoneConfig, sink: &mut dyn EventSi
         let r = rng.below(k + 1);
         class_of.swap(k, r);
     }
+    if !lattice {
+        let radii: Vec<f64> = class_of.iter().map(|&k| specs[k].radius).collect();
+        let (lo, len) = (
+            Vec3::new(x0, y0, 0.0),
+            Vec3::new(geom.axes[1][0] + rb - x0, 2.0 * rb, geom.length),
+        );
+        let accepts = |x: Vec3, r: f64| geom.free_distance(x, 0.0) >= 1.02 * r;
+        sites = super::packing::random_sequential(lo, len, [false, false, true], &radii, &mut rng, accepts)?;
+    }
     let bx = LeesEdwardsBox::new(length, 0.0);
     let mut particles = Particles::default();
     for (id, (x, &k)) in sites[..n].iter().zip(&class_of).enumerate() {
-        let j = Vec3::new(
-            rng.range(-jitter, jitter),
-            rng.range(-jitter, jitter),
-            rng.range(-jitter, jitter),
-        );
-        let mut x = *x + j;
+        let mut x = *x;
+        if lattice {
+            x += Vec3::new(
+                rng.range(-jitter, jitter),
+                rng.range(-jitter, jitter),
+                rng.range(-jitter, jitter),
+            );
+        }
         x.z = x.z.rem_euclid(geom.length);
         let v = Vec3::new(rng.normal(), rng.normal(), rng.normal()) * kz.initial_noise_m_s;
         particles.push(

@@ -29,15 +29,16 @@ use super::grid::{Grid, pore_liquid};
 use super::kernels::{analytic_beta, critical_speed};
 use super::layout::{CompJac, GAS, LIQUID, LOST, N_ACC, NUMBER, PROCESS, QF, QG, QL, SOLID, acc};
 use super::split::{G_I, G_N, L_I, L_N, N_I, N_N, Neighbour, S_N, Split, deposit, lose, split};
-use crate::tables::KernelTable;
+use crate::tables::KernelField;
 use std::f64::consts::PI;
+use std::sync::Arc;
 
-/// Mechanistic kernel data: the kernel tables with the table class of every PBM cell, and which table each
-/// compartment reads (per screw element type, S1).
+/// Mechanistic kernel data: the kernel tables resolved onto the PBM cells, and which table each compartment reads
+/// (per screw element type, S1).
 #[derive(Debug, Clone)]
 pub struct Mechanistic {
     pub params: MechanisticAggregation,
-    pub tables: Vec<(KernelTable, Vec<usize>)>,
+    pub tables: Vec<Arc<KernelField>>,
     /// Index into `tables` per compartment.
     pub of_comp: Vec<usize>,
     pub material: MaterialConfig,
@@ -486,9 +487,9 @@ fn fp_deposit(grid: &Grid, pr: &Pair, p: usize, fl: FpLever, v: [f64; 3], dy: &m
 
 /// β_ab = factor · C_ab · Ψ_ab (model.md §3.1) for every cell pair from the current per-granule liquid: surface
 /// layer h = l_ext/(π d²) (mean of the two granules), envelope diameter d from s + l_int + g, mass from solid and
-/// all liquid; Ψ_ab = P(u < u_crit) from the table's impact-speed distribution of the class pair.
+/// all liquid; C_ab and Ψ_ab = P(u < u_crit) from the table's entries or their fallbacks ([`KernelField`]).
 fn mechanistic_beta(m: &Mechanistic, comp: usize, grid: &Grid, sg: f64, factor: f64, ws: &mut AggWork) {
-    let (table, class) = &m.tables[m.of_comp[comp]];
+    let field = &m.tables[m.of_comp[comp]];
     let k = grid.n_cells();
     let np = grid.n_porosity();
     let mat = &m.material;
@@ -513,9 +514,8 @@ fn mechanistic_beta(m: &Mechanistic, comp: usize, grid: &Grid, sg: f64, factor: 
                 (props[a].1, props[b].1),
                 h,
             );
-            let (ca, cb) = (class[a], class[b]);
-            let psi = if u > 0.0 { table.speed_cdf(ca, cb, u) } else { 0.0 };
-            ws.beta[a * k + b] = factor * table.collision_coeff(ca, cb) * psi;
+            let psi = if u > 0.0 { field.speed_cdf(a, b, u) } else { 0.0 };
+            ws.beta[a * k + b] = factor * field.coeff(a, b) * psi;
         }
     }
 }

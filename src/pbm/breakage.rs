@@ -11,7 +11,8 @@ use super::grid::Grid;
 use super::kernels::{breakage_speed, power_selection};
 use super::layout::{CompJac, N_ACC, NUMBER, PROCESS, QF, QG, QL, acc};
 use super::split::{G_I, G_N, L_I, L_N, N_I, N_N, Neighbour, S_N, Split, deposit, split};
-use crate::tables::KernelTable;
+use crate::tables::KernelField;
+use std::sync::Arc;
 
 #[derive(Debug, Clone)]
 pub struct Breakage {
@@ -37,13 +38,13 @@ pub struct BrkWork {
 
 impl Breakage {
     /// Selection rates from the model: power law on the pivot, or mechanistic β_b·f_imp·P(U > U_break) with the
-    /// class's impact statistics and U_break at the bin's mid porosity and dry envelope density ρ_s(1−ε).
+    /// cell's impact statistics (table class or fallback, [`KernelField`]) and U_break at the bin's mid porosity and dry envelope density ρ_s(1−ε).
     pub fn new(
         model: &BreakageModel,
         scheme: Scheme,
         grid: &Grid,
         scales: &[f64],
-        tables: &[(KernelTable, Vec<usize>)],
+        tables: &[Arc<KernelField>],
         of_comp: &[usize],
         mat: &MaterialConfig,
     ) -> Self {
@@ -51,7 +52,7 @@ impl Breakage {
         let np = grid.n_porosity();
         let x = &grid.pivots;
         let e = &grid.edges;
-        let base = |table: Option<&(KernelTable, Vec<usize>)>| -> Vec<f64> {
+        let base = |table: Option<&Arc<KernelField>>| -> Vec<f64> {
             (0..grid.n_cells())
                 .map(|c| {
                     let (i, p) = (c / np, c % np);
@@ -60,11 +61,11 @@ impl Breakage {
                     }
                     match (model, table) {
                         (BreakageModel::Power(b), _) => power_selection(b, x[i]),
-                        (BreakageModel::Mechanistic(b), Some((t, class))) => {
+                        (BreakageModel::Mechanistic(b), Some(f)) => {
                             let eps = grid.porosity_mid[p];
                             let rho = mat.solid_density_kg_m3 * (1.0 - eps);
                             let u = breakage_speed(b, rho, eps, mat.binder_viscosity_pa_s);
-                            b.beta_b * t.classes[class[c]].impact_freq_per_s * t.impact_exceed(class[c], u)
+                            b.beta_b * f.impact_freq(c) * f.impact_exceed(c, u)
                         }
                         _ => 0.0,
                     }

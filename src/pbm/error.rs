@@ -42,6 +42,9 @@ pub enum PbmError {
     /// Writing an output table failed its schema check.
     #[error(transparent)]
     Io(#[from] crate::io::IoError),
+    /// A kernel table cannot serve the PBM grid (cells without a covered entry or a fitted fallback).
+    #[error(transparent)]
+    Table(#[from] crate::tables::TableError),
     /// A compartment's screw element has no kernel table among those given.
     #[error(
         "compartments[{compartment}] (\"{name}\", element = {element}) has no kernel table: the inputs hold tables \

@@ -76,8 +76,28 @@ pub fn run(config: &PbmConfig, tables: &[&KernelTable]) -> Result<PbmOutput, Pbm
     state.validate()?;
     summary.validate()?;
     let mut stats = sol.stats;
-    stats.kernel_table_clamped_cells = p.clamped_classes as u64;
+    kernel_stats(&p, &mut stats);
     Ok(PbmOutput { state, summary, stats })
+}
+
+/// The kernel-table coverage figures of a problem into its solver statistics.
+fn kernel_stats(p: &problem::Problem, stats: &mut SolverStats) {
+    stats.kernel_table_clamped_cells = p.clamped_classes as u64;
+    stats.kernel_surrogate_pairs = p.fields.iter().map(|f| f.pairs_on_surrogate as u64).sum();
+    stats.kernel_fallback_cv_rmse_ln = p
+        .fields
+        .iter()
+        .flat_map(|f| {
+            let q = f.quality;
+            [
+                q.coeff_cv_rmse_ln,
+                q.pair_speed_cv_rmse_ln,
+                q.impact_freq_cv_rmse_ln,
+                q.impact_speed_cv_rmse_ln,
+            ]
+        })
+        .flatten()
+        .fold(0.0, f64::max);
 }
 
 /// One segment of a run restarted from a saved state (the coupled PBM–DEM mode pauses the PBM, refreshes its kernel
@@ -123,12 +143,10 @@ pub fn run_segment(
     state.validate()?;
     summary.validate()?;
     let final_state = sol.states.last().cloned().unwrap_or_else(|| p.y0.clone());
+    let mut stats = sol.stats;
+    kernel_stats(&p, &mut stats);
     Ok(Segment {
-        output: PbmOutput {
-            state,
-            summary,
-            stats: sol.stats,
-        },
+        output: PbmOutput { state, summary, stats },
         final_state,
     })
 }

@@ -120,12 +120,39 @@ fn envelope_distribution(p: &Problem, yc: &[f64]) -> Vec<(f64, f64)> {
     dist
 }
 
+/// `[collision-rate share, solid share]` of compartment `c` evaluated on kernel-table fallbacks: pairs weighted
+/// by `C_ab F_a F_b` (½ for `a = b`), cells by their solid `F v`; zeros without a table.
+fn surrogate_shares(p: &Problem, c: usize, yc: &[f64]) -> [f64; 2] {
+    let Some(field) = p.of_comp.get(c).and_then(|&i| p.fields.get(i)) else {
+        return [0.0; 2];
+    };
+    let np = p.grid.n_porosity();
+    let f: Vec<f64> = (0..p.layout.k).map(|k| yc[3 * k].max(0.0)).collect();
+    let (mut rate, mut rate_sur, mut mass, mut mass_sur) = (0.0, 0.0, 0.0, 0.0);
+    for a in (0..f.len()).filter(|&a| f[a] > 0.0) {
+        let m = f[a] * p.grid.pivots[a / np];
+        mass += m;
+        if !field.cell_measured(a) {
+            mass_sur += m;
+        }
+        for b in (a..f.len()).filter(|&b| f[b] > 0.0) {
+            let w = field.coeff(a, b) * f[a] * f[b] * if a == b { 0.5 } else { 1.0 };
+            rate += w;
+            if !field.pair_measured(a, b) {
+                rate_sur += w;
+            }
+        }
+    }
+    let share = |x: f64, tot: f64| if tot > 0.0 { x / tot } else { 0.0 };
+    [share(rate_sur, rate), share(mass_sur, mass)]
+}
+
 pub fn summary_table(p: &Problem, sol: &Solution, t_end: f64) -> TableData {
     let l = p.layout;
     let g = &p.grid;
     let np = g.n_porosity();
     let sc = scales(p, t_end);
-    let mut cols: Vec<Vec<f64>> = vec![Vec::new(); 19];
+    let mut cols: Vec<Vec<f64>> = vec![Vec::new(); 20];
     let (mut comp, mut prog): (Vec<u32>, Vec<[u64; 4]>) = (Vec::new(), Vec::new());
     for ((time, y), pr) in sol.times.iter().zip(&sol.states).zip(&sol.progress) {
         let err = balance_errors(p, y, &sc);
@@ -135,6 +162,7 @@ pub fn summary_table(p: &Problem, sol: &Solution, t_end: f64) -> TableData {
             let yc = &y[l.comp(c)];
             let (mut m, mut pore, mut env, mut lsum, mut surf, mut lint) = ([0.0; 3], 0.0, 0.0, 0.0, 0.0, 0.0);
             let mut dist = envelope_distribution(p, yc);
+            let sur = surrogate_shares(p, c, yc);
             for k in 0..l.k {
                 let x = g.pivots[k / np];
                 let (f, lq, gs) = (yc[3 * k], yc[3 * k + 1], yc[3 * k + 2]);
@@ -167,7 +195,8 @@ pub fn summary_table(p: &Problem, sol: &Solution, t_end: f64) -> TableData {
                 lost[NUMBER],
                 lost[SOLID],
                 out[SOLID],
-                0.0,
+                sur[0],
+                sur[1],
             ];
             for (v, x) in cols.iter_mut().zip(row) {
                 v.push(x);
@@ -180,7 +209,7 @@ pub fn summary_table(p: &Problem, sol: &Solution, t_end: f64) -> TableData {
     let mut next = || Column::F64(it.next().unwrap_or_default());
     let time = next();
     let mut columns = vec![time, Column::U32(comp)];
-    for _ in 0..17 {
+    for _ in 0..19 {
         columns.push(next());
     }
     for q in 0..4 {

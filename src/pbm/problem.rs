@@ -11,7 +11,8 @@ use super::grid::Grid;
 use super::initial::lump;
 use super::layout::{JacStore, Layout, N_ACC, QF, QG, QL};
 use super::sources::{Consolidation, LiquidSpray, POROSITY_CAP, feed, transport, transport_jac};
-use crate::tables::KernelTable;
+use crate::tables::{KernelField, KernelTable};
+use std::sync::Arc;
 
 #[derive(Debug, Clone)]
 pub struct Problem {
@@ -27,7 +28,11 @@ pub struct Problem {
     pub brk: Option<Breakage>,
     pub cons: Vec<Option<Consolidation>>,
     pub spray: Option<LiquidSpray>,
-    /// PBM cells outside the kernel table's grid, mapped to the nearest table class.
+    /// The kernels of every cell per distinct table (index `of_comp[c]` for compartment `c`).
+    pub fields: Vec<Arc<KernelField>>,
+    pub of_comp: Vec<usize>,
+    /// PBM cells outside the kernel tables' grids (their kernels come from the fitted fallbacks), summed over
+    /// distinct tables.
     pub clamped_classes: usize,
 }
 
@@ -81,8 +86,12 @@ impl Problem {
                 };
             }
         }
-        let mut clamped_classes = 0;
-        let mut mapped: Vec<(KernelTable, Vec<usize>)> = Vec::with_capacity(distinct.len());
+        // Every PBM cell's kernels: measured table entries where covered, fitted fallbacks elsewhere
+        // (`tables::field`); no cell is silently given a zero rate.
+        let points: Vec<(f64, f64)> = (0..grid.n_cells())
+            .map(|c| (grid.pivots[c / np], grid.porosity_mid[c % np]))
+            .collect();
+        let mut mapped: Vec<Arc<KernelField>> = Vec::with_capacity(distinct.len());
         for t in &distinct {
             let nc = t.grid.n_classes();
             if nc == 0 || t.pairs.len() != nc * (nc + 1) / 2 || t.classes.len() != nc {
@@ -90,22 +99,9 @@ impl Problem {
                     reason: "pair/class counts do not match the table grid",
                 });
             }
-            let class = (0..grid.n_cells())
-                .map(|c| {
-                    let (v, e) = (grid.pivots[c / np], grid.porosity_mid[c % np]);
-                    t.grid
-                        .locate(v, e)
-                        .map(|(a, b)| t.grid.class(a, b))
-                        .unwrap_or_else(|_| {
-                            clamped_classes += 1;
-                            let a = nearest(&t.grid.volume_edges_m3, v);
-                            let b = nearest(&t.grid.porosity_edges, e);
-                            t.grid.class(a, b)
-                        })
-                })
-                .collect();
-            mapped.push(((*t).clone(), class));
+            mapped.push(Arc::new(KernelField::resolve(t, &points)?));
         }
+        let clamped_classes = mapped.iter().map(|f| f.cells_outside).sum();
         let agg = match &cfg.aggregation {
             AggregationModel::None => None,
             model => {
@@ -153,7 +149,7 @@ impl Problem {
                     ConsolidationModel::None => return None,
                     ConsolidationModel::Exponential(e) => (e.rate_per_s, e.min_porosity),
                     ConsolidationModel::Collisional(e) => {
-                        let f = mapped.get(of_comp[i]).map_or(0.0, |(t, _)| mean_impact_frequency(t));
+                        let f = mapped.get(of_comp[i]).map_or(0.0, |f| mean_impact_frequency(f.table()));
                         (e.rate_per_impact * f, e.min_porosity)
                     }
                 };
@@ -197,6 +193,8 @@ impl Problem {
             brk,
             cons,
             spray,
+            fields: mapped,
+            of_comp,
             clamped_classes,
         })
     }
@@ -366,10 +364,4 @@ pub fn mean_impact_frequency(t: &KernelTable) -> f64 {
         f += c.particles_mean * c.impact_freq_per_s;
     }
     if w > 0.0 { f / w } else { 0.0 }
-}
-
-/// Index of the cell of `edges` nearest to `x` (clamped to the first/last cell).
-fn nearest(edges: &[f64], x: f64) -> usize {
-    let n = edges.len().saturating_sub(1).max(1);
-    edges.partition_point(|&e| e <= x).saturating_sub(1).min(n - 1)
 }

@@ -28,7 +28,7 @@ pub static PBM_STATE: TableSchema = TableSchema {
 
 pub static PBM_SUMMARY: TableSchema = TableSchema {
     name: "pbm_summary",
-    version: SCHEMA_VERSION,
+    version: 2,
     description: "Moments, size quantiles, porosity, liquid, conservation errors and solver statistics per output time and compartment.",
     columns: &[
         col("time_s", Float64, "s", "output time"),
@@ -99,6 +99,18 @@ pub static PBM_SUMMARY: TableSchema = TableSchema {
             Float64,
             "m3",
             "cumulative solid discharged from the last compartment",
+        ),
+        col(
+            "surrogate_collision_fraction",
+            Float64,
+            "1",
+            "share of the compartment's collision rate Σ C_ab F_a F_b from kernel-table fallbacks (surrogate) rather than covered table entries; 0 with analytic kernels",
+        ),
+        col(
+            "surrogate_mass_fraction",
+            Float64,
+            "1",
+            "share of the compartment's solid in cells whose impact statistics come from kernel-table fallbacks (outside the table grid or in uncovered classes); 0 with analytic kernels",
         ),
         col("steps", UInt64, "", "accepted steps until this time"),
         col(

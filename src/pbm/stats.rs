@@ -30,8 +30,12 @@ pub struct SolverStats {
     pub clipped_gas_m3: f64,
     /// Non-zeros of the iteration matrix (0 for explicit runs).
     pub jacobian_nnz: u64,
-    /// PBM cells outside the kernel table's grid that were mapped to the nearest table class.
+    /// PBM cells outside the kernel tables' grids (their kernels come from the fitted fallbacks).
     pub kernel_table_clamped_cells: u64,
+    /// PBM cell pairs whose collision kernel comes from a fallback rather than a covered table entry.
+    pub kernel_surrogate_pairs: u64,
+    /// Largest cross-validated RMSE of `ln` among the fallback models in use (≈ their relative error; 0 if none).
+    pub kernel_fallback_cv_rmse_ln: f64,
     pub wall_time_s: f64,
     /// Wall time split of the implicit method: right-hand sides (Newton iterations), Jacobian evaluations,
     /// factorisations of the Newton matrix and the Newton solves.

@@ -562,3 +562,57 @@ fn an_overfull_compartment_is_a_configuration_error() {
         issue.message
     );
 }
+
+/// Granules beyond the kernel table's sampled classes keep aggregating on the table's fitted fallbacks (issue 17
+/// §1): the old nearest-class rule gave them the zero rate of the uncovered top class, a growth ceiling. Without a
+/// fallback the problem is refused, naming the cells.
+#[test]
+fn granules_past_the_sampled_classes_aggregate_on_the_fallback_kernels() {
+    use crate::tables::{ClassGrid, KernelTable, SurrogateState};
+    let grid = ClassGrid {
+        volume_edges_m3: vec![1e-12, 2e-12, 4e-12, 8e-12, 1.6e-11],
+        porosity_edges: vec![0.2, 0.7],
+    };
+    let mut t = KernelTable::uniform(grid, 1e-9, 10.0, 1.0);
+    let top = 3;
+    for a in 0..4 {
+        let k = t.pair_index(a, top);
+        t.pairs[k].covered = false;
+        t.pairs[k].count = 0;
+        t.pairs[k].collision_coeff_m3_s = 0.0;
+        t.pairs[k].speed_quantiles_m_s = vec![0.0; crate::tables::N_QUANTILES];
+    }
+    t.classes[top].covered = false;
+    t.classes[top].impact_freq_per_s = 0.0;
+    let cfg = super::PbmConfig {
+        aggregation: super::AggregationModel::Mechanistic(Default::default()),
+        ..Default::default()
+    };
+    let p = super::problem::Problem::new(&cfg, &[&t]).unwrap();
+    let np = p.grid.n_porosity();
+    // The largest size cell, mid porosity: far beyond the table (pivot ≈ 5e-9 m³ against a top edge of 1.6e-11).
+    let cell = (p.grid.n_size() - 1) * np + np / 2;
+    let v = p.grid.pivots[cell / np];
+    assert!(v > 1e2 * 1.6e-11);
+    let mut y = vec![0.0; p.n()];
+    let (f, eps) = (1e3, p.grid.porosity_mid[cell % np]);
+    let pores = f * v * eps / (1.0 - eps);
+    y[3 * cell] = f;
+    y[3 * cell + 1] = 0.6 * pores;
+    y[3 * cell + 2] = 0.6 * pores;
+    let mut dy = vec![0.0; p.n()];
+    p.rhs(0.0, &y, &mut dy, &mut Default::default());
+    assert!(
+        dy[3 * cell] < 0.0,
+        "the large granules aggregate: dF/dt = {}",
+        dy[3 * cell]
+    );
+    assert!(p.clamped_classes > 0 && p.fields[0].pairs_on_surrogate > 0);
+
+    t.surrogate = SurrogateState::Off;
+    let e = super::problem::Problem::new(&cfg, &[&t]).unwrap_err();
+    assert!(
+        matches!(e, super::PbmError::Table(crate::tables::TableError::NoFallback { .. })),
+        "{e}"
+    );
+}

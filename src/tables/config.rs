@@ -109,6 +109,71 @@ impl GridSpec {
         }
     }
 
+    /// This grid extended (never shrunk) so that solid volumes in `[v_lo, v_hi]` and porosities in
+    /// `[eps_lo, eps_hi]` fall inside: geometric grids by whole ratio steps at either end, explicit edges by their
+    /// end ratios; porosity edges by their end widths (within [0, 1]). A refreshed DEM sample that reaches past
+    /// the configured classes is then binned onto classes of the same spacing instead of falling outside.
+    pub fn covering(&self, v_lo: f64, v_hi: f64, eps_lo: f64, eps_hi: f64) -> GridSpec {
+        let extend_porosity = |e: &[f64]| -> Vec<f64> {
+            let mut e = e.to_vec();
+            if e.len() < 2 {
+                return e;
+            }
+            while e[0] > eps_lo && e[0] > 0.0 {
+                let w = e[1] - e[0];
+                e.insert(0, (e[0] - w).max(0.0));
+            }
+            while e[e.len() - 1] < eps_hi && e[e.len() - 1] < 1.0 {
+                let n = e.len();
+                let w = e[n - 1] - e[n - 2];
+                e.push((e[n - 1] + w).min(1.0));
+            }
+            e
+        };
+        match self {
+            GridSpec::Geometric {
+                v_min_m3,
+                ratio,
+                n_size,
+                porosity_edges,
+            } => {
+                let (mut v0, mut n) = (*v_min_m3, *n_size);
+                while v0 > v_lo && v_lo > 0.0 {
+                    v0 /= ratio;
+                    n += 1;
+                }
+                while v0 * ratio.powi(n as i32) < v_hi {
+                    n += 1;
+                }
+                GridSpec::Geometric {
+                    v_min_m3: v0,
+                    ratio: *ratio,
+                    n_size: n,
+                    porosity_edges: extend_porosity(porosity_edges),
+                }
+            }
+            GridSpec::Edges {
+                volume_edges_m3,
+                porosity_edges,
+            } => {
+                let mut e = volume_edges_m3.clone();
+                if e.len() >= 2 {
+                    while e[0] > v_lo && v_lo > 0.0 {
+                        e.insert(0, e[0] * e[0] / e[1]);
+                    }
+                    while e[e.len() - 1] < v_hi {
+                        let n = e.len();
+                        e.push(e[n - 1] * e[n - 1] / e[n - 2]);
+                    }
+                }
+                GridSpec::Edges {
+                    volume_edges_m3: e,
+                    porosity_edges: extend_porosity(porosity_edges),
+                }
+            }
+        }
+    }
+
     fn validate_into(&self, v: &mut Validator) {
         let porosity_edges = match self {
             GridSpec::Edges {
@@ -362,5 +427,29 @@ mod tests {
             assert_ne!(key(v), key(&base));
         }
         assert_eq!(key(&base), key(&base.clone()));
+    }
+
+    #[test]
+    fn covering_extends_a_grid_by_its_own_spacing() {
+        let g = GridSpec::Geometric {
+            v_min_m3: 2e-12,
+            ratio: 2.0,
+            n_size: 8,
+            porosity_edges: vec![0.3, 0.6],
+        };
+        // Inside: unchanged.
+        assert_eq!(g.covering(3e-12, 5e-10, 0.35, 0.5), g);
+        let GridSpec::Geometric {
+            v_min_m3,
+            n_size,
+            porosity_edges,
+            ..
+        } = g.covering(9e-13, 3e-9, 0.2, 0.95)
+        else {
+            unreachable!()
+        };
+        assert!((v_min_m3 - 5e-13).abs() < 1e-25);
+        assert_eq!(n_size, 8 + 2 + 3); // 5e-13 · 2^13 = 4.1e-9 ≥ 3e-9
+        assert_eq!(porosity_edges, vec![0.0, 0.3, 0.6, 0.8999999999999999, 1.0]);
     }
 }

@@ -55,6 +55,18 @@ pub enum TableError {
         count: u64,
         min_count: u64,
     },
+    /// PBM cells that no covered table entry serves and no fitted fallback model can (see [`super::field`]).
+    #[error(
+        "{cells} PBM cells (e.g. {examples}) lie outside the kernel table's covered classes and there is no \
+         {what} fallback: {state}; widen the DEM population over these sizes, refresh the table (coupling \
+         mode = \"drift\") or enable the surrogate"
+    )]
+    NoFallback {
+        what: &'static str,
+        state: String,
+        cells: usize,
+        examples: String,
+    },
     /// A table handed to the writer whose vectors do not match its grid.
     #[error("kernel table is inconsistent: {what} has length {found}, expected {expected}")]
     Inconsistent {

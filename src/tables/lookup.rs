@@ -206,6 +206,7 @@ mod tests {
         t.pairs[k].covered = false;
         t.pairs[k].count = 3;
         t.classes[2].covered = false;
+        t.surrogate = SurrogateState::Off;
         t
     }
 

@@ -16,6 +16,7 @@
 pub mod aggregate;
 pub mod config;
 pub mod error;
+pub mod field;
 pub mod io;
 pub mod lookup;
 pub mod poisson;
@@ -25,6 +26,7 @@ pub mod surrogate;
 pub use aggregate::{AggregateInput, BinningReport, ElementRegion, ParticlePopulation, aggregate};
 pub use config::AggregateConfig;
 pub use error::TableError;
+pub use field::{FallbackQuality, KernelField};
 pub use io::{read_kernel_table, write_kernel_table};
 pub use lookup::{CoverageReport, Granules, KernelLookup, LookupPolicy};
 pub use surrogate::{SurrogateModel, SurrogateState};
@@ -230,7 +232,7 @@ impl KernelTable {
     }
 
     /// An analytic table for tests and analytic studies: constant `C_ab = coeff`, impact frequency `f_imp` for every
-    /// class and impact speeds uniform on `[0, u_max]`, every class covered.
+    /// class and impact speeds uniform on `[0, u_max]`, every class covered, with the exact constant surrogate.
     pub fn uniform(grid: ClassGrid, coeff: f64, f_imp: f64, u_max: f64) -> Self {
         let n = grid.n_classes();
         let q: Vec<f64> = (0..N_QUANTILES)
@@ -270,8 +272,25 @@ impl KernelTable {
             pairs,
             classes,
             provenance: Vec::new(),
-            surrogate: SurrogateState::Off,
+            surrogate: constant_surrogate(coeff, n * (n + 1) / 2),
         }
+    }
+}
+
+/// The intercept-only surrogate `C = coeff` of an analytic table (exact, so its cross-validated error is 0);
+/// [`SurrogateState::Off`] for `coeff ≤ 0`, which has no logarithm.
+fn constant_surrogate(coeff: f64, n_train: usize) -> SurrogateState {
+    if coeff > 0.0 {
+        SurrogateState::Fitted(SurrogateModel {
+            features: Vec::new(),
+            coefficients: Vec::new(),
+            intercept: coeff.ln(),
+            n_train,
+            folds: 5,
+            cv_rmse_ln: 0.0,
+        })
+    } else {
+        SurrogateState::Off
     }
 }
 

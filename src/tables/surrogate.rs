@@ -133,10 +133,17 @@ pub fn fit(table: &KernelTable, folds: u32) -> SurrogateState {
             }
         }
     }
+    fit_points(&points, y, folds)
+}
+
+/// The forward-selection fit of [`fit`] for any positive quantity: `ln_y[i]` is the logarithm of the value
+/// observed at `points[i] = [v_a, ε_a, v_b, ε_b]` (a class statistic passes `[v, ε, v, ε]`; features that are
+/// constant or collinear there are skipped). The result predicts `exp(ln y)`.
+pub fn fit_points(points: &[[f64; 4]], y: Vec<f64>, folds: u32) -> SurrogateState {
     let k = folds.max(2) as usize;
     let m = points.len();
     let y = Array1::from(y);
-    let Some(mut best) = cross_validate(&points, &y, &[], k) else {
+    let Some(mut best) = cross_validate(points, &y, &[], k) else {
         return SurrogateState::TooFewPairs {
             covered: m,
             required: required_pairs(0, k),
@@ -148,10 +155,10 @@ pub fn fit(table: &KernelTable, folds: u32) -> SurrogateState {
         for f in Feature::ALL.into_iter().filter(|f| !selected.contains(f)) {
             let mut trial = selected.clone();
             trial.push(f);
-            if !independent(&points, &trial) {
+            if !independent(points, &trial) {
                 continue;
             }
-            if let Some(cv) = cross_validate(&points, &y, &trial, k)
+            if let Some(cv) = cross_validate(points, &y, &trial, k)
                 && round.is_none_or(|(_, b)| cv < b)
             {
                 round = Some((f, cv));
@@ -165,7 +172,7 @@ pub fn fit(table: &KernelTable, folds: u32) -> SurrogateState {
             _ => break,
         }
     }
-    let Some((c, b0)) = least_squares(&design(&points, &selected), &y) else {
+    let Some((c, b0)) = least_squares(&design(points, &selected), &y) else {
         return SurrogateState::Singular { covered: m };
     };
     SurrogateState::Fitted(SurrogateModel {
@@ -217,7 +224,7 @@ pub fn fill(table: &mut KernelTable) {
 }
 
 /// `[v_a, ε_a, v_b, ε_b]` at the classes' representative points.
-fn representative_point(table: &KernelTable, a: usize, b: usize) -> [f64; 4] {
+pub(crate) fn representative_point(table: &KernelTable, a: usize, b: usize) -> [f64; 4] {
     let g = &table.grid;
     let (sa, pa) = g.class_parts(a);
     let (sb, pb) = g.class_parts(b);

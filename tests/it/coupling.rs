@@ -147,12 +147,15 @@ fn tighter_thresholds_approach_the_coupled_reference_and_refreshes_are_cached() 
         "with every check refreshing, drift mode reproduces the reference ({e_tight:.3e})"
     );
 
-    // A PBM-only change (an extra output time) re-runs the PBM but finds every refresh DEM in the store.
-    std::fs::write(
-        &reference,
-        pipeline(2e-3, "fixed_interval", "", "0.5, 1.0, 2.0, 3.0, 4.0, 5.0, 6.0"),
-    )
-    .unwrap();
+    // A PBM-only change (a step limit the run never reaches) re-runs the PBM but finds every refresh DEM in the
+    // store. (A change of the trajectory itself, e.g. one more output time the integrator stops at, moves the
+    // state at the checks by about rtol; the sampled populations are rounded to 3 significant digits, so such a
+    // change usually, not always, reuses them.)
+    let limited = pipeline(2e-3, "fixed_interval", "", OUTS).replace(
+        "[stages.pbm.params.refresh]",
+        "solver = { max_steps = 123456 }\n[stages.pbm.params.refresh]",
+    );
+    std::fs::write(&reference, limited).unwrap();
     let r = t.run(&["build", reference.to_str().unwrap()]);
     r.ok();
     assert_eq!(r.ran(), ["pbm"], "only the PBM stage re-runs");
