@@ -5,6 +5,11 @@ use crate::core::{ConfigIssue, Validator};
 
 pub use super::contact::{BridgeModel, DampingModel, MikamiBridge, NormalModel, RollingModel, TangentialModel};
 
+/// Widest particle-to-reference diameter ratio a scene accepts. Neighbour cells are sized by the largest particle
+/// and the time step by the smallest, so the cost of a mixture grows with its spread; a PBM refresh sample of a
+/// granulator (feed powder agglomerates to granules) reaches ratios of 10–20.
+pub const MAX_SIZE_RATIO: f64 = 30.0;
+
 /// Top-level configuration of one DEM run.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -315,10 +320,14 @@ impl DemConfig {
             v.range(&path("number_fraction"), c.number_fraction, 0.0, 1.0);
             v.range(&path("porosity"), c.porosity, 0.0, 0.95);
             v.non_negative(&path("liquid_m3"), c.liquid_m3);
-            if c.diameter_m.is_finite() && p.diameter_m.is_finite() && c.diameter_m > 10.0 * p.diameter_m {
+            if c.diameter_m.is_finite() && p.diameter_m.is_finite() && c.diameter_m > MAX_SIZE_RATIO * p.diameter_m {
                 v.push(
                     path("diameter_m"),
-                    format!("must be <= 10 reference diameters, got {}", c.diameter_m),
+                    format!(
+                        "must be <= {MAX_SIZE_RATIO} reference diameters ({:e} m), got {}",
+                        MAX_SIZE_RATIO * p.diameter_m,
+                        c.diameter_m
+                    ),
                 );
             }
             sum += c.number_fraction;

@@ -123,6 +123,8 @@ stages! {
     Dem => stages::dem::DemStage,
     /// Collision events → kernel tables (`kernel_table`, `kernel_classes`).
     Aggregate => stages::aggregate::AggregateStage,
+    /// Kernel tables of several DEM runs pooled into a library table (`kernel_table`, `kernel_classes`).
+    MergeTables => stages::merge_tables::MergeTablesStage,
     /// The implicit 2-D population balance model → `pbm_state`, `pbm_summary`.
     Pbm => stages::pbm::PbmStage,
     /// Bi-directional PBM–DEM coupling with drift-triggered DEM refreshes → `pbm_state`, `pbm_summary`,

@@ -108,6 +108,58 @@ pub fn error_vs_runtime(stage: &str, t: &TableData) -> Result<Section, ReportErr
             lines.join("\n")
         );
     }
+    let varied: Vec<usize> = coupled
+        .iter()
+        .copied()
+        .filter(|&k| factor[k] == "variation" || factor[k] == "library")
+        .collect();
+    if !varied.is_empty() {
+        let mut lines = Vec::new();
+        let mut met = (0, 0);
+        for &k in &varied {
+            // Each variation's rows follow its own reference row.
+            let Some(r) = (0..k).rev().find(|&j| factor[j] == "reference") else {
+                continue;
+            };
+            let within = errs[1][k].abs() <= 0.03 && errs[2][k].abs() <= 0.05 && errs[3][k] <= 0.1;
+            if factor[k] == "library" {
+                met.1 += 1;
+                met.0 += usize::from(within);
+            }
+            lines.push(format!(
+                "- **{}**: d50 error {}, d90 error {}, PSD L1 {}, porosity error {}; {} s against the reference's {} \
+                 s ({} refreshes), speed-up {}{}{}.",
+                run[k],
+                num(errs[1][k]),
+                num(errs[2][k]),
+                num(errs[3][k]),
+                num(errs[4][k]),
+                num(total[k]),
+                num(total[r]),
+                refreshes[r],
+                num(speedup[k]),
+                if within {
+                    "; within 3 % d50, 5 % d90, L1 0.1"
+                } else {
+                    ""
+                },
+                if status[k] == "ok" {
+                    String::new()
+                } else {
+                    format!(" (status: {})", status[k])
+                }
+            ));
+        }
+        let _ = writeln!(
+            s.markdown,
+            "Process variations, each against its own coupled reference (table-only runs carry no DEM; a library \
+             run's table is built once beforehand and not charged to it). Library runs within 3 % on d50, 5 % on \
+             d90 and PSD L1 ≤ 0.1: {} of {}.\n\n{}\n",
+            met.0,
+            met.1,
+            lines.join("\n")
+        );
+    }
     let mut by_factor: BTreeMap<&str, Vec<(f64, f64)>> = BTreeMap::new();
     for &k in &coupled {
         if factor[k] != "reference" && status[k] == "ok" {

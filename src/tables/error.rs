@@ -67,6 +67,9 @@ pub enum TableError {
         cells: usize,
         examples: String,
     },
+    /// Tables pooled into a library must share one class grid.
+    #[error("table {table} of the merge has a different class grid from the first; aggregate every input on one grid")]
+    GridMismatch { table: usize },
     /// A table handed to the writer whose vectors do not match its grid.
     #[error("kernel table is inconsistent: {what} has length {found}, expected {expected}")]
     Inconsistent {

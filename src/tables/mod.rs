@@ -19,6 +19,7 @@ pub mod error;
 pub mod field;
 pub mod io;
 pub mod lookup;
+pub mod merge;
 pub mod poisson;
 pub mod schema;
 pub mod surrogate;

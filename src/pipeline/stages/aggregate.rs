@@ -77,9 +77,22 @@ pub fn aggregate_into(
     dir: &Path,
 ) -> Result<(Vec<OutputTable>, serde_json::Value), StageError> {
     let (table, report) = crate::tables::aggregate::aggregate(cfg, input)?;
-    let written = crate::tables::io::write_kernel_table(dir, &table)?;
     let covered = table.pairs.iter().filter(|p| p.covered).count();
-    let tables = written
+    let tables = write_table_outputs(dir, &table)?;
+    let stats = serde_json::json!({
+        "binning": report,
+        "pairs": table.pairs.len(),
+        "pairs_covered": covered,
+        "dem_volume_m3": input.dem_volume_m3,
+        "window_s": [input.window.0, input.window.1],
+    });
+    Ok((tables, stats))
+}
+
+/// Writes `table` into `dir` (`kernel_table`, `kernel_classes`) and describes the written outputs.
+pub fn write_table_outputs(dir: &Path, table: &crate::tables::KernelTable) -> Result<Vec<OutputTable>, StageError> {
+    let written = crate::tables::io::write_kernel_table(dir, table)?;
+    Ok(written
         .into_iter()
         .map(|(name, path, rows)| {
             let schema = crate::pipeline::registry::schema_by_name(&name);
@@ -93,15 +106,7 @@ pub fn aggregate_into(
                 schema_version: schema.map_or(1, |s| s.version),
             }
         })
-        .collect();
-    let stats = serde_json::json!({
-        "binning": report,
-        "pairs": table.pairs.len(),
-        "pairs_covered": covered,
-        "dem_volume_m3": input.dem_volume_m3,
-        "window_s": [input.window.0, input.window.1],
-    });
-    Ok((tables, stats))
+        .collect())
 }
 
 pub fn run(cfg: &AggregateConfig, ctx: &StageCtx) -> Result<StageOutputs, StageError> {

@@ -47,6 +47,91 @@ pub struct ErrorVsRuntimeParams {
     pub explicit: bool,
     /// Step limit of the explicit runs; reaching it is recorded in `status` (default 20 000).
     pub explicit_max_steps: u64,
+    /// Process variations, each run as its own coupled reference (`fixed_interval`), table-only on the input
+    /// table, and table-only on a `merge_tables` library input when there is one (default: none).
+    pub variations: Vec<Variation>,
+}
+
+/// One process variation of the base coupled run (unset fields keep the base value).
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct Variation {
+    pub name: String,
+    /// Liquid-addition rate × this (the L/S ratio at constant feed). Default 1.
+    pub liquid_rate_factor: f64,
+    /// Residence time of every compartment × this. Default 1.
+    pub residence_time_factor: f64,
+    /// Binder viscosity (Pa s).
+    pub binder_viscosity_pa_s: Option<f64>,
+    /// Pore saturation S_g of the liquid split (0–1).
+    pub pore_saturation: Option<f64>,
+    /// Median (solid-equivalent) diameter of a log-normal feed (m).
+    pub feed_median_diameter_m: Option<f64>,
+}
+
+impl Default for Variation {
+    fn default() -> Self {
+        Self {
+            name: String::new(),
+            liquid_rate_factor: 1.0,
+            residence_time_factor: 1.0,
+            binder_viscosity_pa_s: None,
+            pore_saturation: None,
+            feed_median_diameter_m: None,
+        }
+    }
+}
+
+impl Variation {
+    /// `base` with this variation applied.
+    pub fn apply(&self, base: &CoupledParams) -> CoupledParams {
+        let mut c = base.clone();
+        if let crate::pbm::LiquidAddition::Constant(l) = &mut c.pbm.liquid_addition {
+            l.rate_m3_s *= self.liquid_rate_factor;
+        }
+        for comp in &mut c.pbm.compartments {
+            comp.residence_time_s *= self.residence_time_factor;
+        }
+        if let Some(mu) = self.binder_viscosity_pa_s {
+            c.pbm.material.binder_viscosity_pa_s = mu;
+        }
+        if let Some(sg) = self.pore_saturation {
+            c.pbm.material.pore_saturation = sg;
+        }
+        if let (Some(d), crate::pbm::Distribution::Lognormal { median_diameter_m, .. }) =
+            (self.feed_median_diameter_m, &mut c.pbm.feed)
+        {
+            *median_diameter_m = d;
+        }
+        c
+    }
+
+    fn validate_into(&self, k: usize, v: &mut Validator) {
+        v.open_range(
+            &format!("variations[{k}].liquid_rate_factor"),
+            self.liquid_rate_factor,
+            0.0,
+            100.0,
+        );
+        v.open_range(
+            &format!("variations[{k}].residence_time_factor"),
+            self.residence_time_factor,
+            0.0,
+            100.0,
+        );
+        if let Some(x) = self.binder_viscosity_pa_s {
+            v.open_range(&format!("variations[{k}].binder_viscosity_pa_s"), x, 0.0, 1e4);
+        }
+        if let Some(x) = self.pore_saturation {
+            v.range(&format!("variations[{k}].pore_saturation"), x, 0.0, 1.0);
+        }
+        if let Some(x) = self.feed_median_diameter_m {
+            v.open_range(&format!("variations[{k}].feed_median_diameter_m"), x, 0.0, 0.1);
+        }
+        if self.name.is_empty() {
+            v.push(format!("variations[{k}].name"), "must name the variation");
+        }
+    }
 }
 
 impl Default for ErrorVsRuntimeParams {
@@ -60,6 +145,7 @@ impl Default for ErrorVsRuntimeParams {
             rtols: vec![],
             explicit: true,
             explicit_max_steps: 20_000,
+            variations: vec![],
         }
     }
 }
@@ -78,7 +164,14 @@ impl ErrorVsRuntimeParams {
             v.range(&format!("rtols[{k}]"), *r, 1e-14, 0.1);
         }
         v.count("explicit_max_steps", self.explicit_max_steps, 10, 100_000_000);
-        let n = self.modes.len() + self.table_grid_ratios.len() + self.pbm_grid_ratios.len() + self.rtols.len();
+        for (k, x) in self.variations.iter().enumerate() {
+            x.validate_into(k, &mut v);
+        }
+        let n = self.modes.len()
+            + self.table_grid_ratios.len()
+            + self.pbm_grid_ratios.len()
+            + self.rtols.len()
+            + self.variations.len();
         v.count("modes", n as u64 + u64::from(self.explicit), 1, 100);
         if let Err(e) = v.finish() {
             issues.extend(e);
@@ -98,6 +191,7 @@ impl CacheKey for ErrorVsRuntimeParams {
             rtols,
             explicit,
             explicit_max_steps,
+            variations,
         } = self;
         base.hash_into(h);
         h.field("modes", modes)
@@ -106,7 +200,8 @@ impl CacheKey for ErrorVsRuntimeParams {
             .field("pbm_grid_ratios", pbm_grid_ratios)
             .field("rtols", rtols)
             .field("explicit", explicit)
-            .field("explicit_max_steps", explicit_max_steps);
+            .field("explicit_max_steps", explicit_max_steps)
+            .field("variations", variations);
     }
 }
 
@@ -119,6 +214,8 @@ pub struct Variant {
     pub params: CoupledParams,
     /// Kernel-table grid ratio (`None`: the input's table).
     pub table_ratio: Option<f64>,
+    /// Runs on the `merge_tables` library input instead of the input table.
+    pub library: bool,
 }
 
 /// Number of cells of ratio `r` that cover `n0` cells of ratio `r0` (same lower edge).
@@ -126,8 +223,8 @@ pub fn cells_covering(n0: usize, r0: f64, r: f64) -> usize {
     ((n0 as f64 * r0.ln() / r.ln()) - 1e-9).ceil().max(1.0) as usize
 }
 
-/// The reference and every variant of `p`, in the order they are run.
-pub fn variants(p: &ErrorVsRuntimeParams) -> Vec<Variant> {
+/// The reference and every variant of `p`, in the order they are run (`library`: a `merge_tables` input exists).
+pub fn variants(p: &ErrorVsRuntimeParams, library: bool) -> Vec<Variant> {
     let with_mode = |m: RefreshMode| {
         let mut c = p.base.clone();
         c.refresh.mode = m;
@@ -138,6 +235,7 @@ pub fn variants(p: &ErrorVsRuntimeParams) -> Vec<Variant> {
         factor: "reference",
         params: with_mode(RefreshMode::FixedInterval),
         table_ratio: None,
+        library: false,
     }];
     for &m in &p.modes {
         v.push(Variant {
@@ -145,6 +243,7 @@ pub fn variants(p: &ErrorVsRuntimeParams) -> Vec<Variant> {
             factor: "mode",
             params: with_mode(m),
             table_ratio: None,
+            library: false,
         });
     }
     let vm = mode_name(p.variant_mode);
@@ -154,6 +253,7 @@ pub fn variants(p: &ErrorVsRuntimeParams) -> Vec<Variant> {
             factor: "table_grid",
             params: with_mode(p.variant_mode),
             table_ratio: Some(r),
+            library: false,
         });
     }
     for &r in &p.pbm_grid_ratios {
@@ -166,6 +266,7 @@ pub fn variants(p: &ErrorVsRuntimeParams) -> Vec<Variant> {
             factor: "pbm_grid",
             params: c,
             table_ratio: None,
+            library: false,
         });
     }
     for &tol in &p.rtols {
@@ -176,6 +277,7 @@ pub fn variants(p: &ErrorVsRuntimeParams) -> Vec<Variant> {
             factor: "rtol",
             params: c,
             table_ratio: None,
+            library: false,
         });
     }
     if p.explicit {
@@ -187,7 +289,44 @@ pub fn variants(p: &ErrorVsRuntimeParams) -> Vec<Variant> {
             factor: "explicit",
             params: c,
             table_ratio: None,
+            library: false,
         });
+    }
+    for x in &p.variations {
+        let varied = x.apply(&p.base);
+        let with = |m: RefreshMode| {
+            let mut c = varied.clone();
+            c.refresh.mode = m;
+            c.refresh.allow_extrapolation = true;
+            c
+        };
+        v.push(Variant {
+            name: format!("reference: {}", x.name),
+            factor: "reference",
+            params: {
+                let mut c = with(RefreshMode::FixedInterval);
+                c.refresh.allow_extrapolation = p.base.refresh.allow_extrapolation;
+                c
+            },
+            table_ratio: None,
+            library: false,
+        });
+        v.push(Variant {
+            name: format!("off, input table: {}", x.name),
+            factor: "variation",
+            params: with(RefreshMode::Off),
+            table_ratio: None,
+            library: false,
+        });
+        if library {
+            v.push(Variant {
+                name: format!("off, library: {}", x.name),
+                factor: "library",
+                params: with(RefreshMode::Off),
+                table_ratio: None,
+                library: true,
+            });
+        }
     }
     v
 }
@@ -240,6 +379,21 @@ fn table_for(
     ))
 }
 
+/// Wall time of a store entry and of everything upstream of it (from the manifests; each entry once).
+fn build_wall(ctx: &StageCtx, m: &crate::pipeline::manifest::Manifest) -> f64 {
+    let mut seen = std::collections::BTreeSet::new();
+    let mut todo = vec![m.clone()];
+    let mut wall = 0.0;
+    while let Some(m) = todo.pop() {
+        if !seen.insert(m.key.clone()) {
+            continue;
+        }
+        wall += m.wall_time_s;
+        todo.extend(m.inputs.iter().filter_map(|i| ctx.store.lookup(&i.key)));
+    }
+    wall
+}
+
 /// Wall times of the input aggregate stage and of the DEM behind it (from their manifests).
 fn input_walls(ctx: &StageCtx) -> (f64, f64) {
     let Some(agg) = ctx.inputs_of_kind("aggregate").next() else {
@@ -255,7 +409,12 @@ fn input_walls(ctx: &StageCtx) -> (f64, f64) {
 }
 
 pub fn run(p: &ErrorVsRuntimeParams, ctx: &StageCtx) -> Result<StageOutputs, StageError> {
-    let all = variants(p);
+    let library = ctx.inputs_of_kind("merge_tables").next();
+    let library_table = library
+        .map(|l| crate::tables::io::read_kernel_table(&l.dir))
+        .transpose()?;
+    let library_wall = library.map_or(0.0, |l| build_wall(ctx, &l.manifest));
+    let all = variants(p, library.is_some());
     let (dem_wall, agg_wall) = input_walls(ctx);
     let outlet = p.base.pbm.compartments.len() as u32;
     let mut rows = Rows::default();
@@ -269,7 +428,13 @@ pub fn run(p: &ErrorVsRuntimeParams, ctx: &StageCtx) -> Result<StageOutputs, Sta
             ..*ctx
         };
         let edges = crate::pbm::size_edges(&v.params.pbm);
-        let ((tables, elements, src), t_ratio, t_n, table_wall) = table_for(&sub, v, &edges, dem_wall, agg_wall)?;
+        let ((mut tables, elements, src), mut t_ratio, mut t_n, mut table_wall) =
+            table_for(&sub, v, &edges, dem_wall, agg_wall)?;
+        if let (true, Some(lib)) = (v.library, &library_table) {
+            // The library is built once for many studies: its cost is reported on its own, not per run.
+            tables = vec![lib.clone()];
+            (t_ratio, t_n, table_wall) = (f64::NAN, lib.grid.n_size() as u32, 0.0);
+        }
         let clock = std::time::Instant::now();
         let result = coupled::simulate(&v.params, &sub, tables, &elements, src);
         let elapsed = clock.elapsed().as_secs_f64();
@@ -325,7 +490,7 @@ pub fn run(p: &ErrorVsRuntimeParams, ctx: &StageCtx) -> Result<StageOutputs, Sta
     Ok(StageOutputs {
         tables: vec![t],
         files: vec![],
-        stats: serde_json::json!({ "runs": all.len() }),
+        stats: serde_json::json!({ "runs": all.len(), "library_build_wall_s": library_wall }),
         nested,
     })
 }
@@ -349,10 +514,11 @@ impl crate::pipeline::stage::Stage for ErrorVsRuntimeStage {
     fn check_inputs(_: &ErrorVsRuntimeParams, kinds: &[&str]) -> Result<(), String> {
         let aggregates = kinds.iter().filter(|k| **k == "aggregate").count();
         let benchmarks = kinds.iter().filter(|k| **k == "pbm_benchmarks").count();
-        if aggregates != 1 || benchmarks > 1 || aggregates + benchmarks != kinds.len() {
+        let libraries = kinds.iter().filter(|k| **k == "merge_tables").count();
+        if aggregates != 1 || benchmarks > 1 || libraries > 1 || aggregates + benchmarks + libraries != kinds.len() {
             return Err(format!(
                 "an error_vs_runtime stage reads exactly one aggregate stage (whose DEM its coupled reference \
-                 re-runs) and at most one pbm_benchmarks stage, got [{}]",
+                 re-runs), at most one pbm_benchmarks stage and at most one merge_tables library, got [{}]",
                 kinds.join(", ")
             ));
         }

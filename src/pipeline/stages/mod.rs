@@ -6,6 +6,7 @@ pub mod engine_comparison;
 pub mod error_vs_runtime;
 pub mod error_vs_runtime_table;
 pub mod import;
+pub mod merge_tables;
 pub mod pbm;
 pub mod pbm_studies;
 pub mod report;
