@@ -111,7 +111,7 @@ pub fn error_vs_runtime(stage: &str, t: &TableData) -> Result<Section, ReportErr
     let varied: Vec<usize> = coupled
         .iter()
         .copied()
-        .filter(|&k| factor[k] == "variation" || factor[k] == "library")
+        .filter(|&k| factor[k] == "variation" || factor[k] == "library" || factor[k] == "replica")
         .collect();
     if !varied.is_empty() {
         let mut lines = Vec::new();

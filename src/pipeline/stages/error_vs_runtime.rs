@@ -67,6 +67,11 @@ pub struct Variation {
     pub pore_saturation: Option<f64>,
     /// Median (solid-equivalent) diameter of a log-normal feed (m).
     pub feed_median_diameter_m: Option<f64>,
+    /// Seed of the refresh DEM runs (the input DEM's seed otherwise).
+    pub dem_seed: Option<u64>,
+    /// Run only the coupled reference with these changes and compare it with the reference before it: with only
+    /// `dem_seed` changed, the reference's own DEM-statistics noise. Default false.
+    pub replica: bool,
 }
 
 impl Default for Variation {
@@ -78,6 +83,8 @@ impl Default for Variation {
             binder_viscosity_pa_s: None,
             pore_saturation: None,
             feed_median_diameter_m: None,
+            dem_seed: None,
+            replica: false,
         }
     }
 }
@@ -216,6 +223,8 @@ pub struct Variant {
     pub table_ratio: Option<f64>,
     /// Runs on the `merge_tables` library input instead of the input table.
     pub library: bool,
+    /// Seed of the refresh DEM runs (`None`: the input DEM's).
+    pub dem_seed: Option<u64>,
 }
 
 /// Number of cells of ratio `r` that cover `n0` cells of ratio `r0` (same lower edge).
@@ -236,6 +245,7 @@ pub fn variants(p: &ErrorVsRuntimeParams, library: bool) -> Vec<Variant> {
         params: with_mode(RefreshMode::FixedInterval),
         table_ratio: None,
         library: false,
+        dem_seed: None,
     }];
     for &m in &p.modes {
         v.push(Variant {
@@ -244,6 +254,7 @@ pub fn variants(p: &ErrorVsRuntimeParams, library: bool) -> Vec<Variant> {
             params: with_mode(m),
             table_ratio: None,
             library: false,
+            dem_seed: None,
         });
     }
     let vm = mode_name(p.variant_mode);
@@ -254,6 +265,7 @@ pub fn variants(p: &ErrorVsRuntimeParams, library: bool) -> Vec<Variant> {
             params: with_mode(p.variant_mode),
             table_ratio: Some(r),
             library: false,
+            dem_seed: None,
         });
     }
     for &r in &p.pbm_grid_ratios {
@@ -267,6 +279,7 @@ pub fn variants(p: &ErrorVsRuntimeParams, library: bool) -> Vec<Variant> {
             params: c,
             table_ratio: None,
             library: false,
+            dem_seed: None,
         });
     }
     for &tol in &p.rtols {
@@ -278,6 +291,7 @@ pub fn variants(p: &ErrorVsRuntimeParams, library: bool) -> Vec<Variant> {
             params: c,
             table_ratio: None,
             library: false,
+            dem_seed: None,
         });
     }
     if p.explicit {
@@ -290,6 +304,7 @@ pub fn variants(p: &ErrorVsRuntimeParams, library: bool) -> Vec<Variant> {
             params: c,
             table_ratio: None,
             library: false,
+            dem_seed: None,
         });
     }
     for x in &p.variations {
@@ -300,6 +315,21 @@ pub fn variants(p: &ErrorVsRuntimeParams, library: bool) -> Vec<Variant> {
             c.refresh.allow_extrapolation = true;
             c
         };
+        if x.replica {
+            v.push(Variant {
+                name: format!("replica: {}", x.name),
+                factor: "replica",
+                params: {
+                    let mut c = with(RefreshMode::FixedInterval);
+                    c.refresh.allow_extrapolation = p.base.refresh.allow_extrapolation;
+                    c
+                },
+                table_ratio: None,
+                library: false,
+                dem_seed: x.dem_seed,
+            });
+            continue;
+        }
         v.push(Variant {
             name: format!("reference: {}", x.name),
             factor: "reference",
@@ -310,6 +340,7 @@ pub fn variants(p: &ErrorVsRuntimeParams, library: bool) -> Vec<Variant> {
             },
             table_ratio: None,
             library: false,
+            dem_seed: x.dem_seed,
         });
         v.push(Variant {
             name: format!("off, input table: {}", x.name),
@@ -317,6 +348,7 @@ pub fn variants(p: &ErrorVsRuntimeParams, library: bool) -> Vec<Variant> {
             params: with(RefreshMode::Off),
             table_ratio: None,
             library: false,
+            dem_seed: None,
         });
         if library {
             v.push(Variant {
@@ -325,6 +357,7 @@ pub fn variants(p: &ErrorVsRuntimeParams, library: bool) -> Vec<Variant> {
                 params: with(RefreshMode::Off),
                 table_ratio: None,
                 library: true,
+                dem_seed: x.dem_seed,
             });
         }
     }
@@ -428,8 +461,11 @@ pub fn run(p: &ErrorVsRuntimeParams, ctx: &StageCtx) -> Result<StageOutputs, Sta
             ..*ctx
         };
         let edges = crate::pbm::size_edges(&v.params.pbm);
-        let ((mut tables, elements, src), mut t_ratio, mut t_n, mut table_wall) =
+        let ((mut tables, elements, mut src), mut t_ratio, mut t_n, mut table_wall) =
             table_for(&sub, v, &edges, dem_wall, agg_wall)?;
+        if let Some(seed) = v.dem_seed {
+            src.dem.seed = seed;
+        }
         if let (true, Some(lib)) = (v.library, &library_table) {
             // The library is built once for many studies: its cost is reported on its own, not per run.
             tables = vec![lib.clone()];
