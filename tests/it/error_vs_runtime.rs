@@ -52,3 +52,52 @@ fn error_vs_runtime_has_a_zero_error_reference_and_positive_wall_times() {
     assert!(num(&off[8]) > 1.0, "table-only speed-up {off:?}");
     assert!(num(&off[6]).is_finite() && num(&off[6]) <= 2.0, "L1 in [0, 2]: {off:?}");
 }
+
+/// A table library through the binary: the chain's DEM at a second seed, both aggregated on one grid and pooled by
+/// `merge_tables`; a process variation then runs as its own coupled reference, table-only on the input table and
+/// table-only on the library (no refresh), each compared with the variation's reference; a seed replica of the
+/// reference compares two coupled runs.
+#[test]
+fn a_table_library_serves_process_variations_without_dem() {
+    let t = TestDir::new();
+    let chain = study();
+    let dem = &chain[chain.find("[stages.dem]").unwrap()..chain.find("[stages.pbm]").unwrap()];
+    let second = dem
+        .replace("[stages.dem", "[stages.dem2")
+        .replace("[stages.tables", "[stages.tables2")
+        .replace("inputs = [\"dem\"]", "inputs = [\"dem2\"]")
+        .replace("[stages.dem2.params]\n", "[stages.dem2.params]\nseed = 7\n");
+    let library = "[stages.library]\nkind = \"merge_tables\"\ninputs = [\"tables\", \"tables2\"]\n[stages.library.params]\nmin_count = 5\n\n";
+    let with_library = chain
+        .replace("[stages.pbm]", &format!("{second}{library}[stages.pbm]"))
+        .replace("inputs = [\"tables\"]\n[stages.pbm.params]", "inputs = [\"tables\", \"library\"]\n[stages.pbm.params]")
+        .replace(
+            "modes = [\"off\"]\nrtols = [1e-3]",
+            "modes = []\nvariations = [{ name = \"viscous\", binder_viscosity_pa_s = 0.1 }, { name = \"seed\", dem_seed = 3, replica = true }]",
+        );
+    let f = t.pipeline("lib.toml", &with_library);
+    t.run(&["build", f.to_str().unwrap()]).ok();
+    let rows = t.query_rows(
+        f.to_str().unwrap(),
+        "SELECT 0 AS unused, factor, status, refreshes, d50_rel_error, psd_l1, speedup FROM error_vs_runtime",
+    );
+    let factors: Vec<&str> = rows.iter().map(|r| r[1].as_str()).collect();
+    assert_eq!(
+        factors,
+        ["reference", "reference", "variation", "library", "replica"],
+        "{rows:?}"
+    );
+    let num = |s: &str| s.parse::<f64>().unwrap_or(f64::NAN);
+    let lib = &rows[3];
+    assert_eq!(lib[2], "ok", "{lib:?}");
+    assert_eq!(num(&lib[3]), 0.0, "the library run refreshes nothing: {lib:?}");
+    assert!(num(&lib[4]).is_finite() && num(&lib[5]) <= 2.0, "{lib:?}");
+    assert!(
+        num(&lib[6]) > 1.0,
+        "table-only on the library is cheaper than its reference: {lib:?}"
+    );
+    // The viscous variation's reference is a new coupled run: it has zero error against itself.
+    assert_eq!(num(&rows[1][4]), 0.0, "{rows:?}");
+    let replica = &rows[4];
+    assert!(num(&replica[3]) >= 1.0 && num(&replica[4]).is_finite(), "{replica:?}");
+}
