@@ -4,6 +4,7 @@ use super::CouplingError;
 use super::refresh::sample_classes;
 use crate::dem::{DemConfig, SceneConfig};
 use crate::pbm::CellPopulation;
+use crate::tables::AggregateConfig;
 
 /// Shortest side of a refreshed shear box in largest particle diameters.
 pub const MIN_SIDE_DMAX: f64 = 3.0;
@@ -48,4 +49,21 @@ pub fn refresh_dem(
         (b.length_x_dp, b.length_y_dp, b.length_z_dp) = (round(sides[0]), round(sides[1]), round(sides[2]));
     }
     Ok(dem)
+}
+
+/// `agg` with its class grid extended, at its own spacing, over every particle class of `dem`: a mass-aware sample
+/// can hold granules beyond the configured classes, which on the original grid would fall outside the refreshed
+/// table again.
+pub fn covering_sample(agg: &AggregateConfig, dem: &DemConfig) -> AggregateConfig {
+    let solid = |c: &crate::dem::ParticleClass| std::f64::consts::PI / 6.0 * c.diameter_m.powi(3) * (1.0 - c.porosity);
+    let classes = &dem.particles.classes;
+    let (v_lo, v_hi) = classes.iter().fold((f64::INFINITY, 0.0f64), |(lo, hi), c| {
+        (lo.min(solid(c)), hi.max(solid(c)))
+    });
+    let (e_lo, e_hi) = classes
+        .iter()
+        .fold((1.0f64, 0.0f64), |(lo, hi), c| (lo.min(c.porosity), hi.max(c.porosity)));
+    let mut out = agg.clone();
+    out.grid = agg.grid.covering(v_lo * 0.999, v_hi * 1.001, e_lo, e_hi);
+    out
 }

@@ -26,7 +26,9 @@ pub struct AggregateConfig {
     pub confidence: f64,
     /// Smooth model of `ln C_ab` for low-count pairs and bounded extrapolation. Default `linear_log` with 5 folds.
     pub surrogate: SurrogateSpec,
-    /// Let the PBM lookup use the surrogate outside the grid (within the bounds below). Default false.
+    /// Let [`super::KernelLookup`] answer queries outside the grid from the surrogate (within the bounds below).
+    /// Default false. The PBM does not read this: it resolves every table onto its cells with the fitted fallbacks
+    /// of [`super::field`], and reports their share in `pbm_summary`.
     pub allow_extrapolation: bool,
     /// Largest factor by which a queried volume may lie beyond the grid's volume range when extrapolating (≥ 1).
     /// Default 2.

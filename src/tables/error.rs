@@ -67,6 +67,8 @@ pub enum TableError {
         cells: usize,
         examples: String,
     },
+    #[error("no kernel tables to merge")]
+    NothingToMerge,
     /// Tables pooled into a library must share one class grid.
     #[error("table {table} of the merge has a different class grid from the first; aggregate every input on one grid")]
     GridMismatch { table: usize },

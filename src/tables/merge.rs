@@ -10,7 +10,7 @@
 use super::surrogate::{fill, fit};
 use super::{ClassStats, KernelTable, N_QUANTILES, PairStats, SurrogateState, TableError, quantile_cdf};
 use crate::tables::config::SurrogateSpec;
-use crate::tables::poisson::garwood_interval;
+use crate::tables::poisson::rate_interval;
 
 /// Pools `tables` (same grid) into one; `min_count` and `confidence` as in the aggregation.
 pub fn merge(
@@ -20,7 +20,7 @@ pub fn merge(
     surrogate: SurrogateSpec,
 ) -> Result<KernelTable, TableError> {
     let Some(first) = tables.first() else {
-        return Err(TableError::NoEventFiles);
+        return Err(TableError::NothingToMerge);
     };
     for (k, t) in tables.iter().enumerate() {
         if t.grid != first.grid {
@@ -77,13 +77,12 @@ fn merge_pair<'a>(pairs: impl Iterator<Item = &'a PairStats> + Clone, min_count:
     } else {
         0.0
     };
-    let (lo, hi) = garwood_interval(count, confidence);
-    let per = |x: f64| if exposure > 0.0 { x / exposure } else { 0.0 };
+    let (coeff, lo, hi) = rate_interval(count, exposure, confidence);
     PairStats {
         count,
-        collision_coeff_m3_s: per(count as f64),
-        coeff_lo_m3_s: per(lo),
-        coeff_hi_m3_s: per(hi),
+        collision_coeff_m3_s: coeff,
+        coeff_lo_m3_s: lo,
+        coeff_hi_m3_s: hi,
         speed_quantiles_m_s: mixture_quantiles(pairs.map(|p| (p.count, p.speed_quantiles_m_s.as_slice()))),
         covered: count >= min_count && exposure > 0.0,
         exposure_s_per_m3: exposure,

@@ -17,6 +17,14 @@
 /// Above this count the interval uses the Wilson–Hilferty approximation instead of the exact inversion.
 pub const EXACT_MAX_COUNT: u64 = 100_000;
 
+/// A Poisson rate `n / exposure` with the Garwood interval of its mean divided by the exposure, as
+/// `(rate, lo, hi)`; zeros (and a zero rate) for a zero exposure.
+pub fn rate_interval(n: u64, exposure: f64, confidence: f64) -> (f64, f64, f64) {
+    let (lo, hi) = garwood_interval(n, confidence);
+    let per = |x: f64| if exposure > 0.0 { x / exposure } else { 0.0 };
+    (per(n as f64), per(lo), per(hi))
+}
+
 /// Central `confidence` interval `(lo, hi)` of a Poisson mean given `n` observed events (Garwood 1936).
 /// `confidence` must lie in (0, 1).
 pub fn garwood_interval(n: u64, confidence: f64) -> (f64, f64) {

@@ -138,20 +138,9 @@ pub fn rebuild_tables(
     let mut build_wall_s = entry.manifest.wall_time_s;
     let input = super::aggregate::dem_entry_input("refresh-dem", &entry.dir, &entry.manifest)?;
     nested.push(entry.key.clone());
-    // The refreshed tables' grids reach over the sample (a mass-aware sample can hold granules beyond the
-    // configured classes), at the configured spacing.
-    let solid = |c: &crate::dem::ParticleClass| std::f64::consts::PI / 6.0 * c.diameter_m.powi(3) * (1.0 - c.porosity);
-    let classes = &dem.particles.classes;
-    let (v_lo, v_hi) = classes.iter().fold((f64::INFINITY, 0.0f64), |(lo, hi), c| {
-        (lo.min(solid(c)), hi.max(solid(c)))
-    });
-    let (e_lo, e_hi) = classes
-        .iter()
-        .fold((1.0f64, 0.0f64), |(lo, hi), c| (lo.min(c.porosity), hi.max(c.porosity)));
     let mut tables = Vec::with_capacity(aggregates.len());
     for agg_cfg in aggregates {
-        let mut agg_cfg = agg_cfg.clone();
-        agg_cfg.grid = agg_cfg.grid.covering(v_lo * 0.999, v_hi * 1.001, e_lo, e_hi);
+        let agg_cfg = crate::coupling::sample::covering_sample(agg_cfg, &dem);
         let (agg_key, agg_entry) =
             super::aggregate::nested_aggregate(ctx, "refresh-aggregate", &entry.key, &input, &agg_cfg)?;
         nested.push(agg_key);

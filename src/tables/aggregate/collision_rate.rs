@@ -5,7 +5,7 @@
 //! `E_ab = T N_a N_b / V` or `E_aa = T N_a² / (2V)` (s/m³); the `1 − α` interval is the Garwood interval of the
 //! Poisson mean of `n` divided by `E` ([`crate::tables::poisson`]).
 use crate::tables::PairStats;
-use crate::tables::poisson::garwood_interval;
+use crate::tables::poisson::rate_interval;
 
 /// Raw per-pair reduction from the events ([`super::reduce`]).
 #[derive(Debug, Clone, PartialEq)]
@@ -30,13 +30,12 @@ pub(super) fn exposure(duration_s: f64, volume_m3: f64, n_a: f64, n_b: f64, same
 /// Statistics of one pair from its raw reduction (or none) and its exposure.
 pub(super) fn pair_stats(row: Option<&PairRow>, exposure: f64, min_count: u64, confidence: f64) -> PairStats {
     let count = row.map_or(0, |r| r.count);
-    let (lo, hi) = garwood_interval(count, confidence);
-    let per = |x: f64| if exposure > 0.0 { x / exposure } else { 0.0 };
+    let (coeff, lo, hi) = rate_interval(count, exposure, confidence);
     PairStats {
         count,
-        collision_coeff_m3_s: per(count as f64),
-        coeff_lo_m3_s: per(lo),
-        coeff_hi_m3_s: per(hi),
+        collision_coeff_m3_s: coeff,
+        coeff_lo_m3_s: lo,
+        coeff_hi_m3_s: hi,
         speed_quantiles_m_s: row.map_or_else(|| vec![0.0; crate::tables::N_QUANTILES], |r| r.speed_quantiles.clone()),
         covered: count >= min_count && exposure > 0.0,
         exposure_s_per_m3: exposure,
