@@ -9,11 +9,13 @@
 //! events   the DEM → aggregation contract: CollisionEvent rows and the EventSink trait
 //! dem      the embedded discrete element engine (pushes events into a sink, never touches files)
 //! tables   kernel lookup tables over granule size × porosity (polars lives in tables::aggregate only)
-//! pbm      the implicit 2-D population balance solver (faer lives in pbm::linear only)
+//! pbm      the implicit 2-D population balance solver (faer lives in pbm::linear and calibration::optimize)
+//! calibration measured PSDs in, the PBM's free constants fitted with standard errors and bands
 //! report   rendering of reports (Markdown + plots)
 //! pipeline pipeline files → plan → cached execution in a content-addressed store
 //! cli      clap front end (the `pipeline` binary)
 //! ```
+pub mod calibration;
 pub mod cli;
 pub mod core;
 pub mod coupling;

@@ -25,6 +25,8 @@ pub enum StageError {
     Pbm(#[from] crate::pbm::PbmError),
     #[error("kernel tables: {0}")]
     Table(#[from] crate::tables::TableError),
+    #[error("calibration: {0}")]
+    Calibration(crate::calibration::CalibrationError),
     #[error("test stage asked to fail: {0}")]
     Requested(String),
 }

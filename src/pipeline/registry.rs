@@ -144,6 +144,13 @@ stages! {
     S2Study => stages::s2_study::S2StudyStage,
     /// Existing Parquet tables brought into the pipeline.
     Import => stages::import::ImportStage,
+    /// Measured PSD, porosity and moisture files → `measurements`.
+    Measurements => stages::calibrate::MeasurementsStage,
+    /// Free PBM constants fitted to measurements on kernel tables → `calibration`, `calibration_fit`,
+    /// `calibration_points`, `calibration_correlation`.
+    Calibrate => stages::calibrate::CalibrateStage,
+    /// Synthetic-truth measurements from a PBM at known constants → `measurements` and CSV files.
+    SyntheticMeasurements => stages::calibrate::SyntheticStage,
     /// Markdown + SVG report from the inputs' tables.
     Report => stages::report::ReportStage,
     /// Diagnostic stage for runner tests.

@@ -1,6 +1,7 @@
 //! Reports: pure render-to-bytes (Markdown text, SVG plots via plotters, particle pictures as RGB pixels); the
 //! pipeline's report stage writes the files ([`render::write_png`] is the one writer: PNG encoding needs a
 //! path). Imports `core`, `io`, `tables`, `pbm`.
+pub mod calibration;
 pub mod markdown;
 pub mod pictures;
 pub mod plot;

@@ -27,6 +27,8 @@ pub struct LineChart {
     pub series: Vec<Series>,
     /// Draw markers instead of lines (scatter, e.g. Pareto plots).
     pub markers: bool,
+    /// Series drawn as markers over the others (e.g. measurements over model curves), colour k matching series k.
+    pub overlay: Vec<Series>,
 }
 
 const PALETTE: [RGBColor; 8] = [
@@ -76,7 +78,12 @@ pub fn render_svg(chart: &LineChart, width: u32, height: u32) -> Result<String, 
         let root = SVGBackend::with_string(&mut svg, (width, height)).into_drawing_area();
         root.fill(&WHITE).map_err(|e| err(e.to_string()))?;
         let xs = chart.series.iter().flat_map(|s| s.points.iter().map(|p| p.0));
-        let ys = chart.series.iter().flat_map(|s| s.points.iter().map(|p| p.1));
+        let xs = xs.chain(chart.overlay.iter().flat_map(|s| s.points.iter().map(|p| p.0)));
+        let ys = chart
+            .series
+            .iter()
+            .chain(&chart.overlay)
+            .flat_map(|s| s.points.iter().map(|p| p.1));
         let (x0, x1) = bounds(xs, chart.x_scale);
         let (y0, y1) = bounds(ys, chart.y_scale);
         let mut builder = ChartBuilder::on(&root);
@@ -112,6 +119,19 @@ pub fn render_svg(chart: &LineChart, width: u32, height: u32) -> Result<String, 
                             .label(s.label.as_str())
                             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2)));
                     }
+                }
+                for (k, s) in chart.overlay.iter().enumerate() {
+                    let color = PALETTE[k % PALETTE.len()];
+                    let pts: Vec<(f64, f64)> = s
+                        .points
+                        .iter()
+                        .copied()
+                        .filter(|(x, y)| x.is_finite() && y.is_finite())
+                        .collect();
+                    ctx.draw_series(pts.iter().map(|&p| Circle::new(p, 4, color.stroke_width(2))))
+                        .map_err(|e| err(e.to_string()))?
+                        .label(s.label.as_str())
+                        .legend(move |(x, y)| Circle::new((x + 10, y), 4, color.stroke_width(2)));
                 }
                 ctx.configure_series_labels()
                     .background_style(WHITE.mix(0.8))
@@ -169,6 +189,7 @@ mod tests {
                 points: vec![(0.0, 1e-4), (1.0, 2e-4), (2.0, 4e-4)],
             }],
             markers: false,
+            overlay: Vec::new(),
         };
         let svg = render_svg(&chart, 640, 400).unwrap();
         assert!(svg.starts_with("<svg") || svg.contains("<svg"));

@@ -38,6 +38,7 @@ pub fn render(dir: &Path, p: &S2StudyParams, r: &S2Results) -> Result<Vec<String
                 y_scale: Scale::Linear,
                 series,
                 markers: false,
+                overlay: Vec::new(),
             };
             let svg = render_svg(&chart, 720, 440)?;
             let file = format!("s2_{title}_{what}.svg");

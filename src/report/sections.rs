@@ -132,6 +132,7 @@ pub fn pbm_summary(stage: &str, t: &TableData) -> Result<Section, ReportError> {
         y_scale: Scale::Log,
         series: series(d50, 1e6),
         markers: false,
+        overlay: Vec::new(),
     };
     let file = format!("{stage}_d50.svg");
     s.files.push((file.clone(), render_svg(&chart, 720, 420)?.into_bytes()));
@@ -144,6 +145,7 @@ pub fn pbm_summary(stage: &str, t: &TableData) -> Result<Section, ReportError> {
         y_scale: Scale::Linear,
         series: series(por, 1.0),
         markers: false,
+        overlay: Vec::new(),
     };
     let file = format!("{stage}_porosity.svg");
     s.files.push((file.clone(), render_svg(&chart, 720, 420)?.into_bytes()));

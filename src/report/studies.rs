@@ -183,6 +183,7 @@ pub fn error_vs_runtime(stage: &str, t: &TableData) -> Result<Section, ReportErr
             })
             .collect(),
         markers: true,
+        overlay: Vec::new(),
     };
     let file = format!("{stage}_pareto.svg");
     s.files.push((file.clone(), render_svg(&chart, 760, 460)?.into_bytes()));
@@ -250,6 +251,7 @@ pub fn error_vs_runtime(stage: &str, t: &TableData) -> Result<Section, ReportErr
                 })
                 .collect(),
             markers: true,
+            overlay: Vec::new(),
         };
         let file = format!("{stage}_exact.svg");
         s.files.push((file.clone(), render_svg(&chart, 760, 460)?.into_bytes()));
@@ -385,6 +387,7 @@ pub fn stiff_cases(stage: &str, t: &TableData) -> Result<Section, ReportError> {
             },
         ],
         markers: true,
+        overlay: Vec::new(),
     };
     let file = format!("{stage}_steps.svg");
     s.files.push((file.clone(), render_svg(&chart, 760, 420)?.into_bytes()));

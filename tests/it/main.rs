@@ -1,6 +1,7 @@
 //! Integration tests: one binary, topical modules. CLI tests run the `pipeline` binary in a fresh temp dir each.
 mod bad_input;
 mod cache_keys;
+mod calibration;
 mod cli;
 mod coupling;
 mod determinism;

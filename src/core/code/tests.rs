@@ -22,6 +22,8 @@ const LAYERS: &[(&str, &[&str])] = &[
         "studies",
         &["core", "io", "psd", "events", "dem", "tables", "pbm", "coupling"],
     ),
+    // Calibration fits the PBM's free constants on kernel tables (the DEM's generator for its resampling).
+    ("calibration", &["core", "io", "dem", "tables", "pbm"]),
     // Reports render DEM scenes (snapshots, start/end pictures), tables and study results.
     (
         "report",
@@ -32,13 +34,35 @@ const LAYERS: &[(&str, &[&str])] = &[
     (
         "pipeline",
         &[
-            "core", "io", "psd", "events", "dem", "engines", "tables", "pbm", "coupling", "studies", "report",
+            "core",
+            "io",
+            "psd",
+            "events",
+            "dem",
+            "engines",
+            "tables",
+            "pbm",
+            "coupling",
+            "studies",
+            "report",
+            "calibration",
         ],
     ),
     (
         "cli",
         &[
-            "core", "io", "psd", "events", "dem", "engines", "tables", "pbm", "coupling", "studies", "report",
+            "core",
+            "io",
+            "psd",
+            "events",
+            "dem",
+            "engines",
+            "tables",
+            "pbm",
+            "coupling",
+            "studies",
+            "report",
+            "calibration",
             "pipeline",
         ],
     ),
@@ -197,8 +221,20 @@ const KNOWN_CYCLES: &[(&str, &[&str])] = &[
 fn no_new_import_cycles_between_sub_modules() {
     let mut found = Vec::new();
     for module in [
-        "core", "io", "psd", "events", "dem", "engines", "tables", "pbm", "coupling", "studies", "report", "pipeline",
+        "core",
+        "io",
+        "psd",
+        "events",
+        "dem",
+        "engines",
+        "tables",
+        "pbm",
+        "coupling",
+        "studies",
+        "report",
+        "pipeline",
         "cli",
+        "calibration",
     ] {
         for group in module_cycles(SOURCES, module) {
             found.push(format!("{module}: {}", group.join(" <-> ")));

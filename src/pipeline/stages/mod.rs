@@ -1,5 +1,6 @@
 //! Stage implementations: each turns its inputs' store entries plus its parameters into output tables.
 pub mod aggregate;
+pub mod calibrate;
 pub mod coupled;
 pub mod dem;
 pub mod engine_comparison;

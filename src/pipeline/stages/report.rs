@@ -97,7 +97,31 @@ pub fn run(p: &ReportParams, ctx: &StageCtx) -> Result<StageOutputs, StageError>
                 "pbm_summary" => sections::pbm_summary(&input.stage, &data)?,
                 "error_vs_runtime" => crate::report::studies::error_vs_runtime(&input.stage, &data)?,
                 "stiff_cases" => crate::report::studies::stiff_cases(&input.stage, &data)?,
-                "pbm_state" | "collision_events" | "test_values" => continue,
+                "calibration" => {
+                    let other = |name: &str| -> Result<crate::io::TableData, StageError> {
+                        let schema = crate::pipeline::registry::schema_by_name(name).expect("calibration schema");
+                        Ok(read_table(&input.table_path(name)?, schema)?)
+                    };
+                    let (fit, points, correlation) = (
+                        other("calibration_fit")?,
+                        other("calibration_points")?,
+                        other("calibration_correlation")?,
+                    );
+                    let tables = crate::report::calibration::CalibrationTables {
+                        calibration: &data,
+                        fit: &fit,
+                        points: &points,
+                        correlation: &correlation,
+                        stats: &input.manifest.outputs.stats,
+                    };
+                    crate::report::calibration::section(&input.stage, &tables)?
+                }
+                "pbm_state"
+                | "collision_events"
+                | "test_values"
+                | "calibration_fit"
+                | "calibration_points"
+                | "calibration_correlation" => continue,
                 _ => sections::generic_table(&format!("`{}` from stage `{}`", t.name, input.stage), &data, p.max_rows),
             };
             md.push_str(&section.markdown);
