@@ -86,6 +86,20 @@ pub enum Command {
         #[arg(long, value_name = "PATH")]
         output: Option<PathBuf>,
     },
+    /// Copy every output table of the latest build into a plain folder, hive-style by table:
+    /// DIR/<table>/stage=<stage>/part-0.parquet.
+    #[command(after_help = concat!(
+        "Examples:\n",
+        "  pipeline export pipelines/quickstart.toml out\n",
+        "  python -c \"import polars as pl; print(pl.read_parquet('out/pbm_summary/**/*.parquet', hive_partitioning=True))\"\n",
+        "  duckdb -c \"SELECT * FROM read_parquet('out/kernel_table/*/*.parquet', hive_partitioning = true)\"\n\n",
+        "Exit codes: 0 ok, 1 a file could not be written, 2 no build recorded or configuration error."
+    ))]
+    Export {
+        file: PathBuf,
+        /// Target directory (created; existing files of the same names are replaced).
+        dir: PathBuf,
+    },
     /// Remove store entries that no recorded build references (and leftovers of interrupted builds).
     #[command(after_help = "Example:\n  pipeline clean\n\nExit codes: 0 ok, 1 the store could not be changed.")]
     Clean,

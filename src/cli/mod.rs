@@ -72,11 +72,22 @@ pub fn run(cli: Cli) -> Result<(), PipelineError> {
                 out.runs.len()
             );
             print_outputs(&out.outputs);
-            for dir in pipeline::published_reports(&req.file, &req.store)? {
-                println!("report: {}", dir.join("report.md").display());
+            for (dir, files) in pipeline::published_files(&req.file, &req.store)? {
+                if files.iter().any(|f| f == "report.md") {
+                    println!("report: {}", dir.join("report.md").display());
+                }
+                let others: Vec<&String> = files.iter().filter(|f| *f != "report.md").collect();
+                if !others.is_empty() {
+                    let names: Vec<&str> = others.iter().map(|s| s.as_str()).collect();
+                    println!("published in {}: {}", dir.display(), names.join(", "));
+                }
             }
             println!(
                 "query them with: pipeline query {} \"SELECT * FROM <table> LIMIT 10\"",
+                req.file.display()
+            );
+            println!(
+                "or copy them into a plain folder: pipeline export {} <DIR>",
                 req.file.display()
             );
             Ok(())
@@ -117,6 +128,14 @@ pub fn run(cli: Cli) -> Result<(), PipelineError> {
                 }
                 (_, None) => print!("{}", query::render(&df, fmt)?),
             }
+            Ok(())
+        }
+        Command::Export { file, dir } => {
+            let written = pipeline::export(&file, &cli.store, &dir)?;
+            for p in &written {
+                println!("{}", p.display());
+            }
+            println!("exported {} table file(s) into {}", written.len(), dir.display());
             Ok(())
         }
         Command::Clean => {

@@ -36,6 +36,7 @@ mod layout;
 mod linear;
 mod output;
 mod problem;
+mod psd_table;
 pub mod reference;
 pub mod schema;
 mod sources;
@@ -49,7 +50,8 @@ pub use benchmark::{BenchmarkCase, BenchmarkConfig, run_benchmarks};
 pub use config::*;
 pub use config_validate::{CLOSE_PACKING, holdup_message};
 pub use error::PbmError;
-pub use schema::{ALL_SCHEMAS, BENCHMARK_ERRORS, PBM_STATE, PBM_SUMMARY, STIFF_CASES};
+pub use psd_table::psd_table;
+pub use schema::{ALL_SCHEMAS, BENCHMARK_ERRORS, PBM_PSD, PBM_STATE, PBM_SUMMARY, STIFF_CASES};
 pub use stats::{SetupCause, SolverStats};
 pub use stiff::{StiffConfig, run_stiff_cases};
 

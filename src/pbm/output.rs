@@ -25,6 +25,8 @@ pub fn state_table(p: &Problem, sol: &Solution) -> TableData {
         Vec::with_capacity(rows),
     );
     let (mut sv, mut eps, mut num, mut liq, mut gas) = (Vec::new(), Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    let (mut ds, mut de, mut vlo, mut vhi, mut plo, mut phi) =
+        (Vec::new(), Vec::new(), Vec::new(), Vec::new(), Vec::new(), Vec::new());
     for (time, y) in sol.times.iter().zip(&sol.states) {
         for c in 0..l.n_comp {
             let yc = &y[l.comp(c)];
@@ -36,11 +38,18 @@ pub fn state_table(p: &Problem, sol: &Solution) -> TableData {
                 sb.push(i as u32);
                 pb.push(q as u32);
                 sv.push(g.pivots[i]);
-                eps.push(if f > 0.0 {
+                let e = if f > 0.0 {
                     porosity(f * g.pivots[i], lq, gs, p.sg)
                 } else {
                     g.porosity_mid[q]
-                });
+                };
+                eps.push(e);
+                ds.push((6.0 * g.pivots[i] / PI).cbrt());
+                de.push((6.0 * g.pivots[i] / (PI * (1.0 - e.min(POROSITY_CAP)))).cbrt());
+                vlo.push(g.edges[i]);
+                vhi.push(g.edges[i + 1]);
+                plo.push(g.porosity_edges[q]);
+                phi.push(g.porosity_edges[q + 1]);
                 // The solver keeps round-off-sized negatives inside its tolerance (clipping would break the
                 // balances); the table shows them as empty.
                 num.push(f.max(0.0));
@@ -61,6 +70,12 @@ pub fn state_table(p: &Problem, sol: &Solution) -> TableData {
             Column::F64(num),
             Column::F64(liq),
             Column::F64(gas),
+            Column::F64(ds),
+            Column::F64(de),
+            Column::F64(vlo),
+            Column::F64(vhi),
+            Column::F64(plo),
+            Column::F64(phi),
         ],
     )
 }

@@ -6,7 +6,7 @@ pub const SCHEMA_VERSION: u32 = 1;
 
 pub static PBM_STATE: TableSchema = TableSchema {
     name: "pbm_state",
-    version: SCHEMA_VERSION,
+    version: 2,
     description: "Cell contents of the size × porosity PBM at each output time, one row per compartment and cell.",
     columns: &[
         col("time_s", Float64, "s", "output time"),
@@ -23,6 +23,97 @@ pub static PBM_STATE: TableSchema = TableSchema {
         col("number", Float64, "1", "number of granules in the cell"),
         col("liquid_m3", Float64, "m3", "total liquid (pore + surface) of the cell"),
         col("gas_m3", Float64, "m3", "total pore gas of the cell"),
+        col(
+            "diameter_solid_m",
+            Float64,
+            "m",
+            "solid-equivalent diameter of the pivot, (6 v/π)^(1/3)",
+        ),
+        col(
+            "diameter_envelope_m",
+            Float64,
+            "m",
+            "envelope (granule) diameter of the cell's mean granule, (6 v/(π(1 − ε)))^(1/3)",
+        ),
+        col(
+            "volume_lower_m3",
+            Float64,
+            "m3",
+            "lower solid-volume edge of the size cell (0 for cell 0)",
+        ),
+        col(
+            "volume_upper_m3",
+            Float64,
+            "m3",
+            "upper solid-volume edge of the size cell",
+        ),
+        col("porosity_lower", Float64, "1", "lower edge of the porosity bin"),
+        col("porosity_upper", Float64, "1", "upper edge of the porosity bin"),
+    ],
+};
+
+pub static PBM_PSD: TableSchema = TableSchema {
+    name: "pbm_psd",
+    version: 1,
+    description: "Mass-based size distributions (q3, Q3) per output time, compartment and diameter bin, on the solid-equivalent and on the envelope (granule) diameter.",
+    columns: &[
+        col("time_s", Float64, "s", "output time"),
+        col("compartment", UInt32, "", "compartment index, 1 = feed end"),
+        col(
+            "size_bin",
+            UInt32,
+            "",
+            "diameter bin; bins 0 … n_size − 1 are the PBM size cells, two more above hold envelope diameters past the top cell",
+        ),
+        col(
+            "diameter_lower_m",
+            Float64,
+            "m",
+            "lower bin edge, (6 e_k/π)^(1/3) of the solid-volume edge (0 for bin 0)",
+        ),
+        col("diameter_upper_m", Float64, "m", "upper bin edge"),
+        col(
+            "solid_volume_m3",
+            Float64,
+            "m3",
+            "solid volume of the size cell (summed over porosity bins; 0 in the two extra bins)",
+        ),
+        col(
+            "mass_fraction_solid",
+            Float64,
+            "1",
+            "solid-mass fraction with solid-equivalent diameter in the bin",
+        ),
+        col(
+            "cumulative_solid",
+            Float64,
+            "1",
+            "Q3 of the solid-equivalent diameter at the upper edge",
+        ),
+        col(
+            "q3_per_ln_d_solid",
+            Float64,
+            "1",
+            "q3 density per unit ln d (bin 0 uses the geometric continuation v_1/r as its lower edge)",
+        ),
+        col(
+            "mass_fraction_envelope",
+            Float64,
+            "1",
+            "solid-mass fraction with envelope diameter in the bin (each cell spread uniformly in ln d over its width at its porosity; beyond the last bin lumped into it)",
+        ),
+        col(
+            "cumulative_envelope",
+            Float64,
+            "1",
+            "Q3 of the envelope diameter at the upper edge",
+        ),
+        col(
+            "q3_per_ln_d_envelope",
+            Float64,
+            "1",
+            "q3 density of the envelope diameter per unit ln d",
+        ),
     ],
 };
 
@@ -207,4 +298,4 @@ pub static STIFF_CASES: TableSchema = TableSchema {
     ],
 };
 
-pub static ALL_SCHEMAS: &[&TableSchema] = &[&PBM_STATE, &PBM_SUMMARY, &BENCHMARK_ERRORS, &STIFF_CASES];
+pub static ALL_SCHEMAS: &[&TableSchema] = &[&PBM_STATE, &PBM_PSD, &PBM_SUMMARY, &BENCHMARK_ERRORS, &STIFF_CASES];

@@ -104,13 +104,26 @@ pub fn outputs(file: &Path, store_dir: &Path) -> Result<Vec<OutputRow>, Pipeline
     Ok(rows)
 }
 
-/// Removes store entries that no build record references.
-pub fn clean(store_dir: &Path) -> Result<(usize, usize), PipelineError> {
-    Store::open(store_dir)?.clean_unreferenced()
+/// Copies every output table of the latest build of `file` into `dir` as a hive-style tree,
+/// `<dir>/<table>/stage=<stage>/part-0.parquet`, so pandas, polars, DuckDB or Spark read one table across
+/// stages with the stage as a column (`pl.read_parquet("<dir>/kernel_table/**/*.parquet", hive_partitioning=True)`).
+/// Each file is written atomically (temp sibling, then rename); returns the written paths.
+pub fn export(file: &Path, store_dir: &Path, dir: &Path) -> Result<Vec<PathBuf>, PipelineError> {
+    let rows = outputs(file, store_dir)?;
+    let mut written = Vec::new();
+    for r in rows {
+        let target_dir = dir.join(&r.table).join(format!("stage={}", r.stage));
+        std::fs::create_dir_all(&target_dir).map_err(error::store_err(&target_dir, "create directory"))?;
+        let target = target_dir.join("part-0.parquet");
+        let bytes = std::fs::read(&r.path).map_err(error::store_err(&r.path, "read"))?;
+        crate::core::atomic::write_atomic(&target, &bytes).map_err(error::store_err(&target, "write"))?;
+        written.push(target);
+    }
+    Ok(written)
 }
 
-/// Report directories published by the latest build of `file` (`reports/<pipeline>/`).
-pub fn published_reports(file: &Path, store_dir: &Path) -> Result<Vec<PathBuf>, PipelineError> {
+/// Files a build published (under `reports/<pipeline>/`): `(directory, file names)` per publishing stage.
+pub fn published_files(file: &Path, store_dir: &Path) -> Result<Vec<(PathBuf, Vec<String>)>, PipelineError> {
     let store = Store::open(store_dir)?;
     let Some(record) = store.read_record(file) else {
         return Ok(vec![]);
@@ -120,11 +133,18 @@ pub fn published_reports(file: &Path, store_dir: &Path) -> Result<Vec<PathBuf>, 
         .values()
         .filter_map(|r| store.lookup(&r.key))
         .filter_map(|m| {
-            m.outputs
+            let dir = m
+                .outputs
                 .stats
                 .get("published")
                 .and_then(|p| p.as_str())
-                .map(PathBuf::from)
+                .map(PathBuf::from)?;
+            Some((dir, m.outputs.files.clone()))
         })
         .collect())
+}
+
+/// Removes store entries that no build record references.
+pub fn clean(store_dir: &Path) -> Result<(usize, usize), PipelineError> {
+    Store::open(store_dir)?.clean_unreferenced()
 }

@@ -299,24 +299,32 @@ fn points(stage: &str, t: &TableData, s: &mut Section) -> Result<(), ReportError
         }
     }
     let x_of = |o: &str| names.iter().position(|n| n == o).unwrap_or(0) as f64 + 1.0;
-    let mut series = Vec::new();
+    // Model lines take colours 0–2; each band outline (low across the points, back along high) is series 8 + q,
+    // which `render_svg` draws dashed in the colour of series q; measurements are overlay q (same colour).
+    let mut series: Vec<Series> = (0..11)
+        .map(|_| Series {
+            label: String::new(),
+            points: Vec::new(),
+        })
+        .collect();
     let mut overlay = Vec::new();
-    for qn in ["d10_m", "d50_m", "d90_m"] {
+    for (qi, qn) in ["d10_m", "d50_m", "d90_m"].into_iter().enumerate() {
         let ks: Vec<usize> = (0..t.rows()).filter(|&k| q[k] == qn).collect();
         let pts = |v: &[f64]| ks.iter().map(|&k| (x_of(&op[k]), v[k] * 1e6)).collect::<Vec<_>>();
         let short = qn.trim_end_matches("_m");
-        series.push(Series {
+        series[qi] = Series {
             label: format!("{short} model"),
             points: pts(pred),
-        });
-        series.push(Series {
-            label: format!("{short} 90 % low"),
-            points: pts(lo),
-        });
-        series.push(Series {
-            label: format!("{short} 90 % high"),
-            points: pts(hi),
-        });
+        };
+        let mut band = pts(lo);
+        band.extend(pts(hi).into_iter().rev());
+        if let Some(&first) = band.first() {
+            band.push(first);
+        }
+        series[8 + qi] = Series {
+            label: format!("{short} 90 % band"),
+            points: band,
+        };
         overlay.push(Series {
             label: format!("{short} measured"),
             points: pts(meas),

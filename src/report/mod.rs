@@ -5,6 +5,7 @@ pub mod calibration;
 pub mod markdown;
 pub mod pictures;
 pub mod plot;
+pub mod psd;
 pub mod publish;
 pub mod render;
 pub mod s2;

@@ -54,6 +54,7 @@ pub fn pbm_summary(stage: &str, t: &TableData) -> Result<Section, ReportError> {
     let newton = u64_col(t, "newton_iterations")?;
     let lu = u64_col(t, "lu_factorisations")?;
     let lost = f64_col(t, "lost_solid_m3")?;
+    let m0 = f64_col(t, "m0")?;
     let n = t.rows();
     if n == 0 {
         return Err(ReportError::Input {
@@ -115,12 +116,17 @@ pub fn pbm_summary(stage: &str, t: &TableData) -> Result<Section, ReportError> {
     for (k, c) in comp.iter().enumerate() {
         by_comp.entry(*c).or_default().push(k);
     }
+    // Empty compartments (m0 = 0, e.g. at t = 0 before the feed arrives) have no size or porosity: no point.
     let series = |ys: &[f64], scale: f64| -> Vec<Series> {
         by_comp
             .iter()
             .map(|(c, ks)| Series {
                 label: format!("compartment {c}"),
-                points: ks.iter().map(|&k| (time[k], ys[k] * scale)).collect(),
+                points: ks
+                    .iter()
+                    .filter(|&&k| m0[k] > 0.0)
+                    .map(|&k| (time[k], ys[k] * scale))
+                    .collect(),
             })
             .collect()
     };
@@ -137,6 +143,33 @@ pub fn pbm_summary(stage: &str, t: &TableData) -> Result<Section, ReportError> {
     let file = format!("{stage}_d50.svg");
     s.files.push((file.clone(), render_svg(&chart, 720, 420)?.into_bytes()));
     let _ = writeln!(s.markdown, "![d50 against time]({file})\n");
+    if let Some((outlet, ks)) = by_comp.iter().next_back() {
+        let pts = |ys: &[f64]| {
+            ks.iter()
+                .filter(|&&k| m0[k] > 0.0)
+                .map(|&k| (time[k], ys[k] * 1e6))
+                .collect()
+        };
+        let chart = LineChart {
+            title: format!("outlet (compartment {outlet}) d10 / d50 / d90 against time"),
+            x_label: "time [s]".into(),
+            y_label: "envelope diameter [µm]".into(),
+            x_scale: Scale::Linear,
+            y_scale: Scale::Log,
+            series: [("d10", d10), ("d50", d50), ("d90", d90)]
+                .into_iter()
+                .map(|(l, ys)| Series {
+                    label: l.into(),
+                    points: pts(ys),
+                })
+                .collect(),
+            markers: false,
+            overlay: Vec::new(),
+        };
+        let file = format!("{stage}_outlet_d_values.svg");
+        s.files.push((file.clone(), render_svg(&chart, 720, 420)?.into_bytes()));
+        let _ = writeln!(s.markdown, "![outlet d10, d50, d90 against time]({file})\n");
+    }
     let chart = LineChart {
         title: "mean porosity against time".into(),
         x_label: "time [s]".into(),

@@ -262,3 +262,36 @@ fn query_answers_match_reading_the_parquet_directly_and_refuse_writes() {
         missing.stderr
     );
 }
+
+/// `pipeline export` copies every table of the latest build into a hive-style folder that plain Parquet readers
+/// open, byte-identical to the store's files; `build` points at it.
+#[test]
+fn export_writes_a_hive_style_folder_of_the_build_tables() {
+    let t = TestDir::new();
+    let f = t.pipeline("chain.toml", CHAIN);
+    let fs = f.to_str().unwrap();
+    let built = t.run(&["build", fs]);
+    built.ok();
+    assert!(built.stdout.contains("pipeline export"), "{}", built.stdout);
+    let out = t.path().join("out");
+    let r = t.run(&["export", fs, out.to_str().unwrap()]);
+    r.ok();
+    assert!(r.stdout.contains("exported 3 table file(s)"), "{}", r.stdout);
+    let rows: serde_json::Value = serde_json::from_str(&t.run(&["outputs", fs, "--json"]).stdout).unwrap();
+    for row in rows.as_array().unwrap() {
+        let stage = row["stage"].as_str().unwrap();
+        let p = out
+            .join("test_values")
+            .join(format!("stage={stage}"))
+            .join("part-0.parquet");
+        let a = std::fs::read(&p).unwrap_or_else(|e| panic!("{}: {e}", p.display()));
+        assert_eq!(a, std::fs::read(row["path"].as_str().unwrap()).unwrap());
+        // A plain arrow-rs reader opens it.
+        let file = std::fs::File::open(&p).unwrap();
+        let reader = parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder::try_new(file).unwrap();
+        assert!(reader.schema().field_with_name("value").is_ok());
+    }
+    // No build recorded: exit 2.
+    let g = t.pipeline("other.toml", CHAIN);
+    assert_eq!(t.run(&["export", g.to_str().unwrap(), out.to_str().unwrap()]).code, 2);
+}

@@ -2,7 +2,7 @@
 //! its `aggregate` inputs (one DEM run; one table per screw element type or one over all events) and implements the
 //! coupling's [`TableSource`] with nested, cached store entries: a refresh's DEM run is keyed like a planned `dem`
 //! stage on the sampled configuration, its re-aggregations like planned `aggregate` stages on that run, and both are
-//! listed in `refresh_log`. Writes `pbm_state`, `pbm_summary`, `refresh_log`.
+//! listed in `refresh_log`. Writes `pbm_state`, `pbm_summary`, `pbm_psd`, `refresh_log`.
 use crate::coupling::residence::axial_velocities;
 pub use crate::coupling::{CoupledParams, CoupledRun, REFRESH_LOG};
 use crate::coupling::{CouplingError, DemState, Rebuilt, TableSource};
@@ -196,7 +196,10 @@ pub fn run(p: &CoupledParams, ctx: &StageCtx) -> Result<StageOutputs, StageError
     let edges = crate::pbm::size_edges(&p.pbm);
     let (tables, elements, src) = source_of(ctx, &edges)?;
     let (r, nested) = simulate(p, ctx, tables, &elements, src)?;
-    let tables = vec![ctx.write(&r.state)?, ctx.write(&r.summary)?, ctx.write(&r.refresh_log)?];
+    let mut tables = vec![ctx.write(&r.state)?, ctx.write(&r.summary)?, ctx.write(&r.refresh_log)?];
+    if let Some(psd) = crate::pbm::psd_table(&r.state) {
+        tables.push(ctx.write(&psd)?);
+    }
     Ok(StageOutputs {
         tables,
         files: vec![],
@@ -227,7 +230,12 @@ impl crate::pipeline::stage::Stage for CoupledStage {
         "bi-directional PBM-DEM coupling with drift-triggered DEM refreshes -> pbm_state, pbm_summary, refresh_log";
     type Params = CoupledParams;
     fn schemas() -> Vec<&'static crate::core::schema::TableSchema> {
-        vec![&crate::pbm::PBM_STATE, &crate::pbm::PBM_SUMMARY, &REFRESH_LOG]
+        vec![
+            &crate::pbm::PBM_STATE,
+            &crate::pbm::PBM_SUMMARY,
+            &crate::pbm::PBM_PSD,
+            &REFRESH_LOG,
+        ]
     }
     fn validate(p: &CoupledParams) -> Result<(), Vec<crate::core::validate::ConfigIssue>> {
         p.validate()

@@ -53,8 +53,12 @@ pub fn run(cfg: &PbmConfig, ctx: &StageCtx) -> Result<StageOutputs, StageError> 
     (ctx.progress)(0.95);
     let state = ctx.write(&out.state)?;
     let summary = ctx.write(&out.summary)?;
+    let mut tables = vec![state, summary];
+    if let Some(psd) = crate::pbm::psd_table(&out.state) {
+        tables.push(ctx.write(&psd)?);
+    }
     Ok(StageOutputs {
-        tables: vec![state, summary],
+        tables,
         files: vec![],
         stats: serde_json::to_value(&out.stats).unwrap_or_default(),
         nested: vec![],
@@ -68,10 +72,10 @@ impl crate::pipeline::stage::Stage for PbmStage {
     const KIND: &'static str = "pbm";
     const VERSION: u32 = 1;
     const MODULE: &'static str = module_path!();
-    const SUMMARY: &'static str = "implicit 2-D size x porosity PBM along the screw -> pbm_state, pbm_summary";
+    const SUMMARY: &'static str = "implicit 2-D size x porosity PBM along the screw -> pbm_state, pbm_summary, pbm_psd";
     type Params = PbmConfig;
     fn schemas() -> Vec<&'static crate::core::schema::TableSchema> {
-        vec![&crate::pbm::PBM_STATE, &crate::pbm::PBM_SUMMARY]
+        vec![&crate::pbm::PBM_STATE, &crate::pbm::PBM_SUMMARY, &crate::pbm::PBM_PSD]
     }
     fn validate(p: &PbmConfig) -> Result<(), Vec<crate::core::validate::ConfigIssue>> {
         p.validate()

@@ -95,6 +95,7 @@ pub fn run(p: &ReportParams, ctx: &StageCtx) -> Result<StageOutputs, StageError>
             let data = read_table(&input.dir.join(&t.file), schema)?;
             let section: Section = match t.name.as_str() {
                 "pbm_summary" => sections::pbm_summary(&input.stage, &data)?,
+                "pbm_psd" => crate::report::psd::section(&input.stage, &data)?,
                 "error_vs_runtime" => crate::report::studies::error_vs_runtime(&input.stage, &data)?,
                 "stiff_cases" => crate::report::studies::stiff_cases(&input.stage, &data)?,
                 "calibration" => {
