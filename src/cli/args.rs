@@ -103,6 +103,18 @@ pub enum Command {
     /// Remove store entries that no recorded build references (and leftovers of interrupted builds).
     #[command(after_help = "Example:\n  pipeline clean\n\nExit codes: 0 ok, 1 the store could not be changed.")]
     Clean,
+    /// Print every stage parameter with its default, unit and meaning (from the configuration types).
+    #[command(after_help = concat!(
+        "Examples:\n  pipeline params pbm\n  pipeline params calibrate measurements\n",
+        "  pipeline params --markdown > docs/parameters.md\n\nExit codes: 0 ok, 2 unknown stage kind."
+    ))]
+    Params {
+        /// Stage kinds (default: all).
+        kinds: Vec<String>,
+        /// Markdown (docs/parameters.md) instead of text.
+        #[arg(long)]
+        markdown: bool,
+    },
     /// Print the data schemas (the JSON in data-schema/), or write them into a directory.
     #[command(
         after_help = "Examples:\n  pipeline schemas\n  pipeline schemas --write data-schema\n\nExit codes: 0 ok, 1 write failed."

@@ -3,6 +3,7 @@
 pub mod args;
 pub mod bench;
 pub mod bench_pbm;
+pub mod params;
 
 use crate::pipeline::{self, BuildRequest, PipelineError};
 use args::{Cli, Command};
@@ -136,6 +137,22 @@ pub fn run(cli: Cli) -> Result<(), PipelineError> {
                 println!("{}", p.display());
             }
             println!("exported {} table file(s) into {}", written.len(), dir.display());
+            Ok(())
+        }
+        Command::Params { kinds, markdown } => {
+            let known = pipeline::registry::StageParams::KINDS;
+            if let Some(bad) = kinds.iter().find(|k| !known.contains(&k.as_str())) {
+                return Err(PipelineError::Usage(format!(
+                    "unknown stage kind `{bad}` (allowed: {})",
+                    known.join(", ")
+                )));
+            }
+            if markdown {
+                print!("{}", params::markdown());
+            } else {
+                let ks: Vec<&str> = kinds.iter().map(String::as_str).collect();
+                print!("{}", params::text(&ks));
+            }
             Ok(())
         }
         Command::Clean => {

@@ -70,6 +70,9 @@ pub enum PipelineError {
     /// A query was refused or failed.
     #[error("query: {0}")]
     Query(String),
+    /// A command-line argument is not allowed.
+    #[error("{0}")]
+    Usage(String),
 }
 
 impl PipelineError {
@@ -87,7 +90,8 @@ impl PipelineError {
             | PipelineError::Cycle { .. }
             | PipelineError::UnknownStage { .. }
             | PipelineError::NoBuild { .. }
-            | PipelineError::Query(_) => 2,
+            | PipelineError::Query(_)
+            | PipelineError::Usage(_) => 2,
             PipelineError::Stage { .. } | PipelineError::Store { .. } => 1,
         }
     }

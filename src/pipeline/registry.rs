@@ -47,6 +47,24 @@ macro_rules! stages {
                 ))
             }
 
+            /// (kind, Rust type name of its parameters) of every stage kind, for the parameter reference.
+            pub fn param_types() -> Vec<(&'static str, &'static str)> {
+                vec![$((<$ty as Stage>::KIND, std::any::type_name::<<$ty as Stage>::Params>())),*]
+            }
+
+            /// The parameters a stage kind gets from an empty `[params]` table (its defaults), as JSON; `None` when
+            /// the kind has required parameters.
+            pub fn default_params_json(kind: &str) -> Option<serde_json::Value> {
+                $(
+                    if kind == <$ty as Stage>::KIND {
+                        let p: <$ty as Stage>::Params =
+                            de(Path::new(""), "", toml::Value::Table(Default::default())).ok()?;
+                        return serde_json::to_value(p).ok();
+                    }
+                )*
+                None
+            }
+
             pub fn kind(&self) -> &'static str {
                 match self { $(StageParams::$variant(_) => <$ty as Stage>::KIND,)* }
             }
