@@ -179,23 +179,36 @@ pub fn table_spread(
     let per: Vec<(Vec<f64>, Vec<Vec<f64>>)> = (0..n)
         .into_par_iter()
         .map(|k| {
-            let set = resample(tables, seed.wrapping_add(k as u64));
+            let set = resample(tables, resample_seed(seed, k));
             let phi = match model.residuals_on(&res.theta, &set) {
                 Ok(r) => super::optimize::refit_step(model, res, &r),
                 Err(_) => vec![f64::NAN; res.phi.len()],
             };
-            let theta = model.theta_of(&phi);
-            let sums = (0..model.ops.len())
-                .map(|o| match model.run(o, &theta, Some(&set)).as_ref() {
-                    Ok(obs) if phi.iter().all(|x| x.is_finite()) => summary_of(obs[outlet - 1].as_ref()),
-                    _ => vec![f64::NAN; SUMMARY.len()],
-                })
-                .collect();
+            // No PBM run at a NaN refit (singular JᵀJ or a failed run on the resampled tables).
+            let sums = if phi.iter().all(|x| x.is_finite()) {
+                let theta = model.theta_of(&phi);
+                (0..model.ops.len())
+                    .map(|o| match model.run(o, &theta, Some(&set)).as_ref() {
+                        Ok(obs) => summary_of(obs[outlet - 1].as_ref()),
+                        Err(_) => vec![f64::NAN; SUMMARY.len()],
+                    })
+                    .collect()
+            } else {
+                vec![vec![f64::NAN; SUMMARY.len()]; model.ops.len()]
+            };
             (phi, sums)
         })
         .collect();
     let (phi, summaries) = per.into_iter().unzip();
     TableSpread { phi, summaries }
+}
+
+/// The seed of resample `k`: SplitMix64-spread, so the sets of nearby seeds do not overlap.
+fn resample_seed(seed: u64, k: usize) -> u64 {
+    let mut z = seed ^ (k as u64 + 1).wrapping_mul(0x9E37_79B9_7F4A_7C15);
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^ (z >> 31)
 }
 
 /// Sample standard deviation of the finite values (NaN with fewer than two).
@@ -236,10 +249,18 @@ pub fn bands(
         // Where the measured d-values are read off a measured cumulative curve, the model's are read off its
         // cumulative curve at the same sieves, so interpolation between coarse sieves biases both alike.
         let measured_pts = cumulative_points(&ms);
+        // Normalised over the measured range like the measured curve (0 at the lowest, 1 at the top sieve).
         let model_pts: Option<Vec<(f64, f64)>> = match model.run(o, &theta, None).as_ref() {
-            Ok(obs) => obs[outlet - 1]
-                .as_ref()
-                .map(|x| measured_pts.iter().map(|&(d, _)| (d, x.q3(d))).collect()),
+            Ok(obs) => obs[outlet - 1].as_ref().and_then(|x| {
+                let (d0, d1) = (measured_pts.first()?.0, measured_pts.last()?.0);
+                let (q0, q1) = (x.q3(d0), x.q3(d1));
+                (q1 > q0).then(|| {
+                    measured_pts
+                        .iter()
+                        .map(|&(d, _)| (d, (x.q3(d) - q0) / (q1 - q0)))
+                        .collect()
+                })
+            }),
             Err(_) => None,
         };
         for (s, (name, q)) in SUMMARY.iter().enumerate() {
@@ -248,7 +269,12 @@ pub fn bands(
                 .map(|a| (0..gs.len()).map(|b| gs[a] * cov[a][b] * gs[b]).sum::<f64>())
                 .sum();
             let table_std = std_dev(spread.summaries.iter().map(|per_op| per_op[o][s]));
-            let fit_std = var_fit.max(0.0).sqrt();
+            // NaN (no covariance) stays NaN: a band without the fit's share must not look certain.
+            let fit_std = if var_fit.is_nan() {
+                f64::NAN
+            } else {
+                var_fit.max(0.0).sqrt()
+            };
             let total = (fit_std.powi(2) + if table_std.is_finite() { table_std.powi(2) } else { 0.0 }).sqrt();
             let mut y = centre[s];
             let measured = measured_summary(&ms, name, *q);

@@ -225,7 +225,8 @@ impl Model {
         Ok(c)
     }
 
-    /// The PBM run of operating point `op` at θ (cached), optionally on other tables (then not cached).
+    /// The PBM run of operating point `op` at θ (cached), optionally on other tables (then not cached). `runs`
+    /// counts distinct cached runs plus uncached ones, so it does not depend on thread timing.
     pub fn run(&self, op: usize, theta: &[f64], tables: Option<&[KernelTable]>) -> Arc<Run> {
         let key = (op, theta.iter().map(|x| x.to_bits()).collect::<Vec<_>>());
         if tables.is_none()
@@ -233,12 +234,17 @@ impl Model {
         {
             return r.clone();
         }
-        let run = self.solve(op, theta, tables.unwrap_or(&self.tables));
-        *self.runs.lock().expect("run counter") += 1;
-        let run = Arc::new(run);
-        if tables.is_none() {
-            self.cache.lock().expect("cache lock").insert(key, run.clone());
+        let run = Arc::new(self.solve(op, theta, tables.unwrap_or(&self.tables)));
+        if tables.is_some() {
+            *self.runs.lock().expect("run counter") += 1;
+            return run;
         }
+        let mut cache = self.cache.lock().expect("cache lock");
+        if let Some(r) = cache.get(&key) {
+            return r.clone();
+        }
+        *self.runs.lock().expect("run counter") += 1;
+        cache.insert(key, run.clone());
         run
     }
 
@@ -405,13 +411,20 @@ impl Model {
     }
 }
 
-/// The normalised residual of one measurement given the model value.
-pub fn residual(b: &Bound, y: f64) -> f64 {
-    let r = match b.m.quantity {
+/// The normalised residual of one measurement given the model value (NaN when the model has none).
+pub fn raw_residual(b: &Bound, y: f64) -> f64 {
+    let d = match b.m.quantity {
         Quantity::D10 | Quantity::D50 | Quantity::D90 => (y / b.m.value).ln(),
         _ => y - b.m.value,
-    } / b.sigma;
-    // A failed or empty prediction counts as a large misfit, so the optimiser moves away from it.
+    };
+    d / b.sigma
+}
+
+/// The residual the optimiser minimises: a failed or empty prediction counts as a large misfit (1e3), so the
+/// search moves away from it. Jacobians use [`raw_residual`], so such a point gives a NaN derivative (and NaN
+/// standard errors) rather than a huge finite one.
+pub fn residual(b: &Bound, y: f64) -> f64 {
+    let r = raw_residual(b, y);
     if r.is_finite() { r } else { 1e3 }
 }
 

@@ -354,7 +354,8 @@ fn parse_rows(path: &Path, display: &str, raw: &RawTable) -> Result<Vec<Measurem
             },
             None => f64::NAN,
         };
-        let mut push = |quantity, lower_m, upper_m, value| {
+        // `unit`: the factor of the value's column to SI (a d-value's `std_error` is in its column's unit).
+        let mut push = |quantity, lower_m, upper_m, value, unit: f64| {
             out.push(Measurement {
                 operating_point: op.to_string(),
                 position: position.clone(),
@@ -362,7 +363,7 @@ fn parse_rows(path: &Path, display: &str, raw: &RawTable) -> Result<Vec<Measurem
                 lower_m,
                 upper_m,
                 value,
-                std_error: se,
+                std_error: se * unit,
                 source: display.to_string(),
                 line,
             })
@@ -378,23 +379,29 @@ fn parse_rows(path: &Path, display: &str, raw: &RawTable) -> Result<Vec<Measurem
                     format!("must exceed the lower sieve ({lo} m), got {hi} m"),
                 ));
             }
-            push(Quantity::MassFraction, lo, hi, in_range(mc, m, 0.0, 1.0, false)?);
+            push(Quantity::MassFraction, lo, hi, in_range(mc, m, 0.0, 1.0, false)?, 1.0);
         }
         if let (Some((dc, f)), Some(qc)) = cumulative
             && let (Some(d), Some(q)) = (num(dc)?, num(qc)?)
         {
             let d = in_range(dc, d, 0.0, 1.0 / f, true)? * f;
-            push(Quantity::Q3, f64::NAN, d, in_range(qc, q, 0.0, 1.0, false)?);
+            push(Quantity::Q3, f64::NAN, d, in_range(qc, q, 0.0, 1.0, false)?, 1.0);
         }
         for &(q, (c, f)) in &dvals {
             if let Some(d) = num(c)? {
-                push(q, f64::NAN, f64::NAN, in_range(c, d, 0.0, 1.0 / f, true)? * f);
+                push(q, f64::NAN, f64::NAN, in_range(c, d, 0.0, 1.0 / f, true)? * f, f);
             }
         }
         if let Some(c) = porosity
             && let Some(x) = num(c)?
         {
-            push(Quantity::Porosity, f64::NAN, f64::NAN, in_range(c, x, 0.0, 1.0, true)?);
+            push(
+                Quantity::Porosity,
+                f64::NAN,
+                f64::NAN,
+                in_range(c, x, 0.0, 1.0, true)?,
+                1.0,
+            );
         }
         if let Some(c) = moisture
             && let Some(x) = num(c)?
@@ -404,6 +411,7 @@ fn parse_rows(path: &Path, display: &str, raw: &RawTable) -> Result<Vec<Measurem
                 f64::NAN,
                 f64::NAN,
                 in_range(c, x, 0.0, 100.0, false)?,
+                1.0,
             );
         }
     }

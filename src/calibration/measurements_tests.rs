@@ -41,6 +41,17 @@ fn d_values_porosity_and_moisture_share_a_file() {
 }
 
 #[test]
+fn a_d_value_standard_error_is_in_its_column_unit() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = write(dir.path(), "d.csv", "operating_point,d50_mm,std_error\na,0.5,0.025\n");
+    let ms = read_file(&p, "d.csv").unwrap();
+    assert!(
+        (ms[0].value - 5e-4).abs() < 1e-15 && (ms[0].std_error - 2.5e-5).abs() < 1e-15,
+        "{ms:?}"
+    );
+}
+
+#[test]
 fn bad_files_name_the_file_line_column_and_range() {
     let dir = tempfile::tempdir().unwrap();
     let cases = [

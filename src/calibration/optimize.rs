@@ -28,6 +28,8 @@ pub struct FitResult {
     pub at_bound: Vec<bool>,
     /// Residual Jacobian at the optimum (rows: residuals) and (JᵀJ)⁻¹ (unscaled; NaN when singular).
     pub jacobian: Vec<Vec<f64>>,
+    /// Residuals at the optimum.
+    pub residuals: Vec<f64>,
     pub jtj_inv: Vec<Vec<f64>>,
 }
 
@@ -145,6 +147,10 @@ pub fn fit(model: &Model, initial: &[f64], s: &FitSettings) -> Result<FitResult,
         let mut improved = false;
         for _ in 0..6 {
             let d = lm_step(&j, &r, lambda);
+            // A NaN derivative (a perturbed run without a prediction) ends the polish at the current point.
+            if d.iter().any(|x| !x.is_finite()) {
+                break;
+            }
             let trial: Vec<f64> = model
                 .params
                 .iter()
@@ -189,8 +195,9 @@ pub fn fit(model: &Model, initial: &[f64], s: &FitSettings) -> Result<FitResult,
             (x - lo).abs() < 1e-6 * (hi - lo) || (hi - x).abs() < 1e-6 * (hi - lo)
         })
         .collect();
-    let jtj_inv = inverse(&normal_matrix(&j)).unwrap_or_else(|| vec![vec![f64::NAN; p]; p]);
-    let (cov_phi, se_phi, correlation) = match inverse(&normal_matrix(&j)) {
+    let inv = inverse(&normal_matrix(&j));
+    let jtj_inv = inv.clone().unwrap_or_else(|| vec![vec![f64::NAN; p]; p]);
+    let (cov_phi, se_phi, correlation) = match inv {
         Some(inv) if reduced_chi2.is_finite() => {
             let cov: Vec<Vec<f64>> = inv
                 .iter()
@@ -223,22 +230,34 @@ pub fn fit(model: &Model, initial: &[f64], s: &FitSettings) -> Result<FitResult,
         polish_steps: polish,
         at_bound,
         jacobian: j,
+        residuals: r,
         jtj_inv,
     })
 }
 
-/// One Gauss–Newton step from the optimum for residuals `r` (on other tables): φ + δ, δ = −(JᵀJ)⁻¹ Jᵀ r,
-/// clamped into the bounds — the refit the other tables would give, to first order.
+/// The refit other tables would give, to first order: φ̂ + δ with δ = −(JᵀJ)⁻¹ Jᵀ (r′ − r̂), r′ the residuals
+/// at φ̂ on the other tables and r̂ those of the fit (so an optimum that is not stationary, e.g. at a bound, does
+/// not shift every refit alike), clamped into the bounds. NaN when JᵀJ is singular.
 pub fn refit_step(model: &Model, res: &FitResult, r: &[f64]) -> Vec<f64> {
     let p = res.phi.len();
     let g: Vec<f64> = (0..p)
-        .map(|a| res.jacobian.iter().zip(r).map(|(row, ri)| row[a] * ri).sum())
+        .map(|a| {
+            res.jacobian
+                .iter()
+                .zip(r.iter().zip(&res.residuals))
+                .map(|(row, (ri, r0))| row[a] * (ri - r0))
+                .sum()
+        })
         .collect();
     (0..p)
         .map(|a| {
             let d: f64 = -(0..p).map(|b| res.jtj_inv[a][b] * g[b]).sum::<f64>();
             let (lo, hi) = model.params[a].phi_bounds();
-            (res.phi[a] + if d.is_finite() { d } else { 0.0 }).clamp(lo, hi)
+            if d.is_finite() {
+                (res.phi[a] + d).clamp(lo, hi)
+            } else {
+                f64::NAN
+            }
         })
         .collect()
 }

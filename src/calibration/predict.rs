@@ -1,13 +1,12 @@
 //! What a sieve, a laser or a porosimeter would see of a PBM state: the granule (envelope) size distribution by
 //! mass, its mean porosity and its moisture, at one compartment and the final output time.
 //!
-//! Each PBM cell (size i, porosity bin j) holds granules of solid volume v_i and porosity ε, so of envelope
-//! diameter d = (6 v_i / (π (1 − ε)))^{1/3}. A cell spans a factor r (the grid ratio) in solid volume, i.e.
-//! r^{1/3} in diameter; its solid mass is spread uniformly in ln d over that width, so the cumulative mass
-//! fraction
+//! Each PBM cell (size i, porosity bin j) holds granules of solid volume in [e_i, e_{i+1}] at porosity ε, so of
+//! envelope diameters [a_c, b_c] = (6 [e_i, e_{i+1}] / (π (1 − ε)))^{1/3} (cell 0 from e_1/r). Its solid mass is
+//! spread uniformly in ln d over that span (as `pbm::psd_table` does), so the cumulative mass fraction
 //!
 //! ```text
-//! Q3(d) = Σ_c m_c · clamp(½ + 3 ln(d / d_c) / ln r, 0, 1) / Σ_c m_c
+//! Q3(d) = Σ_c m_c · clamp(ln(d / a_c) / ln(b_c / a_c), 0, 1) / Σ_c m_c
 //! ```
 //!
 //! is continuous in d and in the cell contents (a least-squares fit needs a smooth model). Mass is solid mass
@@ -19,10 +18,8 @@ use std::f64::consts::PI;
 /// The observable distribution of one compartment.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Observed {
-    /// (ln envelope diameter of the cell, solid volume of the cell).
-    cells: Vec<(f64, f64)>,
-    /// Half-width of a cell in ln d: ln r / 6.
-    half_width: f64,
+    /// (ln lower, ln upper envelope diameter of the cell, solid volume of the cell).
+    cells: Vec<(f64, f64, f64)>,
     pub mean_porosity: f64,
     pub moisture_percent_ww: f64,
 }
@@ -39,6 +36,7 @@ impl Observed {
             f("number")?,
             f("liquid_m3")?,
         );
+        let (lo_edge, hi_edge) = (f("volume_lower_m3")?, f("volume_upper_m3")?);
         let comp = state.col("compartment").and_then(Column::as_u32)?;
         let t_end = time.iter().copied().fold(f64::NEG_INFINITY, f64::max);
         let (mut cells, mut pore, mut env, mut solid, mut liquid) = (Vec::new(), 0.0, 0.0, 0.0, 0.0);
@@ -46,10 +44,15 @@ impl Observed {
             if time[k] != t_end || comp[k] != compartment || num[k] <= 0.0 {
                 continue;
             }
-            let e = eps[k].clamp(0.0, 0.99);
+            let e = eps[k].clamp(0.0, crate::pbm::POROSITY_CAP);
             let s = num[k] * v[k];
-            let d = (6.0 * v[k] / (PI * (1.0 - e))).cbrt();
-            cells.push((d.ln(), s));
+            let lower = if lo_edge[k] > 0.0 {
+                lo_edge[k]
+            } else {
+                hi_edge[k] / ratio
+            };
+            let d = |x: f64| (6.0 * x / (PI * (1.0 - e))).cbrt().ln();
+            cells.push((d(lower), d(hi_edge[k]), s));
             pore += s * e / (1.0 - e);
             env += s / (1.0 - e);
             solid += s;
@@ -61,7 +64,6 @@ impl Observed {
         let (ms, ml) = (solid * rho_s, liquid * rho_l);
         Some(Self {
             cells,
-            half_width: ratio.ln() / 6.0,
             mean_porosity: pore / env,
             moisture_percent_ww: 100.0 * ml / (ms + ml),
         })
@@ -74,8 +76,8 @@ impl Observed {
         }
         let x = d.ln();
         let (mut below, mut total) = (0.0, 0.0);
-        for &(c, m) in &self.cells {
-            below += m * (0.5 + (x - c) / (2.0 * self.half_width)).clamp(0.0, 1.0);
+        for &(a, b, m) in &self.cells {
+            below += m * ((x - a) / (b - a)).clamp(0.0, 1.0);
             total += m;
         }
         below / total
@@ -88,8 +90,8 @@ impl Observed {
 
     /// Envelope diameter (m) below which a mass fraction `q` lies (bisection on the continuous Q3).
     pub fn quantile(&self, q: f64) -> f64 {
-        let lo = self.cells.iter().map(|c| c.0).fold(f64::INFINITY, f64::min) - self.half_width;
-        let hi = self.cells.iter().map(|c| c.0).fold(f64::NEG_INFINITY, f64::max) + self.half_width;
+        let lo = self.cells.iter().map(|c| c.0).fold(f64::INFINITY, f64::min);
+        let hi = self.cells.iter().map(|c| c.1).fold(f64::NEG_INFINITY, f64::max);
         let (mut a, mut b) = (lo, hi);
         for _ in 0..80 {
             let m = 0.5 * (a + b);
@@ -120,9 +122,9 @@ mod tests {
     use super::*;
 
     fn one_cell(d: f64, ratio: f64) -> Observed {
+        let h = ratio.ln() / 6.0;
         Observed {
-            cells: vec![(d.ln(), 1.0)],
-            half_width: ratio.ln() / 6.0,
+            cells: vec![(d.ln() - h, d.ln() + h, 1.0)],
             mean_porosity: 0.3,
             moisture_percent_ww: 5.0,
         }
@@ -158,6 +160,12 @@ mod tests {
                 F64(vec![10.0, 10.0, 1e9]),
                 F64(vec![1e-12, 1e-12, 0.0]),
                 F64(vec![0.0, 0.0, 0.0]),
+                F64(vec![0.0; 3]),
+                F64(vec![0.0; 3]),
+                F64(vec![0.5 * v; 3]),
+                F64(vec![1.5 * v; 3]),
+                F64(vec![0.0; 3]),
+                F64(vec![1.0; 3]),
             ],
         );
         let o = Observed::from_state(&t, 1, 2.0, 1500.0, 1000.0).unwrap();
@@ -165,5 +173,9 @@ mod tests {
         // Liquid 2e-12 m³ (2e-9 kg) on solid 2e-11 m³ (3e-8 kg).
         assert!((o.moisture_percent_ww - 100.0 * 2e-9 / 3.2e-8).abs() < 1e-9);
         assert!(Observed::from_state(&t, 2, 2.0, 1500.0, 1000.0).is_none());
+        // The cells span their true edges: at porosity 0.2 the envelope of [0.5 v, 1.5 v] solid.
+        let d = |x: f64, e: f64| (6.0 * x / (PI * (1.0 - e))).cbrt();
+        assert!((o.q3(d(0.5 * v, 0.2) * 0.999) - 0.0).abs() < 1e-12);
+        assert!((o.q3(d(1.5 * v, 0.5) * 1.001) - 1.0).abs() < 1e-12);
     }
 }

@@ -66,6 +66,14 @@ fn validate_common(pbm: &PbmConfig, ops: &[OperatingPoint], params: &[FreeParame
     if params.is_empty() {
         v.push("parameters", "must list at least one constant to fit");
     }
+    if let Some(k) = params.iter().position(|p| p.name == "material.binder_viscosity_pa_s")
+        && let Some(o) = ops.iter().position(|o| o.binder_viscosity_pa_s.is_some())
+    {
+        v.push(
+            format!("parameters[{k}].name"),
+            format!("binder viscosity cannot be fitted while operating_points[{o}] sets its own binder_viscosity_pa_s"),
+        );
+    }
     for (k, p) in params.iter().enumerate() {
         let at = format!("parameters[{k}]");
         p.validate_into(&at, v);

@@ -14,7 +14,8 @@ pub struct SyntheticSettings {
     /// Sieve apertures in µm, increasing; the stack adds a pan below the first and a top class up to 4× the
     /// last (default: a √2 series 125 … 2000 µm).
     pub sieves_um: Vec<f64>,
-    /// Standard deviation of the additive noise on each sieve mass fraction (default 0.005).
+    /// Standard deviation of the additive noise on each sieve mass fraction before clamping at 0 and
+    /// renormalising the stack to 1 (default 0.005).
     pub mass_fraction_noise: f64,
     /// Standard deviation of the additive noise on the mean porosity (default 0.005).
     pub porosity_noise: f64,
@@ -66,9 +67,14 @@ pub fn generate(model: &Model, truth: &[f64], s: &SyntheticSettings) -> Result<V
                 line: 0,
             })
         };
-        for w in edges.windows(2) {
-            let f = obs.mass_fraction(w[0], w[1]) + s.mass_fraction_noise * rng.normal();
-            row(Quantity::MassFraction, w[0], w[1], f.clamp(0.0, 1.0));
+        // Noisy fractions clamped at 0 and renormalised to sum 1, as a lab reports the recovered mass.
+        let noisy: Vec<f64> = edges
+            .windows(2)
+            .map(|w| (obs.mass_fraction(w[0], w[1]) + s.mass_fraction_noise * rng.normal()).max(0.0))
+            .collect();
+        let total: f64 = noisy.iter().sum();
+        for (w, f) in edges.windows(2).zip(&noisy) {
+            row(Quantity::MassFraction, w[0], w[1], f / total);
         }
         let eps = obs.mean_porosity + s.porosity_noise * rng.normal();
         row(Quantity::Porosity, f64::NAN, f64::NAN, eps.clamp(1e-3, 0.999));

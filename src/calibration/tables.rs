@@ -49,7 +49,7 @@ pub static CALIBRATION: TableSchema = TableSchema {
             "identifiable",
             Boolean,
             "",
-            "the data fix the parameter: finite standard error and a 90 % interval narrower than the bounds (in the fit coordinate)",
+            "the data fix the parameter: finite standard error, a 90 % interval narrower than the bounds (in the fit coordinate), not at a bound",
         ),
         col("truth", Float64, "", "known value of synthetic data; NaN otherwise"),
         col(
@@ -189,7 +189,7 @@ pub fn calibration_table(model: &Model, r: &FitResult, spread: &super::bands::Ta
         };
         let truth = q.truth.unwrap_or(f64::NAN);
         let (plo, phi_hi) = q.phi_bounds();
-        let identifiable = se_phi.is_finite() && 2.0 * Z90 * se_phi < phi_hi - plo;
+        let identifiable = se_phi.is_finite() && 2.0 * Z90 * se_phi < phi_hi - plo && !r.at_bound[k];
         let err = if identifiable {
             (r.phi[k] - q.to_phi(truth)) / se_phi
         } else {
@@ -200,7 +200,7 @@ pub fn calibration_table(model: &Model, r: &FitResult, spread: &super::bands::Ta
         for (col, v) in c.iter_mut().zip([
             est,
             se,
-            se / est.abs(),
+            if est != 0.0 { se / est.abs() } else { f64::NAN },
             dem,
             lo,
             hi,

@@ -52,6 +52,7 @@ pub use config_validate::{CLOSE_PACKING, holdup_message};
 pub use error::PbmError;
 pub use psd_table::psd_table;
 pub use schema::{ALL_SCHEMAS, BENCHMARK_ERRORS, PBM_PSD, PBM_STATE, PBM_SUMMARY, STIFF_CASES};
+pub use sources::POROSITY_CAP;
 pub use stats::{SetupCause, SolverStats};
 pub use stiff::{StiffConfig, run_stiff_cases};
 

@@ -69,7 +69,7 @@ pub fn psd_table(state: &TableData) -> Option<TableData> {
             }
             let i = bin[k] as usize;
             solid[i] += s;
-            let stretch = (1.0 - eps[k].clamp(0.0, 0.95)).powf(-1.0 / 3.0);
+            let stretch = (1.0 - eps[k].clamp(0.0, super::sources::POROSITY_CAP)).powf(-1.0 / 3.0);
             let (a, b) = ((lower(i) * stretch).ln(), (d[i + 1] * stretch).ln());
             for (j, e) in env.iter_mut().enumerate() {
                 let (lo, hi) = (

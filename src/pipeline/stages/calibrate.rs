@@ -232,7 +232,7 @@ impl Stage for SyntheticStage {
             .map(|t| format!("{} = {}", t.name, t.truth.unwrap_or(f64::NAN)))
             .collect();
         let note = format!(
-            "Synthetic measurements: granflow PBM at {}; noise N(0, {}) on each sieve mass fraction, N(0, {}) on porosity (values clamped at 0), seed {}.\nNot measured data.",
+            "Synthetic measurements: granflow PBM at {}; noise N(0, {}) on each sieve mass fraction, N(0, {}) on porosity; sieve fractions clamped at 0 and renormalised to sum 1; seed {}.\nNot measured data.",
             truth.join(", "),
             p.data.mass_fraction_noise,
             p.data.porosity_noise,
