@@ -4,20 +4,9 @@
 use super::ReportError;
 use super::markdown::{num, table};
 use super::plot::{LineChart, Scale, Series, render_svg};
-use super::sections::Section;
+use super::sections::{Section, col};
 use crate::io::{Column, TableData};
 use std::fmt::Write as _;
-
-fn col<'a, T: ?Sized>(
-    t: &'a TableData,
-    name: &str,
-    get: impl Fn(&'a Column) -> Option<&'a T>,
-) -> Result<&'a T, ReportError> {
-    t.col(name).and_then(get).ok_or_else(|| ReportError::Input {
-        table: t.schema.name.to_string(),
-        message: format!("missing column `{name}`"),
-    })
-}
 
 /// The tables of one calibrate stage.
 pub struct CalibrationTables<'a> {

@@ -2,20 +2,9 @@
 //! final time and the outlet Q3 over time, on the envelope (granule) diameter a sieve sees.
 use super::ReportError;
 use super::plot::{LineChart, Scale, Series, render_svg};
-use super::sections::Section;
+use super::sections::{Section, col};
 use crate::io::{Column, TableData};
 use std::fmt::Write as _;
-
-fn col<'a, T: ?Sized>(
-    t: &'a TableData,
-    name: &str,
-    get: impl Fn(&'a Column) -> Option<&'a T>,
-) -> Result<&'a T, ReportError> {
-    t.col(name).and_then(get).ok_or_else(|| ReportError::Input {
-        table: t.schema.name.to_string(),
-        message: format!("missing column `{name}`"),
-    })
-}
 
 pub fn section(stage: &str, t: &TableData) -> Result<Section, ReportError> {
     let mut s = Section {

@@ -3,7 +3,7 @@
 use super::ReportError;
 use super::markdown::{num, table};
 use super::plot::{LineChart, Scale, Series, render_svg};
-use crate::io::TableData;
+use crate::io::{Column, TableData};
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
 
@@ -12,6 +12,18 @@ use std::fmt::Write as _;
 pub struct Section {
     pub markdown: String,
     pub files: Vec<(String, Vec<u8>)>,
+}
+
+/// A column of `t` by name and type, or an error naming the table and the missing column.
+pub(crate) fn col<'a, T: ?Sized>(
+    t: &'a TableData,
+    name: &str,
+    get: impl Fn(&'a Column) -> Option<&'a T>,
+) -> Result<&'a T, ReportError> {
+    t.col(name).and_then(get).ok_or_else(|| ReportError::Input {
+        table: t.schema.name.to_string(),
+        message: format!("missing column `{name}`"),
+    })
 }
 
 fn f64_col<'a>(t: &'a TableData, name: &str) -> Result<&'a [f64], ReportError> {

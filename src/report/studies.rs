@@ -4,21 +4,10 @@
 use super::ReportError;
 use super::markdown::{num, table};
 use super::plot::{LineChart, Scale, Series, render_svg};
-use super::sections::Section;
+use super::sections::{Section, col};
 use crate::io::{Column, TableData};
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
-
-fn col<'a, T: ?Sized>(
-    t: &'a TableData,
-    name: &str,
-    get: impl Fn(&'a Column) -> Option<&'a T>,
-) -> Result<&'a T, ReportError> {
-    t.col(name).and_then(get).ok_or_else(|| ReportError::Input {
-        table: t.schema.name.to_string(),
-        message: format!("missing column `{name}`"),
-    })
-}
 
 /// Geometric mean of positive finite values (NaN when none).
 fn geo_mean(xs: &[f64]) -> f64 {
