@@ -25,9 +25,9 @@ pub const Z90: f64 = 1.644_853_626_951_472_2;
 
 /// The four summary quantities of an outlet distribution.
 pub const SUMMARY: [(&str, Option<f64>); 4] = [
-    ("d10_m", Some(0.1)),
-    ("d50_m", Some(0.5)),
-    ("d90_m", Some(0.9)),
+    ("d10_envelope_m", Some(0.1)),
+    ("d50_envelope_m", Some(0.5)),
+    ("d90_envelope_m", Some(0.9)),
     ("porosity", None),
 ];
 
@@ -112,8 +112,8 @@ pub fn measured_summary(ms: &[&Measurement], quantity: &str, q: Option<f64>) -> 
         None => direct(Quantity::Porosity).unwrap_or(f64::NAN),
         Some(q) => {
             let want = match quantity {
-                "d10_m" => Quantity::D10,
-                "d50_m" => Quantity::D50,
+                "d10_envelope_m" => Quantity::D10,
+                "d50_envelope_m" => Quantity::D50,
                 _ => Quantity::D90,
             };
             direct(want).unwrap_or_else(|| cumulative_quantile(&cumulative_points(ms), q))
@@ -278,7 +278,7 @@ pub fn bands(
             let total = (fit_std.powi(2) + if table_std.is_finite() { table_std.powi(2) } else { 0.0 }).sqrt();
             let mut y = centre[s];
             let measured = measured_summary(&ms, name, *q);
-            let direct = ms.iter().any(|m| m.quantity.tag() == name.trim_end_matches("_m"));
+            let direct = ms.iter().any(|m| Some(m.quantity.tag()) == name.split('_').next());
             if let (Some(qq), Some(pts), false) = (q, &model_pts, direct)
                 && measured.is_finite()
             {

@@ -118,7 +118,12 @@ pub static CALIBRATION_POINTS: TableSchema = TableSchema {
     columns: &[
         col("operating_point", Utf8, "", "operating point"),
         col("role", Utf8, "", "fit | holdout"),
-        col("quantity", Utf8, "", "d10_m | d50_m | d90_m | porosity"),
+        col(
+            "quantity",
+            Utf8,
+            "",
+            "d10_envelope_m | d50_envelope_m | d90_envelope_m | porosity",
+        ),
         col(
             "measured",
             Float64,

@@ -70,7 +70,7 @@ pub enum Command {
     #[command(after_help = concat!(
         "Each output table is registered under its table name (pbm_summary, kernel_table, collision_events, …).\n\n",
         "Examples:\n",
-        "  pipeline query pipelines/quickstart.toml \"SELECT time_s, d50_m FROM pbm_summary WHERE compartment = 0\"\n",
+        "  pipeline query pipelines/quickstart.toml \"SELECT time_s, d50_envelope_m FROM pbm_summary WHERE compartment = 1\"\n",
         "  pipeline query pipelines/quickstart.toml \"SELECT count(*) AS n FROM collision_events\" --format csv\n",
         "  pipeline query pipelines/quickstart.toml \"SELECT * FROM kernel_table\" --format parquet --output kt.parquet\n\n",
         "Exit codes: 0 ok, 2 refused or failed query (only SELECT/WITH are allowed), no build recorded."

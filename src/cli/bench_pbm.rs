@@ -61,7 +61,7 @@ fn measure(label: &str, cfg: &PbmConfig) -> Result<Measured, PipelineError> {
     }
     let d50 = out
         .summary
-        .col("d50_m")
+        .col("d50_envelope_m")
         .and_then(|c| c.as_f64())
         .ok_or_else(|| fail("summary d50"))?;
     Ok(Measured {

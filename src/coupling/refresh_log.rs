@@ -6,7 +6,7 @@ use crate::io::{Column, TableData};
 
 pub static REFRESH_LOG: TableSchema = TableSchema {
     name: "refresh_log",
-    version: 1,
+    version: 2,
     description: "Drift checks of the coupled PBM and the DEM refreshes they triggered.",
     columns: &[
         col("time_s", Float64, "s", "PBM time of the check"),
@@ -41,7 +41,7 @@ pub static REFRESH_LOG: TableSchema = TableSchema {
             "L1 distance of normalised solid-volume size distributions to the table's",
         ),
         col(
-            "d50_m",
+            "d50_solid_m",
             Float64,
             "m",
             "volume-median solid-equivalent diameter of the PBM population",

@@ -119,7 +119,7 @@ pub static PBM_PSD: TableSchema = TableSchema {
 
 pub static PBM_SUMMARY: TableSchema = TableSchema {
     name: "pbm_summary",
-    version: 2,
+    version: 3,
     description: "Moments, size quantiles, porosity, liquid, conservation errors and solver statistics per output time and compartment.",
     columns: &[
         col("time_s", Float64, "s", "output time"),
@@ -128,19 +128,19 @@ pub static PBM_SUMMARY: TableSchema = TableSchema {
         col("m1_m3", Float64, "m3", "total solid volume (first moment)"),
         col("m2_m6", Float64, "m6", "second moment of solid volume"),
         col(
-            "d10_m",
+            "d10_envelope_m",
             Float64,
             "m",
             "10 % quantile of the envelope-volume-weighted distribution of envelope diameter (6(s+P)/π)^(1/3)",
         ),
         col(
-            "d50_m",
+            "d50_envelope_m",
             Float64,
             "m",
             "median of the envelope-volume-weighted envelope diameter",
         ),
         col(
-            "d90_m",
+            "d90_envelope_m",
             Float64,
             "m",
             "90 % quantile of the envelope-volume-weighted envelope diameter",

@@ -38,7 +38,13 @@ fn twin_screw_bench_case() {
     match out {
         Ok(o) => {
             println!("{:#?}", o.stats);
-            for name in ["number_error", "solid_error", "liquid_error", "gas_error", "d50_m"] {
+            for name in [
+                "number_error",
+                "solid_error",
+                "liquid_error",
+                "gas_error",
+                "d50_envelope_m",
+            ] {
                 let e = o.summary.col(name).and_then(|c| c.as_f64()).expect("column");
                 println!("{name}: {:?}", &e[e.len().saturating_sub(6)..]);
             }

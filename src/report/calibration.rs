@@ -297,10 +297,13 @@ fn points(stage: &str, t: &TableData, s: &mut Section) -> Result<(), ReportError
         })
         .collect();
     let mut overlay = Vec::new();
-    for (qi, qn) in ["d10_m", "d50_m", "d90_m"].into_iter().enumerate() {
+    for (qi, qn) in ["d10_envelope_m", "d50_envelope_m", "d90_envelope_m"]
+        .into_iter()
+        .enumerate()
+    {
         let ks: Vec<usize> = (0..t.rows()).filter(|&k| q[k] == qn).collect();
         let pts = |v: &[f64]| ks.iter().map(|&k| (x_of(&op[k]), v[k] * 1e6)).collect::<Vec<_>>();
-        let short = qn.trim_end_matches("_m");
+        let short = qn.split('_').next().unwrap_or(qn);
         series[qi] = Series {
             label: format!("{short} model"),
             points: pts(pred),

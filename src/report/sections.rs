@@ -52,9 +52,9 @@ fn u64_col<'a>(t: &'a TableData, name: &str) -> Result<&'a [u64], ReportError> {
 pub fn pbm_summary(stage: &str, t: &TableData) -> Result<Section, ReportError> {
     let time = f64_col(t, "time_s")?;
     let comp = u32_col(t, "compartment")?;
-    let d10 = f64_col(t, "d10_m")?;
-    let d50 = f64_col(t, "d50_m")?;
-    let d90 = f64_col(t, "d90_m")?;
+    let d10 = f64_col(t, "d10_envelope_m")?;
+    let d50 = f64_col(t, "d50_envelope_m")?;
+    let d90 = f64_col(t, "d90_envelope_m")?;
     let por = f64_col(t, "mean_porosity")?;
     let liq = f64_col(t, "mean_liquid_m3")?;
     let errs = ["number_error", "solid_error", "liquid_error", "gas_error"]

@@ -32,9 +32,14 @@ pub static SENSITIVITIES: TableSchema = TableSchema {
         col("high", Float64, "", "high level (element: 1 = its own kneading table)"),
         col("d10_low_m", Float64, "m", "outlet d10 at the low level"),
         col("d10_high_m", Float64, "m", "outlet d10 at the high level"),
-        col("d50_low_m", Float64, "m", "outlet d50 at the low level"),
-        col("d50_base_m", Float64, "m", "outlet d50 of the base run"),
-        col("d50_high_m", Float64, "m", "outlet d50 at the high level"),
+        col(
+            "d50_low_m",
+            Float64,
+            "m",
+            "outlet envelope d50 (pbm_summary d50_envelope_m) at the low level",
+        ),
+        col("d50_base_m", Float64, "m", "outlet envelope d50 of the base run"),
+        col("d50_high_m", Float64, "m", "outlet envelope d50 at the high level"),
         col("d90_low_m", Float64, "m", "outlet d90 at the low level"),
         col("d90_high_m", Float64, "m", "outlet d90 at the high level"),
         col("porosity_low", Float64, "1", "outlet mean porosity at the low level"),
@@ -179,7 +184,7 @@ pub fn outlet(r: &CoupledRun, n_comp: u32, wall: f64) -> Outlet {
     let last = comp.iter().rposition(|c| *c == n_comp);
     let at = |name: &str| last.and_then(|i| f(name).get(i).copied()).unwrap_or(f64::NAN);
     Outlet {
-        d: [at("d10_m"), at("d50_m"), at("d90_m")],
+        d: [at("d10_envelope_m"), at("d50_envelope_m"), at("d90_envelope_m")],
         porosity: at("mean_porosity"),
         liquid: at("mean_liquid_m3"),
         refreshes: r.refreshes,

@@ -114,7 +114,7 @@ fn tighter_thresholds_approach_the_coupled_reference_and_refreshes_are_cached() 
         query_f64(
             &t,
             f,
-            "SELECT d50_m FROM pbm_summary WHERE compartment = 3 ORDER BY time_s DESC LIMIT 1",
+            "SELECT d50_envelope_m FROM pbm_summary WHERE compartment = 3 ORDER BY time_s DESC LIMIT 1",
         )[0]
     };
     let reference = t.pipeline("ref.toml", &pipeline(2e-3, "fixed_interval", "", OUTS));
