@@ -167,7 +167,7 @@ pub fn summary_table(p: &Problem, sol: &Solution, t_end: f64) -> TableData {
     let g = &p.grid;
     let np = g.n_porosity();
     let sc = scales(p, t_end);
-    let mut cols: Vec<Vec<f64>> = vec![Vec::new(); 20];
+    let mut cols: Vec<Vec<f64>> = vec![Vec::new(); 21];
     let (mut comp, mut prog): (Vec<u32>, Vec<[u64; 4]>) = (Vec::new(), Vec::new());
     for ((time, y), pr) in sol.times.iter().zip(&sol.states).zip(&sol.progress) {
         let err = balance_errors(p, y, &sc);
@@ -201,6 +201,10 @@ pub fn summary_table(p: &Problem, sol: &Solution, t_end: f64) -> TableData {
                 quantile(&mut dist, 0.9),
                 if env > 0.0 { pore / env } else { 0.0 },
                 if m[0] > 0.0 { lsum / m[0] } else { 0.0 },
+                {
+                    let (ms, ml) = (m[1] * p.densities.0, lsum.max(0.0) * p.densities.1);
+                    if ms + ml > 0.0 { 100.0 * ml / (ms + ml) } else { 0.0 }
+                },
                 surf,
                 lint,
                 err[0],
@@ -224,7 +228,7 @@ pub fn summary_table(p: &Problem, sol: &Solution, t_end: f64) -> TableData {
     let mut next = || Column::F64(it.next().unwrap_or_default());
     let time = next();
     let mut columns = vec![time, Column::U32(comp)];
-    for _ in 0..19 {
+    for _ in 0..20 {
         columns.push(next());
     }
     for q in 0..4 {

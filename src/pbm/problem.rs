@@ -21,6 +21,8 @@ pub struct Problem {
     pub tau: Vec<f64>,
     pub series: bool,
     pub sg: f64,
+    /// Solid and liquid densities (kg/m³), for the moisture in % w/w of the outputs.
+    pub densities: (f64, f64),
     /// Feed rates per unknown of one compartment (3K).
     pub feed: Vec<f64>,
     pub y0: Vec<f64>,
@@ -187,6 +189,7 @@ impl Problem {
             layout,
             series,
             sg,
+            densities: (cfg.material.solid_density_kg_m3, cfg.material.liquid_density_kg_m3),
             feed,
             y0,
             agg,

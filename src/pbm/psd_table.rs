@@ -181,3 +181,48 @@ mod tests {
         assert!((psd_solid / state_solid - 1.0).abs() < 1e-12);
     }
 }
+
+#[cfg(test)]
+mod moisture_tests {
+    use crate::pbm::*;
+
+    /// `pbm_summary.moisture_percent_ww` is the liquid mass over the wet mass of the compartment's cells.
+    #[test]
+    fn summary_moisture_is_liquid_over_wet_mass_of_the_state() {
+        let cfg = PbmConfig {
+            output_times_s: vec![3.0],
+            ..PbmConfig::default()
+        };
+        let out = run(&cfg, &[]).unwrap();
+        let f = |t: &crate::io::TableData, n: &str| t.col(n).unwrap().as_f64().unwrap().to_vec();
+        let u = |t: &crate::io::TableData, n: &str| t.col(n).unwrap().as_u32().unwrap().to_vec();
+        let (ts, cs, num, v, liq) = (
+            f(&out.state, "time_s"),
+            u(&out.state, "compartment"),
+            f(&out.state, "number"),
+            f(&out.state, "solid_volume_m3"),
+            f(&out.state, "liquid_m3"),
+        );
+        let (tm, cm, moist) = (
+            f(&out.summary, "time_s"),
+            u(&out.summary, "compartment"),
+            f(&out.summary, "moisture_percent_ww"),
+        );
+        let (rs, rl) = (cfg.material.solid_density_kg_m3, cfg.material.liquid_density_kg_m3);
+        let mut checked = 0;
+        for k in (0..tm.len()).filter(|&k| tm[k] == 3.0) {
+            let rows: Vec<usize> = (0..ts.len()).filter(|&r| ts[r] == 3.0 && cs[r] == cm[k]).collect();
+            let s: f64 = rows.iter().map(|&r| num[r] * v[r]).sum::<f64>() * rs;
+            let l: f64 = rows.iter().map(|&r| liq[r]).sum::<f64>() * rl;
+            let want = if s + l > 0.0 { 100.0 * l / (s + l) } else { 0.0 };
+            assert!(
+                (moist[k] - want).abs() <= 1e-9 * want.max(1e-6),
+                "compartment {}: {} vs {want}",
+                cm[k],
+                moist[k]
+            );
+            checked += usize::from(want > 0.0);
+        }
+        assert!(checked >= 1, "liquid reaches at least one compartment");
+    }
+}

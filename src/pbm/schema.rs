@@ -157,6 +157,12 @@ pub static PBM_SUMMARY: TableSchema = TableSchema {
             "m3",
             "liquid per granule (total liquid / m0)",
         ),
+        col(
+            "moisture_percent_ww",
+            Float64,
+            "%",
+            "liquid mass over wet granule mass, 100 ρ_l L / (ρ_s S + ρ_l L), in % w/w (0 when empty)",
+        ),
         col("surface_liquid_m3", Float64, "m3", "total surface liquid Σ(l − l_int)"),
         col(
             "pore_liquid_m3",

@@ -57,6 +57,7 @@ pub fn pbm_summary(stage: &str, t: &TableData) -> Result<Section, ReportError> {
     let d90 = f64_col(t, "d90_envelope_m")?;
     let por = f64_col(t, "mean_porosity")?;
     let liq = f64_col(t, "mean_liquid_m3")?;
+    let moist = f64_col(t, "moisture_percent_ww")?;
     let errs = ["number_error", "solid_error", "liquid_error", "gas_error"]
         .iter()
         .map(|c| f64_col(t, c))
@@ -93,6 +94,7 @@ pub fn pbm_summary(stage: &str, t: &TableData) -> Result<Section, ReportError> {
                 num(d50[k] * 1e6),
                 num(d90[k] * 1e6),
                 num(por[k]),
+                num(moist[k]),
                 num(liq[k]),
             ]);
         }
@@ -100,10 +102,11 @@ pub fn pbm_summary(stage: &str, t: &TableData) -> Result<Section, ReportError> {
     s.markdown.push_str(&table(
         &[
             "compartment",
-            "d10 [µm]",
-            "d50 [µm]",
-            "d90 [µm]",
+            "d10 envelope [µm]",
+            "d50 envelope [µm]",
+            "d90 envelope [µm]",
             "mean porosity",
+            "moisture [% w/w]",
             "liquid per granule [m³]",
         ],
         &rows,
