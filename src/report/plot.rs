@@ -395,3 +395,86 @@ mod tests {
         assert_eq!(ticks(1e-4, 1e-1, Scale::Log).len(), 10);
     }
 }
+
+/// One bar pair of a tornado chart: the label and the change at the low and at the high level.
+#[derive(Debug, Clone)]
+pub struct TornadoBar {
+    pub label: String,
+    pub low: f64,
+    pub high: f64,
+}
+
+/// A tornado chart (one-factor sensitivities): per factor, a bar from 0 to the change at the low level and one to
+/// the change at the high level, largest range on top; x in the changes' unit.
+pub fn render_tornado_svg(title: &str, x_label: &str, bars: &[TornadoBar], width: u32) -> Result<String, ReportError> {
+    let err = |e: String| ReportError::Plot {
+        plot: title.to_string(),
+        message: e,
+    };
+    let mut bars: Vec<&TornadoBar> = bars
+        .iter()
+        .filter(|b| b.low.is_finite() || b.high.is_finite())
+        .collect();
+    let range = |b: &TornadoBar| (b.high.max(b.low) - b.high.min(b.low)).abs();
+    bars.sort_by(|a, b| range(a).total_cmp(&range(b)));
+    let n = bars.len().max(1);
+    let height = 90 + 40 * n as u32;
+    let vals = bars.iter().flat_map(|b| [b.low, b.high, 0.0]).filter(|v| v.is_finite());
+    let (x0, x1) = bounds(vals, Scale::Linear);
+    let mut svg = String::new();
+    {
+        let root = SVGBackend::with_string(&mut svg, (width + LEGEND_WIDTH, height)).into_drawing_area();
+        root.fill(&WHITE).map_err(|e| err(e.to_string()))?;
+        let (plot_area, legend_area) = root.split_horizontally(width);
+        let names: Vec<String> = bars.iter().map(|b| b.label.clone()).collect();
+        let mut ctx = ChartBuilder::on(&plot_area)
+            .caption(title, ("sans-serif", 18))
+            .margin(12)
+            .x_label_area_size(40)
+            .y_label_area_size(200)
+            .build_cartesian_2d(x0..x1, (0..2 * n).into_segmented())
+            .map_err(|e| err(e.to_string()))?;
+        let fmt_x = |v: &f64| tick_label(*v);
+        let fmt_y = |v: &SegmentValue<usize>| match v {
+            SegmentValue::CenterOf(i) if i % 2 == 0 => names.get(i / 2).cloned().unwrap_or_default(),
+            _ => String::new(),
+        };
+        ctx.configure_mesh()
+            .disable_y_mesh()
+            .x_desc(x_label)
+            .x_label_formatter(&fmt_x)
+            .y_label_formatter(&fmt_y)
+            .y_labels(2 * n)
+            .draw()
+            .map_err(|e| err(e.to_string()))?;
+        // Factor i has rows 2i (low level) and 2i + 1 (high level); its name labels row 2i.
+        for (i, b) in bars.iter().enumerate() {
+            for (r, v, color) in [(2 * i, b.low, PALETTE[0]), (2 * i + 1, b.high, PALETTE[1])] {
+                if v.is_finite() {
+                    ctx.draw_series(std::iter::once(Rectangle::new(
+                        [
+                            (0.0_f64.min(v), SegmentValue::Exact(r)),
+                            (0.0_f64.max(v), SegmentValue::Exact(r + 1)),
+                        ],
+                        color.filled(),
+                    )))
+                    .map_err(|e| err(e.to_string()))?;
+                }
+            }
+        }
+        for (row, (label, color)) in [("low level", PALETTE[0]), ("high level", PALETTE[1])]
+            .iter()
+            .enumerate()
+        {
+            let y = 40 + 20 * row as i32;
+            legend_area
+                .draw(&Rectangle::new([(8, y - 5), (28, y + 5)], color.filled()))
+                .map_err(|e| err(e.to_string()))?;
+            legend_area
+                .draw(&Text::new(label.to_string(), (38, y - 7), ("sans-serif", 13)))
+                .map_err(|e| err(e.to_string()))?;
+        }
+        root.present().map_err(|e| err(e.to_string()))?;
+    }
+    Ok(svg)
+}

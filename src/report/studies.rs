@@ -408,6 +408,56 @@ pub fn stiff_cases(stage: &str, t: &TableData) -> Result<Section, ReportError> {
     Ok(s)
 }
 
+/// The `sensitivities` section: a tornado chart of the outlet d50 change at each factor's low and high level
+/// against the base run, then the table.
+pub fn sensitivities(stage: &str, t: &TableData, max_rows: usize) -> Result<Section, ReportError> {
+    use super::plot::{TornadoBar, render_tornado_svg};
+    let factor = col(t, "factor", Column::as_str)?;
+    let hyp = col(t, "hypothesis", Column::as_str)?;
+    let (lo_l, hi_l) = (col(t, "low", Column::as_f64)?, col(t, "high", Column::as_f64)?);
+    let (lo, base, hi) = (
+        col(t, "d50_low_m", Column::as_f64)?,
+        col(t, "d50_base_m", Column::as_f64)?,
+        col(t, "d50_high_m", Column::as_f64)?,
+    );
+    let bars: Vec<TornadoBar> = (0..t.rows())
+        .map(|k| TornadoBar {
+            label: format!(
+                "{} {} → {}{}",
+                factor[k],
+                num(lo_l[k]),
+                num(hi_l[k]),
+                if hyp[k] == "none" {
+                    String::new()
+                } else {
+                    format!(" ({})", hyp[k])
+                }
+            ),
+            low: 100.0 * (lo[k] / base[k] - 1.0),
+            high: 100.0 * (hi[k] / base[k] - 1.0),
+        })
+        .collect();
+    let mut s = super::sections::generic_table(&format!("`sensitivities` from stage `{stage}`"), t, max_rows);
+    let file = format!("{stage}_tornado.svg");
+    s.files.push((
+        file.clone(),
+        render_tornado_svg(
+            "outlet d50 change against the base run",
+            "Δd50 / d50 base [%]",
+            &bars,
+            640,
+        )?
+        .into_bytes(),
+    ));
+    let _ = writeln!(
+        s.markdown,
+        "![tornado chart of the outlet d50]({file})\n\nEach factor's bars run from 0 to the outlet envelope d50 \
+         change at its low and at its high level, relative to the base run; largest range on top; a failed level \
+         has no bar.\n"
+    );
+    Ok(s)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -450,5 +500,51 @@ mod tests {
         );
         assert_eq!(s.files.len(), 1);
         assert!(String::from_utf8_lossy(&s.files[0].1).contains("<svg"));
+    }
+
+    #[test]
+    fn sensitivities_get_a_tornado_chart_with_one_row_per_factor_level() {
+        use crate::io::Column::*;
+        let schema = &crate::studies::sensitivities::SENSITIVITIES;
+        let n = 2;
+        let cols: Vec<Column> = schema
+            .columns
+            .iter()
+            .map(|c| match (c.name, c.dtype) {
+                ("factor", _) => Str(vec!["liquid_to_solid".into(), "pore_saturation".into()]),
+                ("hypothesis", _) => Str(vec!["H2".into(), "H4".into()]),
+                ("d50_base_m", _) => F64(vec![1e-3; n]),
+                ("d50_low_m", _) => F64(vec![0.9e-3, 1.1e-3]),
+                ("d50_high_m", _) => F64(vec![1.3e-3, 0.8e-3]),
+                (_, crate::core::schema::DType::Utf8) => Str(vec![String::new(); n]),
+                (_, crate::core::schema::DType::Float64) => F64(vec![0.5; n]),
+                (_, crate::core::schema::DType::Boolean) => Bool(vec![false; n]),
+                (_, crate::core::schema::DType::UInt32) => U32(vec![0; n]),
+                (_, crate::core::schema::DType::UInt64) => U64(vec![0; n]),
+                (_, crate::core::schema::DType::Int64) => I64(vec![0; n]),
+            })
+            .collect();
+        let t = TableData::new(schema, cols);
+        let s = sensitivities("sens", &t, 20).unwrap();
+        let svg = String::from_utf8(s.files[0].1.clone()).unwrap();
+        let doc = roxmltree::Document::parse(&svg).unwrap();
+        let texts: Vec<String> = doc
+            .descendants()
+            .filter(|n| n.has_tag_name("text"))
+            .map(|n| n.text().unwrap_or("").trim().to_string())
+            .collect();
+        // Largest range (L/S: −10 % … +30 %) on top, so drawn last; both factors named; x ticks in percent.
+        assert!(
+            texts
+                .iter()
+                .any(|x| x.starts_with("liquid_to_solid") && x.ends_with("(H2)")),
+            "{texts:?}"
+        );
+        assert!(texts.iter().any(|x| x.starts_with("pore_saturation")), "{texts:?}");
+        assert!(
+            texts.iter().any(|x| x == "20") && texts.iter().any(|x| x == "-10"),
+            "{texts:?}"
+        );
+        assert!(doc.descendants().filter(|n| n.has_tag_name("rect")).count() >= 4 + 2);
     }
 }

@@ -98,6 +98,7 @@ pub fn run(p: &ReportParams, ctx: &StageCtx) -> Result<StageOutputs, StageError>
                 "pbm_psd" => crate::report::psd::section(&input.stage, &data)?,
                 "error_vs_runtime" => crate::report::studies::error_vs_runtime(&input.stage, &data)?,
                 "stiff_cases" => crate::report::studies::stiff_cases(&input.stage, &data)?,
+                "sensitivities" => crate::report::studies::sensitivities(&input.stage, &data, p.max_rows)?,
                 "calibration" => {
                     let other = |name: &str| -> Result<crate::io::TableData, StageError> {
                         let schema = crate::pipeline::registry::schema_by_name(name).expect("calibration schema");
