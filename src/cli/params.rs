@@ -310,7 +310,11 @@ mod tests {
         assert_eq!(r.default, "1e-14");
         assert_eq!(r.unit, "m³");
         assert!(r.doc.contains("first size cell"), "{r:?}");
-        assert!(find("solver.rtol").doc.contains("tolerance") || !find("solver.rtol").doc.is_empty());
+        assert!(
+            find("solver.rtol").doc.contains("Relative tolerance"),
+            "{:?}",
+            find("solver.rtol")
+        );
         assert!(
             find("aggregation")
                 .doc

@@ -67,46 +67,27 @@ fn bounds(vals: impl Iterator<Item = f64>, scale: Scale) -> (f64, f64) {
     }
 }
 
-/// Tick positions: on a linear axis 4–10 multiples of a 1-2-5 step; on a log axis the 1-2-5 (or, over less
-/// than a decade, the 1…9) multiples of the powers of ten inside the range, thinned to at most 12.
-pub fn ticks(lo: f64, hi: f64, scale: Scale) -> Vec<f64> {
-    if !(lo.is_finite() && hi.is_finite() && hi > lo) {
+/// Log-axis tick positions: the 1-2-5 (or, over less than a decade, the 1…9) multiples of the powers of ten inside
+/// the range, thinned to at most 12 (plotters itself labels only decades). Linear axes keep plotters' own ticks.
+pub fn log_ticks(lo: f64, hi: f64) -> Vec<f64> {
+    if !(lo.is_finite() && hi.is_finite() && hi > lo && lo > 0.0) {
         return vec![];
     }
-    match scale {
-        Scale::Linear => {
-            let raw = (hi - lo) / 6.0;
-            let mag = 10f64.powf(raw.log10().floor());
-            let step = [1.0, 2.0, 5.0, 10.0]
-                .into_iter()
-                .map(|m| m * mag)
-                .find(|st| (hi - lo) / st <= 8.0)
-                .unwrap_or(10.0 * mag);
-            let first = (lo / step).ceil() as i64;
-            let last = (hi / step).floor() as i64;
-            (first..=last)
-                .map(|k| k as f64 * step)
-                .map(|v| if v.abs() < step * 1e-9 { 0.0 } else { v })
-                .collect()
-        }
-        Scale::Log => {
-            let (e0, e1) = (lo.log10().floor() as i32, hi.log10().ceil() as i32);
-            let pick = |mults: &[f64]| -> Vec<f64> {
-                (e0..=e1)
-                    .flat_map(|e| mults.iter().map(move |m| m * 10f64.powi(e)))
-                    .filter(|v| *v >= lo * (1.0 - 1e-12) && *v <= hi * (1.0 + 1e-12))
-                    .collect()
-            };
-            let mut t = pick(&[1.0, 2.0, 5.0]);
-            if t.len() < 3 {
-                t = pick(&[1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0, 8.0, 9.0]);
-            }
-            if t.len() > 12 {
-                t = pick(&[1.0]);
-            }
-            t
-        }
+    let (e0, e1) = (lo.log10().floor() as i32, hi.log10().ceil() as i32);
+    let pick = |mults: &[f64]| -> Vec<f64> {
+        (e0..=e1)
+            .flat_map(|e| mults.iter().map(move |m| m * 10f64.powi(e)))
+            .filter(|v| *v >= lo * (1.0 - 1e-12) && *v <= hi * (1.0 + 1e-12))
+            .collect()
+    };
+    let mut t = pick(&[1.0, 2.0, 5.0]);
+    if t.len() < 3 {
+        t = pick(&[1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0, 8.0, 9.0]);
     }
+    if t.len() > 12 {
+        t = pick(&[1.0]);
+    }
+    t
 }
 
 /// A tick label with at most 3 significant digits and no float noise (`1e-5`, not `9.999999999999999e-6`).
@@ -194,8 +175,6 @@ pub fn render_svg(chart: &LineChart, width: u32, height: u32) -> Result<String, 
             .flat_map(|s| s.points.iter().map(|p| p.1));
         let (x0, x1) = bounds(xs, chart.x_scale);
         let (y0, y1) = bounds(ys, chart.y_scale);
-        // Linear axes keep plotters' own 1-2-5 ticks; log axes get [`ticks`] (plotters labels only decades).
-        let (xt, yt) = (ticks(x0, x1, chart.x_scale), ticks(y0, y1, chart.y_scale));
         let mut builder = ChartBuilder::on(&plot_area);
         builder
             .caption(&chart.title, ("sans-serif", 18))
@@ -251,19 +230,19 @@ pub fn render_svg(chart: &LineChart, width: u32, height: u32) -> Result<String, 
             ),
             (Scale::Log, Scale::Linear) => draw!(
                 builder
-                    .build_cartesian_2d((x0..x1).log_scale().with_key_points(xt), y0..y1)
+                    .build_cartesian_2d((x0..x1).log_scale().with_key_points(log_ticks(x0, x1)), y0..y1)
                     .map_err(|e| err(e.to_string()))?
             ),
             (Scale::Linear, Scale::Log) => draw!(
                 builder
-                    .build_cartesian_2d(x0..x1, (y0..y1).log_scale().with_key_points(yt))
+                    .build_cartesian_2d(x0..x1, (y0..y1).log_scale().with_key_points(log_ticks(y0, y1)))
                     .map_err(|e| err(e.to_string()))?
             ),
             (Scale::Log, Scale::Log) => draw!(
                 builder
                     .build_cartesian_2d(
-                        (x0..x1).log_scale().with_key_points(xt),
-                        (y0..y1).log_scale().with_key_points(yt)
+                        (x0..x1).log_scale().with_key_points(log_ticks(x0, x1)),
+                        (y0..y1).log_scale().with_key_points(log_ticks(y0, y1))
                     )
                     .map_err(|e| err(e.to_string()))?
             ),
@@ -388,11 +367,9 @@ mod tests {
         assert_eq!(tick_label(1500.0), "1500");
         assert_eq!(tick_label(0.001), "0.001");
         assert_eq!(tick_label(-0.25), "-0.25");
-        assert_eq!(
-            ticks(0.0, 1.0, Scale::Linear),
-            vec![0.0, 0.2, 0.4, 0.6000000000000001, 0.8, 1.0]
-        );
-        assert_eq!(ticks(1e-4, 1e-1, Scale::Log).len(), 10);
+        assert_eq!(log_ticks(1e-4, 1e-1).len(), 10);
+        let labels: Vec<String> = log_ticks(6e-4, 9e-4).into_iter().map(tick_label).collect();
+        assert_eq!(labels, ["6e-4", "7e-4", "8e-4", "9e-4"]);
     }
 }
 
