@@ -106,6 +106,7 @@ fn bench_wet_vs_dry(cr: &mut Criterion) {
         axis: 0,
         width_dp: 8.0,
         liquid_loading: 7.5e-4,
+        supply: Default::default(),
     };
     let mut group = cr.benchmark_group("dem_wet_vs_dry_1500");
     group

@@ -215,6 +215,42 @@ impl SourceTree {
     }
 }
 
+/// Fingerprint of part of a component: the closure of the components of `modules` (module paths as
+/// `module_path!()` gives them) plus the normalised code of the single `files` (paths relative to `src/`), for
+/// cached work computed by a few files of a larger component (the S2 study's runs are computed by
+/// `studies/s2/run.rs` and `studies/s2/params.rs` on top of `dem`, not by its trend and report code).
+pub fn fingerprint_of_parts(modules: &[&str], files: &[&str]) -> String {
+    let comps: Vec<String> = modules.iter().map(|m| component_of_module(m)).collect();
+    let comps: Vec<&str> = comps.iter().map(String::as_str).collect();
+    SourceTree::embedded().fingerprint_parts(&comps, files)
+}
+
+impl SourceTree {
+    /// blake3 over the fingerprints of `components` and the normalised code of `files` (see
+    /// [`fingerprint_of_parts`]).
+    pub fn fingerprint_parts(&self, components: &[&str], files: &[&str]) -> String {
+        let mut h = blake3::Hasher::new();
+        h.update(b"granflow.code.parts.v1;");
+        for c in components {
+            h.update(self.fingerprint(c).as_bytes());
+        }
+        for f in files {
+            let text = component_of(f).and_then(|c| self.code.get(&c)).and_then(|c| c.get(*f));
+            h.update(f.as_bytes());
+            match text {
+                Some(t) => {
+                    h.update(&(t.len() as u64).to_le_bytes());
+                    h.update(t.as_bytes());
+                }
+                None => {
+                    h.update(b"<missing>");
+                }
+            }
+        }
+        h.finalize().to_hex()[..32].to_string()
+    }
+}
+
 /// Fingerprint of the code of the module at `module_path` (as `module_path!()` gives it, e.g.
 /// `granflow::pipeline::stages::dem`) in the embedded sources; memoised.
 pub fn fingerprint_of_module(module_path: &str) -> String {

@@ -22,6 +22,10 @@ pub struct DemConfig {
     pub liquid: super::liquid::LiquidConfig,
     /// Δt as a fraction of the Rayleigh time (S2 eq. 15). Default 0.2 (S2 §2.3.1).
     pub dt_fraction: f64,
+    /// Modulus in the Rayleigh time: `"youngs"` (default; S2 feeds its Table 1 modulus, a Young's modulus,
+    /// into eq. 15) or `"shear"` (G = E/(2(1 + ν)), the modulus eq. 15 names and LAMMPS/LIGGGHTS set-ups use;
+    /// Δt is √(2(1 + ν)) ≈ 1.63× longer).
+    pub rayleigh_modulus: RayleighModulus,
     /// Minimum number of steps per binary contact time; fewer is a validation error. Default 20.
     pub min_steps_per_contact: f64,
     /// Verlet skin as a fraction of the largest particle diameter. Default 0.2.
@@ -54,6 +58,7 @@ impl Default for DemConfig {
             contact: ContactConfig::default(),
             liquid: super::liquid::LiquidConfig::default(),
             dt_fraction: 0.2,
+            rayleigh_modulus: RayleighModulus::Youngs,
             min_steps_per_contact: 20.0,
             skin_fraction: 0.2,
             run: RunLength::Strain { strain: 10.0 },
@@ -399,6 +404,7 @@ impl CacheKey for DemConfig {
             contact,
             liquid,
             dt_fraction,
+            rayleigh_modulus,
             min_steps_per_contact,
             skin_fraction,
             run,
@@ -424,6 +430,31 @@ impl CacheKey for DemConfig {
             .field("engine", engine)
             .field("snapshots", snapshots)
             .field("renders", renders);
+        // Hashed only when not the default, so keys of runs made before the option existed stay valid.
+        if *rayleigh_modulus != RayleighModulus::Youngs {
+            h.field("rayleigh_modulus", rayleigh_modulus);
+        }
+    }
+}
+
+/// Which elastic modulus the Rayleigh time of S2 eq. 15 uses.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum RayleighModulus {
+    /// The configured Young's modulus E (conservative by √(2(1 + ν))).
+    #[default]
+    Youngs,
+    /// The shear modulus G = E/(2(1 + ν)).
+    Shear,
+}
+
+impl RayleighModulus {
+    /// The modulus fed into eq. 15 for Young's modulus `e` and Poisson ratio `nu` (Pa).
+    pub fn of(self, e: f64, nu: f64) -> f64 {
+        match self {
+            RayleighModulus::Youngs => e,
+            RayleighModulus::Shear => e / (2.0 * (1.0 + nu)),
+        }
     }
 }
 

@@ -2,9 +2,11 @@
 //! forces at the new positions with the half-step velocities, kick ½Δt).
 //!
 //! Rayleigh time (S2 eq. 15): dt_r = π r √(ρ_p/G) / (0.1631 ν + 0.8766), r the smallest radius. S2 feeds its
-//! Table 1 modulus 3.45e9 Pa, labelled "G", into this formula; we do the same with the configured Young's modulus
-//! (the most porous class's, i.e. the softest), which is more conservative than E/(2(1+ν)) by √(2(1+ν)) ≈ 1.63
-//! and reproduces the model.md §6.1 illustration (dt_r ≈ 1.13e-6 s, Δt ≈ 2.3e-7 s for d = 1 mm lactose).
+//! Table 1 modulus 3.45e9 Pa, labelled "G", into this formula; by default we do the same with the configured
+//! Young's modulus (the most porous class's, i.e. the softest), which is more conservative than E/(2(1+ν)) by
+//! √(2(1+ν)) ≈ 1.63 and reproduces the model.md §6.1 illustration (dt_r ≈ 1.13e-6 s, Δt ≈ 2.3e-7 s for d = 1 mm
+//! lactose). `rayleigh_modulus = "shear"` uses G = E/(2(1+ν)) instead, as eq. 15 is written and as LAMMPS and
+//! LIGGGHTS set-ups do ([`super::config::RayleighModulus`]).
 use rayon::prelude::*;
 
 use super::particles::Particles;

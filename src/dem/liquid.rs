@@ -41,12 +41,82 @@ pub enum WettingZone {
     /// Every particle keeps its class liquid (`particles.classes[].liquid_m3`).
     None,
     /// Central slab of width `width_dp` d_p normal to `axis` (0 = x, the shear gradient; 1 = y; 2 = z) whose
-    /// particles carry L = Q_lod (π/6) d³; all others dry.
+    /// particles carry L = Q_lod (π/6) d³; all others dry. `supply` says whether that is a one-off initial
+    /// condition (`"once"`, default) or a source that keeps every particle inside the slab at L (`"source"`).
     Slab {
         axis: usize,
         width_dp: f64,
         liquid_loading: f64,
+        /// `"once"` (default) or `"source"`.
+        #[serde(default, skip_serializing_if = "LiquidSupply::is_once")]
+        supply: LiquidSupply,
     },
+}
+
+/// How the wetting zone supplies liquid. S2 §2.3.1 says "the liquid content of the particles in this zone was
+/// fixed, while keeping other particles dry", which reads either as an initial condition or as a zone held at
+/// its liquid content; both are offered.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum LiquidSupply {
+    /// The particles inside the slab at t_0 are wetted once.
+    #[default]
+    Once,
+    /// After every step, each particle whose centre is inside the slab is topped up to L (never drained).
+    Source,
+}
+
+impl LiquidSupply {
+    pub fn is_once(&self) -> bool {
+        *self == LiquidSupply::Once
+    }
+}
+
+/// A wetting slab held at its liquid content ([`LiquidSupply::Source`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SlabSource {
+    pub axis: usize,
+    pub mid: f64,
+    pub half_width: f64,
+    pub liquid_loading: f64,
+    /// Liquid added by the source since it started (m³).
+    pub added: f64,
+}
+
+impl SlabSource {
+    /// Tops every particle inside the slab up to L = Q_lod (4/3) π r³, serially in store order.
+    pub fn apply(&mut self, p: &mut Particles) {
+        for i in 0..p.len() {
+            let x = p.x[i].to_array()[self.axis];
+            if (x - self.mid).abs() < self.half_width {
+                let r = p.radius[i];
+                let target = self.liquid_loading * 4.0 / 3.0 * std::f64::consts::PI * r * r * r;
+                if p.liquid[i] < target {
+                    self.added += target - p.liquid[i];
+                    p.liquid[i] = target;
+                }
+            }
+        }
+    }
+}
+
+/// The source of a zone, when its supply is [`LiquidSupply::Source`].
+pub fn slab_source(zone: WettingZone, length: [f64; 3], d_p: f64) -> Option<SlabSource> {
+    match zone {
+        WettingZone::Slab {
+            axis,
+            width_dp,
+            liquid_loading,
+            supply: LiquidSupply::Source,
+        } => Some(SlabSource {
+            axis,
+            mid: 0.5 * length[axis],
+            half_width: 0.5 * width_dp * d_p,
+            liquid_loading,
+            added: 0.0,
+        }),
+        _ => None,
+    }
 }
 
 /// Validates the `liquid` section (key paths under `liquid.`).
@@ -62,6 +132,7 @@ pub fn validate(c: &DemConfig, v: &mut Validator) {
         axis,
         width_dp,
         liquid_loading,
+        ..
     } = c.liquid.wetting_zone
     {
         let super::config::SceneConfig::ShearBox(b) = &c.scene else {
@@ -87,6 +158,7 @@ pub fn apply_wetting_zone(zone: WettingZone, p: &mut Particles, length: [f64; 3]
         axis,
         width_dp,
         liquid_loading,
+        ..
     } = zone
     else {
         return 0;
@@ -124,6 +196,34 @@ impl Inventory {
 }
 
 impl World {
+    /// Wets a running (e.g. dry pre-sheared) world: applies `zone` to the particles where they are now
+    /// (replacing their surface liquid), starts its source if it has one, and gives every contact already
+    /// touching a bridge when one of its two surfaces is now wet (a bridge forms at touch, S2 §2.2; the contact
+    /// was made before the liquid arrived). Returns the number of wetted particles.
+    pub fn wet(&mut self, zone: WettingZone, d_p: f64) -> usize {
+        let length = self.bx.length.to_array();
+        let n = apply_wetting_zone(zone, &mut self.particles, length, d_p);
+        self.source = slab_source(zone, length, d_p);
+        if self.model.bridge != BridgeModel::None {
+            let liquid = &self.particles.liquid;
+            for (k, slot) in self.neighbors.slots.iter_mut().enumerate() {
+                if let Some(c) = slot.as_mut() {
+                    let [i, j] = self.neighbors.pairs[k];
+                    if !c.bridge_formed && liquid[i as usize] + liquid[j as usize] > 0.0 {
+                        c.bridge_formed = true;
+                        c.bridge_volume = 0.0;
+                    }
+                }
+            }
+        }
+        n
+    }
+
+    /// Liquid added by the wetting-zone source so far (m³; 0 without a source).
+    pub fn liquid_added(&self) -> f64 {
+        self.source.map_or(0.0, |s| s.added)
+    }
+
     /// Surface and bridge liquid, summed serially in store / pair order.
     pub fn liquid_inventory(&self) -> Inventory {
         let mut inv = Inventory {

@@ -30,6 +30,7 @@ pub mod neighbor;
 pub mod observe;
 pub mod packing;
 pub mod particles;
+pub mod phase;
 pub mod rng;
 pub mod schema;
 pub mod setup;
@@ -44,20 +45,22 @@ mod tests;
 #[cfg(test)]
 mod tests_box;
 #[cfg(test)]
+mod tests_phase;
+#[cfg(test)]
 pub(crate) mod tests_tsg;
 #[cfg(test)]
 mod tests_wet;
 
 pub use config::{
     BridgeModel, ContactConfig, DemConfig, MaterialConfig, MikamiBridge, ModulusCorrelation, ParticleClass,
-    ParticlesConfig, RestitutionCorrelation, RunLength, SceneConfig, ShearBoxConfig, ShearRate,
+    ParticlesConfig, RayleighModulus, RestitutionCorrelation, RunLength, SceneConfig, ShearBoxConfig, ShearRate,
 };
 pub use error::DemError;
 pub use liquid::{LiquidConfig, WettingZone};
 pub use schema::{ALL_SCHEMAS, DEM_ELEMENTS, DEM_LIQUID, DEM_OBSERVABLES};
 pub use world::World;
 
-use crate::events::{EventSink, Flow, NullSink};
+use crate::events::{EventSink, NullSink};
 use std::time::Instant;
 
 /// Run statistics (written into the stage manifest).
@@ -136,42 +139,18 @@ pub fn run_observed<O: snapshot::FrameObserver + ?Sized>(
     let setup = setup::build(config, target)?;
     let mut world = setup.world;
     let dt = world.dt;
-    let mut rows = vec![observe::sample(&world, 0.0)];
-    let mut liquid_rows = vec![liquid::sample(&world)];
-    let (mut last_t, mut last_ended) = (0.0, 0u64);
-    let mut next_out = config.output_interval_s;
-    let mut stopped = false;
-    let report_every = (setup.steps / 100).max(1);
-    if observer.wants(0, world.time, dt, setup.steps == 0) {
-        observer.observe(&world)?;
-    }
-    for s in 1..=setup.steps {
-        let flow = world.step(target, true)?;
-        stopped = flow == Flow::Stop;
-        if observer.wants(world.step, world.time, dt, s == setup.steps || stopped) {
-            observer.observe(&world)?;
-        }
-        if world.time >= next_out - 0.5 * dt || s == setup.steps || stopped {
-            let span = world.time - last_t;
-            let rate = if span > 0.0 {
-                (world.ended_contacts - last_ended) as f64 / span
-            } else {
-                0.0
-            };
-            rows.push(observe::sample(&world, rate));
-            liquid_rows.push(liquid::sample(&world));
-            (last_t, last_ended) = (world.time, world.ended_contacts);
-            while next_out <= world.time + 0.5 * dt {
-                next_out += config.output_interval_s;
-            }
-        }
-        if s % report_every == 0 {
-            progress(s as f64 / setup.steps as f64);
-        }
-        if stopped {
-            break;
-        }
-    }
+    let phase::Phase {
+        rows,
+        liquid_rows,
+        stopped,
+    } = phase::run_phase(
+        &mut world,
+        setup.steps,
+        config.output_interval_s,
+        target,
+        progress,
+        observer,
+    )?;
     let open = if stopped { 0 } else { world.flush_open_contacts(target)? };
     let events = if events_on {
         sink.finish().map_err(DemError::from)?

@@ -140,7 +140,12 @@ pub fn build(config: &DemConfig, sink: &mut dyn EventSink) -> Result<Setup, DemE
     // Time step: S2 eq. 15 on the smallest radius and softest class, then the contact-time check.
     let r_min = specs.iter().map(|s| s.radius).fold(f64::INFINITY, f64::min);
     let e_min = specs.iter().map(|s| s.youngs).fold(f64::INFINITY, f64::min);
-    let dt_r = rayleigh_time(r_min, pc.density_kg_m3, e_min, mc.poisson_ratio);
+    let dt_r = rayleigh_time(
+        r_min,
+        pc.density_kg_m3,
+        config.rayleigh_modulus.of(e_min, mc.poisson_ratio),
+        mc.poisson_ratio,
+    );
     let dt = config.dt_fraction * dt_r;
     let mut t_c = f64::INFINITY;
     let present: Vec<&ParticleSpec> = specs
@@ -215,7 +220,8 @@ pub fn build(config: &DemConfig, sink: &mut dyn EventSink) -> Result<Setup, DemE
         }
     };
     let skin = config.skin_fraction * d_max;
-    let world = World::new(particles, bx, model, law, skin, dt, rng, sink)?;
+    let mut world = World::new(particles, bx, model, law, skin, dt, rng, sink)?;
+    world.source = super::liquid::slab_source(config.liquid.wetting_zone, length.to_array(), d_p);
     Ok(Setup {
         world,
         shear_rate: gamma,

@@ -141,8 +141,8 @@ pub struct StartEnd {
 
 impl FrameObserver for StartEnd {
     type Error = DemError;
-    fn wants(&mut self, step: u64, _: f64, _: f64, last: bool) -> bool {
-        step == 0 || last
+    fn wants(&mut self, _: u64, _: f64, _: f64, last: bool) -> bool {
+        self.start.is_none() || last
     }
     fn observe(&mut self, world: &World) -> Result<(), DemError> {
         let f = Frame::capture(world);

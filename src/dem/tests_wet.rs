@@ -184,6 +184,7 @@ pub(super) fn wet_box(rate: f64) -> DemConfig {
         axis: 0,
         width_dp: 4.0,
         liquid_loading: 7.5e-3,
+        supply: Default::default(),
     };
     c.run = RunLength::Steps { steps: 1500 };
     c.output_interval_s = 1e-4;

@@ -87,7 +87,12 @@ pub fn build(config: &DemConfig, kz: &KneadingZoneConfig, sink: &mut dyn EventSi
     // Time step (S2 eq. 15) and the contact-time check over particle pairs and particle–wall contacts.
     let r_min = specs.iter().map(|s| s.radius).fold(f64::INFINITY, f64::min);
     let e_min = specs.iter().map(|s| s.youngs).fold(kz.wall_youngs_modulus_pa, f64::min);
-    let dt_r = rayleigh_time(r_min, pc.density_kg_m3, e_min, mc.poisson_ratio);
+    let dt_r = rayleigh_time(
+        r_min,
+        pc.density_kg_m3,
+        config.rayleigh_modulus.of(e_min, mc.poisson_ratio),
+        mc.poisson_ratio,
+    );
     let dt = config.dt_fraction * dt_r;
     let probe = WallSet::new(geom.clone(), kz.wall_youngs_modulus_pa, 0, free_volume);
     let props = |s: &ParticleSpec| ParticleProps {

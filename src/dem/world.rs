@@ -65,6 +65,8 @@ pub struct World {
     pub walls: Option<Box<super::walls::WallSet>>,
     /// Per-particle liquid demanded by its bridges this step, then the outflow scale factor (scratch).
     outflow: Vec<f64>,
+    /// Wetting-zone source (`supply = "source"`), applied after the liquid transfers of every step.
+    pub source: Option<super::liquid::SlabSource>,
 }
 
 impl World {
@@ -97,6 +99,7 @@ impl World {
             scratch: Vec::new(),
             walls: None,
             outflow: Vec::new(),
+            source: None,
         };
         let cutoff = w.neighbors.cutoff(&w.particles);
         for axis in 0..3 {
@@ -140,6 +143,7 @@ impl World {
             scratch: Vec::new(),
             walls: None,
             outflow: Vec::new(),
+            source: None,
         }
     }
 
@@ -224,6 +228,9 @@ impl World {
         }
         if self.model.bridge != BridgeModel::None {
             self.apply_transfers();
+        }
+        if let Some(src) = self.source.as_mut() {
+            src.apply(&mut self.particles);
         }
         // Ended contacts leave the table in pair order, i.e. sorted by (i, j); a ruptured bridge returns its
         // liquid 50/50 to the two particles (as LIGGGHTS `easo/capillary/viscous`).

@@ -128,6 +128,10 @@ impl TableData {
             metadata: Vec::new(),
         }
     }
+    /// A table of the schema with no rows.
+    pub fn empty(schema: &'static TableSchema) -> Self {
+        Self::new(schema, schema.columns.iter().map(|c| empty(c.dtype)).collect())
+    }
     pub fn rows(&self) -> usize {
         self.columns.first().map_or(0, Column::len)
     }

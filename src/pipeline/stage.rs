@@ -74,7 +74,20 @@ impl StageCtx<'_> {
         input_keys: &[&str],
         build: impl FnOnce(&Path, &str) -> Result<StageOutputs, StageError>,
     ) -> Result<Nested, StageError> {
-        let key = super::plan::stage_key(params, input_keys);
+        self.nested_with_code(label, params, input_keys, &params.code_fingerprint(), build)
+    }
+
+    /// [`Self::nested`] keyed with the fingerprint `code` of the code that computes the entry (e.g.
+    /// [`crate::core::code::fingerprint_of_parts`]) instead of the stage's whole closure.
+    pub fn nested_with_code(
+        &self,
+        label: &str,
+        params: &super::registry::StageParams,
+        input_keys: &[&str],
+        code: &str,
+        build: impl FnOnce(&Path, &str) -> Result<StageOutputs, StageError>,
+    ) -> Result<Nested, StageError> {
+        let key = super::plan::stage_key_with_code(params, input_keys, code);
         let store_err = |e: super::error::PipelineError| StageError::Input {
             input: label.to_string(),
             problem: e.to_string(),

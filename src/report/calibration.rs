@@ -185,6 +185,7 @@ fn overlay_plot(stage: &str, fit: &TableData, s: &mut Section) -> Result<(), Rep
             })
             .collect(),
         markers: false,
+        bands: Vec::new(),
         overlay: ops
             .iter()
             .map(|(o, r)| Series {
@@ -336,6 +337,7 @@ fn points(stage: &str, t: &TableData, s: &mut Section) -> Result<(), ReportError
         y_label: "envelope diameter [µm]".into(),
         x_scale: Scale::Linear,
         y_scale: Scale::Log,
+        bands: Vec::new(),
         series,
         markers: false,
         overlay,

@@ -295,6 +295,7 @@ mod tests {
             axis: 0,
             width_dp: 4.0,
             liquid_loading: 7.5e-3,
+            supply: Default::default(),
         };
         c
     }

@@ -29,6 +29,8 @@ pub struct LineChart {
     pub markers: bool,
     /// Series drawn as markers over the others (e.g. measurements over model curves), colour k matching series k.
     pub overlay: Vec<Series>,
+    /// Shaded bands (x, lo, hi) drawn under the lines, band k in the colour of series k (empty: none).
+    pub bands: Vec<Vec<(f64, f64, f64)>>,
 }
 
 const PALETTE: [RGBColor; 8] = [
@@ -172,7 +174,8 @@ pub fn render_svg(chart: &LineChart, width: u32, height: u32) -> Result<String, 
             .series
             .iter()
             .chain(&chart.overlay)
-            .flat_map(|s| s.points.iter().map(|p| p.1));
+            .flat_map(|s| s.points.iter().map(|p| p.1))
+            .chain(chart.bands.iter().flatten().flat_map(|b| [b.1, b.2]));
         let (x0, x1) = bounds(xs, chart.x_scale);
         let (y0, y1) = bounds(ys, chart.y_scale);
         let mut builder = ChartBuilder::on(&plot_area);
@@ -192,6 +195,20 @@ pub fn render_svg(chart: &LineChart, width: u32, height: u32) -> Result<String, 
                     .y_label_formatter(&fmt)
                     .draw()
                     .map_err(|e| err(e.to_string()))?;
+                for (k, b) in chart.bands.iter().enumerate() {
+                    let color = PALETTE[k % PALETTE.len()];
+                    let ok = |v: &&(f64, f64, f64)| v.0.is_finite() && v.1.is_finite() && v.2.is_finite();
+                    let pts: Vec<(f64, f64)> = b
+                        .iter()
+                        .filter(ok)
+                        .map(|v| (v.0, v.1))
+                        .chain(b.iter().rev().filter(ok).map(|v| (v.0, v.2)))
+                        .collect();
+                    if pts.len() >= 3 {
+                        ctx.draw_series(std::iter::once(Polygon::new(pts, color.mix(0.18).filled())))
+                            .map_err(|e| err(e.to_string()))?;
+                    }
+                }
                 for (k, s) in chart.series.iter().enumerate() {
                     let color = PALETTE[k % PALETTE.len()];
                     let pts: Vec<(f64, f64)> = s
@@ -299,6 +316,7 @@ mod tests {
                 points: vec![(0.0, 1e-4), (1.0, 2e-4), (2.0, 4e-4)],
             }],
             markers: false,
+            bands: Vec::new(),
             overlay: Vec::new(),
         };
         let svg = render_svg(&chart, 640, 400).unwrap();
@@ -333,6 +351,7 @@ mod tests {
             y_scale: Scale::Log,
             series,
             markers: false,
+            bands: Vec::new(),
             overlay: vec![Series {
                 label: "measured".into(),
                 points: vec![(1.0, 7e-4)],

@@ -55,6 +55,7 @@ pub fn section(stage: &str, t: &TableData) -> Result<Section, ReportError> {
         y_scale: Scale::Linear,
         series,
         markers: false,
+        bands: Vec::new(),
         overlay: Vec::new(),
     };
     let file = format!("{stage}_q3_compartments.svg");
@@ -94,6 +95,7 @@ pub fn section(stage: &str, t: &TableData) -> Result<Section, ReportError> {
         y_scale: Scale::Linear,
         series,
         markers: false,
+        bands: Vec::new(),
         overlay: Vec::new(),
     };
     let file = format!("{stage}_outlet_q3.svg");

@@ -153,6 +153,7 @@ pub fn pbm_summary(stage: &str, t: &TableData) -> Result<Section, ReportError> {
         y_scale: Scale::Log,
         series: series(d50, 1e6),
         markers: false,
+        bands: Vec::new(),
         overlay: Vec::new(),
     };
     let file = format!("{stage}_d50.svg");
@@ -179,6 +180,7 @@ pub fn pbm_summary(stage: &str, t: &TableData) -> Result<Section, ReportError> {
                 })
                 .collect(),
             markers: false,
+            bands: Vec::new(),
             overlay: Vec::new(),
         };
         let file = format!("{stage}_outlet_d_values.svg");
@@ -193,6 +195,7 @@ pub fn pbm_summary(stage: &str, t: &TableData) -> Result<Section, ReportError> {
         y_scale: Scale::Linear,
         series: series(por, 1.0),
         markers: false,
+        bands: Vec::new(),
         overlay: Vec::new(),
     };
     let file = format!("{stage}_porosity.svg");

@@ -172,6 +172,7 @@ pub fn error_vs_runtime(stage: &str, t: &TableData) -> Result<Section, ReportErr
             })
             .collect(),
         markers: true,
+        bands: Vec::new(),
         overlay: Vec::new(),
     };
     let file = format!("{stage}_pareto.svg");
@@ -240,6 +241,7 @@ pub fn error_vs_runtime(stage: &str, t: &TableData) -> Result<Section, ReportErr
                 })
                 .collect(),
             markers: true,
+            bands: Vec::new(),
             overlay: Vec::new(),
         };
         let file = format!("{stage}_exact.svg");
@@ -376,6 +378,7 @@ pub fn stiff_cases(stage: &str, t: &TableData) -> Result<Section, ReportError> {
             },
         ],
         markers: true,
+        bands: Vec::new(),
         overlay: Vec::new(),
     };
     let file = format!("{stage}_steps.svg");

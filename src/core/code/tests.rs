@@ -148,6 +148,34 @@ fn comments_tests_and_indentation_do_not_change_the_code_that_is_hashed() {
 }
 
 #[test]
+fn the_s2_run_fingerprint_covers_the_dem_and_the_run_files_only() {
+    let files: Vec<(String, String)> = SOURCES.iter().map(|(p, t)| (p.to_string(), t.to_string())).collect();
+    let parts = |tree: &SourceTree| tree.fingerprint_parts(&["dem"], &["studies/s2/run.rs", "studies/s2/params.rs"]);
+    let edit = |target: &str| -> SourceTree {
+        SourceTree::from_files(files.iter().map(|(p, t)| {
+            (
+                p.clone(),
+                if p == target {
+                    format!("{t}\nconst EDITED: u32 = 1;\n")
+                } else {
+                    t.clone()
+                },
+            )
+        }))
+    };
+    let base = parts(&SourceTree::from_files(files.clone()));
+    assert_eq!(
+        parts(&edit("studies/s2/trends.rs")),
+        base,
+        "trend code does not key the runs"
+    );
+    assert_eq!(parts(&edit("report/s2.rs")), base, "report code does not key the runs");
+    assert_ne!(parts(&edit("studies/s2/run.rs")), base);
+    assert_ne!(parts(&edit("studies/s2/params.rs")), base);
+    assert_ne!(parts(&edit("dem/world.rs")), base);
+}
+
+#[test]
 fn a_changed_constant_changes_exactly_the_fingerprints_that_reach_it() {
     let files: Vec<(String, String)> = SOURCES.iter().map(|(p, t)| (p.to_string(), t.to_string())).collect();
     let base = SourceTree::from_files(files.clone());

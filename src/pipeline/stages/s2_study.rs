@@ -1,34 +1,167 @@
-//! `s2_study`: the S2 wet shear-box sweeps of [`crate::studies::s2`] as a stage: runs the cases, writes `s2_runs`
-//! and `s2_trends`, renders the plots, pictures and `s2_study.md` ([`crate::report::s2`]) and publishes them to
-//! `<project>/reports/<pipeline>/`.
+//! `s2_study`: the S2 wet shear-box sweeps of [`crate::studies::s2`] as a stage: runs the cases at every seed,
+//! writes `s2_runs`, `s2_cases`, `s2_bands`, `s2_trends` and `s2_regime`, renders the plots, pictures and
+//! `s2_study.md` ([`crate::report::s2`]) and publishes them to `<project>/reports/<pipeline>/`.
+//!
+//! Every (case, seed) run is a nested store entry keyed by the study reduced to that run
+//! ([`S2StudyParams::single_run`]), committed as soon as the run finishes: an interrupted build keeps the
+//! finished runs and the next build resumes with the others; a report change re-runs no DEM.
+use std::path::Path;
+
 use crate::core::schema::TableSchema;
+use crate::dem::snapshot::StartEnd;
+use crate::io::read_table;
 use crate::pipeline::error::StageError;
 use crate::pipeline::manifest::StageOutputs;
+use crate::pipeline::registry::StageParams;
 use crate::pipeline::stage::StageCtx;
 pub use crate::studies::s2::{ALL_SCHEMAS, S2StudyParams};
-use crate::studies::s2::{run_study, trend_table};
+use crate::studies::s2::{
+    Case, RunStore, S2_CASES, S2_RUNS, SeedRun, all_tables, base_case, run_from_tables, run_study, run_tables,
+};
+
+const PICTURES_MD: &str = "pictures.md";
+
+/// The stage's runs as nested store entries.
+struct NestedRuns<'a> {
+    ctx: &'a StageCtx<'a>,
+    p: &'a S2StudyParams,
+    code: String,
+}
+
+/// The code that computes a run: the DEM and the study's run and parameter files (not its trend, regime or
+/// report code, so that editing those re-runs no DEM).
+fn run_code() -> String {
+    crate::core::code::fingerprint_of_parts(&["granflow::dem"], &["studies/s2/run.rs", "studies/s2/params.rs"])
+}
+
+impl NestedRuns<'_> {
+    fn params(&self, c: &Case, seed: u64) -> StageParams {
+        StageParams::S2Study(Box::new(self.p.single_run(c, seed)))
+    }
+    fn key(&self, c: &Case, seed: u64) -> String {
+        crate::pipeline::plan::stage_key_with_code(&self.params(c, seed), &[], &self.code)
+    }
+}
+
+impl RunStore for NestedRuns<'_> {
+    type Error = StageError;
+    fn load(&self, c: &Case, seed: u64) -> Result<Option<SeedRun>, StageError> {
+        let key = self.key(c, seed);
+        if self.ctx.store.lookup(&key).is_none() {
+            return Ok(None);
+        }
+        let dir = self.ctx.store.entry_dir(&key);
+        let runs = read_table(&dir.join("s2_runs.parquet"), &S2_RUNS)?;
+        let cases = read_table(&dir.join("s2_cases.parquet"), &S2_CASES)?;
+        run_from_tables(&runs, &cases)
+            .map(Some)
+            .map_err(|problem| StageError::Input {
+                input: format!("s2 run `{}` seed {seed} ({})", c.name, dir.display()),
+                problem,
+            })
+    }
+    fn save(&self, c: &Case, seed: u64, run: &SeedRun, frames: Option<&StartEnd>) -> Result<(), StageError> {
+        let label = format!("s2-run {} seed {seed}", c.name);
+        self.ctx
+            .nested_with_code(&label, &self.params(c, seed), &[], &self.code, |dir, _| {
+                let mut tables = Vec::new();
+                for t in run_tables(c, run) {
+                    let file = format!("{}.parquet", t.schema.name);
+                    let rows = crate::io::write_table(&dir.join(&file), &t)?;
+                    tables.push(crate::pipeline::stage::output_table(t.schema, file, rows));
+                }
+                let mut files = Vec::new();
+                if let Some(f) = frames {
+                    let (md, pngs) = crate::report::s2::base_pictures(dir, Some(c), f)?;
+                    crate::core::atomic::write_atomic(&dir.join(PICTURES_MD), md.as_bytes()).map_err(|source| {
+                        StageError::Fs {
+                            path: dir.join(PICTURES_MD),
+                            action: "write",
+                            source,
+                        }
+                    })?;
+                    files.push(PICTURES_MD.to_string());
+                    files.extend(pngs);
+                }
+                Ok(StageOutputs {
+                    tables,
+                    files,
+                    stats: serde_json::json!({ "wall_time_s": run.wall_s, "steps": run.steps }),
+                    nested: vec![],
+                })
+            })?;
+        Ok(())
+    }
+}
+
+/// Copies the base-case pictures from its run entry into `out`; returns their Markdown and file names.
+fn base_pictures(
+    ctx: &StageCtx,
+    runs: &NestedRuns,
+    c: &Case,
+    seed: u64,
+    out: &Path,
+) -> Result<(String, Vec<String>), StageError> {
+    let dir = ctx.store.entry_dir(&runs.key(c, seed));
+    let Ok(md) = std::fs::read_to_string(dir.join(PICTURES_MD)) else {
+        return Ok((String::new(), vec![]));
+    };
+    let manifest = ctx.store.lookup(&runs.key(c, seed));
+    let files: Vec<String> = manifest
+        .map(|m| m.outputs.files.into_iter().filter(|f| f.ends_with(".png")).collect())
+        .unwrap_or_default();
+    for f in &files {
+        std::fs::copy(dir.join(f), out.join(f)).map_err(|source| StageError::Fs {
+            path: dir.join(f),
+            action: "copy",
+            source,
+        })?;
+    }
+    Ok((md, files))
+}
 
 pub fn run(p: &S2StudyParams, ctx: &StageCtx) -> Result<StageOutputs, StageError> {
-    let r = run_study(p, ctx.progress)?;
-    let runs_out = ctx.write(&r.runs)?;
-    let trends_out = ctx.write(&trend_table(&r.trends))?;
-    let files = crate::report::s2::render(ctx.out_dir, p, &r)?;
+    let store = NestedRuns {
+        ctx,
+        p,
+        code: run_code(),
+    };
+    let r = run_study(p, ctx.progress, &store)?;
+    let mut tables = Vec::new();
+    for t in all_tables(&r) {
+        tables.push(ctx.write(&t)?);
+    }
+    let pictures = match base_case(p, &r.cases) {
+        Some(k) => base_pictures(ctx, &store, &r.cases[k], p.seeds[0], ctx.out_dir)?,
+        None => (String::new(), vec![]),
+    };
+    let files = crate::report::s2::render(ctx.out_dir, p, &r, pictures)?;
     let (cases, results, trends) = (&r.cases, &r.results, &r.trends);
+    let main = p.reading().label();
     // Publish a copy to <project>/reports/<pipeline>/ (atomically; listed by `pipeline build`).
     let target = ctx.publish(&files)?;
+    let nested: Vec<String> = cases
+        .iter()
+        .flat_map(|c| p.seeds.iter().map(|&s| store.key(c, s)))
+        .collect();
     let stats = serde_json::json!({
         "cases": cases.iter().zip(results).map(|(c, r)| serde_json::json!({
-            "case": c.name, "particles": r.particles, "wetted": r.wetted, "steps": r.steps, "wall_time_s": r.wall_s,
+            "case": c.name,
+            "seeds": r.seeds.len(),
+            "particles": r.seeds.first().map_or(0, |s| s.particles),
+            "steps": r.seeds.first().map_or(0, |s| s.steps),
+            "wall_time_s": r.seeds.iter().map(|s| s.wall_s).sum::<f64>(),
         })).collect::<Vec<_>>(),
-        "trends_holding": trends.iter().filter(|t| t.holds).count(),
-        "trends": trends.len(),
+        "trends_holding": trends.iter().filter(|t| t.reading == main && t.holds()).count(),
+        "trends": trends.iter().filter(|t| t.reading == main).count(),
+        "study_wall_time_s": r.wall_s,
         "published": target.display().to_string(),
     });
     Ok(StageOutputs {
-        tables: vec![runs_out, trends_out],
+        tables,
         files,
         stats,
-        nested: vec![],
+        nested,
     })
 }
 
@@ -37,9 +170,9 @@ pub struct S2StudyStage;
 
 impl crate::pipeline::stage::Stage for S2StudyStage {
     const KIND: &'static str = "s2_study";
-    const VERSION: u32 = 1;
+    const VERSION: u32 = 2;
     const MODULE: &'static str = module_path!();
-    const SUMMARY: &'static str = "S2 wet shear-box sweeps and trends T1-T11 -> s2_runs, s2_trends, s2_study.md";
+    const SUMMARY: &'static str = "S2 wet shear-box sweeps at several seeds, trends T1-T11 with bands, regime map -> s2_runs, s2_trends, s2_regime, s2_study.md";
     type Params = S2StudyParams;
     fn schemas() -> Vec<&'static TableSchema> {
         ALL_SCHEMAS.to_vec()

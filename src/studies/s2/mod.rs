@@ -1,34 +1,47 @@
 //! `s2_study`: the S2 wet shear-box sweeps (S2 §3.1, Figs. 5–7; model.md §6.4 trends T1–T11) run with the
-//! embedded wet DEM. From one base [`DemConfig`] it derives the cases — solid fraction φ at the reference
-//! loading, liquid loading Q_lod at the reference φ (each also at a higher shear rate), and wetting-zone width
-//! WZ at constant total liquid (Q_lod · WZ = const) — runs them one after another (each parallel inside), and
-//! builds `s2_runs` (time series) and `s2_trends` (each trend with an explicit criterion evaluated on the measured
-//! series). The plots, pictures and `s2_study.md` are rendered by [`crate::report::s2`]; the `s2_study` stage
-//! writes and publishes them.
+//! embedded wet DEM, with seed statistics. From one base [`crate::dem::DemConfig`] it derives the cases —
+//! solid fraction φ at the reference loading, liquid loading Q_lod at the reference φ (each also at a higher
+//! shear rate), wetting-zone width WZ at constant total liquid (Q_lod · WZ = const), a shear-rate regime map and
+//! the WZ sweep under alternative readings of S2's wetting zone — and runs each at every seed ([`run`]).
 //!
-//! Time axis: shear strain γ t (S2's plot axes carry no units). "t_0" is the first sample after t = 0 (the
-//! jittered lattice starts without overlaps, hence without bridges). Windows: "early" the first third of the
-//! samples after t_0, "late" the last third.
-use crate::core::hash::{CacheKey, KeyHasher};
+//! Start-up: by default each (φ, rate, seed) box is sheared dry until its collision rate and granular
+//! temperature are stationary, then wetted; t_0 is that wetting instant (index 0 of every series, time and strain
+//! counted from it). Trends are judged on seed means with 90 % bands ([`stats`], [`trends`]).
+//!
+//! Tables: `s2_runs` (per case, seed and sample), `s2_cases` (per case and seed: cost, pre-shear), `s2_bands`
+//! (seed mean and band per case and sample), `s2_trends` (each trend with its checks, band and status) and
+//! `s2_regime` (the shear-rate map). The plots, pictures and `s2_study.md` are rendered by
+//! [`crate::report::s2`].
 use crate::core::schema::{DType::*, TableSchema, col};
-use crate::core::validate::{ConfigIssue, Validator};
-use crate::dem::snapshot::StartEnd;
-use crate::dem::{self, BridgeModel, DemConfig, MikamiBridge, RunLength, SceneConfig, ShearRate, WettingZone};
-use crate::events::NullSink;
-use crate::io::{Column, TableData};
+use crate::io::TableData;
+
+mod params;
+pub mod regime;
+pub mod run;
+pub mod stats;
+mod trends;
+
+pub use params::{
+    Case, LIQUID_LOADING, Reading, S2StudyParams, SHEAR_RATE, SOLID_FRACTION, Sweep, SweepKind, WETTING_ZONE,
+};
+pub use regime::{RegimeRow, regime_map};
+pub use run::{CaseResult, NoStore, RunStore, SeedRun, run_cases, run_from_tables, run_tables};
+use run::{Rows, case_row, run_rows};
+pub use trends::{Trend, evaluate_trends};
 
 pub static S2_RUNS: TableSchema = TableSchema {
     name: "s2_runs",
-    version: 1,
-    description: "Time series of every S2 shear-box case (one row per case and output time).",
+    version: 2,
+    description: "Time series of every S2 shear-box case and seed from t_0, the wetting instant (one row per case, seed and output time).",
     columns: &[
-        col("case", Utf8, "", "case name (phi, Q_lod, WZ, shear rate)"),
+        col("case", Utf8, "", "case name (phi, Q_lod, WZ, shear rate, reading)"),
+        col("seed", UInt64, "", "packing and noise seed"),
         col("solid_fraction", Float64, "1", "target solid fraction"),
         col("liquid_loading", Float64, "1", "Q_lod of the wetting zone (S2 eq. 10)"),
         col("wetting_zone_dp", Float64, "1", "wetting-zone width in d_p"),
         col("shear_rate_per_s", Float64, "1/s", "shear rate"),
-        col("time_s", Float64, "s", "simulation time"),
-        col("strain", Float64, "1", "shear strain gamma t"),
+        col("time_s", Float64, "s", "time since t_0"),
+        col("strain", Float64, "1", "shear strain since t_0"),
         col("bridges_per_particle", Float64, "1", "Z_b = 2 N_b / n_p (S2 eq. 13)"),
         col("bridge_liquid_fraction", Float64, "1", "V_bf (S2 eq. 12)"),
         col("coordination_number", Float64, "1", "touching contacts per particle"),
@@ -39,11 +52,88 @@ pub static S2_RUNS: TableSchema = TableSchema {
     ],
 };
 
+pub static S2_CASES: TableSchema = TableSchema {
+    name: "s2_cases",
+    version: 1,
+    description: "One row per S2 case and seed: size, dry pre-shear and cost.",
+    columns: &[
+        col("case", Utf8, "", "case name"),
+        col("seed", UInt64, "", "packing and noise seed"),
+        col("particles", UInt64, "", "particles in the box"),
+        col("wetted", UInt64, "", "particles wetted at t_0"),
+        col("steps", UInt64, "", "steps after t_0"),
+        col("dt_s", Float64, "s", "time step"),
+        col(
+            "pre_shear_strain",
+            Float64,
+            "1",
+            "dry strain sheared before t_0 (0: wetted at t = 0)",
+        ),
+        col(
+            "pre_shear_stationary",
+            Boolean,
+            "",
+            "collision rate and granular temperature met the tolerance",
+        ),
+        col(
+            "pre_shear_rate_change",
+            Float64,
+            "1",
+            "relative change of the collision rate over the last chunk",
+        ),
+        col(
+            "pre_shear_temperature_change",
+            Float64,
+            "1",
+            "relative change of the granular temperature over the last chunk",
+        ),
+        col("wall_time_s", Float64, "s", "wall time of the wet run (one thread)"),
+        col(
+            "pre_shear_wall_time_s",
+            Float64,
+            "s",
+            "wall time of the shared dry pre-shear (one thread)",
+        ),
+        col(
+            "liquid_added_m3",
+            Float64,
+            "m3",
+            "liquid added by a source zone after t_0",
+        ),
+    ],
+};
+
+pub static S2_BANDS: TableSchema = TableSchema {
+    name: "s2_bands",
+    version: 1,
+    description: "Seed mean and 90 % band (Student t) of Z_b and V_bf per S2 case and output time.",
+    columns: &[
+        col("case", Utf8, "", "case name"),
+        col("strain", Float64, "1", "shear strain since t_0"),
+        col("seeds", UInt64, "", "number of seeds"),
+        col("bridges_per_particle_mean", Float64, "1", "seed mean of Z_b"),
+        col(
+            "bridges_per_particle_band",
+            Float64,
+            "1",
+            "half-width of the 90 % band of the mean",
+        ),
+        col("bridge_liquid_fraction_mean", Float64, "1", "seed mean of V_bf"),
+        col(
+            "bridge_liquid_fraction_band",
+            Float64,
+            "1",
+            "half-width of the 90 % band of the mean",
+        ),
+    ],
+};
+
 pub static S2_TRENDS: TableSchema = TableSchema {
     name: "s2_trends",
-    version: 1,
-    description: "S2 trends T1–T11 checked against granflow's measured series.",
+    version: 2,
+    description: "S2 trends T1–T11 judged on seed means beyond their 90 % bands.",
     columns: &[
+        col("reading", Utf8, "", "wetting-zone reading the trend was judged on"),
         col("trend", Utf8, "", "trend id T1..T11 (model.md §6.4)"),
         col("s2_reports", Utf8, "", "what S2 reports"),
         col(
@@ -52,358 +142,80 @@ pub static S2_TRENDS: TableSchema = TableSchema {
             "",
             "the explicit test applied to the measured series",
         ),
-        col("granflow_measured", Utf8, "", "what granflow measured (numbers)"),
-        col("holds", Boolean, "", "the criterion is met"),
+        col(
+            "granflow_measured",
+            Utf8,
+            "",
+            "each check: seed mean ± 90 % half-width, test and verdict",
+        ),
+        col("band", Utf8, "", "each check's 90 % band [lo, hi] of the seed mean"),
+        col(
+            "status",
+            Utf8,
+            "",
+            "holds / fails / inconclusive (all checks hold / one fails / otherwise)",
+        ),
+        col("holds", Boolean, "", "status is holds"),
     ],
 };
 
-pub static ALL_SCHEMAS: &[&TableSchema] = &[&S2_RUNS, &S2_TRENDS];
+pub static S2_REGIME: TableSchema = TableSchema {
+    name: "s2_regime",
+    version: 1,
+    description: "Shear-rate regime map of the S2 box at the reference phi, Q_lod and WZ.",
+    columns: &[
+        col("shear_rate_per_s", Float64, "1/s", "shear rate"),
+        col("case", Utf8, "", "case name"),
+        col(
+            "bridges_per_particle_mean",
+            Float64,
+            "1",
+            "plateau Z_b (last third of the map strain), seed mean",
+        ),
+        col("bridges_per_particle_band", Float64, "1", "90 % half-width"),
+        col("bridge_liquid_fraction_mean", Float64, "1", "plateau V_bf, seed mean"),
+        col("bridge_liquid_fraction_band", Float64, "1", "90 % half-width"),
+        col(
+            "bridge_volume_m3",
+            Float64,
+            "m3",
+            "median bridge volume at the map strain, seed mean",
+        ),
+        col(
+            "work_ratio_mean",
+            Float64,
+            "1",
+            "W_rup / (0.5 m* (gamma d)^2), seed mean",
+        ),
+        col("work_ratio_band", Float64, "1", "90 % half-width"),
+        col(
+            "critical_speed_m_s",
+            Float64,
+            "m/s",
+            "separation speed that ruptures the median bridge",
+        ),
+        col("shear_speed_m_s", Float64, "m/s", "gamma d"),
+        col(
+            "rise_from_previous",
+            Utf8,
+            "",
+            "Z_b plateau above the previous rate's: holds / fails / inconclusive",
+        ),
+    ],
+};
 
-/// Parameters: the shared base configuration plus the sweep lists.
-#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct S2StudyParams {
-    /// Base wet DEM configuration (its `run`, `output_interval_s`, `events`, solid fraction, shear rate and
-    /// wetting zone are overridden per case).
-    pub base: DemConfig,
-    /// Run length of every case in shear strain γ t.
-    pub strain: f64,
-    /// Output samples per case (after t = 0).
-    pub samples: u32,
-    /// Shear rate of the base cases (1/s).
-    pub shear_rate_per_s: f64,
-    /// Factor of the "higher shear" runs (S2 gives no value). Default 2.
-    pub high_shear_factor: f64,
-    pub reference_solid_fraction: f64,
-    pub reference_loading: f64,
-    pub reference_width_dp: f64,
-    /// Axis normal to the wetting slab (0 = x, the shear gradient).
-    pub wetting_zone_axis: usize,
-    pub solid_fractions: Vec<f64>,
-    pub liquid_loadings: Vec<f64>,
-    /// Widths at constant total liquid: Q_lod = reference_loading · reference_width_dp / WZ.
-    pub wetting_zone_widths_dp: Vec<f64>,
-}
+pub static ALL_SCHEMAS: &[&TableSchema] = &[&S2_RUNS, &S2_CASES, &S2_BANDS, &S2_TRENDS, &S2_REGIME];
 
-impl Default for S2StudyParams {
-    fn default() -> Self {
-        let mut base = DemConfig {
-            events: false,
-            ..DemConfig::default()
-        };
-        base.liquid.bridge = BridgeModel::Mikami(MikamiBridge::default());
-        Self {
-            base,
-            strain: 2.0,
-            samples: 40,
-            shear_rate_per_s: 100.0,
-            high_shear_factor: 2.0,
-            reference_solid_fraction: 0.4,
-            reference_loading: 7.5e-4,
-            reference_width_dp: 2.0,
-            wetting_zone_axis: 0,
-            solid_fractions: vec![0.3, 0.4, 0.5],
-            liquid_loadings: vec![3.75e-4, 7.5e-4, 1.5e-3],
-            wetting_zone_widths_dp: vec![2.0, 4.0, 8.0],
-        }
-    }
-}
-
-/// One distinct simulation.
-#[derive(Debug, Clone, PartialEq)]
-pub struct Case {
-    pub name: String,
-    pub solid_fraction: f64,
-    pub loading: f64,
-    pub width_dp: f64,
-    pub rate: f64,
-}
-
-/// A sweep: a title and its members (label, index into the cases).
-pub type Sweep = (&'static str, Vec<(String, usize)>);
-
-impl S2StudyParams {
-    /// The distinct cases and the sweeps (φ, Q_lod with high shear, WZ) referring to them.
-    pub fn cases(&self) -> (Vec<Case>, Vec<Sweep>) {
-        let mut cases: Vec<Case> = Vec::new();
-        let mut add = |phi: f64, q: f64, wz: f64, rate: f64| {
-            let c = Case {
-                name: format!("phi={phi} Q={q:e} WZ={wz} rate={rate}"),
-                solid_fraction: phi,
-                loading: q,
-                width_dp: wz,
-                rate,
-            };
-            match cases.iter().position(|x| *x == c) {
-                Some(k) => k,
-                None => {
-                    cases.push(c);
-                    cases.len() - 1
-                }
-            }
-        };
-        let (phi0, q0, w0, g) = (
-            self.reference_solid_fraction,
-            self.reference_loading,
-            self.reference_width_dp,
-            self.shear_rate_per_s,
-        );
-        let phi: Vec<_> = self
-            .solid_fractions
-            .iter()
-            .map(|&p| (format!("phi = {p}"), add(p, q0, w0, g)))
-            .collect();
-        let mut q: Vec<_> = self
-            .liquid_loadings
-            .iter()
-            .map(|&x| (format!("Q_lod = {x:e}"), add(phi0, x, w0, g)))
-            .collect();
-        let hs: Vec<_> = self
-            .liquid_loadings
-            .iter()
-            .map(|&x| {
-                let r = g * self.high_shear_factor;
-                (format!("Q_lod = {x:e}, {r} 1/s"), add(phi0, x, w0, r))
-            })
-            .collect();
-        q.extend(hs);
-        let wz: Vec<_> = self
-            .wetting_zone_widths_dp
-            .iter()
-            .map(|&w| (format!("WZ = {w} d_p"), add(phi0, q0 * w0 / w, w, g)))
-            .collect();
-        (
-            cases,
-            vec![("solid_fraction", phi), ("liquid_loading", q), ("wetting_zone", wz)],
-        )
-    }
-
-    /// The DEM configuration of one case.
-    pub fn case_config(&self, c: &Case) -> DemConfig {
-        let mut cfg = self.base.clone();
-        let SceneConfig::ShearBox(b) = &mut cfg.scene else {
-            unreachable!("validate() requires a shear-box base scene")
-        };
-        b.solid_fraction = c.solid_fraction;
-        b.shear = ShearRate::Rate { per_s: c.rate };
-        cfg.liquid.wetting_zone = WettingZone::Slab {
-            axis: self.wetting_zone_axis,
-            width_dp: c.width_dp,
-            liquid_loading: c.loading,
-        };
-        cfg.run = RunLength::Strain { strain: self.strain };
-        cfg.output_interval_s = self.strain / c.rate.abs().max(1e-300) / self.samples.max(1) as f64;
-        cfg.events = false;
-        cfg
-    }
-
-    pub fn validate(&self) -> Result<(), Vec<ConfigIssue>> {
-        let mut v = Validator::new();
-        if !matches!(self.base.scene, SceneConfig::ShearBox(_)) {
-            v.push(
-                "base.scene.kind",
-                "the S2 study runs the shear box: must be \"shear_box\"",
-            );
-        }
-        v.range("strain", self.strain, 1e-4, 1e3);
-        v.count("samples", self.samples as u64, 3, 10_000);
-        v.range("shear_rate_per_s", self.shear_rate_per_s, 1e-3, 1e7);
-        v.range("high_shear_factor", self.high_shear_factor, 1.0, 100.0);
-        for (k, name) in [
-            (0, "solid_fractions"),
-            (1, "liquid_loadings"),
-            (2, "wetting_zone_widths_dp"),
-        ] {
-            let list = [
-                &self.solid_fractions,
-                &self.liquid_loadings,
-                &self.wetting_zone_widths_dp,
-            ][k];
-            if list.len() < 2 {
-                v.push(name, format!("must list at least 2 values, got {}", list.len()));
-            }
-        }
-        if !matches!(self.base.liquid.bridge, BridgeModel::Mikami(_)) {
-            v.push(
-                "base.liquid.bridge",
-                "the S2 study needs a liquid-bridge model (model = \"mikami\")",
-            );
-        }
-        let mut issues = match v.finish() {
-            Ok(()) => vec![],
-            Err(e) => e,
-        };
-        if let Err(e) = self.base.validate() {
-            issues.extend(e.into_iter().map(|i| ConfigIssue {
-                path: format!("base.{}", i.path),
-                message: i.message,
-            }));
-        }
-        if issues.is_empty() {
-            let (cases, _) = self.cases();
-            for c in &cases {
-                if let Err(e) = self.case_config(c).validate() {
-                    issues.extend(e.into_iter().map(|i| ConfigIssue {
-                        path: format!("case `{}`: {}", c.name, i.path),
-                        message: i.message,
-                    }));
-                }
-            }
-        }
-        if issues.is_empty() { Ok(()) } else { Err(issues) }
-    }
-}
-
-impl CacheKey for S2StudyParams {
-    fn hash_into(&self, h: &mut KeyHasher) {
-        let Self {
-            base,
-            strain,
-            samples,
-            shear_rate_per_s,
-            high_shear_factor,
-            reference_solid_fraction,
-            reference_loading,
-            reference_width_dp,
-            wetting_zone_axis,
-            solid_fractions,
-            liquid_loadings,
-            wetting_zone_widths_dp,
-        } = self;
-        h.field("base", base)
-            .field("strain", strain)
-            .field("samples", samples)
-            .field("shear_rate_per_s", shear_rate_per_s)
-            .field("high_shear_factor", high_shear_factor)
-            .field("reference_solid_fraction", reference_solid_fraction)
-            .field("reference_loading", reference_loading)
-            .field("reference_width_dp", reference_width_dp)
-            .field("wetting_zone_axis", wetting_zone_axis)
-            .field("solid_fractions", solid_fractions)
-            .field("liquid_loadings", liquid_loadings)
-            .field("wetting_zone_widths_dp", wetting_zone_widths_dp);
-    }
-}
-
-/// Measured series of one case (strain, Z̄_b, V_bf) plus cost.
-#[derive(Debug, Clone, Default)]
-pub struct CaseResult {
-    pub strain: Vec<f64>,
-    pub z: Vec<f64>,
-    pub v: Vec<f64>,
-    pub particles: u64,
-    pub wetted: u64,
-    pub steps: u64,
-    pub wall_s: f64,
-}
-
-fn col_f64<'a>(t: &'a TableData, name: &str) -> &'a [f64] {
-    let k = t.schema.columns.iter().position(|c| c.name == name);
-    match k.map(|k| &t.columns[k]) {
-        Some(Column::F64(v)) => v,
-        _ => &[],
-    }
-}
-
-/// Index of the base case (reference φ, Q_lod, WZ and shear rate).
+/// Index of the base case (reference φ, Q_lod, WZ, shear rate and reading).
 pub fn base_case(p: &S2StudyParams, cases: &[Case]) -> Option<usize> {
     cases.iter().position(|c| {
         c.solid_fraction == p.reference_solid_fraction
             && c.loading == p.reference_loading
             && c.width_dp == p.reference_width_dp
             && c.rate == p.shear_rate_per_s
+            && c.reading == p.reading()
     })
 }
-
-/// Runs every case sequentially; appends its rows to the `s2_runs` columns. The start and end states of case
-/// `capture` are returned for the pictures (read-only observation: the run is unchanged).
-pub fn run_cases(
-    p: &S2StudyParams,
-    cases: &[Case],
-    capture: Option<usize>,
-    ctx_progress: &(dyn Fn(f64) + Sync),
-) -> Result<(Vec<CaseResult>, TableData, StartEnd), crate::dem::DemError> {
-    let mut frames = StartEnd::default();
-    let mut results = Vec::new();
-    let (mut name, mut phi, mut q, mut wz, mut rate, mut time, mut strain) =
-        (vec![], vec![], vec![], vec![], vec![], vec![], vec![]);
-    let (mut z, mut vbf, mut coord, mut surf, mut brl, mut wet, mut q50) =
-        (vec![], vec![], vec![], vec![], vec![], vec![], vec![]);
-    for (k, c) in cases.iter().enumerate() {
-        let cfg = p.case_config(c);
-        let mut prog = |f: f64| ctx_progress((k as f64 + f) / cases.len() as f64);
-        let out = if capture == Some(k) {
-            dem::run_observed(&cfg, &mut NullSink::default(), &mut prog, &mut frames)?
-        } else {
-            dem::run(&cfg, &mut NullSink::default(), &mut prog)?
-        };
-        let (o, l) = (&out.observables, &out.liquid);
-        let t = col_f64(o, "time_s");
-        let mut r = CaseResult {
-            particles: out.stats.particles,
-            wetted: out.wetted_particles,
-            steps: out.stats.steps,
-            wall_s: out.stats.wall_time_s,
-            ..Default::default()
-        };
-        let wet_col = match l.schema.columns.iter().position(|c| c.name == "wet_particles") {
-            Some(k) => match &l.columns[k] {
-                Column::U64(v) => v.clone(),
-                _ => vec![],
-            },
-            None => vec![],
-        };
-        for (s, &ts) in t.iter().enumerate() {
-            let g = ts * c.rate;
-            let (zz, vv) = (
-                col_f64(o, "bridges_per_particle")[s],
-                col_f64(o, "bridge_liquid_fraction")[s],
-            );
-            r.strain.push(g);
-            r.z.push(zz);
-            r.v.push(vv);
-            name.push(c.name.clone());
-            phi.push(c.solid_fraction);
-            q.push(c.loading);
-            wz.push(c.width_dp);
-            rate.push(c.rate);
-            time.push(ts);
-            strain.push(g);
-            z.push(zz);
-            vbf.push(vv);
-            coord.push(col_f64(o, "coordination_number")[s]);
-            surf.push(col_f64(l, "surface_liquid_m3")[s]);
-            brl.push(col_f64(l, "bridge_liquid_m3")[s]);
-            wet.push(wet_col.get(s).copied().unwrap_or(0));
-            q50.push(col_f64(l, "bridge_volume_q50_m3")[s]);
-        }
-        results.push(r);
-    }
-    let table = TableData::named(
-        &S2_RUNS,
-        vec![
-            ("case", Column::Str(name)),
-            ("solid_fraction", Column::F64(phi)),
-            ("liquid_loading", Column::F64(q)),
-            ("wetting_zone_dp", Column::F64(wz)),
-            ("shear_rate_per_s", Column::F64(rate)),
-            ("time_s", Column::F64(time)),
-            ("strain", Column::F64(strain)),
-            ("bridges_per_particle", Column::F64(z)),
-            ("bridge_liquid_fraction", Column::F64(vbf)),
-            ("coordination_number", Column::F64(coord)),
-            ("surface_liquid_m3", Column::F64(surf)),
-            ("bridge_liquid_m3", Column::F64(brl)),
-            ("wet_particles", Column::U64(wet)),
-            ("bridge_volume_q50_m3", Column::F64(q50)),
-        ],
-    )
-    .expect("the s2_runs columns match the schema");
-    Ok((results, table, frames))
-}
-
-mod trends;
-pub use trends::{Trend, evaluate_trends};
 
 /// Everything one S2 study run produced.
 #[derive(Debug)]
@@ -411,53 +223,139 @@ pub struct S2Results {
     pub cases: Vec<Case>,
     pub sweeps: Vec<Sweep>,
     pub results: Vec<CaseResult>,
-    /// The `s2_runs` table.
-    pub runs: TableData,
     pub trends: Vec<Trend>,
-    /// Index of the base case, whose start and end states are in `frames`.
+    pub regime: Vec<RegimeRow>,
+    /// Index of the base case (its first seed's start and end frames go to [`RunStore::save`]).
     pub base: Option<usize>,
-    pub frames: StartEnd,
+    /// Wall time of this build of the study (s; stored runs cost nothing).
+    pub wall_s: f64,
 }
 
-/// Runs every case of `p` and evaluates the trends; `progress` receives the fraction done.
-pub fn run_study(p: &S2StudyParams, progress: &(dyn Fn(f64) + Sync)) -> Result<S2Results, crate::dem::DemError> {
+/// Runs every case of `p` at every seed (reusing the runs `store` has) and evaluates the trends and the regime
+/// map.
+pub fn run_study<S: RunStore>(
+    p: &S2StudyParams,
+    progress: &(dyn Fn(f64) + Sync),
+    store: &S,
+) -> Result<S2Results, S::Error> {
+    let t = std::time::Instant::now();
     let (cases, sweeps) = p.cases();
     let base = base_case(p, &cases);
-    let (results, runs, frames) = run_cases(p, &cases, base, progress)?;
+    let results = run_cases(p, &cases, base, progress, store)?;
     let trends = evaluate_trends(p, &cases, &sweeps, &results);
+    let regime = regime_map(p, &cases, &sweeps, &results);
     Ok(S2Results {
         cases,
         sweeps,
         results,
-        runs,
         trends,
+        regime,
         base,
-        frames,
+        wall_s: t.elapsed().as_secs_f64(),
     })
+}
+
+/// A table with the rows `row` writes for every case and seed.
+fn per_run_table(r: &S2Results, schema: &'static TableSchema, row: fn(&mut Rows, &Case, &SeedRun)) -> TableData {
+    let mut t = Rows::default();
+    for (c, res) in r.cases.iter().zip(&r.results) {
+        for s in &res.seeds {
+            row(&mut t, c, s);
+        }
+    }
+    t.table(schema)
+}
+
+/// The `s2_runs` table.
+pub fn runs_table(r: &S2Results) -> TableData {
+    per_run_table(r, &S2_RUNS, run_rows)
+}
+
+/// The `s2_cases` table.
+pub fn cases_table(r: &S2Results) -> TableData {
+    per_run_table(r, &S2_CASES, case_row)
+}
+
+/// Every table of the study: `s2_runs`, `s2_cases`, `s2_bands`, `s2_trends`, `s2_regime`.
+pub fn all_tables(r: &S2Results) -> [TableData; 5] {
+    [
+        runs_table(r),
+        cases_table(r),
+        bands_table(r),
+        trend_table(&r.trends),
+        regime_table(r),
+    ]
+}
+
+/// The `s2_bands` table.
+pub fn bands_table(r: &S2Results) -> TableData {
+    let mut t = Rows::default();
+    for (c, res) in r.cases.iter().zip(&r.results) {
+        let strain = res.strain().to_vec();
+        for (k, &g) in strain.iter().enumerate() {
+            let z = stats::Band::of(&res.seeds.iter().map(|s| s.z[k]).collect::<Vec<_>>());
+            let v = stats::Band::of(&res.seeds.iter().map(|s| s.v[k]).collect::<Vec<_>>());
+            t.s("case", &c.name);
+            t.f("strain", g);
+            t.u("seeds", res.seeds.len() as u64);
+            t.f("bridges_per_particle_mean", z.mean);
+            t.f("bridges_per_particle_band", z.half);
+            t.f("bridge_liquid_fraction_mean", v.mean);
+            t.f("bridge_liquid_fraction_band", v.half);
+        }
+    }
+    t.table(&S2_BANDS)
 }
 
 /// The `s2_trends` table.
 pub fn trend_table(trends: &[Trend]) -> TableData {
-    TableData::named(
-        &S2_TRENDS,
-        vec![
-            ("trend", Column::Str(trends.iter().map(|t| t.id.to_string()).collect())),
-            (
-                "s2_reports",
-                Column::Str(trends.iter().map(|t| t.s2.to_string()).collect()),
-            ),
-            (
-                "criterion",
-                Column::Str(trends.iter().map(|t| t.criterion.to_string()).collect()),
-            ),
-            (
-                "granflow_measured",
-                Column::Str(trends.iter().map(|t| t.measured.clone()).collect()),
-            ),
-            ("holds", Column::Bool(trends.iter().map(|t| t.holds).collect())),
-        ],
-    )
-    .expect("the s2_trends columns match the schema")
+    let mut t = Rows::default();
+    for tr in trends {
+        t.s("reading", &tr.reading);
+        t.s("trend", tr.id);
+        t.s("s2_reports", tr.s2);
+        t.s("criterion", tr.criterion);
+        t.s("granflow_measured", &tr.band());
+        let bands: Vec<String> = tr
+            .checks
+            .iter()
+            .map(|c| {
+                format!(
+                    "{}: [{}, {}]",
+                    c.label,
+                    stats::fmt(c.band.lo()),
+                    stats::fmt(c.band.hi())
+                )
+            })
+            .collect();
+        t.s("band", &bands.join("; "));
+        t.s("status", tr.status.name());
+        t.b("holds", tr.holds());
+    }
+    t.table(&S2_TRENDS)
+}
+
+/// The `s2_regime` table.
+pub fn regime_table(r: &S2Results) -> TableData {
+    let mut t = Rows::default();
+    for row in &r.regime {
+        t.f("shear_rate_per_s", row.rate);
+        t.s("case", &r.cases[row.case].name);
+        t.f("bridges_per_particle_mean", row.z.mean);
+        t.f("bridges_per_particle_band", row.z.half);
+        t.f("bridge_liquid_fraction_mean", row.v.mean);
+        t.f("bridge_liquid_fraction_band", row.v.half);
+        t.f("bridge_volume_m3", row.bridge_volume.mean);
+        t.f("work_ratio_mean", row.work_ratio.mean);
+        t.f("work_ratio_band", row.work_ratio.half);
+        t.f("critical_speed_m_s", row.critical_speed);
+        t.f("shear_speed_m_s", row.shear_speed);
+        t.s(
+            "rise_from_previous",
+            row.rise_from_previous.as_ref().map_or("", |c| c.status.name()),
+        );
+    }
+    t.table(&S2_REGIME)
 }
 
 #[cfg(test)]

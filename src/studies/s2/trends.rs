@@ -1,29 +1,38 @@
-//! Evaluation of S2's trends T1–T11 from the measured Z̄_b and V_bf series, each with an explicit criterion.
-#[allow(unused_imports)]
-use super::*;
+//! Evaluation of S2's trends T1–T11 (model.md §6.4) on the seed statistics of the measured Z̄_b and V_bf series.
+//! Each trend is a list of [`Check`]s: a per-seed statistic (a difference, a relative change) whose 90 % band of
+//! the seed mean must lie beyond a threshold. A trend holds when all its checks hold, fails when one fails and is
+//! inconclusive otherwise. Windows: index 0 of a series is t_0 (the wetting instant, when only the few contacts
+//! touching at that instant become bridges); "the beginning" of S2's plots is read as the first sample after
+//! t_0; "end" is the mean of the last three samples, "mid" of three around the middle, "late change" (end − mid)/|end|; "equilibrated" means a
+//! late change within ±5 %, "rising" above +2 %.
+use super::params::{Case, S2StudyParams, Sweep};
+use super::run::{CaseResult, SeedRun};
+use super::stats::{Check, Status, Test};
 
 /// One evaluated trend.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Trend {
     pub id: &'static str,
+    /// Which wetting-zone reading it was judged on.
+    pub reading: String,
     pub s2: &'static str,
     pub criterion: &'static str,
-    pub measured: String,
-    pub holds: bool,
+    pub checks: Vec<Check>,
+    pub status: Status,
 }
 
-/// Summary numbers of one series after t_0 (index 1 on): start, early minimum (first half), mid (mean of three
-/// samples around the middle), end (mean of the last three samples), maximum, and the three third-increments.
-#[derive(Debug, Clone, Copy, Default)]
-struct Shape {
-    start: f64,
-    min_first_half: f64,
-    argmin_first_half: usize,
-    mid: f64,
-    end: f64,
-    max: f64,
-    thirds: [f64; 3],
+impl Trend {
+    pub fn holds(&self) -> bool {
+        self.status == Status::Holds
+    }
+    /// The checks, one per line in Markdown (`; ` separated).
+    pub fn band(&self) -> String {
+        self.checks.iter().map(Check::describe).collect::<Vec<_>>().join("; ")
+    }
 }
+
+const EQ: f64 = 0.05;
+const RISE: f64 = 0.02;
 
 fn mean(x: &[f64]) -> f64 {
     if x.is_empty() {
@@ -33,6 +42,15 @@ fn mean(x: &[f64]) -> f64 {
     }
 }
 
+/// Shape numbers of one series: end, mid, max after t_0 and the three third-increments after t_0.
+#[derive(Debug, Clone, Copy, Default)]
+struct Shape {
+    mid: f64,
+    end: f64,
+    max: f64,
+    thirds: [f64; 3],
+}
+
 fn shape(x: &[f64]) -> Shape {
     let s = if x.len() > 1 { &x[1..] } else { x };
     let m = s.len();
@@ -40,16 +58,8 @@ fn shape(x: &[f64]) -> Shape {
         return Shape::default();
     }
     let around = |k: usize| mean(&s[k.saturating_sub(1)..(k + 2).min(m)]);
-    let half = &s[..m.div_ceil(2)];
-    let (argmin, min) = half.iter().enumerate().fold(
-        (0, f64::INFINITY),
-        |(ka, a), (k, &b)| if b < a { (k, b) } else { (ka, a) },
-    );
     let third = |k: usize| around((k * (m - 1)) / 3);
     Shape {
-        start: s[0],
-        min_first_half: min,
-        argmin_first_half: argmin,
         mid: around(m / 2),
         end: mean(&s[m - 3..]),
         max: s.iter().copied().fold(f64::NEG_INFINITY, f64::max),
@@ -57,248 +67,373 @@ fn shape(x: &[f64]) -> Shape {
     }
 }
 
-/// Relative change over the last half, (end − mid)/|end|.
-fn late_change(sh: &Shape) -> f64 {
+fn late(sh: &Shape) -> f64 {
     (sh.end - sh.mid) / sh.end.abs().max(1e-300)
 }
 
-fn increasing(x: &[f64]) -> bool {
-    x.windows(2).all(|w| w[1] > w[0])
+/// Per-seed values of `f` for case `k`.
+fn per_seed(r: &[CaseResult], k: usize, f: impl Fn(&SeedRun) -> f64) -> Vec<f64> {
+    r[k].seeds.iter().map(f).collect()
 }
 
-fn list(x: &[f64]) -> String {
-    x.iter().map(|v| format!("{v:.3}")).collect::<Vec<_>>().join(" / ")
+/// Per-seed differences f(b) − f(a) (seeds paired in order).
+fn diff(r: &[CaseResult], a: usize, b: usize, f: impl Fn(&SeedRun) -> f64) -> Vec<f64> {
+    r[a].seeds.iter().zip(&r[b].seeds).map(|(x, y)| f(y) - f(x)).collect()
 }
 
-/// Evaluates T1–T11 on the measured series (criteria in the `criterion` strings; "equilibrated" means
-/// |late change| ≤ 5 %, "rising" late change > 2 %).
-pub fn evaluate_trends(p: &S2StudyParams, _cases: &[Case], sweeps: &[Sweep], r: &[CaseResult]) -> Vec<Trend> {
-    const EQ: f64 = 0.05;
-    const RISE: f64 = 0.02;
-    let idx = |s: usize| -> Vec<usize> { sweeps[s].1.iter().map(|(_, k)| *k).collect() };
-    let (phi, qall, wz) = (idx(0), idx(1), idx(2));
-    let nq = p.liquid_loadings.len();
-    let (q, qhs) = (qall[..nq].to_vec(), qall[nq..].to_vec());
-    let zs = |k: usize| shape(&r[k].z);
-    // Z_b of case k at the sample nearest to a strain.
-    let z_near = |k: usize, g: f64| {
-        let c = &r[k];
-        (0..c.strain.len())
-            .min_by(|&a, &b| (c.strain[a] - g).abs().total_cmp(&(c.strain[b] - g).abs()))
-            .map_or(0.0, |s| c.z[s])
-    };
-    let vs = |k: usize| shape(&r[k].v);
+fn zs(s: &SeedRun) -> Shape {
+    shape(&s.z)
+}
+fn vs(s: &SeedRun) -> Shape {
+    shape(&s.v)
+}
+
+/// Index (≥ 2) of the minimum of the seed-mean Z̄_b over the first half of the samples (after the first sample,
+/// the reference of the early checks).
+fn early_min(r: &CaseResult) -> usize {
+    let m = r.mean(|s| &s.z);
+    let half = (m.len() / 2).max(3).min(m.len());
+    (2..half).min_by(|&a, &b| m[a].total_cmp(&m[b])).unwrap_or(1)
+}
+
+fn trend(id: &'static str, reading: &str, s2: &'static str, criterion: &'static str, checks: Vec<Check>) -> Trend {
+    Trend {
+        id,
+        reading: reading.to_string(),
+        s2,
+        criterion,
+        status: Status::all(checks.iter().map(|c| c.status)),
+        checks,
+    }
+}
+
+fn members(sweeps: &[Sweep], title: &str) -> Vec<usize> {
+    sweeps
+        .iter()
+        .find(|(t, _)| t == title)
+        .map(|(_, m)| m.iter().map(|(_, k)| *k).collect())
+        .unwrap_or_default()
+}
+
+/// T1–T11 on the main reading, then T9–T11 for every alternative reading.
+pub fn evaluate_trends(p: &S2StudyParams, cases: &[Case], sweeps: &[Sweep], r: &[CaseResult]) -> Vec<Trend> {
+    use super::params::{LIQUID_LOADING, SOLID_FRACTION, WETTING_ZONE};
+    let main = p.reading().label();
     let mut out = Vec::new();
-    let mut push = |id, s2, criterion, measured: String, holds| {
-        out.push(Trend {
-            id,
-            s2,
-            criterion,
-            measured,
-            holds,
-        })
-    };
+    let phi = members(sweeps, SOLID_FRACTION);
+    if phi.len() >= 2 {
+        out.extend(phi_trends(&main, &phi, r));
+    }
+    let q = members(sweeps, LIQUID_LOADING);
+    let nq = q.len() / 2;
+    if nq >= 2 {
+        out.extend(q_trends(&main, &q[..nq], &q[nq..], r));
+    }
+    let wz = members(sweeps, WETTING_ZONE);
+    if wz.len() >= 2 {
+        out.extend(wz_trends(&main, &wz, r));
+    }
+    for (k, reading) in p.alternative_readings.iter().enumerate() {
+        let m = members(sweeps, &format!("{WETTING_ZONE}_reading{}", k + 1));
+        if m.len() >= 2 && m.iter().all(|&i| cases[i].reading == *reading) {
+            out.extend(wz_trends(&reading.label(), &m, r));
+        }
+    }
+    out
+}
 
-    // T1
-    let z0: Vec<f64> = phi.iter().map(|&k| zs(k).start).collect();
-    push(
+fn phi_trends(reading: &str, phi: &[usize], r: &[CaseResult]) -> Vec<Trend> {
+    let mut out = Vec::new();
+    let pairs: Vec<(usize, usize)> = phi.windows(2).map(|w| (w[0], w[1])).collect();
+    out.push(trend(
         "T1",
+        reading,
         "At t_0, Z_b is higher for higher phi",
-        "Z_b(t_0) strictly increasing over the phi list",
-        format!("Z_b(t_0) = {} for phi = {}", list(&z0), list(&p.solid_fractions)),
-        increasing(&z0),
-    );
-    // T2
+        "at the beginning (first sample after t_0): Z_b of each phi minus that of the next lower phi > 0",
+        pairs
+            .iter()
+            .enumerate()
+            .map(|(k, &(a, b))| {
+                Check::new(
+                    format!("dZ_b(first sample) phi{}->{}", k + 1, k + 2),
+                    &diff(r, a, b, |s| s.z[1]),
+                    Test::Above(0.0),
+                )
+            })
+            .collect(),
+    ));
     let (lo, hi) = (&phi[..phi.len() - 1], phi[phi.len() - 1]);
-    let rises: Vec<bool> = lo.iter().map(|&k| zs(k).end > zs(k).start).collect();
-    let h = zs(hi);
-    let dip = h.min_first_half < h.start && h.end > h.min_first_half;
-    push(
-        "T2",
-        "Under shear Z_b rises for phi = 0.3, 0.4; for 0.5 it first falls, then recovers somewhat",
-        "Z_b(end) > Z_b(t_0) for all but the highest phi; highest phi: min over the first half < Z_b(t_0) and Z_b(end) > that min",
-        format!(
-            "lower phi Z_b t_0 -> end: {}; highest phi: t_0 {:.3}, first-half min {:.3}, end {:.3}",
-            lo.iter()
-                .map(|&k| format!("{:.3} -> {:.3}", zs(k).start, zs(k).end))
-                .collect::<Vec<_>>()
-                .join(", "),
-            h.start,
-            h.min_first_half,
-            h.end
-        ),
-        rises.iter().all(|&b| b) && dip,
-    );
-    // T3
-    let n = phi.iter().map(|&k| r[k].v.len()).min().unwrap_or(0);
-    let ordered = (1..n)
-        .filter(|&s| increasing(&phi.iter().map(|&k| r[k].v[s]).collect::<Vec<_>>()))
-        .count();
-    let frac = if n > 1 { ordered as f64 / (n - 1) as f64 } else { 0.0 };
-    let ch: Vec<f64> = phi.iter().map(|&k| late_change(&vs(k))).collect();
-    let eq_hi = ch[1..].iter().all(|c| c.abs() <= EQ);
-    let rise_lo = ch[0] > RISE;
-    push(
-        "T3",
-        "V_bf is higher for higher phi at all times; equilibrates for 0.4, 0.5, keeps rising for 0.3",
-        "V_bf increasing in phi at >= 90 % of samples; late change <= 5 % for all but the lowest phi, > 2 % for the lowest",
-        format!(
-            "ordered at {:.0} % of samples; late V_bf change {} ; V_bf end {}",
-            100.0 * frac,
-            ch.iter()
-                .map(|c| format!("{:+.1} %", 100.0 * c))
-                .collect::<Vec<_>>()
-                .join(" / "),
-            list(&phi.iter().map(|&k| vs(k).end).collect::<Vec<_>>())
-        ),
-        frac >= 0.9 && eq_hi && rise_lo,
-    );
-    // T4
-    let vh = &r[hi].v;
-    let at = (h.argmin_first_half + 1).min(vh.len().saturating_sub(1));
-    let v_at = vh.get(at).copied().unwrap_or(0.0);
-    let v_t0 = vh.get(1).copied().unwrap_or(0.0);
-    push(
-        "T4",
-        "At phi = 0.5 early shearing lowers Z_b while V_bf rises (elongation then rupture)",
-        "highest phi: at the first-half minimum of Z_b, Z_b < Z_b(t_0) and V_bf > V_bf(t_0)",
-        format!(
-            "Z_b {:.3} -> {:.3}, V_bf {:.3} -> {:.3} (t_0 -> strain {:.2})",
-            h.start,
-            h.min_first_half,
-            v_t0,
-            v_at,
-            r[hi].strain.get(at).copied().unwrap_or(0.0)
-        ),
-        h.min_first_half < h.start && v_at > v_t0,
-    );
-    // T5
-    let zl: Vec<f64> = q.iter().map(|&k| zs(k).end).collect();
-    let vl: Vec<f64> = q.iter().map(|&k| vs(k).end).collect();
-    push(
-        "T5",
-        "Larger Q_lod gives larger Z_b and V_bf",
-        "Z_b(end) and V_bf(end) strictly increasing over the Q_lod list (base shear rate)",
-        format!(
-            "Z_b end {}; V_bf end {} for Q_lod {:?}",
-            list(&zl),
-            list(&vl),
-            p.liquid_loadings
-        ),
-        increasing(&zl) && increasing(&vl),
-    );
-    // T6
-    let t_lo = zs(q[0]).thirds;
-    let plateau_then_rise = t_lo[0] > 0.0 && t_lo[1] < 0.5 * t_lo[0] && t_lo[2] > t_lo[1];
-    let mono: Vec<bool> = q[1..].iter().map(|&k| zs(k).thirds.iter().all(|&d| d > 0.0)).collect();
-    push(
-        "T6",
-        "Lowest Q_lod: Z_b rises, plateaus, rises again; higher Q_lod: Z_b rises monotonically",
-        "lowest Q_lod: Z_b increments over the three thirds d1 > 0, d2 < d1/2, d3 > d2; others: all three increments > 0",
-        format!(
-            "lowest Q_lod thirds {}; others {}",
-            t_lo.iter().map(|d| format!("{d:+.3}")).collect::<Vec<_>>().join(" "),
-            q[1..]
-                .iter()
-                .map(|&k| zs(k)
-                    .thirds
-                    .iter()
-                    .map(|d| format!("{d:+.3}"))
-                    .collect::<Vec<_>>()
-                    .join(" "))
-                .collect::<Vec<_>>()
-                .join("; ")
-        ),
-        plateau_then_rise && mono.iter().all(|&b| b),
-    );
-    // T7
-    let base = q[nq / 2];
-    let (cz, cv) = (late_change(&zs(base)), late_change(&vs(base)));
-    push(
-        "T7",
-        "V_bf reaches its plateau while Z_b is still rising",
-        "reference case: |late V_bf change| <= 5 % and late Z_b change > 2 %",
-        format!("late change: V_bf {:+.1} %, Z_b {:+.1} %", 100.0 * cv, 100.0 * cz),
-        cv.abs() <= EQ && cz > RISE,
-    );
-    // T8
-    let gain: Vec<f64> = q.iter().zip(&qhs).map(|(&a, &b)| zs(b).end - zs(a).end).collect();
-    push(
-        "T8",
-        "Higher shear raises Z_b further, more so at higher Q_lod",
-        "at equal strain: Z_b(end, high shear) > Z_b(end, base) for every Q_lod, and the gain is increasing in Q_lod",
-        format!(
-            "gain in Z_b(end) at {}x shear, equal strain: {}; for information, at equal time (base case at strain \
-             {:.2}): {}",
-            p.high_shear_factor,
-            list(&gain),
-            p.strain / p.high_shear_factor,
-            list(
-                &q.iter()
-                    .zip(&qhs)
-                    .map(|(&a, &b)| zs(b).end - z_near(a, p.strain / p.high_shear_factor))
-                    .collect::<Vec<_>>()
-            )
-        ),
-        gain.iter().all(|&g| g > 0.0) && increasing(&gain),
-    );
-    // T9
-    let norm = |k: usize| -> Vec<f64> {
-        let e = vs(k).end.abs().max(1e-300);
-        r[k].v.iter().map(|v| v / e).collect()
-    };
-    let reference = norm(wz[0]);
-    let dev: Vec<f64> = wz[1..]
+    let k_min = early_min(&r[hi]);
+    let mut checks: Vec<Check> = lo
         .iter()
-        .map(|&k| {
-            norm(k)
-                .iter()
-                .zip(&reference)
-                .skip(1)
-                .map(|(a, b)| (a - b).abs())
-                .fold(0.0, f64::max)
+        .enumerate()
+        .map(|(n, &k)| {
+            Check::new(
+                format!("phi{}: Z_b(end) - Z_b(first sample)", n + 1),
+                &per_seed(r, k, |s| zs(s).end - s.z[1]),
+                Test::Above(0.0),
+            )
         })
         .collect();
-    push(
-        "T9",
-        "The V_bf rise pattern is essentially unchanged by the WZ width",
-        "max over samples of |V_bf/V_bf(end) - same for the narrowest WZ| <= 0.2 for every width",
-        format!("max deviation of the normalised V_bf curves: {}", list(&dev)),
-        dev.iter().all(|&d| d <= 0.2),
-    );
-    // T10
-    let (wn, ww) = (vs(wz[0]), vs(wz[wz.len() - 1]));
-    let back = wn.end < 0.95 * wn.max;
-    let small_rise = wn.max - wn.start < ww.max - ww.start;
-    push(
-        "T10",
-        "Narrow WZ: later, bridge liquid returns to the surfaces; V_bf rises very little",
-        "narrowest WZ: V_bf(end) < 0.95 max V_bf, and its rise max - V_bf(t_0) smaller than the widest WZ's",
+    checks.push(Check::new(
         format!(
-            "narrowest: V_bf t_0 {:.3}, max {:.3}, end {:.3}; widest: t_0 {:.3}, max {:.3}",
-            wn.start, wn.max, wn.end, ww.start, ww.max
+            "highest phi: Z_b(first sample) - Z_b(early min, strain {:.2})",
+            r[hi].strain().get(k_min).copied().unwrap_or(0.0)
         ),
-        back && small_rise,
-    );
-    // T11
-    let cvz: Vec<(f64, f64)> = wz
+        &per_seed(r, hi, |s| s.z[1] - s.z[k_min]),
+        Test::Above(0.0),
+    ));
+    checks.push(Check::new(
+        "highest phi: Z_b(end) - Z_b(early min)",
+        &per_seed(r, hi, |s| zs(s).end - s.z[k_min]),
+        Test::Above(0.0),
+    ));
+    out.push(trend(
+        "T2",
+        reading,
+        "Under shear Z_b rises for phi = 0.3, 0.4; for 0.5 it first falls, then recovers somewhat",
+        "lower phi: Z_b(end) - Z_b(first sample) > 0; highest phi: Z_b falls from the first sample to the early minimum of the seed-mean curve (first half) and rises after it",
+        checks,
+    ));
+    let mut checks: Vec<Check> = pairs
         .iter()
-        .map(|&k| (late_change(&vs(k)), zs(k).end - zs(k).mid))
+        .enumerate()
+        .map(|(k, &(a, b))| {
+            Check::new(
+                format!("time-mean dV_bf phi{}->{}", k + 1, k + 2),
+                &diff(r, a, b, |s| mean(&s.v[1..])),
+                Test::Above(0.0),
+            )
+        })
         .collect();
-    let all = cvz.iter().all(|&(cv, dz)| cv.abs() <= EQ && dz > 0.0);
-    let wider = cvz[cvz.len() - 1].1 > cvz[0].1;
-    push(
-        "T11",
-        "For all WZ, Z_b keeps rising after V_bf equilibrates; more so for the wider zone",
-        "every WZ: |late V_bf change| <= 5 % and late Z_b rise > 0; late Z_b rise of the widest > narrowest",
-        format!(
-            "late V_bf change / late Z_b rise: {}",
-            cvz.iter()
-                .map(|(a, b)| format!("{:+.1} % / {:+.3}", 100.0 * a, b))
-                .collect::<Vec<_>>()
-                .join(", ")
+    for (k, &(a, b)) in pairs.iter().enumerate() {
+        let n = r[a].len().min(r[b].len());
+        checks.push(Check::new(
+            format!("min over samples of dV_bf phi{}->{}", k + 1, k + 2),
+            &r[a]
+                .seeds
+                .iter()
+                .zip(&r[b].seeds)
+                .map(|(x, y)| (1..n).map(|s| y.v[s] - x.v[s]).fold(f64::INFINITY, f64::min))
+                .collect::<Vec<_>>(),
+            Test::Above(0.0),
+        ));
+    }
+    checks.push(Check::new(
+        "lowest phi: late V_bf change",
+        &per_seed(r, phi[0], |s| late(&vs(s))),
+        Test::Above(RISE),
+    ));
+    for (n, &k) in phi[1..].iter().enumerate() {
+        checks.push(Check::new(
+            format!("phi{}: late V_bf change", n + 2),
+            &per_seed(r, k, |s| late(&vs(s))),
+            Test::Within(-EQ, EQ),
+        ));
+    }
+    out.push(trend(
+        "T3",
+        reading,
+        "V_bf is higher for higher phi at all times; equilibrates for 0.4, 0.5, keeps rising for 0.3",
+        "V_bf of each phi above the next lower one (time mean after t_0 and minimum over samples, per seed); late change > 2 % for the lowest phi, within ±5 % for the others",
+        checks,
+    ));
+    out.push(trend(
+        "T4",
+        reading,
+        "At phi = 0.5 early shearing lowers Z_b while V_bf rises (elongation then rupture)",
+        "highest phi, from the first sample after t_0 to the early minimum of the seed-mean Z_b: Z_b falls while V_bf rises",
+        vec![
+            Check::new("Z_b(first sample) - Z_b(early min)", &per_seed(r, hi, |s| s.z[1] - s.z[k_min]), Test::Above(0.0)),
+            Check::new("V_bf(early min) - V_bf(first sample)", &per_seed(r, hi, |s| s.v[k_min] - s.v[1]), Test::Above(0.0)),
+        ],
+    ));
+    out
+}
+
+fn q_trends(reading: &str, q: &[usize], qhs: &[usize], r: &[CaseResult]) -> Vec<Trend> {
+    let mut out = Vec::new();
+    let pairs: Vec<(usize, usize)> = q.windows(2).map(|w| (w[0], w[1])).collect();
+    let mut checks = Vec::new();
+    for (k, &(a, b)) in pairs.iter().enumerate() {
+        checks.push(Check::new(
+            format!("dZ_b(end) Q{}->{}", k + 1, k + 2),
+            &diff(r, a, b, |s| zs(s).end),
+            Test::Above(0.0),
+        ));
+        checks.push(Check::new(
+            format!("dV_bf(end) Q{}->{}", k + 1, k + 2),
+            &diff(r, a, b, |s| vs(s).end),
+            Test::Above(0.0),
+        ));
+    }
+    out.push(trend(
+        "T5",
+        reading,
+        "Larger Q_lod gives larger Z_b and V_bf",
+        "Z_b(end) and V_bf(end) of each Q_lod minus those of the next lower one > 0 (base shear rate)",
+        checks,
+    ));
+    let mut checks = vec![
+        Check::new(
+            "lowest Q: first-third rise d1",
+            &per_seed(r, q[0], |s| zs(s).thirds[0]),
+            Test::Above(0.0),
         ),
-        all && wider,
-    );
+        Check::new(
+            "lowest Q: d1/2 - d2 (plateau)",
+            &per_seed(r, q[0], |s| 0.5 * zs(s).thirds[0] - zs(s).thirds[1]),
+            Test::Above(0.0),
+        ),
+        Check::new(
+            "lowest Q: d3 - d2 (rises again)",
+            &per_seed(r, q[0], |s| zs(s).thirds[2] - zs(s).thirds[1]),
+            Test::Above(0.0),
+        ),
+    ];
+    for (n, &k) in q[1..].iter().enumerate() {
+        for t in 0..3 {
+            checks.push(Check::new(
+                format!("Q{}: d{}", n + 2, t + 1),
+                &per_seed(r, k, |s| zs(s).thirds[t]),
+                Test::Above(0.0),
+            ));
+        }
+    }
+    out.push(trend(
+        "T6",
+        reading,
+        "Lowest Q_lod: Z_b rises, plateaus, rises again; higher Q_lod: Z_b rises monotonically",
+        "Z_b increments over the three thirds after t_0: lowest Q_lod d1 > 0, d2 < d1/2, d3 > d2; others d1, d2, d3 > 0",
+        checks,
+    ));
+    let base = q[q.len() / 2];
+    out.push(trend(
+        "T7",
+        reading,
+        "V_bf reaches its plateau while Z_b is still rising",
+        "reference case: late V_bf change within ±5 %, late Z_b change > 2 %",
+        vec![
+            Check::new(
+                "late V_bf change",
+                &per_seed(r, base, |s| late(&vs(s))),
+                Test::Within(-EQ, EQ),
+            ),
+            Check::new(
+                "late Z_b change",
+                &per_seed(r, base, |s| late(&zs(s))),
+                Test::Above(RISE),
+            ),
+        ],
+    ));
+    let gain = |a: usize, b: usize| diff(r, a, b, |s| zs(s).end);
+    let mut checks: Vec<Check> = q
+        .iter()
+        .zip(qhs)
+        .enumerate()
+        .map(|(k, (&a, &b))| {
+            Check::new(
+                format!("Q{}: Z_b(end) high - base shear", k + 1),
+                &gain(a, b),
+                Test::Above(0.0),
+            )
+        })
+        .collect();
+    for k in 1..q.len().min(qhs.len()) {
+        let (g0, g1) = (gain(q[k - 1], qhs[k - 1]), gain(q[k], qhs[k]));
+        let d: Vec<f64> = g1.iter().zip(&g0).map(|(a, b)| a - b).collect();
+        checks.push(Check::new(
+            format!("gain Q{} - gain Q{}", k + 1, k),
+            &d,
+            Test::Above(0.0),
+        ));
+    }
+    out.push(trend(
+        "T8",
+        reading,
+        "Higher shear raises Z_b further, more so at higher Q_lod",
+        "at equal strain: Z_b(end, high shear) - Z_b(end, base) > 0 for every Q_lod, and the gain grows with Q_lod (see the regime map for other rates)",
+        checks,
+    ));
+    out
+}
+
+fn wz_trends(reading: &str, wz: &[usize], r: &[CaseResult]) -> Vec<Trend> {
+    let mut out = Vec::new();
+    let norm = |s: &SeedRun| -> Vec<f64> {
+        let e = vs(s).end.abs().max(1e-300);
+        s.v.iter().map(|v| v / e).collect()
+    };
+    let (narrow, wide) = (wz[0], wz[wz.len() - 1]);
+    let checks = wz[1..]
+        .iter()
+        .enumerate()
+        .map(|(n, &k)| {
+            let dev: Vec<f64> = r[narrow]
+                .seeds
+                .iter()
+                .zip(&r[k].seeds)
+                .map(|(a, b)| {
+                    norm(a)
+                        .iter()
+                        .zip(norm(b))
+                        .skip(1)
+                        .map(|(x, y)| (x - y).abs())
+                        .fold(0.0, f64::max)
+                })
+                .collect();
+            Check::new(
+                format!("WZ{}: max |normalised V_bf - narrowest|", n + 2),
+                &dev,
+                Test::Below(0.2),
+            )
+        })
+        .collect();
+    out.push(trend(
+        "T9",
+        reading,
+        "The V_bf rise pattern is essentially unchanged by the WZ width",
+        "per seed, max over samples of |V_bf/V_bf(end) - the same for the narrowest WZ| < 0.2 for every width",
+        checks,
+    ));
+    out.push(trend(
+        "T10",
+        reading,
+        "Narrow WZ: later, bridge liquid returns to the surfaces; V_bf rises very little",
+        "narrowest WZ: V_bf(end) < 0.95 max V_bf (liquid back on surfaces), and its rise max - V_bf(first sample) below the widest WZ's",
+        vec![
+            Check::new("narrowest: 0.95 max V_bf - V_bf(end)", &per_seed(r, narrow, |s| 0.95 * vs(s).max - vs(s).end), Test::Above(0.0)),
+            Check::new(
+                "rise widest - rise narrowest",
+                &diff(r, narrow, wide, |s| vs(s).max - s.v.get(1).copied().unwrap_or(0.0)),
+                Test::Above(0.0),
+            ),
+        ],
+    ));
+    let mut checks = Vec::new();
+    for (n, &k) in wz.iter().enumerate() {
+        checks.push(Check::new(
+            format!("WZ{}: late V_bf change", n + 1),
+            &per_seed(r, k, |s| late(&vs(s))),
+            Test::Within(-EQ, EQ),
+        ));
+        checks.push(Check::new(
+            format!("WZ{}: late Z_b rise", n + 1),
+            &per_seed(r, k, |s| zs(s).end - zs(s).mid),
+            Test::Above(0.0),
+        ));
+    }
+    checks.push(Check::new(
+        "late Z_b rise widest - narrowest",
+        &diff(r, narrow, wide, |s| zs(s).end - zs(s).mid),
+        Test::Above(0.0),
+    ));
+    out.push(trend(
+        "T11",
+        reading,
+        "For all WZ, Z_b keeps rising after V_bf equilibrates; more so for the wider zone",
+        "every WZ: late V_bf change within ±5 % and late Z_b rise (end - mid) > 0; the widest's late rise above the narrowest's",
+        checks,
+    ));
     out
 }
