@@ -102,14 +102,17 @@ fn base_pictures(
     seed: u64,
     out: &Path,
 ) -> Result<(String, Vec<String>), StageError> {
-    let dir = ctx.store.entry_dir(&runs.key(c, seed));
-    let Ok(md) = std::fs::read_to_string(dir.join(PICTURES_MD)) else {
+    let key = runs.key(c, seed);
+    let dir = ctx.store.entry_dir(&key);
+    let (Ok(md), Some(manifest)) = (std::fs::read_to_string(dir.join(PICTURES_MD)), ctx.store.lookup(&key)) else {
         return Ok((String::new(), vec![]));
     };
-    let manifest = ctx.store.lookup(&runs.key(c, seed));
     let files: Vec<String> = manifest
-        .map(|m| m.outputs.files.into_iter().filter(|f| f.ends_with(".png")).collect())
-        .unwrap_or_default();
+        .outputs
+        .files
+        .into_iter()
+        .filter(|f| f.ends_with(".png"))
+        .collect();
     for f in &files {
         std::fs::copy(dir.join(f), out.join(f)).map_err(|source| StageError::Fs {
             path: dir.join(f),
