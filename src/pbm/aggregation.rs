@@ -28,10 +28,33 @@ use super::config::{AggregationModel, MaterialConfig, MechanisticAggregation, Sc
 use super::grid::{Grid, pore_liquid};
 use super::kernels::{analytic_beta, critical_speed};
 use super::layout::{CompJac, GAS, LIQUID, LOST, N_ACC, NUMBER, PROCESS, QF, QG, QL, SOLID, acc};
+use super::mechanism::{BlockMask, Content, Mechanism, Scratch, Site};
 use super::split::{G_I, G_N, L_I, L_N, N_I, N_N, Neighbour, S_N, Split, deposit, lose, split};
 use crate::tables::KernelField;
 use std::f64::consts::PI;
 use std::sync::Arc;
+
+impl Mechanism for Aggregation {
+    /// Pair rates are bilinear in the effective content (F⁺, per-granule liquid and gas in range; see
+    /// `Problem::eval`): a negative cell is an empty one, so no pair event has a negative rate.
+    fn apply(
+        &self,
+        at: Site<'_>,
+        y: Content<'_>,
+        dy: &mut [f64],
+        accs: &mut [f64; N_ACC],
+        jac: Option<&mut CompJac<'_>>,
+        ws: &mut Scratch,
+    ) {
+        let ws = ws.get::<AggWork>(at.slot);
+        self.rates(at.c, at.grid, at.sg, y.effective, dy, accs, jac, ws);
+    }
+
+    /// Any two cells can aggregate: every cell pair.
+    fn pattern(&self, _c: usize, grid: &Grid, mask: &mut BlockMask) {
+        mask.set_pairs(grid.n_cells(), grid.n_porosity(), false);
+    }
+}
 
 /// Mechanistic kernel data: the kernel tables resolved onto the PBM cells, and which table each compartment reads
 /// (per screw element type, S1).
@@ -189,7 +212,7 @@ impl Aggregation {
     /// Adds the aggregation rates of compartment `c` (state `y`, rates `dy`, both 3K long) and, if `jac` is given,
     /// their Jacobian.
     #[allow(clippy::too_many_arguments)]
-    pub fn apply(
+    fn rates(
         &self,
         c: usize,
         grid: &Grid,

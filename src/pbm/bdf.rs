@@ -44,6 +44,14 @@ const GAMMA_RATIO_MAX: f64 = 0.3;
 const LU_MAX_AGE: u64 = 20;
 /// Re-evaluate J at least every this many steps (CVODE's MSBJ).
 const JAC_MAX_AGE: u64 = 50;
+/// The corrector has converged when its estimated remaining error, ‖Δ‖·min(1, rate) in the weighted RMS norm
+/// of the error test, is below this (CVODE's nlscoef = 0.1, Hindmarsh et al. 2005 §2.1, applied to y itself,
+/// not divided by the error constant). SciPy's `BDF` asks for min(0.03, √rtol) — 1e-4 at rtol 1e-8 — which
+/// sits below the round-off of the solve in cells whose content is far below their absolute tolerance, so
+/// Newton "diverged" on noise there (20 037 failures on Ziff–McGrady case 2).
+const NEWTON_TOL: f64 = 0.1;
+/// The iteration has diverged when a correction exceeds this multiple of the previous one (CVODE's RDIV).
+const NEWTON_DIVERGENCE: f64 = 2.0;
 
 /// γ_j = Σ_{i=1..j} 1/i.
 fn gamma(j: usize) -> f64 {
@@ -127,7 +135,7 @@ pub fn integrate(p: &Problem, outs: &[f64], cfg: &SolverConfig) -> Result<Soluti
     let tol = Tolerance::new(p, cfg.rtol, cfg.atol, &sc);
     let nm = tol.atol.len();
     let max_order = (cfg.max_order as usize).clamp(1, MAX_ORDER);
-    let newton_tol = (10.0 * f64::EPSILON / cfg.rtol).max(0.03f64.min(cfg.rtol.sqrt()));
+    let newton_tol = (10.0 * f64::EPSILON / cfg.rtol).max(NEWTON_TOL);
     let lu = NewtonLinear::new(p).map_err(|_| PbmError::SingularMatrix { t: 0.0, h: 0.0 })?;
     let mut lin = Linear {
         jac: JacStore::new(p.layout),
@@ -529,8 +537,7 @@ fn newton(
         if !nrm.is_finite() {
             return Newton::Failed;
         }
-        let rate = if it > 0 { nrm / prev } else { lin.rate };
-        if it > 0 && (rate >= 1.0 || rate.powi((maxit - it) as i32) / (1.0 - rate) * nrm > tol) {
+        if it > 0 && nrm > NEWTON_DIVERGENCE * prev {
             if tracing::enabled!(tracing::Level::TRACE) {
                 let w: Vec<f64> = (0..nm).map(|x| delta[x] / scale[x]).collect();
                 trace_worst(p, "Newton iteration diverged", tm, c, it as usize, &w);
@@ -542,14 +549,9 @@ fn newton(
             d[x] += delta[x];
         }
         if it > 0 {
-            lin.rate = rate.max(0.3 * lin.rate);
+            lin.rate = (nrm / prev).max(0.3 * lin.rate);
         }
-        let conv = if it == 0 {
-            nrm * lin.rate.min(1.0) <= tol
-        } else {
-            rate / (1.0 - rate) * nrm <= tol
-        };
-        if nrm == 0.0 || conv {
+        if nrm == 0.0 || nrm * lin.rate.min(1.0) <= tol {
             return Newton::Converged(it + 1);
         }
         prev = nrm;

@@ -10,9 +10,36 @@ use super::config::{BreakageModel, MaterialConfig, Scheme};
 use super::grid::Grid;
 use super::kernels::{breakage_speed, power_selection};
 use super::layout::{CompJac, N_ACC, NUMBER, PROCESS, QF, QG, QL, acc};
+use super::mechanism::{BlockMask, Content, Mechanism, Scratch, Site};
 use super::split::{G_I, G_N, L_I, L_N, N_I, N_N, Neighbour, S_N, Split, deposit, split};
 use crate::tables::KernelField;
 use std::sync::Arc;
+
+impl Mechanism for Breakage {
+    /// Breakage is linear in (F, L, G) and its rates do not depend on the state, so it acts on the raw content: a
+    /// negative cell breaks into negative fragments and decays at its own selection rate. Through F⁺ a negative
+    /// cell would have no death term and stay negative, and the positive-side Jacobian of `Problem::eval` would
+    /// be wrong for it: at BDF orders 3–5 on Ziff–McGrady case 2 (S = v², fixed pivot, r = 2, rtol 1e-8) that
+    /// gave 9 888 Newton failures and negative contents of 7 700 absolute tolerances in 25 522 steps, against 379
+    /// steps on the raw content.
+    fn apply(
+        &self,
+        at: Site<'_>,
+        y: Content<'_>,
+        dy: &mut [f64],
+        accs: &mut [f64; N_ACC],
+        jac: Option<&mut CompJac<'_>>,
+        ws: &mut Scratch,
+    ) {
+        let ws = ws.get::<BrkWork>(at.slot);
+        self.rates(at.c, at.grid, y.raw, dy, accs, jac, ws);
+    }
+
+    /// Fragments keep their parent's porosity bin: every pair of cells in the same bin.
+    fn pattern(&self, _c: usize, grid: &Grid, mask: &mut BlockMask) {
+        mask.set_pairs(grid.n_cells(), grid.n_porosity(), true);
+    }
+}
 
 #[derive(Debug, Clone)]
 pub struct Breakage {
@@ -126,7 +153,8 @@ impl Breakage {
     }
 
     #[allow(clippy::too_many_arguments)]
-    pub fn apply(
+    #[allow(clippy::too_many_arguments)]
+    fn rates(
         &self,
         c: usize,
         grid: &Grid,
@@ -181,36 +209,50 @@ impl Breakage {
                     }
                 }
                 Scheme::CellAverage => {
+                    // Births from parents of positive and of negative number are collected and split apart:
+                    // each sum has one sign, so its mean volume lies inside the cell, and the lever (positively
+                    // homogeneous of degree 1) applied to the negated negative sum, negated again, is the same
+                    // linear map a positive parent gets. The operator is then exactly conservative for any sign.
                     ws.births.clear();
-                    ws.births.resize(n, [0.0; 4]);
+                    ws.births.resize(2 * n, [0.0; 4]);
                     for i in 0..n {
-                        let t = &mut ws.births[i];
                         for k in i.max(1)..n {
                             let pc = grid.cell(k, p);
                             let s = sel[pc];
                             if s == 0.0 || self.count[i * n + k] == 0.0 {
                                 continue;
                             }
-                            t[0] += s * self.count[i * n + k] * y[3 * pc];
-                            t[1] += s * self.vol[i * n + k] * y[3 * pc];
-                            t[2] += s * self.vol[i * n + k] / x[k] * y[3 * pc + 1];
-                            t[3] += s * self.vol[i * n + k] / x[k] * y[3 * pc + 2];
+                            let f = y[3 * pc];
+                            let (t, sign) = if f < 0.0 {
+                                (&mut ws.births[n + i], -1.0)
+                            } else {
+                                (&mut ws.births[i], 1.0)
+                            };
+                            let w = sign * s * self.vol[i * n + k] / x[k];
+                            t[0] += sign * s * self.count[i * n + k] * f;
+                            t[1] += sign * s * self.vol[i * n + k] * f;
+                            t[2] += w * y[3 * pc + 1];
+                            t[3] += w * y[3 * pc + 2];
                         }
                     }
                     ws.splits.clear();
-                    for i in 0..n {
-                        let [b, v, lb, gb] = ws.births[i];
-                        let sp = split(grid, i, b, v, lb, gb);
-                        if b > 0.0 {
-                            deposit(grid, i, p, &sp, dy, accs);
+                    for (half, sign) in [(0, 1.0), (n, -1.0)] {
+                        for i in 0..n {
+                            let [b, v, lb, gb] = ws.births[half + i];
+                            let mut sp = split(grid, i, b, v, lb, gb);
+                            if b > 0.0 {
+                                if sign < 0.0 {
+                                    sp.out.iter_mut().for_each(|o| *o = -*o);
+                                }
+                                deposit(grid, i, p, &sp, dy, accs);
+                            }
+                            ws.splits.push(sp);
                         }
-                        ws.splits.push(sp);
                     }
                     let Some(j) = jac.as_deref_mut() else {
                         continue;
                     };
                     for i in 0..n {
-                        let sp = &ws.splits[i];
                         let ti = grid.cell(i, p);
                         for k in i.max(1)..n {
                             let pc = grid.cell(k, p);
@@ -218,6 +260,8 @@ impl Breakage {
                             if s == 0.0 || self.count[i * n + k] == 0.0 {
                                 continue;
                             }
+                            // d(−split(−x))/dx = split′(−x): the negative half's derivatives as they are.
+                            let sp = &ws.splits[if y[3 * pc] < 0.0 { n + i } else { i }];
                             let w = s * self.vol[i * n + k] / x[k];
                             let partials = [
                                 (

@@ -34,6 +34,7 @@ mod invariants;
 mod kernels;
 mod layout;
 mod linear;
+mod mechanism;
 mod output;
 mod problem;
 mod psd_table;

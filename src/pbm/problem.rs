@@ -3,14 +3,15 @@
 //!
 //! dF_c/dt = R_agg + R_brk + R_cons + F_{c−1}/τ_{c−1} − F_c/τ_c (feed for c = 1), likewise L_c (plus liquid
 //! addition) and G_c (plus consolidation), and the accumulators of [`super::layout`].
-use super::aggregation::{AggWork, Aggregation, Mechanistic};
-use super::breakage::{Breakage, BrkWork};
+use super::aggregation::{Aggregation, Mechanistic};
+use super::breakage::Breakage;
 use super::config::{AggregationModel, BreakageModel, ConsolidationModel, LiquidAddition, PbmConfig, Transport};
 use super::error::PbmError;
 use super::grid::Grid;
 use super::initial::lump;
-use super::layout::{JacStore, Layout, N_ACC, QF, QG, QL};
-use super::sources::{Consolidation, LiquidSpray, POROSITY_CAP, feed, transport, transport_jac};
+use super::layout::{JacStore, Layout, N_ACC};
+use super::mechanism::{BlockMask, Content, Mechanism, Scratch, Site};
+use super::sources::{Consolidation, Consolidations, LiquidSpray, POROSITY_CAP, feed, transport, transport_jac};
 use crate::tables::{KernelField, KernelTable};
 use std::sync::Arc;
 
@@ -28,7 +29,7 @@ pub struct Problem {
     pub y0: Vec<f64>,
     pub agg: Option<Aggregation>,
     pub brk: Option<Breakage>,
-    pub cons: Vec<Option<Consolidation>>,
+    pub cons: Consolidations,
     pub spray: Option<LiquidSpray>,
     /// The kernels of every cell per distinct table (index `of_comp[c]` for compartment `c`).
     pub fields: Vec<Arc<KernelField>>,
@@ -41,8 +42,7 @@ pub struct Problem {
 /// Scratch space of one RHS/Jacobian evaluation.
 #[derive(Debug, Clone, Default)]
 pub struct Workspace {
-    agg: AggWork,
-    brk: BrkWork,
+    mechanisms: Scratch,
     /// The effective content of one compartment's unknowns.
     pos: Vec<f64>,
 }
@@ -142,27 +142,28 @@ impl Problem {
                 ))
             }
         };
-        let cons = cfg
-            .compartments
-            .iter()
-            .enumerate()
-            .map(|(i, c)| {
-                let (rate, min_porosity) = match &cfg.consolidation {
-                    ConsolidationModel::None => return None,
-                    ConsolidationModel::Exponential(e) => (e.rate_per_s, e.min_porosity),
-                    ConsolidationModel::Collisional(e) => {
-                        let f = mapped.get(of_comp[i]).map_or(0.0, |f| mean_impact_frequency(f.table()));
-                        (e.rate_per_impact * f, e.min_porosity)
-                    }
-                };
-                Some(Consolidation {
-                    rate: rate * c.consolidation_scale,
-                    min_porosity,
-                    sg,
+        let cons = Consolidations(
+            cfg.compartments
+                .iter()
+                .enumerate()
+                .map(|(i, c)| {
+                    let (rate, min_porosity) = match &cfg.consolidation {
+                        ConsolidationModel::None => return None,
+                        ConsolidationModel::Exponential(e) => (e.rate_per_s, e.min_porosity),
+                        ConsolidationModel::Collisional(e) => {
+                            let f = mapped.get(of_comp[i]).map_or(0.0, |f| mean_impact_frequency(f.table()));
+                            (e.rate_per_impact * f, e.min_porosity)
+                        }
+                    };
+                    Some(Consolidation {
+                        rate: rate * c.consolidation_scale,
+                        min_porosity,
+                        sg,
+                    })
+                    .filter(|x| x.rate > 0.0)
                 })
-                .filter(|x| x.rate > 0.0)
-            })
-            .collect();
+                .collect(),
+        );
         let spray = match &cfg.liquid_addition {
             LiquidAddition::None => None,
             LiquidAddition::Constant(l) => Some(LiquidSpray {
@@ -204,6 +205,16 @@ impl Problem {
 
     pub fn n(&self) -> usize {
         self.layout.n()
+    }
+
+    /// The mechanisms in the order their rates are added (the order is part of the bit-identical results).
+    fn mechanisms(&self) -> [Option<&dyn Mechanism>; 4] {
+        [
+            self.agg.as_ref().map(|m| m as &dyn Mechanism),
+            self.brk.as_ref().map(|m| m as &dyn Mechanism),
+            Some(&self.cons as &dyn Mechanism),
+            self.spray.as_ref().map(|m| m as &dyn Mechanism),
+        ]
     }
 
     /// The effective content of one compartment's unknowns `yc` seen by aggregation and breakage (see
@@ -258,7 +269,7 @@ impl Problem {
             let (before, rest) = main.split_at_mut((c + 1) * l.nb());
             let dyc = &mut before[c * l.nb()..];
             let mut cj = jac.as_deref_mut().map(|j| j.comp(c));
-            // Aggregation and breakage see each cell's effective content: F⁺ = max(F, 0) and per-granule liquid
+            // Aggregation sees each cell's effective content: F⁺ = max(F, 0) and per-granule liquid
             // and gas between 0 and the pore volume of a granule of porosity POROSITY_CAP (L ∈ [0, F⁺ v_cap],
             // G likewise). A negative content (round-off of an empty cell, or a Newton iterate) is an empty
             // cell, and an empty cell carries no liquid or gas: every pair event and fragment count is then
@@ -270,19 +281,21 @@ impl Problem {
             // negative entry's column would be zero, and a Newton matrix built where a nearly empty cell is
             // slightly negative would lack that cell's death rate (h·D ≫ 1 for large granules) and diverge as
             // soon as the cell turns positive; the positive-side slope can only slow the contraction there.
-            let Workspace { agg, brk, pos } = &mut *ws;
-            let ypos: &[f64] = if self.effective_content(yc, pos) { pos } else { yc };
-            if let Some(a) = &self.agg {
-                a.apply(c, &self.grid, self.sg, ypos, dyc, &mut accs, cj.as_mut(), agg);
-            }
-            if let Some(b) = &self.brk {
-                b.apply(c, &self.grid, ypos, dyc, &mut accs, cj.as_mut(), brk);
-            }
-            if let Some(k) = &self.cons[c] {
-                k.apply(&self.grid, yc, dyc, &mut accs, cj.as_mut());
-            }
-            if let Some(s) = self.spray.filter(|s| s.compartment == c && s.active(t)) {
-                s.apply(&self.grid, yc, dyc, &mut accs, cj.as_mut());
+            // Breakage, consolidation and liquid addition see the raw content (each says why in its
+            // `Mechanism::apply`).
+            let Workspace { mechanisms, pos } = &mut *ws;
+            let effective: &[f64] = if self.effective_content(yc, pos) { pos } else { yc };
+            let content = Content { raw: yc, effective };
+            for (slot, m) in self.mechanisms().into_iter().enumerate() {
+                let Some(m) = m else { continue };
+                let at = Site {
+                    c,
+                    t,
+                    grid: &self.grid,
+                    sg: self.sg,
+                    slot,
+                };
+                m.apply(at, content, dyc, &mut accs, cj.as_mut(), mechanisms);
             }
             if self.series {
                 if c == 0 {
@@ -306,54 +319,13 @@ impl Problem {
     }
 
     /// Structural non-zeros of the 3K × 3K block of compartment `c` (row-major mask), a superset of every entry
-    /// the Jacobian can write for any state.
+    /// the Jacobian can write for any state: the diagonal (transport) and the union of the mechanisms' patterns.
     pub fn block_mask(&self, c: usize) -> Vec<bool> {
-        let nb = self.layout.nb();
-        let k = self.layout.k;
-        let np = self.grid.n_porosity();
-        let mut m = vec![false; nb * nb];
-        let mut set = |r: usize, col: usize| m[r * nb + col] = true;
-        for r in 0..nb {
-            set(r, r);
+        let mut mask = BlockMask::new(self.layout.k);
+        for m in self.mechanisms().into_iter().flatten() {
+            m.pattern(c, &self.grid, &mut mask);
         }
-        let dense = |same_bin: bool, set: &mut dyn FnMut(usize, usize)| {
-            for a in 0..k {
-                for b in 0..k {
-                    if same_bin && a % np != b % np {
-                        continue;
-                    }
-                    set(3 * a + QF, 3 * b + QF);
-                    set(3 * a + QL, 3 * b + QF);
-                    set(3 * a + QL, 3 * b + QL);
-                    set(3 * a + QG, 3 * b + QF);
-                    set(3 * a + QG, 3 * b + QG);
-                }
-            }
-        };
-        if self.agg.is_some() {
-            dense(false, &mut set);
-        } else if self.brk.is_some() {
-            dense(true, &mut set);
-        }
-        if self.spray.is_some_and(|s| s.compartment == c) {
-            for a in 0..k {
-                for b in 0..k {
-                    set(3 * a + QL, 3 * b + QF);
-                }
-            }
-        }
-        if self.cons[c].is_some() {
-            for a in 0..k {
-                set(3 * a + QG, 3 * a + QF);
-                set(3 * a + QG, 3 * a + QL);
-                if a % np > 0 {
-                    for q in [QF, QL, QG] {
-                        set(3 * (a - 1) + q, 3 * a + q);
-                    }
-                }
-            }
-        }
-        m
+        mask.into_vec()
     }
 }
 

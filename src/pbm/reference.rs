@@ -357,8 +357,20 @@ pub struct CaseResult {
 }
 
 pub fn run_case(case: Case, scheme: Scheme, ratio: f64, rtol: f64) -> Result<CaseResult, PbmError> {
+    run_case_with(case, scheme, ratio, rtol, |_| {})
+}
+
+/// [`run_case`] with the solver settings adjusted by `solver` (orders, tolerances; for studies of the integrator).
+pub fn run_case_with(
+    case: Case,
+    scheme: Scheme,
+    ratio: f64,
+    rtol: f64,
+    solver: impl FnOnce(&mut super::config::SolverConfig),
+) -> Result<CaseResult, PbmError> {
     let grid = case.grid(ratio);
-    let cfg = case.config(scheme, &grid, rtol);
+    let mut cfg = case.config(scheme, &grid, rtol);
+    solver(&mut cfg.solver);
     let p = Problem::with_grid(&cfg, grid, &[])?;
     let sol = integrate(&p, &cfg.output_times_s, &cfg.solver)?;
     let y = sol.states.last().ok_or(PbmError::NonFinite {

@@ -18,6 +18,7 @@
 //! (δ = [`SATURATION_BAND`]); the gas removed is still exactly what the `process` accumulator counts.
 use super::grid::Grid;
 use super::layout::{CompJac, FEED, GAS, LIQUID, N_ACC, NUMBER, OUT, PROCESS, QF, QG, QL, SOLID, acc};
+use super::mechanism::{BlockMask, Content, Mechanism, Scratch, Site};
 
 /// Largest granule porosity the consolidation rate sees: the per-granule pore volume p̄ = (l_int + g)/F is capped
 /// at the value of this porosity (smoothly, over the last 10 % below it). Real granules never reach it; in a nearly empty cell (F → 0 with G from
@@ -55,6 +56,44 @@ fn saturation_min(x: f64) -> (f64, f64) {
     }
 }
 
+/// Consolidation of every compartment (`None`: off there).
+#[derive(Debug, Clone)]
+pub struct Consolidations(pub Vec<Option<Consolidation>>);
+
+impl Mechanism for Consolidations {
+    /// On the raw content: the rate is smooth through F, L, G ≤ 0 by construction ([`Consolidation::rates`]).
+    fn apply(
+        &self,
+        at: Site<'_>,
+        y: Content<'_>,
+        dy: &mut [f64],
+        accs: &mut [f64; N_ACC],
+        jac: Option<&mut CompJac<'_>>,
+        _ws: &mut Scratch,
+    ) {
+        if let Some(k) = &self.0[at.c] {
+            k.rates(at.grid, y.raw, dy, accs, jac);
+        }
+    }
+
+    /// The gas rate of a cell depends on its own number, liquid and gas; the bin flux moves all three one bin down.
+    fn pattern(&self, c: usize, grid: &Grid, mask: &mut BlockMask) {
+        if self.0[c].is_none() {
+            return;
+        }
+        let np = grid.n_porosity();
+        for a in 0..grid.n_cells() {
+            mask.set(3 * a + QG, 3 * a + QF);
+            mask.set(3 * a + QG, 3 * a + QL);
+            if a % np > 0 {
+                for q in [QF, QL, QG] {
+                    mask.set(3 * (a - 1) + q, 3 * a + q);
+                }
+            }
+        }
+    }
+}
+
 /// Consolidation rate parameters of one compartment.
 #[derive(Debug, Clone, Copy)]
 pub struct Consolidation {
@@ -64,7 +103,7 @@ pub struct Consolidation {
 }
 
 impl Consolidation {
-    pub fn apply(
+    pub fn rates(
         &self,
         grid: &Grid,
         y: &[f64],
@@ -173,14 +212,7 @@ impl LiquidSpray {
         t > self.start && t <= self.end && self.rate > 0.0
     }
 
-    pub fn apply(
-        &self,
-        grid: &Grid,
-        y: &[f64],
-        dy: &mut [f64],
-        accs: &mut [f64; N_ACC],
-        jac: Option<&mut CompJac<'_>>,
-    ) {
+    fn rates(&self, grid: &Grid, y: &[f64], dy: &mut [f64], accs: &mut [f64; N_ACC], jac: Option<&mut CompJac<'_>>) {
         let np = grid.n_porosity();
         let x = |cell: usize| grid.pivots[cell / np];
         let total: f64 = (0..grid.n_cells()).map(|k| y[3 * k].max(0.0) * x(k)).sum();
@@ -202,6 +234,35 @@ impl LiquidSpray {
                     }
                     j.add(3 * a + QL, 3 * b + QF, d);
                 }
+            }
+        }
+    }
+}
+
+impl Mechanism for LiquidSpray {
+    /// On the raw content; the share of each cell uses F⁺ (a negative cell receives no liquid).
+    fn apply(
+        &self,
+        at: Site<'_>,
+        y: Content<'_>,
+        dy: &mut [f64],
+        accs: &mut [f64; N_ACC],
+        jac: Option<&mut CompJac<'_>>,
+        _ws: &mut Scratch,
+    ) {
+        if at.c == self.compartment && self.active(at.t) {
+            self.rates(at.grid, y.raw, dy, accs, jac);
+        }
+    }
+
+    /// Each cell's liquid gain depends on the number of every cell (the solid share).
+    fn pattern(&self, c: usize, grid: &Grid, mask: &mut BlockMask) {
+        if c != self.compartment {
+            return;
+        }
+        for a in 0..grid.n_cells() {
+            for b in 0..grid.n_cells() {
+                mask.set(3 * a + QL, 3 * b + QF);
             }
         }
     }

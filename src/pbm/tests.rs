@@ -197,53 +197,93 @@ fn jacobian_matches_finite_differences_and_pattern() {
     for (name, edit) in mechanisms() {
         // The aggregation porosity lever is a fixed map of the cell pair, so the Jacobian is exact on every bin.
         let (p, y) = small(edit);
-        let n = p.n();
-        let mut ws = Workspace::default();
-        let mut jac = JacStore::new(p.layout);
-        let mut f0 = vec![0.0; n];
-        p.jacobian(1.0, &y, &mut f0, &mut jac, &mut ws);
-        let pat = Pattern::new(&p);
-        assert!(pat.covers(&jac), "{name}: Jacobian entry outside the pattern");
-        // Dense Jacobian from the CSC pattern with γh = −1: values = J (+ I on the diagonal).
-        let mut vals = Vec::new();
-        pat.fill(&jac, -1.0, &mut vals);
-        let mut dense = vec![0.0; n * n];
-        for col in 0..n {
-            for k in pat.col_ptr[col]..pat.col_ptr[col + 1] {
-                let r = pat.row_idx[k];
-                dense[r * n + col] = vals[k] - if r == col { 1.0 } else { 0.0 };
-            }
-        }
-        let mut f1 = vec![0.0; n];
-        let mechanistic = name.contains("mechanistic");
-        let mut worst: f64 = 0.0;
-        let mut at = (0, 0, 0.0, 0.0);
-        for col in (0..p.layout.n_main()).step_by(5) {
-            let h = 1e-6 * y[col].abs().max(1e-30);
-            let mut yp = y.clone();
-            yp[col] += h;
-            p.rhs(1.0, &yp, &mut f1, &mut ws);
-            for r in 0..n {
-                let fd = (f1[r] - f0[r]) / h;
-                let an = dense[r * n + col];
-                let scale = fd.abs().max(an.abs()).max(1e-300);
-                let significant =
-                    fd.abs() > 1e-8 * f0.iter().map(|v| v.abs()).fold(0.0, f64::max) / y[col].abs().max(1e-300);
-                if significant && (fd - an).abs() / scale > worst {
-                    {
-                        worst = (fd - an).abs() / scale;
-                        at = (r, col, fd, an);
-                    }
-                }
-            }
-        }
+        let (worst, at) = jacobian_error(&p, &y, name);
         // Mechanistic aggregation freezes β (its liquid dependence is dropped): only a loose check.
-        let tol = if mechanistic { 1.0 } else { 2e-3 };
+        let tol = if name.contains("mechanistic") { 1.0 } else { 2e-3 };
         assert!(
             worst < tol,
             "{name}: worst relative Jacobian error {worst:e} at (row, col, fd, analytic) {at:?}"
         );
     }
+}
+
+/// Breakage is linear in the content, negative cells included (a negative cell breaks into negative fragments
+/// and decays at its selection rate, see `Problem::eval`): with every third cell's content negated the rates
+/// still conserve to round-off, the Jacobian is exact, and an isolated negative cell is pushed back to zero.
+#[test]
+fn breakage_of_negative_contents_is_linear_and_conservative() {
+    for (name, edit) in mechanisms()
+        .into_iter()
+        .filter(|(n, _)| n.starts_with("breakage power"))
+    {
+        let (p, mut y) = small(edit);
+        for k in (0..p.layout.n_main() / 3).step_by(3) {
+            for q in 0..3 {
+                y[3 * k + q] = -y[3 * k + q];
+            }
+        }
+        let mut dy = vec![0.0; p.n()];
+        p.rhs(1.0, &y, &mut dy, &mut Workspace::default());
+        for (q, e) in balance_rate(&p, &y, &dy).iter().enumerate() {
+            assert!(e.abs() < 1e-12, "{name}: quantity {q} balance rate {e:e}");
+        }
+        let (worst, at) = jacobian_error(&p, &y, name);
+        assert!(worst < 2e-3, "{name}: Jacobian error {worst:e} at {at:?}");
+        // The top breaking cell has no parents: its rate is −S·F alone, positive for F < 0.
+        let np = p.grid.n_porosity();
+        let top = (p.grid.n_size() - 1) * np;
+        let mut z = vec![0.0; p.n()];
+        z[3 * top] = -1.0;
+        p.rhs(1.0, &z, &mut dy, &mut Workspace::default());
+        assert!(
+            dy[3 * top] > 0.0,
+            "{name}: a negative cell decays towards zero ({:e})",
+            dy[3 * top]
+        );
+    }
+}
+
+/// Worst relative difference between the analytic Jacobian and forward differences at `y` (every fifth column),
+/// with its (row, column, fd, analytic); also checks that the Jacobian stays inside the sparsity pattern.
+fn jacobian_error(p: &Problem, y: &[f64], name: &str) -> (f64, (usize, usize, f64, f64)) {
+    let n = p.n();
+    let mut ws = Workspace::default();
+    let mut jac = JacStore::new(p.layout);
+    let mut f0 = vec![0.0; n];
+    p.jacobian(1.0, y, &mut f0, &mut jac, &mut ws);
+    let pat = Pattern::new(p);
+    assert!(pat.covers(&jac), "{name}: Jacobian entry outside the pattern");
+    // Dense Jacobian from the CSC pattern with γh = −1: values = J (+ I on the diagonal).
+    let mut vals = Vec::new();
+    pat.fill(&jac, -1.0, &mut vals);
+    let mut dense = vec![0.0; n * n];
+    for col in 0..n {
+        for k in pat.col_ptr[col]..pat.col_ptr[col + 1] {
+            let r = pat.row_idx[k];
+            dense[r * n + col] = vals[k] - if r == col { 1.0 } else { 0.0 };
+        }
+    }
+    let mut f1 = vec![0.0; n];
+    let mut worst: f64 = 0.0;
+    let mut at = (0, 0, 0.0, 0.0);
+    let fmax = f0.iter().map(|v| v.abs()).fold(0.0, f64::max);
+    for col in (0..p.layout.n_main()).step_by(5) {
+        let h = 1e-6 * y[col].abs().max(1e-30);
+        let mut yp = y.to_vec();
+        yp[col] += h;
+        p.rhs(1.0, &yp, &mut f1, &mut ws);
+        for r in 0..n {
+            let fd = (f1[r] - f0[r]) / h;
+            let an = dense[r * n + col];
+            let scale = fd.abs().max(an.abs()).max(1e-300);
+            let significant = fd.abs() > 1e-8 * fmax / y[col].abs().max(1e-300);
+            if significant && (fd - an).abs() / scale > worst {
+                worst = (fd - an).abs() / scale;
+                at = (r, col, fd, an);
+            }
+        }
+    }
+    (worst, at)
 }
 
 fn check_case(case: Case, scheme: Scheme, ratio: f64, m01: f64, m2: f64) -> super::reference::CaseResult {
@@ -343,15 +383,11 @@ fn ziff_mcgrady_breakage_cases() {
         (Case::ZiffMcGrady4, 5e-3),
     ] {
         let r = check_case_rtol(case, Scheme::CellAverage, SQ2, 1e-9, m0_tol, 0.1);
-        // S = v² (cases 2, 4): at BDF order 5 the solid balance reaches 2.0e-11
-        // (≤ 1e-12 at order 2, and for S = v at any order) — round-off whose source is not yet traced.
-        let balance_tol = if matches!(case, Case::ZiffMcGrady2 | Case::ZiffMcGrady4) {
-            5e-11
-        } else {
-            1e-12
-        };
+        // Order 1–5 with breakage of the raw content: 66–590 steps (29 000–42 000 for S = v² while negative
+        // cells were frozen by max(F, 0)).
+        assert!(r.stats.steps < 1_000, "{case:?}: {} steps", r.stats.steps);
         assert!(
-            r.solid_balance.abs() < balance_tol,
+            r.solid_balance.abs() < 1e-12,
             "{case:?} solid is conserved: {:e}",
             r.solid_balance
         );
@@ -461,7 +497,7 @@ fn compartments_use_their_own_tables() {
     cfg.liquid_addition = LiquidAddition::None;
     edit(&mut cfg);
     let p = Problem::new(&cfg, &[&t1, &t2]).expect("two tables");
-    let rates: Vec<f64> = p.cons.iter().map(|c| c.as_ref().map_or(0.0, |c| c.rate)).collect();
+    let rates: Vec<f64> = p.cons.0.iter().map(|c| c.as_ref().map_or(0.0, |c| c.rate)).collect();
     assert!(
         (rates[0] - 0.05).abs() < 1e-15 && (rates[1] - 0.2).abs() < 1e-15,
         "{rates:?}"
@@ -490,8 +526,8 @@ fn compartments_use_their_own_tables() {
 }
 
 /// M0 of the constant kernel is limited only by the solver tolerance: the cell average technique keeps the M0 ODE
-/// exact, so its error is the BDF2 time error and falls like rtol^(2/3) (measured at r = √2: 2.9e-7, 6.2e-8, 1.3e-8
-/// at rtol 1e-10, 1e-11, 1e-12 — 1e-8 needs rtol ≈ 6e-13). Checked here on the r = 2 grid (M0 does not depend on it).
+/// exact, so its error is the time error of the variable-order BDF, proportional to rtol (measured at r = 2:
+/// 5.2e-8, 1.2e-8, 1.3e-9 at rtol 1e-8, 1e-9, 1e-10 in 230, 317, 432 steps; M0 does not depend on the grid).
 #[test]
 fn constant_kernel_m0_error_falls_with_the_solver_tolerance() {
     let e = |rtol: f64| {
@@ -501,10 +537,10 @@ fn constant_kernel_m0_error_falls_with_the_solver_tolerance() {
     };
     let (coarse, fine) = (e(1e-9), e(1e-10));
     let ratio = coarse / fine;
-    assert!(fine.abs() < 5e-7, "M0 error {fine:e} at rtol 1e-10");
+    assert!(fine.abs() < 5e-9, "M0 error {fine:e} at rtol 1e-10");
     assert!(
-        (3.0..8.0).contains(&ratio),
-        "M0 error ratio per decade of rtol {ratio} (expected ≈ 10^(2/3) = 4.6)"
+        (5.0..20.0).contains(&ratio),
+        "M0 error ratio per decade of rtol {ratio} (expected ≈ 10: tolerance proportionality)"
     );
 }
 

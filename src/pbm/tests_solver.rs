@@ -222,3 +222,38 @@ fn random_twin_screw_descriptions_never_stall() {
         failures.join("\n")
     );
 }
+
+/// Prints the errors and solver statistics of one exact-solution case (a diagnostic for the integrator, run by
+/// hand: `GF_CASE=ziff_mcgrady_2 GF_RATIO=2 GF_RTOL=1e-8 GF_MAXORDER=5 cargo test --lib reference_case_diag --
+/// --ignored --nocapture`; `RUST_LOG=granflow::pbm=trace` logs the rejected steps).
+#[test]
+#[ignore = "diagnostic"]
+fn reference_case_diag() {
+    use super::reference::{ALL_CASES, run_case_with};
+    let env = |k: &str| std::env::var(k).ok();
+    let _ = tracing_subscriber::fmt()
+        .with_env_filter(tracing_subscriber::EnvFilter::from_default_env())
+        .with_writer(std::io::stderr)
+        .try_init();
+    let name = env("GF_CASE").unwrap_or_else(|| "constant".into());
+    let case = *ALL_CASES.iter().find(|c| c.name() == name).expect("GF_CASE");
+    let ratio: f64 = env("GF_RATIO").map_or(2.0, |v| v.parse().expect("GF_RATIO"));
+    let rtol: f64 = env("GF_RTOL").map_or(1e-8, |v| v.parse().expect("GF_RTOL"));
+    let order: Option<u32> = env("GF_MAXORDER").map(|v| v.parse().expect("GF_MAXORDER"));
+    let scheme = if env("GF_SCHEME").as_deref() == Some("fp") {
+        Scheme::FixedPivot
+    } else {
+        Scheme::CellAverage
+    };
+    let r = run_case_with(case, scheme, ratio, rtol, |s| {
+        if let Some(o) = order {
+            s.max_order = o;
+        }
+    })
+    .expect("run");
+    println!(
+        "{name} r={ratio} rtol={rtol}: moments {:?} density {:.3e} solid balance {:.2e}",
+        r.moment_errors, r.density_error, r.solid_balance
+    );
+    println!("{:#?}", r.stats);
+}
