@@ -217,7 +217,7 @@ impl Problem {
         ]
     }
 
-    /// The effective content of one compartment's unknowns `yc` seen by aggregation and breakage (see
+    /// The effective content of one compartment's unknowns `yc` seen by aggregation (see
     /// [`Problem::eval`]) written into `out`; `false` (and `out` untouched) when it equals `yc`.
     fn effective_content(&self, yc: &[f64], out: &mut Vec<f64>) -> bool {
         let np = self.grid.n_porosity();
@@ -272,7 +272,7 @@ impl Problem {
             // Aggregation sees each cell's effective content: F⁺ = max(F, 0) and per-granule liquid
             // and gas between 0 and the pore volume of a granule of porosity POROSITY_CAP (L ∈ [0, F⁺ v_cap],
             // G likewise). A negative content (round-off of an empty cell, or a Newton iterate) is an empty
-            // cell, and an empty cell carries no liquid or gas: every pair event and fragment count is then
+            // cell, and an empty cell carries no liquid or gas: every pair event rate is then
             // ≥ 0, the births collected in a cell have a mean volume inside the cell and bounded liquid and gas
             // per granule, so the cell-average split is continuous and conservative and its derivatives stay
             // bounded. Births and deaths come from the same effective state, so the operators stay exactly

@@ -15,8 +15,23 @@ pub enum StageError {
         action: &'static str,
         source: std::io::Error,
     },
+    /// An input (a stage's table or manifest) lacks what this stage needs, or has the wrong shape.
     #[error("input `{input}`: {problem}")]
     Input { input: String, problem: String },
+    #[error("engine `{engine}`: {source}")]
+    Engine {
+        engine: String,
+        source: crate::engines::ExternalError,
+    },
+    #[error("{input}: store: {source}")]
+    Store { input: String, source: Box<PipelineError> },
+    #[error("input `{input}`: manifest lacks a DEM run summary: {source}")]
+    Summary { input: String, source: serde_json::Error },
+    #[error("stage `{stage}`: coupling: {source}")]
+    Coupling {
+        stage: String,
+        source: crate::coupling::CouplingError,
+    },
     #[error(transparent)]
     Report(#[from] crate::report::ReportError),
     #[error("DEM: {0}")]

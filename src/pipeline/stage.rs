@@ -88,9 +88,9 @@ impl StageCtx<'_> {
         build: impl FnOnce(&Path, &str) -> Result<StageOutputs, StageError>,
     ) -> Result<Nested, StageError> {
         let key = super::plan::stage_key_with_code(params, input_keys, code);
-        let store_err = |e: super::error::PipelineError| StageError::Input {
+        let store_err = |e: super::error::PipelineError| StageError::Store {
             input: label.to_string(),
-            problem: e.to_string(),
+            source: Box::new(e),
         };
         if let Some(manifest) = self.store.lookup(&key) {
             return Ok(Nested {

@@ -2,6 +2,8 @@
 //! pipeline's report stage writes the files ([`render::write_png`] is the one writer: PNG encoding needs a
 //! path). Imports `core`, `io`, `tables`, `pbm`.
 pub mod calibration;
+pub mod heatmap;
+pub mod maps;
 pub mod markdown;
 pub mod pictures;
 pub mod plot;

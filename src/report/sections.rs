@@ -14,6 +14,15 @@ pub struct Section {
     pub files: Vec<(String, Vec<u8>)>,
 }
 
+impl Section {
+    /// This section followed by `more`.
+    pub fn then(mut self, more: Section) -> Section {
+        self.markdown.push_str(&more.markdown);
+        self.files.extend(more.files);
+        self
+    }
+}
+
 /// A column of `t` by name and type, or an error naming the table and the missing column.
 pub(crate) fn col<'a, T: ?Sized>(
     t: &'a TableData,

@@ -23,10 +23,7 @@ pub fn dem_entry_input(
         input: label.to_string(),
         problem: format!("manifest lacks {what}"),
     };
-    let run = super::dem::DemRunSummary::of(&manifest.outputs).map_err(|problem| StageError::Input {
-        input: label.to_string(),
-        problem,
-    })?;
+    let run = super::dem::DemRunSummary::of(label, &manifest.outputs)?;
     let elements = run
         .element_exposure
         .iter()

@@ -36,24 +36,21 @@ pub fn stage_error(stage: &str, e: CouplingError) -> StageError {
         CouplingError::Table(e) => StageError::Table(e),
         CouplingError::Source(e) => match e.downcast::<StageError>() {
             Ok(e) => *e,
-            Err(e) => StageError::Input {
-                input: stage.to_string(),
-                problem: e.to_string(),
+            Err(e) => StageError::Coupling {
+                stage: stage.to_string(),
+                source: CouplingError::Source(e),
             },
         },
-        other => StageError::Input {
-            input: stage.to_string(),
-            problem: other.to_string(),
+        other => StageError::Coupling {
+            stage: stage.to_string(),
+            source: other,
         },
     }
 }
 
 /// The DEM run's population and axial transport, from its store entry.
 fn dem_state(key: &str, dir: &Path, manifest: &Manifest, edges: &[f64]) -> Result<DemState, StageError> {
-    let run = super::dem::DemRunSummary::of(&manifest.outputs).map_err(|problem| StageError::Input {
-        input: format!("DEM entry {key}"),
-        problem,
-    })?;
+    let run = super::dem::DemRunSummary::of(&format!("DEM entry {key}"), &manifest.outputs)?;
     let axial = match manifest.table("dem_elements") {
         Some(t) => axial_velocities(&crate::io::read_table(&dir.join(&t.file), &crate::dem::DEM_ELEMENTS)?),
         None => Vec::new(),
@@ -128,10 +125,7 @@ pub fn rebuild_tables(
     let particle_steps = if entry.reused {
         0
     } else {
-        let run = super::dem::DemRunSummary::of(&entry.manifest.outputs).map_err(|problem| StageError::Input {
-            input: "refresh-dem".into(),
-            problem,
-        })?;
+        let run = super::dem::DemRunSummary::of("refresh-dem", &entry.manifest.outputs)?;
         run.run.steps * run.run.particles
     };
     let wall_s = if entry.reused { 0.0 } else { entry.manifest.wall_time_s };

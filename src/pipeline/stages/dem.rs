@@ -4,7 +4,7 @@
 //!
 //! With `engine` set to an external engine (`crate::engines`, e.g. `engine = "lammps"`) the same scene
 //! runs in that engine inside `<entry>/engine/` and its dumps are converted into the same two tables; engine
-//! failures become `StageError::Input` naming the engine, with the command line and the output tail.
+//! failures become `StageError::Engine` naming the engine, with the command line and the output tail.
 //!
 //! With `snapshots` or `renders` set (embedded engine only), [`crate::report::pictures`] writes VTK snapshots under
 //! `snapshots/` and start/end PNG views under `renders/`; they are listed in the manifest's `files`.
@@ -34,9 +34,9 @@ pub fn run_into(
     let mut files = vec![];
     let out = if cfg.engine.external().is_some() {
         let work = dir.join(ENGINE_DIR);
-        let ext = crate::engines::run(cfg, &work, &mut sink, &mut prog).map_err(|e| StageError::Input {
-            input: format!("engine `{}`", cfg.engine.label()),
-            problem: e.to_string(),
+        let ext = crate::engines::run(cfg, &work, &mut sink, &mut prog).map_err(|source| StageError::Engine {
+            engine: cfg.engine.label().to_string(),
+            source,
         })?;
         files = ext.files.iter().map(|f| format!("{ENGINE_DIR}/{f}")).collect();
         external = serde_json::json!({
@@ -111,8 +111,12 @@ pub struct DemRunSummary {
 
 impl DemRunSummary {
     /// The summary of a DEM entry's outputs; `Err` names what is missing or malformed.
-    pub fn of(outputs: &StageOutputs) -> Result<Self, String> {
-        serde_json::from_value(outputs.stats.clone()).map_err(|e| format!("manifest lacks a DEM run summary: {e}"))
+    /// The summary of the DEM entry `input` (named in the error).
+    pub fn of(input: &str, outputs: &StageOutputs) -> Result<Self, StageError> {
+        serde_json::from_value(outputs.stats.clone()).map_err(|source| StageError::Summary {
+            input: input.to_string(),
+            source,
+        })
     }
 }
 

@@ -93,9 +93,15 @@ pub fn run(p: &ReportParams, ctx: &StageCtx) -> Result<StageOutputs, StageError>
                 continue;
             };
             let data = read_table(&input.dir.join(&t.file), schema)?;
+            let generic = |data: &crate::io::TableData| {
+                sections::generic_table(&format!("`{}` from stage `{}`", t.name, input.stage), data, p.max_rows)
+            };
             let section: Section = match t.name.as_str() {
                 "pbm_summary" => sections::pbm_summary(&input.stage, &data)?,
                 "pbm_psd" => crate::report::psd::section(&input.stage, &data)?,
+                "pbm_state" => crate::report::maps::state_section(&input.stage, &data)?,
+                "refresh_log" => generic(&data).then(crate::report::maps::refresh_section(&input.stage, &data)?),
+                "kernel_table" => generic(&data).then(crate::report::maps::kernel_section(&input.stage, &data)?),
                 "error_vs_runtime" => crate::report::studies::error_vs_runtime(&input.stage, &data)?,
                 "stiff_cases" => crate::report::studies::stiff_cases(&input.stage, &data)?,
                 "sensitivities" => crate::report::studies::sensitivities(&input.stage, &data, p.max_rows)?,
@@ -118,13 +124,12 @@ pub fn run(p: &ReportParams, ctx: &StageCtx) -> Result<StageOutputs, StageError>
                     };
                     crate::report::calibration::section(&input.stage, &tables)?
                 }
-                "pbm_state"
-                | "collision_events"
+                "collision_events"
                 | "test_values"
                 | "calibration_fit"
                 | "calibration_points"
                 | "calibration_correlation" => continue,
-                _ => sections::generic_table(&format!("`{}` from stage `{}`", t.name, input.stage), &data, p.max_rows),
+                _ => generic(&data),
             };
             md.push_str(&section.markdown);
             files.extend(section.files);
