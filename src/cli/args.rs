@@ -124,7 +124,7 @@ pub enum Command {
         #[arg(long, value_name = "DIR")]
         write: Option<PathBuf>,
     },
-    /// Benchmarks (see README "Aggregation speed").
+    /// Benchmarks (see docs/performance.md).
     Bench {
         #[command(subcommand)]
         which: BenchCommand,
