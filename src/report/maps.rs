@@ -305,4 +305,44 @@ mod tests {
         let por = String::from_utf8(s.files[1].1.clone()).expect("utf8");
         assert!(por.contains("compartment 1") && por.contains("compartment 2"));
     }
+
+    /// The kernel map of a written 8-class table: one cell per class pair (64) plus the colour bar, integer class
+    /// ticks 0…7, and the caption counts the covered pairs.
+    #[test]
+    fn kernel_section_maps_every_pair() {
+        let dir = tempfile::tempdir().expect("tempdir");
+        let grid = crate::tables::ClassGrid {
+            volume_edges_m3: (0..=4).map(|k| 5e-16 * 3f64.powi(k)).collect(),
+            porosity_edges: vec![0.15, 0.3, 0.45],
+        };
+        let t = crate::tables::KernelTable::uniform(grid, 1.2e-9, 17.3, 2.1);
+        crate::tables::io::write_kernel_table(dir.path(), &t).expect("write");
+        let data = crate::io::read_table(
+            &dir.path().join("kernel_table.parquet"),
+            &crate::tables::schema::KERNEL_TABLE,
+        )
+        .expect("read");
+        let s = kernel_section("tables", &data).expect("section");
+        let svg = String::from_utf8(s.files[0].1.clone()).expect("utf8");
+        assert!(
+            svg.matches("<rect").count() >= 64 + 64,
+            "64 pair cells and the colour bar"
+        );
+        let labels: Vec<String> = svg
+            .split("<text")
+            .skip(1)
+            .filter_map(|t| t.split('>').nth(1))
+            .map(|t| t.trim_end_matches("</text").trim().to_string())
+            .collect();
+        for k in 0..8 {
+            assert!(labels.iter().any(|l| l == &k.to_string()), "class tick {k}: {labels:?}");
+        }
+        assert!(
+            labels
+                .iter()
+                .all(|l| !l.contains('.') || l.contains('e') || l.len() < 8),
+            "{labels:?}"
+        );
+        assert!(s.markdown.contains(&format!("of {} pairs covered", t.pairs.len())));
+    }
 }
