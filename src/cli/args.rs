@@ -124,6 +124,32 @@ pub enum Command {
         #[arg(long, value_name = "DIR")]
         write: Option<PathBuf>,
     },
+    /// Write a starter pipeline from process inputs (feed in kg/h, L/S w/w, densities): the quickstart chain with
+    /// its feed and liquid rates converted to the PBM's units, the conversion written as comments.
+    #[command(after_help = concat!(
+        "Example:\n  pipeline init pipelines/my_process.toml --feed-kg-h 20 --liquid-to-solid 0.3\n",
+        "  pipeline build pipelines/my_process.toml\n\n",
+        "Exit codes: 0 ok, 2 an input out of range, or the file exists (use --force)."
+    ))]
+    Init {
+        /// The pipeline file to write (its stem becomes the pipeline name).
+        file: PathBuf,
+        /// Solid feed rate (kg/h), in (0, 1000].
+        #[arg(long, default_value_t = 15.4)]
+        feed_kg_h: f64,
+        /// Liquid-to-solid ratio (w/w), in (0, 2].
+        #[arg(long, default_value_t = 0.234)]
+        liquid_to_solid: f64,
+        /// Solid (true) density (kg/m³), in (100, 10000].
+        #[arg(long, default_value_t = 1540.0)]
+        solid_density: f64,
+        /// Liquid density (kg/m³), in (100, 10000].
+        #[arg(long, default_value_t = 1000.0)]
+        liquid_density: f64,
+        /// Replace an existing file.
+        #[arg(long)]
+        force: bool,
+    },
     /// Benchmarks (see docs/performance.md).
     Bench {
         #[command(subcommand)]

@@ -3,6 +3,7 @@
 pub mod args;
 pub mod bench;
 pub mod bench_pbm;
+pub mod init;
 pub mod params;
 
 use crate::pipeline::{self, BuildRequest, PipelineError};
@@ -153,6 +154,35 @@ pub fn run(cli: Cli) -> Result<(), PipelineError> {
                 let ks: Vec<&str> = kinds.iter().map(String::as_str).collect();
                 print!("{}", params::text(&ks));
             }
+            Ok(())
+        }
+        Command::Init {
+            file,
+            feed_kg_h,
+            liquid_to_solid,
+            solid_density,
+            liquid_density,
+            force,
+        } => {
+            let name = file
+                .file_stem()
+                .map(|s| s.to_string_lossy().into_owned())
+                .unwrap_or_default();
+            let inputs = init::ProcessInputs {
+                name,
+                feed_kg_h,
+                liquid_to_solid,
+                solid_density_kg_m3: solid_density,
+                liquid_density_kg_m3: liquid_density,
+            };
+            init::write(&file, &inputs, force)?;
+            println!(
+                "wrote {} (feed {feed_kg_h} kg/h = {:e} m3/s solid, L/S {liquid_to_solid} = {:e} m3/s liquid)",
+                file.display(),
+                inputs.solid_rate_m3_s(),
+                inputs.liquid_rate_m3_s()
+            );
+            println!("build it with: pipeline build {}", file.display());
             Ok(())
         }
         Command::Clean => {
