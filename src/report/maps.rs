@@ -345,4 +345,38 @@ mod tests {
         );
         assert!(s.markdown.contains(&format!("of {} pairs covered", t.pairs.len())));
     }
+
+    /// The refresh timeline draws the four drift metrics and marks exactly the refreshing checks.
+    #[test]
+    fn refresh_timeline_marks_the_refreshes() {
+        let f = |v: [f64; 3]| Column::F64(v.to_vec());
+        let t = TableData::named(
+            &crate::coupling::refresh_log::REFRESH_LOG,
+            vec![
+                ("time_s", f([3.0, 6.0, 9.0])),
+                ("refresh", Column::U32(vec![1, 1, 2])),
+                ("trigger", Column::Str(vec!["coverage".into(), "none".into(), "distance".into()])),
+                ("outside_number_fraction", f([0.3, 0.01, 0.02])),
+                ("outside_mass_fraction", f([0.2, 0.01, 0.02])),
+                ("l1_distance", f([0.6, 0.2, 0.7])),
+                ("d50_solid_m", f([4e-4, 5e-4, 6e-4])),
+                ("d50_shift", f([0.1, 0.05, 0.3])),
+                ("porosity_shift", f([0.01, 0.0, 0.02])),
+                ("refreshed", Column::Bool(vec![true, false, true])),
+                ("dem_key", Column::Str(vec!["a".into(), "a".into(), "b".into()])),
+                ("dem_particles", Column::U64(vec![500, 500, 600])),
+                ("dem_particle_steps", Column::U64(vec![0, 0, 0])),
+                ("dem_reused", Column::Bool(vec![false, false, false])),
+            ],
+        )
+        .expect("refresh_log");
+        let s = refresh_section("pbm", &t).expect("section");
+        let svg = String::from_utf8(s.files[0].1.clone()).expect("utf8");
+        for label in ["solid mass outside coverage", "L1 distance", "relative d50 shift", "mean-porosity shift"] {
+            assert!(svg.contains(label), "legend has {label}");
+        }
+        assert!(s.markdown.contains("2 of 3 checks refreshed the DEM"), "{}", s.markdown);
+        // Two refresh marks on the plot and one in the legend.
+        assert_eq!(svg.matches("<circle").count(), 3, "refresh marks");
+    }
 }
