@@ -355,7 +355,10 @@ mod tests {
             vec![
                 ("time_s", f([3.0, 6.0, 9.0])),
                 ("refresh", Column::U32(vec![1, 1, 2])),
-                ("trigger", Column::Str(vec!["coverage".into(), "none".into(), "distance".into()])),
+                (
+                    "trigger",
+                    Column::Str(vec!["coverage".into(), "none".into(), "distance".into()]),
+                ),
                 ("outside_number_fraction", f([0.3, 0.01, 0.02])),
                 ("outside_mass_fraction", f([0.2, 0.01, 0.02])),
                 ("l1_distance", f([0.6, 0.2, 0.7])),
@@ -372,7 +375,12 @@ mod tests {
         .expect("refresh_log");
         let s = refresh_section("pbm", &t).expect("section");
         let svg = String::from_utf8(s.files[0].1.clone()).expect("utf8");
-        for label in ["solid mass outside coverage", "L1 distance", "relative d50 shift", "mean-porosity shift"] {
+        for label in [
+            "solid mass outside coverage",
+            "L1 distance",
+            "relative d50 shift",
+            "mean-porosity shift",
+        ] {
             assert!(svg.contains(label), "legend has {label}");
         }
         assert!(s.markdown.contains("2 of 3 checks refreshed the DEM"), "{}", s.markdown);
