@@ -224,6 +224,10 @@ pub enum BenchCommand {
         /// Highest BDF order, 1-5 (default: the solver default, 5).
         #[arg(long, value_parser = clap::value_parser!(u32).range(1..=5))]
         max_order: Option<u32>,
+        /// Moment error control of the granflow runs: off, local or per_unit_step (default: the solver default,
+        /// per_unit_step). The M0 line always shows local and per_unit_step.
+        #[arg(long, value_parser = parse_moment_control)]
+        moment_control: Option<crate::pbm::MomentControl>,
         /// Skip the SciPy BDF baseline of the main case.
         #[arg(long)]
         no_scipy: bool,
@@ -253,6 +257,16 @@ pub fn parse_count(s: &str) -> Result<u64, String> {
 }
 
 /// Parses `SIZESxPOROSITIES`, e.g. `40x12`.
+pub fn parse_moment_control(s: &str) -> Result<crate::pbm::MomentControl, String> {
+    use crate::pbm::MomentControl;
+    match s {
+        "off" => Ok(MomentControl::Off),
+        "local" => Ok(MomentControl::Local),
+        "per_unit_step" => Ok(MomentControl::PerUnitStep),
+        _ => Err(format!("expected off, local or per_unit_step, got {s}")),
+    }
+}
+
 pub fn parse_cells(s: &str) -> Result<(usize, usize), String> {
     let (a, b) = s
         .split_once('x')

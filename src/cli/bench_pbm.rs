@@ -4,7 +4,8 @@
 //! - the time split of the variable-order BDF (right-hand sides, Jacobians, factorisations, solves), steps by
 //!   order, Newton iterations, setups by cause, balance errors and the outlet d50;
 //! - the stiff variant (consolidation k·τ = 1e4) and its time against the ordinary case;
-//! - the M0 error of the constant-kernel exact solution at rtol 1e-8;
+//! - the M0 error of the constant-kernel exact solution at rtol 1e-8 under the local and the per-unit-step moment
+//!   error control;
 //! - optionally (`--sweep`) the cost against cells (20×6, 40×12, 80×24);
 //! - optionally (`--max-order N`) the same runs with BDF orders up to N;
 //! - the SciPy `BDF` baseline of the main case (`scripts/bench-pbm-scipy.sh`: an independent numpy model of the
@@ -13,8 +14,8 @@
 //!
 //! The last output line is a JSON object for scripts.
 use crate::pbm::cases::twin_screw_bench;
-use crate::pbm::reference::{Case, run_case};
-use crate::pbm::{PbmConfig, PbmOutput, Scheme, SolverStats};
+use crate::pbm::reference::{Case, run_case_with};
+use crate::pbm::{MomentControl, PbmConfig, PbmOutput, Scheme, SolverStats};
 use crate::pipeline::PipelineError;
 use serde_json::json;
 use std::time::Instant;
@@ -26,6 +27,8 @@ pub struct PbmBench {
     pub threads: usize,
     /// Highest BDF order (None: the configured default).
     pub max_order: Option<u32>,
+    /// Moment error control of the twin-screw runs (None: the configured default).
+    pub moment_control: Option<MomentControl>,
     /// Grid of the main case, (sizes, porosity bins).
     pub cells: (usize, usize),
     /// Run the SciPy BDF baseline of the main case (skipped with a reason when Python is unavailable).
@@ -131,6 +134,9 @@ fn run_inner(b: &PbmBench) -> Result<(), PipelineError> {
         if let Some(o) = b.max_order {
             c.solver.max_order = o;
         }
+        if let Some(m) = b.moment_control {
+            c.solver.moment_control = m;
+        }
         c
     };
     let (ns, np) = b.cells;
@@ -148,16 +154,24 @@ fn run_inner(b: &PbmBench) -> Result<(), PipelineError> {
         }
     }
     let scipy = if b.scipy { scipy_baseline(b.cells, &base) } else { None };
-    let m0 = {
+    let m0 = |control: MomentControl| -> Result<(f64, f64, u64), PipelineError> {
         let clock = Instant::now();
-        let r = run_case(Case::Constant, Scheme::CellAverage, std::f64::consts::SQRT_2, 1e-8)
-            .map_err(|e| fail(format!("constant-kernel case: {e}")))?;
-        (r.moment_errors[0], clock.elapsed().as_secs_f64(), r.stats.steps)
+        let r = run_case_with(
+            Case::Constant,
+            Scheme::CellAverage,
+            std::f64::consts::SQRT_2,
+            1e-8,
+            |s| s.moment_control = control,
+        )
+        .map_err(|e| fail(format!("constant-kernel case: {e}")))?;
+        let m = (r.moment_errors[0], clock.elapsed().as_secs_f64(), r.stats.steps);
+        println!(
+            "constant-kernel exact solution, r = sqrt 2, rtol 1e-8, moment control {control:?}: M0 error {:.2e} ({} steps, {:.2} s)",
+            m.0, m.2, m.1
+        );
+        Ok(m)
     };
-    println!(
-        "constant-kernel exact solution, r = sqrt 2, rtol 1e-8: M0 error {:.2e} ({} steps, {:.2} s)",
-        m0.0, m0.2, m0.1
-    );
+    let (m0_local, m0_unit) = (m0(MomentControl::Local)?, m0(MomentControl::PerUnitStep)?);
     let run_json = |m: &Measured| {
         json!({
             "label": m.label, "cells": m.cells, "wall_s": m.wall_s, "steps": m.stats.steps,
@@ -176,7 +190,8 @@ fn run_inner(b: &PbmBench) -> Result<(), PipelineError> {
         "stiff": run_json(&stiff),
         "stiff_ratio": stiff.wall_s / base.wall_s,
         "sweep": sweep.iter().map(run_json).collect::<Vec<_>>(),
-        "m0_error_rtol_1e-8": m0.0,
+        "m0_error_rtol_1e-8": m0_local.0,
+        "m0_error_rtol_1e-8_per_unit_step": m0_unit.0,
         "scipy": scipy,
     });
     println!("{summary}");

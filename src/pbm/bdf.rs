@@ -26,7 +26,7 @@
 use super::block_lu::NewtonLinear;
 use super::config::SolverConfig;
 use super::error::PbmError;
-use super::invariants::{Tolerance, scales};
+use super::invariants::{Tolerance, moment_factor, scales};
 use super::layout::JacStore;
 use super::problem::{Problem, Workspace};
 use super::stats::{SetupCause, SolverStats};
@@ -261,7 +261,8 @@ pub fn integrate(p: &Problem, outs: &[f64], cfg: &SolverConfig) -> Result<Soluti
                     let w = tol.atol[x] + tol.rtol * y[x].abs();
                     err[x] = ec * d[x] / w;
                 }
-                let err_norm = rms(&err);
+                let mc = moment_factor(cfg.moment_control, h, t_end);
+                let err_norm = tol.with_moments(rms(&err), mc, ec, &d, &y);
                 if !(err_norm <= 1.0) {
                     if tracing::enabled!(tracing::Level::TRACE) {
                         trace_worst(p, "error test failed", t, h, order, &err);
@@ -357,7 +358,7 @@ pub fn integrate(p: &Problem, outs: &[f64], cfg: &SolverConfig) -> Result<Soluti
                             v * v
                         })
                         .sum();
-                    (s / nm as f64).sqrt()
+                    tol.with_moments((s / nm as f64).sqrt(), mc, ek, r, &dd[..n])
                 };
                 let e_m = if order > 1 {
                     norm_of(order, order - 1)

@@ -1,8 +1,8 @@
 //! The exact-solution benchmark pipeline: every case of [`super::reference`] × scheme × grid ratio, written as
 //! a `benchmark_errors` table (model.md §7.6 layout).
-use super::config::Scheme;
+use super::config::{MomentControl, Scheme, SolverConfig};
 use super::error::PbmError;
-use super::reference::{ALL_CASES, Case, run_case};
+use super::reference::{ALL_CASES, Case, run_case_with};
 use super::schema::BENCHMARK_ERRORS;
 use crate::io::{Column, TableData};
 use serde::{Deserialize, Serialize};
@@ -21,6 +21,9 @@ pub struct BenchmarkConfig {
     pub grid_ratios: Vec<f64>,
     /// Relative tolerance of the BDF solver (default 1e-8).
     pub rtol: f64,
+    /// Moment error control of the solver (default: the solver default, `per_unit_step`, under which the moment
+    /// errors are global errors of about rtol).
+    pub moment_control: MomentControl,
 }
 
 impl Default for BenchmarkConfig {
@@ -30,6 +33,7 @@ impl Default for BenchmarkConfig {
             schemes: vec![Scheme::CellAverage, Scheme::FixedPivot],
             grid_ratios: vec![2.0, std::f64::consts::SQRT_2, 2f64.powf(0.25)],
             rtol: 1e-8,
+            moment_control: SolverConfig::default().moment_control,
         }
     }
 }
@@ -56,11 +60,13 @@ impl crate::core::hash::CacheKey for BenchmarkConfig {
             schemes,
             grid_ratios,
             rtol,
+            moment_control,
         } = self;
         h.field("cases", cases)
             .field("schemes", schemes)
             .field("grid_ratios", grid_ratios)
-            .field("rtol", rtol);
+            .field("rtol", rtol)
+            .field("moment_control", moment_control);
     }
 }
 
@@ -76,7 +82,7 @@ pub fn run_benchmarks(cfg: &BenchmarkConfig) -> Result<TableData, PbmError> {
     for &c in &cfg.cases {
         for &s in &cfg.schemes {
             for &r in &cfg.grid_ratios {
-                let res = match run_case(c, s, r, cfg.rtol) {
+                let res = match run_case_with(c, s, r, cfg.rtol, |sv| sv.moment_control = cfg.moment_control) {
                     Ok(res) => {
                         status.push("ok".to_string());
                         res

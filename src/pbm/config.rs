@@ -309,6 +309,26 @@ pub enum Method {
     ExplicitRk23,
 }
 
+/// Error control of the compartment moments (number, solid, liquid and gas held in each compartment), on top of
+/// the per-unknown error test. The two norms are combined by their maximum, as CVODES combines the state and
+/// quadrature norms (Hindmarsh et al. 2005, ACM TOMS 31:363, `errconQ`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum MomentControl {
+    /// The weighted RMS norm over the unknowns only.
+    Off,
+    /// Each moment's local error ≤ rtol per step. The global error then sums over the steps: the
+    /// constant-kernel M0 error at rtol 1e-8 is 5.5e-8 after 169 steps.
+    Local,
+    /// Error per unit step (Shampine 1994, Numerical Solution of Ordinary Differential Equations): each moment's local error ≤
+    /// rtol · h / T over the span T, so the local errors sum to about rtol; the tightening T/h is bounded at
+    /// 30×. Unbounded, it drives h to zero where the local error is only O(h), at the liquid front of the stiff
+    /// twin-screw case. Constant-kernel M0 error at rtol 1e-8: 5.6e-9 in 234 steps (local: 5.5e-8 in 169). The
+    /// default: the twin-screw solver benchmark (40×12 cells, release) takes 213 steps and 9.1 s against 185
+    /// and 8.2 s under `local`, its stiff variant 27.4 s against 25.6 s.
+    PerUnitStep,
+}
+
 /// Time integration settings.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -329,6 +349,8 @@ pub struct SolverConfig {
     /// 180 steps at order ≤ 5 against 502 at order ≤ 2. Conservation balances stay ≤ 1e-12 except on the
     /// S = v² Ziff–McGrady breakage cases (solid 2.0e-11 at order 5, ≤ 1e-12 at order 2).
     pub max_order: u32,
+    /// Error control of the compartment moments: `off`, `local` or `per_unit_step` (default).
+    pub moment_control: MomentControl,
 }
 
 impl Default for PbmConfig {
@@ -497,6 +519,7 @@ impl Default for SolverConfig {
             max_step_s: 0.0,
             max_newton_iterations: 4,
             max_order: 5,
+            moment_control: MomentControl::PerUnitStep,
         }
     }
 }

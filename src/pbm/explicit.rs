@@ -3,7 +3,7 @@
 //! need orders of magnitude more steps or hit `max_steps`, which is reported as an error, never a hang.
 use super::config::SolverConfig;
 use super::error::PbmError;
-use super::invariants::{Tolerance, scales};
+use super::invariants::{Tolerance, moment_factor, scales};
 use super::problem::{Problem, Workspace};
 use super::stats::SolverStats;
 use super::steps::{Record, Solution, initial_step, max_step, stop_times};
@@ -78,7 +78,13 @@ pub fn rk23(p: &Problem, outs: &[f64], cfg: &SolverConfig) -> Result<Solution, P
         for i in 0..n {
             le[i] = hh * (-5.0 / 72.0 * k1[i] + 1.0 / 12.0 * k2[i] + 1.0 / 9.0 * k3[i] - 1.0 / 8.0 * k4[i]);
         }
-        let err = tol.norm(&le, &ynew);
+        let err = tol.with_moments(
+            tol.norm(&le, &ynew),
+            moment_factor(cfg.moment_control, hh, t_end),
+            1.0,
+            &le,
+            &ynew,
+        );
         if !(err <= 1.0) {
             stats.error_test_failures += 1;
             stats.rejections += 1;

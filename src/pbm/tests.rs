@@ -526,14 +526,19 @@ fn compartments_use_their_own_tables() {
 }
 
 /// M0 of the constant kernel is limited only by the solver tolerance: the cell average technique keeps the M0 ODE
-/// exact, so its error is the time error of the variable-order BDF, proportional to rtol (measured at r = 2:
-/// 5.2e-8, 1.2e-8, 1.3e-9 at rtol 1e-8, 1e-9, 1e-10 in 230, 317, 432 steps; M0 does not depend on the grid).
+/// exact, so its error is the time error of the variable-order BDF, proportional to rtol under the per-step
+/// moment control (measured at r = 2: 5.2e-8, 1.2e-8, 1.3e-9 at rtol 1e-8, 1e-9, 1e-10 in 230, 317, 432 steps;
+/// M0 does not depend on the grid). Under the default error per unit step the errors are smaller but the bounded
+/// tightening makes them less than proportional at tight tolerances: 7.5e-9, 1.1e-9, 2.5e-10 in 293, 411, 566
+/// steps.
 #[test]
 fn constant_kernel_m0_error_falls_with_the_solver_tolerance() {
     let e = |rtol: f64| {
-        run_case(Case::Constant, Scheme::CellAverage, 2.0, rtol)
-            .expect("solve")
-            .moment_errors[0]
+        super::reference::run_case_with(Case::Constant, Scheme::CellAverage, 2.0, rtol, |s| {
+            s.moment_control = super::config::MomentControl::Local
+        })
+        .expect("solve")
+        .moment_errors[0]
     };
     let (coarse, fine) = (e(1e-9), e(1e-10));
     let ratio = coarse / fine;

@@ -181,6 +181,7 @@ fn random_description(seed: u64) -> PbmConfig {
         Scheme::FixedPivot
     };
     cfg.output_times_s = (1..=4).map(|k| t_end * k as f64 / 4.0).collect();
+    cfg.solver.moment_control = [MomentControl::Off, MomentControl::Local, MomentControl::PerUnitStep][r.pick(3)];
     cfg
 }
 
@@ -256,4 +257,29 @@ fn reference_case_diag() {
         r.moment_errors, r.density_error, r.solid_balance
     );
     println!("{:#?}", r.stats);
+}
+
+/// Global moment accuracy (issue 18: M0 error ≤ 1e-8 at rtol 1e-8). With the error per unit step on the moments
+/// the constant-kernel M0 error of the 2-D cell average is below 1e-8 (5.6e-9 and 7.7e-9 on the univariate and
+/// bivariate cases); the per-step control alone leaves the sum of the steps' local errors (5.5e-8, 4.6e-8).
+#[test]
+fn per_unit_step_moment_control_bounds_the_global_m0_error() {
+    use super::reference::{Case, run_case_with};
+    for case in [Case::Constant, Case::BivariateConstant] {
+        let m0 = |control: MomentControl| {
+            let r = run_case_with(case, Scheme::CellAverage, std::f64::consts::SQRT_2, 1e-8, |s| {
+                s.moment_control = control
+            })
+            .expect("exact-solution case");
+            (r.moment_errors[0].abs(), r.stats.steps)
+        };
+        let (local, n_local) = m0(MomentControl::Local);
+        let (unit, n_unit) = m0(MomentControl::PerUnitStep);
+        assert!(unit <= 1e-8, "{case:?}: M0 error {unit:e} under per_unit_step");
+        assert!(
+            unit < local / 3.0,
+            "{case:?}: {unit:e} against {local:e} under local control"
+        );
+        assert!(n_unit < 2 * n_local, "{case:?}: {n_unit} steps against {n_local}");
+    }
 }

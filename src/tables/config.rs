@@ -12,8 +12,14 @@ pub struct AggregateConfig {
     /// The PBM's class grid the events are re-binned onto (not the DEM's own classes).
     pub grid: GridSpec,
     /// Start-up transient (s) discarded at the beginning of the input's time window: only events with
-    /// `t0 + skip_transient_s ≤ t_first_s < t1` count, and `T = t1 − t0 − skip_transient_s`. Default 0.
+    /// `t0 + skip_transient_s ≤ t_first_s < t1` count, and `T = t1 − t0 − skip_transient_s` (before the
+    /// stationarity cut). Default 0.
     pub skip_transient_s: f64,
+    /// Start of the stationary window after the fixed skip: `mser5` (default) truncates the start-up transient
+    /// found by the MSER-5 rule in the collision rate and the mean squared impact speed of the selected events
+    /// ([`super::aggregate::stationary`]); `off` counts from `t0 + skip_transient_s`. The window used is recorded
+    /// in the table's provenance (`aggregate.window`).
+    pub stationarity: Stationarity,
     /// Which screw element's events to use (tag `element` of the events). Default `any`.
     pub element: ElementSelect,
     /// Which axial slice (compartment) of the DEM domain to use. Default `all`. With a slice, the DEM volume and
@@ -45,6 +51,7 @@ impl Default for AggregateConfig {
         Self {
             grid: GridSpec::default(),
             skip_transient_s: 0.0,
+            stationarity: Stationarity::Mser5,
             element: ElementSelect::Any,
             axial: AxialSelect::All,
             min_count: 30,
@@ -56,6 +63,16 @@ impl Default for AggregateConfig {
             engine: EngineChoice::Streaming,
         }
     }
+}
+
+/// How the start of the counted window is chosen (see [`AggregateConfig::stationarity`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Stationarity {
+    /// Count from `t0 + skip_transient_s`.
+    Off,
+    /// Also truncate the transient the MSER-5 rule finds (White 1997).
+    Mser5,
 }
 
 /// The target class grid.
@@ -326,6 +343,7 @@ impl CacheKey for AggregateConfig {
         let Self {
             grid,
             skip_transient_s,
+            stationarity,
             element,
             axial,
             min_count,
@@ -338,6 +356,7 @@ impl CacheKey for AggregateConfig {
         } = self;
         h.field("grid", grid)
             .field("skip_transient_s", skip_transient_s)
+            .field("stationarity", stationarity)
             .field("element", element)
             .field("axial", axial)
             .field("min_count", min_count)

@@ -113,7 +113,20 @@ pub fn run(p: &ReportParams, ctx: &StageCtx) -> Result<StageOutputs, StageError>
                 "pbm_psd" => crate::report::psd::section(&input.stage, &data)?,
                 "pbm_state" => crate::report::maps::state_section(&input.stage, &data)?,
                 "refresh_log" => generic(&data).then(crate::report::maps::refresh_section(&input.stage, &data)?),
-                "kernel_table" => generic(&data).then(crate::report::maps::kernel_section(&input.stage, &data)?),
+                "kernel_table" => {
+                    // The counted window (stationarity detection) from the table's provenance.
+                    let window = crate::tables::io::read_kernel_table(&input.dir)
+                        .ok()
+                        .and_then(|k| k.provenance.into_iter().find(|(key, _)| key == "aggregate.window"))
+                        .map(|(_, w)| Section {
+                            markdown: format!("Counted window of `{}`: {w}.\n\n", input.stage),
+                            files: Vec::new(),
+                        })
+                        .unwrap_or_default();
+                    window
+                        .then(generic(&data))
+                        .then(crate::report::maps::kernel_section(&input.stage, &data)?)
+                }
                 "error_vs_runtime" => crate::report::studies::error_vs_runtime(&input.stage, &data)?,
                 "stiff_cases" => crate::report::studies::stiff_cases(&input.stage, &data)?,
                 "sensitivities" => crate::report::studies::sensitivities(&input.stage, &data, p.max_rows)?,

@@ -43,6 +43,17 @@ pub(super) fn speed_bin(speed: Expr) -> Expr {
         .cast(DataType::UInt64)
 }
 
+/// Geometric centre (m/s) of the speed bin at `offset` (0 for the underflow bin, `U_HI` for the overflow bin).
+pub(super) fn bin_center(offset: u64) -> f64 {
+    if offset == 0 {
+        0.0
+    } else if offset >= OVERFLOW_OFFSET {
+        SPEED_BIN_HI_M_S
+    } else {
+        (((offset as i64 + UNDERFLOW) as f64 + 0.5) / SPEED_BINS_PER_EFOLD).exp()
+    }
+}
+
 /// Count and exact extremes of the speeds in one bin.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub(super) struct Bin {

@@ -24,11 +24,12 @@ mod histogram;
 mod impacts;
 mod reduce;
 mod scan;
+pub mod stationary;
 pub mod synthetic;
 #[cfg(test)]
 mod tests;
 
-use super::config::{AggregateConfig, SurrogateSpec};
+use super::config::{AggregateConfig, Stationarity, SurrogateSpec};
 use super::{ClassGrid, KernelTable, SurrogateState, TableError, solid_volume, surrogate};
 use collision_rate::{exposure, pair_stats};
 pub use histogram::{SPEED_BIN_HI_M_S, SPEED_BIN_LO_M_S, SPEED_BIN_RELATIVE_WIDTH, SPEED_BINS_PER_EFOLD};
@@ -82,14 +83,17 @@ pub struct AggregateInput {
     pub provenance: Vec<(String, String)>,
 }
 
+/// A (key, value) line of a table's provenance.
+type Note = (String, String);
+
 /// Volume and particle population that normalise a table of `config`'s events, and a note for the provenance
 /// when they are those of the selected screw elements.
 fn normalisation(
     config: &AggregateConfig,
     input: &AggregateInput,
-) -> Result<(f64, ParticlePopulation, Option<String>), TableError> {
+) -> Result<(f64, ParticlePopulation, Vec<Note>), TableError> {
     let Some(kind) = config.element.screw_element().filter(|_| !input.elements.is_empty()) else {
-        return Ok((input.dem_volume_m3, input.particles.clone(), None));
+        return Ok((input.dem_volume_m3, input.particles.clone(), Vec::new()));
     };
     let regions: Vec<&ElementRegion> = input.elements.iter().filter(|r| r.kind == kind).collect();
     if regions.is_empty() {
@@ -122,7 +126,7 @@ fn normalisation(
             porosities,
             counts,
         },
-        Some(note),
+        vec![("aggregate.normalisation".into(), note)],
     ))
 }
 
@@ -164,20 +168,32 @@ pub fn aggregate(config: &AggregateConfig, input: &AggregateInput) -> Result<(Ke
             value: input.dem_volume_m3,
         });
     }
-    let (t0, t1) = (input.window.0 + config.skip_transient_s, input.window.1);
-    if !(t0.is_finite() && t1.is_finite() && t1 > t0) {
-        return Err(TableError::EmptyWindow { t0_s: t0, t1_s: t1 });
+    let (start, t1) = (input.window.0 + config.skip_transient_s, input.window.1);
+    if !(start.is_finite() && t1.is_finite() && t1 > start) {
+        return Err(TableError::EmptyWindow { t0_s: start, t1_s: t1 });
     }
-    let duration = t1 - t0;
     let grid = config.grid.to_grid();
-    let (volume, population, note) = normalisation(config, input)?;
+    let (volume, population, mut notes) = normalisation(config, input)?;
     let (particles, particles_outside) = particle_means(&grid, &population)?;
 
-    let sel = scan::Selection {
+    let mut sel = scan::Selection {
         config,
-        t0_s: t0,
+        t0_s: start,
         t1_s: t1,
     };
+    let window = match config.stationarity {
+        Stationarity::Off => format!("[{start:.6e}, {t1:.6e}) s (fixed skip, no stationarity detection)"),
+        Stationarity::Mser5 => {
+            let w = stationary::detect(&input.events, &sel, config.engine)?;
+            if !w.stationary {
+                tracing::warn!(window = %w.describe(start), "DEM run not stationary: kernel table from its last half");
+            }
+            sel.t0_s = w.t0_s;
+            w.describe(start)
+        }
+    };
+    notes.push(("aggregate.window".into(), window));
+    let duration = t1 - sel.t0_s;
     let reduce::Reduction {
         mut report,
         pairs: pair_rows,
@@ -219,7 +235,7 @@ pub fn aggregate(config: &AggregateConfig, input: &AggregateInput) -> Result<(Ke
         min_count: config.min_count,
         pairs,
         classes,
-        provenance: provenance(config, input, note),
+        provenance: provenance(config, input, notes),
         surrogate: SurrogateState::Off,
     };
     if let SurrogateSpec::LinearLog { folds } = config.surrogate {
@@ -229,12 +245,11 @@ pub fn aggregate(config: &AggregateConfig, input: &AggregateInput) -> Result<(Ke
     Ok((table, report))
 }
 
-/// The input's provenance followed by the aggregation parameters (`aggregate.config`, JSON).
-fn provenance(config: &AggregateConfig, input: &AggregateInput, note: Option<String>) -> Vec<(String, String)> {
+/// The input's provenance, the aggregation's notes (normalisation, window) and its parameters
+/// (`aggregate.config`, JSON).
+fn provenance(config: &AggregateConfig, input: &AggregateInput, notes: Vec<(String, String)>) -> Vec<(String, String)> {
     let mut p = input.provenance.clone();
-    if let Some(n) = note {
-        p.push(("aggregate.normalisation".into(), n));
-    }
+    p.extend(notes);
     p.push((
         "aggregate.config".into(),
         serde_json::to_string(config).unwrap_or_default(),

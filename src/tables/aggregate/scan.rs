@@ -45,33 +45,11 @@ pub(super) fn binned_events(
     grid: &ClassGrid,
     rows: Option<(i64, IdxSize)>,
 ) -> Result<LazyFrame, TableError> {
-    let mut scans = Vec::with_capacity(paths.len());
-    for p in paths {
-        let s = p.to_str().ok_or_else(|| TableError::NonUtf8Path { path: p.clone() })?;
-        let lf = LazyFrame::scan_parquet(PlRefPath::new(s), ScanArgsParquet::default())
-            .map_err(|source| TableError::Polars { query: "scan", source })?;
-        scans.push(lf);
-    }
-    let lf = if scans.len() == 1 {
-        scans.pop().ok_or(TableError::NoEventFiles)?
-    } else {
-        concat(scans, UnionArgs::default()).map_err(|source| TableError::Polars { query: "scan", source })?
-    };
-
     let lf = match rows {
-        Some((offset, len)) => lf.slice(offset, len),
-        None => lf,
+        Some((offset, len)) => scan_all(paths)?.slice(offset, len),
+        None => scan_all(paths)?,
     };
-    let t = col("t_first_s");
-    let mut pred = t.clone().gt_eq(lit(sel.t0_s)).and(t.lt(lit(sel.t1_s)));
-    if let Some(kind) = sel.config.element.kind() {
-        pred = pred.and(col("element").eq(lit(kind.as_str())));
-    }
-    if let AxialSelect::Range { lo_m, hi_m } = sel.config.axial {
-        let x = col("axial_position_m");
-        pred = pred.and(x.clone().gt_eq(lit(lo_m)).and(x.lt(lit(hi_m))));
-    }
-
+    let pred = predicate(sel);
     let finite = col("radius_i_m")
         .is_finite()
         .and(col("porosity_i").is_finite())
@@ -90,6 +68,53 @@ pub(super) fn binned_events(
         class_index(vj.clone(), ej.clone(), grid).alias(CLASS_J),
         status(vj, ej, grid).alias(STATUS_J),
     ]))
+}
+
+/// The concatenated lazy scan of `paths`.
+fn scan_all(paths: &[PathBuf]) -> Result<LazyFrame, TableError> {
+    let mut scans = Vec::with_capacity(paths.len());
+    for p in paths {
+        let s = p.to_str().ok_or_else(|| TableError::NonUtf8Path { path: p.clone() })?;
+        let lf = LazyFrame::scan_parquet(PlRefPath::new(s), ScanArgsParquet::default())
+            .map_err(|source| TableError::Polars { query: "scan", source })?;
+        scans.push(lf);
+    }
+    if scans.len() == 1 {
+        scans.pop().ok_or(TableError::NoEventFiles)
+    } else {
+        concat(scans, UnionArgs::default()).map_err(|source| TableError::Polars { query: "scan", source })
+    }
+}
+
+/// The selection's filter: first touch in `[t0, t1)`, the screw element and the axial slice.
+fn predicate(sel: &Selection) -> Expr {
+    let t = col("t_first_s");
+    let mut pred = t.clone().gt_eq(lit(sel.t0_s)).and(t.lt(lit(sel.t1_s)));
+    if let Some(kind) = sel.config.element.kind() {
+        pred = pred.and(col("element").eq(lit(kind.as_str())));
+    }
+    if let AxialSelect::Range { lo_m, hi_m } = sel.config.axial {
+        let x = col("axial_position_m");
+        pred = pred.and(x.clone().gt_eq(lit(lo_m)).and(x.lt(lit(hi_m))));
+    }
+    pred
+}
+
+/// Lazy frame of the selected events with a finite speed: `time_bin` (UInt64, the index of the first touch among
+/// `n_bins` equal bins of `[t0, t1)`) and `speed_bin` (the impact-speed histogram's bin, [`super::histogram`]).
+pub(super) fn timed_events(paths: &[PathBuf], sel: &Selection, n_bins: usize) -> Result<LazyFrame, TableError> {
+    let width = (sel.t1_s - sel.t0_s) / n_bins as f64;
+    let bin = ((col("t_first_s") - lit(sel.t0_s)) / lit(width))
+        .floor()
+        .cast(DataType::Int64)
+        .clip(lit(0i64), lit(n_bins as i64 - 1))
+        .cast(DataType::UInt64);
+    Ok(scan_all(paths)?
+        .filter(predicate(sel).and(col(SPEED).is_finite()))
+        .select([
+            bin.alias("time_bin"),
+            super::histogram::speed_bin(col(SPEED)).alias("speed_bin"),
+        ]))
 }
 
 /// `(4/3) π r³ (1 − ε)`, in the evaluation order of [`crate::tables::solid_volume`].

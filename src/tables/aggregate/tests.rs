@@ -26,6 +26,8 @@ fn config() -> AggregateConfig {
             porosity_edges,
         },
         skip_transient_s: SKIP,
+        // These tests check the fixed window exactly; the detected one is tested in `stationary`.
+        stationarity: crate::tables::config::Stationarity::Off,
         ..Default::default()
     }
 }
@@ -122,8 +124,9 @@ fn recovers_known_rates_within_confidence_intervals() {
 
     assert_eq!(t.dem_duration_s, T);
     assert_eq!(t.provenance[0], ("dem.cache_key".to_string(), "test".to_string()));
-    let cfg: AggregateConfig = serde_json::from_str(&t.provenance[1].1).unwrap();
-    assert_eq!((t.provenance[1].0.as_str(), cfg.min_count), ("aggregate.config", 30));
+    assert_eq!(t.provenance[1].0, "aggregate.window");
+    let cfg: AggregateConfig = serde_json::from_str(&t.provenance[2].1).unwrap();
+    assert_eq!((t.provenance[2].0.as_str(), cfg.min_count), ("aggregate.config", 30));
     let in_window: u64 = truth
         .pair_speeds
         .values()
