@@ -7,7 +7,8 @@
 //! order q predicts y⁽⁰⁾ = Σ_{j≤q} D_j and solves the corrector
 //! `d − (h/α_q) f(y⁽⁰⁾ + d) + ψ = 0`, ψ = (1/α_q) Σ_{j=1..q} γ_j D_j, γ_j = Σ_{i≤j} 1/i, α_q = γ_q,
 //! by a simplified Newton iteration on M = I − c J (c = h/α_q). The local error is C_q·d with C_q = 1/(q+1)
-//! (weighted RMS norm ≤ 1 to accept); after q+1 equal steps the order moves to the neighbour whose estimated
+//! (weighted RMS norm ≤ 1 to accept, and, under `solver.moment_control`, the same estimate of each compartment's
+//! number, solid, liquid and gas moment, [`Tolerance::with_moments`]); after q+1 equal steps the order moves to the neighbour whose estimated
 //! step factor (error norms of orders q−1, q, q+1 from D_q, d, ∇d) is largest, and h changes by that factor
 //! (≤ 10). A step-size change rescales D by the matrices R(ρ)·U of Shampine & Reichelt (§3.1).
 //!
