@@ -88,8 +88,8 @@ pub fn resample(tables: &[KernelTable], seed: u64) -> Vec<KernelTable> {
             }
             // The fitted fallback kernel of uncovered pairs follows the resampled counts.
             if let crate::tables::SurrogateState::Fitted(m) = &t.surrogate {
-                let folds = m.folds;
-                t.surrogate = crate::tables::surrogate::fit(&t, folds);
+                let (folds, k) = (m.folds, m.diameter_exponent);
+                t.surrogate = crate::tables::surrogate::fit(&t, folds, k);
                 crate::tables::surrogate::fill(&mut t);
             }
             for class in &mut t.classes {

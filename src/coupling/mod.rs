@@ -11,6 +11,8 @@ pub mod refresh_log;
 pub mod residence;
 pub mod sample;
 mod simulate;
+#[cfg(test)]
+mod tests;
 
 pub use refresh::{RefreshConfig, RefreshMode, SizeDistribution};
 pub use refresh_log::REFRESH_LOG;
@@ -87,7 +89,8 @@ impl CacheKey for CoupledParams {
 pub struct DemState {
     /// Identity of the run (the pipeline's store key), recorded in `refresh_log`.
     pub dem_key: String,
-    /// Its population on the PBM size cells.
+    /// The population the tables stand for, on the PBM size cells: the DEM run's own particles for the first
+    /// tables, the PBM population a refresh sampled for refreshed ones (set by [`simulate`]).
     pub reference: SizeDistribution,
     pub particles: u64,
     /// Particle-weighted mean axial velocity per screw element kind (`dem_elements`).

@@ -122,6 +122,10 @@ pub fn simulate(
             let rebuilt = source.rebuild(dem, &edges)?;
             tables = rebuilt.tables;
             state = rebuilt.state;
+            // The drift reference is the PBM population the sample was drawn from, not the DEM sample itself: the
+            // mass-aware sample over-represents large classes by design (its weights keep the rates unbiased), so
+            // comparing later populations with it would report a drift the PBM never made.
+            state.reference = refresh::of_population(&pop, &edges);
             set_residence(&mut pbm, &state)?;
             refreshes += 1;
             refresh_walls.push(rebuilt.wall_s);

@@ -281,20 +281,34 @@ pub enum AxialSelect {
 }
 
 /// Surrogate model choice.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(tag = "model", rename_all = "snake_case", deny_unknown_fields)]
 pub enum SurrogateSpec {
     None,
     /// Ordinary least squares of `ln C` on symmetric log-volume and porosity features
-    /// ([`super::surrogate`]), `folds`-fold cross-validated (2..=20).
+    /// ([`super::surrogate`]), `folds`-fold cross-validated (2..=20), relative to the collision cross-section
+    /// prior `C ∝ (d_a + d_b)^diameter_exponent` (0..=4; default 2, hard-sphere kinetic theory; 0 = no prior).
     LinearLog {
         folds: u32,
+        #[serde(default = "default_diameter_exponent")]
+        diameter_exponent: f64,
     },
+}
+
+/// Default exponent of the surrogate's collision cross-section prior `C ∝ (d_a + d_b)^k` (hard-sphere kinetic
+/// theory; [`super::surrogate`]).
+pub const DEFAULT_DIAMETER_EXPONENT: f64 = 2.0;
+
+fn default_diameter_exponent() -> f64 {
+    DEFAULT_DIAMETER_EXPONENT
 }
 
 impl Default for SurrogateSpec {
     fn default() -> Self {
-        SurrogateSpec::LinearLog { folds: 5 }
+        SurrogateSpec::LinearLog {
+            folds: 5,
+            diameter_exponent: DEFAULT_DIAMETER_EXPONENT,
+        }
     }
 }
 
@@ -319,8 +333,13 @@ impl AggregateConfig {
         }
         v.count("min_count", self.min_count, 1, u64::MAX);
         v.open_range("confidence", self.confidence, 0.0, 1.0);
-        if let SurrogateSpec::LinearLog { folds } = self.surrogate {
+        if let SurrogateSpec::LinearLog {
+            folds,
+            diameter_exponent,
+        } = self.surrogate
+        {
             v.count("surrogate.folds", u64::from(folds), 2, 20);
+            v.range("surrogate.diameter_exponent", diameter_exponent, 0.0, 4.0);
         }
         v.range("max_volume_factor", self.max_volume_factor, 1.0, 1e6);
         v.range("max_porosity_distance", self.max_porosity_distance, 0.0, 1.0);
@@ -394,7 +413,10 @@ mod tests {
             },
             min_count: 0,
             confidence: 1.0,
-            surrogate: SurrogateSpec::LinearLog { folds: 1 },
+            surrogate: SurrogateSpec::LinearLog {
+                folds: 1,
+                diameter_exponent: 5.0,
+            },
             max_volume_factor: 0.5,
             ..Default::default()
         };
@@ -406,6 +428,7 @@ mod tests {
             "min_count",
             "confidence",
             "surrogate.folds",
+            "surrogate.diameter_exponent",
             "max_volume_factor",
         ] {
             assert!(paths.contains(&p), "{p} missing from {paths:?}");

@@ -263,7 +263,7 @@ fn pair_speed_model(t: &KernelTable) -> Result<(SurrogateModel, Vec<f64>), Surro
         }
     }
     let covered = pts.len();
-    let model = fitted(fit_points(&pts, y, FOLDS))?;
+    let model = fitted(fit_points(&pts, y, FOLDS, 0.0))?;
     let shape = pooled_shape(
         t.pairs
             .iter()
@@ -291,8 +291,14 @@ fn class_models(t: &KernelTable) -> Result<ClassModels, (&'static str, Surrogate
         }
     }
     let covered = ps.len();
-    let freq = fitted(fit_points(&pf, yf, FOLDS)).map_err(|s| ("impact frequency", s))?;
-    let speed = fitted(fit_points(&ps, ys, FOLDS)).map_err(|s| ("impact speed", s))?;
+    // A granule's impact frequency sums its pairs' rates, so it follows their cross-section prior (∝ d^k for a
+    // granule much larger than its partners); speeds have none.
+    let k = t
+        .surrogate
+        .model()
+        .map_or(super::surrogate::DEFAULT_DIAMETER_EXPONENT, |m| m.diameter_exponent);
+    let freq = fitted(fit_points(&pf, yf, FOLDS, k)).map_err(|s| ("impact frequency", s))?;
+    let speed = fitted(fit_points(&ps, ys, FOLDS, 0.0)).map_err(|s| ("impact speed", s))?;
     let shape = pooled_shape(
         t.classes
             .iter()

@@ -55,7 +55,7 @@ fn table() -> KernelTable {
             s.impact_freq_per_s = 0.0;
         }
     }
-    t.surrogate = fit(&t, 5);
+    t.surrogate = fit(&t, 5, crate::tables::surrogate::DEFAULT_DIAMETER_EXPONENT);
     t
 }
 

@@ -522,6 +522,7 @@ mod tests {
             n_train: 9,
             folds: 5,
             cv_rmse_ln: 0.012_345_678_9,
+            diameter_exponent: 2.0,
         });
         t
     }

@@ -218,6 +218,7 @@ mod tests {
             n_train: 5,
             folds: 5,
             cv_rmse_ln: 0.01,
+            diameter_exponent: 0.0,
         });
         t
     }

@@ -57,8 +57,12 @@ pub fn merge(
         provenance,
         surrogate: SurrogateState::Off,
     };
-    if let SurrogateSpec::LinearLog { folds } = surrogate {
-        out.surrogate = fit(&out, folds);
+    if let SurrogateSpec::LinearLog {
+        folds,
+        diameter_exponent,
+    } = surrogate
+    {
+        out.surrogate = fit(&out, folds, diameter_exponent);
         fill(&mut out);
     }
     Ok(out)

@@ -289,6 +289,7 @@ fn constant_surrogate(coeff: f64, n_train: usize) -> SurrogateState {
             n_train,
             folds: 5,
             cv_rmse_ln: 0.0,
+            diameter_exponent: 0.0,
         })
     } else {
         SurrogateState::Off

@@ -11,6 +11,17 @@
 //! cross-validated error ([`fit`]), so only those that improve held-out predictions are kept. The fit is unweighted
 //! (covered pairs all have `count ≥ min_count`, so their `ln C` noise is at most `1/√min_count`).
 //!
+//! **Physics prior.** The model is fitted to `ln C − k ln(v_a^{1/3} + v_b^{1/3})`, i.e. relative to the
+//! collision cross-section law `C ∝ (d_a + d_b)^k` (hard-sphere kinetic theory: the collision frequency of a pair
+//! is `π σ_ab² g_ab` times a mean relative speed, σ_ab = (d_a + d_b)/2; Chapman & Cowling 1970, Jenkins & Savage
+//! 1983 for granular flows). `k` is the aggregate parameter
+//! `surrogate.diameter_exponent`, default
+//! [`DEFAULT_DIAMETER_EXPONENT`] = 2; `k = 0` is the plain fit. Forward selection still adds `ln(v_a^{1/3} +
+//! v_b^{1/3})` when the data resolve another exponent, so a wide table fits its own law; a table over a narrow
+//! size range (a feed-only DEM run, whose few classes cannot resolve any size dependence) then extrapolates along
+//! the cross-section law instead of as a constant, which would stop large granules growing. On the quickstart's
+//! refreshed tables (granules 0.3–2 mm) the fitted exponent of `d_a + d_b` is 2.1.
+//!
 //! Quality: `k`-fold cross validation (pair `i` of the training set in fold `i mod k`), reporting the RMSE of the
 //! held-out `ln C` predictions of the selected model; stored in the table metadata. The surrogate fills low-count
 //! pairs and serves bounded extrapolation in the PBM lookup.
@@ -69,6 +80,9 @@ pub struct SurrogateModel {
     /// Cross-validated root-mean-square error of `ln C` (dimensionless; ≈ relative error of `C`).
     #[serde(with = "super::io::exact_f64")]
     pub cv_rmse_ln: f64,
+    /// Exponent `k` of the prior `(v_a^{1/3} + v_b^{1/3})^k` the features are fitted relative to (0: none).
+    #[serde(default)]
+    pub diameter_exponent: f64,
 }
 
 impl SurrogateModel {
@@ -80,7 +94,8 @@ impl SurrogateModel {
             .zip(&self.coefficients)
             .map(|(f, c)| c * f.eval(v_a, eps_a, v_b, eps_b))
             .sum();
-        (self.intercept + z).exp()
+        let prior = prior(self.diameter_exponent, &[v_a, eps_a, v_b, eps_b]);
+        (self.intercept + z + prior).exp()
     }
 }
 
@@ -115,12 +130,23 @@ impl SurrogateState {
 /// Relative reduction of the cross-validated RMSE a feature must bring to enter the model.
 pub const MIN_CV_GAIN: f64 = 0.02;
 
+pub use super::config::DEFAULT_DIAMETER_EXPONENT;
+
+/// `k ln(v_a^{1/3} + v_b^{1/3})`, the prior's contribution to `ln C` at a point (0 for `k = 0`).
+fn prior(k: f64, point: &[f64; 4]) -> f64 {
+    if k == 0.0 {
+        0.0
+    } else {
+        k * Feature::LnDiameterSum.eval(point[0], point[1], point[2], point[3])
+    }
+}
+
 /// Fits the surrogate to the covered pairs of `table`: forward selection over [`Feature::ALL`] starting from the
 /// intercept-only (constant-kernel) model, adding at each step the linearly independent feature with the lowest
 /// `folds`-fold cross-validated RMSE of `ln C`, as long as it lowers that RMSE by at least [`MIN_CV_GAIN`]
 /// (relative). Parsimony keeps extrapolation stable on narrow grids where the log-volume features are nearly
 /// collinear.
-pub fn fit(table: &KernelTable, folds: u32) -> SurrogateState {
+pub fn fit(table: &KernelTable, folds: u32, diameter_exponent: f64) -> SurrogateState {
     let n = table.grid.n_classes();
     let mut points = Vec::new();
     let mut y = Vec::new();
@@ -133,16 +159,37 @@ pub fn fit(table: &KernelTable, folds: u32) -> SurrogateState {
             }
         }
     }
-    fit_points(&points, y, folds)
+    fit_points(&points, y, folds, diameter_exponent)
 }
 
 /// The forward-selection fit of [`fit`] for any positive quantity: `ln_y[i]` is the logarithm of the value
 /// observed at `points[i] = [v_a, ε_a, v_b, ε_b]` (a class statistic passes `[v, ε, v, ε]`; features that are
-/// constant or collinear there are skipped). The result predicts `exp(ln y)`.
-pub fn fit_points(points: &[[f64; 4]], y: Vec<f64>, folds: u32) -> SurrogateState {
+/// constant or collinear there are skipped), fitted relative to the prior `(v_a^{1/3} + v_b^{1/3})^diameter_exponent`.
+/// The result predicts `exp(ln y)`.
+///
+/// With a prior (`diameter_exponent ≠ 0`) the plain fit (no prior) is selected too, and replaces the prior's
+/// model only when its cross-validated RMSE is lower by [`MIN_CV_GAIN`] (and by more than round-off): data that resolve another law (e.g. a
+/// pure volume-sum kernel) keep it, data that cannot tell keep the prior.
+pub fn fit_points(points: &[[f64; 4]], y: Vec<f64>, folds: u32, diameter_exponent: f64) -> SurrogateState {
+    let with_prior = select(points, &y, folds, diameter_exponent);
+    if diameter_exponent == 0.0 {
+        return with_prior;
+    }
+    match (with_prior, select(points, &y, folds, 0.0)) {
+        (SurrogateState::Fitted(p), SurrogateState::Fitted(q))
+            if q.cv_rmse_ln + 1e-9 < p.cv_rmse_ln * (1.0 - MIN_CV_GAIN) =>
+        {
+            SurrogateState::Fitted(q)
+        }
+        (p, _) => p,
+    }
+}
+
+/// Forward selection relative to one prior exponent (see [`fit_points`]).
+fn select(points: &[[f64; 4]], y: &[f64], folds: u32, diameter_exponent: f64) -> SurrogateState {
     let k = folds.max(2) as usize;
     let m = points.len();
-    let y = Array1::from(y);
+    let y = Array1::from_iter(y.iter().zip(points).map(|(y, p)| y - prior(diameter_exponent, p)));
     let Some(mut best) = cross_validate(points, &y, &[], k) else {
         return SurrogateState::TooFewPairs {
             covered: m,
@@ -182,6 +229,7 @@ pub fn fit_points(points: &[[f64; 4]], y: Vec<f64>, folds: u32) -> SurrogateStat
         n_train: m,
         folds: k as u32,
         cv_rmse_ln: best,
+        diameter_exponent,
     })
 }
 
@@ -316,8 +364,8 @@ mod tests {
     fn recovers_a_power_law_in_the_volume_sum() {
         let gamma = 0.7;
         let t = power_law_table(gamma, |_, _| 1.0);
-        let SurrogateState::Fitted(m) = fit(&t, 5) else {
-            panic!("not fitted: {:?}", fit(&t, 5))
+        let SurrogateState::Fitted(m) = fit(&t, 5, 0.0) else {
+            panic!("not fitted: {:?}", fit(&t, 5, 0.0))
         };
         assert_eq!(m.n_train, t.pairs.len());
         assert!(m.cv_rmse_ln < 1e-9, "cv rmse {}", m.cv_rmse_ln);
@@ -336,13 +384,75 @@ mod tests {
         // Deterministic pseudo-random multiplicative scatter with ln-noise RMS 0.05 (0.05 √2 sin(·)).
         let noise = |a: usize, b: usize| (0.05 * 2f64.sqrt() * (12.9898 * a as f64 + 78.233 * b as f64).sin()).exp();
         let t = power_law_table(1.0, noise);
-        let m = fit(&t, 5).model().cloned().unwrap();
+        let m = fit(&t, 5, 0.0).model().cloned().unwrap();
         assert!(m.cv_rmse_ln > 0.035 && m.cv_rmse_ln < 0.07, "cv rmse {}", m.cv_rmse_ln);
         let mut t = t;
         t.surrogate = SurrogateState::Fitted(m.clone());
         fill(&mut t);
         let p = t.pair(3, 10);
         assert!((p.surrogate_coeff_m3_s / p.collision_coeff_m3_s).ln().abs() < 0.15);
+    }
+
+    /// A table of `sizes` volume classes (ratio 2 from 8e-12 m³, one porosity class) holding
+    /// `C = 1e-7 (d_a + d_b)^k / (2 d_0)^k · noise`, d = v^{1/3}.
+    fn diameter_law_table(sizes: i32, k: f64, noise: impl Fn(usize, usize) -> f64) -> KernelTable {
+        let grid = ClassGrid {
+            volume_edges_m3: (0..=sizes).map(|j| 8e-12 * 2f64.powi(j)).collect(),
+            porosity_edges: vec![0.3, 0.6],
+        };
+        let mut t = KernelTable::uniform(grid, 1.0, 1.0, 1.0);
+        let n = t.grid.n_classes();
+        for a in 0..n {
+            for b in a..n {
+                let [va, _, vb, _] = representative_point(&t, a, b);
+                let j = t.pair_index(a, b);
+                t.pairs[j].collision_coeff_m3_s = law(k, va, vb) * noise(a, b);
+            }
+        }
+        t
+    }
+
+    fn law(k: f64, va: f64, vb: f64) -> f64 {
+        1e-7 * ((va.cbrt() + vb.cbrt()) / (2.0 * 8e-12f64.cbrt())).powf(k)
+    }
+
+    /// A feed-only table (3 size classes, ±10 % scatter) cannot resolve a size dependence: without the prior the
+    /// fit picks a spurious law and is off by more than 40 % for a small–large pair of granules 64× the largest
+    /// class volume; with the prior it extrapolates along (d_a + d_b)² within 25 % of the true law (exponent 2.1).
+    #[test]
+    fn the_cross_section_prior_extrapolates_a_narrow_table() {
+        let noise = |a: usize, b: usize| 1.0 + 0.1 * (12.9898 * a as f64 + 78.233 * b as f64).sin();
+        let t = diameter_law_table(3, 2.1, noise);
+        let plain = fit(&t, 5, 0.0).model().cloned().unwrap();
+        let prior = fit(&t, 5, DEFAULT_DIAMETER_EXPONENT).model().cloned().unwrap();
+        // The plain fit finds a spurious product law on 6 noisy pairs (CV 0.042); the prior alone does better.
+        assert_eq!(prior.diameter_exponent, DEFAULT_DIAMETER_EXPONENT);
+        assert!(
+            prior.features.is_empty(),
+            "narrow table: the prior alone, got {:?}",
+            prior.features
+        );
+        assert!(prior.cv_rmse_ln < plain.cv_rmse_ln);
+        let (vs, vl) = (1.1e-11, 64.0 * 4e-11);
+        let want = law(2.1, vs, vl);
+        let p0 = plain.predict(vs, 0.45, vl, 0.45);
+        assert!((p0 / want - 1.0).abs() > 0.4, "no prior: {p0:.3e} vs {want:.3e}");
+        for (va, vb) in [(vs, vl), (vl, vl)] {
+            let (want, p2) = (law(2.1, va, vb), prior.predict(va, 0.45, vb, 0.45));
+            assert!((p2 / want - 1.0).abs() < 0.25, "prior: {p2:.3e} vs {want:.3e}");
+        }
+    }
+
+    /// On a wide exact table the data decide: the fit adds `ln(d_a + d_b)` and recovers exponent 2.6 exactly.
+    #[test]
+    fn a_wide_table_overrides_the_prior() {
+        let t = diameter_law_table(8, 2.6, |_, _| 1.0);
+        let m = fit(&t, 5, DEFAULT_DIAMETER_EXPONENT).model().cloned().unwrap();
+        assert_eq!(m.features, vec![Feature::LnDiameterSum]);
+        assert!((m.coefficients[0] - 0.6).abs() < 1e-9, "{:?}", m.coefficients);
+        for (va, vb) in [(3e-12, 7e-9), (4e-9, 4e-9)] {
+            assert!((m.predict(va, 0.4, vb, 0.4) / law(2.6, va, vb) - 1.0).abs() < 1e-9);
+        }
     }
 
     #[test]
@@ -352,7 +462,7 @@ mod tests {
             p.covered = k < 2;
         }
         assert!(matches!(
-            fit(&t, 5),
+            fit(&t, 5, DEFAULT_DIAMETER_EXPONENT),
             SurrogateState::TooFewPairs {
                 covered: 2,
                 required: 3

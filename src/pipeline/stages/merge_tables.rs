@@ -84,8 +84,13 @@ impl crate::pipeline::stage::Stage for MergeTablesStage {
         let mut v = Validator::new();
         v.count("min_count", p.min_count, 1, 1_000_000_000);
         v.open_range("confidence", p.confidence, 0.0, 1.0);
-        if let SurrogateSpec::LinearLog { folds } = p.surrogate {
+        if let SurrogateSpec::LinearLog {
+            folds,
+            diameter_exponent,
+        } = p.surrogate
+        {
             v.count("surrogate.folds", u64::from(folds), 2, 20);
+            v.range("surrogate.diameter_exponent", diameter_exponent, 0.0, 4.0);
         }
         v.finish()
     }

@@ -238,8 +238,12 @@ pub fn aggregate(config: &AggregateConfig, input: &AggregateInput) -> Result<(Ke
         provenance: provenance(config, input, notes),
         surrogate: SurrogateState::Off,
     };
-    if let SurrogateSpec::LinearLog { folds } = config.surrogate {
-        table.surrogate = surrogate::fit(&table, folds);
+    if let SurrogateSpec::LinearLog {
+        folds,
+        diameter_exponent,
+    } = config.surrogate
+    {
+        table.surrogate = surrogate::fit(&table, folds, diameter_exponent);
         surrogate::fill(&mut table);
     }
     Ok((table, report))
