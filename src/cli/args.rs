@@ -235,6 +235,27 @@ pub enum BenchCommand {
         #[arg(long, default_value_t = 0)]
         threads: usize,
     },
+    /// Embedded DEM cost on the issue-19 dry sheared box (S2 Table 1 material, φ = 0.4, 2219 1/s): 1 and 2
+    /// threads, events off and to Parquet, against LAMMPS on 1 process and 2 MPI ranks in the same run, at
+    /// 1 500, 6 000 and 20 000 particles.
+    #[command(after_help = concat!(
+        "Examples:\n",
+        "  cargo run --release -- bench dem                        # 1500, 6000, 20000 particles, with LAMMPS\n",
+        "  cargo run --release -- bench dem --particles 1500 --no-lammps\n\n",
+        "LAMMPS (lmp, and mpirun for 2 ranks) is skipped with the reason printed when not on PATH;\n",
+        "scripts/install-dem-engines.sh installs both. The last output line is a JSON object for scripts."
+    ))]
+    Dem {
+        /// Particle counts (comma-separated); the box is scaled to hold about this many.
+        #[arg(long, value_delimiter = ',', default_value = "1500,6000,20000")]
+        particles: Vec<usize>,
+        /// Particle-steps per measurement (steps = this / particles, at least 100).
+        #[arg(long, default_value = "1e7", value_parser = parse_count)]
+        work: u64,
+        /// Skip the LAMMPS runs.
+        #[arg(long)]
+        no_lammps: bool,
+    },
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]

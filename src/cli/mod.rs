@@ -2,6 +2,7 @@
 //! errors to exit codes (0 ok, 1 stage failure, 2 usage/config). clap and anyhow live only here.
 pub mod args;
 pub mod bench;
+pub mod bench_dem;
 pub mod bench_pbm;
 pub mod init;
 pub mod params;
@@ -228,6 +229,18 @@ pub fn run(cli: Cli) -> Result<(), PipelineError> {
             moment_control,
             cells,
             scipy: !no_scipy,
+        }),
+        Command::Bench {
+            which:
+                args::BenchCommand::Dem {
+                    particles,
+                    work,
+                    no_lammps,
+                },
+        } => bench_dem::run(&bench_dem::DemBench {
+            particles,
+            work: work as f64,
+            lammps: !no_lammps,
         }),
         Command::Schemas { write } => {
             let all = pipeline::registry::all_schemas();

@@ -17,10 +17,23 @@ pub struct LeesEdwardsBox {
     pub offset: f64,
 }
 
-/// x mod l in [0, l), robust to rounding of tiny negative values.
+/// x mod l in [0, l), robust to rounding of tiny negative values. A value already in [0, l) is returned as is
+/// (what `rem_euclid` returns for it, without the `fmod` call).
+#[inline]
 fn wrap(x: f64, l: f64) -> f64 {
+    if x >= 0.0 && x < l {
+        return x;
+    }
     let w = x.rem_euclid(l);
     if w >= l { 0.0 } else { w }
+}
+
+/// `d − l·round(d/l)`, skipping the `round` call when |d/l| < ½ (where it is ±0 and `d` is returned unchanged:
+/// `d − l·(±0) = d` for every `d` but −0, which the difference of two wrapped coordinates does not produce).
+#[inline]
+fn nearest_image(d: f64, l: f64) -> f64 {
+    let r = d / l;
+    if r.abs() < 0.5 { d } else { d - l * r.round() }
 }
 
 impl LeesEdwardsBox {
@@ -70,6 +83,7 @@ impl LeesEdwardsBox {
 
     /// Minimum-image branch vector x_i − x_j and the matching relative-velocity correction (added to v_i − v_j).
     /// Valid when interaction distances are below half of every box length.
+    #[inline]
     pub fn min_image(&self, xi: Vec3, xj: Vec3) -> (Vec3, Vec3) {
         let l = self.length;
         let mut d = xi - xj;
@@ -83,8 +97,8 @@ impl LeesEdwardsBox {
             d.z += self.offset;
             dv.z += self.image_velocity();
         }
-        d.y -= l.y * (d.y / l.y).round();
-        d.z -= l.z * (d.z / l.z).round();
+        d.y = nearest_image(d.y, l.y);
+        d.z = nearest_image(d.z, l.z);
         (d, dv)
     }
 }

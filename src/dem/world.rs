@@ -2,9 +2,11 @@
 //! and one velocity-Verlet step.
 //!
 //! Determinism: the pair list is sorted by (i, j); every pair is evaluated independently in parallel (reading
-//! particles, updating only its own contact slot) into a per-pair output; forces, torques, stresses and events are
-//! then gathered serially in pair order. The result is bit-identical for any thread count, and the event sink only
-//! reads (turning events on or off cannot change a trajectory).
+//! particles, updating only its own contact slot) into a per-pair output. Forces and torques are then gathered in
+//! parallel per particle, each particle summing its pairs in pair order (an incidence list rebuilt with the
+//! neighbour list), which is the order of a serial scatter over the pairs, so the sums are the same bits; stresses
+//! and events are gathered serially in pair order. The result is bit-identical for any thread count, and the event
+//! sink only reads (turning events on or off cannot change a trajectory).
 use rayon::prelude::*;
 
 use super::boundary::LeesEdwardsBox;
@@ -67,6 +69,46 @@ pub struct World {
     outflow: Vec<f64>,
     /// Wetting-zone source (`supply = "source"`), applied after the liquid transfers of every step.
     pub source: Option<super::liquid::SlabSource>,
+    /// Pairs of each particle (as i or j) in pair order, for the per-particle force gather (scratch).
+    incidence: Incidence,
+}
+
+/// For every particle the indices of the pairs it belongs to, ascending (CSR), and the neighbour-list build it
+/// was made for.
+#[derive(Debug, Clone, Default)]
+struct Incidence {
+    start: Vec<u32>,
+    pairs: Vec<u32>,
+    /// (`NeighborList::builds`, pair count) it was built for; `None` before the first build.
+    built_for: Option<(u64, usize)>,
+}
+
+impl Incidence {
+    fn update(&mut self, n: usize, nl: &NeighborList) {
+        let key = (nl.builds, nl.pairs.len());
+        if self.built_for == Some(key) && self.start.len() == n + 1 {
+            return;
+        }
+        self.start.clear();
+        self.start.resize(n + 1, 0);
+        for &[i, j] in &nl.pairs {
+            self.start[i as usize + 1] += 1;
+            self.start[j as usize + 1] += 1;
+        }
+        for p in 0..n {
+            self.start[p + 1] += self.start[p];
+        }
+        let mut fill: Vec<u32> = self.start[..n].to_vec();
+        self.pairs.clear();
+        self.pairs.resize(2 * nl.pairs.len(), 0);
+        for (k, &[i, j]) in nl.pairs.iter().enumerate() {
+            for p in [i as usize, j as usize] {
+                self.pairs[fill[p] as usize] = k as u32;
+                fill[p] += 1;
+            }
+        }
+        self.built_for = Some(key);
+    }
 }
 
 impl World {
@@ -100,6 +142,7 @@ impl World {
             walls: None,
             outflow: Vec::new(),
             source: None,
+            incidence: Incidence::default(),
         };
         let cutoff = w.neighbors.cutoff(&w.particles);
         for axis in 0..3 {
@@ -144,6 +187,7 @@ impl World {
             walls: None,
             outflow: Vec::new(),
             source: None,
+            incidence: Incidence::default(),
         }
     }
 
@@ -182,7 +226,7 @@ impl World {
     /// Evaluates all pairs in parallel, then gathers forces and events serially in pair order.
     fn compute_forces(&mut self, sink: &mut dyn EventSink, emit: bool) -> Result<Flow, DemError> {
         let npairs = self.neighbors.pairs.len();
-        self.scratch.clear();
+        // Every slot is overwritten below; only the length has to follow the pair list.
         self.scratch.resize(npairs, PairOut::Idle);
         let (p, bx, model, law, dt, t) = (&self.particles, self.bx, self.model, self.law, self.dt, self.time);
         self.neighbors
@@ -194,14 +238,33 @@ impl World {
                 *out = evaluate_pair(p, &bx, &model, &law, dt, t, i as usize, j as usize, slot);
             });
 
+        self.incidence.update(self.particles.len(), &self.neighbors);
+        {
+            let (inc, scratch, pairs) = (&self.incidence, &self.scratch, &self.neighbors.pairs);
+            let Particles { force, torque, .. } = &mut self.particles;
+            force
+                .par_iter_mut()
+                .zip(torque.par_iter_mut())
+                .enumerate()
+                .for_each(|(p, (f, t))| {
+                    let (mut fa, mut ta) = (Vec3::ZERO, Vec3::ZERO);
+                    for &k in &inc.pairs[inc.start[p] as usize..inc.start[p + 1] as usize] {
+                        if let PairOut::Active { force: cf, .. } = &scratch[k as usize] {
+                            if pairs[k as usize][0] as usize == p {
+                                fa += cf.force_i;
+                                ta += cf.torque_i;
+                            } else {
+                                fa -= cf.force_i;
+                                ta += cf.torque_j;
+                            }
+                        }
+                    }
+                    (*f, *t) = (fa, ta);
+                });
+        }
         let mut tally = StepTally::default();
         let mut ended: Vec<(usize, Ending)> = Vec::new();
-        let Particles { force, torque, .. } = &mut self.particles;
-        force.iter_mut().for_each(|f| *f = Vec3::ZERO);
-        torque.iter_mut().for_each(|f| *f = Vec3::ZERO);
         for (k, out) in self.scratch.iter().enumerate() {
-            let [i, j] = self.neighbors.pairs[k];
-            let (i, j) = (i as usize, j as usize);
             match *out {
                 PairOut::Idle => {}
                 PairOut::Active {
@@ -210,10 +273,6 @@ impl World {
                     touching,
                     ..
                 } => {
-                    force[i] += f.force_i;
-                    force[j] -= f.force_i;
-                    torque[i] += f.torque_i;
-                    torque[j] += f.torque_j;
                     tally.contacts += touching as u64;
                     tally.elastic_energy += f.energy;
                     let (b, fi) = (branch.to_array(), f.force_i.to_array());
@@ -271,7 +330,12 @@ impl World {
             }
         }
         self.tally = tally;
-        if let Some(bad) = self.particles.force.iter().position(|f| !(f.norm2().is_finite())) {
+        if let Some(bad) = self
+            .particles
+            .force
+            .par_iter()
+            .position_first(|f| !(f.norm2().is_finite()))
+        {
             return Err(DemError::NonFinite {
                 step: self.step,
                 particle: self.particles.id[bad],

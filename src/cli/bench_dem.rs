@@ -1,0 +1,358 @@
+//! `pipeline bench dem`: cost of the embedded DEM on the dry sheared box of issue 19 against LAMMPS on the same box
+//! in the same run.
+//!
+//! The box is the S2 Table 1 material (1 mm spheres, E = 3.45 GPa, e = 0.9, μ = 0.1) at φ = 0.4, sheared at
+//! 2219 1/s in a Lees–Edwards box of 20 × 5 × 20 d_p (1528 particles), scaled in all three directions for the
+//! larger sizes. For every size it measures, from the same initial state and for the same number of steps:
+//! - the embedded engine on 1 and on 2 threads with events off (a null sink), and with events streamed to Parquet;
+//!   the 1- and 2-thread end states are compared bit for bit;
+//! - LAMMPS (`lmp`, GRANULAR `pair_style granular hooke`) on 1 process and on 2 MPI ranks, from the deck the `dem`
+//!   stage writes for `engine = "lammps"` ([`crate::engines::lammps::deck`]) with its dumps removed, so both
+//!   engines only integrate; its time is LAMMPS' own "Loop time".
+//!
+//! Both engines use the linear (Hooke) spring–dashpot law, the law the LAMMPS mapping supports, and the same Δt;
+//! one more embedded row gives the Hertz–Mindlin law's cost at the first size. LAMMPS is skipped with the reason
+//! printed when `lmp` (or `mpirun` for 2 ranks) is not on PATH (`scripts/install-dem-engines.sh` installs both).
+//! Output: one human-readable line per measurement and a final JSON line (`{"bench":"dem",…}`).
+use crate::dem::contact::{DampingModel, NormalModel};
+use crate::dem::{DemConfig, RunLength, SceneConfig, ShearRate, setup};
+use crate::events::parquet::ParquetSink;
+use crate::events::{EventSink, NullSink};
+use crate::pipeline::PipelineError;
+use std::path::Path;
+use std::time::Instant;
+
+/// What to measure.
+#[derive(Debug, Clone)]
+pub struct DemBench {
+    /// Target particle counts (the box is scaled to hold about this many).
+    pub particles: Vec<usize>,
+    /// Particle-steps per measurement (the step count is this over the particle count, at least 100).
+    pub work: f64,
+    /// Run LAMMPS when `lmp` is found.
+    pub lammps: bool,
+}
+
+/// Shear rate of the issue-19 box (1/s).
+const SHEAR_RATE: f64 = 2219.0;
+/// Strain sheared before timing, so that the box has left its contact-free start lattice (1 strain unit).
+const WARM_UP_STRAIN: f64 = 1.0;
+/// Each measurement is repeated this many times from the same state; the fastest counts.
+const REPEATS: usize = 3;
+/// Steps run untimed on each copy of the warmed box before its clock starts.
+const UNTIMED: u64 = 20;
+
+/// The issue-19 box holding about `n` particles, run for `steps` steps.
+pub fn config(n: usize, steps: u64, normal: NormalModel) -> DemConfig {
+    let mut c = DemConfig::default();
+    let SceneConfig::ShearBox(b) = &mut c.scene else {
+        unreachable!("the default scene is the shear box")
+    };
+    let scale = (n as f64 / 1528.0).cbrt();
+    let round = |x: f64| (x * scale * 100.0).round() / 100.0;
+    (b.length_x_dp, b.length_y_dp, b.length_z_dp) = (round(20.0), round(5.0), round(20.0));
+    b.solid_fraction = 0.4;
+    b.shear = ShearRate::Rate { per_s: SHEAR_RATE };
+    c.contact.normal = normal;
+    if normal == NormalModel::Hertz {
+        c.contact.damping = DampingModel::HertzRestitution;
+    }
+    c.run = RunLength::Steps { steps };
+    c
+}
+
+/// One embedded measurement: wall time per step (s) and the end state's positions.
+struct Embedded {
+    per_step_s: f64,
+    particles: usize,
+    events: u64,
+    end: Vec<[f64; 3]>,
+}
+
+/// The box of `c` after [`WARM_UP_STRAIN`] (on 2 threads; the state does not depend on it) and the steps that took.
+fn warmed(c: &DemConfig) -> Result<(crate::dem::World, u64), String> {
+    crate::core::par::pool(2).install(|| {
+        let s = setup::build(c, &mut NullSink::default()).map_err(|e| e.to_string())?;
+        let steps = (WARM_UP_STRAIN / (s.shear_rate * s.world.dt)).ceil() as u64;
+        let mut w = s.world;
+        let mut null = NullSink::default();
+        for _ in 0..steps {
+            w.step(&mut null, true).map_err(|e| e.to_string())?;
+        }
+        Ok((w, steps))
+    })
+}
+
+/// The four embedded variants (1 and 2 threads, events off and to Parquet), each the fastest of [`REPEATS`] runs
+/// of `steps` steps from `start`; the repeats are interleaved across the variants so that a slow spell of the
+/// machine does not fall on one variant only.
+fn embedded_variants(start: &crate::dem::World, steps: u64, dir: &Path) -> Result<[Embedded; 4], String> {
+    let variants: [(usize, Option<std::path::PathBuf>); 4] = [
+        (1, None),
+        (2, None),
+        (1, Some(dir.join("ev1.parquet"))),
+        (2, Some(dir.join("ev2.parquet"))),
+    ];
+    let mut best: [Option<Embedded>; 4] = [None, None, None, None];
+    for _ in 0..REPEATS {
+        for (b, (threads, events)) in best.iter_mut().zip(&variants) {
+            let m = embedded_once(start, steps, *threads, events.as_deref())?;
+            if b.as_ref().is_none_or(|b| m.per_step_s < b.per_step_s) {
+                *b = Some(m);
+            }
+        }
+    }
+    let [a, b, c, d] = best;
+    match (a, b, c, d) {
+        (Some(a), Some(b), Some(c), Some(d)) => Ok([a, b, c, d]),
+        _ => Err("no measurement".into()),
+    }
+}
+
+/// The fastest of [`REPEATS`] runs of one variant.
+fn embedded(start: &crate::dem::World, steps: u64, threads: usize) -> Result<Embedded, String> {
+    let mut best: Option<Embedded> = None;
+    for _ in 0..REPEATS {
+        let m = embedded_once(start, steps, threads, None)?;
+        if best.as_ref().is_none_or(|b| m.per_step_s < b.per_step_s) {
+            best = Some(m);
+        }
+    }
+    best.ok_or_else(|| "no measurement".into())
+}
+
+fn embedded_once(
+    start: &crate::dem::World,
+    steps: u64,
+    threads: usize,
+    events: Option<&Path>,
+) -> Result<Embedded, String> {
+    let pool = crate::core::par::pool(threads);
+    pool.install(|| {
+        let mut w = start.clone();
+        let mut null = NullSink::default();
+        // Untimed steps on the fresh copy (first touch of its buffers), the same for every variant.
+        for _ in 0..UNTIMED {
+            w.step(&mut null, true).map_err(|e| e.to_string())?;
+        }
+        let mut parquet = match events {
+            Some(p) => Some(ParquetSink::create(p, &[]).map_err(|e| e.to_string())?),
+            None => None,
+        };
+        let t0 = Instant::now();
+        for _ in 0..steps {
+            let sink: &mut dyn EventSink = match parquet.as_mut() {
+                Some(s) => s,
+                None => &mut null,
+            };
+            w.step(sink, true).map_err(|e| e.to_string())?;
+        }
+        let events = match parquet.as_mut() {
+            Some(s) => s.finish().map_err(|e| e.to_string())?,
+            None => 0,
+        };
+        let wall = t0.elapsed().as_secs_f64();
+        Ok(Embedded {
+            per_step_s: wall / steps as f64,
+            particles: w.particles.len(),
+            events,
+            end: w.particles.x.iter().map(|x| x.to_array()).collect(),
+        })
+    })
+}
+
+/// LAMMPS on the same box and initial state for `steps` steps (after `warm_up` untimed ones, the embedded
+/// engine's warm-up) on `procs` processes: its loop time per step (s), the fastest of [`REPEATS`] timed runs.
+fn lammps(c: &DemConfig, warm_up: u64, steps: u64, procs: u32, dir: &Path) -> Result<f64, String> {
+    use crate::engines::lammps::{DATA_FILE, INPUT_FILE, LOG_FILE, deck, parse_log};
+    let exe = crate::engines::find_executable("lmp").map_err(|e| e.to_string())?;
+    let e = crate::engines::ExternalEngine {
+        mpi_procs: procs,
+        ..Default::default()
+    };
+    let s = setup::build(c, &mut NullSink::default()).map_err(|e| e.to_string())?;
+    let d = deck(c, &s, &e).map_err(|e| e.to_string())?;
+    // Integration only: no dumps; the warm-up run is untimed (LAMMPS reports one "Loop time" per run command,
+    // the last one is the timed run).
+    let mut input = String::new();
+    for line in d.input.lines() {
+        if line.starts_with("dump") {
+            continue;
+        }
+        if line.starts_with("run ") {
+            input.push_str(&format!("run {warm_up}\n"));
+            for _ in 0..REPEATS {
+                input.push_str(&format!("run {steps}\n"));
+            }
+        } else {
+            input.push_str(line);
+            input.push('\n');
+        }
+    }
+    std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+    std::fs::write(dir.join(DATA_FILE), &d.data).map_err(|e| e.to_string())?;
+    std::fs::write(dir.join(INPUT_FILE), input).map_err(|e| e.to_string())?;
+    let mut cmd = if procs > 1 {
+        let mpirun = crate::engines::find_executable("mpirun").map_err(|e| e.to_string())?;
+        let mut cmd = std::process::Command::new(mpirun);
+        if nix_root() {
+            cmd.arg("--allow-run-as-root");
+        }
+        cmd.args(["--oversubscribe", "-np", &procs.to_string()]).arg(&exe);
+        cmd
+    } else {
+        std::process::Command::new(&exe)
+    };
+    let out = cmd
+        .args(["-in", INPUT_FILE, "-log", LOG_FILE, "-nocite", "-screen", "none"])
+        .current_dir(dir)
+        .output()
+        .map_err(|e| format!("cannot start {}: {e}", exe.display()))?;
+    if !out.status.success() {
+        return Err(format!(
+            "lmp failed ({}): {}",
+            out.status,
+            String::from_utf8_lossy(&out.stderr).lines().last().unwrap_or("")
+        ));
+    }
+    let log = std::fs::read_to_string(dir.join(LOG_FILE)).map_err(|e| e.to_string())?;
+    // One "Loop time" line per run command: the warm-up, then the timed runs.
+    let times: Vec<f64> = log
+        .match_indices("Loop time of ")
+        .skip(1)
+        .filter_map(|(k, _)| parse_log(log[k..].lines().next()?))
+        .map(|s| s.loop_time_s / s.steps.max(1) as f64)
+        .collect();
+    times
+        .into_iter()
+        .reduce(f64::min)
+        .ok_or_else(|| "no timed \"Loop time\" line in log.lammps".into())
+}
+
+/// A scratch directory under the system temp directory, removed on drop.
+struct ScratchDir(std::path::PathBuf);
+
+impl ScratchDir {
+    fn new() -> std::io::Result<Self> {
+        let p = std::env::temp_dir().join(format!("granflow-bench-dem-{}", std::process::id()));
+        std::fs::create_dir_all(&p)?;
+        Ok(Self(p))
+    }
+    fn path(&self) -> &Path {
+        &self.0
+    }
+}
+
+impl Drop for ScratchDir {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.0);
+    }
+}
+
+fn nix_root() -> bool {
+    std::fs::read_to_string("/proc/self/status")
+        .ok()
+        .and_then(|s| {
+            s.lines()
+                .find(|l| l.starts_with("Uid:"))
+                .and_then(|l| l.split_whitespace().nth(1).map(|u| u == "0"))
+        })
+        .unwrap_or(false)
+}
+
+pub fn run(b: &DemBench) -> Result<(), PipelineError> {
+    let fail = |what: String| super::bench_error("dem", what);
+    let dir = ScratchDir::new().map_err(|e| fail(format!("temporary directory: {e}")))?;
+    let lmp = if !b.lammps {
+        Err("--no-lammps".to_string())
+    } else {
+        crate::engines::find_executable("lmp").map_err(|e| e.to_string())
+    };
+    if let Err(why) = &lmp {
+        println!("LAMMPS skipped: {why}");
+    }
+    let mpirun = crate::engines::find_executable("mpirun").map_err(|e| e.to_string());
+    let mut json = Vec::new();
+    if let Some(&n) = b.particles.iter().find(|&&n| !(200..=500_000).contains(&n)) {
+        return Err(fail(format!("--particles: {n} is outside 200..=500000")));
+    }
+    for (k, &n) in b.particles.iter().enumerate() {
+        let steps = ((b.work / n as f64).round() as u64).max(100);
+        let c = config(n, steps, NormalModel::Hooke);
+        let (start, warm) = warmed(&c).map_err(fail)?;
+        let [one, two, ev, ev2] = embedded_variants(&start, steps, dir.path()).map_err(fail)?;
+        let np = one.particles as f64;
+        let pss = |t: f64| np / t;
+        let identical = one.end == two.end && one.end == ev.end && two.end == ev2.end;
+        println!(
+            "{} particles, {steps} steps after {warm} warm-up steps (Hooke): granflow 1 thread {:.3} ms/step ({:.3e} particle-steps/s); \
+             2 threads {:.3} ms/step, speed-up {:.2}; events to Parquet ({} events) cost {:+.1} % on 1 thread, \
+             {:+.1} % on 2; end states of 1 and 2 threads bit-identical: {}",
+            one.particles,
+            1e3 * one.per_step_s,
+            pss(one.per_step_s),
+            1e3 * two.per_step_s,
+            one.per_step_s / two.per_step_s,
+            ev.events,
+            100.0 * (ev.per_step_s / one.per_step_s - 1.0),
+            100.0 * (ev2.per_step_s / two.per_step_s - 1.0),
+            if identical { "yes" } else { "NO" },
+        );
+        let mut row = serde_json::json!({
+            "particles": one.particles,
+            "steps": steps,
+            "warm_up_steps": warm,
+            "granflow_1t_ms_per_step": 1e3 * one.per_step_s,
+            "granflow_2t_ms_per_step": 1e3 * two.per_step_s,
+            "granflow_2t_speedup": one.per_step_s / two.per_step_s,
+            "events_cost_1t": ev.per_step_s / one.per_step_s - 1.0,
+            "events_cost_2t": ev2.per_step_s / two.per_step_s - 1.0,
+            "events": ev.events,
+            "bit_identical": identical,
+        });
+        if k == 0 {
+            let h = config(n, steps, NormalModel::Hertz);
+            let (hstart, _) = warmed(&h).map_err(fail)?;
+            let hz = embedded(&hstart, steps, 1).map_err(fail)?;
+            println!(
+                "{} particles (Hertz–Mindlin): granflow 1 thread {:.3} ms/step, {:.2}× the Hooke step",
+                hz.particles,
+                1e3 * hz.per_step_s,
+                hz.per_step_s / one.per_step_s
+            );
+            row["granflow_hertz_1t_ms_per_step"] = (1e3 * hz.per_step_s).into();
+        }
+        if lmp.is_ok() {
+            let l1 = lammps(&c, warm, steps, 1, &dir.path().join(format!("lmp{n}_1"))).map_err(fail)?;
+            row["lammps_1p_ms_per_step"] = (1e3 * l1).into();
+            row["granflow_vs_lammps_1core"] = (l1 / one.per_step_s).into();
+            let mut line = format!(
+                "{} particles: LAMMPS 1 process {:.3} ms/step; granflow 1 thread is {:.2}× LAMMPS per step",
+                one.particles,
+                1e3 * l1,
+                l1 / one.per_step_s
+            );
+            match &mpirun {
+                Ok(_) => {
+                    let l2 = lammps(&c, warm, steps, 2, &dir.path().join(format!("lmp{n}_2"))).map_err(fail)?;
+                    line += &format!(
+                        "; LAMMPS 2 ranks {:.3} ms/step (speed-up {:.2}); granflow 2 threads is {:.2}× LAMMPS 2 ranks",
+                        1e3 * l2,
+                        l1 / l2,
+                        l2 / two.per_step_s
+                    );
+                    row["lammps_2p_ms_per_step"] = (1e3 * l2).into();
+                    row["lammps_2p_speedup"] = (l1 / l2).into();
+                }
+                Err(why) => line += &format!("; LAMMPS 2 ranks skipped: {why}"),
+            }
+            println!("{line}");
+        }
+        json.push(row);
+    }
+    println!(
+        "{}",
+        serde_json::json!({"bench": "dem", "shear_rate_per_s": SHEAR_RATE, "sizes": json})
+    );
+    Ok(())
+}
