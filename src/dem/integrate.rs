@@ -7,9 +7,6 @@
 //! √(2(1+ν)) ≈ 1.63 and reproduces the model.md §6.1 illustration (dt_r ≈ 1.13e-6 s, Δt ≈ 2.3e-7 s for d = 1 mm
 //! lactose). `rayleigh_modulus = "shear"` uses G = E/(2(1+ν)) instead, as eq. 15 is written and as LAMMPS and
 //! LIGGGHTS set-ups do ([`super::config::RayleighModulus`]).
-use rayon::prelude::*;
-
-use super::particles::Particles;
 use super::vec3::Vec3;
 
 /// Rayleigh time of S2 eq. 15 (s).
@@ -17,28 +14,15 @@ pub fn rayleigh_time(radius: f64, density: f64, modulus: f64, poisson: f64) -> f
     std::f64::consts::PI * radius * (density / modulus).sqrt() / (0.1631 * poisson + 0.8766)
 }
 
-/// v += (F/m + g) Δt/2, ω += (τ/I) Δt/2 (fixed particles, 1/m = 0, are untouched).
-pub fn half_kick(p: &mut Particles, gravity: Vec3, dt: f64) {
-    let h = 0.5 * dt;
-    let Particles {
-        inv_mass,
-        inv_inertia,
-        v,
-        omega,
-        force,
-        torque,
-        ..
-    } = p;
-    v.par_iter_mut()
-        .zip(omega.par_iter_mut())
-        .enumerate()
-        .for_each(|(i, (v, w))| {
-            let im = inv_mass[i];
-            if im > 0.0 {
-                *v += (force[i] * im + gravity) * h;
-                *w += torque[i] * (inv_inertia[i] * h);
-            }
-        });
+/// One particle's half-kick: v += (F/m + g) Δt/2, ω += (τ/I) Δt/2 with `h` = Δt/2 (a fixed particle, 1/m = 0, is
+/// untouched). `World::step` applies it inside its fused parallel passes.
+#[inline]
+#[allow(clippy::too_many_arguments)]
+pub fn kick(v: &mut Vec3, w: &mut Vec3, force: Vec3, torque: Vec3, inv_mass: f64, inv_inertia: f64, g: Vec3, h: f64) {
+    if inv_mass > 0.0 {
+        *v += (force * inv_mass + g) * h;
+        *w += torque * (inv_inertia * h);
+    }
 }
 
 #[cfg(test)]

@@ -47,7 +47,12 @@ impl NeighborList {
 
     pub fn needs_rebuild(&self, p: &Particles, bx: &LeesEdwardsBox) -> bool {
         let max2 = self.disp.par_iter().map(|d| d.norm2()).reduce(|| 0.0, f64::max);
-        2.0 * max2.sqrt() + bx.shear_rate.abs() * self.cutoff(p) * self.since_build > self.skin
+        self.needs_rebuild_at(max2, p, bx)
+    }
+
+    /// [`Self::needs_rebuild`] given the largest squared peculiar displacement `max_disp2` (m²).
+    pub fn needs_rebuild_at(&self, max_disp2: f64, p: &Particles, bx: &LeesEdwardsBox) -> bool {
+        2.0 * max_disp2.sqrt() + bx.shear_rate.abs() * self.cutoff(p) * self.since_build > self.skin
     }
 
     /// Rebuilds the pair list for the current positions, keeping all live contacts.

@@ -330,3 +330,40 @@ fn wet_over_dry_cost_per_particle_step() {
     assert!(bridges > 0);
     assert!(tw / td < 1.3, "wet/dry = {:.2}", tw / td);
 }
+
+/// The per-particle parallel force gather gives, bit for bit, what a serial scatter over the pairs in pair order
+/// gives, on 1 and 2 threads, at every step of a sheared wet box (bridges forming and rupturing, neighbour-list
+/// rebuilds changing the pair list).
+#[test]
+fn parallel_force_gather_equals_the_serial_scatter_bitwise() {
+    let c = wet_box(2000.0);
+    for threads in [1, 2] {
+        pool(threads).install(|| {
+            let mut w = build(&c, &mut NullSink::default()).unwrap().world;
+            let mut sink = NullSink::default();
+            let builds0 = w.neighbors.builds;
+            for step in 0..600 {
+                w.step(&mut sink, true).unwrap();
+                let (f, t) = w.serial_pair_forces();
+                let same = |a: &[Vec3], b: &[Vec3]| {
+                    a.iter()
+                        .zip(b)
+                        .all(|(x, y)| x.to_array().map(f64::to_bits) == y.to_array().map(f64::to_bits))
+                };
+                assert!(
+                    same(&w.particles.force, &f),
+                    "forces differ at step {step} on {threads} threads"
+                );
+                assert!(
+                    same(&w.particles.torque, &t),
+                    "torques differ at step {step} on {threads} threads"
+                );
+            }
+            assert!(
+                w.neighbors.builds > builds0 + 2,
+                "the pair list was rebuilt during the run"
+            );
+            assert!(w.neighbors.active_contacts() > 50);
+        });
+    }
+}

@@ -4,8 +4,9 @@
 //! Determinism: the pair list is sorted by (i, j); every pair is evaluated independently in parallel (reading
 //! particles, updating only its own contact slot) into a per-pair output. Forces and torques are then gathered in
 //! parallel per particle, each particle summing its pairs in pair order (an incidence list rebuilt with the
-//! neighbour list), which is the order of a serial scatter over the pairs, so the sums are the same bits; stresses
-//! and events are gathered serially in pair order. The result is bit-identical for any thread count, and the event
+//! neighbour list), which is the order of a serial scatter over the pairs, so the sums are the same bits. The
+//! contact count, elastic energy and contact virial are summed per fixed chunk of pairs in parallel and the chunks
+//! added in order; ended contacts are collected per chunk and handled serially in pair order. The result is bit-identical for any thread count, and the event
 //! sink only reads (turning events on or off cannot change a trajectory).
 use rayon::prelude::*;
 
@@ -13,7 +14,7 @@ use super::boundary::LeesEdwardsBox;
 use super::contact::{BridgeModel, ContactForce, ContactGeometry, ContactModel, MaterialLaw};
 use super::contacts::{Contact, Ending, crossing_time};
 use super::error::DemError;
-use super::integrate::half_kick;
+use super::integrate::kick;
 use super::neighbor::NeighborList;
 use super::particles::Particles;
 use super::rng::Rng;
@@ -192,39 +193,99 @@ impl World {
     }
 
     /// One velocity-Verlet step; events of contacts ending in it go to `sink` when `emit` is set.
+    ///
+    /// The first half-kick, the drift and the largest peculiar displacement (the rebuild test) run as one parallel
+    /// pass, and the second half-kick with the finiteness check as another: per particle the same operations in
+    /// the same order as separate passes, with fewer parallel regions per step.
     pub fn step(&mut self, sink: &mut dyn EventSink, emit: bool) -> Result<Flow, DemError> {
         let dt = self.dt;
-        half_kick(&mut self.particles, self.gravity, dt);
-        {
-            let bx = self.bx;
-            let Particles { x, v, inv_mass, .. } = &mut self.particles;
+        let max_disp2 = {
+            let (bx, h, g) = (self.bx, 0.5 * dt, self.gravity);
+            let Particles {
+                x,
+                v,
+                omega,
+                force,
+                torque,
+                inv_mass,
+                inv_inertia,
+                ..
+            } = &mut self.particles;
             let disp = &mut self.neighbors.disp;
             x.par_iter_mut()
                 .zip(v.par_iter_mut())
+                .zip(omega.par_iter_mut())
                 .zip(disp.par_iter_mut())
                 .enumerate()
-                .for_each(|(i, ((x, v), d))| {
+                .map(|(i, (((x, v), w), d))| {
+                    kick(v, w, force[i], torque[i], inv_mass[i], inv_inertia[i], g, h);
                     if inv_mass[i] > 0.0 {
                         *d += (*v - bx.mean_flow(*x)) * dt;
                         *x += *v * dt;
                         bx.wrap_particle(x, v);
                     }
-                });
-        }
+                    d.norm2()
+                })
+                .reduce(|| 0.0, f64::max)
+        };
         self.bx.advance(dt);
         self.time += dt;
         self.step += 1;
         self.neighbors.since_build += dt;
-        if self.neighbors.needs_rebuild(&self.particles, &self.bx) {
+        if self.neighbors.needs_rebuild_at(max_disp2, &self.particles, &self.bx) {
             self.neighbors.build(&self.particles, &self.bx);
         }
-        let flow = self.compute_forces(sink, emit)?;
-        half_kick(&mut self.particles, self.gravity, dt);
+        let flow = self.forces_unchecked(sink, emit)?;
+        let bad = {
+            let (h, g) = (0.5 * dt, self.gravity);
+            let Particles {
+                v,
+                omega,
+                force,
+                torque,
+                inv_mass,
+                inv_inertia,
+                ..
+            } = &mut self.particles;
+            v.par_iter_mut()
+                .zip(omega.par_iter_mut())
+                .enumerate()
+                .filter_map(|(i, (v, w))| {
+                    kick(v, w, force[i], torque[i], inv_mass[i], inv_inertia[i], g, h);
+                    (!force[i].norm2().is_finite()).then_some(i)
+                })
+                .min()
+        };
+        if let Some(bad) = bad {
+            return Err(self.non_finite(bad));
+        }
         Ok(flow)
     }
 
-    /// Evaluates all pairs in parallel, then gathers forces and events serially in pair order.
+    fn non_finite(&self, particle: usize) -> DemError {
+        DemError::NonFinite {
+            step: self.step,
+            particle: self.particles.id[particle],
+        }
+    }
+
+    /// [`Self::forces_unchecked`], failing on a non-finite force.
     fn compute_forces(&mut self, sink: &mut dyn EventSink, emit: bool) -> Result<Flow, DemError> {
+        let flow = self.forces_unchecked(sink, emit)?;
+        match self
+            .particles
+            .force
+            .par_iter()
+            .position_first(|f| !(f.norm2().is_finite()))
+        {
+            Some(bad) => Err(self.non_finite(bad)),
+            None => Ok(flow),
+        }
+    }
+
+    /// Evaluates all pairs in parallel, gathers forces per particle in parallel, and handles ended contacts and
+    /// their events serially in pair order.
+    fn forces_unchecked(&mut self, sink: &mut dyn EventSink, emit: bool) -> Result<Flow, DemError> {
         let npairs = self.neighbors.pairs.len();
         // Every slot is overwritten below; only the length has to follow the pair list.
         self.scratch.resize(npairs, PairOut::Idle);
@@ -239,52 +300,32 @@ impl World {
             });
 
         self.incidence.update(self.particles.len(), &self.neighbors);
-        {
-            let (inc, scratch, pairs) = (&self.incidence, &self.scratch, &self.neighbors.pairs);
-            let Particles { force, torque, .. } = &mut self.particles;
-            force
-                .par_iter_mut()
-                .zip(torque.par_iter_mut())
-                .enumerate()
-                .for_each(|(p, (f, t))| {
-                    let (mut fa, mut ta) = (Vec3::ZERO, Vec3::ZERO);
-                    for &k in &inc.pairs[inc.start[p] as usize..inc.start[p + 1] as usize] {
-                        if let PairOut::Active { force: cf, .. } = &scratch[k as usize] {
-                            if pairs[k as usize][0] as usize == p {
-                                fa += cf.force_i;
-                                ta += cf.torque_i;
-                            } else {
-                                fa -= cf.force_i;
-                                ta += cf.torque_j;
+        let (inc, scratch, pairs) = (&self.incidence, &self.scratch, &self.neighbors.pairs);
+        let Particles { force, torque, .. } = &mut self.particles;
+        let ((), (tally, ended)) = rayon::join(
+            || {
+                force
+                    .par_iter_mut()
+                    .zip(torque.par_iter_mut())
+                    .enumerate()
+                    .for_each(|(p, (f, t))| {
+                        let (mut fa, mut ta) = (Vec3::ZERO, Vec3::ZERO);
+                        for &k in &inc.pairs[inc.start[p] as usize..inc.start[p + 1] as usize] {
+                            if let PairOut::Active { force: cf, .. } = &scratch[k as usize] {
+                                if pairs[k as usize][0] as usize == p {
+                                    fa += cf.force_i;
+                                    ta += cf.torque_i;
+                                } else {
+                                    fa -= cf.force_i;
+                                    ta += cf.torque_j;
+                                }
                             }
                         }
-                    }
-                    (*f, *t) = (fa, ta);
-                });
-        }
-        let mut tally = StepTally::default();
-        let mut ended: Vec<(usize, Ending)> = Vec::new();
-        for (k, out) in self.scratch.iter().enumerate() {
-            match *out {
-                PairOut::Idle => {}
-                PairOut::Active {
-                    force: f,
-                    branch,
-                    touching,
-                    ..
-                } => {
-                    tally.contacts += touching as u64;
-                    tally.elastic_energy += f.energy;
-                    let (b, fi) = (branch.to_array(), f.force_i.to_array());
-                    for (a, ba) in b.iter().enumerate() {
-                        for (c, fc) in fi.iter().enumerate() {
-                            tally.contact_virial[3 * a + c] += ba * fc;
-                        }
-                    }
-                }
-                PairOut::Ended(end) => ended.push((k, end)),
-            }
-        }
+                        (*f, *t) = (fa, ta);
+                    })
+            },
+            || tally_pairs(scratch),
+        );
         if self.model.bridge != BridgeModel::None {
             self.apply_transfers();
         }
@@ -330,17 +371,6 @@ impl World {
             }
         }
         self.tally = tally;
-        if let Some(bad) = self
-            .particles
-            .force
-            .par_iter()
-            .position_first(|f| !(f.norm2().is_finite()))
-        {
-            return Err(DemError::NonFinite {
-                step: self.step,
-                particle: self.particles.id[bad],
-            });
-        }
         Ok(flow)
     }
 
@@ -407,6 +437,26 @@ impl World {
         Ok(n)
     }
 
+    /// The forces and torques of the last force evaluation as a serial scatter over the pairs in pair order
+    /// would give them (the gather before 2026-12-22; pair forces only, no walls). Test reference of the
+    /// per-particle parallel gather.
+    #[cfg(test)]
+    pub(crate) fn serial_pair_forces(&self) -> (Vec<Vec3>, Vec<Vec3>) {
+        let n = self.particles.len();
+        let (mut force, mut torque) = (vec![Vec3::ZERO; n], vec![Vec3::ZERO; n]);
+        for (k, out) in self.scratch.iter().enumerate() {
+            if let PairOut::Active { force: f, .. } = out {
+                let [i, j] = self.neighbors.pairs[k];
+                let (i, j) = (i as usize, j as usize);
+                force[i] += f.force_i;
+                force[j] -= f.force_i;
+                torque[i] += f.torque_i;
+                torque[j] += f.torque_j;
+            }
+        }
+        (force, torque)
+    }
+
     /// Translational + rotational kinetic energy in the lab frame (J).
     pub fn kinetic_energy(&self) -> f64 {
         let p = &self.particles;
@@ -419,6 +469,55 @@ impl World {
             }
         })
     }
+}
+
+/// Pairs per chunk of the tally: partial sums per fixed chunk, added in chunk order, so the stress and energy sums
+/// do not depend on the thread count.
+const TALLY_CHUNK: usize = 4096;
+
+/// The step's contact count, elastic energy and contact virial, and the ended contacts in pair order.
+fn tally_pairs(scratch: &[PairOut]) -> (StepTally, Vec<(usize, Ending)>) {
+    let parts: Vec<(StepTally, Vec<(usize, Ending)>)> = scratch
+        .par_chunks(TALLY_CHUNK)
+        .enumerate()
+        .map(|(c, chunk)| {
+            let mut tally = StepTally::default();
+            let mut ended = Vec::new();
+            for (o, out) in chunk.iter().enumerate() {
+                match *out {
+                    PairOut::Idle => {}
+                    PairOut::Active {
+                        force: f,
+                        branch,
+                        touching,
+                        ..
+                    } => {
+                        tally.contacts += touching as u64;
+                        tally.elastic_energy += f.energy;
+                        let (b, fi) = (branch.to_array(), f.force_i.to_array());
+                        for (a, ba) in b.iter().enumerate() {
+                            for (c, fc) in fi.iter().enumerate() {
+                                tally.contact_virial[3 * a + c] += ba * fc;
+                            }
+                        }
+                    }
+                    PairOut::Ended(end) => ended.push((c * TALLY_CHUNK + o, end)),
+                }
+            }
+            (tally, ended)
+        })
+        .collect();
+    let mut tally = StepTally::default();
+    let mut ended = Vec::new();
+    for (t, e) in parts {
+        tally.contacts += t.contacts;
+        tally.elastic_energy += t.elastic_energy;
+        for (a, b) in tally.contact_virial.iter_mut().zip(t.contact_virial) {
+            *a += b;
+        }
+        ended.extend(e);
+    }
+    (tally, ended)
 }
 
 /// One pair: geometry, lifecycle transitions and forces. Touches only its own slot.

@@ -235,7 +235,6 @@ const KNOWN_CYCLES: &[(&str, &[&str])] = &[
             "contact",
             "contacts",
             "engine",
-            "integrate",
             "liquid",
             "neighbor",
             "particles",
