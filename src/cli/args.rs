@@ -235,7 +235,7 @@ pub enum BenchCommand {
         #[arg(long, default_value_t = 0)]
         threads: usize,
     },
-    /// Embedded DEM cost on the issue-19 dry sheared box (S2 Table 1 material, φ = 0.4, 2219 1/s): 1 and 2
+    /// Embedded DEM cost on a dry sheared box (S2 Table 1 material, φ = 0.4, 2219 1/s): 1 and 2
     /// threads, events off and to Parquet, against LAMMPS on 1 process and 2 MPI ranks in the same run, at
     /// 1 500, 6 000 and 20 000 particles.
     #[command(after_help = concat!(

@@ -1,4 +1,4 @@
-//! `pipeline bench dem`: cost of the embedded DEM on the dry sheared box of issue 19 against LAMMPS on the same box
+//! `pipeline bench dem`: cost of the embedded DEM on a dry sheared box against LAMMPS on the same box
 //! in the same run.
 //!
 //! The box is the S2 Table 1 material (1 mm spheres, E = 3.45 GPa, e = 0.9, μ = 0.1) at φ = 0.4, sheared at
@@ -33,7 +33,7 @@ pub struct DemBench {
     pub lammps: bool,
 }
 
-/// Shear rate of the issue-19 box (1/s).
+/// Shear rate of the benchmark box (1/s).
 const SHEAR_RATE: f64 = 2219.0;
 /// Strain sheared before timing, so that the box has left its contact-free start lattice (1 strain unit).
 const WARM_UP_STRAIN: f64 = 1.0;
@@ -42,7 +42,7 @@ const REPEATS: usize = 3;
 /// Steps run untimed on each copy of the warmed box before its clock starts.
 const UNTIMED: u64 = 20;
 
-/// The issue-19 box holding about `n` particles, run for `steps` steps.
+/// The benchmark box holding about `n` particles, run for `steps` steps.
 pub fn config(n: usize, steps: u64, normal: NormalModel) -> DemConfig {
     let mut c = DemConfig::default();
     let SceneConfig::ShearBox(b) = &mut c.scene else {
@@ -172,8 +172,8 @@ fn lammps(c: &DemConfig, warm_up: u64, steps: u64, procs: u32, dir: &Path) -> Re
     };
     let s = setup::build(c, &mut NullSink::default()).map_err(|e| e.to_string())?;
     let d = deck(c, &s, &e).map_err(|e| e.to_string())?;
-    // Integration only: no dumps; the warm-up run is untimed (LAMMPS reports one "Loop time" per run command,
-    // the last one is the timed run).
+    // Integration only: no dumps. One untimed warm-up run, then REPEATS timed runs; LAMMPS reports one
+    // "Loop time" per run command, and the fastest timed one counts.
     let mut input = String::new();
     for line in d.input.lines() {
         if line.starts_with("dump") {
