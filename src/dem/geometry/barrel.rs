@@ -1,7 +1,7 @@
 //! Figure-eight barrel: the union of two discs of radius R_b centred on the screw axes; the free space is inside.
 //! Exact distance to the union's boundary: for each circle, the radial projection if it lies on the boundary
 //! (outside the other disc), else the nearer cusp (the circles' intersection points).
-use super::SurfacePoint;
+use super::{SurfacePoint, len2};
 use crate::dem::vec3::Vec3;
 
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -28,7 +28,7 @@ impl Barrel {
     /// Free-space distance to the barrel wall (positive inside the bore) with the normal into the bore.
     #[allow(clippy::needless_range_loop)] // k indexes both axes and rho, 1 − k the other bore
     pub fn query(&self, x: Vec3, reach: f64) -> Option<SurfacePoint> {
-        let rho: [f64; 2] = self.axes.map(|c| (x.x - c[0]).hypot(x.y - c[1]));
+        let rho: [f64; 2] = self.axes.map(|c| len2(x.x - c[0], x.y - c[1]));
         // Deep inside either bore: farther than `reach` from every boundary arc.
         if rho.iter().any(|&r| r < self.radius - reach) {
             return None;
@@ -43,7 +43,7 @@ impl Barrel {
             }
             let (ux, uy) = ((x.x - c[0]) / rho[k], (x.y - c[1]) / rho[k]);
             let p = [c[0] + ux * self.radius, c[1] + uy * self.radius];
-            let on_boundary = (p[0] - o[0]).hypot(p[1] - o[1]) >= self.radius;
+            let on_boundary = len2(p[0] - o[0], p[1] - o[1]) >= self.radius;
             let cand = if on_boundary {
                 let d = (self.radius - rho[k]).abs();
                 (d, Vec3::new(p[0], p[1], x.z), Vec3::new(-ux, -uy, 0.0))
@@ -51,14 +51,10 @@ impl Barrel {
                 let q = self
                     .cusps
                     .iter()
-                    .min_by(|a, b| {
-                        (x.x - a[0])
-                            .hypot(x.y - a[1])
-                            .total_cmp(&(x.x - b[0]).hypot(x.y - b[1]))
-                    })
+                    .min_by(|a, b| len2(x.x - a[0], x.y - a[1]).total_cmp(&len2(x.x - b[0], x.y - b[1])))
                     .copied()
                     .unwrap_or(self.cusps[0]);
-                let d = (x.x - q[0]).hypot(x.y - q[1]);
+                let d = len2(x.x - q[0], x.y - q[1]);
                 let n = if d > 0.0 {
                     Vec3::new((x.x - q[0]) / d, (x.y - q[1]) / d, 0.0)
                 } else {

@@ -63,6 +63,14 @@ pub struct ElementSpan {
     pub kind: ElementKind,
 }
 
+/// √(x² + y²) by a plain square root. libm's `hypot` (overflow-safe and correctly rounded since glibc 2.35) took
+/// 41 % of a kneading-zone run's time in the wall queries; lengths here are of order metres to micrometres, far
+/// from overflow, and the plain form is within an ulp.
+#[inline]
+pub(crate) fn len2(x: f64, y: f64) -> f64 {
+    (x * x + y * y).sqrt()
+}
+
 fn rot(x: f64, y: f64, th: f64) -> (f64, f64) {
     let (s, c) = th.sin_cos();
     (c * x - s * y, s * x + c * y)
@@ -184,7 +192,7 @@ impl TsgGeometry {
         let k = w - 1;
         let [cx, cy] = self.axes[k];
         let (rx, ry) = (x.x - cx, x.y - cy);
-        if rx.hypot(ry) > self.tip_radius() + reach {
+        if len2(rx, ry) > self.tip_radius() + reach {
             return None;
         }
         let mut best: Option<(f64, Vec3)> = None;
@@ -206,7 +214,7 @@ impl TsgGeometry {
             let (d, nrm) = (d2 / g, Vec3::new(nx / g, ny / g, gz / g));
             let sz = if z > s.z1 { 1.0 } else { -1.0 };
             let (dist, normal) = if d > 0.0 && dz > 0.0 {
-                let l = d.hypot(dz);
+                let l = len2(d, dz);
                 (l, (nrm * d + Vec3::new(0.0, 0.0, sz * dz)) / l)
             } else if dz > d {
                 (dz, Vec3::new(0.0, 0.0, sz))

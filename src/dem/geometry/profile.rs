@@ -26,7 +26,7 @@ fn cross(a: [f64; 2], b: [f64; 2]) -> f64 {
     a[0] * b[1] - a[1] * b[0]
 }
 fn norm(a: [f64; 2]) -> f64 {
-    a[0].hypot(a[1])
+    super::len2(a[0], a[1])
 }
 
 impl Arc {
