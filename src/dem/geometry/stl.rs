@@ -19,6 +19,16 @@ pub struct TriMesh {
     boxes: Vec<(Vec3, Vec3)>,
 }
 
+/// Whether `x` lies within `lim` of the axis-aligned box [lo, hi].
+fn within(x: Vec3, lo: &Vec3, hi: &Vec3, lim: f64) -> bool {
+    x.x >= lo.x - lim
+        && x.x <= hi.x + lim
+        && x.y >= lo.y - lim
+        && x.y <= hi.y + lim
+        && x.z >= lo.z - lim
+        && x.z <= hi.z + lim
+}
+
 fn closest_on_triangle(p: Vec3, a: Vec3, b: Vec3, c: Vec3) -> Vec3 {
     let (ab, ac, ap) = (b - a, c - a, p - a);
     let (d1, d2) = (ab.dot(ap), ac.dot(ap));
@@ -153,13 +163,7 @@ impl TriMesh {
         let mut best: Option<(f64, usize, Vec3)> = None;
         for (k, (lo, hi)) in self.boxes.iter().enumerate() {
             let lim = best.map_or(reach, |b| b.0.min(reach));
-            if x.x < lo.x - lim
-                || x.x > hi.x + lim
-                || x.y < lo.y - lim
-                || x.y > hi.y + lim
-                || x.z < lo.z - lim
-                || x.z > hi.z + lim
-            {
+            if !within(x, lo, hi, lim) {
                 continue;
             }
             let [a, b, c] = self.tris[k];
@@ -170,7 +174,23 @@ impl TriMesh {
             }
         }
         let (d, k, p) = best?;
-        let s = if (x - p).dot(self.normals[k]) >= 0.0 { 1.0 } else { -1.0 };
+        // At an edge or vertex the closest point is shared by several triangles, whose own normals can disagree
+        // on the side (a sharp ridge seen from beside its tip): the sign then comes from the sum of their normals,
+        // the pseudo-normal of Bærentzen & Aanæs (2005), IEEE TVCG 11(3), here unweighted (exact at edges).
+        let eps = 1e-15 + 1e-9 * d;
+        let mut pseudo = Vec3::ZERO;
+        for (q, (lo, hi)) in self.boxes.iter().enumerate() {
+            let lim = d + eps;
+            if !within(x, lo, hi, lim) {
+                continue;
+            }
+            let [a, b, c] = self.tris[q];
+            if ((x - closest_on_triangle(x, a, b, c)).norm() - d).abs() <= eps {
+                pseudo += self.normals[q];
+            }
+        }
+        let side = if pseudo.norm2() > 0.0 { pseudo } else { self.normals[k] };
+        let s = if (x - p).dot(side) >= 0.0 { 1.0 } else { -1.0 };
         let n = if d > 0.0 { (x - p) * (s / d) } else { self.normals[k] };
         Some((s * d, n))
     }
