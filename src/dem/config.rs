@@ -37,7 +37,8 @@ pub struct DemConfig {
     pub seed: u64,
     /// Emit collision events into the sink (false: the sink receives nothing).
     pub events: bool,
-    /// Engine that runs the scene: `"embedded"` (default) or an external engine (`"lammps"`, see
+    /// Engine that runs the scene: `"embedded"` (default) or an external engine: `"lammps"` for the shear box,
+    /// `"liggghts"` for the dry kneading zone (a table `{ name, mpi_procs, dump_every }` sets how it runs; see
     /// `crate::engines`).
     pub engine: super::engine::Engine,
     /// VTK snapshots for ParaView (`{ model = "none" }` default, `{ model = "every_steps", steps = N }`,

@@ -7,7 +7,11 @@ use crate::core::validate::Validator;
 /// Why LIGGGHTS is refused for the sheared periodic box (anchors.md §E).
 pub const SHEAR_BOX_REFUSAL: &str = "LIGGGHTS 3.8 cannot run the sheared periodic box: with a periodic triclinic \
      box it creates no ghost particles, loses atoms and hangs under MPI (anchors.md §E); use engine = \"lammps\" \
-     (LIGGGHTS is planned for the mesh-wall kneading zone)";
+     (LIGGGHTS runs the mesh-wall kneading zone)";
+
+/// Why LAMMPS is refused for the kneading zone.
+pub const KNEADING_LAMMPS_REFUSAL: &str = "the kneading-zone scene needs STL mesh walls, which LAMMPS (Debian \
+     2021) lacks; use engine = \"liggghts\"";
 
 /// Which engine runs a DEM stage. TOML: `engine = "embedded"` (default), `engine = "lammps"`, or a table
 /// `engine = { name = "lammps", mpi_procs = 2, dump_every = 1 }` with the fields of [`ExternalEngine`].
@@ -18,7 +22,8 @@ pub enum Engine {
     Embedded,
     /// LAMMPS with the GRANULAR package.
     Lammps(ExternalEngine),
-    /// LIGGGHTS-PUBLIC 3.8 (refused for the sheared periodic box; see [`liggghts`]).
+    /// LIGGGHTS-PUBLIC 3.8 for the kneading zone (refused for the sheared periodic box; see
+    /// `crate::engines::liggghts`).
     Liggghts(ExternalEngine),
 }
 
@@ -184,9 +189,10 @@ impl<'de> serde::Deserialize<'de> for Engine {
     }
 }
 
-/// Validation issues of the engine choice for a configuration (key paths relative to the stage's params). The
-/// external engines support the dry Hooke spring–dashpot–slider of S2 (the default contact law) in the shear
-/// box; other sub-models are refused here rather than silently mapped to a different law.
+/// Validation issues of the engine choice for a configuration (key paths relative to the stage's params). LAMMPS
+/// runs the shear box with the dry Hooke spring–dashpot–slider of S2 (the default contact law); LIGGGHTS runs the
+/// dry kneading zone with the Hooke or Hertz law (granflow's laws are LIGGGHTS' own). Other sub-models are refused
+/// here rather than silently mapped to a different law.
 pub fn validate_engine(cfg: &super::DemConfig, v: &mut Validator) {
     let Some(e) = cfg.engine.external() else {
         return;
@@ -196,35 +202,73 @@ pub fn validate_engine(cfg: &super::DemConfig, v: &mut Validator) {
     if e.mpi_procs > 1 && e.mpirun.trim().is_empty() {
         v.push("engine.mpirun", "must name the MPI launcher when mpi_procs > 1");
     }
-    if let Engine::Liggghts(_) = cfg.engine {
-        v.push("engine", SHEAR_BOX_REFUSAL);
-        return;
+    use super::config::{
+        DampingModel, NormalModel, RestitutionCorrelation, RollingModel, SceneConfig, TangentialModel,
+    };
+    let kneading = matches!(cfg.scene, SceneConfig::KneadingZone(_));
+    match cfg.engine {
+        Engine::Liggghts(_) if !kneading => {
+            v.push("engine", SHEAR_BOX_REFUSAL);
+            return;
+        }
+        Engine::Lammps(_) if kneading => {
+            v.push("engine", KNEADING_LAMMPS_REFUSAL);
+            return;
+        }
+        _ => {}
     }
-    use super::config::{DampingModel, NormalModel, RestitutionCorrelation, RollingModel};
     let c = &cfg.contact;
-    if c.normal != NormalModel::Hooke {
-        v.push(
-            "contact.normal",
-            "the LAMMPS mapping supports only `hooke` (granflow's LIGGGHTS-Hooke law); Hertz would need LAMMPS \
-             `hertz/material` + `damping tsuji`, whose restitution differs (anchors.md §E)",
-        );
-    }
-    if !matches!(c.damping, DampingModel::LinearRestitution | DampingModel::None) {
-        v.push(
-            "contact.damping",
-            "the LAMMPS mapping supports `linear_restitution` or `none`",
-        );
+    if let Engine::Liggghts(_) = cfg.engine {
+        if !matches!(
+            (c.normal, c.damping),
+            (NormalModel::Hooke, DampingModel::LinearRestitution)
+                | (NormalModel::Hertz, DampingModel::HertzRestitution)
+        ) {
+            v.push(
+                "contact.damping",
+                "LIGGGHTS pairs `hooke` with `linear_restitution` and `hertz` with `hertz_restitution` (its own \
+                 damping laws, which granflow's are)",
+            );
+        }
+        if c.tangential == TangentialModel::None {
+            v.push(
+                "contact.tangential",
+                "the LIGGGHTS mapping runs `tangential history`; `none` has no counterpart",
+            );
+        }
+        if cfg.liquid.bridge != super::contact::BridgeModel::None {
+            v.push(
+                "liquid.bridge",
+                "liquid bridges are not mapped onto LIGGGHTS: its `cohesion easo/capillary/viscous` has its own \
+                 bridge volume, rupture distance and liquid transfer, not granflow's Mikami bridge (S2 §2.2); use \
+                 `none` (dry) with engine = \"liggghts\"",
+            );
+        }
+    } else {
+        if c.normal != NormalModel::Hooke {
+            v.push(
+                "contact.normal",
+                "the LAMMPS mapping supports only `hooke` (granflow's LIGGGHTS-Hooke law); Hertz would need LAMMPS \
+                 `hertz/material` + `damping tsuji`, whose restitution differs (anchors.md §E)",
+            );
+        }
+        if !matches!(c.damping, DampingModel::LinearRestitution | DampingModel::None) {
+            v.push(
+                "contact.damping",
+                "the LAMMPS mapping supports `linear_restitution` or `none`",
+            );
+        }
     }
     if c.rolling != RollingModel::None {
         v.push(
             "contact.rolling",
-            "the LAMMPS mapping supports only `none` rolling resistance",
+            "the external-engine mappings support only `none` rolling resistance",
         );
     }
     if cfg.material.restitution_correlation != RestitutionCorrelation::None {
         v.push(
             "material.restitution_correlation",
-            "a velocity-dependent wet restitution has no LAMMPS counterpart; use `none`",
+            "a velocity-dependent wet restitution has no counterpart in the external engines; use `none`",
         );
     }
 }

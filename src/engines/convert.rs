@@ -133,14 +133,14 @@ struct Open {
 }
 
 /// Line reader that knows its file and line number (for errors).
-struct Lines {
+pub(super) struct Lines {
     path: PathBuf,
     line: u64,
     inner: std::io::Lines<std::io::BufReader<std::fs::File>>,
 }
 
 impl Lines {
-    fn open(path: &Path) -> Result<Self, ExternalError> {
+    pub(super) fn open(path: &Path) -> Result<Self, ExternalError> {
         let f = std::fs::File::open(path).map_err(ExternalError::fs(path, "open"))?;
         Ok(Self {
             path: path.to_path_buf(),
@@ -148,7 +148,7 @@ impl Lines {
             inner: std::io::BufReader::with_capacity(1 << 20, f).lines(),
         })
     }
-    fn err(&self, problem: impl Into<String>) -> ExternalError {
+    pub(super) fn err(&self, problem: impl Into<String>) -> ExternalError {
         ExternalError::Parse {
             path: self.path.clone(),
             line: self.line,
@@ -165,7 +165,7 @@ impl Lines {
             }
         }
     }
-    fn expect(&mut self) -> Result<String, ExternalError> {
+    pub(super) fn expect(&mut self) -> Result<String, ExternalError> {
         self.next()?.ok_or_else(|| self.err("unexpected end of file"))
     }
     fn number<T: std::str::FromStr>(&mut self) -> Result<T, ExternalError> {
@@ -175,7 +175,7 @@ impl Lines {
             .map_err(|_| self.err(format!("expected a number, got `{l}`")))
     }
     /// Reads a block header `ITEM: TIMESTEP` … up to the `ITEM: <entries>` line; returns (step, rows).
-    fn header(&mut self, count_item: &str, rows_item: &str) -> Result<Option<(u64, usize)>, ExternalError> {
+    pub(super) fn header(&mut self, count_item: &str, rows_item: &str) -> Result<Option<(u64, usize)>, ExternalError> {
         let Some(l) = self.next()? else {
             return Ok(None);
         };
@@ -203,7 +203,7 @@ impl Lines {
     }
 }
 
-fn parse_fields<const N: usize>(lines: &Lines, l: &str) -> Result<[f64; N], ExternalError> {
+pub(super) fn parse_fields<const N: usize>(lines: &Lines, l: &str) -> Result<[f64; N], ExternalError> {
     let mut out = [0.0; N];
     let mut it = l.split_ascii_whitespace();
     for o in out.iter_mut() {
@@ -215,10 +215,10 @@ fn parse_fields<const N: usize>(lines: &Lines, l: &str) -> Result<[f64; N], Exte
     Ok(out)
 }
 
-fn id_index(lines: &Lines, plan: &ConvertPlan, id: f64) -> Result<usize, ExternalError> {
+pub(super) fn id_index(lines: &Lines, n_atoms: usize, id: f64) -> Result<usize, ExternalError> {
     let k = id.round() as i64 - 1;
-    if id.fract() != 0.0 || k < 0 || k as usize >= plan.atoms.len() {
-        return Err(lines.err(format!("atom id {id} outside 1..={}", plan.atoms.len())));
+    if id.fract() != 0.0 || k < 0 || k as usize >= n_atoms {
+        return Err(lines.err(format!("atom id {id} outside 1..={n_atoms}")));
     }
     Ok(k as usize)
 }
@@ -234,8 +234,8 @@ fn approach_from_force(law: &PairLaw, delta: f64, force: f64) -> Option<f64> {
     (law.eta_n > 0.0).then(|| (force - law.k_n * delta) / law.eta_n)
 }
 
-fn event(plan: &ConvertPlan, i: usize, j: usize, c: &Open, t_end: f64, v_sep: f64, open: bool) -> CollisionEvent {
-    let (a, b) = (&plan.atoms[i], &plan.atoms[j]);
+/// The particle fields of a particle–particle event between atoms `i` and `j` (kinematics left at default).
+pub(super) fn pair_identity(i: usize, j: usize, a: &AtomInfo, b: &AtomInfo) -> CollisionEvent {
     CollisionEvent {
         i: i as u64,
         j: j as u64,
@@ -250,6 +250,12 @@ fn event(plan: &ConvertPlan, i: usize, j: usize, c: &Open, t_end: f64, v_sep: f6
         porosity_j: b.porosity,
         liquid_i: a.liquid,
         liquid_j: b.liquid,
+        ..Default::default()
+    }
+}
+
+fn event(plan: &ConvertPlan, i: usize, j: usize, c: &Open, t_end: f64, v_sep: f64, open: bool) -> CollisionEvent {
+    CollisionEvent {
         t_first: c.t_first,
         duration: (t_end - c.t_first).max(0.0),
         v_n_first: c.v_n_first,
@@ -263,6 +269,7 @@ fn event(plan: &ConvertPlan, i: usize, j: usize, c: &Open, t_end: f64, v_sep: f6
         axial_position: 0.0,
         element: ElementKind::None,
         open_at_end: open,
+        ..pair_identity(i, j, &plan.atoms[i], &plan.atoms[j])
     }
 }
 
@@ -287,7 +294,10 @@ pub fn contacts(plan: &ConvertPlan, path: &Path, sink: &mut dyn EventSink) -> Re
         for _ in 0..rows {
             let l = lines.expect()?;
             let f: [f64; 14] = parse_fields(&lines, &l)?;
-            let (a, b) = (id_index(&lines, plan, f[0])?, id_index(&lines, plan, f[1])?);
+            let (a, b) = (
+                id_index(&lines, plan.atoms.len(), f[0])?,
+                id_index(&lines, plan.atoms.len(), f[1])?,
+            );
             let key = (a.min(b), a.max(b));
             let law = plan.law(a, b);
             let delta = law.contact_distance - f[2];
@@ -437,30 +447,57 @@ pub fn observables(
             .at_step
             .get(&step)
             .ok_or_else(|| lines.err(format!("no contact dump at observation step {step}")))?;
-        let kin = tensor_to_granflow(&kin);
-        let mut stress = [0.0; 9];
-        for k in 0..9 {
-            stress[k] = (kin[k] + c.virial[k]) / plan.volume;
-        }
-        let rate = match prev {
-            Some((s0, e0)) if step > s0 => (c.ended_so_far - e0) as f64 / ((step - s0) as f64 * plan.dt),
-            _ => 0.0,
+        let sums = AtomSums {
+            kin: tensor_to_granflow(&kin),
+            t_sum,
+            ke,
+            vol,
+            n,
         };
-        prev = Some((step, c.ended_so_far));
-        let nn = n.max(1) as f64;
-        rows.push(ObservableRow {
-            time: step as f64 * plan.dt,
-            step,
-            particles: n as u64,
-            coordination: 2.0 * c.contacts as f64 / nn,
-            granular_temperature: t_sum / (3.0 * nn),
-            stress,
-            collision_rate: rate,
-            kinetic_energy: ke,
-            solid_fraction: vol / plan.volume,
-            bridges_per_particle: 0.0,
-            bridge_liquid_fraction: 0.0,
-        });
+        rows.push(observable_row(step, plan.dt, plan.volume, &sums, c, &mut prev));
     }
     Ok(rows)
+}
+
+/// Sums over the atoms of one observation dump: Σ m v′⊗v′ (granflow axes), Σ |v′|², kinetic energy, solid volume.
+#[derive(Debug, Clone, Copy)]
+pub(super) struct AtomSums {
+    pub kin: [f64; 9],
+    pub t_sum: f64,
+    pub ke: f64,
+    pub vol: f64,
+    pub n: usize,
+}
+
+/// One `dem_observables` row from an observation step's atom sums and contacts in a volume `volume`: stress
+/// (1/V)[Σ m v′⊗v′ + Σ b⊗F], coordination 2C/N, granular temperature Σ|v′|²/3N, and the collision rate as the
+/// contacts ended since `prev` (the previous row's step and ended count, updated here) per unit time.
+pub(super) fn observable_row(
+    step: u64,
+    dt: f64,
+    volume: f64,
+    s: &AtomSums,
+    c: &StepContacts,
+    prev: &mut Option<(u64, u64)>,
+) -> ObservableRow {
+    let stress: [f64; 9] = std::array::from_fn(|k| (s.kin[k] + c.virial[k]) / volume);
+    let rate = match *prev {
+        Some((s0, e0)) if step > s0 => (c.ended_so_far - e0) as f64 / ((step - s0) as f64 * dt),
+        _ => 0.0,
+    };
+    *prev = Some((step, c.ended_so_far));
+    let nn = s.n.max(1) as f64;
+    ObservableRow {
+        time: step as f64 * dt,
+        step,
+        particles: s.n as u64,
+        coordination: 2.0 * c.contacts as f64 / nn,
+        granular_temperature: s.t_sum / (3.0 * nn),
+        stress,
+        collision_rate: rate,
+        kinetic_energy: s.ke,
+        solid_fraction: s.vol / volume,
+        bridges_per_particle: 0.0,
+        bridge_liquid_fraction: 0.0,
+    }
 }

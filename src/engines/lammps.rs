@@ -34,7 +34,7 @@ use super::convert::{self, AtomInfo, ConvertPlan, PairLaw};
 use super::{ExternalEngine, ExternalError, ExternalOutput, process};
 use crate::dem::config::{DemConfig, SceneConfig, TangentialModel};
 use crate::dem::contact::ParticleProps;
-use crate::dem::setup::{self, Setup};
+use crate::dem::setup::Setup;
 use crate::dem::{DemOutput, DemStats};
 use crate::events::{EventSink, NullSink};
 use std::fmt::Write as _;
@@ -277,7 +277,8 @@ pub fn parse_log(text: &str) -> Option<LogSummary> {
                 s.loop_time_s = w[0].parse().ok()?;
                 s.procs = w[2].parse().ok()?;
                 s.steps = w[5].parse().ok()?;
-                s.atoms = w[8].parse().ok()?;
+                // LIGGGHTS appends ", finish time …" to the atom count.
+                s.atoms = w[8].trim_end_matches(',').parse().ok()?;
                 found = true;
             }
         } else if let Some(rest) = line.strip_prefix("Neighbor list builds = ") {
@@ -296,18 +297,7 @@ pub fn run(
     progress: &mut dyn FnMut(f64),
 ) -> Result<ExternalOutput, ExternalError> {
     let t0 = Instant::now();
-    let issues = super::engine_issues(cfg);
-    if !issues.is_empty() {
-        return Err(ExternalError::Setup(crate::dem::DemError::InvalidConfig(issues)));
-    }
-    let s = setup::build(cfg, &mut NullSink::default())?;
-    let dump_dt = e.dump_every as f64 * s.world.dt;
-    if dump_dt >= 0.25 * s.contact_time {
-        return Err(ExternalError::DumpTooSparse {
-            dump_interval_s: dump_dt,
-            contact_time_s: s.contact_time,
-        });
-    }
+    let s = super::prepare(cfg, e)?;
     let exe = process::find_executable(if e.executable.is_empty() { "lmp" } else { &e.executable })?;
     let deck = deck(cfg, &s, e)?;
     std::fs::create_dir_all(dir).map_err(ExternalError::fs(dir, "create"))?;

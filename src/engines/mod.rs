@@ -6,8 +6,10 @@
 //!   deck, the axes mapping (LAMMPS X = granflow z flow, Y = x gradient, Z = y spanwise) and the contact-law
 //!   mapping (granflow Hooke k_n, η_n = −2β√(m* k_n) with β = ln e/√(ln²e + π²) — the inverse of S2 eq. 6 —
 //!   ↔ `pair_style granular` `hooke k_n η_n damping velocity tangential linear_history k_t 1 μ`).
-//! * [`Engine::Liggghts`] — refused for the sheared box, see [`liggghts`] for why (LIGGGHTS 3.8 creates no
-//!   ghost particles in a periodic triclinic box, anchors.md §E).
+//! * [`Engine::Liggghts`] — LIGGGHTS-PUBLIC 3.8 for the kneading-zone scene: STL mesh walls
+//!   ([`liggghts_mesh`]), rotating screws, the same Hooke/Hertz law, per-contact pair and wall dumps converted by
+//!   [`liggghts_convert`]; refused for the sheared box, see [`liggghts`] for why (LIGGGHTS 3.8 creates no ghost
+//!   particles in a periodic triclinic box, anchors.md §E).
 //!
 //! What the snapshot-based conversion can and cannot recover is documented in [`convert`].
 //!
@@ -16,10 +18,14 @@
 pub mod convert;
 pub mod lammps;
 pub mod liggghts;
+pub mod liggghts_convert;
+pub mod liggghts_mesh;
 mod process;
 
 #[cfg(test)]
 mod tests;
+#[cfg(test)]
+mod tests_liggghts;
 
 pub use process::find_executable;
 
@@ -87,6 +93,25 @@ pub struct ExternalOutput {
     pub files: Vec<String>,
 }
 
+/// What every external run starts with: the engine checks of `cfg`, granflow's own setup of the scene (the
+/// initial state both engines start from) and the check that the per-contact dumps resolve a contact
+/// (`dump_every` Δt below a quarter of the shortest contact time).
+fn prepare(cfg: &crate::dem::DemConfig, e: &ExternalEngine) -> Result<crate::dem::setup::Setup, ExternalError> {
+    let issues = engine_issues(cfg);
+    if !issues.is_empty() {
+        return Err(ExternalError::Setup(crate::dem::DemError::InvalidConfig(issues)));
+    }
+    let s = crate::dem::setup::build(cfg, &mut crate::events::NullSink::default())?;
+    let dump_dt = e.dump_every as f64 * s.world.dt;
+    if dump_dt >= 0.25 * s.contact_time {
+        return Err(ExternalError::DumpTooSparse {
+            dump_interval_s: dump_dt,
+            contact_time_s: s.contact_time,
+        });
+    }
+    Ok(s)
+}
+
 /// Runs `cfg` (whose `engine` must be external) in `work_dir`, pushing one event per contact into `sink` (when
 /// `cfg.events` is set; `sink.finish()` is called either way) and returning the `dem_observables` table.
 pub fn run(
@@ -100,10 +125,7 @@ pub fn run(
             engine: "external",
             what: "engine = \"embedded\" runs through crate::dem::run".into(),
         }),
-        Engine::Liggghts(_) => Err(ExternalError::Unsupported {
-            engine: "liggghts",
-            what: liggghts::SHEAR_BOX_REFUSAL.into(),
-        }),
+        Engine::Liggghts(e) => liggghts::run(cfg, e, work_dir, sink, progress),
         Engine::Lammps(e) => lammps::run(cfg, e, work_dir, sink, progress),
     }
 }

@@ -5,7 +5,10 @@
 //! collision frequency per particle f = 2 C/(N T) (C contacts ended, T the run time), mean coordination number
 //! and granular temperature (time averages over the rows after t = 0), and the normal impact-velocity
 //! distribution (mean and 10/50/90 % quantiles of v_n_first over ended contacts), plus diagnostics (contact
-//! duration, maximum overlap, shear stress σ_xz).
+//! duration, maximum overlap, shear stress σ_xz). For a kneading-zone scene (inputs with `dem_elements`) the
+//! particle–particle and particle–wall collision frequencies and impact speeds are compared separately, and per
+//! screw element the collision frequency per particle (validated) and the mean particle count and axial velocity
+//! (diagnostics: the net axial velocity of a short run is a small difference of large fluctuations).
 use crate::core::hash::{CacheKey, KeyHasher};
 use crate::core::schema::{DType::*, TableSchema, col};
 use crate::core::validate::{ConfigIssue, Validator};
@@ -62,17 +65,22 @@ impl CacheKey for EngineComparisonParams {
     }
 }
 
-/// The two tables of one DEM run.
+/// The tables of one DEM run (`dem_elements` for kneading-zone runs).
 #[derive(Debug, Clone)]
 pub struct RunTables {
     pub events: TableData,
     pub observables: TableData,
+    pub elements: Option<TableData>,
+    /// Simulated time of the run (s), from the DEM stage's statistics; `None`: the last observation time. The
+    /// external engines write observation rows at multiples of their dump interval, so their last row can fall
+    /// short of the run's end while events are counted to the end.
+    pub duration_s: Option<f64>,
 }
 
 /// One compared quantity.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Quantity {
-    pub name: &'static str,
+    pub name: String,
     pub unit: &'static str,
     pub granflow: f64,
     pub external: f64,
@@ -110,22 +118,39 @@ fn mean(v: &[f64]) -> f64 {
     }
 }
 
-/// The statistics of one run, in table order.
-pub fn statistics(r: &RunTables) -> Result<Vec<(&'static str, &'static str, f64, bool)>, String> {
+/// One statistic: name, unit, value, validated (false: diagnostic).
+pub type Stat = (String, &'static str, f64, bool);
+
+/// The statistics of one run, in table order: the shear-box set, or for a kneading-zone run (one with
+/// `dem_elements`) particle–particle and particle–wall collision frequencies and impact-speed quantiles
+/// separately, and per screw element the collision frequency and mean axial velocity.
+pub fn statistics(r: &RunTables) -> Result<Vec<Stat>, String> {
     let open = r
         .events
         .col("open_at_end")
         .and_then(Column::as_bool)
         .ok_or("collision_events has no `open_at_end`")?;
+    let wall = r
+        .events
+        .col("wall")
+        .and_then(Column::as_bool)
+        .ok_or("collision_events has no `wall`")?;
+    let kneading = r.elements.is_some();
     let ended: Vec<usize> = (0..open.len()).filter(|&k| !open[k]).collect();
-    let pick = |name: &str| -> Result<Vec<f64>, String> {
-        let c = f64s(&r.events, name)?;
-        Ok(ended.iter().map(|&k| c[k]).collect())
+    let of = |w: bool| -> Vec<usize> { ended.iter().copied().filter(|&k| wall[k] == w).collect() };
+    let (pairs, walls) = if kneading {
+        (of(false), of(true))
+    } else {
+        (ended.clone(), vec![])
     };
-    let mut vn = pick("v_n_first_m_s")?;
-    vn.sort_by(f64::total_cmp);
+    let pick = |name: &str, rows: &[usize]| -> Result<Vec<f64>, String> {
+        let c = f64s(&r.events, name)?;
+        let mut v: Vec<f64> = rows.iter().map(|&k| c[k]).collect();
+        v.sort_by(f64::total_cmp);
+        Ok(v)
+    };
     let time = f64s(&r.observables, "time_s")?;
-    let duration = time.iter().copied().fold(0.0, f64::max);
+    let duration = r.duration_s.unwrap_or_else(|| time.iter().copied().fold(0.0, f64::max));
     let n = r
         .observables
         .col("particles")
@@ -141,35 +166,73 @@ pub fn statistics(r: &RunTables) -> Result<Vec<(&'static str, &'static str, f64,
                 .collect::<Vec<_>>(),
         ))
     };
-    Ok(vec![
-        (
-            "collision_frequency_per_particle",
+    let s = |name: &str, unit: &'static str, v: f64, validated: bool| (name.to_string(), unit, v, validated);
+    let vn = pick("v_n_first_m_s", &pairs)?;
+    let prefix = if kneading { "pp_" } else { "" };
+    let mut out = vec![
+        s(
+            &format!("{prefix}collision_frequency_per_particle"),
             "1/s",
-            2.0 * ended.len() as f64 / (n * duration),
+            2.0 * pairs.len() as f64 / (n * duration),
             true,
         ),
-        ("mean_coordination_number", "1", later("coordination_number")?, true),
-        (
+        s("mean_coordination_number", "1", later("coordination_number")?, true),
+        s(
             "mean_granular_temperature",
             "m2/s2",
             later("granular_temperature_m2_s2")?,
             true,
         ),
-        ("v_n_first_mean", "m/s", mean(&vn), true),
-        ("v_n_first_p10", "m/s", quantile(&vn, 0.1), true),
-        ("v_n_first_p50", "m/s", quantile(&vn, 0.5), true),
-        ("v_n_first_p90", "m/s", quantile(&vn, 0.9), true),
-        ("contacts_ended", "1", ended.len() as f64, false),
-        ("mean_contact_duration", "s", mean(&pick("duration_s")?), false),
-        ("mean_max_overlap", "m", mean(&pick("max_overlap_m")?), false),
-        ("mean_shear_stress_xz", "Pa", later("stress_xz_pa")?, false),
-    ])
+        s(&format!("{prefix}v_n_first_mean"), "m/s", mean(&vn), true),
+        s(&format!("{prefix}v_n_first_p10"), "m/s", quantile(&vn, 0.1), true),
+        s(&format!("{prefix}v_n_first_p50"), "m/s", quantile(&vn, 0.5), true),
+        s(&format!("{prefix}v_n_first_p90"), "m/s", quantile(&vn, 0.9), true),
+    ];
+    if let Some(el) = &r.elements {
+        let vw = pick("v_n_first_m_s", &walls)?;
+        out.extend([
+            s(
+                "wall_collision_frequency_per_particle",
+                "1/s",
+                walls.len() as f64 / (n * duration),
+                true,
+            ),
+            s("wall_v_n_first_mean", "m/s", mean(&vw), true),
+            s("wall_v_n_first_p50", "m/s", quantile(&vw, 0.5), true),
+            s("wall_v_n_first_p90", "m/s", quantile(&vw, 0.9), true),
+        ]);
+        let kind = el
+            .col("kind")
+            .and_then(Column::as_str)
+            .ok_or("dem_elements has no `kind`")?;
+        let freq = f64s(el, "pp_collision_frequency_per_s")?;
+        let vz = f64s(el, "mean_axial_velocity_m_s")?;
+        let np = f64s(el, "mean_particles")?;
+        for e in 0..kind.len() {
+            let tag = format!("element_{e}_{}", kind[e]);
+            out.extend([
+                s(&format!("{tag}_pp_collision_frequency"), "1/s", freq[e], true),
+                s(&format!("{tag}_mean_particles"), "1", np[e], false),
+                s(&format!("{tag}_mean_axial_velocity"), "m/s", vz[e], false),
+            ]);
+        }
+    }
+    out.extend([
+        s("contacts_ended", "1", pairs.len() as f64, false),
+        s("mean_contact_duration", "s", mean(&pick("duration_s", &pairs)?), false),
+        s("mean_max_overlap", "m", mean(&pick("max_overlap_m", &pairs)?), false),
+        s("mean_shear_stress_xz", "Pa", later("stress_xz_pa")?, false),
+    ]);
+    Ok(out)
 }
 
 /// Compares two runs quantity by quantity.
 pub fn compare(granflow: &RunTables, external: &RunTables) -> Result<Vec<Quantity>, String> {
     let a = statistics(granflow)?;
     let b = statistics(external)?;
+    if a.len() != b.len() || a.iter().zip(&b).any(|(x, y)| x.0 != y.0) {
+        return Err("the two runs are not the same scene (their statistics differ in kind or elements)".into());
+    }
     Ok(a.into_iter()
         .zip(b)
         .map(|((name, unit, g, validated), (_, _, e, _))| Quantity {
@@ -205,6 +268,19 @@ fn read_run(input: &InputArtifact) -> Result<RunTables, StageError> {
     Ok(RunTables {
         events: read_table(&input.table_path("collision_events")?, &crate::events::COLLISION_EVENTS)?,
         observables: read_table(&input.table_path("dem_observables")?, &crate::dem::DEM_OBSERVABLES)?,
+        duration_s: input
+            .manifest
+            .outputs
+            .stats
+            .get("duration_s")
+            .and_then(serde_json::Value::as_f64),
+        elements: match input.manifest.table("dem_elements") {
+            Some(_) => Some(read_table(
+                &input.table_path("dem_elements")?,
+                &crate::dem::DEM_ELEMENTS,
+            )?),
+            None => None,
+        },
     })
 }
 
@@ -242,7 +318,7 @@ pub fn run(p: &EngineComparisonParams, ctx: &StageCtx) -> Result<StageOutputs, S
     let failed: Vec<&str> = q
         .iter()
         .filter(|x| x.validated && (x.ratio() - 1.0).abs() > p.tolerance)
-        .map(|x| x.name)
+        .map(|x| x.name.as_str())
         .collect();
     let stats = serde_json::json!({
         "granflow_stage": a.stage, "external_stage": b.stage, "external_engine": eb,

@@ -38,6 +38,8 @@ fn run_tables(cfg: &DemConfig, dir: &std::path::Path) -> (RunTables, f64) {
     let tables = RunTables {
         events: read_table(&ev, &crate::events::COLLISION_EVENTS).unwrap(),
         observables: out.observables,
+        elements: out.elements,
+        duration_s: Some(out.duration_s),
     };
     (tables, wall)
 }
@@ -131,6 +133,8 @@ fn statistics_of_a_hand_made_run() {
     let r = RunTables {
         events,
         observables: crate::dem::observe::to_table(&rows),
+        elements: None,
+        duration_s: None,
     };
     let s = statistics(&r).unwrap();
     let get = |n: &str| s.iter().find(|x| x.0 == n).unwrap().2;
