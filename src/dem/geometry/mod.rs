@@ -1,6 +1,6 @@
 //! Twin-screw granulator geometry (Issue 6; S2 §2.3.2): a figure-eight barrel (two intersecting cylinders of
 //! radius R_b with axes a apart) and two co-rotating self-wiping bilobal screws built from kneading discs and
-//! helical conveying elements, as exact (or documented first-order) signed distances, plus STL surfaces.
+//! helical conveying elements, as signed distances exact outside the solid, plus STL surfaces.
 //!
 //! Frame: screw axes parallel to z at (x_c ∓ a/2, y_c); the section is periodic in z with length L = Σ element
 //! lengths. Screw k's cross-section at height z and time t is the Erdmenger profile ([`profile`]) rotated by
@@ -10,10 +10,11 @@
 //! point in the free space to the wall surface, the unit normal pointing from the wall into the free space, the
 //! surface point and the wall velocity there, ω ẑ × (x_s − c_k) for the screws (0 for the barrel).
 //!
-//! Kneading discs are exact capped extrusions; the union of the discs is the minimum of their distances (exact
-//! outside the solid). For the helical conveying flights the cross-section distance s(q) is corrected to first
-//! order by the gradient of f(x, y, z) = s(R(−θ(z)) (x, y)): d ≈ f/|∇f|, ∂f/∂z = (dθ/dz) ∇s · (q_y, −q_x); this
-//! is exact on the surface and accurate to O(d²κ) within the contact range (d ≤ one particle radius).
+//! Kneading discs are exact capped extrusions of the screw section ([`ScrewSection`], the profile offset inward by
+//! the tip clearance); the union of the discs is the minimum of their distances (exact outside the solid). For the
+//! helical conveying flights the distance outside the solid is the exact minimum over the slices z′ of
+//! √(s⁺(z′)² + (z − z′)²), found by a scan and regula falsi; inside (a penetration) it is the first-order s/|∇f| of
+//! f(x, y, z) = s(R(−θ(z)) (x, y)), ∂f/∂z = (dθ/dz) ∇s · (q_y, −q_x), exact on the surface.
 pub mod barrel;
 pub mod config;
 pub mod profile;
@@ -21,11 +22,20 @@ pub mod stl;
 
 pub use barrel::Barrel;
 pub use config::{KneadingZoneConfig, ScrewElement, WallSource};
-pub use profile::BilobalProfile;
+pub use profile::{BilobalProfile, ScrewSection};
 pub use stl::TriMesh;
 
 use super::vec3::Vec3;
 use crate::events::ElementKind;
+
+/// Scan intervals, regula-falsi iterations and bracket tolerance of the helical flight distance
+/// ([`TsgGeometry::flight_distance`]).
+const FLIGHT_SCAN: usize = 8;
+const FLIGHT_ITERATIONS: usize = 40;
+const FLIGHT_TOLERANCE_M: f64 = 1e-12;
+
+/// One evaluation of the flight objective at u = z′ − z: (φ, φ′/2, s, lab normal (x, y), ∂s/∂z).
+type FlightSample = (f64, f64, f64, [f64; 2], f64);
 
 /// Number of walls of the kneading zone (barrel, screw A, screw B).
 pub const WALLS: usize = 3;
@@ -81,6 +91,8 @@ fn rot(x: f64, y: f64, th: f64) -> (f64, f64) {
 pub struct TsgGeometry {
     pub barrel: Barrel,
     pub profile: BilobalProfile,
+    /// The screw cross-section: `profile` offset inward by `clearance`, with its exact distance.
+    pub section: ScrewSection,
     /// Tip clearance c = R_b − D/2: the screw surface is the profile offset inward by c.
     pub clearance: f64,
     /// Screw axes (x, y).
@@ -152,6 +164,7 @@ impl TsgGeometry {
         Some(Self {
             barrel: Barrel::new(axes, c.barrel_radius_m),
             profile,
+            section: ScrewSection::new(profile, c.barrel_radius_m - 0.5 * c.screw_diameter_m),
             clearance: c.barrel_radius_m - 0.5 * c.screw_diameter_m,
             axes,
             phases: [0.0, std::f64::consts::FRAC_PI_2],
@@ -204,25 +217,13 @@ impl TsgGeometry {
             if dz > reach {
                 continue;
             }
-            let th = self.omega * t + self.phases[k] + s.angle0 + s.twist * (z.clamp(s.z0, s.z1) - s.z0);
-            let (qx, qy) = rot(rx, ry, -th);
-            let (d2, n2) = self.profile.distance(qx, qy);
-            let d2 = d2 + self.clearance;
-            let gz = s.twist * (n2[0] * qy - n2[1] * qx);
-            let g = (1.0 + gz * gz).sqrt();
-            let (nx, ny) = rot(n2[0], n2[1], th);
-            let (d, nrm) = (d2 / g, Vec3::new(nx / g, ny / g, gz / g));
-            let sz = if z > s.z1 { 1.0 } else { -1.0 };
-            let (dist, normal) = if d > 0.0 && dz > 0.0 {
-                let l = len2(d, dz);
-                (l, (nrm * d + Vec3::new(0.0, 0.0, sz * dz)) / l)
-            } else if dz > d {
-                (dz, Vec3::new(0.0, 0.0, sz))
+            let found = if s.twist == 0.0 {
+                self.disc_distance(s, k, rx, ry, z, dz, t)
             } else {
-                (d, nrm)
+                self.flight_distance(s, k, rx, ry, z, t, reach)
             };
-            if best.is_none_or(|(b, _)| dist < b) {
-                best = Some((dist, normal));
+            if best.is_none_or(|(b, _)| found.0 < b) {
+                best = Some(found);
             }
         }
         let (distance, normal) = best?;
@@ -237,6 +238,149 @@ impl TsgGeometry {
             point,
             velocity,
         })
+    }
+
+    /// In-slice signed distance of screw `k`'s section at height `zs` from the point (rx, ry) relative to the
+    /// axis: (s, lab-frame unit normal (x, y), ∂s/∂z = (dθ/dz) ∇s · (q_y, −q_x)).
+    fn slice(&self, s: &Segment, k: usize, rx: f64, ry: f64, zs: f64, t: f64) -> (f64, [f64; 2], f64) {
+        let th = self.omega * t + self.phases[k] + s.angle0 + s.twist * (zs - s.z0);
+        let (qx, qy) = rot(rx, ry, -th);
+        let (d2, n2) = self.section.distance(qx, qy);
+        let (nx, ny) = rot(n2[0], n2[1], th);
+        (d2, [nx, ny], s.twist * (n2[0] * qy - n2[1] * qx))
+    }
+
+    /// Exact distance to a kneading disc, a capped extrusion: in-section distance d combined with the axial
+    /// distance dz to the disc's faces (signed: negative inside).
+    #[allow(clippy::too_many_arguments)]
+    fn disc_distance(&self, s: &Segment, k: usize, rx: f64, ry: f64, z: f64, dz: f64, t: f64) -> (f64, Vec3) {
+        let (d, n, gz) = self.slice(s, k, rx, ry, z.clamp(s.z0, s.z1), t);
+        let nrm = Vec3::new(n[0], n[1], gz);
+        let sz = if z > s.z1 { 1.0 } else { -1.0 };
+        if d > 0.0 && dz > 0.0 {
+            let l = len2(d, dz);
+            (l, (nrm * d + Vec3::new(0.0, 0.0, sz * dz)) / l)
+        } else if dz > d {
+            (dz, Vec3::new(0.0, 0.0, sz))
+        } else {
+            (d, nrm)
+        }
+    }
+
+    /// Distance to a helical conveying flight over the segment [z0, z1]. Outside the solid it is exact: the
+    /// distance to a solid is the minimum over its slices z′ of √(s⁺(z′)² + (z − z′)²), s⁺ the in-slice distance
+    /// clamped at 0 (which also covers the flat end faces). In u = z′ − z the minimum lies within |u| ≤ s(z); φ(u) =
+    /// s⁺² + u² is C¹ there because the Erdmenger profile is convex, so a scan of [`FLIGHT_SCAN`] intervals brackets
+    /// the minimum and regula falsi (Illinois) on φ′ = 2 (s⁺ ∂s/∂z + u) converges it to [`FLIGHT_TOLERANCE_M`].
+    /// s is 1-Lipschitz in the section and moves by at most τρ per unit z (τ the twist, ρ the radius), so s(z)/√(1 +
+    /// τ²ρ²) is a lower bound: beyond `reach` it is returned as is and no search is made. A first-order correction
+    /// s/|∇f| alone (f(x, y, z) = s(R(−θ(z)) (x, y))) is off by up to 0.4 mm near the crest corners at contact
+    /// range, where the in-slice field is that of a point. Inside the solid (a penetrating particle) the
+    /// first-order signed distance s/|∇f| with normal ∇f/|∇f| is kept; both agree at the surface.
+    #[allow(clippy::too_many_arguments)]
+    fn flight_distance(&self, s: &Segment, k: usize, rx: f64, ry: f64, z: f64, t: f64, reach: f64) -> (f64, Vec3) {
+        let z_in = z.clamp(s.z0, s.z1);
+        let (d, n, gz) = self.slice(s, k, rx, ry, z_in, t);
+        let first_order = |d: f64, n: [f64; 2], gz: f64| {
+            let g = (1.0 + gz * gz).sqrt();
+            (d / g, Vec3::new(n[0] / g, n[1] / g, gz / g))
+        };
+        if z_in == z {
+            let lower = d / (1.0 + (s.twist * len2(rx, ry)).powi(2)).sqrt();
+            if d <= 0.0 {
+                return first_order(d, n, gz);
+            }
+            if lower > reach {
+                return (lower, first_order(d, n, gz).1);
+            }
+        }
+        // φ and φ′/2 at u = z′ − z.
+        let eval = |u: f64| {
+            let (f, n, g) = self.slice(s, k, rx, ry, z + u, t);
+            let fp = f.max(0.0);
+            (fp * fp + u * u, fp * g + u, f, n, g)
+        };
+        let radius = (d.max(0.0).powi(2) + (z_in - z).powi(2)).sqrt();
+        let (a, b) = ((z - radius).max(s.z0) - z, (z + radius).min(s.z1) - z);
+        let h = (b - a) / FLIGHT_SCAN as f64;
+        let mut scan = [(a, eval(a)); FLIGHT_SCAN + 1];
+        let mut best = 0;
+        for (i, e) in scan.iter_mut().enumerate().skip(1) {
+            let u = if i == FLIGHT_SCAN { b } else { a + i as f64 * h };
+            *e = (u, eval(u));
+        }
+        for i in 1..=FLIGHT_SCAN {
+            if scan[i].1.0 < scan[best].1.0 {
+                best = i;
+            }
+        }
+        let mut at = scan[best];
+        // Bracket a zero of φ′ beside the best sample; at an end of [a, b] with φ′ pointing out, the end is the
+        // constrained minimum (an end face of the segment or the edge of the search interval).
+        let (lo, hi) = if best > 0 && at.1.1 > 0.0 {
+            (scan[best - 1], at)
+        } else if best < FLIGHT_SCAN && at.1.1 < 0.0 {
+            (at, scan[best + 1])
+        } else {
+            (at, at)
+        };
+        if lo.1.1 < 0.0 && hi.1.1 > 0.0 {
+            at = Self::regula_falsi(&eval, lo, hi);
+        } else if lo.0 < hi.0 {
+            // No sign change of φ′ between the samples (φ not unimodal there): golden section.
+            let (mut l, mut r) = (lo.0, hi.0);
+            let ratio = 0.5 * (5f64.sqrt() - 1.0);
+            while r - l > FLIGHT_TOLERANCE_M {
+                let (c, d) = (r - ratio * (r - l), l + ratio * (r - l));
+                if eval(c).0 < eval(d).0 {
+                    r = d;
+                } else {
+                    l = c;
+                }
+            }
+            let e = (0.5 * (l + r), eval(0.5 * (l + r)));
+            if e.1.0 < at.1.0 {
+                at = e;
+            }
+        }
+        let (u, (phi, _, f, nk, gk)) = at;
+        let dist = phi.sqrt();
+        if dist == 0.0 {
+            return first_order(0.0, nk, gk);
+        }
+        let f = f.max(0.0);
+        (dist, Vec3::new(f * nk[0], f * nk[1], -u) / dist)
+    }
+
+    /// Illinois regula falsi on φ′ over a bracket with φ′(lo) < 0 < φ′(hi); returns the better end.
+    fn regula_falsi<F>(eval: &F, mut lo: (f64, FlightSample), mut hi: (f64, FlightSample)) -> (f64, FlightSample)
+    where
+        F: Fn(f64) -> FlightSample,
+    {
+        let (mut wl, mut wh) = (1.0, 1.0);
+        let mut side = 0i8;
+        for _ in 0..FLIGHT_ITERATIONS {
+            if hi.0 - lo.0 < FLIGHT_TOLERANCE_M {
+                break;
+            }
+            let (dl, dh) = (lo.1.1 * wl, hi.1.1 * wh);
+            let u = (lo.0 - dl * (hi.0 - lo.0) / (dh - dl)).clamp(lo.0, hi.0);
+            let e = (u, eval(u));
+            if e.1.1 == 0.0 {
+                return e;
+            } else if e.1.1 < 0.0 {
+                lo = e;
+                wl = 1.0;
+                wh = if side == -1 { 0.5 * wh } else { 1.0 };
+                side = -1;
+            } else {
+                hi = e;
+                wh = 1.0;
+                wl = if side == 1 { 0.5 * wl } else { 1.0 };
+                side = 1;
+            }
+        }
+        if lo.1.0 <= hi.1.0 { lo } else { hi }
     }
 
     fn query_mesh(&self, m: &TriMesh, w: usize, x: Vec3, t: f64, reach: f64) -> Option<SurfacePoint> {

@@ -163,6 +163,105 @@ impl BilobalProfile {
     }
 }
 
+/// A screw's cross-section: the Erdmenger profile offset inward by the tip clearance c, i.e. the same arc centres
+/// with radii R_o − c, a − c and R_i − c, the flank and root arcs still tangent, and a tip corner where the offset
+/// tip and flank circles meet. Its signed distance is exact on both sides. Inside, it is the profile's distance
+/// plus c (the inner distance of a convex set erodes exactly). Outside, it is the distance to the offset arcs: the
+/// profile's distance plus c is only a lower bound there, short near the tip corners (Erdmenger tips are edges).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ScrewSection {
+    pub profile: BilobalProfile,
+    pub clearance: f64,
+    arcs: [Arc; 3],
+}
+
+impl ScrewSection {
+    /// The profile offset inward by `clearance` (0 ≤ c < R_i).
+    pub fn new(profile: BilobalProfile, clearance: f64) -> Self {
+        let c = clearance;
+        let (ro, a, ri) = (
+            profile.outer_radius - c,
+            profile.centre_distance - c,
+            profile.root_radius - c,
+        );
+        let c1 = profile.flank_centre;
+        let l = norm(c1);
+        // Intersection of |p| = ro and |p − c1| = a in the first quadrant: along e = c1/l at x, across at ±h.
+        let x = (ro * ro - a * a + l * l) / (2.0 * l);
+        let h = (ro * ro - x * x).max(0.0).sqrt();
+        let (e, en) = ([c1[0] / l, c1[1] / l], [-c1[1] / l, c1[0] / l]);
+        let tip_end = [
+            [x * e[0] + h * en[0], x * e[1] + h * en[1]],
+            [x * e[0] - h * en[0], x * e[1] - h * en[1]],
+        ]
+        .into_iter()
+        .find(|p| p[0] >= 0.0 && p[1] >= 0.0)
+        .unwrap_or(profile.arcs[0].e1);
+        let root_start = [-ri * e[0], -ri * e[1]];
+        let arcs = [
+            Arc {
+                c: [0.0, 0.0],
+                rho: ro,
+                e0: [ro, 0.0],
+                e1: tip_end,
+            },
+            Arc {
+                c: c1,
+                rho: a,
+                e0: tip_end,
+                e1: root_start,
+            },
+            Arc {
+                c: [0.0, 0.0],
+                rho: ri,
+                e0: root_start,
+                e1: [0.0, ri],
+            },
+        ];
+        Self {
+            profile,
+            clearance,
+            arcs,
+        }
+    }
+
+    /// Inside test in the first quadrant: the rays through the tip corner and the flank–root tangent point split
+    /// it into the tip, flank and root sectors (sign tests of cross products, no angles).
+    fn inside_q1(&self, p: [f64; 2]) -> bool {
+        let [tip, flank, root] = &self.arcs;
+        if cross(tip.e1, p) <= 0.0 {
+            norm(p) < tip.rho
+        } else if cross(root.e0, p) >= 0.0 {
+            norm(p) < root.rho
+        } else {
+            norm(sub(p, flank.c)) < flank.rho
+        }
+    }
+
+    /// Signed distance (negative inside the screw) and the outward unit normal at the closest boundary point.
+    pub fn distance(&self, x: f64, y: f64) -> (f64, [f64; 2]) {
+        let p = [x.abs(), y.abs()];
+        if self.inside_q1(p) {
+            let (d0, n0) = self.profile.distance(x, y);
+            return (d0 + self.clearance, n0);
+        }
+        let mut best = (f64::INFINITY, [0.0, 0.0]);
+        for arc in &self.arcs {
+            let cp = arc.closest(p);
+            let d = norm(sub(p, cp));
+            if d < best.0 {
+                best = (d, cp);
+            }
+        }
+        let (d, cp) = best;
+        if d <= 1e-12 * self.profile.outer_radius {
+            return (d, self.profile.distance(x, y).1);
+        }
+        let (sx, sy) = (if x < 0.0 { -1.0 } else { 1.0 }, if y < 0.0 { -1.0 } else { 1.0 });
+        (d, [sx * (p[0] - cp[0]) / d, sy * (p[1] - cp[1]) / d])
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -208,5 +307,68 @@ mod tests {
             // (Erdmenger tips are edges) are sampled every ~17 µm of perimeter, so the gap is ≤ ~17 µm · sin(corner).
             assert!(gap > -1e-12 && gap < 1e-5, "theta {th}: gap {gap:e}");
         }
+    }
+
+    /// The section distance against a brute-force distance to the polygon through 40 000 boundary points of the
+    /// offset profile (found by bisection of the profile's distance along rays: the offset boundary is its level
+    /// set −c), for points outside within 1 mm; and the profile's distance plus c, for the record.
+    #[test]
+    fn screw_section_distance_is_exact_outside_the_offset_profile() {
+        let (ro, a, c) = (12.5e-3, 20e-3, 0.25e-3);
+        let p = BilobalProfile::new(ro, a).unwrap();
+        let sec = ScrewSection::new(p, c);
+        let m = 40_000;
+        let boundary: Vec<[f64; 2]> = (0..m)
+            .map(|k| {
+                let phi = (k as f64 + 0.5) / m as f64 * std::f64::consts::TAU;
+                let (mut lo, mut hi) = (0.0, ro);
+                for _ in 0..60 {
+                    let mid = 0.5 * (lo + hi);
+                    if p.distance(mid * phi.cos(), mid * phi.sin()).0 + c < 0.0 {
+                        lo = mid;
+                    } else {
+                        hi = mid;
+                    }
+                }
+                [lo * phi.cos(), lo * phi.sin()]
+            })
+            .collect();
+        let (mut worst, mut worst_plus_c, mut worst_normal) = (0.0f64, 0.0f64, 0.0f64);
+        let mut seed = 7u64;
+        let mut rnd = || {
+            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            (seed >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let mut checked = 0;
+        while checked < 3000 {
+            let (r, phi) = (rnd() * (ro + 1e-3), rnd() * std::f64::consts::TAU);
+            let q = [r * phi.cos(), r * phi.sin()];
+            let (d, n) = sec.distance(q[0], q[1]);
+            if !(d > 0.0 && d < 1e-3) {
+                continue;
+            }
+            let exact = (0..m)
+                .map(|k| {
+                    let (b0, b1) = (boundary[k], boundary[(k + 1) % m]);
+                    let (e, w) = (sub(b1, b0), sub(q, b0));
+                    let t = ((w[0] * e[0] + w[1] * e[1]) / (e[0] * e[0] + e[1] * e[1])).clamp(0.0, 1.0);
+                    norm(sub(w, [t * e[0], t * e[1]]))
+                })
+                .fold(f64::INFINITY, f64::min);
+            worst = worst.max((d - exact).abs());
+            worst_plus_c = worst_plus_c.max((p.distance(q[0], q[1]).0 + c - exact).abs());
+            // The closest point q − d n lies on the offset boundary.
+            let s = [q[0] - d * n[0], q[1] - d * n[1]];
+            worst_normal = worst_normal.max((p.distance(s[0], s[1]).0 + c).abs());
+            checked += 1;
+        }
+        eprintln!(
+            "screw section: max |d − d_exact| = {worst:e} m (profile distance + c: {worst_plus_c:e} m), max \
+             |d_profile(closest point) + c| = {worst_normal:e} m"
+        );
+        // Ray samples 2 µm apart cut the tip corner (a turn of ψ ≈ 0.6 rad) by up to ~2 µm·ψ/4: the brute force
+        // itself is that far off there; elsewhere its edges are within 2e-9 m of the boundary.
+        assert!(worst < 1e-6, "{worst:e}");
+        assert!(worst_normal < 1e-9, "{worst_normal:e}");
     }
 }
