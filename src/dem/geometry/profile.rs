@@ -46,6 +46,31 @@ impl Arc {
     }
 }
 
+/// The first-quadrant boundary: tip arc (centre 0, radius `ro`) from the +x axis to `tip_end`, flank arc (centre
+/// `c1`, radius `a`) to `root_start`, root arc (centre 0, radius `ri`) to the +y axis.
+fn first_quadrant_arcs(ro: f64, a: f64, ri: f64, c1: [f64; 2], tip_end: [f64; 2], root_start: [f64; 2]) -> [Arc; 3] {
+    [
+        Arc {
+            c: [0.0, 0.0],
+            rho: ro,
+            e0: [ro, 0.0],
+            e1: tip_end,
+        },
+        Arc {
+            c: c1,
+            rho: a,
+            e0: tip_end,
+            e1: root_start,
+        },
+        Arc {
+            c: [0.0, 0.0],
+            rho: ri,
+            e0: root_start,
+            e1: [0.0, ri],
+        },
+    ]
+}
+
 /// The bilobal Erdmenger profile.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct BilobalProfile {
@@ -72,26 +97,7 @@ impl BilobalProfile {
         let tip_end = [ro * c, ro * s];
         let root_start = [ri * s, ri * c];
         let c1 = [-ro * s, -ro * c];
-        let arcs = [
-            Arc {
-                c: [0.0, 0.0],
-                rho: ro,
-                e0: [ro, 0.0],
-                e1: tip_end,
-            },
-            Arc {
-                c: c1,
-                rho: a,
-                e0: tip_end,
-                e1: root_start,
-            },
-            Arc {
-                c: [0.0, 0.0],
-                rho: ri,
-                e0: root_start,
-                e1: [0.0, ri],
-            },
-        ];
+        let arcs = first_quadrant_arcs(ro, a, ri, c1, tip_end, root_start);
         Some(Self {
             outer_radius: ro,
             centre_distance: a,
@@ -198,26 +204,7 @@ impl ScrewSection {
         .find(|p| p[0] >= 0.0 && p[1] >= 0.0)
         .unwrap_or(profile.arcs[0].e1);
         let root_start = [-ri * e[0], -ri * e[1]];
-        let arcs = [
-            Arc {
-                c: [0.0, 0.0],
-                rho: ro,
-                e0: [ro, 0.0],
-                e1: tip_end,
-            },
-            Arc {
-                c: c1,
-                rho: a,
-                e0: tip_end,
-                e1: root_start,
-            },
-            Arc {
-                c: [0.0, 0.0],
-                rho: ri,
-                e0: root_start,
-                e1: [0.0, ri],
-            },
-        ];
+        let arcs = first_quadrant_arcs(ro, a, ri, c1, tip_end, root_start);
         Self {
             profile,
             clearance,
