@@ -424,36 +424,17 @@ pub fn observables(
     let ly = plan.box_lammps[1];
     let mut prev: Option<(u64, u64)> = None;
     while let Some((step, n)) = lines.header("ITEM: NUMBER OF ATOMS", "ITEM: ATOMS")? {
-        let (mut t_sum, mut ke, mut vol) = (0.0, 0.0, 0.0);
-        let mut kin = [0.0; 9];
+        let mut sums = AtomSums::empty(n);
         for _ in 0..n {
             let l = lines.expect()?;
-            // id radius mass x y z vx vy vz omegax omegay omegaz
             let f: [f64; 12] = parse_fields(&lines, &l)?;
-            let (r, m) = (f[1], f[2]);
-            let v = [f[6], f[7], f[8]];
-            let vp = [v[0] - plan.shear_rate * (f[4] - 0.5 * ly), v[1], v[2]];
-            t_sum += vp.iter().map(|c| c * c).sum::<f64>();
-            for p in 0..3 {
-                for q in 0..3 {
-                    kin[3 * p + q] += m * vp[p] * vp[q];
-                }
-            }
-            let w2 = f[9] * f[9] + f[10] * f[10] + f[11] * f[11];
-            ke += 0.5 * m * v.iter().map(|c| c * c).sum::<f64>() + 0.5 * 0.4 * m * r * r * w2;
-            vol += 4.0 / 3.0 * std::f64::consts::PI * r * r * r;
+            sums.add(&f, [f[6] - plan.shear_rate * (f[4] - 0.5 * ly), f[7], f[8]]);
         }
         let c = contacts
             .at_step
             .get(&step)
             .ok_or_else(|| lines.err(format!("no contact dump at observation step {step}")))?;
-        let sums = AtomSums {
-            kin: tensor_to_granflow(&kin),
-            t_sum,
-            ke,
-            vol,
-            n,
-        };
+        sums.kin = tensor_to_granflow(&sums.kin);
         rows.push(observable_row(step, plan.dt, plan.volume, &sums, c, &mut prev));
     }
     Ok(rows)
@@ -467,6 +448,34 @@ pub(super) struct AtomSums {
     pub ke: f64,
     pub vol: f64,
     pub n: usize,
+}
+
+impl AtomSums {
+    pub(super) fn empty(n: usize) -> Self {
+        Self {
+            kin: [0.0; 9],
+            t_sum: 0.0,
+            ke: 0.0,
+            vol: 0.0,
+            n,
+        }
+    }
+
+    /// Adds one atom of a dump row `id radius mass x y z vx vy vz ωx ωy ωz` (the dump's axes), `vp` its velocity
+    /// relative to the imposed flow. Kinetic energy includes rotation of a solid sphere, I = 0.4 m r².
+    pub(super) fn add(&mut self, f: &[f64; 12], vp: [f64; 3]) {
+        let (r, m) = (f[1], f[2]);
+        let v = [f[6], f[7], f[8]];
+        self.t_sum += vp.iter().map(|c| c * c).sum::<f64>();
+        for p in 0..3 {
+            for q in 0..3 {
+                self.kin[3 * p + q] += m * vp[p] * vp[q];
+            }
+        }
+        let w2 = f[9] * f[9] + f[10] * f[10] + f[11] * f[11];
+        self.ke += 0.5 * m * v.iter().map(|c| c * c).sum::<f64>() + 0.5 * 0.4 * m * r * r * w2;
+        self.vol += 4.0 / 3.0 * std::f64::consts::PI * r * r * r;
+    }
 }
 
 /// One `dem_observables` row from an observation step's atom sums and contacts in a volume `volume`: stress

@@ -366,24 +366,13 @@ pub fn observables(
     let mut prev: Option<(u64, u64)> = None;
     let nc = plan.n_classes;
     while let Some((step, n)) = lines.header("ITEM: NUMBER OF ATOMS", "ITEM: ATOMS")? {
-        let (mut t_sum, mut ke, mut vol) = (0.0, 0.0, 0.0);
-        let mut kin = [0.0; 9];
+        let mut sums = AtomSums::empty(n);
         let sample = step > 0;
         for _ in 0..n {
             let l = lines.expect()?;
             let f: [f64; 12] = parse_fields(&lines, &l)?;
             let id = id_index(&lines, plan.atoms.len(), f[0])?;
-            let (r, m) = (f[1], f[2]);
-            let v = [f[6], f[7], f[8]];
-            t_sum += v.iter().map(|c| c * c).sum::<f64>();
-            for p in 0..3 {
-                for q in 0..3 {
-                    kin[3 * p + q] += m * v[p] * v[q];
-                }
-            }
-            let w2 = f[9] * f[9] + f[10] * f[10] + f[11] * f[11];
-            ke += 0.5 * m * v.iter().map(|c| c * c).sum::<f64>() + 0.5 * 0.4 * m * r * r * w2;
-            vol += 4.0 / 3.0 * std::f64::consts::PI * r * r * r;
+            sums.add(&f, [f[6], f[7], f[8]]);
             if sample {
                 let e = plan.geometry.element_at(f[5]);
                 tally.sum_vz[e] += f[8];
@@ -402,7 +391,6 @@ pub fn observables(
             .at_step
             .get(&step)
             .ok_or_else(|| lines.err(format!("no contact dump at observation step {step}")))?;
-        let sums = AtomSums { kin, t_sum, ke, vol, n };
         rows.push(observable_row(step, plan.dt, plan.volume, &sums, c, &mut prev));
     }
     Ok(rows)
