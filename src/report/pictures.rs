@@ -85,7 +85,7 @@ impl PictureWriter {
             scheduler: Scheduler::new(&cfg.snapshots),
             snapshot_due: false,
             renders: cfg.renders,
-            moving_walls: crate::dem::snapshot::walls_move(&cfg.scene),
+            moving_walls: cfg.scene.walls_move(),
             particles: vec![],
             bridges: vec![],
             walls: vec![],
@@ -407,7 +407,9 @@ mod tests {
             )
             .unwrap();
         }
-        let total = (img.width() * img.height()) as usize;
+        // Pixels of the plot area (the top and bottom margins hold the numbers).
+        let (top, bottom) = p.margins();
+        let total = (img.width() * (img.height() - top - bottom)) as usize;
         let black = img.pixels().filter(|q| q.0 == [0, 0, 0]).count();
         let dry = crate::report::render::viridis(0.0);
         let dry_px = img.pixels().filter(|q| q.0 == [dry.0, dry.1, dry.2]).count();

@@ -1,12 +1,16 @@
 //! Rendered particle pictures without ParaView (Issue 12; like S2 figs. 2, 4 and 8): spheres projected onto a
 //! view plane as filled circles of their radius, coloured by a value through the viridis colormap, painted
 //! back-to-front by depth (painter's algorithm), with wall outlines as polylines and a colour bar drawn as
-//! rectangles on the right, and a scale bar of a 1-2-5 length in the bottom margin (no text: the numeric range
-//! and the bar's length go into the Markdown next to the image, [`Picture::scale_bar_label`]).
+//! rectangles on the right, and a scale bar of a 1-2-5 length in the bottom margin. Numbers are drawn in a 5 × 7
+//! pixel font ([`text`]): the colour range at the two ends of the colour bar (top and bottom margins, right-aligned
+//! to it) and the scale bar's length beside the bar; the Markdown next to the image names the coloured quantity
+//! and its unit ([`Picture::scale_bar_label`]).
 //!
-//! Mapping: pixel = margin + (u − u₀)·s horizontally, y = H − margin − (v − v₀)·s (v upwards), with one scale
+//! Mapping: pixel = margin + (u − u₀)·s horizontally, y = H − bottom − (v − v₀)·s (v upwards), with one scale
 //! s (px/m) for both axes chosen so the view box fits the plot area. [`render_rgb`] is pure (RGB bytes);
 //! [`write_png`] encodes them and writes the file atomically (temp sibling + rename).
+pub mod text;
+
 use super::ReportError;
 use plotters::prelude::*;
 use std::path::Path;
@@ -35,11 +39,14 @@ pub struct Picture {
     pub value_range: (f64, f64),
 }
 
-/// Margin around the plot area (px).
+/// Left and right margin of the plot area (px); the top and bottom margins hold the numbers
+/// ([`Picture::margins`]).
 pub const MARGIN: u32 = 8;
 /// Width of the colour bar and the gap before it (px).
 pub const BAR: u32 = 14;
 const BAR_GAP: u32 = 10;
+/// Gap between the scale bar's end and its label (px).
+const SCALE_LABEL_GAP: i64 = 8;
 
 /// Viridis (matplotlib, van der Walt & Smith 2015) sampled at 0, 0.1, …, 1; linear in between.
 const VIRIDIS: [(u8, u8, u8); 11] = [
@@ -68,12 +75,25 @@ pub fn viridis(t: f64) -> RGBColor {
 }
 
 impl Picture {
+    /// Pixel scale of the 5 × 7 font: 2 on pictures at least 400 px wide, else 1.
+    pub fn text_scale(&self) -> u32 {
+        if self.width >= 400 { 2 } else { 1 }
+    }
+
+    /// Top and bottom margins (px): one row of numbers above the plot (the colour bar's top value), and the scale
+    /// bar with a row of numbers below it (its length, the colour bar's bottom value).
+    pub fn margins(&self) -> (u32, u32) {
+        let k = self.text_scale();
+        (text::GLYPH_H * k + 4, text::GLYPH_H * k + 6)
+    }
+
     /// Pixel scale s (px/m) and the picture height.
     pub fn layout(&self) -> (f64, u32) {
         let [u0, u1, v0, v1] = self.bounds;
         let plot_w = self.width.saturating_sub(2 * MARGIN + BAR + BAR_GAP).max(16) as f64;
         let s = plot_w / (u1 - u0).max(f64::MIN_POSITIVE);
-        let h = ((v1 - v0) * s).ceil().max(16.0) as u32 + 2 * MARGIN;
+        let (top, bottom) = self.margins();
+        let h = ((v1 - v0) * s).ceil().max(16.0) as u32 + top + bottom;
         (s, h)
     }
 
@@ -88,8 +108,13 @@ impl Picture {
             .unwrap_or(base)
     }
 
-    /// The scale bar's length for a caption, e.g. "scale bar 5 mm".
+    /// The scale bar's length for a caption, e.g. "scale bar (bottom left) 5 mm".
     pub fn scale_bar_label(&self) -> String {
+        format!("scale bar (bottom left) {}", self.scale_bar_text())
+    }
+
+    /// The scale bar's length with its unit, as drawn beside the bar, e.g. "5 mm".
+    pub fn scale_bar_text(&self) -> String {
         let l = self.scale_bar_m();
         let (v, unit) = if l >= 1.0 {
             (l, "m")
@@ -98,7 +123,7 @@ impl Picture {
         } else {
             (l * 1e6, "µm")
         };
-        format!("scale bar (bottom left) {} {unit}", (v * 1e6).round() / 1e6)
+        format!("{} {unit}", (v * 1e6).round() / 1e6)
     }
 
     /// Normalised colour coordinate of `value`.
@@ -115,6 +140,11 @@ fn plot_err(e: impl std::fmt::Display) -> ReportError {
     }
 }
 
+/// Top row of the numbers in the bottom margin of a picture of height `h` with font scale `k`.
+fn label_row(h: u32, k: u32) -> u32 {
+    h - text::GLYPH_H * k - 2
+}
+
 /// Renders `p` into RGB bytes (row-major, 3 per pixel); returns (width, height, bytes).
 pub fn render_rgb(p: &Picture) -> Result<(u32, u32, Vec<u8>), ReportError> {
     let [u0, u1, v0, v1] = p.bounds;
@@ -125,6 +155,8 @@ pub fn render_rgb(p: &Picture) -> Result<(u32, u32, Vec<u8>), ReportError> {
         )));
     }
     let (s, h) = p.layout();
+    let (top_margin, bottom_margin) = p.margins();
+    let k = p.text_scale();
     if h > 8192 {
         return Err(plot_err(format!("picture height {h} px exceeds 8192")));
     }
@@ -136,7 +168,7 @@ pub fn render_rgb(p: &Picture) -> Result<(u32, u32, Vec<u8>), ReportError> {
         let px = |u: f64, v: f64| {
             (
                 (MARGIN as f64 + (u - u0) * s).round() as i32,
-                (h as f64 - MARGIN as f64 - (v - v0) * s).round() as i32,
+                (h as f64 - bottom_margin as f64 - (v - v0) * s).round() as i32,
             )
         };
         let mut order: Vec<usize> = (0..p.discs.len()).collect();
@@ -159,7 +191,7 @@ pub fn render_rgb(p: &Picture) -> Result<(u32, u32, Vec<u8>), ReportError> {
         }
         // Colour bar: low end at the bottom.
         let (x0, x1) = ((w - MARGIN - BAR) as i32, (w - MARGIN) as i32);
-        let (top, bottom) = (MARGIN as i32, (h - MARGIN) as i32);
+        let (top, bottom) = (top_margin as i32, (h - bottom_margin) as i32);
         let n = (bottom - top).max(1);
         for k in 0..n {
             let t = (k as f64 + 0.5) / n as f64;
@@ -171,7 +203,10 @@ pub fn render_rgb(p: &Picture) -> Result<(u32, u32, Vec<u8>), ReportError> {
             .map_err(plot_err)?;
         // Scale bar in the bottom margin: a 3 px bar with end ticks, starting at the plot area's left edge.
         let len = (p.scale_bar_m() * s).round() as i32;
-        let (bx, by) = (MARGIN as i32, h as i32 - MARGIN as i32 / 2);
+        let (bx, by) = (
+            MARGIN as i32,
+            label_row(h, k) as i32 + (text::GLYPH_H * k / 2) as i32 - 1,
+        );
         // (Filled rectangles cover [x0, x1) × [y0, y1): the bar spans pixels bx ..= bx + len.)
         root.draw(&Rectangle::new([(bx, by - 1), (bx + len + 1, by + 2)], BLACK.filled()))
             .map_err(plot_err)?;
@@ -180,6 +215,24 @@ pub fn render_rgb(p: &Picture) -> Result<(u32, u32, Vec<u8>), ReportError> {
                 .map_err(plot_err)?;
         }
         root.present().map_err(plot_err)?;
+    }
+    // Numbers: the colour range at the ends of the bar, and the scale bar's length beside it when it fits.
+    let black = [0, 0, 0];
+    // Each on a white box: spheres at the edge of the view reach into the margins.
+    let right = (w - MARGIN) as i64;
+    let (lo, hi) = (text::number(p.value_range.0), text::number(p.value_range.1));
+    let bottom_row = label_row(h, k) as i64;
+    let label = |buf: &mut [u8], x: i64, y: i64, s: &str| {
+        text::clear(buf, (w, h), (x, y), s, k);
+        text::draw(buf, (w, h), (x, y), s, k, black);
+    };
+    label(&mut buf, right - text::width(&hi, k) as i64, 1, &hi);
+    let lo_x = right - text::width(&lo, k) as i64;
+    label(&mut buf, lo_x, bottom_row, &lo);
+    let scale = p.scale_bar_text();
+    let scale_x = MARGIN as i64 + (p.scale_bar_m() * s).round() as i64 + SCALE_LABEL_GAP * k as i64;
+    if scale_x + (text::width(&scale, k) as i64) < lo_x - SCALE_LABEL_GAP {
+        label(&mut buf, scale_x, bottom_row, &scale);
     }
     Ok((w, h, buf))
 }
