@@ -4,10 +4,9 @@
 //! state and volume included; format 3 stores the contact sub-models through serde), so a restored world continues bit-identically (LIGGGHTS
 //! and LAMMPS granular styles "will not restart exactly", anchors.md A1–A2).
 use super::boundary::LeesEdwardsBox;
-use super::config::RestitutionCorrelation;
 use super::contact::{
-    BridgeModel, ContactHistory, ContactModel, DampingModel, MaterialLaw, NormalModel, PairCoefficients, RollingModel,
-    TangentialModel,
+    BridgeModel, ContactHistory, ContactModel, DampingModel, MaterialLaw, NormalModel, PairCoefficients,
+    RestitutionCorrelation, RollingModel, TangentialModel,
 };
 use super::contacts::Contact;
 use super::error::DemError;
@@ -173,8 +172,8 @@ fn write_contact(w: &mut Writer, c: &Contact) {
     ] {
         w.f64(x);
     }
-    w.u64(c.bridge_formed as u64);
-    w.f64(c.bridge_volume);
+    w.u64(c.history.bridge_formed as u64);
+    w.f64(c.history.bridge_volume);
 }
 
 fn read_contact(r: &mut Reader) -> Result<Contact, DemError> {
@@ -187,9 +186,11 @@ fn read_contact(r: &mut Reader) -> Result<Contact, DemError> {
         friction: r.f64()?,
         k_linear: r.f64()?,
     };
-    Ok(Contact {
+    // Field order of `write_contact`: the tangential spring, the first-touch record, then the bridge state.
+    let tangential = r.v3()?;
+    let mut c = Contact {
         coeffs,
-        history: ContactHistory { tangential: r.v3()? },
+        history: ContactHistory::default(),
         t_first: r.f64()?,
         v_n_first: r.f64()?,
         v_t_first: r.f64()?,
@@ -198,9 +199,13 @@ fn read_contact(r: &mut Reader) -> Result<Contact, DemError> {
         axial_position: r.f64()?,
         max_overlap: r.f64()?,
         max_force_n: r.f64()?,
+    };
+    c.history = ContactHistory {
+        tangential,
         bridge_formed: r.u64()? != 0,
         bridge_volume: r.f64()?,
-    })
+    };
+    Ok(c)
 }
 
 impl World {

@@ -1,7 +1,7 @@
 //! Contact table entries and their lifecycle: **begin** at first touch (pair coefficients derived, first-touch
 //! kinematics recorded), **update** every step (history, maxima), **end** when the contact law says it is no
-//! longer active — for dry contacts at separation; a liquid-bridge sub-model will keep the contact alive until
-//! bridge rupture (`ContactModel::is_active`, `interaction_range`), and fill `bridge_*`. Each ended contact becomes
+//! longer active — for dry contacts at separation, for bridged ones at the bridge's rupture
+//! (`ContactModel::liveness`; the bridge state lives in the contact's `ContactHistory`). Each ended contact becomes
 //! one [`CollisionEvent`] (architecture convention 5). The bookkeeping is identical whether or not a sink listens,
 //! so events never change the trajectory.
 use super::contact::{ContactGeometry, ContactHistory, PairCoefficients};
@@ -25,9 +25,6 @@ pub struct Contact {
     pub axial_position: f64,
     pub max_overlap: f64,
     pub max_force_n: f64,
-    /// Liquid bridge state (zero/false for dry contacts; filled by the wet-DEM sub-model).
-    pub bridge_formed: bool,
-    pub bridge_volume: f64,
 }
 
 /// How a contact ended in this step.
@@ -75,8 +72,6 @@ impl Contact {
             axial_position: contact_z.rem_euclid(lz),
             max_overlap: 0.0,
             max_force_n: 0.0,
-            bridge_formed: false,
-            bridge_volume: 0.0,
         }
     }
 
@@ -108,9 +103,9 @@ impl Contact {
             v_n_sep: end.v_n_sep,
             max_overlap: self.max_overlap,
             max_force_n: self.max_force_n,
-            bridge_formed: self.bridge_formed,
+            bridge_formed: self.history.bridge_formed,
             bridge_ruptured: end.bridge_ruptured,
-            bridge_volume: self.bridge_volume,
+            bridge_volume: self.history.bridge_volume,
             axial_position: self.axial_position,
             element: ElementKind::None,
             open_at_end,

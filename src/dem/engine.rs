@@ -1,7 +1,6 @@
 //! Which engine runs a DEM stage and how an external one is run and sampled: the `engine` key of a DEM
 //! configuration and its validation. The runners of external engines live in [`crate::engines`], beside (not
 //! inside) the embedded engine, which never touches files or processes.
-use crate::core::ConfigIssue;
 use crate::core::validate::Validator;
 
 /// Why LIGGGHTS is refused for the sheared periodic box (anchors.md §E).
@@ -189,93 +188,14 @@ impl<'de> serde::Deserialize<'de> for Engine {
     }
 }
 
-/// Validation issues of the engine choice for a configuration (key paths relative to the stage's params). LAMMPS
-/// runs the shear box with the dry Hooke spring–dashpot–slider of S2 (the default contact law); LIGGGHTS runs the
-/// dry kneading zone with the Hooke or Hertz law (granflow's laws are LIGGGHTS' own). Other sub-models are refused
-/// here rather than silently mapped to a different law.
-pub fn validate_engine(cfg: &super::DemConfig, v: &mut Validator) {
-    let Some(e) = cfg.engine.external() else {
-        return;
-    };
-    v.count("engine.mpi_procs", u64::from(e.mpi_procs), 1, 256);
-    v.count("engine.dump_every", e.dump_every, 1, 1_000_000);
-    if e.mpi_procs > 1 && e.mpirun.trim().is_empty() {
-        v.push("engine.mpirun", "must name the MPI launcher when mpi_procs > 1");
-    }
-    use super::config::{
-        DampingModel, NormalModel, RestitutionCorrelation, RollingModel, SceneConfig, TangentialModel,
-    };
-    let kneading = matches!(cfg.scene, SceneConfig::KneadingZone(_));
-    match cfg.engine {
-        Engine::Liggghts(_) if !kneading => {
-            v.push("engine", SHEAR_BOX_REFUSAL);
-            return;
-        }
-        Engine::Lammps(_) if kneading => {
-            v.push("engine", KNEADING_LAMMPS_REFUSAL);
-            return;
-        }
-        _ => {}
-    }
-    let c = &cfg.contact;
-    if let Engine::Liggghts(_) = cfg.engine {
-        if !matches!(
-            (c.normal, c.damping),
-            (NormalModel::Hooke, DampingModel::LinearRestitution)
-                | (NormalModel::Hertz, DampingModel::HertzRestitution)
-        ) {
-            v.push(
-                "contact.damping",
-                "LIGGGHTS pairs `hooke` with `linear_restitution` and `hertz` with `hertz_restitution` (its own \
-                 damping laws, which granflow's are)",
-            );
-        }
-        if c.tangential == TangentialModel::None {
-            v.push(
-                "contact.tangential",
-                "the LIGGGHTS mapping runs `tangential history`; `none` has no counterpart",
-            );
-        }
-        if cfg.liquid.bridge != super::contact::BridgeModel::None {
-            v.push(
-                "liquid.bridge",
-                "liquid bridges are not mapped onto LIGGGHTS: its `cohesion easo/capillary/viscous` has its own \
-                 bridge volume, rupture distance and liquid transfer, not granflow's Mikami bridge (S2 §2.2); use \
-                 `none` (dry) with engine = \"liggghts\"",
-            );
-        }
-    } else {
-        if c.normal != NormalModel::Hooke {
-            v.push(
-                "contact.normal",
-                "the LAMMPS mapping supports only `hooke` (granflow's LIGGGHTS-Hooke law); Hertz would need LAMMPS \
-                 `hertz/material` + `damping tsuji`, whose restitution differs (anchors.md §E)",
-            );
-        }
-        if !matches!(c.damping, DampingModel::LinearRestitution | DampingModel::None) {
-            v.push(
-                "contact.damping",
-                "the LAMMPS mapping supports `linear_restitution` or `none`",
-            );
+impl ExternalEngine {
+    /// Validates the runner's own fields (key paths under `engine.`); the engine's compatibility with the scene
+    /// and the contact law is checked where the configuration is composed (`dem::config::engine_compat`).
+    pub fn validate(&self, v: &mut Validator) {
+        v.count("engine.mpi_procs", u64::from(self.mpi_procs), 1, 256);
+        v.count("engine.dump_every", self.dump_every, 1, 1_000_000);
+        if self.mpi_procs > 1 && self.mpirun.trim().is_empty() {
+            v.push("engine.mpirun", "must name the MPI launcher when mpi_procs > 1");
         }
     }
-    if c.rolling != RollingModel::None {
-        v.push(
-            "contact.rolling",
-            "the external-engine mappings support only `none` rolling resistance",
-        );
-    }
-    if cfg.material.restitution_correlation != RestitutionCorrelation::None {
-        v.push(
-            "material.restitution_correlation",
-            "a velocity-dependent wet restitution has no counterpart in the external engines; use `none`",
-        );
-    }
-}
-
-/// Checks an engine configuration on its own (used by tests and by callers that build configs in code).
-pub fn engine_issues(cfg: &super::DemConfig) -> Vec<ConfigIssue> {
-    let mut v = Validator::new();
-    validate_engine(cfg, &mut v);
-    v.finish().err().unwrap_or_default()
 }

@@ -1,5 +1,5 @@
-//! Wet DEM configuration and bookkeeping (S2 §2.2–2.3.1, model.md §6.2–6.3): the bridge law, the wetting-zone
-//! initial condition, the liquid inventory and the liquid observables.
+//! Wet DEM configuration (S2 §2.2–2.3.1, model.md §6.2–6.3): the bridge law, the wetting-zone initial condition
+//! and its optional source. The liquid on a running world (inventory, observables) is [`super::liquid_state`].
 //!
 //! Wetting zone: a slab of width WZ (in d_p) centred in the box, normal to `axis`; every particle whose centre
 //! lies in it carries the surface liquid L = Q_lod · (π/6) d³ (S2 eq. 10 read per particle: Q_lod is the liquid
@@ -8,13 +8,8 @@
 //! the Q_lod = 7.5e-4 that S2 sweeps, so the two cannot both hold; we follow eq. 10 (the swept quantity) and
 //! report the implied film h = L/(π d²) (1.25e-7 m, h/r = 2.5e-4 at Q_lod = 7.5e-4, d = 1 mm). The liquid mass
 //! is not added to the particle mass (ρ_l L/(ρ_p V) = 5e-4).
-//!
-//! Observables: Z̄_b = 2 N_b / n_p with N_b the number of bridges, each counted once (S2 eq. 13 with
-//! Σ n_b,i = N_b, model.md §6.2); V_bf = Σ V_b / (Σ V_b + Σ L) (eq. 12).
-use super::config::DemConfig;
 use super::contact::BridgeModel;
 use super::particles::Particles;
-use super::world::World;
 use crate::core::Validator;
 
 /// Liquid on the particles and the bridge law.
@@ -119,36 +114,38 @@ pub fn slab_source(zone: WettingZone, length: [f64; 3], d_p: f64) -> Option<Slab
     }
 }
 
-/// Validates the `liquid` section (key paths under `liquid.`).
-pub fn validate(c: &DemConfig, v: &mut Validator) {
-    if let BridgeModel::Mikami(b) = c.liquid.bridge {
-        v.positive("liquid.bridge.surface_tension_n_m", b.surface_tension_n_m);
-        v.positive("liquid.bridge.viscosity_pa_s", b.viscosity_pa_s);
-        v.range("liquid.bridge.contact_angle_rad", b.contact_angle_rad, 0.0, 1.5);
-        v.range("liquid.bridge.transfer_coefficient", b.transfer_coefficient, 1e-6, 1e3);
-        v.range("liquid.bridge.min_gap_fraction", b.min_gap_fraction, 1e-6, 1.0);
-    }
-    if let WettingZone::Slab {
-        axis,
-        width_dp,
-        liquid_loading,
-        ..
-    } = c.liquid.wetting_zone
-    {
-        let super::config::SceneConfig::ShearBox(b) = &c.scene else {
-            v.push(
-                "liquid.wetting_zone",
-                "a wetting-zone slab is defined for the shear-box scene only",
-            );
-            return;
-        };
-        let len = [b.length_x_dp, b.length_y_dp, b.length_z_dp];
-        if axis > 2 {
-            v.push("liquid.wetting_zone.axis", format!("must be 0, 1 or 2, got {axis}"));
-        } else {
-            v.range("liquid.wetting_zone.width_dp", width_dp, 1e-3, len[axis]);
+impl LiquidConfig {
+    /// Validates the `liquid` section (key paths under `liquid.`); `box_length_dp` is the shear box's edge
+    /// lengths in d_p (`None` for other scenes, which have no wetting slab).
+    pub fn validate(&self, box_length_dp: Option<[f64; 3]>, v: &mut Validator) {
+        if let BridgeModel::Mikami(b) = self.bridge {
+            v.positive("liquid.bridge.surface_tension_n_m", b.surface_tension_n_m);
+            v.positive("liquid.bridge.viscosity_pa_s", b.viscosity_pa_s);
+            v.range("liquid.bridge.contact_angle_rad", b.contact_angle_rad, 0.0, 1.5);
+            v.range("liquid.bridge.transfer_coefficient", b.transfer_coefficient, 1e-6, 1e3);
+            v.range("liquid.bridge.min_gap_fraction", b.min_gap_fraction, 1e-6, 1.0);
         }
-        v.range("liquid.wetting_zone.liquid_loading", liquid_loading, 0.0, 0.5);
+        if let WettingZone::Slab {
+            axis,
+            width_dp,
+            liquid_loading,
+            ..
+        } = self.wetting_zone
+        {
+            let Some(len) = box_length_dp else {
+                v.push(
+                    "liquid.wetting_zone",
+                    "a wetting-zone slab is defined for the shear-box scene only",
+                );
+                return;
+            };
+            if axis > 2 {
+                v.push("liquid.wetting_zone.axis", format!("must be 0, 1 or 2, got {axis}"));
+            } else {
+                v.range("liquid.wetting_zone.width_dp", width_dp, 1e-3, len[axis]);
+            }
+            v.range("liquid.wetting_zone.liquid_loading", liquid_loading, 0.0, 0.5);
+        }
     }
 }
 
@@ -176,145 +173,4 @@ pub fn apply_wetting_zone(zone: WettingZone, p: &mut Particles, length: [f64; 3]
         };
     }
     n
-}
-
-/// Liquid inventory of a world at one instant.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct Inventory {
-    /// Σ L over particles (m³).
-    pub surface: f64,
-    /// Σ V_b over bridges (m³).
-    pub bridges: f64,
-    /// Number of bridges (each counted once).
-    pub count: u64,
-}
-
-impl Inventory {
-    pub fn total(&self) -> f64 {
-        self.surface + self.bridges
-    }
-}
-
-impl World {
-    /// Wets a running (e.g. dry pre-sheared) world: applies `zone` to the particles where they are now
-    /// (replacing their surface liquid), starts its source if it has one, and gives every contact already
-    /// touching a bridge when one of its two surfaces is now wet (a bridge forms at touch, S2 §2.2; the contact
-    /// was made before the liquid arrived). Returns the number of wetted particles.
-    pub fn wet(&mut self, zone: WettingZone, d_p: f64) -> usize {
-        let length = self.bx.length.to_array();
-        let n = apply_wetting_zone(zone, &mut self.particles, length, d_p);
-        self.source = slab_source(zone, length, d_p);
-        if self.model.bridge != BridgeModel::None {
-            let liquid = &self.particles.liquid;
-            for (k, slot) in self.neighbors.slots.iter_mut().enumerate() {
-                if let Some(c) = slot.as_mut() {
-                    let [i, j] = self.neighbors.pairs[k];
-                    if !c.bridge_formed && liquid[i as usize] + liquid[j as usize] > 0.0 {
-                        c.bridge_formed = true;
-                        c.bridge_volume = 0.0;
-                    }
-                }
-            }
-        }
-        n
-    }
-
-    /// Liquid added by the wetting-zone source so far (m³; 0 without a source).
-    pub fn liquid_added(&self) -> f64 {
-        self.source.map_or(0.0, |s| s.added)
-    }
-
-    /// Surface and bridge liquid, summed serially in store / pair order.
-    pub fn liquid_inventory(&self) -> Inventory {
-        let mut inv = Inventory {
-            surface: self.particles.liquid.iter().sum(),
-            ..Default::default()
-        };
-        for c in self.neighbors.slots.iter().flatten().filter(|c| c.bridge_formed) {
-            inv.bridges += c.bridge_volume;
-            inv.count += 1;
-        }
-        inv
-    }
-
-    /// Bridge volumes of the live bridges in pair order (m³).
-    pub fn bridge_volumes(&self) -> Vec<f64> {
-        self.neighbors
-            .slots
-            .iter()
-            .flatten()
-            .filter(|c| c.bridge_formed)
-            .map(|c| c.bridge_volume)
-            .collect()
-    }
-}
-
-/// Quantile q ∈ [0, 1] of `xs` (linear interpolation between order statistics; 0 for an empty slice).
-pub fn quantile(sorted: &[f64], q: f64) -> f64 {
-    match sorted.len() {
-        0 => 0.0,
-        1 => sorted[0],
-        n => {
-            let h = q.clamp(0.0, 1.0) * (n - 1) as f64;
-            let k = h.floor() as usize;
-            let k1 = (k + 1).min(n - 1);
-            sorted[k] + (h - k as f64) * (sorted[k1] - sorted[k])
-        }
-    }
-}
-
-/// One row of the `dem_liquid` table.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct LiquidRow {
-    pub time: f64,
-    pub step: u64,
-    pub inventory: Inventory,
-    /// Particles carrying surface liquid L > 0.
-    pub wet_particles: u64,
-    /// Surface liquid quantiles (10, 50, 90 %, max) over all particles (m³).
-    pub surface_q: [f64; 4],
-    /// Bridge volume quantiles (10, 50, 90 %, max) over the live bridges (m³).
-    pub bridge_q: [f64; 4],
-}
-
-/// Samples the liquid distribution of `w`.
-pub fn sample(w: &World) -> LiquidRow {
-    let qs = |mut v: Vec<f64>| {
-        v.sort_by(f64::total_cmp);
-        [
-            quantile(&v, 0.1),
-            quantile(&v, 0.5),
-            quantile(&v, 0.9),
-            quantile(&v, 1.0),
-        ]
-    };
-    LiquidRow {
-        time: w.time,
-        step: w.step,
-        inventory: w.liquid_inventory(),
-        wet_particles: w.particles.liquid.iter().filter(|&&l| l > 0.0).count() as u64,
-        surface_q: qs(w.particles.liquid.clone()),
-        bridge_q: qs(w.bridge_volumes()),
-    }
-}
-
-/// Rows → a `dem_liquid` table (columns in schema order).
-pub fn to_table(rows: &[LiquidRow]) -> crate::io::TableData {
-    use crate::io::Column;
-    let f = |g: &dyn Fn(&LiquidRow) -> f64| Column::F64(rows.iter().map(g).collect());
-    let mut columns = vec![
-        f(&|r| r.time),
-        Column::U64(rows.iter().map(|r| r.step).collect()),
-        f(&|r| r.inventory.surface),
-        f(&|r| r.inventory.bridges),
-        Column::U64(rows.iter().map(|r| r.inventory.count).collect()),
-        Column::U64(rows.iter().map(|r| r.wet_particles).collect()),
-    ];
-    for k in 0..4 {
-        columns.push(f(&|r| r.surface_q[k]));
-    }
-    for k in 0..4 {
-        columns.push(f(&|r| r.bridge_q[k]));
-    }
-    crate::io::TableData::new(&super::schema::DEM_LIQUID, columns)
 }

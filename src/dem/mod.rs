@@ -26,16 +26,17 @@ pub mod error;
 pub mod geometry;
 pub mod integrate;
 pub mod liquid;
+pub mod liquid_state;
 pub mod neighbor;
 pub mod observe;
 pub mod packing;
+pub(crate) mod pair_out;
 pub mod particles;
 pub mod phase;
 pub mod rng;
 pub mod schema;
 pub mod setup;
 pub mod snapshot;
-pub mod tsg_setup;
 pub mod vec3;
 pub mod walls;
 pub mod world;
@@ -183,7 +184,7 @@ pub fn run_observed<O: snapshot::FrameObserver + ?Sized>(
     };
     Ok(DemOutput {
         observables: observe::to_table(&rows),
-        liquid: liquid::to_table(&liquid_rows),
+        liquid: liquid_state::to_table(&liquid_rows),
         wetted_particles: setup.wetted as u64,
         stats,
         domain_volume_m3: world
@@ -192,11 +193,14 @@ pub fn run_observed<O: snapshot::FrameObserver + ?Sized>(
             .map_or_else(|| world.bx.volume(), |w| w.free_volume),
         duration_s: world.time,
         particles_per_class: setup.particles_per_class,
-        elements: world.walls.as_ref().map(|w| tsg_setup::elements_table(w, world.dt)),
+        elements: world
+            .walls
+            .as_ref()
+            .map(|w| setup::kneading::elements_table(w, world.dt)),
         element_exposure: world
             .walls
             .as_ref()
-            .map(|w| tsg_setup::element_exposure(w))
+            .map(|w| setup::kneading::element_exposure(w))
             .unwrap_or_default(),
     })
 }

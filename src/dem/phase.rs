@@ -3,7 +3,7 @@
 //! ([`pre_shear`]) for studies that wet a box only once its shear flow is developed (S2 §2.3.1: "a homogeneous
 //! shear flow … was applied", before the wetting zone acts).
 use super::error::DemError;
-use super::liquid::{self, LiquidRow};
+use super::liquid_state::{self, LiquidRow};
 use super::observe::{self, ObservableRow};
 use super::snapshot::FrameObserver;
 use super::world::World;
@@ -32,7 +32,7 @@ pub fn run_phase<O: FrameObserver + ?Sized>(
     let dt = world.dt;
     let mut out = Phase {
         rows: vec![observe::sample(world, 0.0)],
-        liquid_rows: vec![liquid::sample(world)],
+        liquid_rows: vec![liquid_state::sample(world)],
         stopped: false,
     };
     let (mut last_t, mut last_ended) = (world.time, world.ended_contacts);
@@ -55,7 +55,7 @@ pub fn run_phase<O: FrameObserver + ?Sized>(
                 0.0
             };
             out.rows.push(observe::sample(world, rate));
-            out.liquid_rows.push(liquid::sample(world));
+            out.liquid_rows.push(liquid_state::sample(world));
             (last_t, last_ended) = (world.time, world.ended_contacts);
             while next_out <= world.time + 0.5 * dt {
                 next_out += output_interval_s;

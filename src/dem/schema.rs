@@ -5,7 +5,7 @@ use crate::core::schema::{DType::*, TableSchema, col};
 /// Time series of bulk observables of a DEM run. Stresses use the compression-positive convention
 /// σ = (1/V) [Σ_p m v′ ⊗ v′ + Σ_c b ⊗ F], v′ the velocity relative to the imposed shear flow, b = x_i − x_j the
 /// branch vector and F the force on i. `bridges_per_particle` is Z̄_b = 2 N_b / n_p with every bridge counted once
-/// (S2 eq. 13), `bridge_liquid_fraction` is V_bf (S2 eq. 12); see `dem::liquid`.
+/// (S2 eq. 13), `bridge_liquid_fraction` is V_bf (S2 eq. 12); see `dem::liquid_state`.
 pub static DEM_OBSERVABLES: TableSchema = TableSchema {
     name: "dem_observables",
     version: 1,

@@ -10,7 +10,6 @@
 pub mod surface;
 pub mod vtk;
 
-use super::config::SceneConfig;
 use super::contact::BridgeModel;
 use super::error::DemError;
 use super::world::World;
@@ -38,9 +37,9 @@ impl SnapshotSchedule {
         matches!(self, SnapshotSchedule::None)
     }
 
-    /// Validates `snapshots` (and `renders`) of `c`; key paths relative to the stage's params.
-    pub fn validate_into(c: &super::DemConfig, v: &mut Validator) {
-        match &c.snapshots {
+    /// Validates the schedule (key paths under `snapshots.`).
+    pub fn validate(&self, v: &mut Validator) {
+        match self {
             SnapshotSchedule::None => {}
             SnapshotSchedule::EverySteps { steps } => v.count("snapshots.steps", *steps, 1, 1_000_000_000),
             SnapshotSchedule::Times { times_s } => {
@@ -59,20 +58,6 @@ impl SnapshotSchedule {
                         );
                     }
                 }
-            }
-        }
-        if c.engine.external().is_some() {
-            if !c.snapshots.is_none() {
-                v.push(
-                    "snapshots.model",
-                    "snapshots need the embedded engine: must be \"none\" with an external engine",
-                );
-            }
-            if c.renders {
-                v.push(
-                    "renders",
-                    "renders need the embedded engine: must be false with an external engine",
-                );
             }
         }
     }
@@ -211,7 +196,7 @@ impl Frame {
             box_length: w.bx.length.to_array(),
         };
         for (k, slot) in w.neighbors.slots.iter().enumerate() {
-            let Some(c) = slot.as_ref().filter(|c| c.bridge_formed) else {
+            let Some(c) = slot.as_ref().filter(|c| c.history.bridge_formed) else {
                 continue;
             };
             let [i, j] = w.neighbors.pairs[k];
@@ -219,19 +204,19 @@ impl Frame {
             let (branch, _) = w.bx.min_image(p.x[i], p.x[j]);
             let gap = branch.norm() - p.radius[i] - p.radius[j];
             let force = match w.model.bridge {
-                BridgeModel::Mikami(m) => m.capillary_force(p.radius[i], p.radius[j], c.bridge_volume, gap),
+                BridgeModel::Mikami(m) => m.capillary_force(p.radius[i], p.radius[j], c.history.bridge_volume, gap),
                 BridgeModel::None => 0.0,
             };
             f.bridges.push(Bridge {
                 i,
                 j,
                 ends: [p.x[i].to_array(), (p.x[i] - branch).to_array()],
-                volume: c.bridge_volume,
+                volume: c.history.bridge_volume,
                 force,
             });
             for q in [i, j] {
                 f.bridge_count[q] += 1;
-                f.bridge_liquid[q] += 0.5 * c.bridge_volume;
+                f.bridge_liquid[q] += 0.5 * c.history.bridge_volume;
             }
         }
         f
@@ -244,11 +229,6 @@ impl Frame {
     pub fn is_empty(&self) -> bool {
         self.x.is_empty()
     }
-}
-
-/// Whether `scene` has moving walls (then every snapshot gets its own wall surface).
-pub fn walls_move(scene: &SceneConfig) -> bool {
-    matches!(scene, SceneConfig::KneadingZone(_))
 }
 
 #[cfg(test)]

@@ -96,7 +96,7 @@ fn particles_stay_in_the_free_space_every_step_and_flux_is_periodic() {
     // Particle count conserved and the per-element time-averaged occupancy sums to N.
     let occ: f64 = t.particle_samples.iter().map(|&s| s as f64).sum::<f64>() / t.evaluations as f64;
     assert!((occ - n as f64).abs() < 1e-9, "occupancy {occ} vs {n}");
-    let tab = super::tsg_setup::elements_table(ws, w.dt);
+    let tab = super::setup::kneading::elements_table(ws, w.dt);
     eprintln!(
         "containment: N = {n}, min centre-to-wall distance / r = {worst:.3}, crossings +z {up}, -z {down}; \
          pp collisions {:?}, wall collisions {:?}, mean particles {:?}, duration {:.4} s",
@@ -141,7 +141,7 @@ fn wall_velocity_is_omega_cross_r_and_moves_the_distance_field() {
     let SceneConfig::KneadingZone(kz) = &c.scene else {
         unreachable!()
     };
-    let g = super::tsg_setup::geometry(kz).unwrap();
+    let g = super::setup::kneading::geometry(kz).unwrap();
     let mut rng = super::rng::Rng::seed(5);
     let (mut checked, mut worst_v) = (0, 0.0f64);
     let mut worst_fd = [0.0f64; 2]; // kneading, conveying: both exact distance fields outside the solid
@@ -229,7 +229,7 @@ fn conveying_flight_distance_is_the_exact_distance_to_the_helical_surface() {
     let SceneConfig::KneadingZone(kz) = &c.scene else {
         unreachable!()
     };
-    let g = super::tsg_setup::geometry(kz).unwrap();
+    let g = super::setup::kneading::geometry(kz).unwrap();
     let mut rng = super::rng::Rng::seed(11);
     let (mut checked, mut worst, mut worst_first_order, mut worst_surface) = (0, 0.0f64, 0.0f64, 0.0f64);
     let reach = 1e-3; // one particle radius of the 2 mm class

@@ -59,7 +59,12 @@ fn pair(liquid: f64, overlap: f64, theta: f64, dt: f64) -> World {
 }
 
 fn bridge_volume(w: &World) -> f64 {
-    w.neighbors.slots.iter().flatten().map(|c| c.bridge_volume).sum()
+    w.neighbors
+        .slots
+        .iter()
+        .flatten()
+        .map(|c| c.history.bridge_volume)
+        .sum()
 }
 
 /// Static contact: the bridge fills by model C. With L_i + L_j = L − V_b and equal spheres (φ_j = φ_i = φ),

@@ -225,12 +225,13 @@ fn evaluate_wall(
         v_t: v_rel - n * v_n,
         omega_rel: p.omega[i] - wall_omega,
     };
-    if !model.is_active(&g) {
+    let live = model.liveness(&g, slot.as_ref().map(|c| &c.history));
+    if !live.active {
         return match slot {
             Some(_) => WallOut::Ended(Ending {
-                t_end: crossing_time(t, dt, g.overlap, g.v_n),
+                t_end: crossing_time(t, dt, live.end_gap, g.v_n),
                 v_n_sep: g.v_n,
-                bridge_ruptured: false,
+                bridge_ruptured: live.bridged,
             }),
             None => WallOut::Idle,
         };
@@ -250,7 +251,8 @@ fn evaluate_wall(
             max_force_n: 0.0,
         }
     });
-    let f = model.evaluate(&c.coeffs, &g, p.inv_inertia[i], dt, &mut c.history);
+    // Walls never form bridges (`form_bridge` is not called), so the wall's liquid is irrelevant.
+    let f = model.evaluate(&c.coeffs, &g, p.inv_inertia[i], [p.liquid[i], 0.0], dt, &mut c.history);
     c.max_overlap = c.max_overlap.max(g.overlap);
     c.max_force_n = c.max_force_n.max(f.f_n.abs());
     WallOut::Active(f)

@@ -11,31 +11,16 @@
 use rayon::prelude::*;
 
 use super::boundary::LeesEdwardsBox;
-use super::contact::{BridgeModel, ContactForce, ContactGeometry, ContactModel, MaterialLaw};
+use super::contact::{BridgeModel, ContactGeometry, ContactModel, MaterialLaw};
 use super::contacts::{Contact, Ending, crossing_time};
 use super::error::DemError;
 use super::integrate::kick;
 use super::neighbor::NeighborList;
+use super::pair_out::{PairOut, PairOuts};
 use super::particles::Particles;
 use super::rng::Rng;
 use super::vec3::Vec3;
 use crate::events::{EventSink, Flow};
-
-/// Outcome of one pair in one step.
-#[derive(Debug, Clone, Copy, Default)]
-enum PairOut {
-    #[default]
-    Idle,
-    Active {
-        force: ContactForce,
-        branch: Vec3,
-        /// Surfaces overlap (counts towards the coordination number).
-        touching: bool,
-        /// Liquid moved from [i, j] into the bridge this step (m³; zero without a bridge).
-        transfer: [f64; 2],
-    },
-    Ended(Ending),
-}
 
 /// Quantities gathered during the last force evaluation (read by observers only).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -63,7 +48,7 @@ pub struct World {
     /// Contacts ended since the start (events produced, whether or not a sink listens).
     pub ended_contacts: u64,
     pub tally: StepTally,
-    scratch: Vec<PairOut>,
+    scratch: PairOuts,
     /// Kneading-zone walls (Issue 6; `walls.rs`), `None` for the shear box.
     pub walls: Option<Box<super::walls::WallSet>>,
     /// Per-particle liquid demanded by its bridges this step, then the outflow scale factor (scratch).
@@ -139,7 +124,7 @@ impl World {
             rng,
             ended_contacts: 0,
             tally: StepTally::default(),
-            scratch: Vec::new(),
+            scratch: PairOuts::default(),
             walls: None,
             outflow: Vec::new(),
             source: None,
@@ -184,7 +169,7 @@ impl World {
             rng,
             ended_contacts,
             tally,
-            scratch: Vec::new(),
+            scratch: PairOuts::default(),
             walls: None,
             outflow: Vec::new(),
             source: None,
@@ -288,15 +273,15 @@ impl World {
     fn forces_unchecked(&mut self, sink: &mut dyn EventSink, emit: bool) -> Result<Flow, DemError> {
         let npairs = self.neighbors.pairs.len();
         // Every slot is overwritten below; only the length has to follow the pair list.
-        self.scratch.resize(npairs, PairOut::Idle);
+        self.scratch.resize(npairs);
         let (p, bx, model, law, dt, t) = (&self.particles, self.bx, self.model, self.law, self.dt, self.time);
         self.neighbors
             .slots
             .par_iter_mut()
             .zip(self.neighbors.pairs.par_iter())
-            .zip(self.scratch.par_iter_mut())
+            .zip(self.scratch.slots())
             .for_each(|((slot, &[i, j]), out)| {
-                *out = evaluate_pair(p, &bx, &model, &law, dt, t, i as usize, j as usize, slot);
+                out.set(evaluate_pair(p, &bx, &model, &law, dt, t, i as usize, j as usize, slot));
             });
 
         self.incidence.update(self.particles.len(), &self.neighbors);
@@ -311,7 +296,7 @@ impl World {
                     .for_each(|(p, (f, t))| {
                         let (mut fa, mut ta) = (Vec3::ZERO, Vec3::ZERO);
                         for &k in &inc.pairs[inc.start[p] as usize..inc.start[p + 1] as usize] {
-                            if let PairOut::Active { force: cf, .. } = &scratch[k as usize] {
+                            if let PairOut::Active { force: cf, .. } = scratch.get(k as usize) {
                                 if pairs[k as usize][0] as usize == p {
                                     fa += cf.force_i;
                                     ta += cf.torque_i;
@@ -340,10 +325,10 @@ impl World {
             let [i, j] = self.neighbors.pairs[k];
             let (i, j) = (i as usize, j as usize);
             if let Some(c) = self.neighbors.slots[k].take() {
-                if c.bridge_formed {
-                    let half = 0.5 * c.bridge_volume;
+                if c.history.bridge_formed {
+                    let half = 0.5 * c.history.bridge_volume;
                     self.particles.liquid[i] += half;
-                    self.particles.liquid[j] += c.bridge_volume - half;
+                    self.particles.liquid[j] += c.history.bridge_volume - half;
                 }
                 let element = self.walls.as_mut().map(|w| w.note_pair_end(c.axial_position));
                 if emit && flow == Flow::Continue {
@@ -383,7 +368,8 @@ impl World {
         self.outflow.clear();
         self.outflow.resize(n, 0.0);
         for (k, out) in self.scratch.iter().enumerate() {
-            if let PairOut::Active { transfer, .. } = out {
+            if let PairOut::Active { force, .. } = out {
+                let transfer = force.transfer;
                 let [i, j] = self.neighbors.pairs[k];
                 self.outflow[i as usize] += transfer[0].max(0.0);
                 self.outflow[j as usize] += transfer[1].max(0.0);
@@ -394,18 +380,19 @@ impl World {
             *o = if *o > l { l / *o * (1.0 - 1e-12) } else { 1.0 };
         }
         for (k, out) in self.scratch.iter().enumerate() {
-            if let PairOut::Active { transfer, .. } = out
-                && transfer != &[0.0, 0.0]
+            if let PairOut::Active { force, .. } = out
+                && force.transfer != [0.0, 0.0]
                 && let Some(c) = self.neighbors.slots[k].as_mut()
             {
                 let [i, j] = self.neighbors.pairs[k];
                 let (i, j) = (i as usize, j as usize);
                 let scale = |q: f64, s: f64| if q > 0.0 { q * s } else { q };
+                let transfer = force.transfer;
                 let (qi, qj) = (scale(transfer[0], self.outflow[i]), scale(transfer[1], self.outflow[j]));
                 liquid[i] -= qi;
                 liquid[j] -= qj;
-                c.bridge_volume += qi;
-                c.bridge_volume += qj;
+                c.history.bridge_volume += qi;
+                c.history.bridge_volume += qj;
             }
         }
     }
@@ -476,14 +463,14 @@ impl World {
 const TALLY_CHUNK: usize = 4096;
 
 /// The step's contact count, elastic energy and contact virial, and the ended contacts in pair order.
-fn tally_pairs(scratch: &[PairOut]) -> (StepTally, Vec<(usize, Ending)>) {
-    let parts: Vec<(StepTally, Vec<(usize, Ending)>)> = scratch
-        .par_chunks(TALLY_CHUNK)
-        .enumerate()
-        .map(|(c, chunk)| {
+fn tally_pairs(scratch: &PairOuts) -> (StepTally, Vec<(usize, Ending)>) {
+    let parts: Vec<(StepTally, Vec<(usize, Ending)>)> = (0..scratch.len().div_ceil(TALLY_CHUNK))
+        .into_par_iter()
+        .map(|c| {
             let mut tally = StepTally::default();
             let mut ended = Vec::new();
-            for (o, out) in chunk.iter().enumerate() {
+            let chunk = c * TALLY_CHUNK..((c + 1) * TALLY_CHUNK).min(scratch.len());
+            for (o, out) in scratch.range(chunk).enumerate() {
                 match *out {
                     PairOut::Idle => {}
                     PairOut::Active {
@@ -542,24 +529,13 @@ fn evaluate_pair(
     let Some(g) = ContactGeometry::new(branch, dv, p.omega[i], p.omega[j], p.radius[i], p.radius[j]) else {
         return PairOut::Idle;
     };
-    let bridge = match (model.bridge, slot.as_ref()) {
-        (BridgeModel::Mikami(m), Some(c)) if c.bridge_formed => Some((m, c.bridge_volume)),
-        _ => None,
-    };
-    // A bridged contact lives until the gap reaches the Lian rupture distance; a dry one until touch is lost.
-    let (active, end_gap) = match bridge {
-        Some((m, vb)) => {
-            let rup = m.rupture_distance(vb);
-            (-g.overlap < rup, g.overlap + rup)
-        }
-        None => (model.is_active(&g), g.overlap),
-    };
-    if !active {
+    let live = model.liveness(&g, slot.as_ref().map(|c| &c.history));
+    if !live.active {
         return match slot {
             Some(_) => PairOut::Ended(Ending {
-                t_end: crossing_time(t, dt, end_gap, g.v_n),
+                t_end: crossing_time(t, dt, live.end_gap, g.v_n),
                 v_n_sep: g.v_n,
-                bridge_ruptured: bridge.is_some(),
+                bridge_ruptured: live.bridged,
             }),
             None => PairOut::Idle,
         };
@@ -567,37 +543,23 @@ fn evaluate_pair(
     let c = slot.get_or_insert_with(|| {
         let coeffs = law.pair(&p.props(i), &p.props(j), -g.v_n);
         let mut c = Contact::begin(coeffs, &g, t, dt, p, i, j, bx.length.z);
-        // A bridge forms at first touch when at least one of the two surfaces carries liquid (S2 §2.2).
-        c.bridge_formed = model.bridge != BridgeModel::None && p.liquid[i] + p.liquid[j] > 0.0;
+        model.form_bridge(&mut c.history, p.liquid[i], p.liquid[j]);
         c
     });
     let touching = g.overlap > 0.0;
-    let mut force = if touching {
-        model.evaluate(&c.coeffs, &g, p.inv_inertia[i] + p.inv_inertia[j], dt, &mut c.history)
-    } else {
-        // Held by the bridge only: no elastic, dashpot or friction force; the tangential spring restarts.
-        c.history.tangential = Vec3::ZERO;
-        ContactForce {
-            force_i: Vec3::ZERO,
-            torque_i: Vec3::ZERO,
-            torque_j: Vec3::ZERO,
-            f_n: 0.0,
-            sliding: false,
-            energy: 0.0,
-        }
-    };
+    let liquid = [p.liquid[i], p.liquid[j]];
+    let force = model.evaluate(
+        &c.coeffs,
+        &g,
+        p.inv_inertia[i] + p.inv_inertia[j],
+        liquid,
+        dt,
+        &mut c.history,
+    );
     c.observe(g.overlap, force.f_n);
-    let mut transfer = [0.0; 2];
-    if let (BridgeModel::Mikami(m), true) = (model.bridge, c.bridge_formed) {
-        let (ri, rj) = (p.radius[i], p.radius[j]);
-        let f_cap = m.capillary_force(ri, rj, c.bridge_volume, -g.overlap);
-        force.force_i += g.normal * (m.viscous_force(&g) - f_cap);
-        transfer = m.transfer(ri, rj, p.liquid[i], p.liquid[j], c.bridge_volume, dt);
-    }
     PairOut::Active {
         force,
         branch,
         touching,
-        transfer,
     }
 }

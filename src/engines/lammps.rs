@@ -366,7 +366,7 @@ pub fn run(
         output: DemOutput {
             elements: None,
             element_exposure: Vec::new(),
-            liquid: crate::dem::liquid::to_table(&[]),
+            liquid: crate::dem::liquid_state::to_table(&[]),
             wetted_particles: 0,
             observables: crate::dem::observe::to_table(&rows),
             stats,

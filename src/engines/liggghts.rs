@@ -4,7 +4,7 @@
 //! LIGGGHTS 3.8 creates no ghost particles (`Nghost 0`), silently loses atoms and hangs under `mpirun -np 2`, so
 //! the Lees–Edwards shear box runs on LAMMPS instead ([`SHEAR_BOX_REFUSAL`]). Its mesh walls work.
 //!
-//! **Same scene, same initial state.** granflow builds the kneading zone (`tsg_setup::build`: geometry, particle
+//! **Same scene, same initial state.** granflow builds the kneading zone (`dem::setup::kneading::build`: geometry, particle
 //! count from the free volume, jittered FCC packing with wall clearance, Gaussian velocities, same seed) and
 //! writes it as an `atom_style granular` data file in granflow's own frame (x across the screws, y vertical,
 //! z along the axes; box `f f p`, periodic along z with the section length L). Per-particle density is m/V.
@@ -32,7 +32,8 @@ use crate::dem::config::{DemConfig, SceneConfig};
 use crate::dem::contact::ParticleProps;
 use crate::dem::geometry::WallSource;
 use crate::dem::setup::Setup;
-use crate::dem::{DemOutput, DemStats, tsg_setup};
+use crate::dem::setup::kneading;
+use crate::dem::{DemOutput, DemStats};
 use crate::events::{EventSink, NullSink};
 use std::fmt::Write as _;
 use std::path::Path;
@@ -439,9 +440,9 @@ pub fn run(
     };
     Ok(ExternalOutput {
         output: DemOutput {
-            elements: Some(tsg_setup::elements_table(&walls, dt_tally)),
-            element_exposure: tsg_setup::element_exposure(&walls),
-            liquid: crate::dem::liquid::to_table(&[]),
+            elements: Some(kneading::elements_table(&walls, dt_tally)),
+            element_exposure: kneading::element_exposure(&walls),
+            liquid: crate::dem::liquid_state::to_table(&[]),
             wetted_particles: 0,
             observables: crate::dem::observe::to_table(&rows),
             stats,

@@ -30,7 +30,8 @@ mod tests_liggghts;
 pub use process::find_executable;
 
 use crate::dem::DemOutput;
-pub use crate::dem::engine::{Engine, EngineName, ExternalEngine, engine_issues};
+pub use crate::dem::config::engine_issues;
+pub use crate::dem::engine::{Engine, EngineName, ExternalEngine};
 use crate::events::EventSink;
 use std::path::{Path, PathBuf};
 

@@ -60,7 +60,7 @@ fn geometry() -> TsgGeometry {
     let SceneConfig::KneadingZone(kz) = kneading(Engine::Embedded).scene else {
         unreachable!("kneading scene")
     };
-    crate::dem::tsg_setup::geometry(&kz).unwrap()
+    crate::dem::setup::kneading::geometry(&kz).unwrap()
 }
 
 /// A conveying element (12.5 mm, pitch 25 mm) followed by a 2-disc 60° kneading block.
@@ -75,7 +75,7 @@ fn two_element_geometry() -> TsgGeometry {
             pitch_m: 25e-3,
         },
     );
-    crate::dem::tsg_setup::geometry(&kz).unwrap()
+    crate::dem::setup::kneading::geometry(&kz).unwrap()
 }
 
 /// Distance from `x` to screw `k`'s conveying flight (segment 0, z within 1 mm of x): the refined section

@@ -18,6 +18,9 @@ pub enum StageError {
     /// An input (a stage's table or manifest) lacks what this stage needs, or has the wrong shape.
     #[error("input `{input}`: {problem}")]
     Input { input: String, problem: String },
+    /// A cached nested entry (e.g. one S2 study run) could not be read back as the type it stores.
+    #[error("stored entry {entry}: {source}")]
+    StoredEntry { entry: String, source: crate::io::IoError },
     #[error("engine `{engine}`: {source}")]
     Engine {
         engine: String,
@@ -25,12 +28,20 @@ pub enum StageError {
     },
     #[error("{input}: store: {source}")]
     Store { input: String, source: Box<PipelineError> },
+    /// A stored entry's parameters (its manifest) do not parse as the configuration type that wrote them.
+    #[error("input `{input}`: stored parameters do not parse: {source}")]
+    StoredParams { input: String, source: serde_json::Error },
     #[error("input `{input}`: manifest lacks a DEM run summary: {source}")]
     Summary { input: String, source: serde_json::Error },
     #[error("stage `{stage}`: coupling: {source}")]
     Coupling {
         stage: String,
         source: crate::coupling::CouplingError,
+    },
+    #[error("inputs `{inputs}`: {source}")]
+    Comparison {
+        inputs: String,
+        source: crate::studies::engine_comparison::ComparisonError,
     },
     #[error(transparent)]
     Report(#[from] crate::report::ReportError),

@@ -1,15 +1,15 @@
 //! Executes a plan: runs stale stages in order inside the store's working directories, commits each output
 //! atomically, and records the build after every stage so an interrupted build resumes where it stopped.
 use super::error::{PipelineError, StageError};
-use super::manifest::{InputRef, Manifest};
+use super::manifest::{InputRef, Manifest, now_unix};
+use super::paths::project_dir;
 use super::plan::{Plan, Status};
 use super::spec::PipelineSpec;
 use super::stage::{InputArtifact, StageCtx};
 use super::store::{StageRecord, Store};
 use std::io::IsTerminal;
-use std::path::Path;
 use std::sync::atomic::{AtomicU64, Ordering};
-use std::time::{Instant, SystemTime, UNIX_EPOCH};
+use std::time::Instant;
 
 /// How a stage that ran went.
 #[derive(Debug, Clone, PartialEq)]
@@ -17,21 +17,6 @@ pub struct StageRun {
     pub stage: String,
     pub kind: &'static str,
     pub wall_time_s: f64,
-}
-
-pub fn now_unix() -> u64 {
-    SystemTime::now().duration_since(UNIX_EPOCH).map_or(0, |d| d.as_secs())
-}
-
-/// The project directory of a pipeline file: the parent of its `pipelines/` folder, else its own folder.
-pub fn project_dir(file: &Path) -> std::path::PathBuf {
-    let abs = std::fs::canonicalize(file).unwrap_or_else(|_| file.to_path_buf());
-    let parent = abs.parent().map(Path::to_path_buf).unwrap_or_default();
-    if parent.file_name().is_some_and(|n| n == "pipelines") {
-        parent.parent().map(Path::to_path_buf).unwrap_or(parent)
-    } else {
-        parent
-    }
 }
 
 /// Runs every stale stage of `plan`. `threads` = 0 uses all cores.
@@ -98,6 +83,7 @@ pub fn execute(
             project_dir: &project,
             progress: &report,
             store,
+            schema_by_name: super::registry::schema_by_name,
         };
         let t0 = Instant::now();
         let result: Result<_, StageError> = pool.install(|| stage.params.run(&ctx));

@@ -52,3 +52,10 @@ impl Manifest {
         self.outputs.tables.iter().find(|t| t.name == name)
     }
 }
+
+/// Seconds since the Unix epoch (0 if the clock is before it), for `created_unix_s` and build records.
+pub fn now_unix() -> u64 {
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_secs())
+}

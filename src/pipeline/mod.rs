@@ -5,12 +5,15 @@
 //! (manifest last). May import every layer below it.
 pub mod error;
 pub mod exec;
+pub mod key;
 pub mod manifest;
+pub mod params;
 pub mod paths;
 pub mod plan;
 pub mod process;
 pub mod query;
 pub mod registry;
+pub mod scene;
 pub mod spec;
 pub mod stage;
 pub mod stages;

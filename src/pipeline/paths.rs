@@ -51,6 +51,17 @@ pub fn resolve_in_project(file: &Path, project: &Path, key: &str, value: &str) -
     Ok(rest.into_iter().rev().fold(real, |acc, n| acc.join(n)))
 }
 
+/// The project directory of a pipeline file: the parent of its `pipelines/` folder, else its own folder.
+pub fn project_dir(file: &Path) -> PathBuf {
+    let abs = std::fs::canonicalize(file).unwrap_or_else(|_| file.to_path_buf());
+    let parent = abs.parent().map(Path::to_path_buf).unwrap_or_default();
+    if parent.file_name().is_some_and(|n| n == "pipelines") {
+        parent.parent().map(Path::to_path_buf).unwrap_or(parent)
+    } else {
+        parent
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

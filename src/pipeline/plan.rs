@@ -8,10 +8,10 @@
 //! it writes, and the crate version. Thread count is not part of the key: outputs are bit-identical for any thread
 //! count.
 use super::error::PipelineError;
-use super::registry::StageParams;
+pub use super::key::{stage_key, stage_key_with_code};
 use super::spec::PipelineSpec;
 use super::store::{BuildRecord, Store};
-use crate::core::hash::{CacheKey, KeyHasher};
+
 use std::collections::{BTreeMap, BTreeSet};
 use std::fmt::Write as _;
 
@@ -74,30 +74,6 @@ impl Plan {
         let _ = writeln!(s, "{stale} of {} planned stage(s) to run", self.nodes.len());
         s
     }
-}
-
-/// The cache key of a stage with these parameters reading inputs with these keys (in declared order). Planned
-/// stages and nested entries (refresh DEM runs, re-aggregations) both use it, so equal work shares one entry.
-pub fn stage_key(params: &StageParams, input_keys: &[&str]) -> String {
-    stage_key_with_code(params, input_keys, &params.code_fingerprint())
-}
-
-/// [`stage_key`] with the code fingerprint given (tests substitute edited source trees).
-pub fn stage_key_with_code(params: &StageParams, input_keys: &[&str], code: &str) -> String {
-    let mut h = KeyHasher::new();
-    h.field("domain", "granflow.stage.v2")
-        .field("kind", params.kind())
-        .field("stage_version", &params.version())
-        .field("crate_version", env!("CARGO_PKG_VERSION"))
-        .field("code", code);
-    for schema in params.output_schemas() {
-        h.field("schema", &(schema.name, schema.version));
-    }
-    params.hash_into(&mut h);
-    for input in input_keys {
-        h.field("input", input);
-    }
-    h.finish().short()
 }
 
 /// Topological order of all stages, or the cycle.

@@ -3,8 +3,10 @@
 //! input contracts, schemas and dispatch derive from it. Adding a stage kind means one new module and one line
 //! here.
 use super::error::{PipelineError, StageError};
+use super::key::Work;
 use super::manifest::StageOutputs;
-use super::spec::{PipelineSpec, SceneSpec, StageSpec, de};
+use super::params::de;
+use super::scene::SceneSpec;
 use super::stage::{Stage, StageCtx};
 use super::stages;
 use crate::core::hash::{CacheKey, KeyHasher};
@@ -100,7 +102,9 @@ macro_rules! stages {
                 match self { $(StageParams::$variant(_) => <$ty as Stage>::schemas(),)* }
             }
 
-            fn check_kinds(&self, kinds: &[&str]) -> Result<(), String> {
+            /// Checks the kinds of the declared inputs, in declared order; `Err` is the message for
+            /// `stages.<name>.inputs`.
+            pub fn check_kinds(&self, kinds: &[&str]) -> Result<(), String> {
                 match self { $(StageParams::$variant(p) => <$ty as Stage>::check_inputs(p, kinds),)* }
             }
 
@@ -118,6 +122,27 @@ macro_rules! stages {
         impl CacheKey for StageParams {
             fn hash_into(&self, h: &mut KeyHasher) {
                 match self { $(StageParams::$variant(p) => p.hash_into(h),)* }
+            }
+        }
+
+        impl Work for StageParams {
+            fn kind(&self) -> &'static str {
+                StageParams::kind(self)
+            }
+            fn version(&self) -> u32 {
+                StageParams::version(self)
+            }
+            fn code_fingerprint(&self) -> String {
+                StageParams::code_fingerprint(self)
+            }
+            fn output_schemas(&self) -> Vec<&'static TableSchema> {
+                StageParams::output_schemas(self)
+            }
+            fn params_json(&self) -> serde_json::Value {
+                StageParams::params_json(self)
+            }
+            fn hash_params(&self, h: &mut KeyHasher) {
+                self.hash_into(h)
             }
         }
 
@@ -173,20 +198,6 @@ stages! {
     Report => stages::report::ReportStage,
     /// Diagnostic stage for runner tests.
     TestValues => stages::test_values::TestValuesStage,
-}
-
-impl StageParams {
-    /// Checks the number and kinds of a stage's declared inputs.
-    pub fn check_inputs(&self, spec: &PipelineSpec, stage: &StageSpec) -> Result<(), PipelineError> {
-        let kinds: Vec<&str> = stage
-            .inputs
-            .iter()
-            .filter_map(|i| spec.stage(i))
-            .map(|s| s.params.kind())
-            .collect();
-        self.check_kinds(&kinds)
-            .map_err(|msg| PipelineError::config(&spec.file, format!("stages.{}.inputs", stage.name), msg))
-    }
 }
 
 /// The schema of a table by name (readers of generic inputs, e.g. reports).

@@ -20,7 +20,9 @@
 //! ```
 //! Every error names the file, the dotted key path and what is allowed.
 use super::error::PipelineError;
+use super::params::de;
 use super::registry::StageParams;
+pub use super::scene::{SceneKind, SceneSpec};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -32,44 +34,6 @@ pub struct PipelineMeta {
     /// Display name (default: the file stem).
     pub name: String,
     pub description: String,
-}
-
-/// What the scene simulates; used to leave out stages and mechanisms the scene does not need.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
-#[serde(rename_all = "snake_case")]
-pub enum SceneKind {
-    /// A sheared periodic box (S2 §2.3.1).
-    ShearBox,
-    /// The kneading zone of a twin-screw granulator (S2 §2.3.2).
-    KneadingZone,
-    /// PBM studies from existing kernel tables: no DEM is planned.
-    TablesOnly,
-    /// No particle scene (analytic PBM benchmarks, runner tests).
-    #[default]
-    None,
-}
-
-/// The `[scene]` table.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct SceneSpec {
-    pub kind: SceneKind,
-    /// Wet granulation: liquid bridges in DEM, liquid addition in the PBM.
-    pub liquid: bool,
-    /// Granule breakage is modelled.
-    pub breakage: bool,
-    pub description: String,
-}
-
-impl Default for SceneSpec {
-    fn default() -> Self {
-        Self {
-            kind: SceneKind::None,
-            liquid: true,
-            breakage: true,
-            description: String::new(),
-        }
-    }
 }
 
 /// One stage as written in the file.
@@ -108,23 +72,6 @@ pub fn load(file: &Path) -> Result<PipelineSpec, PipelineError> {
     let text = std::fs::read_to_string(file)
         .map_err(|e| PipelineError::config(file, "", format!("cannot read pipeline file: {e}")))?;
     parse(file, &text)
-}
-
-/// Deserialises `v` into `T`, reporting errors at `prefix.<inner path>`.
-pub(crate) fn de<T: serde::de::DeserializeOwned>(
-    file: &Path,
-    prefix: &str,
-    v: toml::Value,
-) -> Result<T, PipelineError> {
-    serde_path_to_error::deserialize::<_, T>(v).map_err(|e| {
-        let inner = e.path().to_string();
-        let path = match (prefix.is_empty(), inner == ".") {
-            (true, _) => inner,
-            (false, true) => prefix.to_string(),
-            (false, false) => format!("{prefix}.{inner}"),
-        };
-        PipelineError::config(file, path, e.into_inner().to_string())
-    })
 }
 
 /// Parses pipeline text (`file` is used in messages and to resolve relative paths).
@@ -304,7 +251,16 @@ fn check_inputs(spec: &PipelineSpec) -> Result<(), PipelineError> {
                 });
             }
         }
-        s.params.check_inputs(spec, s)?;
+        // The number and kinds of the declared inputs.
+        let kinds: Vec<&str> = s
+            .inputs
+            .iter()
+            .filter_map(|i| spec.stage(i))
+            .map(|x| x.params.kind())
+            .collect();
+        s.params
+            .check_kinds(&kinds)
+            .map_err(|msg| PipelineError::config(&spec.file, format!("stages.{}.inputs", s.name), msg))?;
     }
     Ok(())
 }

@@ -1,8 +1,9 @@
 //! What a running stage sees: its working directory, its inputs' completed store entries, the scene, the thread
 //! count and a progress callback. Stages never see the store layout or the pipeline file.
 use super::error::StageError;
+use super::key::Work;
 use super::manifest::{InputRef, Manifest, OutputTable, StageOutputs};
-use super::spec::SceneSpec;
+use super::scene::SceneSpec;
 use super::store::Store;
 use crate::core::schema::TableSchema;
 use crate::io::{TableData, write_table};
@@ -45,6 +46,9 @@ pub struct StageCtx<'a> {
     pub progress: &'a (dyn Fn(f64) + Sync),
     /// The store, for nested cached artefacts (e.g. DEM refreshes inside a coupled PBM run).
     pub store: &'a Store,
+    /// The schema of any table granflow writes, by name (readers of generic inputs: reports, imports). The runner
+    /// passes the registry's catalogue, so stages need not reach the registry.
+    pub schema_by_name: fn(&str) -> Option<&'static TableSchema>,
 }
 
 /// A nested artefact: its store entry and whether it was reused.
@@ -64,13 +68,13 @@ impl StageCtx<'_> {
     }
 
     /// Returns the store entry of the work `params` describes on inputs with `input_keys`, keyed exactly as a
-    /// planned stage would be ([`super::plan::stage_key`]), running `build` into a fresh working directory
+    /// planned stage would be ([`super::key::stage_key`]), running `build` into a fresh working directory
     /// (committed atomically, manifest last) when it is not in the store yet. Used for artefacts created while a
     /// stage runs, such as the DEM re-runs of a coupled PBM, so that they are cached like stages.
     pub fn nested(
         &self,
         label: &str,
-        params: &super::registry::StageParams,
+        params: &dyn Work,
         input_keys: &[&str],
         build: impl FnOnce(&Path, &str) -> Result<StageOutputs, StageError>,
     ) -> Result<Nested, StageError> {
@@ -82,12 +86,12 @@ impl StageCtx<'_> {
     pub fn nested_with_code(
         &self,
         label: &str,
-        params: &super::registry::StageParams,
+        params: &dyn Work,
         input_keys: &[&str],
         code: &str,
         build: impl FnOnce(&Path, &str) -> Result<StageOutputs, StageError>,
     ) -> Result<Nested, StageError> {
-        let key = super::plan::stage_key_with_code(params, input_keys, code);
+        let key = super::key::stage_key_with_code(params, input_keys, code);
         let store_err = |e: super::error::PipelineError| StageError::Store {
             input: label.to_string(),
             source: Box::new(e),
@@ -121,7 +125,7 @@ impl StageCtx<'_> {
                 key: self.key.to_string(),
             }],
             wall_time_s: t0.elapsed().as_secs_f64(),
-            created_unix_s: super::exec::now_unix(),
+            created_unix_s: super::manifest::now_unix(),
             outputs,
         };
         let dir = self.store.commit(entry, &manifest).map_err(store_err)?;
@@ -205,5 +209,42 @@ pub fn no_inputs(kind: &str, kinds: &[&str]) -> Result<(), String> {
         Ok(())
     } else {
         Err(format!("a {kind} stage takes no inputs"))
+    }
+}
+
+/// The [`Work`] of a stage kind `S` with parameters `params`, keyed exactly as a planned `S` stage: for nested
+/// entries a stage creates with another kind's parameters (a coupled PBM's refresh DEM runs are `dem` work).
+pub struct StageWork<'a, S: Stage> {
+    params: &'a S::Params,
+    _kind: std::marker::PhantomData<S>,
+}
+
+impl<'a, S: Stage> StageWork<'a, S> {
+    pub fn new(params: &'a S::Params) -> Self {
+        Self {
+            params,
+            _kind: std::marker::PhantomData,
+        }
+    }
+}
+
+impl<S: Stage> Work for StageWork<'_, S> {
+    fn kind(&self) -> &'static str {
+        S::KIND
+    }
+    fn version(&self) -> u32 {
+        S::VERSION
+    }
+    fn code_fingerprint(&self) -> String {
+        crate::core::code::fingerprint_of_module(S::MODULE)
+    }
+    fn output_schemas(&self) -> Vec<&'static TableSchema> {
+        S::schemas()
+    }
+    fn params_json(&self) -> serde_json::Value {
+        serde_json::to_value(self.params).expect("parameters serialise")
+    }
+    fn hash_params(&self, h: &mut crate::core::hash::KeyHasher) {
+        crate::core::hash::CacheKey::hash_into(self.params, h)
     }
 }

@@ -163,7 +163,7 @@ pub fn free_area(screw_diameter: f64, centre_distance: f64, barrel_radius: f64) 
         }],
         ..KneadingZoneConfig::default()
     };
-    let (_, _, centre) = crate::dem::tsg_setup::box_layout(&kz);
+    let (_, _, centre) = crate::dem::setup::kneading::box_layout(&kz);
     let g = TsgGeometry::new(&kz, centre)?;
     Some(g.free_area(0.5e-3, AREA_GRID_M))
 }

@@ -224,29 +224,9 @@ fn a_changed_constant_changes_exactly_the_fingerprints_that_reach_it() {
     }
 }
 
-/// Import cycles between sub-modules that are known debt (issue 16 §3): each must go, and no new one may come.
-/// When a cycle is removed, delete its line here.
-const KNOWN_CYCLES: &[(&str, &[&str])] = &[
-    // Every DEM sub-model imports `DemConfig` back from the module that composes it.
-    (
-        "dem",
-        &[
-            "config",
-            "contact",
-            "contacts",
-            "engine",
-            "liquid",
-            "neighbor",
-            "particles",
-            "snapshot",
-            "walls",
-            "world",
-        ],
-    ),
-    ("dem", &["setup", "tsg_setup"]),
-    // The runner: specs parse through the registry, which names the stages, which use the runner's types.
-    ("pipeline", &["exec", "plan", "registry", "spec", "stage", "stages"]),
-];
+/// Import cycles between sub-modules that are known debt (issue 16 §3): none is left, and no new one may come.
+/// A cycle that cannot be avoided would be listed here with the reason.
+const KNOWN_CYCLES: &[(&str, &[&str])] = &[];
 
 #[test]
 fn no_new_import_cycles_between_sub_modules() {

@@ -5,7 +5,32 @@
 //! 1/G* = 2(2−ν_i)(1+ν_i)/E_i + 2(2−ν_j)(1+ν_j)/E_j, R* = r_i r_j/(r_i+r_j), m* = m_i m_j/(m_i+m_j) (a fixed
 //! particle has infinite mass). The restitution coefficient may depend on the liquid films (model.md §4.2,
 //! `RestitutionCorrelation`), evaluated with the approach speed at first touch.
-use crate::dem::config::RestitutionCorrelation;
+use crate::core::Validator;
+
+/// Liquid dependence of the restitution coefficient (model.md §4.2): e_wet = e_dry (1 − St_c/St), clipped at 0.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(tag = "model", rename_all = "snake_case", deny_unknown_fields)]
+pub enum RestitutionCorrelation {
+    None,
+    WetStokes {
+        liquid_viscosity_pa_s: f64,
+        asperity_height_m: f64,
+    },
+}
+
+impl RestitutionCorrelation {
+    /// Validates the correlation's constants (key paths under `path`).
+    pub fn validate(&self, path: &str, v: &mut Validator) {
+        if let RestitutionCorrelation::WetStokes {
+            liquid_viscosity_pa_s,
+            asperity_height_m,
+        } = *self
+        {
+            v.positive(&format!("{path}.liquid_viscosity_pa_s"), liquid_viscosity_pa_s);
+            v.positive(&format!("{path}.asperity_height_m"), asperity_height_m);
+        }
+    }
+}
 
 /// Properties of one particle that enter the pair coefficients.
 #[derive(Debug, Clone, Copy, PartialEq)]

@@ -1,12 +1,17 @@
 //! Contact laws composed from small sub-models (architecture convention 3): [`normal`] elasticity, [`damping`]
 //! dashpots, [`tangential`] spring history with Coulomb limit and [`rolling`] resistance. Each is an enum whose
 //! serde tag is the only registry; geometry goes in immutable ([`ContactGeometry`]), forces come out as a struct
-//! ([`ContactForce`]), and the per-contact state is the [`ContactHistory`] slot.
+//! ([`ContactForce`]), and the per-contact state is the [`ContactHistory`] slot. The [`liquid_bridge`] sub-model
+//! keeps its state (formed, volume) in the same slot: it decides when a contact starts a bridge
+//! ([`ContactModel::form_bridge`]), how long the contact lives ([`ContactModel::liveness`]) and adds its capillary
+//! (and viscous) force and its liquid transfer to the evaluation.
 //!
 //! Evaluation order (fixed here, once): normal elastic force and stiffnesses → dashpot coefficients → total
 //! normal force F_n = k_n δ − η_n v_n (S2 eq. 1) → tangential force with Coulomb limit μ|F_n| (S2 eq. 2) →
 //! rolling torque. On particle i the force is F_n n + F_t; the torques are τ_i = (−r_i n) × F_t + M_r and
-//! τ_j = (−r_j n) × F_t − M_r; particle j receives −(F_n n + F_t).
+//! τ_j = (−r_j n) × F_t − M_r; particle j receives −(F_n n + F_t). A bridged contact past touch has no elastic,
+//! dashpot or friction force (its tangential spring restarts); then the bridge adds (F_visc − F_cap) n on i
+//! (Mikami capillary force, S2 §2.2) and computes this step's model-C transfer (S2 eq. 7–9).
 pub mod damping;
 pub mod geometry;
 pub mod liquid_bridge;
@@ -18,7 +23,7 @@ pub mod tangential;
 pub use damping::DampingModel;
 pub use geometry::ContactGeometry;
 pub use liquid_bridge::{BridgeModel, MikamiBridge};
-pub use mixing::{MaterialLaw, PairCoefficients, ParticleProps};
+pub use mixing::{MaterialLaw, PairCoefficients, ParticleProps, RestitutionCorrelation};
 pub use normal::NormalModel;
 pub use rolling::RollingModel;
 pub use tangential::TangentialModel;
@@ -31,6 +36,21 @@ use crate::dem::vec3::Vec3;
 pub struct ContactHistory {
     /// Tangential spring displacement ξ (m).
     pub tangential: Vec3,
+    /// A liquid bridge joins the pair (false for dry contacts and walls).
+    pub bridge_formed: bool,
+    /// Bridge liquid volume V_b (m³).
+    pub bridge_volume: f64,
+}
+
+/// Whether a contact is (still) active and the gap at which its lifetime ends.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Liveness {
+    pub active: bool,
+    /// Signed distance to the end of the contact (m): the overlap for a dry contact, overlap + rupture distance
+    /// for a bridge (interpolates the end time within the step).
+    pub end_gap: f64,
+    /// The contact is held by a bridge (its end is a rupture).
+    pub bridged: bool,
 }
 
 /// Result of one contact evaluation.
@@ -46,6 +66,9 @@ pub struct ContactForce {
     pub sliding: bool,
     /// Elastic energy in the normal spring (J).
     pub energy: f64,
+    /// Liquid moved from [i, j] into the bridge this step (m³; negative: back to the particle; zero without a
+    /// bridge). Applied serially by the world, which caps it by the particles' surface liquid.
+    pub transfer: [f64; 2],
 }
 
 /// The composed, validated contact law.
@@ -101,13 +124,74 @@ impl ContactModel {
         0.0
     }
 
-    /// Whether a contact with this geometry is (still) active. Dry: overlapping surfaces.
-    pub fn is_active(&self, g: &ContactGeometry) -> bool {
-        g.overlap > 0.0
+    /// Starts a bridge on a contact when at least one of the two surfaces carries liquid (S2 §2.2: a bridge
+    /// forms when wet particles touch): at first touch, and on contacts already touching when a running world is
+    /// wetted. Dry laws and formed bridges are left as they are.
+    pub fn form_bridge(&self, history: &mut ContactHistory, liquid_i: f64, liquid_j: f64) {
+        if self.bridge != BridgeModel::None && !history.bridge_formed && liquid_i + liquid_j > 0.0 {
+            history.bridge_formed = true;
+            history.bridge_volume = 0.0;
+        }
     }
 
-    /// Forces of an active contact; updates the history slot.
+    /// Whether a contact with this geometry and history (`None`: no contact yet) is active. Dry: overlapping
+    /// surfaces. Bridged: until the gap reaches the Lian rupture distance (1 + θ/2) V_b^{1/3} (S2 §2.2).
+    pub fn liveness(&self, g: &ContactGeometry, history: Option<&ContactHistory>) -> Liveness {
+        match (self.bridge, history) {
+            (BridgeModel::Mikami(m), Some(h)) if h.bridge_formed => {
+                let rup = m.rupture_distance(h.bridge_volume);
+                Liveness {
+                    active: -g.overlap < rup,
+                    end_gap: g.overlap + rup,
+                    bridged: true,
+                }
+            }
+            _ => Liveness {
+                active: g.overlap > 0.0,
+                end_gap: g.overlap,
+                bridged: false,
+            },
+        }
+    }
+
+    /// Forces of an active contact (touching, or held by its bridge); updates the history slot. `liquid` is the
+    /// surface liquid of [i, j] (m³), read by the bridge transfer only.
+    #[allow(clippy::too_many_arguments)]
     pub fn evaluate(
+        &self,
+        c: &PairCoefficients,
+        g: &ContactGeometry,
+        inv_inertia_sum: f64,
+        liquid: [f64; 2],
+        dt: f64,
+        history: &mut ContactHistory,
+    ) -> ContactForce {
+        let mut force = if g.overlap > 0.0 {
+            self.mechanical(c, g, inv_inertia_sum, dt, history)
+        } else {
+            // Held by the bridge only: no elastic, dashpot or friction force; the tangential spring restarts.
+            history.tangential = Vec3::ZERO;
+            ContactForce {
+                force_i: Vec3::ZERO,
+                torque_i: Vec3::ZERO,
+                torque_j: Vec3::ZERO,
+                f_n: 0.0,
+                sliding: false,
+                energy: 0.0,
+                transfer: [0.0; 2],
+            }
+        };
+        if let (BridgeModel::Mikami(m), true) = (self.bridge, history.bridge_formed) {
+            let (ri, rj) = (g.radius_i, g.radius_j);
+            let f_cap = m.capillary_force(ri, rj, history.bridge_volume, -g.overlap);
+            force.force_i += g.normal * (m.viscous_force(g) - f_cap);
+            force.transfer = m.transfer(ri, rj, liquid[0], liquid[1], history.bridge_volume, dt);
+        }
+        force
+    }
+
+    /// Spring–dashpot–slider forces of a touching contact (see the module docs for the order).
+    fn mechanical(
         &self,
         c: &PairCoefficients,
         g: &ContactGeometry,
@@ -132,6 +216,7 @@ impl ContactModel {
             f_n,
             sliding: t.sliding,
             energy: el.energy,
+            transfer: [0.0; 2],
         }
     }
 }
@@ -200,8 +285,9 @@ mod tests {
         .unwrap();
         let mut h = ContactHistory {
             tangential: Vec3::new(1e-7, 0.0, -2e-7),
+            ..Default::default()
         };
-        let f = model.evaluate(&c, &g, 0.0, 1e-7, &mut h);
+        let f = model.evaluate(&c, &g, 0.0, [0.0; 2], 1e-7, &mut h);
         // Total angular momentum change about the origin: τ_i + τ_j + x_i × F_i + x_j × F_j = 0 with x_j = 0.
         let total = f.torque_i + f.torque_j + b.cross(f.force_i);
         let scale = f.force_i.norm() * ri;

@@ -92,7 +92,10 @@ pub fn write_table_outputs(dir: &Path, table: &crate::tables::KernelTable) -> Re
     Ok(written
         .into_iter()
         .map(|(name, path, rows)| {
-            let schema = crate::pipeline::registry::schema_by_name(&name);
+            let schema = crate::tables::schema::ALL_SCHEMAS
+                .iter()
+                .copied()
+                .find(|s| s.name == name);
             OutputTable {
                 name: name.clone(),
                 file: path
@@ -135,7 +138,7 @@ pub fn nested_aggregate(
     input: &AggregateInput,
     cfg: &AggregateConfig,
 ) -> Result<(String, crate::pipeline::stage::Nested), StageError> {
-    let params = crate::pipeline::registry::StageParams::Aggregate(Box::new(cfg.clone()));
+    let params = crate::pipeline::stage::StageWork::<AggregateStage>::new(cfg);
     let entry = ctx.nested(label, &params, &[dem_key], |dir, _key| {
         let (tables, stats) = aggregate_into(cfg, input, dir)?;
         Ok(StageOutputs {

@@ -69,7 +69,7 @@ impl Stage for MeasurementsStage {
     }
     /// Resolves the files and reads them, so a bad file stops the build before any stage runs.
     fn prepare(p: &mut MeasurementsParams, file: &Path, prefix: &str) -> Result<(), PipelineError> {
-        let project = crate::pipeline::exec::project_dir(file);
+        let project = crate::pipeline::paths::project_dir(file);
         p.resolved.clear();
         for (k, f) in p.files.iter().enumerate() {
             let key = format!("{prefix}.files[{k}]");
@@ -159,7 +159,7 @@ impl Stage for CalibrateStage {
             n => Err(format!("needs exactly one `measurements` input, got {n}")),
         }
     }
-    fn needs_input(p: &CalibrateConfig, kind: &str, _: &crate::pipeline::spec::SceneSpec) -> Result<(), String> {
+    fn needs_input(p: &CalibrateConfig, kind: &str, _: &crate::pipeline::scene::SceneSpec) -> Result<(), String> {
         if kind == "measurements" || p.pbm.needs_kernel_table() {
             Ok(())
         } else {
@@ -210,7 +210,7 @@ impl Stage for SyntheticStage {
     fn check_inputs(_: &SyntheticConfig, kinds: &[&str]) -> Result<(), String> {
         table_input_kinds(kinds, false)
     }
-    fn needs_input(p: &SyntheticConfig, _: &str, _: &crate::pipeline::spec::SceneSpec) -> Result<(), String> {
+    fn needs_input(p: &SyntheticConfig, _: &str, _: &crate::pipeline::scene::SceneSpec) -> Result<(), String> {
         if p.pbm.needs_kernel_table() {
             Ok(())
         } else {

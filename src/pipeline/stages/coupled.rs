@@ -80,8 +80,12 @@ pub fn source_of(ctx: &StageCtx, edges: &[f64]) -> Result<Sourced, StageError> {
     for agg in &aggs {
         tables.push(crate::tables::io::read_kernel_table(&agg.dir)?);
         aggregates.push(
-            serde_json::from_value::<AggregateConfig>(agg.manifest.params.clone())
-                .map_err(|e| bad(format!("aggregate parameters: {e}")))?,
+            serde_json::from_value::<AggregateConfig>(agg.manifest.params.clone()).map_err(|source| {
+                StageError::StoredParams {
+                    input: agg.stage.clone(),
+                    source,
+                }
+            })?,
         );
         let dem_ref = agg
             .manifest
@@ -103,7 +107,10 @@ pub fn source_of(ctx: &StageCtx, edges: &[f64]) -> Result<Sourced, StageError> {
         .lookup(&dem_key)
         .ok_or_else(|| bad(format!("DEM entry {dem_key} missing from the store")))?;
     let dem: DemConfig =
-        serde_json::from_value(dem_manifest.params.clone()).map_err(|e| bad(format!("DEM parameters: {e}")))?;
+        serde_json::from_value(dem_manifest.params.clone()).map_err(|source| StageError::StoredParams {
+            input: format!("DEM entry {dem_key}"),
+            source,
+        })?;
     let state = dem_state(&dem_key, &ctx.store.entry_dir(&dem_key), &dem_manifest, edges)?;
     Ok((tables, elements, Source { dem, aggregates, state }))
 }
@@ -118,7 +125,7 @@ pub fn rebuild_tables(
     nested: &mut Vec<String>,
 ) -> Result<Rebuilt, StageError> {
     let progress = ctx.progress;
-    let params = crate::pipeline::registry::StageParams::Dem(Box::new(dem.clone()));
+    let params = crate::pipeline::stage::StageWork::<super::dem::DemStage>::new(&dem);
     let entry = ctx.nested("refresh-dem", &params, &[], |dir, key| {
         super::dem::run_into(&dem, dir, key, progress)
     })?;

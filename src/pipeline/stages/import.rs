@@ -99,7 +99,7 @@ pub fn run(p: &ImportParams, ctx: &StageCtx) -> Result<StageOutputs, StageError>
     let mut tables = Vec::new();
     for path in &p.resolved {
         let name = schema_name_of(path)?;
-        let Some(schema) = crate::pipeline::registry::schema_by_name(&name) else {
+        let Some(schema) = (ctx.schema_by_name)(&name) else {
             return Err(StageError::Input {
                 input: path.display().to_string(),
                 problem: format!("holds unknown table `{name}`"),
@@ -163,7 +163,7 @@ impl crate::pipeline::stage::Stage for ImportStage {
         file: &std::path::Path,
         prefix: &str,
     ) -> Result<(), crate::pipeline::PipelineError> {
-        p.resolve(file, &crate::pipeline::exec::project_dir(file), prefix)
+        p.resolve(file, &crate::pipeline::paths::project_dir(file), prefix)
     }
     fn check_inputs(_: &ImportParams, kinds: &[&str]) -> Result<(), String> {
         crate::pipeline::stage::no_inputs(Self::KIND, kinds)

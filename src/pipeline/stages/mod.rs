@@ -5,7 +5,6 @@ pub mod coupled;
 pub mod dem;
 pub mod engine_comparison;
 pub mod error_vs_runtime;
-pub mod error_vs_runtime_table;
 pub mod import;
 pub mod merge_tables;
 pub mod pbm;

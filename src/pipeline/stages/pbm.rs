@@ -43,7 +43,7 @@ pub fn run(cfg: &PbmConfig, ctx: &StageCtx) -> Result<StageOutputs, StageError> 
             ));
         }
         let elements: Vec<Option<ElementKind>> = found.iter().map(|(e, _)| *e).collect();
-        let of_comp = crate::pbm::compartment_tables(cfg, &elements).map_err(|e| bad(e.to_string()))?;
+        let of_comp = crate::pbm::compartment_tables(cfg, &elements)?;
         (found.into_iter().map(|(_, t)| t).collect::<Vec<_>>(), of_comp)
     } else {
         (Vec::new(), Vec::new())
@@ -88,7 +88,7 @@ impl crate::pipeline::stage::Stage for PbmStage {
             None => Ok(()),
         }
     }
-    fn needs_input(p: &PbmConfig, _: &str, _: &crate::pipeline::spec::SceneSpec) -> Result<(), String> {
+    fn needs_input(p: &PbmConfig, _: &str, _: &crate::pipeline::scene::SceneSpec) -> Result<(), String> {
         if p.needs_kernel_table() {
             Ok(())
         } else {

@@ -101,7 +101,7 @@ pub fn run(p: &ReportParams, ctx: &StageCtx) -> Result<StageOutputs, StageError>
     let mut files: Vec<(String, Vec<u8>)> = Vec::new();
     for input in ctx.inputs {
         for t in &input.manifest.outputs.tables {
-            let Some(schema) = crate::pipeline::registry::schema_by_name(&t.name) else {
+            let Some(schema) = (ctx.schema_by_name)(&t.name) else {
                 continue;
             };
             let data = read_table(&input.dir.join(&t.file), schema)?;
@@ -132,7 +132,7 @@ pub fn run(p: &ReportParams, ctx: &StageCtx) -> Result<StageOutputs, StageError>
                 "sensitivities" => crate::report::studies::sensitivities(&input.stage, &data, p.max_rows)?,
                 "calibration" => {
                     let other = |name: &str| -> Result<crate::io::TableData, StageError> {
-                        let schema = crate::pipeline::registry::schema_by_name(name).expect("calibration schema");
+                        let schema = (ctx.schema_by_name)(name).expect("calibration schema");
                         Ok(read_table(&input.table_path(name)?, schema)?)
                     };
                     let (fit, points, correlation) = (

@@ -12,8 +12,8 @@ use crate::dem::snapshot::StartEnd;
 use crate::io::read_table;
 use crate::pipeline::error::StageError;
 use crate::pipeline::manifest::StageOutputs;
-use crate::pipeline::registry::StageParams;
 use crate::pipeline::stage::StageCtx;
+use crate::pipeline::stage::StageWork;
 pub use crate::studies::s2::{ALL_SCHEMAS, S2StudyParams};
 use crate::studies::s2::{
     Case, RunStore, S2_CASES, S2_RUNS, SeedRun, all_tables, base_case, run_from_tables, run_study, run_tables,
@@ -35,11 +35,13 @@ fn run_code() -> String {
 }
 
 impl NestedRuns<'_> {
-    fn params(&self, c: &Case, seed: u64) -> StageParams {
-        StageParams::S2Study(Box::new(self.p.single_run(c, seed)))
+    /// One run's parameters, keyed as an `s2_study` stage of that single run.
+    fn params(&self, c: &Case, seed: u64) -> S2StudyParams {
+        self.p.single_run(c, seed)
     }
     fn key(&self, c: &Case, seed: u64) -> String {
-        crate::pipeline::plan::stage_key_with_code(&self.params(c, seed), &[], &self.code)
+        let p = self.params(c, seed);
+        crate::pipeline::key::stage_key_with_code(&StageWork::<S2StudyStage>::new(&p), &[], &self.code)
     }
 }
 
@@ -55,15 +57,20 @@ impl RunStore for NestedRuns<'_> {
         let cases = read_table(&dir.join("s2_cases.parquet"), &S2_CASES)?;
         run_from_tables(&runs, &cases)
             .map(Some)
-            .map_err(|problem| StageError::Input {
-                input: format!("s2 run `{}` seed {seed} ({})", c.name, dir.display()),
-                problem,
+            .map_err(|source| StageError::StoredEntry {
+                entry: format!("s2 run `{}` seed {seed} ({})", c.name, dir.display()),
+                source,
             })
     }
     fn save(&self, c: &Case, seed: u64, run: &SeedRun, frames: Option<&StartEnd>) -> Result<(), StageError> {
         let label = format!("s2-run {} seed {seed}", c.name);
-        self.ctx
-            .nested_with_code(&label, &self.params(c, seed), &[], &self.code, |dir, _| {
+        let params = self.params(c, seed);
+        self.ctx.nested_with_code(
+            &label,
+            &StageWork::<S2StudyStage>::new(&params),
+            &[],
+            &self.code,
+            |dir, _| {
                 let mut tables = Vec::new();
                 for t in run_tables(c, run) {
                     let file = format!("{}.parquet", t.schema.name);
@@ -89,7 +96,8 @@ impl RunStore for NestedRuns<'_> {
                     stats: serde_json::json!({ "wall_time_s": run.wall_s, "steps": run.steps }),
                     nested: vec![],
                 })
-            })?;
+            },
+        )?;
         Ok(())
     }
 }

@@ -13,7 +13,7 @@ use crate::dem::phase::{PreShear, pre_shear, run_phase};
 use crate::dem::snapshot::{NoFrames, StartEnd};
 use crate::dem::{DemError, WettingZone, World, setup};
 use crate::events::NullSink;
-use crate::io::{Column, TableData};
+use crate::io::{Column, IoError, TableData};
 
 /// One case at one seed: series from t_0 (index 0 is the wetting instant) and cost.
 #[derive(Debug, Clone, Default)]
@@ -345,28 +345,38 @@ pub fn run_tables(c: &Case, s: &SeedRun) -> [TableData; 2] {
 }
 
 /// The run kept by [`run_tables`] (`runs`: its `s2_runs` rows in time order; `cases`: its one `s2_cases` row).
-pub fn run_from_tables(runs: &TableData, cases: &TableData) -> Result<SeedRun, String> {
-    let f = |t: &TableData, n: &str| -> Result<Vec<f64>, String> {
+/// A missing column or a wrong row count is an [`IoError::InvalidData`] naming the table and column.
+pub fn run_from_tables(runs: &TableData, cases: &TableData) -> Result<SeedRun, IoError> {
+    let missing = |t: &TableData, n: &str, dtype: &str| IoError::InvalidData {
+        table: t.schema.name,
+        column: n.to_string(),
+        problem: format!("is missing or not {dtype}"),
+    };
+    let f = |t: &TableData, n: &str| -> Result<Vec<f64>, IoError> {
         t.col(n)
             .and_then(Column::as_f64)
             .map(<[f64]>::to_vec)
-            .ok_or(format!("{}: no Float64 column {n}", t.schema.name))
+            .ok_or_else(|| missing(t, n, "Float64"))
     };
-    let u = |t: &TableData, n: &str| -> Result<Vec<u64>, String> {
+    let u = |t: &TableData, n: &str| -> Result<Vec<u64>, IoError> {
         t.col(n)
             .and_then(Column::as_u64)
             .map(<[u64]>::to_vec)
-            .ok_or(format!("{}: no UInt64 column {n}", t.schema.name))
+            .ok_or_else(|| missing(t, n, "UInt64"))
     };
     if cases.rows() != 1 {
-        return Err(format!("s2_cases holds {} rows, expected 1", cases.rows()));
+        return Err(IoError::InvalidData {
+            table: cases.schema.name,
+            column: "seed".to_string(),
+            problem: format!("holds {} rows, expected 1 (one run)", cases.rows()),
+        });
     }
     let one = |n: &str| f(cases, n).map(|v| v[0]);
     let stationary = cases
         .col("pre_shear_stationary")
         .and_then(Column::as_bool)
         .map(|v| v[0])
-        .ok_or("s2_cases: no pre_shear_stationary")?;
+        .ok_or_else(|| missing(cases, "pre_shear_stationary", "Boolean"))?;
     Ok(SeedRun {
         seed: u(cases, "seed")?[0],
         time: f(runs, "time_s")?,

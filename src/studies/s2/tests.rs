@@ -229,6 +229,14 @@ fn a_resumed_study_reuses_stored_runs_and_the_tables_round_trip() {
         (run.z.clone(), run.v.clone(), run.steps, run.pre.strain)
     );
     assert_eq!(back.wet, run.wet);
+    // A table without the expected column is a typed error naming the table and the column.
+    let err = run_from_tables(&b, &b).unwrap_err();
+    assert!(
+        matches!(&err, crate::io::IoError::InvalidData { table: "s2_cases", column, .. } if column == "time_s"),
+        "{err}"
+    );
+    let err = run_from_tables(&a, &a).unwrap_err();
+    assert!(err.to_string().contains("expected 1"), "{err}");
 }
 
 #[test]

@@ -4,6 +4,7 @@ use super::*;
 use crate::dem::{DemConfig, RunLength, SceneConfig, ShearRate};
 use crate::engines::{self as external, Engine, ExternalEngine};
 use crate::events::parquet::ParquetSink;
+use crate::studies::engine_comparison::statistics;
 
 /// The small dry box of pipelines/engine_comparison.toml (382 particles, 100 1/s).
 fn small_box(engine: Engine, strain: f64) -> DemConfig {

@@ -3,19 +3,18 @@
 //! PBM's current distribution), time step (S2 eq. 15) with the contact-time check for particle pairs and
 //! particle–wall contacts, and a jittered FCC packing restricted to sites with wall clearance. The periodic box
 //! is 2.2 × the barrel's extent in x and y (so minimum images never wrap there) and L in z.
-use super::boundary::LeesEdwardsBox;
-use super::config::{DemConfig, RunLength};
-use super::contact::{ContactModel, MaterialLaw, ParticleProps};
-use super::error::DemError;
-use super::geometry::{KneadingZoneConfig, TriMesh, TsgGeometry, WALLS, WallSource};
-use super::integrate::rayleigh_time;
-use super::particles::{ParticleSpec, Particles};
-use super::rng::Rng;
-use super::schema::DEM_ELEMENTS;
-use super::setup::{Setup, binary_contact_time};
-use super::vec3::Vec3;
-use super::walls::WallSet;
-use super::world::World;
+use super::{Setup, binary_contact_time};
+use crate::dem::boundary::LeesEdwardsBox;
+use crate::dem::config::{DemConfig, RunLength};
+use crate::dem::error::DemError;
+use crate::dem::geometry::{KneadingZoneConfig, TriMesh, TsgGeometry, WALLS, WallSource};
+use crate::dem::integrate::rayleigh_time;
+use crate::dem::particles::{ParticleSpec, Particles};
+use crate::dem::rng::Rng;
+use crate::dem::schema::DEM_ELEMENTS;
+use crate::dem::vec3::Vec3;
+use crate::dem::walls::WallSet;
+use crate::dem::world::World;
 use crate::events::EventSink;
 use crate::io::{Column, TableData};
 
@@ -57,21 +56,8 @@ pub fn geometry(kz: &KneadingZoneConfig) -> Result<TsgGeometry, DemError> {
 
 pub fn build(config: &DemConfig, kz: &KneadingZoneConfig, sink: &mut dyn EventSink) -> Result<Setup, DemError> {
     let (pc, mc) = (&config.particles, &config.material);
-    let model = ContactModel::try_new(
-        config.contact.normal,
-        config.contact.damping,
-        config.contact.tangential,
-        config.contact.rolling,
-    )?
     // Particle–particle liquid bridges (S2 §2.2) act as in the shear box; walls carry no liquid.
-    .with_bridge(config.liquid.bridge);
-    let law = MaterialLaw {
-        poisson: mc.poisson_ratio,
-        restitution_dry: mc.restitution,
-        friction: mc.friction,
-        characteristic_velocity: mc.characteristic_velocity_m_s,
-        restitution_correlation: mc.restitution_correlation,
-    };
+    let (model, law) = super::contact_law(config)?;
     let geom = geometry(kz)?;
     let (lx, ly, _) = box_layout(kz);
     let length = Vec3::new(lx, ly, geom.length);
@@ -80,9 +66,9 @@ pub fn build(config: &DemConfig, kz: &KneadingZoneConfig, sink: &mut dyn EventSi
     let free_volume = free_area * geom.length;
 
     let classes = &pc.classes;
-    let counts = super::setup::class_counts(classes, kz.solid_fraction * free_volume);
+    let counts = super::class_counts(classes, kz.solid_fraction * free_volume);
     let n: usize = counts.iter().sum();
-    let specs = super::setup::class_specs(pc, mc);
+    let specs = super::class_specs(pc, mc);
 
     // Time step (S2 eq. 15) and the contact-time check over particle pairs and particle–wall contacts.
     let r_min = specs.iter().map(|s| s.radius).fold(f64::INFINITY, f64::min);
@@ -95,31 +81,12 @@ pub fn build(config: &DemConfig, kz: &KneadingZoneConfig, sink: &mut dyn EventSi
     );
     let dt = config.dt_fraction * dt_r;
     let probe = WallSet::new(geom.clone(), kz.wall_youngs_modulus_pa, 0, free_volume);
-    let props = |s: &ParticleSpec| ParticleProps {
-        radius: s.radius,
-        inv_mass: 1.0 / s.mass,
-        youngs: s.youngs,
-        liquid: 0.0,
-    };
     let v_c = mc.characteristic_velocity_m_s;
-    let mut t_c = f64::INFINITY;
-    let present: Vec<&ParticleSpec> = specs
-        .iter()
-        .zip(&counts)
-        .filter(|&(_, &c)| c > 0)
-        .map(|(s, _)| s)
-        .collect();
-    for &a in &present {
-        for &b in &present {
-            t_c = t_c.min(binary_contact_time(model, &law.pair(&props(a), &props(b), v_c), v_c));
-        }
-        t_c = t_c.min(binary_contact_time(
-            model,
-            &probe.coefficients(&law, &props(a), v_c),
-            v_c,
-        ));
+    let (present, mut t_c) = super::pair_contact_time(model, &law, &specs, &counts, v_c);
+    for a in &present {
+        t_c = t_c.min(binary_contact_time(model, &probe.coefficients(&law, a, v_c), v_c));
     }
-    super::setup::check_steps_per_contact(t_c, dt, config.min_steps_per_contact)?;
+    super::check_steps_per_contact(t_c, dt, config.min_steps_per_contact)?;
 
     // Packing: FCC sites (nearest distance ≥ 1.01 d_max) tiling z periodically, kept where every wall is at
     // least 0.55 d_max away at t = 0; a random subset of N, jittered.
@@ -184,7 +151,7 @@ pub fn build(config: &DemConfig, kz: &KneadingZoneConfig, sink: &mut dyn EventSi
             Vec3::new(geom.axes[1][0] + rb - x0, 2.0 * rb, geom.length),
         );
         let accepts = |x: Vec3, r: f64| geom.free_distance(x, 0.0) >= 1.02 * r;
-        sites = super::packing::random_sequential(lo, len, [false, false, true], &radii, &mut rng, accepts)?;
+        sites = crate::dem::packing::random_sequential(lo, len, [false, false, true], &radii, &mut rng, accepts)?;
     }
     let bx = LeesEdwardsBox::new(length, 0.0);
     let mut particles = Particles::default();
@@ -221,7 +188,7 @@ pub fn build(config: &DemConfig, kz: &KneadingZoneConfig, sink: &mut dyn EventSi
     let ids_class: Vec<u32> = class_of.iter().map(|&k| k as u32).collect();
     let mut ws =
         Box::new(WallSet::new(geom, kz.wall_youngs_modulus_pa, n, free_volume).with_classes(ids_class, counts.len()));
-    super::walls::apply(
+    crate::dem::walls::apply(
         &mut ws,
         &mut world.particles,
         &world.model,
@@ -251,7 +218,7 @@ pub fn build(config: &DemConfig, kz: &KneadingZoneConfig, sink: &mut dyn EventSi
 
 /// Each screw element's free volume and time-averaged particles per DEM class: what normalises a kernel table of
 /// that element's events (C_ab = n_ab V_e / (T N_a,e N_b,e), issue 17 §4).
-pub fn element_exposure(ws: &WallSet) -> Vec<super::ElementExposure> {
+pub fn element_exposure(ws: &WallSet) -> Vec<crate::dem::ElementExposure> {
     let t = &ws.tally;
     let ev = t.evaluations.max(1) as f64;
     let g = &ws.geometry;
@@ -266,7 +233,7 @@ pub fn element_exposure(ws: &WallSet) -> Vec<super::ElementExposure> {
                 .sum::<f64>()
                 * 0.25
                 * (el.z1 - el.z0);
-            super::ElementExposure {
+            crate::dem::ElementExposure {
                 kind: el.kind,
                 z_start_m: el.z0,
                 z_end_m: el.z1,

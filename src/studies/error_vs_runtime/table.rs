@@ -1,6 +1,6 @@
 //! The `error_vs_runtime` table: one row per run of the study (coupled reference, table-based variants) and per
 //! exact-solution benchmark (from a `pbm_benchmarks` input).
-use super::error_vs_runtime::Variant;
+use super::Variant;
 use crate::core::schema::{DType::*, TableSchema, col};
 use crate::coupling::RefreshMode;
 use crate::io::{Column, TableData};

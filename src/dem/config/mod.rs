@@ -1,9 +1,18 @@
 //! [`DemConfig`]: every tunable of a DEM run with documented defaults (S2 Table 1 for the dry shear box), its
 //! validation (key paths relative to the stage's params) and its cache key.
+//!
+//! This module only composes: each sub-configuration (contact laws, liquid, snapshots, engine, kneading-zone
+//! geometry) owns its type and validates its own fields, and none imports `DemConfig` back. Checks that read
+//! several sub-configurations at once live here ([`engine_compat`]).
+mod engine_compat;
+
 use crate::core::hash::{CacheKey, KeyHasher};
 use crate::core::{ConfigIssue, Validator};
+pub use engine_compat::engine_issues;
 
-pub use super::contact::{BridgeModel, DampingModel, MikamiBridge, NormalModel, RollingModel, TangentialModel};
+pub use super::contact::{
+    BridgeModel, DampingModel, MikamiBridge, NormalModel, RestitutionCorrelation, RollingModel, TangentialModel,
+};
 
 /// Widest particle-to-reference diameter ratio a scene accepts. Neighbour cells are sized by the largest particle
 /// and the time step by the smallest, so the cost of a mixture grows with its spread; a PBM refresh sample of a
@@ -80,6 +89,13 @@ pub enum SceneConfig {
     ShearBox(ShearBoxConfig),
     /// Twin-screw kneading zone (S2 §2.3.2; Issue 6), see [`super::geometry::KneadingZoneConfig`].
     KneadingZone(super::geometry::KneadingZoneConfig),
+}
+
+impl SceneConfig {
+    /// Whether the scene has moving walls (then every snapshot gets its own wall surface).
+    pub fn walls_move(&self) -> bool {
+        matches!(self, SceneConfig::KneadingZone(_))
+    }
 }
 
 impl Default for SceneConfig {
@@ -238,17 +254,6 @@ impl ModulusCorrelation {
     }
 }
 
-/// Liquid dependence of the restitution coefficient (model.md §4.2): e_wet = e_dry (1 − St_c/St), clipped at 0.
-#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
-#[serde(tag = "model", rename_all = "snake_case", deny_unknown_fields)]
-pub enum RestitutionCorrelation {
-    None,
-    WetStokes {
-        liquid_viscosity_pa_s: f64,
-        asperity_height_m: f64,
-    },
-}
-
 /// Contact-law composition (see `contact` module docs).
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -354,17 +359,8 @@ impl DemConfig {
         if let ModulusCorrelation::Exponential { b } = m.modulus_correlation {
             v.range("material.modulus_correlation.b", b, 0.0, 50.0);
         }
-        if let RestitutionCorrelation::WetStokes {
-            liquid_viscosity_pa_s,
-            asperity_height_m,
-        } = m.restitution_correlation
-        {
-            v.positive(
-                "material.restitution_correlation.liquid_viscosity_pa_s",
-                liquid_viscosity_pa_s,
-            );
-            v.positive("material.restitution_correlation.asperity_height_m", asperity_height_m);
-        }
+        m.restitution_correlation
+            .validate("material.restitution_correlation", &mut v);
         if let Err(e) = super::contact::ContactModel::try_new(
             self.contact.normal,
             self.contact.damping,
@@ -389,9 +385,14 @@ impl DemConfig {
             RunLength::Strain { strain } => v.positive("run.strain", strain),
         }
         v.positive("output_interval_s", self.output_interval_s);
-        super::engine::validate_engine(self, &mut v);
-        super::liquid::validate(self, &mut v);
-        super::snapshot::SnapshotSchedule::validate_into(self, &mut v);
+        engine_compat::validate_engine(self, &mut v);
+        let box_length_dp = match &self.scene {
+            SceneConfig::ShearBox(b) => Some([b.length_x_dp, b.length_y_dp, b.length_z_dp]),
+            SceneConfig::KneadingZone(_) => None,
+        };
+        self.liquid.validate(box_length_dp, &mut v);
+        self.snapshots.validate(&mut v);
+        engine_compat::validate_external_outputs(self, &mut v);
         v.finish()
     }
 }

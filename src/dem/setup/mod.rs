@@ -1,16 +1,19 @@
 //! Turns a validated [`DemConfig`] into a ready [`World`]: shear rate (S2 eq. 14), time step (S2 eq. 15) with the
-//! contact-time check, class counts, packing and initial velocities.
-use super::boundary::LeesEdwardsBox;
-use super::config::{DampingModel, DemConfig, NormalModel, RunLength, SceneConfig, ShearRate};
-use super::contact::mixing::{effective_youngs, hooke_stiffness};
-use super::contact::{ContactModel, MaterialLaw, ParticleProps};
-use super::error::DemError;
-use super::integrate::rayleigh_time;
-use super::packing::jittered_fcc;
-use super::particles::{ParticleSpec, Particles};
-use super::rng::Rng;
-use super::vec3::Vec3;
-use super::world::World;
+//! contact-time check, class counts, packing and initial velocities. The kneading-zone scene is built in
+//! [`kneading`] from the same class counts, specs and time-step checks.
+pub mod kneading;
+
+use crate::dem::boundary::LeesEdwardsBox;
+use crate::dem::config::{DampingModel, DemConfig, NormalModel, RunLength, SceneConfig, ShearRate};
+use crate::dem::contact::mixing::{effective_youngs, hooke_stiffness};
+use crate::dem::contact::{ContactModel, MaterialLaw, ParticleProps};
+use crate::dem::error::DemError;
+use crate::dem::integrate::rayleigh_time;
+use crate::dem::packing::jittered_fcc;
+use crate::dem::particles::{ParticleSpec, Particles};
+use crate::dem::rng::Rng;
+use crate::dem::vec3::Vec3;
+use crate::dem::world::World;
 use crate::events::EventSink;
 
 /// A world plus the run plan derived from the configuration.
@@ -50,7 +53,7 @@ pub fn apportion(n: usize, f: &[f64]) -> Vec<usize> {
 /// Hooke stiffness of two reference spheres at the characteristic velocity.
 /// Particles per class filling `volume` at solid fraction φ (already multiplied in): N = φV/⟨v⟩ apportioned by the
 /// classes' number fractions.
-pub fn class_counts(classes: &[super::config::ParticleClass], solid_volume: f64) -> Vec<usize> {
+pub fn class_counts(classes: &[crate::dem::config::ParticleClass], solid_volume: f64) -> Vec<usize> {
     let vol = |d: f64| std::f64::consts::PI / 6.0 * d * d * d;
     let mean_volume: f64 = classes.iter().map(|c| c.number_fraction * vol(c.diameter_m)).sum();
     let n = (solid_volume / mean_volume).round().max(1.0) as usize;
@@ -59,7 +62,10 @@ pub fn class_counts(classes: &[super::config::ParticleClass], solid_volume: f64)
 }
 
 /// Per-class particle specs: mass m = ρ_p (1 − ε) V + ρ_l L, modulus from the porosity correlation (S1 §1.2).
-pub fn class_specs(pc: &super::config::ParticlesConfig, mc: &super::config::MaterialConfig) -> Vec<ParticleSpec> {
+pub fn class_specs(
+    pc: &crate::dem::config::ParticlesConfig,
+    mc: &crate::dem::config::MaterialConfig,
+) -> Vec<ParticleSpec> {
     let vol = |d: f64| std::f64::consts::PI / 6.0 * d * d * d;
     pc.classes
         .iter()
@@ -111,23 +117,10 @@ pub fn build(config: &DemConfig, sink: &mut dyn EventSink) -> Result<Setup, DemE
     config.validate().map_err(DemError::InvalidConfig)?;
     let sb = match &config.scene {
         SceneConfig::ShearBox(sb) => sb,
-        SceneConfig::KneadingZone(kz) => return super::tsg_setup::build(config, kz, sink),
+        SceneConfig::KneadingZone(kz) => return kneading::build(config, kz, sink),
     };
     let (pc, mc) = (&config.particles, &config.material);
-    let model = ContactModel::try_new(
-        config.contact.normal,
-        config.contact.damping,
-        config.contact.tangential,
-        config.contact.rolling,
-    )?
-    .with_bridge(config.liquid.bridge);
-    let law = MaterialLaw {
-        poisson: mc.poisson_ratio,
-        restitution_dry: mc.restitution,
-        friction: mc.friction,
-        characteristic_velocity: mc.characteristic_velocity_m_s,
-        restitution_correlation: mc.restitution_correlation,
-    };
+    let (model, law) = contact_law(config)?;
     let d_p = pc.diameter_m;
     let length = Vec3::new(sb.length_x_dp * d_p, sb.length_y_dp * d_p, sb.length_z_dp * d_p);
     let gamma = shear_rate(config);
@@ -147,25 +140,7 @@ pub fn build(config: &DemConfig, sink: &mut dyn EventSink) -> Result<Setup, DemE
         mc.poisson_ratio,
     );
     let dt = config.dt_fraction * dt_r;
-    let mut t_c = f64::INFINITY;
-    let present: Vec<&ParticleSpec> = specs
-        .iter()
-        .zip(&counts)
-        .filter(|&(_, &c)| c > 0)
-        .map(|(s, _)| s)
-        .collect();
-    for &a in &present {
-        for &b in &present {
-            let props = |s: &ParticleSpec| ParticleProps {
-                radius: s.radius,
-                inv_mass: 1.0 / s.mass,
-                youngs: s.youngs,
-                liquid: 0.0,
-            };
-            let c = law.pair(&props(a), &props(b), mc.characteristic_velocity_m_s);
-            t_c = t_c.min(binary_contact_time(model, &c, mc.characteristic_velocity_m_s));
-        }
-    }
+    let (_, t_c) = pair_contact_time(model, &law, &specs, &counts, mc.characteristic_velocity_m_s);
     check_steps_per_contact(t_c, dt, config.min_steps_per_contact)?;
 
     // Packing and initial velocities: linear shear profile plus Gaussian noise.
@@ -192,7 +167,7 @@ pub fn build(config: &DemConfig, sink: &mut dyn EventSink) -> Result<Setup, DemE
         Err(DemError::PackingInfeasible { .. }) => {
             shuffle(&mut class_of, &mut rng);
             let radii: Vec<f64> = class_of.iter().map(|&k| specs[k].radius).collect();
-            super::packing::random_sequential(Vec3::ZERO, length, [true; 3], &radii, &mut rng, |_, _| true)?
+            crate::dem::packing::random_sequential(Vec3::ZERO, length, [true; 3], &radii, &mut rng, |_, _| true)?
         }
         Err(e) => return Err(e),
     };
@@ -207,7 +182,8 @@ pub fn build(config: &DemConfig, sink: &mut dyn EventSink) -> Result<Setup, DemE
         particles.push(spec, *x, bx.mean_flow(*x) + noise, Vec3::ZERO);
     }
 
-    let wetted = super::liquid::apply_wetting_zone(config.liquid.wetting_zone, &mut particles, length.to_array(), d_p);
+    let wetted =
+        crate::dem::liquid::apply_wetting_zone(config.liquid.wetting_zone, &mut particles, length.to_array(), d_p);
     let steps = match config.run {
         RunLength::Steps { steps } => steps,
         RunLength::Time { duration_s } => (duration_s / dt).ceil() as u64,
@@ -221,7 +197,7 @@ pub fn build(config: &DemConfig, sink: &mut dyn EventSink) -> Result<Setup, DemE
     };
     let skin = config.skin_fraction * d_max;
     let mut world = World::new(particles, bx, model, law, skin, dt, rng, sink)?;
-    world.source = super::liquid::slab_source(config.liquid.wetting_zone, length.to_array(), d_p);
+    world.source = crate::dem::liquid::slab_source(config.liquid.wetting_zone, length.to_array(), d_p);
     Ok(Setup {
         world,
         shear_rate: gamma,
@@ -233,12 +209,62 @@ pub fn build(config: &DemConfig, sink: &mut dyn EventSink) -> Result<Setup, DemE
     })
 }
 
+/// The pair properties of the classes present (count > 0) and the shortest binary contact time among all their
+/// pairs at the characteristic velocity `v_c` (the time-step check of S2 §2.3.1: enough steps per contact).
+pub fn pair_contact_time(
+    model: ContactModel,
+    law: &MaterialLaw,
+    specs: &[ParticleSpec],
+    counts: &[usize],
+    v_c: f64,
+) -> (Vec<ParticleProps>, f64) {
+    let present: Vec<ParticleProps> = specs
+        .iter()
+        .zip(counts)
+        .filter(|&(_, &c)| c > 0)
+        .map(|(s, _)| ParticleProps {
+            radius: s.radius,
+            inv_mass: 1.0 / s.mass,
+            youngs: s.youngs,
+            liquid: 0.0,
+        })
+        .collect();
+    let mut t_c = f64::INFINITY;
+    for a in &present {
+        for b in &present {
+            t_c = t_c.min(binary_contact_time(model, &law.pair(a, b, v_c), v_c));
+        }
+    }
+    (present, t_c)
+}
+
+/// The contact law of a configuration (its sub-models, with the liquid-bridge law for particle–particle contacts;
+/// walls carry no liquid) and the material constants the pair coefficients mix, for both scenes.
+pub fn contact_law(config: &DemConfig) -> Result<(ContactModel, MaterialLaw), DemError> {
+    let mc = &config.material;
+    let model = ContactModel::try_new(
+        config.contact.normal,
+        config.contact.damping,
+        config.contact.tangential,
+        config.contact.rolling,
+    )?
+    .with_bridge(config.liquid.bridge);
+    let law = MaterialLaw {
+        poisson: mc.poisson_ratio,
+        restitution_dry: mc.restitution,
+        friction: mc.friction,
+        characteristic_velocity: mc.characteristic_velocity_m_s,
+        restitution_correlation: mc.restitution_correlation,
+    };
+    Ok((model, law))
+}
+
 /// Binary contact time at approach speed `v`: S2 eq. 4–5, t_c = π/ω, ω = √(k_n/m* − η_n²/(4 m*²)), for the
 /// linear law; the elastic Hertz time otherwise (the LIGGGHTS Hertz dashpot lengthens it slightly).
-pub fn binary_contact_time(model: ContactModel, c: &super::contact::PairCoefficients, v: f64) -> f64 {
+pub fn binary_contact_time(model: ContactModel, c: &crate::dem::contact::PairCoefficients, v: f64) -> f64 {
     match (model.normal, model.damping) {
         (NormalModel::Hooke, DampingModel::LinearRestitution) => {
-            let eta = -2.0 * super::contact::damping::beta(c.restitution) * (c.m_eff * c.k_linear).sqrt();
+            let eta = -2.0 * crate::dem::contact::damping::beta(c.restitution) * (c.m_eff * c.k_linear).sqrt();
             let w2 = c.k_linear / c.m_eff - eta * eta / (4.0 * c.m_eff * c.m_eff);
             if w2 > 0.0 {
                 std::f64::consts::PI / w2.sqrt()

@@ -1,0 +1,119 @@
+//! The per-pair outcomes of one force evaluation, stored as a byte of kind per pair plus the outcome itself,
+//! written and read only for the pairs that are not idle. Most pairs of a Verlet list are idle in a given step
+//! (within the skin, not touching), and a full outcome is ~130 bytes, so a scan that reads only the kinds of the
+//! idle pairs touches a small fraction of the memory a scan of the outcomes would (the force gather, the tally
+//! and the liquid transfers each scan them once per step).
+use super::contact::ContactForce;
+use super::contacts::Ending;
+use super::vec3::Vec3;
+
+/// Outcome of one pair in one step.
+#[derive(Debug, Clone, Copy, Default)]
+pub enum PairOut {
+    #[default]
+    Idle,
+    Active {
+        force: ContactForce,
+        branch: Vec3,
+        /// Surfaces overlap (counts towards the coordination number).
+        touching: bool,
+    },
+    Ended(Ending),
+}
+
+const IDLE: u8 = 0;
+
+/// The outcomes of all pairs of the neighbour list, in pair order.
+#[derive(Debug, Clone, Default)]
+pub struct PairOuts {
+    /// 0 idle, 1 otherwise; an idle pair's entry in `outs` is stale and never read.
+    kinds: Vec<u8>,
+    outs: Vec<PairOut>,
+}
+
+impl PairOuts {
+    /// Follows the pair list's length (entries are overwritten by [`Self::slots`] before they are read).
+    pub fn resize(&mut self, n: usize) {
+        self.kinds.resize(n, IDLE);
+        self.outs.resize(n, PairOut::Idle);
+    }
+
+    #[allow(clippy::len_without_is_empty)]
+    pub fn len(&self) -> usize {
+        self.kinds.len()
+    }
+
+    /// The outcome of pair `k`.
+    #[inline]
+    pub fn get(&self, k: usize) -> &PairOut {
+        if self.kinds[k] == IDLE {
+            &PairOut::Idle
+        } else {
+            &self.outs[k]
+        }
+    }
+
+    /// The outcomes in pair order.
+    pub fn iter(&self) -> impl Iterator<Item = &PairOut> + '_ {
+        (0..self.len()).map(|k| self.get(k))
+    }
+
+    /// The outcomes of pairs `range` in order.
+    pub fn range(&self, range: std::ops::Range<usize>) -> impl Iterator<Item = &PairOut> + '_ {
+        range.map(|k| self.get(k))
+    }
+
+    /// Mutable per-pair slots for a parallel evaluation: write each pair's outcome with [`PairSlot::set`].
+    pub fn slots(&mut self) -> impl rayon::iter::IndexedParallelIterator<Item = PairSlot<'_>> {
+        use rayon::prelude::*;
+        self.kinds
+            .par_iter_mut()
+            .zip(self.outs.par_iter_mut())
+            .map(|(kind, out)| PairSlot { kind, out })
+    }
+}
+
+/// One pair's entry, for writing this step's outcome.
+pub struct PairSlot<'a> {
+    kind: &'a mut u8,
+    out: &'a mut PairOut,
+}
+
+impl PairSlot<'_> {
+    #[inline]
+    pub fn set(self, o: PairOut) {
+        if let PairOut::Idle = o {
+            *self.kind = IDLE;
+        } else {
+            *self.kind = 1;
+            *self.out = o;
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rayon::prelude::*;
+
+    #[test]
+    fn an_idle_pair_reads_idle_whatever_its_stale_entry() {
+        let mut outs = PairOuts::default();
+        outs.resize(3);
+        let ended = PairOut::Ended(Ending {
+            t_end: 1.0,
+            v_n_sep: 0.5,
+            bridge_ruptured: false,
+        });
+        outs.slots()
+            .enumerate()
+            .for_each(|(k, s)| s.set(if k == 1 { ended } else { PairOut::Idle }));
+        assert!(matches!(outs.get(1), PairOut::Ended(e) if e.t_end == 1.0));
+        // The next step finds pair 1 idle: its old outcome stays in memory but is never returned.
+        outs.slots().for_each(|s| s.set(PairOut::Idle));
+        assert!(outs.iter().all(|o| matches!(o, PairOut::Idle)));
+        outs.resize(5);
+        assert_eq!(outs.range(2..5).count(), 3);
+        assert!(matches!(outs.get(4), PairOut::Idle));
+    }
+}
