@@ -130,5 +130,37 @@ fn bench_wet_vs_dry(cr: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, bench_shear_box, bench_kneading_zone, bench_wet_vs_dry);
+/// One neighbour-list rebuild of the dry shear box after 200 steps of shear (the list is rebuilt in place; the
+/// live contacts are carried over each time), 1 and 2 threads.
+fn bench_neighbor_build(cr: &mut Criterion) {
+    for particles in [1500usize, 20_000] {
+        let c = config(particles);
+        let mut group = cr.benchmark_group(format!("dem_neighbor_build_{particles}"));
+        group
+            .sample_size(20)
+            .warm_up_time(Duration::from_secs(1))
+            .measurement_time(Duration::from_secs(3));
+        for threads in [1usize, 2] {
+            let p = pool(threads);
+            let mut w = p.install(|| world(&c));
+            let mut sink = NullSink::default();
+            for _ in 0..200 {
+                p.install(|| w.step(&mut sink, true).expect("step"));
+            }
+            group.throughput(Throughput::Elements(w.particles.len() as u64));
+            group.bench_function(format!("threads{threads}"), |b| {
+                b.iter(|| p.install(|| w.neighbors.build(black_box(&w.particles), &w.bx)));
+            });
+        }
+        group.finish();
+    }
+}
+
+criterion_group!(
+    benches,
+    bench_shear_box,
+    bench_kneading_zone,
+    bench_wet_vs_dry,
+    bench_neighbor_build
+);
 criterion_main!(benches);

@@ -7,12 +7,20 @@
 //! particle's displacement relative to the imposed flow since the last build and T the time since then (the affine
 //! term bounds the relative drift of a pair under shear). Contact state lives in `slots`, parallel to `pairs`, and
 //! is carried over by a merge of the two sorted lists; live contacts are always kept.
+//!
+//! With at least 3 cells per axis the cutoff is below L/3, so a pair within it has one image only, the one of the
+//! visited cell: its separation is then computed with that cell's periodic shift and the same floating-point
+//! operations as [`LeesEdwardsBox::min_image`], without the image tests (test
+//! `cell_list_build_equals_the_brute_force_pair_list`).
 use rayon::prelude::*;
 
 use super::boundary::LeesEdwardsBox;
 use super::contacts::Contact;
 use super::particles::Particles;
 use super::vec3::Vec3;
+
+/// Particles per work item of the parallel build (fixed, so the work split does not depend on the thread count).
+const BUILD_BLOCK: usize = 128;
 
 #[derive(Debug, Clone, Default)]
 pub struct NeighborList {
@@ -56,6 +64,11 @@ impl NeighborList {
     }
 
     /// Rebuilds the pair list for the current positions, keeping all live contacts.
+    ///
+    /// Particles are binned by a counting sort whose cell-ordered copies of positions and radii make the candidate
+    /// scan contiguous; each particle's partners j > i are tested for distance as they are scanned, so only the few
+    /// listed ones are sorted. Particles are processed in fixed blocks of `BUILD_BLOCK` whose lists are joined in
+    /// order, so the list is the same for any thread count.
     pub fn build(&mut self, p: &Particles, bx: &LeesEdwardsBox) {
         let n = p.len();
         let rc = self.cutoff(p);
@@ -82,53 +95,96 @@ impl NeighborList {
             items[fill[c]] = i as u32;
             fill[c] += 1;
         }
+        // Cell-ordered copies: the scan below reads them contiguously.
+        let xs: Vec<Vec3> = items.iter().map(|&i| p.x[i as usize]).collect();
+        let rs: Vec<f64> = items.iter().map(|&i| p.radius[i as usize]).collect();
+        let z_cells = |zc: f64| {
+            let lo = ((zc - rc) / cell.z).floor() as isize;
+            let hi = ((zc + rc) / cell.z).floor() as isize;
+            (lo, hi)
+        };
         let (skin, range) = (self.skin, self.range);
-        let lists: Vec<Vec<u32>> = (0..n)
+        // With ≥ 3 cells per axis the cutoff is below L/3, so a pair within it has exactly one image, the one of
+        // the visited cell; smaller boxes fall back to the general minimum image.
+        let known_image = nx >= 3 && ny >= 3 && nz >= 3;
+        let blocks: Vec<(Vec<u32>, Vec<u32>)> = (0..n.div_ceil(BUILD_BLOCK))
             .into_par_iter()
-            .map(|i| {
-                let xi = p.x[i];
-                let (ix, iy) = (idx(xi.x, cell.x, nx) as isize, idx(xi.y, cell.y, ny) as isize);
-                let mut cand: Vec<u32> = Vec::with_capacity(64);
-                for dx in -1isize..=1 {
-                    let cx = ix + dx;
-                    let zc = if cx < 0 {
-                        xi.z + bx.offset
-                    } else if cx >= nx as isize {
-                        xi.z - bx.offset
-                    } else {
-                        xi.z
-                    };
-                    let cx = cx.rem_euclid(nx as isize) as usize;
-                    let z_lo = ((zc - rc) / cell.z).floor() as isize;
-                    let z_hi = ((zc + rc) / cell.z).floor() as isize;
-                    for dy in -1isize..=1 {
-                        let cy = (iy + dy).rem_euclid(ny as isize) as usize;
-                        for cz in z_lo..=z_hi {
-                            let c = (cx * ny + cy) * nz + cz.rem_euclid(nz as isize) as usize;
-                            cand.extend(
-                                items[start[c]..start[c + 1]]
-                                    .iter()
-                                    .copied()
-                                    .filter(|&j| j as usize > i),
-                            );
+            .map(|b| {
+                let (lo, hi) = (b * BUILD_BLOCK, ((b + 1) * BUILD_BLOCK).min(n));
+                let mut counts = Vec::with_capacity(hi - lo);
+                let mut js: Vec<u32> = Vec::with_capacity(8 * (hi - lo));
+                for i in lo..hi {
+                    let first = js.len();
+                    let (xi, ri) = (p.x[i], p.radius[i]);
+                    let (ix, iy) = (idx(xi.x, cell.x, nx) as isize, idx(xi.y, cell.y, ny) as isize);
+                    for dx in -1isize..=1 {
+                        let cx = ix + dx;
+                        let zc = if cx < 0 {
+                            xi.z + bx.offset
+                        } else if cx >= nx as isize {
+                            xi.z - bx.offset
+                        } else {
+                            xi.z
+                        };
+                        // Image of the cell row: x shifted by sx·L_x carries the Lees–Edwards offset along z.
+                        let sx = cx.div_euclid(nx as isize) as f64;
+                        let cx = cx.rem_euclid(nx as isize) as usize;
+                        let (z_lo, z_hi) = z_cells(zc);
+                        for dy in -1isize..=1 {
+                            let sy = (iy + dy).div_euclid(ny as isize) as f64;
+                            let cy = (iy + dy).rem_euclid(ny as isize) as usize;
+                            for cz in z_lo..=z_hi {
+                                let sz = cz.div_euclid(nz as isize) as f64;
+                                let c = (cx * ny + cy) * nz + cz.rem_euclid(nz as isize) as usize;
+                                for k in start[c]..start[c + 1] {
+                                    let j = items[k];
+                                    if j as usize <= i {
+                                        continue;
+                                    }
+                                    let d = if known_image {
+                                        // The same operations as `min_image` for this image, without its tests.
+                                        let mut d = xi - xs[k];
+                                        if sx != 0.0 {
+                                            d.x -= sx * l.x;
+                                            d.z -= sx * bx.offset;
+                                        }
+                                        if sy != 0.0 {
+                                            d.y -= l.y * sy;
+                                        }
+                                        if sz != 0.0 {
+                                            d.z -= l.z * sz;
+                                        }
+                                        d
+                                    } else {
+                                        bx.min_image(xi, xs[k]).0
+                                    };
+                                    let cut = ri + rs[k] + range + skin;
+                                    if d.norm2() < cut * cut {
+                                        js.push(j);
+                                    }
+                                }
+                            }
                         }
                     }
+                    js[first..].sort_unstable();
+                    // A window wider than the box visits a cell twice: drop repeats from the sorted tail.
+                    let mut w = first;
+                    for r in first..js.len() {
+                        if w == first || js[r] != js[w - 1] {
+                            js[w] = js[r];
+                            w += 1;
+                        }
+                    }
+                    js.truncate(w);
+                    counts.push((js.len() - first) as u32);
                 }
-                cand.sort_unstable();
-                cand.dedup();
-                cand.retain(|&j| {
-                    let j = j as usize;
-                    let (d, _) = bx.min_image(xi, p.x[j]);
-                    let cut = p.radius[i] + p.radius[j] + range + skin;
-                    d.norm2() < cut * cut
-                });
-                cand
+                (counts, js)
             })
             .collect();
 
         let old_pairs = std::mem::take(&mut self.pairs);
         let mut old_slots = std::mem::take(&mut self.slots).into_iter();
-        let total: usize = lists.iter().map(Vec::len).sum();
+        let total: usize = blocks.iter().map(|(_, js)| js.len()).sum();
         let mut pairs = Vec::with_capacity(total);
         let mut slots = Vec::with_capacity(total);
         let mut k = 0usize;
@@ -152,12 +208,15 @@ impl NeighborList {
                 }
                 None
             };
-        for (i, js) in lists.iter().enumerate() {
-            for &j in js {
-                let key = [i as u32, j];
-                let s = keep_old_until(&mut pairs, &mut slots, Some(key));
-                pairs.push(key);
-                slots.push(s);
+        for (b, (counts, js)) in blocks.iter().enumerate() {
+            let mut js = js.iter();
+            for (i, &count) in (b * BUILD_BLOCK..).zip(counts) {
+                for &j in js.by_ref().take(count as usize) {
+                    let key = [i as u32, j];
+                    let s = keep_old_until(&mut pairs, &mut slots, Some(key));
+                    pairs.push(key);
+                    slots.push(s);
+                }
             }
         }
         keep_old_until(&mut pairs, &mut slots, None);
@@ -171,5 +230,68 @@ impl NeighborList {
 
     pub fn active_contacts(&self) -> usize {
         self.slots.iter().filter(|s| s.is_some()).count()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::dem::rng::Rng;
+
+    /// Polydisperse spheres (radius 0.3–0.6 mm) placed at random in the box (overlaps allowed: the list is geometric).
+    fn random_particles(n: usize, l: Vec3, seed: u64) -> Particles {
+        let mut rng = Rng::seed(seed);
+        let mut p = Particles::default();
+        for k in 0..n {
+            p.id.push(k as u64);
+            p.radius.push(rng.range(0.3e-3, 0.6e-3));
+            p.x.push(Vec3::new(rng.range(0.0, l.x), rng.range(0.0, l.y), rng.range(0.0, l.z)));
+        }
+        p
+    }
+
+    /// All pairs i < j whose minimum-image distance is below r_i + r_j + range + skin, by brute force.
+    fn brute_force(p: &Particles, bx: &LeesEdwardsBox, skin: f64, range: f64) -> Vec<[u32; 2]> {
+        let mut out = Vec::new();
+        for i in 0..p.len() {
+            for j in i + 1..p.len() {
+                let (d, _) = bx.min_image(p.x[i], p.x[j]);
+                let cut = p.radius[i] + p.radius[j] + range + skin;
+                if d.norm2() < cut * cut {
+                    out.push([i as u32, j as u32]);
+                }
+            }
+        }
+        out
+    }
+
+    /// The cell-list build lists exactly the brute-force pairs, in order, for boxes with ≥ 3 cells per axis (the
+    /// known-image path) and with fewer (the general minimum image), at Lees–Edwards offsets that shift the z window
+    /// across cell boundaries, on 1 and 2 threads.
+    #[test]
+    fn cell_list_build_equals_the_brute_force_pair_list() {
+        let (skin, range) = (0.2e-3, 0.05e-3);
+        for (k, l) in [
+            Vec3::new(8e-3, 6e-3, 9e-3),
+            Vec3::new(3e-3, 2.5e-3, 8e-3),
+            Vec3::new(12e-3, 5e-3, 2.2e-3),
+        ]
+        .into_iter()
+        .enumerate()
+        {
+            let p = random_particles(400, l, 11 + k as u64);
+            for offset in [0.0, 0.37 * l.z, 0.91 * l.z] {
+                let mut bx = LeesEdwardsBox::new(l, 50.0);
+                bx.offset = offset;
+                let want = brute_force(&p, &bx, skin, range);
+                assert!(want.len() > 100, "the case has pairs to find ({})", want.len());
+                for threads in [1, 2] {
+                    let mut nl = NeighborList::new(skin, range, p.len());
+                    crate::core::par::pool(threads).install(|| nl.build(&p, &bx));
+                    assert_eq!(nl.pairs, want, "box {l:?}, offset {offset}, {threads} thread(s)");
+                    assert_eq!(nl.slots.len(), nl.pairs.len());
+                }
+            }
+        }
     }
 }
