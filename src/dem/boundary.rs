@@ -28,12 +28,13 @@ fn wrap(x: f64, l: f64) -> f64 {
     if w >= l { 0.0 } else { w }
 }
 
-/// `d − l·round(d/l)`, skipping the `round` call when |d/l| < ½ (where it is ±0 and `d` is returned unchanged:
-/// `d − l·(±0) = d` for every `d` but −0, which the difference of two wrapped coordinates does not produce).
+/// `d − l·round(d/l)`, skipping the division and the `round` call when |d| < l/2 (where the rounded ratio is ±0
+/// and `d` is returned unchanged: `d − l·(±0) = d` for every `d` but −0, which the difference of two wrapped
+/// coordinates does not produce). `l/2` is exact, so the test differs from |fl(d/l)| < ½ only for |d| within
+/// 2⁻⁵⁴ l of l/2, where both images lie half a box away.
 #[inline]
 fn nearest_image(d: f64, l: f64) -> f64 {
-    let r = d / l;
-    if r.abs() < 0.5 { d } else { d - l * r.round() }
+    if d.abs() < 0.5 * l { d } else { d - l * (d / l).round() }
 }
 
 impl LeesEdwardsBox {
