@@ -156,8 +156,45 @@ fn bench_neighbor_build(cr: &mut Criterion) {
     }
 }
 
+/// Writing the collision events of 6 667 steps of the 1 500-particle box at 2219 1/s (as `bench dem`) to Parquet:
+/// the serial cost that `bench dem` books as the events' share of the step.
+fn bench_events_parquet(cr: &mut Criterion) {
+    let mut c = config(1500);
+    if let SceneConfig::ShearBox(b) = &mut c.scene {
+        b.shear = ShearRate::Rate { per_s: 2219.0 };
+    }
+    let mut w = world(&c);
+    let mut null = NullSink::default();
+    for _ in 0..2000 {
+        w.step(&mut null, true).expect("step");
+    }
+    let mut events = granflow::events::VecSink::default();
+    for _ in 0..6667 {
+        w.step(&mut events, true).expect("step");
+    }
+    let dir = tempfile::tempdir().expect("temp dir");
+    let path = dir.path().join("events.parquet");
+    let mut group = cr.benchmark_group("events_parquet");
+    group
+        .sample_size(10)
+        .warm_up_time(Duration::from_secs(1))
+        .measurement_time(Duration::from_secs(5));
+    group.throughput(Throughput::Elements(events.events.len() as u64));
+    group.bench_function(format!("write_{}", events.events.len()), |b| {
+        b.iter(|| {
+            let mut sink = ParquetSink::create(&path, &[]).expect("parquet sink");
+            for e in &events.events {
+                granflow::events::EventSink::record(&mut sink, e).expect("record");
+            }
+            black_box(granflow::events::EventSink::finish(&mut sink).expect("finish"))
+        });
+    });
+    group.finish();
+}
+
 criterion_group!(
     benches,
+    bench_events_parquet,
     bench_shear_box,
     bench_kneading_zone,
     bench_wet_vs_dry,
