@@ -81,6 +81,8 @@ pub enum Flow {
 pub enum EventsError {
     #[error(transparent)]
     Io(#[from] crate::io::IoError),
+    #[error("collision-event writer thread: {0}")]
+    Writer(String),
 }
 
 /// Receives events as the DEM produces them. Implementations must not influence the simulation.

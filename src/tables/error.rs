@@ -7,6 +7,9 @@ use std::path::PathBuf;
 pub enum TableError {
     #[error(transparent)]
     Io(#[from] crate::io::IoError),
+    /// Writing synthetic collision events failed.
+    #[error(transparent)]
+    Events(crate::events::EventsError),
     /// The polars aggregation failed (unreadable events, missing column, …).
     #[error("aggregation query `{query}` failed: {source}")]
     Polars {

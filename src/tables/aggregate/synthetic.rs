@@ -217,5 +217,6 @@ pub fn write_synthetic(path: &Path, g: &ClassGrid, spec: &SyntheticSpec) -> Resu
 fn events_err(e: EventsError) -> TableError {
     match e {
         EventsError::Io(e) => TableError::Io(e),
+        e => TableError::Events(e),
     }
 }
