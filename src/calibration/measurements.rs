@@ -494,20 +494,21 @@ fn check_consistency(path: &Path, ms: &[Measurement]) -> Result<(), CalibrationE
 pub fn to_table(ms: &[Measurement]) -> TableData {
     let s = |f: &dyn Fn(&Measurement) -> String| Column::Str(ms.iter().map(f).collect());
     let x = |f: &dyn Fn(&Measurement) -> f64| Column::F64(ms.iter().map(f).collect());
-    TableData::new(
+    TableData::named(
         &MEASUREMENTS,
         vec![
-            s(&|m| m.operating_point.clone()),
-            s(&|m| m.position.clone()),
-            s(&|m| m.quantity.tag().to_string()),
-            x(&|m| m.lower_m),
-            x(&|m| m.upper_m),
-            x(&|m| m.value),
-            x(&|m| m.std_error),
-            s(&|m| m.source.clone()),
-            Column::U32(ms.iter().map(|m| m.line).collect()),
+            ("operating_point", s(&|m| m.operating_point.clone())),
+            ("position", s(&|m| m.position.clone())),
+            ("quantity", s(&|m| m.quantity.tag().to_string())),
+            ("diameter_lower_m", x(&|m| m.lower_m)),
+            ("diameter_upper_m", x(&|m| m.upper_m)),
+            ("value", x(&|m| m.value)),
+            ("std_error", x(&|m| m.std_error)),
+            ("source", s(&|m| m.source.clone())),
+            ("line", Column::U32(ms.iter().map(|m| m.line).collect())),
         ],
     )
+    .expect("the writer names every schema column once")
 }
 
 /// Values back from a `measurements` table.

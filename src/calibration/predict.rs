@@ -148,26 +148,27 @@ mod tests {
         use crate::io::Column::*;
         // Two cells of the same solid volume, porosities 0.2 and 0.5: pore/envelope = (0.25 + 1)/(1.25 + 2).
         let v = 1e-12;
-        let t = TableData::new(
+        let t = TableData::named(
             &crate::pbm::PBM_STATE,
             vec![
-                F64(vec![1.0, 1.0, 0.0]),
-                U32(vec![1, 1, 1]),
-                U32(vec![0, 0, 0]),
-                U32(vec![0, 1, 0]),
-                F64(vec![v, v, v]),
-                F64(vec![0.2, 0.5, 0.9]),
-                F64(vec![10.0, 10.0, 1e9]),
-                F64(vec![1e-12, 1e-12, 0.0]),
-                F64(vec![0.0, 0.0, 0.0]),
-                F64(vec![0.0; 3]),
-                F64(vec![0.0; 3]),
-                F64(vec![0.5 * v; 3]),
-                F64(vec![1.5 * v; 3]),
-                F64(vec![0.0; 3]),
-                F64(vec![1.0; 3]),
+                ("time_s", F64(vec![1.0, 1.0, 0.0])),
+                ("compartment", U32(vec![1, 1, 1])),
+                ("size_bin", U32(vec![0, 0, 0])),
+                ("porosity_bin", U32(vec![0, 1, 0])),
+                ("solid_volume_m3", F64(vec![v, v, v])),
+                ("porosity", F64(vec![0.2, 0.5, 0.9])),
+                ("number", F64(vec![10.0, 10.0, 1e9])),
+                ("liquid_m3", F64(vec![1e-12, 1e-12, 0.0])),
+                ("gas_m3", F64(vec![0.0, 0.0, 0.0])),
+                ("diameter_solid_m", F64(vec![0.0; 3])),
+                ("diameter_envelope_m", F64(vec![0.0; 3])),
+                ("volume_lower_m3", F64(vec![0.5 * v; 3])),
+                ("volume_upper_m3", F64(vec![1.5 * v; 3])),
+                ("porosity_lower", F64(vec![0.0; 3])),
+                ("porosity_upper", F64(vec![1.0; 3])),
             ],
-        );
+        )
+        .expect("the writer names every schema column once");
         let o = Observed::from_state(&t, 1, 2.0, 1500.0, 1000.0).unwrap();
         assert!((o.mean_porosity - 1.25 / 3.25).abs() < 1e-12);
         // Liquid 2e-12 m³ (2e-9 kg) on solid 2e-11 m³ (3e-8 kg).

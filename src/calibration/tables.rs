@@ -283,58 +283,66 @@ pub fn fit_table(model: &Model, pred: &[f64], init: &[f64]) -> TableData {
     let d = &model.data;
     let s = |f: &dyn Fn(usize) -> String| Column::Str((0..d.len()).map(f).collect());
     let x = |f: &dyn Fn(usize) -> f64| Column::F64((0..d.len()).map(f).collect());
-    TableData::new(
+    TableData::named(
         &CALIBRATION_FIT,
         vec![
-            s(&|i| model.ops[d[i].op].name.clone()),
-            s(&|i| role(model, d[i].op)),
-            s(&|i| d[i].m.position.clone()),
-            s(&|i| d[i].m.quantity.tag().to_string()),
-            x(&|i| d[i].m.lower_m),
-            x(&|i| d[i].m.upper_m),
-            x(&|i| d[i].m.value),
-            x(&|i| pred[i]),
-            x(&|i| init[i]),
-            x(&|i| d[i].sigma),
-            x(&|i| residual(&d[i], pred[i])),
-            x(&|i| cum[i].0),
-            x(&|i| cum[i].1),
+            ("operating_point", s(&|i| model.ops[d[i].op].name.clone())),
+            ("role", s(&|i| role(model, d[i].op))),
+            ("position", s(&|i| d[i].m.position.clone())),
+            ("quantity", s(&|i| d[i].m.quantity.tag().to_string())),
+            ("diameter_lower_m", x(&|i| d[i].m.lower_m)),
+            ("diameter_upper_m", x(&|i| d[i].m.upper_m)),
+            ("measured", x(&|i| d[i].m.value)),
+            ("predicted", x(&|i| pred[i])),
+            ("initial_predicted", x(&|i| init[i])),
+            ("sigma", x(&|i| d[i].sigma)),
+            ("residual", x(&|i| residual(&d[i], pred[i]))),
+            ("measured_q3", x(&|i| cum[i].0)),
+            ("predicted_q3", x(&|i| cum[i].1)),
         ],
     )
+    .expect("the writer names every schema column once")
 }
 
 pub fn points_table(model: &Model, bands: &[Band]) -> TableData {
     let s = |f: &dyn Fn(&Band) -> String| Column::Str(bands.iter().map(f).collect());
     let x = |f: &dyn Fn(&Band) -> f64| Column::F64(bands.iter().map(f).collect());
-    TableData::new(
+    TableData::named(
         &CALIBRATION_POINTS,
         vec![
-            s(&|b| model.ops[b.op].name.clone()),
-            s(&|b| role(model, b.op)),
-            s(&|b| b.quantity.to_string()),
-            x(&|b| b.measured),
-            x(&|b| b.predicted),
-            x(&|b| {
-                if b.quantity == "porosity" {
-                    b.predicted - b.measured
-                } else {
-                    b.predicted / b.measured - 1.0
-                }
-            }),
-            x(&|b| b.fit_std),
-            x(&|b| b.table_std),
-            x(&|b| b.lower_90),
-            x(&|b| b.upper_90),
-            x(&|b| {
-                let t = if b.table_std.is_finite() {
-                    b.table_std.powi(2)
-                } else {
-                    0.0
-                };
-                b.fit_std.powi(2) / (b.fit_std.powi(2) + t)
-            }),
+            ("operating_point", s(&|b| model.ops[b.op].name.clone())),
+            ("role", s(&|b| role(model, b.op))),
+            ("quantity", s(&|b| b.quantity.to_string())),
+            ("measured", x(&|b| b.measured)),
+            ("predicted", x(&|b| b.predicted)),
+            (
+                "error",
+                x(&|b| {
+                    if b.quantity == "porosity" {
+                        b.predicted - b.measured
+                    } else {
+                        b.predicted / b.measured - 1.0
+                    }
+                }),
+            ),
+            ("fit_std", x(&|b| b.fit_std)),
+            ("table_std", x(&|b| b.table_std)),
+            ("lower_90", x(&|b| b.lower_90)),
+            ("upper_90", x(&|b| b.upper_90)),
+            (
+                "fit_variance_share",
+                x(&|b| {
+                    let t = if b.table_std.is_finite() {
+                        b.table_std.powi(2)
+                    } else {
+                        0.0
+                    };
+                    b.fit_std.powi(2) / (b.fit_std.powi(2) + t)
+                }),
+            ),
         ],
     )
+    .expect("the writer names every schema column once")
 }
 
 pub fn correlation_table(model: &Model, r: &FitResult) -> TableData {
@@ -346,8 +354,13 @@ pub fn correlation_table(model: &Model, r: &FitResult) -> TableData {
             c.push(r.correlation[i][j]);
         }
     }
-    TableData::new(
+    TableData::named(
         &CALIBRATION_CORRELATION,
-        vec![Column::Str(a), Column::Str(b), Column::F64(c)],
+        vec![
+            ("parameter_a", Column::Str(a)),
+            ("parameter_b", Column::Str(b)),
+            ("correlation", Column::F64(c)),
+        ],
     )
+    .expect("the writer names every schema column once")
 }

@@ -97,25 +97,26 @@ pub struct Log {
 impl Log {
     pub fn into_table(self) -> TableData {
         let f = |g: fn(&Metrics) -> f64| Column::F64(self.m.iter().map(g).collect());
-        TableData::new(
+        TableData::named(
             &REFRESH_LOG,
             vec![
-                Column::F64(self.time.clone()),
-                Column::U32(self.refresh.clone()),
-                Column::Str(self.trigger.clone()),
-                f(|m| m.outside_number),
-                f(|m| m.outside_mass),
-                f(|m| m.l1),
-                f(|m| m.d50_m),
-                f(|m| m.d50_shift),
-                f(|m| m.porosity_shift),
-                Column::Bool(self.refreshed.clone()),
-                Column::Str(self.dem_key.clone()),
-                Column::U64(self.particles.clone()),
-                Column::U64(self.cost.clone()),
-                Column::Bool(self.reused.clone()),
+                ("time_s", Column::F64(self.time.clone())),
+                ("refresh", Column::U32(self.refresh.clone())),
+                ("trigger", Column::Str(self.trigger.clone())),
+                ("outside_number_fraction", f(|m| m.outside_number)),
+                ("outside_mass_fraction", f(|m| m.outside_mass)),
+                ("l1_distance", f(|m| m.l1)),
+                ("d50_solid_m", f(|m| m.d50_m)),
+                ("d50_shift", f(|m| m.d50_shift)),
+                ("porosity_shift", f(|m| m.porosity_shift)),
+                ("refreshed", Column::Bool(self.refreshed.clone())),
+                ("dem_key", Column::Str(self.dem_key.clone())),
+                ("dem_particles", Column::U64(self.particles.clone())),
+                ("dem_particle_steps", Column::U64(self.cost.clone())),
+                ("dem_reused", Column::Bool(self.reused.clone())),
             ],
         )
+        .expect("the writer names every schema column once")
     }
 }
 

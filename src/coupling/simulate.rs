@@ -145,8 +145,8 @@ pub fn simulate(
         y = Some(seg.final_state);
         t0 = t1;
     }
-    let state = state_tab.unwrap_or_else(|| TableData::new(&crate::pbm::PBM_STATE, vec![]));
-    let summary = summary_tab.unwrap_or_else(|| TableData::new(&crate::pbm::PBM_SUMMARY, vec![]));
+    let state = state_tab.unwrap_or_else(|| TableData::empty(&crate::pbm::PBM_STATE));
+    let summary = summary_tab.unwrap_or_else(|| TableData::empty(&crate::pbm::PBM_SUMMARY));
     Ok(CoupledRun {
         state,
         summary,

@@ -72,23 +72,26 @@ pub fn sample(w: &World, collision_rate: f64) -> ObservableRow {
 /// Rows → a `dem_observables` table (columns in schema order).
 pub fn to_table(rows: &[ObservableRow]) -> TableData {
     let f = |g: &dyn Fn(&ObservableRow) -> f64| Column::F64(rows.iter().map(g).collect());
-    let columns = vec![
-        f(&|r| r.time),
-        Column::U64(rows.iter().map(|r| r.step).collect()),
-        Column::U64(rows.iter().map(|r| r.particles).collect()),
-        f(&|r| r.coordination),
-        f(&|r| r.granular_temperature),
-        f(&|r| r.stress[0]),
-        f(&|r| r.stress[4]),
-        f(&|r| r.stress[8]),
-        f(&|r| 0.5 * (r.stress[1] + r.stress[3])),
-        f(&|r| 0.5 * (r.stress[2] + r.stress[6])),
-        f(&|r| 0.5 * (r.stress[5] + r.stress[7])),
-        f(&|r| r.collision_rate),
-        f(&|r| r.kinetic_energy),
-        f(&|r| r.solid_fraction),
-        f(&|r| r.bridges_per_particle),
-        f(&|r| r.bridge_liquid_fraction),
-    ];
-    TableData::new(&DEM_OBSERVABLES, columns)
+    TableData::named(
+        &DEM_OBSERVABLES,
+        vec![
+            ("time_s", f(&|r| r.time)),
+            ("step", Column::U64(rows.iter().map(|r| r.step).collect())),
+            ("particles", Column::U64(rows.iter().map(|r| r.particles).collect())),
+            ("coordination_number", f(&|r| r.coordination)),
+            ("granular_temperature_m2_s2", f(&|r| r.granular_temperature)),
+            ("stress_xx_pa", f(&|r| r.stress[0])),
+            ("stress_yy_pa", f(&|r| r.stress[4])),
+            ("stress_zz_pa", f(&|r| r.stress[8])),
+            ("stress_xy_pa", f(&|r| 0.5 * (r.stress[1] + r.stress[3]))),
+            ("stress_xz_pa", f(&|r| 0.5 * (r.stress[2] + r.stress[6]))),
+            ("stress_yz_pa", f(&|r| 0.5 * (r.stress[5] + r.stress[7]))),
+            ("collision_rate_per_s", f(&|r| r.collision_rate)),
+            ("kinetic_energy_j", f(&|r| r.kinetic_energy)),
+            ("solid_fraction", f(&|r| r.solid_fraction)),
+            ("bridges_per_particle", f(&|r| r.bridges_per_particle)),
+            ("bridge_liquid_fraction", f(&|r| r.bridge_liquid_fraction)),
+        ],
+    )
+    .expect("the writer names every schema column once")
 }

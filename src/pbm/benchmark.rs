@@ -112,21 +112,22 @@ pub fn run_benchmarks(cfg: &BenchmarkConfig) -> Result<TableData, PbmError> {
             }
         }
     }
-    let t = TableData::new(
+    let t = TableData::named(
         &BENCHMARK_ERRORS,
         vec![
-            Column::Str(case),
-            Column::Str(scheme),
-            Column::F64(ratio),
-            Column::F64(e0),
-            Column::F64(e1),
-            Column::F64(e2),
-            Column::F64(dn),
-            Column::F64(time),
-            Column::U64(steps),
-            Column::Str(status),
+            ("case", Column::Str(case)),
+            ("scheme", Column::Str(scheme)),
+            ("grid_ratio", Column::F64(ratio)),
+            ("m0_rel_error", Column::F64(e0)),
+            ("m1_rel_error", Column::F64(e1)),
+            ("m2_rel_error", Column::F64(e2)),
+            ("density_error", Column::F64(dn)),
+            ("run_time_s", Column::F64(time)),
+            ("steps", Column::U64(steps)),
+            ("status", Column::Str(status)),
         ],
-    );
+    )
+    .expect("the writer names every schema column once");
     t.validate()?;
     Ok(t)
 }

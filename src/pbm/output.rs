@@ -58,26 +58,27 @@ pub fn state_table(p: &Problem, sol: &Solution) -> TableData {
             }
         }
     }
-    TableData::new(
+    TableData::named(
         &PBM_STATE,
         vec![
-            Column::F64(t),
-            Column::U32(comp),
-            Column::U32(sb),
-            Column::U32(pb),
-            Column::F64(sv),
-            Column::F64(eps),
-            Column::F64(num),
-            Column::F64(liq),
-            Column::F64(gas),
-            Column::F64(ds),
-            Column::F64(de),
-            Column::F64(vlo),
-            Column::F64(vhi),
-            Column::F64(plo),
-            Column::F64(phi),
+            ("time_s", Column::F64(t)),
+            ("compartment", Column::U32(comp)),
+            ("size_bin", Column::U32(sb)),
+            ("porosity_bin", Column::U32(pb)),
+            ("solid_volume_m3", Column::F64(sv)),
+            ("porosity", Column::F64(eps)),
+            ("number", Column::F64(num)),
+            ("liquid_m3", Column::F64(liq)),
+            ("gas_m3", Column::F64(gas)),
+            ("diameter_solid_m", Column::F64(ds)),
+            ("diameter_envelope_m", Column::F64(de)),
+            ("volume_lower_m3", Column::F64(vlo)),
+            ("volume_upper_m3", Column::F64(vhi)),
+            ("porosity_lower", Column::F64(plo)),
+            ("porosity_upper", Column::F64(phi)),
         ],
     )
+    .expect("the writer names every schema column once")
 }
 
 /// Weighted quantile of `(value, weight)` pairs (positive values): each cell's weight is centred on its value and

@@ -108,23 +108,26 @@ pub fn psd_table(state: &TableData) -> Option<TableData> {
     let mut it = cols.into_iter().map(Column::F64);
     let mut next = || it.next().expect("column");
     let t = next();
-    Some(TableData::new(
-        &PBM_PSD,
-        vec![
-            t,
-            Column::U32(c_out),
-            Column::U32(b_out),
-            next(),
-            next(),
-            next(),
-            next(),
-            next(),
-            next(),
-            next(),
-            next(),
-            next(),
-        ],
-    ))
+    Some(
+        TableData::named(
+            &PBM_PSD,
+            vec![
+                ("time_s", t),
+                ("compartment", Column::U32(c_out)),
+                ("size_bin", Column::U32(b_out)),
+                ("diameter_lower_m", next()),
+                ("diameter_upper_m", next()),
+                ("solid_volume_m3", next()),
+                ("mass_fraction_solid", next()),
+                ("cumulative_solid", next()),
+                ("q3_per_ln_d_solid", next()),
+                ("mass_fraction_envelope", next()),
+                ("cumulative_envelope", next()),
+                ("q3_per_ln_d_envelope", next()),
+            ],
+        )
+        .expect("the writer names every schema column once"),
+    )
 }
 
 #[cfg(test)]

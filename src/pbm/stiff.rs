@@ -255,23 +255,30 @@ fn incomplete(case: &'static str, method: &'static str, steps: u64, clock: Insta
 pub fn run_stiff_cases(cfg: &StiffConfig) -> Result<TableData, PbmError> {
     let rows = stiff_rows(cfg)?;
     let f = |g: &dyn Fn(&StiffRow) -> f64| Column::F64(rows.iter().map(g).collect());
-    let t = TableData::new(
+    let t = TableData::named(
         &STIFF_CASES,
         vec![
-            Column::Str(rows.iter().map(|r| r.case.to_string()).collect()),
-            Column::Str(rows.iter().map(|r| r.method.to_string()).collect()),
-            Column::Bool(rows.iter().map(|r| r.finite).collect()),
-            Column::Bool(rows.iter().map(|r| r.non_negative).collect()),
-            f(&|r| r.errors[0]),
-            f(&|r| r.errors[1]),
-            f(&|r| r.errors[2]),
-            f(&|r| r.errors[3]),
-            Column::U64(rows.iter().map(|r| r.steps).collect()),
-            Column::U64(rows.iter().map(|r| r.rejections).collect()),
-            f(&|r| r.run_time_s),
-            Column::Bool(rows.iter().map(|r| r.completed).collect()),
+            ("case", Column::Str(rows.iter().map(|r| r.case.to_string()).collect())),
+            (
+                "method",
+                Column::Str(rows.iter().map(|r| r.method.to_string()).collect()),
+            ),
+            ("finite", Column::Bool(rows.iter().map(|r| r.finite).collect())),
+            (
+                "non_negative",
+                Column::Bool(rows.iter().map(|r| r.non_negative).collect()),
+            ),
+            ("number_error", f(&|r| r.errors[0])),
+            ("solid_error", f(&|r| r.errors[1])),
+            ("liquid_error", f(&|r| r.errors[2])),
+            ("gas_error", f(&|r| r.errors[3])),
+            ("steps", Column::U64(rows.iter().map(|r| r.steps).collect())),
+            ("rejections", Column::U64(rows.iter().map(|r| r.rejections).collect())),
+            ("run_time_s", f(&|r| r.run_time_s)),
+            ("completed", Column::Bool(rows.iter().map(|r| r.completed).collect())),
         ],
-    );
+    )
+    .expect("the writer names every schema column once");
     t.validate()?;
     Ok(t)
 }

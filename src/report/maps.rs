@@ -277,26 +277,27 @@ mod tests {
             }
         }
         let f = |k: usize| Column::F64(cols[k].clone());
-        let t = TableData::new(
+        let t = TableData::named(
             &PBM_STATE,
             vec![
-                f(0),
-                Column::U32(comp),
-                Column::U32(size),
-                Column::U32(pb),
-                f(1),
-                f(2),
-                f(3),
-                f(4),
-                f(5),
-                f(6),
-                f(7),
-                f(8),
-                f(9),
-                f(10),
-                f(11),
+                ("time_s", f(0)),
+                ("compartment", Column::U32(comp)),
+                ("size_bin", Column::U32(size)),
+                ("porosity_bin", Column::U32(pb)),
+                ("solid_volume_m3", f(1)),
+                ("porosity", f(2)),
+                ("number", f(3)),
+                ("liquid_m3", f(4)),
+                ("gas_m3", f(5)),
+                ("diameter_solid_m", f(6)),
+                ("diameter_envelope_m", f(7)),
+                ("volume_lower_m3", f(8)),
+                ("volume_upper_m3", f(9)),
+                ("porosity_lower", f(10)),
+                ("porosity_upper", f(11)),
             ],
-        );
+        )
+        .expect("the writer names every schema column once");
         t.validate().expect("valid pbm_state");
         let s = state_section("pbm", &t).expect("section");
         assert_eq!(s.files.len(), 2);

@@ -468,27 +468,34 @@ mod tests {
     #[test]
     fn stiff_section_states_the_measured_step_ratio() {
         // Case a: both complete, RK23 needs 4× the BDF steps; case b: RK23 hits its limit (1000 vs 10 steps).
-        let t = TableData::new(
+        let t = TableData::named(
             &crate::pbm::STIFF_CASES,
             vec![
-                Column::Str(vec!["a".into(), "a".into(), "b".into(), "b".into()]),
-                Column::Str(
-                    ["bdf", "explicit_rk23", "bdf", "explicit_rk23"]
-                        .map(String::from)
-                        .to_vec(),
+                (
+                    "case",
+                    Column::Str(vec!["a".into(), "a".into(), "b".into(), "b".into()]),
                 ),
-                Column::Bool(vec![true, true, true, false]),
-                Column::Bool(vec![true, true, true, false]),
-                Column::F64(vec![1e-14, 2e-15, 3e-14, f64::NAN]),
-                Column::F64(vec![0.0; 4]),
-                Column::F64(vec![0.0; 4]),
-                Column::F64(vec![0.0; 4]),
-                Column::U64(vec![100, 400, 10, 1000]),
-                Column::U64(vec![1, 0, 0, 0]),
-                Column::F64(vec![0.1, 0.2, 0.01, 1.0]),
-                Column::Bool(vec![true, true, true, false]),
+                (
+                    "method",
+                    Column::Str(
+                        ["bdf", "explicit_rk23", "bdf", "explicit_rk23"]
+                            .map(String::from)
+                            .to_vec(),
+                    ),
+                ),
+                ("finite", Column::Bool(vec![true, true, true, false])),
+                ("non_negative", Column::Bool(vec![true, true, true, false])),
+                ("number_error", Column::F64(vec![1e-14, 2e-15, 3e-14, f64::NAN])),
+                ("solid_error", Column::F64(vec![0.0; 4])),
+                ("liquid_error", Column::F64(vec![0.0; 4])),
+                ("gas_error", Column::F64(vec![0.0; 4])),
+                ("steps", Column::U64(vec![100, 400, 10, 1000])),
+                ("rejections", Column::U64(vec![1, 0, 0, 0])),
+                ("run_time_s", Column::F64(vec![0.1, 0.2, 0.01, 1.0])),
+                ("completed", Column::Bool(vec![true, true, true, false])),
             ],
-        );
+        )
+        .expect("the writer names every schema column once");
         let s = stiff_cases("stiff", &t).unwrap();
         assert!(
             s.markdown.contains("on the 1 cases both complete: 4.000 to 4.000"),

@@ -262,19 +262,23 @@ pub fn compare(granflow: &RunTables, external: &RunTables) -> Result<Vec<Quantit
 
 /// The `engine_comparison` table.
 pub fn to_table(q: &[Quantity], tolerance: f64) -> TableData {
-    TableData::new(
+    TableData::named(
         &ENGINE_COMPARISON,
         vec![
-            Column::Str(q.iter().map(|x| x.name.to_string()).collect()),
-            Column::Str(q.iter().map(|x| x.unit.to_string()).collect()),
-            Column::F64(q.iter().map(|x| x.granflow).collect()),
-            Column::F64(q.iter().map(|x| x.external).collect()),
-            Column::F64(q.iter().map(Quantity::ratio).collect()),
-            Column::Bool(
-                q.iter()
-                    .map(|x| !x.validated || (x.ratio() - 1.0).abs() <= tolerance)
-                    .collect(),
+            ("quantity", Column::Str(q.iter().map(|x| x.name.to_string()).collect())),
+            ("unit", Column::Str(q.iter().map(|x| x.unit.to_string()).collect())),
+            ("granflow", Column::F64(q.iter().map(|x| x.granflow).collect())),
+            ("external", Column::F64(q.iter().map(|x| x.external).collect())),
+            ("ratio", Column::F64(q.iter().map(Quantity::ratio).collect())),
+            (
+                "within_tolerance",
+                Column::Bool(
+                    q.iter()
+                        .map(|x| !x.validated || (x.ratio() - 1.0).abs() <= tolerance)
+                        .collect(),
+                ),
             ),
         ],
     )
+    .expect("the writer names every schema column once")
 }

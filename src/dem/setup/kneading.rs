@@ -262,26 +262,36 @@ pub fn elements_table(ws: &WallSet, dt: f64) -> TableData {
         })
         .collect();
     let len: Vec<f64> = g.elements.iter().map(|e| e.z1 - e.z0).collect();
-    TableData::new(
+    TableData::named(
         &DEM_ELEMENTS,
         vec![
-            Column::U32((0..ne as u32).collect()),
-            Column::Str(g.elements.iter().map(|e| e.kind.as_str().to_string()).collect()),
-            Column::F64(g.elements.iter().map(|e| e.z0).collect()),
-            Column::F64(g.elements.iter().map(|e| e.z1).collect()),
-            Column::F64(mean_n.clone()),
-            Column::F64(mean_v.clone()),
-            Column::F64((0..ne).map(|e| len[e] / mean_v[e]).collect()),
-            Column::U64(t.pp_collisions.clone()),
-            Column::U64(t.wall_collisions.clone()),
-            Column::F64(
-                (0..ne)
-                    .map(|e| {
-                        let d = mean_n[e] * duration;
-                        if d > 0.0 { t.pp_collisions[e] as f64 / d } else { 0.0 }
-                    })
-                    .collect(),
+            ("element", Column::U32((0..ne as u32).collect())),
+            (
+                "kind",
+                Column::Str(g.elements.iter().map(|e| e.kind.as_str().to_string()).collect()),
+            ),
+            ("z_start_m", Column::F64(g.elements.iter().map(|e| e.z0).collect())),
+            ("z_end_m", Column::F64(g.elements.iter().map(|e| e.z1).collect())),
+            ("mean_particles", Column::F64(mean_n.clone())),
+            ("mean_axial_velocity_m_s", Column::F64(mean_v.clone())),
+            (
+                "residence_time_s",
+                Column::F64((0..ne).map(|e| len[e] / mean_v[e]).collect()),
+            ),
+            ("pp_collisions", Column::U64(t.pp_collisions.clone())),
+            ("wall_collisions", Column::U64(t.wall_collisions.clone())),
+            (
+                "pp_collision_frequency_per_s",
+                Column::F64(
+                    (0..ne)
+                        .map(|e| {
+                            let d = mean_n[e] * duration;
+                            if d > 0.0 { t.pp_collisions[e] as f64 / d } else { 0.0 }
+                        })
+                        .collect(),
+                ),
             ),
         ],
     )
+    .expect("the writer names every schema column once")
 }

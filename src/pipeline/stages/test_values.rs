@@ -86,13 +86,14 @@ pub fn run(p: &TestValuesParams, ctx: &StageCtx) -> Result<StageOutputs, StageEr
         return Err(StageError::Requested(format!("stage `{}` has fail = true", ctx.stage)));
     }
     let base = p.value + input_sum;
-    let data = TableData::new(
+    let data = TableData::named(
         &TEST_VALUES,
         vec![
-            Column::U64((0..p.rows).collect()),
-            Column::F64((0..p.rows).map(|k| base + k as f64).collect()),
+            ("index", Column::U64((0..p.rows).collect())),
+            ("value", Column::F64((0..p.rows).map(|k| base + k as f64).collect())),
         ],
-    );
+    )
+    .expect("the writer names every schema column once");
     let table = ctx.write(&data)?;
     Ok(StageOutputs {
         tables: vec![table],

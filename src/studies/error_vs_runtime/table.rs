@@ -227,36 +227,37 @@ impl Rows {
         let s = |g: fn(&Row) -> String| Column::Str(r.iter().map(g).collect());
         let f = |g: fn(&Row) -> f64| Column::F64(r.iter().map(g).collect());
         let u = |g: fn(&Row) -> u32| Column::U32(r.iter().map(g).collect());
-        TableData::new(
+        TableData::named(
             &ERROR_VS_RUNTIME,
             vec![
-                s(|x| x.run.clone()),
-                s(|x| x.reference.to_string()),
-                s(|x| x.factor.clone()),
-                s(|x| x.refresh_mode.to_string()),
-                s(|x| x.method.to_string()),
-                f(|x| x.rtol),
-                f(|x| x.pbm_grid_ratio),
-                u(|x| x.pbm_n_size),
-                f(|x| x.table_grid_ratio),
-                u(|x| x.table_n_size),
-                s(|x| x.status.clone()),
-                u(|x| x.refreshes),
-                Column::U64(r.iter().map(|x| x.pbm_steps).collect()),
-                f(|x| x.walls[0]),
-                f(|x| x.walls[1]),
-                f(|x| x.walls[2]),
-                f(|x| x.walls[3]),
-                f(|x| x.speedup),
-                f(|x| x.errors.d10),
-                f(|x| x.errors.d50),
-                f(|x| x.errors.d90),
-                f(|x| x.errors.psd_l1),
-                f(|x| x.errors.porosity),
-                f(|x| x.exact_m2),
-                f(|x| x.exact_density),
+                ("run", s(|x| x.run.clone())),
+                ("reference", s(|x| x.reference.to_string())),
+                ("factor", s(|x| x.factor.clone())),
+                ("refresh_mode", s(|x| x.refresh_mode.to_string())),
+                ("method", s(|x| x.method.to_string())),
+                ("rtol", f(|x| x.rtol)),
+                ("pbm_grid_ratio", f(|x| x.pbm_grid_ratio)),
+                ("pbm_n_size", u(|x| x.pbm_n_size)),
+                ("table_grid_ratio", f(|x| x.table_grid_ratio)),
+                ("table_n_size", u(|x| x.table_n_size)),
+                ("status", s(|x| x.status.clone())),
+                ("refreshes", u(|x| x.refreshes)),
+                ("pbm_steps", Column::U64(r.iter().map(|x| x.pbm_steps).collect())),
+                ("table_wall_s", f(|x| x.walls[0])),
+                ("pbm_wall_s", f(|x| x.walls[1])),
+                ("refresh_wall_s", f(|x| x.walls[2])),
+                ("total_wall_s", f(|x| x.walls[3])),
+                ("speedup", f(|x| x.speedup)),
+                ("d10_rel_error", f(|x| x.errors.d10)),
+                ("d50_rel_error", f(|x| x.errors.d50)),
+                ("d90_rel_error", f(|x| x.errors.d90)),
+                ("psd_l1", f(|x| x.errors.psd_l1)),
+                ("porosity_abs_error", f(|x| x.errors.porosity)),
+                ("exact_m2_rel_error", f(|x| x.exact_m2)),
+                ("exact_density_error", f(|x| x.exact_density)),
             ],
         )
+        .expect("the writer names every schema column once")
     }
 }
 
