@@ -64,9 +64,18 @@ pub fn config(n: usize, steps: u64, normal: NormalModel) -> DemConfig {
 /// One embedded measurement: wall time per step (s) and the end state's positions.
 struct Embedded {
     per_step_s: f64,
+    /// Of the timed window, the time spent closing the events file (last batch, writer thread, fsync, rename).
+    finish_s: f64,
+    steps: u64,
     particles: usize,
     events: u64,
     end: Vec<[f64; 3]>,
+}
+
+/// Events cost per step of `ev` over `off` without the one-off close of the events file, whose fixed cost
+/// (fsync, rename) a short timed window would otherwise spread over its few steps.
+fn steady(ev: &Embedded, off: &Embedded) -> f64 {
+    (ev.per_step_s - ev.finish_s / ev.steps as f64) / off.per_step_s - 1.0
 }
 
 /// The box of `c` after [`WARM_UP_STRAIN`] (on 2 threads; the state does not depend on it) and the steps that took.
@@ -147,6 +156,7 @@ fn embedded_once(
             };
             w.step(sink, true).map_err(|e| e.to_string())?;
         }
+        let t_finish = Instant::now();
         let events = match parquet.as_mut() {
             Some(s) => s.finish().map_err(|e| e.to_string())?,
             None => 0,
@@ -154,6 +164,8 @@ fn embedded_once(
         let wall = t0.elapsed().as_secs_f64();
         Ok(Embedded {
             per_step_s: wall / steps as f64,
+            finish_s: t_finish.elapsed().as_secs_f64(),
+            steps,
             particles: w.particles.len(),
             events,
             end: w.particles.x.iter().map(|x| x.to_array()).collect(),
@@ -287,7 +299,8 @@ pub fn run(b: &DemBench) -> Result<(), PipelineError> {
         println!(
             "{} particles, {steps} steps after {warm} warm-up steps (Hooke): granflow 1 thread {:.3} ms/step ({:.3e} particle-steps/s); \
              2 threads {:.3} ms/step, speed-up {:.2}; events to Parquet ({} events) cost {:+.1} % on 1 thread, \
-             {:+.1} % on 2; end states of 1 and 2 threads bit-identical: {}",
+             {:+.1} % on 2, {:+.1} % / {:+.1} % without the one-off file close ({:.1} / {:.1} ms: last batch, fsync, rename); end states of 1 and 2 threads \
+             bit-identical: {}",
             one.particles,
             1e3 * one.per_step_s,
             pss(one.per_step_s),
@@ -296,6 +309,10 @@ pub fn run(b: &DemBench) -> Result<(), PipelineError> {
             ev.events,
             100.0 * (ev.per_step_s / one.per_step_s - 1.0),
             100.0 * (ev2.per_step_s / two.per_step_s - 1.0),
+            100.0 * steady(&ev, &one),
+            100.0 * steady(&ev2, &two),
+            1e3 * ev.finish_s,
+            1e3 * ev2.finish_s,
             if identical { "yes" } else { "NO" },
         );
         let mut row = serde_json::json!({
@@ -308,6 +325,10 @@ pub fn run(b: &DemBench) -> Result<(), PipelineError> {
             "events_cost_1t": ev.per_step_s / one.per_step_s - 1.0,
             "events_cost_2t": ev2.per_step_s / two.per_step_s - 1.0,
             "events": ev.events,
+            "events_cost_1t_without_close": steady(&ev, &one),
+            "events_cost_2t_without_close": steady(&ev2, &two),
+            "events_finish_1t_ms": 1e3 * ev.finish_s,
+            "events_finish_2t_ms": 1e3 * ev2.finish_s,
             "bit_identical": identical,
         });
         if k == 0 {
