@@ -66,10 +66,39 @@ struct Embedded {
     per_step_s: f64,
     /// Of the timed window, the time spent closing the events file (last batch, writer thread, fsync, rename).
     finish_s: f64,
+    /// Of the timed window, the stepping thread's time inside the sink's `record` calls.
+    record_s: f64,
     steps: u64,
     particles: usize,
     events: u64,
     end: Vec<[f64; 3]>,
+}
+
+/// A sink that times its inner sink's `record` calls (the stepping thread's own share of the events cost, which
+/// the run-to-run noise of the machine does not blur as it blurs a difference of two runs).
+struct TimedSink {
+    inner: ParquetSink,
+    record_s: f64,
+}
+
+impl EventSink for TimedSink {
+    fn record(
+        &mut self,
+        event: &crate::events::CollisionEvent,
+    ) -> Result<crate::events::Flow, crate::events::EventsError> {
+        let t = Instant::now();
+        let r = self.inner.record(event);
+        self.record_s += t.elapsed().as_secs_f64();
+        r
+    }
+    fn finish(&mut self) -> Result<u64, crate::events::EventsError> {
+        self.inner.finish()
+    }
+}
+
+/// The stepping thread's time in the sink (records and the close) over the events-off run time.
+fn in_sink(ev: &Embedded, off: &Embedded) -> f64 {
+    (ev.record_s + ev.finish_s) / (off.per_step_s * off.steps as f64)
 }
 
 /// Events cost per step of `ev` over `off` without the one-off close of the events file, whose fixed cost
@@ -145,7 +174,10 @@ fn embedded_once(
             w.step(&mut null, true).map_err(|e| e.to_string())?;
         }
         let mut parquet = match events {
-            Some(p) => Some(ParquetSink::create(p, &[]).map_err(|e| e.to_string())?),
+            Some(p) => Some(TimedSink {
+                inner: ParquetSink::create(p, &[]).map_err(|e| e.to_string())?,
+                record_s: 0.0,
+            }),
             None => None,
         };
         let t0 = Instant::now();
@@ -165,6 +197,7 @@ fn embedded_once(
         Ok(Embedded {
             per_step_s: wall / steps as f64,
             finish_s: t_finish.elapsed().as_secs_f64(),
+            record_s: parquet.map_or(0.0, |s| s.record_s),
             steps,
             particles: w.particles.len(),
             events,
@@ -299,7 +332,8 @@ pub fn run(b: &DemBench) -> Result<(), PipelineError> {
         println!(
             "{} particles, {steps} steps after {warm} warm-up steps (Hooke): granflow 1 thread {:.3} ms/step ({:.3e} particle-steps/s); \
              2 threads {:.3} ms/step, speed-up {:.2}; events to Parquet ({} events) cost {:+.1} % on 1 thread, \
-             {:+.1} % on 2, {:+.1} % / {:+.1} % without the one-off file close ({:.1} / {:.1} ms: last batch, fsync, rename); end states of 1 and 2 threads \
+             {:+.1} % on 2, {:+.1} % / {:+.1} % without the one-off file close ({:.1} / {:.1} ms: last batch, fsync, rename); the stepping thread's time in the sink \
+             {:.1} % / {:.1} % of the events-off run (records {:.1} / {:.1} ms); end states of 1 and 2 threads \
              bit-identical: {}",
             one.particles,
             1e3 * one.per_step_s,
@@ -313,6 +347,10 @@ pub fn run(b: &DemBench) -> Result<(), PipelineError> {
             100.0 * steady(&ev2, &two),
             1e3 * ev.finish_s,
             1e3 * ev2.finish_s,
+            100.0 * in_sink(&ev, &one),
+            100.0 * in_sink(&ev2, &two),
+            1e3 * ev.record_s,
+            1e3 * ev2.record_s,
             if identical { "yes" } else { "NO" },
         );
         let mut row = serde_json::json!({
@@ -329,6 +367,8 @@ pub fn run(b: &DemBench) -> Result<(), PipelineError> {
             "events_cost_2t_without_close": steady(&ev2, &two),
             "events_finish_1t_ms": 1e3 * ev.finish_s,
             "events_finish_2t_ms": 1e3 * ev2.finish_s,
+            "events_in_sink_1t": in_sink(&ev, &one),
+            "events_in_sink_2t": in_sink(&ev2, &two),
             "bit_identical": identical,
         });
         if k == 0 {
