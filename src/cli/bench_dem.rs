@@ -332,7 +332,7 @@ pub fn run(b: &DemBench) -> Result<(), PipelineError> {
         println!(
             "{} particles, {steps} steps after {warm} warm-up steps (Hooke): granflow 1 thread {:.3} ms/step ({:.3e} particle-steps/s); \
              2 threads {:.3} ms/step, speed-up {:.2}; events to Parquet ({} events) cost {:+.1} % on 1 thread, \
-             {:+.1} % on 2, {:+.1} % / {:+.1} % without the one-off file close ({:.1} / {:.1} ms: last batch, fsync, rename); the stepping thread's time in the sink \
+             {:+.1} % on 2, {:+.1} % / {:+.1} % without the one-off file close ({:.1} / {:.1} ms: the batches still queued, fsync, rename); the stepping thread's time in the sink \
              {:.1} % / {:.1} % of the events-off run (records {:.1} / {:.1} ms); end states of 1 and 2 threads \
              bit-identical: {}",
             one.particles,

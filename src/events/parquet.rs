@@ -3,6 +3,8 @@
 //! encodes it, so the encoding overlaps the simulation instead of stopping it. One consumer in FIFO order writes
 //! the same rows in the same order as a serial writer, and batches of a multiple of 1024 rows keep the Parquet
 //! writer's internal mini-batches (1024 rows) and hence its pages unchanged: the file is the same byte for byte.
+//! (That holds for non-nullable columns, as every schema column is; nullable ones would be cut at 20 000 rows, which
+//! 8 192 does not divide. Test `the_threaded_sink_writes_the_serial_writers_bytes`.)
 //! At most `QUEUE + 2` batches are in memory.
 use super::schema::COLLISION_EVENTS;
 use super::{CollisionEvent, EventSink, EventsError, Flow};
@@ -22,6 +24,8 @@ pub struct ParquetSink {
     worker: Option<JoinHandle<Result<TableWriter, EventsError>>>,
     buf: Vec<CollisionEvent>,
     count: u64,
+    /// Why the sink takes no more rows (an earlier error, or `finish`); later calls return it as an error.
+    closed: Option<String>,
 }
 
 impl ParquetSink {
@@ -42,7 +46,21 @@ impl ParquetSink {
             worker: Some(worker),
             buf: Vec::with_capacity(BATCH_ROWS),
             count: 0,
+            closed: None,
         })
+    }
+
+    fn check_open(&self) -> Result<(), EventsError> {
+        match &self.closed {
+            Some(why) => Err(EventsError::Writer(format!("the events sink is closed: {why}"))),
+            None => Ok(()),
+        }
+    }
+
+    /// Marks the sink closed by `e` and returns `e`.
+    fn fail(&mut self, e: EventsError) -> EventsError {
+        self.closed = Some(format!("an earlier write failed: {e}"));
+        e
     }
 
     /// Sends the buffered rows to the writer thread; a failed send means the thread stopped on an error, which
@@ -56,8 +74,12 @@ impl ParquetSink {
         if sent == Some(true) {
             return Ok(());
         }
-        self.tx = None;
-        self.join().map(|_| ())
+        // The thread stopped: its error, or (should it have returned without one) that the rows were lost.
+        let e = match self.join() {
+            Err(e) => e,
+            Ok(_) => EventsError::Writer("the writer thread stopped before the end of the rows".into()),
+        };
+        Err(self.fail(e))
     }
 
     /// Closes the channel and waits for the writer thread.
@@ -67,9 +89,14 @@ impl ParquetSink {
             .worker
             .take()
             .ok_or_else(|| EventsError::Writer("the sink is already finished".into()))?;
-        worker
-            .join()
-            .map_err(|_| EventsError::Writer("the writer thread panicked".into()))?
+        worker.join().map_err(|payload| {
+            let what = payload
+                .downcast_ref::<&str>()
+                .map(|s| s.to_string())
+                .or_else(|| payload.downcast_ref::<String>().cloned())
+                .unwrap_or_default();
+            EventsError::Writer(format!("the writer thread panicked: {what}"))
+        })?
     }
 }
 
@@ -133,6 +160,7 @@ pub fn events_to_columns(ev: &[CollisionEvent]) -> Vec<Column> {
 
 impl EventSink for ParquetSink {
     fn record(&mut self, event: &CollisionEvent) -> Result<Flow, EventsError> {
+        self.check_open()?;
         self.buf.push(event.clone());
         self.count += 1;
         if self.buf.len() >= BATCH_ROWS {
@@ -142,17 +170,23 @@ impl EventSink for ParquetSink {
     }
 
     fn finish(&mut self) -> Result<u64, EventsError> {
+        self.check_open()?;
         self.flush()?;
-        if self.worker.is_some() {
-            self.join()?.finish()?;
+        let done = self.join().and_then(|w| w.finish().map_err(EventsError::from));
+        match done {
+            Ok(_) => {
+                self.closed = Some("finished".into());
+                Ok(self.count)
+            }
+            Err(e) => Err(self.fail(e)),
         }
-        Ok(self.count)
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::events::ElementKind;
     use crate::io::read_table;
 
     #[test]
@@ -173,6 +207,58 @@ mod tests {
         let t = read_table(&p, &COLLISION_EVENTS).unwrap();
         assert_eq!(t.rows(), 1000);
         assert_eq!(t.col("v_n_first_m_s").unwrap().as_f64().unwrap()[999], 999.0);
+    }
+
+    /// The writer thread's 8 192-row batches give the same file, byte for byte, as the serial writer's one
+    /// `TableWriter::write` per 65 536 rows (what the sink did before the thread), over three row groups.
+    #[test]
+    fn the_threaded_sink_writes_the_serial_writers_bytes() {
+        let dir = tempfile::tempdir().unwrap();
+        let n = 2 * 65_536 + 1_234;
+        let events: Vec<CollisionEvent> = (0..n as u64)
+            .map(|k| CollisionEvent {
+                i: k,
+                j: k * 7 % 1000,
+                wall: k % 11 == 0,
+                t_first: 1e-6 * k as f64,
+                v_n_first: (k % 97) as f64 * 0.01,
+                element: if k % 3 == 0 {
+                    ElementKind::Kneading
+                } else {
+                    ElementKind::None
+                },
+                ..Default::default()
+            })
+            .collect();
+        let meta = [("key".to_string(), "value".to_string())];
+        let threaded = dir.path().join("threaded.parquet");
+        let mut s = ParquetSink::create(&threaded, &meta).unwrap();
+        for e in &events {
+            s.record(e).unwrap();
+        }
+        s.finish().unwrap();
+        let serial = dir.path().join("serial.parquet");
+        let mut w = TableWriter::create(&serial, &COLLISION_EVENTS, &meta).unwrap();
+        for chunk in events.chunks(65_536) {
+            w.write(events_to_columns(chunk)).unwrap();
+        }
+        w.finish().unwrap();
+        assert_eq!(std::fs::read(&threaded).unwrap(), std::fs::read(&serial).unwrap());
+    }
+
+    /// A sink whose file cannot be written reports the error, and stays closed: a later `finish` is an error
+    /// too, not a success with rows that were never written.
+    #[test]
+    fn a_failed_sink_stays_failed() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("ev.parquet");
+        let mut s = ParquetSink::create(&p, &[]).unwrap();
+        s.record(&CollisionEvent::default()).unwrap();
+        // The rename into place fails: the target's parent directory is gone.
+        std::fs::remove_dir_all(dir.path()).unwrap();
+        assert!(s.finish().is_err());
+        assert!(s.finish().is_err());
+        assert!(s.record(&CollisionEvent::default()).is_err());
     }
 
     /// Several batches through the writer thread land in order, and a sink dropped without `finish` leaves no

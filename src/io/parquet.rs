@@ -302,7 +302,16 @@ impl TableWriter {
     }
 
     /// Closes the file, fsyncs and renames it into place. Returns the number of rows written.
+    /// On failure the temp file is removed, as an unfinished writer's is on drop.
     pub fn finish(mut self) -> Result<u64, IoError> {
+        let result = self.close();
+        if result.is_err() {
+            let _ = fs::remove_file(&self.tmp);
+        }
+        result
+    }
+
+    fn close(&mut self) -> Result<u64, IoError> {
         let writer = self.writer.take().expect("finish once");
         let file = writer.into_inner().map_err(|e| IoError::NotParquet {
             path: self.tmp.clone(),
