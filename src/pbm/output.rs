@@ -168,7 +168,8 @@ pub fn summary_table(p: &Problem, sol: &Solution, t_end: f64) -> TableData {
     let g = &p.grid;
     let np = g.n_porosity();
     let sc = scales(p, t_end);
-    let mut cols: Vec<Vec<f64>> = vec![Vec::new(); 21];
+    // The f64 columns, by name, in the order of the row below.
+    let mut cols: Vec<(&str, Vec<f64>)> = vec![("", Vec::new()); 21];
     let (mut comp, mut prog): (Vec<u32>, Vec<[u64; 4]>) = (Vec::new(), Vec::new());
     for ((time, y), pr) in sol.times.iter().zip(&sol.states).zip(&sol.progress) {
         let err = balance_errors(p, y, &sc);
@@ -192,48 +193,51 @@ pub fn summary_table(p: &Problem, sol: &Solution, t_end: f64) -> TableData {
                 lint += li;
                 surf += (lq - li).max(0.0);
             }
+            let moisture = {
+                let (ms, ml) = (m[1] * p.densities.0, lsum.max(0.0) * p.densities.1);
+                if ms + ml > 0.0 { 100.0 * ml / (ms + ml) } else { 0.0 }
+            };
             let row = [
-                *time,
-                m[0],
-                m[1],
-                m[2],
-                quantile(&mut dist, 0.1),
-                quantile(&mut dist, 0.5),
-                quantile(&mut dist, 0.9),
-                if env > 0.0 { pore / env } else { 0.0 },
-                if m[0] > 0.0 { lsum / m[0] } else { 0.0 },
-                {
-                    let (ms, ml) = (m[1] * p.densities.0, lsum.max(0.0) * p.densities.1);
-                    if ms + ml > 0.0 { 100.0 * ml / (ms + ml) } else { 0.0 }
-                },
-                surf,
-                lint,
-                err[0],
-                err[1],
-                err[2],
-                err[3],
-                lost[NUMBER],
-                lost[SOLID],
-                out[SOLID],
-                sur[0],
-                sur[1],
+                ("time_s", *time),
+                ("m0", m[0]),
+                ("m1_m3", m[1]),
+                ("m2_m6", m[2]),
+                ("d10_envelope_m", quantile(&mut dist, 0.1)),
+                ("d50_envelope_m", quantile(&mut dist, 0.5)),
+                ("d90_envelope_m", quantile(&mut dist, 0.9)),
+                ("mean_porosity", if env > 0.0 { pore / env } else { 0.0 }),
+                ("mean_liquid_m3", if m[0] > 0.0 { lsum / m[0] } else { 0.0 }),
+                ("moisture_percent_ww", moisture),
+                ("surface_liquid_m3", surf),
+                ("pore_liquid_m3", lint),
+                ("number_error", err[0]),
+                ("solid_error", err[1]),
+                ("liquid_error", err[2]),
+                ("gas_error", err[3]),
+                ("lost_number", lost[NUMBER]),
+                ("lost_solid_m3", lost[SOLID]),
+                ("outflow_solid_m3", out[SOLID]),
+                ("surrogate_collision_fraction", sur[0]),
+                ("surrogate_mass_fraction", sur[1]),
             ];
-            for (v, x) in cols.iter_mut().zip(row) {
-                v.push(x);
+            for (k, (name, x)) in row.into_iter().enumerate() {
+                cols[k].0 = name;
+                cols[k].1.push(x);
             }
             comp.push(c as u32 + 1);
             prog.push(*pr);
         }
     }
-    let mut it = cols.into_iter();
-    let mut next = || Column::F64(it.next().unwrap_or_default());
-    let time = next();
-    let mut columns = vec![time, Column::U32(comp)];
-    for _ in 0..20 {
-        columns.push(next());
+    let mut columns: Vec<(&str, Column)> = cols.into_iter().map(|(name, v)| (name, Column::F64(v))).collect();
+    columns.push(("compartment", Column::U32(comp)));
+    for (q, name) in ["steps", "rejections", "newton_iterations", "lu_factorisations"]
+        .into_iter()
+        .enumerate()
+    {
+        columns.push((name, Column::U64(prog.iter().map(|p| p[q]).collect())));
     }
-    for q in 0..4 {
-        columns.push(Column::U64(prog.iter().map(|p| p[q]).collect()));
+    if sol.times.is_empty() {
+        return TableData::empty(&PBM_SUMMARY);
     }
-    TableData::new(&PBM_SUMMARY, columns)
+    TableData::named(&PBM_SUMMARY, columns).expect("the writer names every schema column once")
 }
