@@ -184,7 +184,8 @@ fn role(model: &Model, op: usize) -> String {
 
 pub fn calibration_table(model: &Model, r: &FitResult, spread: &super::bands::TableSpread) -> TableData {
     let p = model.params.len();
-    let mut c: Vec<Vec<f64>> = vec![Vec::new(); 13];
+    // The f64 columns, named by the row below.
+    let mut c: Vec<(&str, Vec<f64>)> = vec![("", Vec::new()); 13];
     let (mut names, mut scales, mut bound, mut ident) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
     for (k, q) in model.params.iter().enumerate() {
         let (est, se_phi) = (r.theta[k], r.se_phi[k]);
@@ -202,22 +203,23 @@ pub fn calibration_table(model: &Model, r: &FitResult, spread: &super::bands::Ta
         };
         ident.push(identifiable);
         let dem = super::bands::std_dev(spread.phi.iter().map(|phi| q.from_phi(phi[k])));
-        for (col, v) in c.iter_mut().zip([
-            est,
-            se,
-            if est != 0.0 { se / est.abs() } else { f64::NAN },
-            dem,
-            lo,
-            hi,
-            r.initial[k],
-            q.lower,
-            q.upper,
-            truth,
-            err,
-            r.chi2,
-            r.chi2_initial,
+        for (col, (name, v)) in c.iter_mut().zip([
+            ("estimate", est),
+            ("std_error", se),
+            ("relative_std_error", if est != 0.0 { se / est.abs() } else { f64::NAN }),
+            ("std_error_dem", dem),
+            ("lower_90", lo),
+            ("upper_90", hi),
+            ("initial", r.initial[k]),
+            ("lower_bound", q.lower),
+            ("upper_bound", q.upper),
+            ("truth", truth),
+            ("error_in_std_errors", err),
+            ("chi2", r.chi2),
+            ("chi2_initial", r.chi2_initial),
         ]) {
-            col.push(v);
+            col.0 = name;
+            col.1.push(v);
         }
         names.push(q.name.clone());
         scales.push(
@@ -229,30 +231,19 @@ pub fn calibration_table(model: &Model, r: &FitResult, spread: &super::bands::Ta
         );
         bound.push(r.at_bound[k]);
     }
-    let mut it = c.into_iter().map(Column::F64);
-    let mut next = || it.next().expect("column");
-    let cols = vec![
-        Column::Str(names),
-        next(),
-        next(),
-        next(),
-        next(),
-        next(),
-        next(),
-        next(),
-        next(),
-        next(),
-        Column::Str(scales),
-        Column::Bool(bound),
-        Column::Bool(ident),
-        next(),
-        next(),
-        next(),
-        next(),
-        Column::F64(vec![r.reduced_chi2; p]),
-        Column::U64(vec![r.n_residuals as u64; p]),
-    ];
-    TableData::new(&CALIBRATION, cols)
+    if p == 0 {
+        return TableData::empty(&CALIBRATION);
+    }
+    let mut cols: Vec<(&str, Column)> = c.into_iter().map(|(name, v)| (name, Column::F64(v))).collect();
+    cols.extend([
+        ("parameter", Column::Str(names)),
+        ("scale", Column::Str(scales)),
+        ("at_bound", Column::Bool(bound)),
+        ("identifiable", Column::Bool(ident)),
+        ("reduced_chi2", Column::F64(vec![r.reduced_chi2; p])),
+        ("n_residuals", Column::U64(vec![r.n_residuals as u64; p])),
+    ]);
+    TableData::named(&CALIBRATION, cols).expect("the writer names every schema column once")
 }
 
 /// Rows of `calibration_fit`; `pred` and `init` are the model values of every measurement (data order).

@@ -132,18 +132,33 @@ pub fn to_table(rows: &[LiquidRow]) -> crate::io::TableData {
     use crate::io::Column;
     let f = |g: &dyn Fn(&LiquidRow) -> f64| Column::F64(rows.iter().map(g).collect());
     let mut columns = vec![
-        f(&|r| r.time),
-        Column::U64(rows.iter().map(|r| r.step).collect()),
-        f(&|r| r.inventory.surface),
-        f(&|r| r.inventory.bridges),
-        Column::U64(rows.iter().map(|r| r.inventory.count).collect()),
-        Column::U64(rows.iter().map(|r| r.wet_particles).collect()),
+        ("time_s", f(&|r| r.time)),
+        ("step", Column::U64(rows.iter().map(|r| r.step).collect())),
+        ("surface_liquid_m3", f(&|r| r.inventory.surface)),
+        ("bridge_liquid_m3", f(&|r| r.inventory.bridges)),
+        ("bridges", Column::U64(rows.iter().map(|r| r.inventory.count).collect())),
+        (
+            "wet_particles",
+            Column::U64(rows.iter().map(|r| r.wet_particles).collect()),
+        ),
     ];
-    for k in 0..4 {
-        columns.push(f(&|r| r.surface_q[k]));
+    let surface = [
+        "surface_liquid_q10_m3",
+        "surface_liquid_q50_m3",
+        "surface_liquid_q90_m3",
+        "surface_liquid_max_m3",
+    ];
+    let bridge = [
+        "bridge_volume_q10_m3",
+        "bridge_volume_q50_m3",
+        "bridge_volume_q90_m3",
+        "bridge_volume_max_m3",
+    ];
+    for (k, name) in surface.into_iter().enumerate() {
+        columns.push((name, f(&|r| r.surface_q[k])));
     }
-    for k in 0..4 {
-        columns.push(f(&|r| r.bridge_q[k]));
+    for (k, name) in bridge.into_iter().enumerate() {
+        columns.push((name, f(&|r| r.bridge_q[k])));
     }
-    crate::io::TableData::new(&super::schema::DEM_LIQUID, columns)
+    crate::io::TableData::named(&super::schema::DEM_LIQUID, columns).expect("the writer names every schema column once")
 }
