@@ -180,8 +180,9 @@ impl World {
     /// One velocity-Verlet step; events of contacts ending in it go to `sink` when `emit` is set.
     ///
     /// The first half-kick, the drift and the largest peculiar displacement (the rebuild test) run as one parallel
-    /// pass, and the second half-kick with the finiteness check as another: per particle the same operations in
-    /// the same order as separate passes, with fewer parallel regions per step.
+    /// pass; the second half-kick with the finiteness check runs in the force gather's pass when there are no
+    /// walls, and as a pass of its own after the wall forces otherwise. Per particle these are the same operations
+    /// in the same order as separate passes, with fewer parallel regions per step.
     pub fn step(&mut self, sink: &mut dyn EventSink, emit: bool) -> Result<Flow, DemError> {
         let dt = self.dt;
         let max_disp2 = {
@@ -220,8 +221,14 @@ impl World {
         if self.neighbors.needs_rebuild_at(max_disp2, &self.particles, &self.bx) {
             self.neighbors.build(&self.particles, &self.bx);
         }
-        let flow = self.forces_unchecked(sink, emit)?;
-        let bad = {
+        // Without walls nothing adds to a particle's force after its gather, so the second half-kick runs in the
+        // gather's pass (the same operations on the same values, one parallel region fewer); wall forces come
+        // after the gather, so with walls the kick is a pass of its own.
+        let fused = self.walls.is_none().then_some((0.5 * dt, self.gravity));
+        let (flow, fused_bad) = self.forces_unchecked(sink, emit, fused)?;
+        let bad = if fused.is_some() {
+            fused_bad
+        } else {
             let (h, g) = (0.5 * dt, self.gravity);
             let Particles {
                 v,
@@ -256,7 +263,7 @@ impl World {
 
     /// [`Self::forces_unchecked`], failing on a non-finite force.
     fn compute_forces(&mut self, sink: &mut dyn EventSink, emit: bool) -> Result<Flow, DemError> {
-        let flow = self.forces_unchecked(sink, emit)?;
+        let (flow, _) = self.forces_unchecked(sink, emit, None)?;
         match self
             .particles
             .force
@@ -269,8 +276,14 @@ impl World {
     }
 
     /// Evaluates all pairs in parallel, gathers forces per particle in parallel, and handles ended contacts and
-    /// their events serially in pair order.
-    fn forces_unchecked(&mut self, sink: &mut dyn EventSink, emit: bool) -> Result<Flow, DemError> {
+    /// their events serially in pair order. With `kick = Some((Δt/2, g))` each particle also takes its second
+    /// half-kick right after its gather; the lowest index of a non-finite force is then returned.
+    fn forces_unchecked(
+        &mut self,
+        sink: &mut dyn EventSink,
+        emit: bool,
+        kick_after: Option<(f64, Vec3)>,
+    ) -> Result<(Flow, Option<usize>), DemError> {
         let npairs = self.neighbors.pairs.len();
         // Every slot is overwritten below; only the length has to follow the pair list.
         self.scratch.resize(npairs);
@@ -286,14 +299,25 @@ impl World {
 
         self.incidence.update(self.particles.len(), &self.neighbors);
         let (inc, scratch, pairs) = (&self.incidence, &self.scratch, &self.neighbors.pairs);
-        let Particles { force, torque, .. } = &mut self.particles;
-        let ((), (tally, ended)) = rayon::join(
+        let Particles {
+            force,
+            torque,
+            v,
+            omega,
+            inv_mass,
+            inv_inertia,
+            ..
+        } = &mut self.particles;
+        let (inv_mass, inv_inertia) = (&*inv_mass, &*inv_inertia);
+        let (bad, (tally, ended)) = rayon::join(
             || {
                 force
                     .par_iter_mut()
                     .zip(torque.par_iter_mut())
+                    .zip(v.par_iter_mut())
+                    .zip(omega.par_iter_mut())
                     .enumerate()
-                    .for_each(|(p, (f, t))| {
+                    .filter_map(|(p, (((f, t), v), w))| {
                         let (mut fa, mut ta) = (Vec3::ZERO, Vec3::ZERO);
                         for &k in &inc.pairs[inc.start[p] as usize..inc.start[p + 1] as usize] {
                             if let PairOut::Active { force: cf, .. } = scratch.get(k as usize) {
@@ -307,7 +331,11 @@ impl World {
                             }
                         }
                         (*f, *t) = (fa, ta);
+                        let (h, g) = kick_after?;
+                        kick(v, w, fa, ta, inv_mass[p], inv_inertia[p], g, h);
+                        (!fa.norm2().is_finite()).then_some(p)
                     })
+                    .min()
             },
             || tally_pairs(scratch),
         );
@@ -356,7 +384,7 @@ impl World {
             }
         }
         self.tally = tally;
-        Ok(flow)
+        Ok((flow, bad))
     }
 
     /// Applies this step's bridge filling serially in pair order (deterministic for any thread count). A particle
