@@ -53,7 +53,8 @@ impl PairOuts {
         }
     }
 
-    /// The outcomes in pair order.
+    /// The outcomes in pair order (test reference).
+    #[cfg(test)]
     pub fn iter(&self) -> impl Iterator<Item = &PairOut> + '_ {
         (0..self.len()).map(|k| self.get(k))
     }

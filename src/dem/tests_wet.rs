@@ -285,6 +285,34 @@ fn wet_run_is_bit_identical_on_one_and_two_threads() {
     assert!(ea.iter().any(|e| e.bridge_ruptured));
 }
 
+/// The Verlet skin sets how often the list is rebuilt and how many idle pairs it holds, not the physics: every
+/// pair within contact (or bridge) range is listed whatever the skin, forces are gathered over the active pairs
+/// in pair order, and bridges take their liquid in the same order. A thin skin (the S2 study's 0.05) and the
+/// default 0.2 give the same state and events to every bit.
+#[test]
+fn wet_trajectory_does_not_depend_on_the_skin() {
+    let run = |skin: f64| {
+        let mut c = wet_box(2000.0);
+        c.skin_fraction = skin;
+        let mut w = build(&c, &mut NullSink::default()).unwrap().world;
+        let mut sink = VecSink::default();
+        for _ in 0..600 {
+            w.step(&mut sink, true).unwrap();
+        }
+        (wet_bits(&w), sink.events, w.neighbors.builds, w.neighbors.pairs.len())
+    };
+    let (a, ea, builds_a, pairs_a) = run(0.2);
+    let (b, eb, builds_b, pairs_b) = run(0.05);
+    assert!(a == b, "state differs between skins 0.2 and 0.05");
+    assert_eq!(ea, eb);
+    assert!(ea.iter().any(|e| e.bridge_ruptured));
+    // The runs really differ in their lists: more rebuilds of a shorter list.
+    assert!(
+        builds_b > builds_a && pairs_b < pairs_a,
+        "{builds_a}/{builds_b} builds, {pairs_a}/{pairs_b} pairs"
+    );
+}
+
 #[test]
 fn wet_checkpoint_restart_continues_bit_identically() {
     let c = wet_box(2000.0);

@@ -6,8 +6,10 @@
 //! parallel per particle, each particle summing its pairs in pair order (an incidence list rebuilt with the
 //! neighbour list), which is the order of a serial scatter over the pairs, so the sums are the same bits. The
 //! contact count, elastic energy and contact virial are summed per fixed chunk of pairs in parallel and the chunks
-//! added in order; ended contacts are collected per chunk and handled serially in pair order. The result is bit-identical for any thread count, and the event
-//! sink only reads (turning events on or off cannot change a trajectory).
+//! added in order; ended contacts are collected per chunk and handled serially in pair order. The bridges' liquid
+//! filling is taken from each particle in the same gather (its pairs in pair order) and added to each bridge per
+//! pair. The result is bit-identical for any thread count, and the event sink only reads (turning events on or
+//! off cannot change a trajectory).
 use rayon::prelude::*;
 
 use super::boundary::LeesEdwardsBox;
@@ -51,7 +53,7 @@ pub struct World {
     scratch: PairOuts,
     /// Kneading-zone walls (Issue 6; `walls.rs`), `None` for the shear box.
     pub walls: Option<Box<super::walls::WallSet>>,
-    /// Per-particle liquid demanded by its bridges this step, then the outflow scale factor (scratch).
+    /// Per-particle outflow scale of this step's bridge filling (scratch; see [`Drain`]).
     outflow: Vec<f64>,
     /// Wetting-zone source (`supply = "source"`), applied after the liquid transfers of every step.
     pub source: Option<super::liquid::SlabSource>,
@@ -298,12 +300,15 @@ impl World {
             });
 
         self.incidence.update(self.particles.len(), &self.neighbors);
+        let wet = self.model.bridge != BridgeModel::None;
+        self.outflow.resize(self.particles.len(), 1.0);
         let (inc, scratch, pairs) = (&self.incidence, &self.scratch, &self.neighbors.pairs);
         let Particles {
             force,
             torque,
             v,
             omega,
+            liquid,
             inv_mass,
             inv_inertia,
             ..
@@ -316,21 +321,31 @@ impl World {
                     .zip(torque.par_iter_mut())
                     .zip(v.par_iter_mut())
                     .zip(omega.par_iter_mut())
+                    .zip(liquid.par_iter_mut().zip(self.outflow.par_iter_mut()))
                     .enumerate()
-                    .filter_map(|(p, (((f, t), v), w))| {
+                    .filter_map(|(p, ((((f, t), v), w), (l, scale)))| {
+                        let mine = &inc.pairs[inc.start[p] as usize..inc.start[p + 1] as usize];
                         let (mut fa, mut ta) = (Vec3::ZERO, Vec3::ZERO);
-                        for &k in &inc.pairs[inc.start[p] as usize..inc.start[p + 1] as usize] {
+                        let mut drain = wet.then(Drain::default);
+                        for &k in mine {
                             if let PairOut::Active { force: cf, .. } = scratch.get(k as usize) {
-                                if pairs[k as usize][0] as usize == p {
+                                let first = pairs[k as usize][0] as usize == p;
+                                if first {
                                     fa += cf.force_i;
                                     ta += cf.torque_i;
                                 } else {
                                     fa -= cf.force_i;
                                     ta += cf.torque_j;
                                 }
+                                if let Some(d) = drain.as_mut() {
+                                    d.note(cf.transfer, usize::from(!first));
+                                }
                             }
                         }
                         (*f, *t) = (fa, ta);
+                        if let Some(d) = &drain {
+                            *scale = d.take(l, p, mine, scratch, pairs);
+                        }
                         let (h, g) = kick_after?;
                         kick(v, w, fa, ta, inv_mass[p], inv_inertia[p], g, h);
                         (!fa.norm2().is_finite()).then_some(p)
@@ -339,8 +354,8 @@ impl World {
             },
             || tally_pairs(scratch),
         );
-        if self.model.bridge != BridgeModel::None {
-            self.apply_transfers();
+        if wet {
+            self.fill_bridges();
         }
         if let Some(src) = self.source.as_mut() {
             src.apply(&mut self.particles);
@@ -387,42 +402,27 @@ impl World {
         Ok((flow, bad))
     }
 
-    /// Applies this step's bridge filling serially in pair order (deterministic for any thread count). A particle
-    /// whose bridges together demand more than its surface liquid L has every outflow scaled by
-    /// L/demand·(1 − 1e-12), so L never goes negative; each q leaves the particle and enters the bridge with the
-    /// same rounded value, so Σ L + Σ V_b is conserved to round-off.
-    fn apply_transfers(&mut self) {
-        let n = self.particles.len();
-        self.outflow.clear();
-        self.outflow.resize(n, 0.0);
-        for (k, out) in self.scratch.iter().enumerate() {
-            if let PairOut::Active { force, .. } = out {
-                let transfer = force.transfer;
-                let [i, j] = self.neighbors.pairs[k];
-                self.outflow[i as usize] += transfer[0].max(0.0);
-                self.outflow[j as usize] += transfer[1].max(0.0);
-            }
-        }
-        let liquid = &mut self.particles.liquid;
-        for (o, &l) in self.outflow.iter_mut().zip(liquid.iter()) {
-            *o = if *o > l { l / *o * (1.0 - 1e-12) } else { 1.0 };
-        }
-        for (k, out) in self.scratch.iter().enumerate() {
-            if let PairOut::Active { force, .. } = out
-                && force.transfer != [0.0, 0.0]
-                && let Some(c) = self.neighbors.slots[k].as_mut()
-            {
-                let [i, j] = self.neighbors.pairs[k];
-                let (i, j) = (i as usize, j as usize);
-                let scale = |q: f64, s: f64| if q > 0.0 { q * s } else { q };
-                let transfer = force.transfer;
-                let (qi, qj) = (scale(transfer[0], self.outflow[i]), scale(transfer[1], self.outflow[j]));
-                liquid[i] -= qi;
-                liquid[j] -= qj;
-                c.history.bridge_volume += qi;
-                c.history.bridge_volume += qj;
-            }
-        }
+    /// Moves this step's bridge filling into the bridges, after [`Drain`] has taken it from the
+    /// particles and left each particle's outflow scale in `outflow`: each bridge receives the same rounded q_i
+    /// and q_j that left its two particles, so Σ L + Σ V_b is conserved to round-off. Pairs touch only their own
+    /// slot (parallel, the same bits for any thread count).
+    fn fill_bridges(&mut self) {
+        let (scratch, pairs, scale) = (&self.scratch, &self.neighbors.pairs, &self.outflow);
+        self.neighbors
+            .slots
+            .par_iter_mut()
+            .zip(pairs.par_iter())
+            .enumerate()
+            .for_each(|(k, (slot, &[i, j]))| {
+                if let PairOut::Active { force, .. } = scratch.get(k)
+                    && force.transfer != [0.0, 0.0]
+                    && let Some(c) = slot.as_mut()
+                {
+                    let [qi, qj] = force.transfer;
+                    c.history.bridge_volume += scaled_outflow(qi, scale[i as usize]);
+                    c.history.bridge_volume += scaled_outflow(qj, scale[j as usize]);
+                }
+            });
     }
 
     /// Emits one event per contact still open, flagged `open_at_end`, in pair order (the contacts stay live).
@@ -483,6 +483,66 @@ impl World {
                 0.0
             }
         })
+    }
+}
+
+/// A bridge's demand q on a particle after that particle's outflow scale (inflows, q ≤ 0, are never scaled).
+#[inline]
+fn scaled_outflow(q: f64, scale: f64) -> f64 {
+    if q > 0.0 { q * scale } else { q }
+}
+
+/// Outflows of one particle's bridges kept on the stack during the force gather (one cache line).
+const DRAIN_CAP: usize = 8;
+
+/// This step's model-C filling of one particle's bridges, noted in pair order during the force gather's pass
+/// over its pairs and then taken from its surface liquid L. A particle whose bridges together demand more than L
+/// has every outflow scaled by L/demand·(1 − 1e-12), so L never goes negative. The demand is summed and the
+/// outflows are taken in pair order, the order of a serial pass over the pairs, so the result is the same bits
+/// for any thread count. Up to [`DRAIN_CAP`] outflows are kept; a particle with more reads its pairs again.
+#[derive(Default)]
+struct Drain {
+    demand: f64,
+    q: [f64; DRAIN_CAP],
+    n: usize,
+}
+
+impl Drain {
+    /// One active pair's transfer [q_i, q_j]; `side` 0 when the particle is the pair's i.
+    #[inline]
+    fn note(&mut self, transfer: [f64; 2], side: usize) {
+        self.demand += transfer[side].max(0.0);
+        if transfer != [0.0, 0.0] {
+            if let Some(q) = self.q.get_mut(self.n) {
+                *q = transfer[side];
+            }
+            self.n += 1;
+        }
+    }
+
+    /// Takes the outflows of particle `p` (its pairs `mine`, ascending) from `l` and returns the outflow scale.
+    #[inline]
+    fn take(&self, l: &mut f64, p: usize, mine: &[u32], scratch: &PairOuts, pairs: &[[u32; 2]]) -> f64 {
+        let scale = if self.demand > *l {
+            *l / self.demand * (1.0 - 1e-12)
+        } else {
+            1.0
+        };
+        if self.n <= DRAIN_CAP {
+            for &q in &self.q[..self.n] {
+                *l -= scaled_outflow(q, scale);
+            }
+            return scale;
+        }
+        for &k in mine {
+            if let PairOut::Active { force, .. } = scratch.get(k as usize)
+                && force.transfer != [0.0, 0.0]
+            {
+                let side = usize::from(pairs[k as usize][0] as usize != p);
+                *l -= scaled_outflow(force.transfer[side], scale);
+            }
+        }
+        scale
     }
 }
 
@@ -571,7 +631,7 @@ fn evaluate_pair(
     let c = slot.get_or_insert_with(|| {
         let coeffs = law.pair(&p.props(i), &p.props(j), -g.v_n);
         let mut c = Contact::begin(coeffs, &g, t, dt, p, i, j, bx.length.z);
-        model.form_bridge(&mut c.history, p.liquid[i], p.liquid[j]);
+        model.form_bridge(&mut c.history, p.liquid[i], p.liquid[j], [p.radius[i], p.radius[j]], dt);
         c
     });
     let touching = g.overlap > 0.0;

@@ -70,19 +70,61 @@ pub fn reference_time(ri: f64, rj: f64, mu: f64, sigma: f64) -> f64 {
     2.0 * ri * rj / (ri + rj) * mu / sigma
 }
 
+/// The constants of one bridge that depend only on the two radii and Δt: R = √(R_i R_j) and R³ of the Mikami
+/// force, the model-C step factor 1 − e^{−c_f Δt/t_ref} and φ_tr of both particles (S2 eq. 7–9). Computed once
+/// when the bridge forms ([`MikamiBridge::terms`]) with the same operations the per-step formulas used, so the
+/// forces and transfers are the same bits as evaluating them every step.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct BridgeTerms {
+    r: f64,
+    r3: f64,
+    fill: f64,
+    phi_i: f64,
+    phi_j: f64,
+}
+
 impl MikamiBridge {
     /// Lian rupture distance (1 + θ/2) V_b^{1/3} (m).
     pub fn rupture_distance(&self, volume: f64) -> f64 {
         (1.0 + 0.5 * self.contact_angle_rad) * volume.max(0.0).cbrt()
     }
 
+    /// Whether a bridge of volume `volume` at surface gap `gap` ≥ 0 is certainly inside its rupture distance,
+    /// decided without the cube root: gap³ < (1 + θ/2)³ V (1 − 1e-9). The margin exceeds the rounding of both
+    /// sides (a few ulp), so `true` implies `gap < rupture_distance(volume)` as computed; `false` decides
+    /// nothing (the caller then evaluates the rupture distance).
+    #[inline]
+    pub fn surely_within_rupture(&self, volume: f64, gap: f64) -> bool {
+        let k = 1.0 + 0.5 * self.contact_angle_rad;
+        gap * gap * gap < volume * (k * k * k) * (1.0 - 1e-9)
+    }
+
+    /// The per-pair constants of a bridge between radii `ri`, `rj` stepped with `dt`.
+    pub fn terms(&self, ri: f64, rj: f64, dt: f64) -> BridgeTerms {
+        let r = (ri * rj).sqrt();
+        let phi_i = transfer_fraction(ri, rj);
+        BridgeTerms {
+            r,
+            r3: r * r * r,
+            fill: -(-self.rate(ri, rj) * dt).exp_m1(),
+            phi_i,
+            phi_j: if ri == rj { phi_i } else { transfer_fraction(rj, ri) },
+        }
+    }
+
     /// Magnitude of the attractive Mikami capillary force at surface gap `gap` (m) (N, ≥ 0).
     pub fn capillary_force(&self, ri: f64, rj: f64, volume: f64, gap: f64) -> f64 {
+        self.capillary_force_with(&self.terms(ri, rj, 0.0), volume, gap)
+    }
+
+    /// [`Self::capillary_force`] from a bridge's precomputed [`BridgeTerms`].
+    #[inline]
+    pub fn capillary_force_with(&self, t: &BridgeTerms, volume: f64, gap: f64) -> f64 {
         if volume <= 0.0 {
             return 0.0;
         }
-        let r = (ri * rj).sqrt();
-        let v = volume / (r * r * r);
+        let r = t.r;
+        let v = volume / t.r3;
         let lv = v.ln();
         let th = self.contact_angle_rad;
         let a = -1.1 * (-0.53 * lv).exp(); // V*^−0.53, sharing the logarithm
@@ -110,12 +152,15 @@ impl MikamiBridge {
     /// Liquid moved from (i, j) into the bridge in one step of length `dt`, [q_i, q_j] (m³; negative: to the
     /// particle), from the surface liquids `li`, `lj` and the bridge volume `vb` (model C, exact for frozen L).
     pub fn transfer(&self, ri: f64, rj: f64, li: f64, lj: f64, vb: f64, dt: f64) -> [f64; 2] {
-        let a = -(-self.rate(ri, rj) * dt).exp_m1();
-        let phi_i = transfer_fraction(ri, rj);
-        let phi_j = if ri == rj { phi_i } else { transfer_fraction(rj, ri) };
-        let qi = 0.5 * (phi_i * li - vb);
-        let qj = 0.5 * (phi_j * lj - vb);
-        [a * qi, a * qj]
+        Self::transfer_with(&self.terms(ri, rj, dt), li, lj, vb)
+    }
+
+    /// [`Self::transfer`] from a bridge's precomputed [`BridgeTerms`].
+    #[inline]
+    pub fn transfer_with(t: &BridgeTerms, li: f64, lj: f64, vb: f64) -> [f64; 2] {
+        let qi = 0.5 * (t.phi_i * li - vb);
+        let qj = 0.5 * (t.phi_j * lj - vb);
+        [t.fill * qi, t.fill * qj]
     }
 }
 
@@ -160,6 +205,64 @@ mod tests {
         let lv = v.ln();
         assert!((f0 - ((-0.0082 * lv + 0.48).exp() + 0.0018 * lv + 0.078)).abs() < 1e-14);
         assert!((f0 - 1.786).abs() < 1e-3, "F/(πσR) = {f0}");
+    }
+
+    /// `surely_within_rupture` may say "inside" only where the cube-root test says so too, including gaps one
+    /// ulp either side of the computed rupture distance, over volumes across ten decades and two contact angles.
+    #[test]
+    fn the_cube_test_never_contradicts_the_rupture_distance() {
+        let mut inside = 0;
+        for th in [0.0, 0.7] {
+            let m = MikamiBridge {
+                contact_angle_rad: th,
+                ..Default::default()
+            };
+            for e in 0..400 {
+                let v = 1e-20 * 10f64.powf(e as f64 / 40.0) * (1.0 + 0.37 * ((e * 7919) % 13) as f64 / 13.0);
+                let rup = m.rupture_distance(v);
+                let ulp = |x: f64, k: i64| f64::from_bits((x.to_bits() as i64 + k) as u64);
+                for gap in [
+                    0.0,
+                    0.5 * rup,
+                    0.999_999 * rup,
+                    ulp(rup, -2),
+                    ulp(rup, -1),
+                    rup,
+                    ulp(rup, 1),
+                    1.5 * rup,
+                ] {
+                    if m.surely_within_rupture(v, gap) {
+                        inside += 1;
+                        assert!(gap < rup, "V = {v:e}, gap = {gap:e}, rupture at {rup:e}");
+                    }
+                }
+                assert!(!m.surely_within_rupture(0.0, 0.0) && !m.surely_within_rupture(-v, 0.0));
+            }
+        }
+        // It decides the bulk of the cases (gap ≤ 0.999999 of the distance), not just a few.
+        assert!(inside >= 2 * 400 * 3, "{inside} decided");
+    }
+
+    /// The per-bridge constants give the closed-form model-C step and Mikami force of the module docs, and the
+    /// same transfer as the per-call formula to the bit.
+    #[test]
+    fn bridge_terms_give_the_closed_form_step_and_force() {
+        let m = MikamiBridge::default();
+        for (ri, rj) in [(5e-4, 5e-4), (5e-4, 3e-4), (2e-4, 9e-4)] {
+            let dt = 3.68e-7;
+            let t = m.terms(ri, rj, dt);
+            let (li, lj, vb) = (4e-13, 1e-14, 2e-15);
+            let a = 1.0 - (-(1.0 / (2.0 * ri * rj / (ri + rj) * 1e-3 / 0.072)) * dt).exp();
+            let (pi, pj) = (transfer_fraction(ri, rj), transfer_fraction(rj, ri));
+            let q = MikamiBridge::transfer_with(&t, li, lj, vb);
+            assert!((q[0] - a * 0.5 * (pi * li - vb)).abs() <= 1e-12 * q[0].abs());
+            assert!((q[1] - a * 0.5 * (pj * lj - vb)).abs() <= 1e-12 * q[1].abs());
+            assert_eq!(q, m.transfer(ri, rj, li, lj, vb, dt));
+            let r: f64 = (ri * rj).sqrt();
+            let lv = (vb / (r * r * r)).ln();
+            let f = std::f64::consts::PI * 0.072 * r * ((-0.0082 * lv + 0.48).exp() + 0.0018 * lv + 0.078);
+            assert!((m.capillary_force_with(&t, vb, 0.0) - f).abs() <= 1e-15 * f);
+        }
     }
 
     #[test]

@@ -22,7 +22,7 @@ pub mod tangential;
 
 pub use damping::DampingModel;
 pub use geometry::ContactGeometry;
-pub use liquid_bridge::{BridgeModel, MikamiBridge};
+pub use liquid_bridge::{BridgeModel, BridgeTerms, MikamiBridge};
 pub use mixing::{MaterialLaw, PairCoefficients, ParticleProps, RestitutionCorrelation};
 pub use normal::NormalModel;
 pub use rolling::RollingModel;
@@ -40,6 +40,8 @@ pub struct ContactHistory {
     pub bridge_formed: bool,
     /// Bridge liquid volume V_b (m³).
     pub bridge_volume: f64,
+    /// The bridge's constants from the two radii and Δt, set when it forms (zero without a bridge).
+    pub bridge_terms: BridgeTerms,
 }
 
 /// Whether a contact is (still) active and the gap at which its lifetime ends.
@@ -47,7 +49,8 @@ pub struct ContactHistory {
 pub struct Liveness {
     pub active: bool,
     /// Signed distance to the end of the contact (m): the overlap for a dry contact, overlap + rupture distance
-    /// for a bridge (interpolates the end time within the step).
+    /// for a bridge (interpolates the end time within the step). Only computed for an inactive contact (NaN for
+    /// an active bridge, whose rupture distance is not needed).
     pub end_gap: f64,
     /// The contact is held by a bridge (its end is a rupture).
     pub bridged: bool,
@@ -126,11 +129,24 @@ impl ContactModel {
 
     /// Starts a bridge on a contact when at least one of the two surfaces carries liquid (S2 §2.2: a bridge
     /// forms when wet particles touch): at first touch, and on contacts already touching when a running world is
-    /// wetted. Dry laws and formed bridges are left as they are.
-    pub fn form_bridge(&self, history: &mut ContactHistory, liquid_i: f64, liquid_j: f64) {
-        if self.bridge != BridgeModel::None && !history.bridge_formed && liquid_i + liquid_j > 0.0 {
+    /// wetted. Dry laws and formed bridges are left as they are. `radii` are those of [i, j]; `dt` the time step.
+    pub fn form_bridge(&self, history: &mut ContactHistory, liquid_i: f64, liquid_j: f64, radii: [f64; 2], dt: f64) {
+        if let BridgeModel::Mikami(m) = self.bridge
+            && !history.bridge_formed
+            && liquid_i + liquid_j > 0.0
+        {
             history.bridge_formed = true;
             history.bridge_volume = 0.0;
+            history.bridge_terms = m.terms(radii[0], radii[1], dt);
+        }
+    }
+
+    /// The constants of a formed bridge between radii [i, j] stepped with `dt` (as [`Self::form_bridge`] sets
+    /// them; zero for dry laws). Used to restore them from a checkpoint.
+    pub fn bridge_terms(&self, radii: [f64; 2], dt: f64) -> BridgeTerms {
+        match self.bridge {
+            BridgeModel::Mikami(m) => m.terms(radii[0], radii[1], dt),
+            BridgeModel::None => BridgeTerms::default(),
         }
     }
 
@@ -139,9 +155,19 @@ impl ContactModel {
     pub fn liveness(&self, g: &ContactGeometry, history: Option<&ContactHistory>) -> Liveness {
         match (self.bridge, history) {
             (BridgeModel::Mikami(m), Some(h)) if h.bridge_formed => {
+                // Touching, or surely inside the rupture distance: active without the cube root (the rupture
+                // distance is ≥ 0, and see `surely_within_rupture`); otherwise decide on the distance itself.
+                let gap = -g.overlap;
+                if gap < 0.0 || m.surely_within_rupture(h.bridge_volume, gap) {
+                    return Liveness {
+                        active: true,
+                        end_gap: f64::NAN,
+                        bridged: true,
+                    };
+                }
                 let rup = m.rupture_distance(h.bridge_volume);
                 Liveness {
-                    active: -g.overlap < rup,
+                    active: gap < rup,
                     end_gap: g.overlap + rup,
                     bridged: true,
                 }
@@ -182,10 +208,10 @@ impl ContactModel {
             }
         };
         if let (BridgeModel::Mikami(m), true) = (self.bridge, history.bridge_formed) {
-            let (ri, rj) = (g.radius_i, g.radius_j);
-            let f_cap = m.capillary_force(ri, rj, history.bridge_volume, -g.overlap);
+            let t = &history.bridge_terms;
+            let f_cap = m.capillary_force_with(t, history.bridge_volume, -g.overlap);
             force.force_i += g.normal * (m.viscous_force(g) - f_cap);
-            force.transfer = m.transfer(ri, rj, liquid[0], liquid[1], history.bridge_volume, dt);
+            force.transfer = MikamiBridge::transfer_with(t, liquid[0], liquid[1], history.bridge_volume);
         }
         force
     }
