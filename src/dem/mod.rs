@@ -10,9 +10,10 @@
 //! Wet DEM (S2 §2.2, model.md §6.2): with `liquid.bridge = mikami` a bridge forms when two particles touch and at
 //! least one carries surface liquid, fills by Mohan model C towards V_b = ½(φ_i L_i + φ_j L_j) (S2 eq. 7–9, 11),
 //! pulls with the Mikami capillary force, and ruptures at the Lian distance (1 + θ/2) V_b^{1/3}, returning its
-//! liquid 50/50; the contact (and its collision event) ends at rupture. Liquid moves serially in pair order after
-//! the parallel pair evaluation, so Σ L + Σ V_b is conserved to round-off and results do not depend on the thread
-//! count ([`contact::liquid_bridge`], [`liquid`]).
+//! liquid 50/50; the contact (and its collision event) ends at rupture. After the parallel pair evaluation each
+//! particle gives its bridges their liquid in pair order (in the force gather) and each bridge takes the same
+//! rounded amounts, so Σ L + Σ V_b is conserved to round-off and results do not depend on the thread count
+//! ([`contact::liquid_bridge`], [`liquid`]).
 //!
 //! Entry point: [`run`]. Lower-level pieces ([`World`], [`setup::build`], checkpoints) are public for tests,
 //! benchmarks and later scenes.

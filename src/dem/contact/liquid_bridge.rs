@@ -73,14 +73,24 @@ pub fn reference_time(ri: f64, rj: f64, mu: f64, sigma: f64) -> f64 {
 /// The constants of one bridge that depend only on the two radii and Δt: R = √(R_i R_j) and R³ of the Mikami
 /// force, the model-C step factor 1 − e^{−c_f Δt/t_ref} and φ_tr of both particles (S2 eq. 7–9). Computed once
 /// when the bridge forms ([`MikamiBridge::terms`]) with the same operations the per-step formulas used, so the
-/// forces and transfers are the same bits as evaluating them every step.
+/// forces and transfers are the same bits as evaluating them every step. They carry the Δt they were made for,
+/// so a contact law stepped with another Δt remakes them ([`BridgeTerms::made_for`]).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct BridgeTerms {
+    dt: f64,
     r: f64,
     r3: f64,
     fill: f64,
     phi_i: f64,
     phi_j: f64,
+}
+
+impl BridgeTerms {
+    /// Whether these constants were made for time step `dt`.
+    #[inline]
+    pub fn made_for(&self, dt: f64) -> bool {
+        self.dt == dt
+    }
 }
 
 impl MikamiBridge {
@@ -104,6 +114,7 @@ impl MikamiBridge {
         let r = (ri * rj).sqrt();
         let phi_i = transfer_fraction(ri, rj);
         BridgeTerms {
+            dt,
             r,
             r3: r * r * r,
             fill: -(-self.rate(ri, rj) * dt).exp_m1(),

@@ -40,7 +40,8 @@ pub struct ContactHistory {
     pub bridge_formed: bool,
     /// Bridge liquid volume V_b (m³).
     pub bridge_volume: f64,
-    /// The bridge's constants from the two radii and Δt, set when it forms (zero without a bridge).
+    /// The bridge's constants from the two radii and Δt, set when it forms (zero without a bridge) and remade
+    /// by [`ContactModel::evaluate`] if the step's Δt is not the one they were made for.
     pub bridge_terms: BridgeTerms,
 }
 
@@ -70,7 +71,7 @@ pub struct ContactForce {
     /// Elastic energy in the normal spring (J).
     pub energy: f64,
     /// Liquid moved from [i, j] into the bridge this step (m³; negative: back to the particle; zero without a
-    /// bridge). Applied serially by the world, which caps it by the particles' surface liquid.
+    /// bridge). Applied by the world in pair order, which caps it by the particles' surface liquid.
     pub transfer: [f64; 2],
 }
 
@@ -208,6 +209,9 @@ impl ContactModel {
             }
         };
         if let (BridgeModel::Mikami(m), true) = (self.bridge, history.bridge_formed) {
+            if !history.bridge_terms.made_for(dt) {
+                history.bridge_terms = m.terms(g.radius_i, g.radius_j, dt);
+            }
             let t = &history.bridge_terms;
             let f_cap = m.capillary_force_with(t, history.bridge_volume, -g.overlap);
             force.force_i += g.normal * (m.viscous_force(g) - f_cap);
@@ -275,6 +279,43 @@ mod tests {
                 RollingModel::ConstantTorque { rolling_friction: 0.01 },
             )
             .is_ok()
+        );
+    }
+
+    /// A bridge whose constants were made for another Δt (a changed time step) takes this step's: its transfer
+    /// is the per-call formula's at the new Δt, to the bit.
+    #[test]
+    fn bridge_constants_follow_the_time_step() {
+        let m = MikamiBridge::default();
+        let model = ContactModel::try_new(
+            NormalModel::Hooke,
+            DampingModel::LinearRestitution,
+            TangentialModel::None,
+            RollingModel::None,
+        )
+        .unwrap()
+        .with_bridge(BridgeModel::Mikami(m));
+        let c = PairCoefficients {
+            y_eff: 1e9,
+            g_eff: 4e8,
+            r_eff: 2.5e-4,
+            m_eff: 1e-6,
+            restitution: 0.8,
+            friction: 0.3,
+            k_linear: 1e5,
+        };
+        let (ri, rj, li, lj) = (5e-4, 4e-4, 3e-13, 0.0);
+        let g = ContactGeometry::new(Vec3::new(0.0, 9.05e-4, 0.0), Vec3::ZERO, Vec3::ZERO, Vec3::ZERO, ri, rj).unwrap();
+        let mut h = ContactHistory::default();
+        model.form_bridge(&mut h, li, lj, [ri, rj], 1e-7);
+        h.bridge_volume = 1e-15;
+        let f = model.evaluate(&c, &g, 0.0, [li, lj], 4e-7, &mut h);
+        assert_eq!(f.transfer, m.transfer(ri, rj, li, lj, 1e-15, 4e-7));
+        assert!(h.bridge_terms.made_for(4e-7) && !h.bridge_terms.made_for(1e-7));
+        assert!(
+            f.force_i.y < 0.0,
+            "the capillary force pulls i (above j) down: {:?}",
+            f.force_i
         );
     }
 
