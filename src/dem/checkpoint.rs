@@ -204,7 +204,7 @@ fn read_contact(r: &mut Reader) -> Result<Contact, DemError> {
         tangential,
         bridge_formed: r.u64()? != 0,
         bridge_volume: r.f64()?,
-        // Set by `World::restore` once the radii and Δt are known.
+        // Remade from the radii and Δt on the bridge's next step.
         bridge_terms: Default::default(),
     };
     Ok(c)
@@ -320,7 +320,7 @@ impl World {
                 k => return Err(bad(format!("bad slot tag {k}"))),
             });
         }
-        let mut neighbors = NeighborList {
+        let neighbors = NeighborList {
             pairs,
             slots,
             disp: r.v3s(n)?,
@@ -331,13 +331,6 @@ impl World {
         };
         let gravity = r.v3()?;
         let clock = (r.f64()?, r.f64()?, r.u64()?);
-        // The bridge constants are not stored: they follow from the radii and Δt.
-        for (slot, &[i, j]) in neighbors.slots.iter_mut().zip(&neighbors.pairs) {
-            if let Some(c) = slot.as_mut().filter(|c| c.history.bridge_formed) {
-                let radii = [p.radius[i as usize], p.radius[j as usize]];
-                c.history.bridge_terms = model.bridge_terms(radii, clock.0);
-            }
-        }
         let rng = Rng::from_state([r.u64()?, r.u64()?, r.u64()?, r.u64()?]);
         let ended = r.u64()?;
         let contacts = r.u64()?;

@@ -31,13 +31,12 @@ impl World {
         let length = self.bx.length.to_array();
         let n = apply_wetting_zone(zone, &mut self.particles, length, d_p);
         self.source = slab_source(zone, length, d_p);
-        let (liquid, radius) = (&self.particles.liquid, &self.particles.radius);
+        let liquid = &self.particles.liquid;
         for (k, slot) in self.neighbors.slots.iter_mut().enumerate() {
             if let Some(c) = slot.as_mut() {
                 let [i, j] = self.neighbors.pairs[k];
-                let (i, j) = (i as usize, j as usize);
                 self.model
-                    .form_bridge(&mut c.history, liquid[i], liquid[j], [radius[i], radius[j]], self.dt);
+                    .form_bridge(&mut c.history, liquid[i as usize], liquid[j as usize]);
             }
         }
         n

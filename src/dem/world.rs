@@ -631,7 +631,7 @@ fn evaluate_pair(
     let c = slot.get_or_insert_with(|| {
         let coeffs = law.pair(&p.props(i), &p.props(j), -g.v_n);
         let mut c = Contact::begin(coeffs, &g, t, dt, p, i, j, bx.length.z);
-        model.form_bridge(&mut c.history, p.liquid[i], p.liquid[j], [p.radius[i], p.radius[j]], dt);
+        model.form_bridge(&mut c.history, p.liquid[i], p.liquid[j]);
         c
     });
     let touching = g.overlap > 0.0;

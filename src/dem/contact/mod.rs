@@ -40,8 +40,9 @@ pub struct ContactHistory {
     pub bridge_formed: bool,
     /// Bridge liquid volume V_b (m³).
     pub bridge_volume: f64,
-    /// The bridge's constants from the two radii and Δt, set when it forms (zero without a bridge) and remade
-    /// by [`ContactModel::evaluate`] if the step's Δt is not the one they were made for.
+    /// The bridge's constants from the two radii and Δt, made by [`ContactModel::evaluate`] on the bridge's first
+    /// step (and again if the step's Δt is not the one they were made for); unmade without a bridge. Not stored in
+    /// checkpoints: a restored bridge remakes them on its next step.
     pub bridge_terms: BridgeTerms,
 }
 
@@ -130,24 +131,11 @@ impl ContactModel {
 
     /// Starts a bridge on a contact when at least one of the two surfaces carries liquid (S2 §2.2: a bridge
     /// forms when wet particles touch): at first touch, and on contacts already touching when a running world is
-    /// wetted. Dry laws and formed bridges are left as they are. `radii` are those of [i, j]; `dt` the time step.
-    pub fn form_bridge(&self, history: &mut ContactHistory, liquid_i: f64, liquid_j: f64, radii: [f64; 2], dt: f64) {
-        if let BridgeModel::Mikami(m) = self.bridge
-            && !history.bridge_formed
-            && liquid_i + liquid_j > 0.0
-        {
+    /// wetted. Dry laws and formed bridges are left as they are.
+    pub fn form_bridge(&self, history: &mut ContactHistory, liquid_i: f64, liquid_j: f64) {
+        if self.bridge != BridgeModel::None && !history.bridge_formed && liquid_i + liquid_j > 0.0 {
             history.bridge_formed = true;
             history.bridge_volume = 0.0;
-            history.bridge_terms = m.terms(radii[0], radii[1], dt);
-        }
-    }
-
-    /// The constants of a formed bridge between radii [i, j] stepped with `dt` (as [`Self::form_bridge`] sets
-    /// them; zero for dry laws). Used to restore them from a checkpoint.
-    pub fn bridge_terms(&self, radii: [f64; 2], dt: f64) -> BridgeTerms {
-        match self.bridge {
-            BridgeModel::Mikami(m) => m.terms(radii[0], radii[1], dt),
-            BridgeModel::None => BridgeTerms::default(),
         }
     }
 
@@ -307,7 +295,11 @@ mod tests {
         let (ri, rj, li, lj) = (5e-4, 4e-4, 3e-13, 0.0);
         let g = ContactGeometry::new(Vec3::new(0.0, 9.05e-4, 0.0), Vec3::ZERO, Vec3::ZERO, Vec3::ZERO, ri, rj).unwrap();
         let mut h = ContactHistory::default();
-        model.form_bridge(&mut h, li, lj, [ri, rj], 1e-7);
+        model.form_bridge(&mut h, li, lj);
+        h.bridge_volume = 1e-15;
+        assert!(!h.bridge_terms.made_for(1e-7), "unmade before the first step");
+        model.evaluate(&c, &g, 0.0, [li, lj], 1e-7, &mut h);
+        assert!(h.bridge_terms.made_for(1e-7));
         h.bridge_volume = 1e-15;
         let f = model.evaluate(&c, &g, 0.0, [li, lj], 4e-7, &mut h);
         assert_eq!(f.transfer, m.transfer(ri, rj, li, lj, 1e-15, 4e-7));
