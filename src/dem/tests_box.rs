@@ -248,3 +248,65 @@ fn s2_preset_matches_table_1_and_rejects_a_coarse_time_step() {
         Err(super::DemError::TimeStepTooCoarse { .. })
     ));
 }
+
+/// Two free spheres carried by the imposed flow with the same peculiar velocity along x, one of them crossing the
+/// upper x face: their minimum-image separation must change by exactly the affine drift γ b_x Δt along z in every
+/// step, the step of the crossing included (the crossing particle re-enters with the offset of the instant its
+/// position belongs to, as the images of every pair are measured).
+#[test]
+fn a_particle_crossing_the_sheared_face_moves_continuously_against_its_partners() {
+    use super::boundary::LeesEdwardsBox;
+    use super::particles::Particles;
+    use super::rng::Rng;
+    use super::tests::{R, RHO, law, sphere};
+    let (l, gamma, dt) = (Vec3::new(1e-2, 1e-2, 1e-2), 2000.0, 1e-6);
+    let bx = LeesEdwardsBox::new(l, gamma);
+    let u = 2.0; // peculiar velocity along x (m/s), the same for both
+    let xa = Vec3::new(l.x - 0.5e-3, 2e-3, 5e-3); // crosses x = L_x after 250 steps
+    let xb = Vec3::new(1.0e-3, 5e-3, 5e-3);
+    let mut p = Particles::default();
+    for (k, x) in [xa, xb].into_iter().enumerate() {
+        p.push(
+            sphere(k as u64, R, RHO),
+            x,
+            bx.mean_flow(x) + Vec3::new(u, 0.0, 0.0),
+            Vec3::ZERO,
+        );
+    }
+    use super::contact::{ContactModel, DampingModel, NormalModel, RollingModel, TangentialModel};
+    let model = ContactModel::try_new(
+        NormalModel::Hooke,
+        DampingModel::None,
+        TangentialModel::None,
+        RollingModel::None,
+    )
+    .unwrap();
+    let mut w = World::new(
+        p,
+        bx,
+        model,
+        law(0.9, 0.0),
+        0.1 * R,
+        dt,
+        Rng::seed(0),
+        &mut NullSink::default(),
+    )
+    .unwrap();
+    let sep = |w: &World| w.bx.min_image(w.particles.x[0], w.particles.x[1]).0;
+    let mut crossed = false;
+    for _ in 0..500 {
+        let (before, xa0) = (sep(&w), w.particles.x[0].x);
+        w.step(&mut NullSink::default(), false).unwrap();
+        crossed |= w.particles.x[0].x < xa0;
+        let after = sep(&w);
+        let affine = gamma * before.x * dt;
+        assert!((after.x - before.x).abs() < 1e-15 && (after.y - before.y).abs() < 1e-15);
+        assert!(
+            (after.z - before.z - affine).abs() < 1e-12,
+            "step {}: Δb_z = {:e}, affine drift {affine:e}",
+            w.step,
+            after.z - before.z
+        );
+    }
+    assert!(crossed, "the first sphere never crossed the face");
+}

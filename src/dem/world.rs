@@ -187,6 +187,10 @@ impl World {
     /// in the same order as separate passes, with fewer parallel regions per step.
     pub fn step(&mut self, sink: &mut dyn EventSink, emit: bool) -> Result<Flow, DemError> {
         let dt = self.dt;
+        // The image offset is advanced first: positions after the drift belong to t + Δt, so a particle that
+        // re-enters through an x face takes the offset of t + Δt, the one every pair is measured with below.
+        // (Wrapping with the offset of t would move it γ L_x Δt along z against all its partners.)
+        self.bx.advance(dt);
         let max_disp2 = {
             let (bx, h, g) = (self.bx, 0.5 * dt, self.gravity);
             let Particles {
@@ -216,7 +220,6 @@ impl World {
                 })
                 .reduce(|| 0.0, f64::max)
         };
-        self.bx.advance(dt);
         self.time += dt;
         self.step += 1;
         self.neighbors.since_build += dt;
