@@ -255,6 +255,10 @@ pub enum BenchCommand {
         /// Skip the LAMMPS runs.
         #[arg(long)]
         no_lammps: bool,
+        /// Verlet skin as a fraction of the largest diameter, for both engines (the DEM stage's
+        /// `skin_fraction`; default: its default).
+        #[arg(long)]
+        skin: Option<f64>,
     },
 }
 

@@ -31,6 +31,8 @@ pub struct DemBench {
     pub work: f64,
     /// Run LAMMPS when `lmp` is found.
     pub lammps: bool,
+    /// Verlet skin fraction for both engines (`None`: the DEM stage's default).
+    pub skin: Option<f64>,
 }
 
 /// Shear rate of the benchmark box (1/s).
@@ -71,6 +73,9 @@ struct Embedded {
     steps: u64,
     particles: usize,
     events: u64,
+    /// Neighbour-list builds in the timed steps, and the list's length at the end.
+    builds: u64,
+    pairs: usize,
     end: Vec<[f64; 3]>,
 }
 
@@ -180,6 +185,7 @@ fn embedded_once(
             }),
             None => None,
         };
+        let builds0 = w.neighbors.builds;
         let t0 = Instant::now();
         for _ in 0..steps {
             let sink: &mut dyn EventSink = match parquet.as_mut() {
@@ -201,6 +207,8 @@ fn embedded_once(
             steps,
             particles: w.particles.len(),
             events,
+            builds: w.neighbors.builds - builds0,
+            pairs: w.neighbors.pairs.len(),
             end: w.particles.x.iter().map(|x| x.to_array()).collect(),
         })
     })
@@ -321,6 +329,19 @@ pub fn run(b: &DemBench) -> Result<(), PipelineError> {
     if let Some(&n) = b.particles.iter().find(|&&n| !(200..=500_000).contains(&n)) {
         return Err(fail(format!("--particles: {n} is outside 200..=500000")));
     }
+    let default_skin = DemConfig::default().skin_fraction;
+    let skin = b.skin.unwrap_or(default_skin);
+    if !(0.01..=2.0).contains(&skin) {
+        return Err(fail(format!("--skin: {skin} is outside 0.01..=2.0")));
+    }
+    if b.skin.is_some() {
+        println!("Verlet skin {skin} d_max for both engines (default {default_skin})");
+    }
+    let config = |n: usize, steps: u64, normal: NormalModel| {
+        let mut c = config(n, steps, normal);
+        c.skin_fraction = skin;
+        c
+    };
     for (k, &n) in b.particles.iter().enumerate() {
         let steps = ((b.work / n as f64).round() as u64).max(100);
         let c = config(n, steps, NormalModel::Hooke);
@@ -334,7 +355,7 @@ pub fn run(b: &DemBench) -> Result<(), PipelineError> {
              2 threads {:.3} ms/step, speed-up {:.2}; events to Parquet ({} events) cost {:+.1} % on 1 thread, \
              {:+.1} % on 2, {:+.1} % / {:+.1} % without the one-off file close ({:.1} / {:.1} ms: the batches still queued, fsync, rename); the stepping thread's time in the sink \
              {:.1} % / {:.1} % of the events-off run (records {:.1} / {:.1} ms); end states of 1 and 2 threads \
-             bit-identical: {}",
+             bit-identical: {}; {} neighbour-list builds in the timed steps, {} listed pairs",
             one.particles,
             1e3 * one.per_step_s,
             pss(one.per_step_s),
@@ -352,6 +373,8 @@ pub fn run(b: &DemBench) -> Result<(), PipelineError> {
             1e3 * ev.record_s,
             1e3 * ev2.record_s,
             if identical { "yes" } else { "NO" },
+            one.builds,
+            one.pairs,
         );
         let mut row = serde_json::json!({
             "particles": one.particles,
@@ -370,6 +393,8 @@ pub fn run(b: &DemBench) -> Result<(), PipelineError> {
             "events_in_sink_1t": in_sink(&ev, &one),
             "events_in_sink_2t": in_sink(&ev2, &two),
             "bit_identical": identical,
+            "neighbor_builds": one.builds,
+            "listed_pairs": one.pairs,
         });
         if k == 0 {
             let h = config(n, steps, NormalModel::Hertz);
@@ -413,7 +438,7 @@ pub fn run(b: &DemBench) -> Result<(), PipelineError> {
     }
     println!(
         "{}",
-        serde_json::json!({"bench": "dem", "shear_rate_per_s": SHEAR_RATE, "sizes": json})
+        serde_json::json!({"bench": "dem", "shear_rate_per_s": SHEAR_RATE, "skin_fraction": skin, "sizes": json})
     );
     Ok(())
 }

@@ -236,11 +236,13 @@ pub fn run(cli: Cli) -> Result<(), PipelineError> {
                     particles,
                     work,
                     no_lammps,
+                    skin,
                 },
         } => bench_dem::run(&bench_dem::DemBench {
             particles,
             work: work as f64,
             lammps: !no_lammps,
+            skin,
         }),
         Command::Schemas { write } => {
             let all = pipeline::registry::all_schemas();

@@ -440,3 +440,18 @@ fn missing_pipeline_file_and_unknown_force_target() {
     assert_eq!(r.code, 2);
     assert!(r.stderr.contains("no stage named `zz`"), "{}", r.stderr);
 }
+
+#[test]
+fn bench_dem_names_a_skin_out_of_range() {
+    let t = TestDir::new();
+    for skin in ["5", "0"] {
+        let r = t.run(&["bench", "dem", "--particles", "1500", "--no-lammps", "--skin", skin]);
+        assert_ne!(r.code, 0, "{}", r.stdout);
+        assert!(
+            r.stderr.contains("--skin") && r.stderr.contains("0.01..=2.0"),
+            "{}",
+            r.stderr
+        );
+        assert!(!r.stderr.contains("panicked"));
+    }
+}
