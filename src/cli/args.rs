@@ -68,7 +68,7 @@ pub enum Command {
     },
     /// Run a read-only SQL query (polars SQL) over every output table of the latest build of a pipeline.
     #[command(after_help = concat!(
-        "Each output table is registered under its table name (pbm_summary, kernel_table, collision_events, …).\n\n",
+        "Each output table is registered under its table name (pbm_summary, kernel_table, collision_events, …) and as\n<stage>__<table> (e.g. library__kernel_table); when two stages write a table of the same name, the bare name is\nthe first stage's in stage order.\n\n",
         "Examples:\n",
         "  pipeline query pipelines/quickstart.toml \"SELECT time_s, d50_envelope_m FROM pbm_summary WHERE compartment = 1\"\n",
         "  pipeline query pipelines/quickstart.toml \"SELECT count(*) AS n FROM collision_events\" --format csv\n",

@@ -6,6 +6,7 @@
 //!
 //! The pipeline's `coupled_pbm` stage implements [`TableSource`] with cached nested store entries; this module
 //! never touches the store or the pipeline.
+pub mod library;
 pub mod refresh;
 pub mod refresh_log;
 pub mod residence;
@@ -14,7 +15,7 @@ mod simulate;
 #[cfg(test)]
 mod tests;
 
-pub use refresh::{RefreshConfig, RefreshMode, SizeDistribution};
+pub use refresh::{RefreshConfig, RefreshMode, RefreshSource, SizeDistribution};
 pub use refresh_log::REFRESH_LOG;
 pub use residence::ResidenceSource;
 pub use simulate::{CoupledRun, simulate};
@@ -151,6 +152,8 @@ pub enum CouplingError {
     /// With the DEM's residence times a compartment's steady hold-up exceeds the densest packing.
     #[error("compartments[{compartment}].holdup_volume_m3 with the DEM's residence time: {message}")]
     HoldupOverfull { compartment: usize, message: String },
+    #[error("a kernel-table library serves sheared-box refreshes only (its runs are sheared boxes)")]
+    LibraryScene,
     #[error("empty PBM population at a refresh")]
     EmptyPopulation,
     #[error(

@@ -61,6 +61,19 @@ pub struct RefreshConfig {
     /// Table-only mode may continue outside coverage (on the tables' fitted fallbacks, `tables::field`) instead of
     /// stopping. Default false.
     pub allow_extrapolation: bool,
+    /// Where refreshed tables come from: `dem` re-runs the DEM on the sampled population; `library` builds them
+    /// from a `merge_tables` input's runs for the sampled population, rescaled to its `d43` (no DEM; the first
+    /// table too comes from the library, for the input DEM's population; `coupling::library`). Default `dem`.
+    pub source: RefreshSource,
+}
+
+/// Where refreshed kernel tables come from (see [`RefreshConfig::source`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum RefreshSource {
+    #[default]
+    Dem,
+    Library,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
@@ -85,6 +98,7 @@ impl Default for RefreshConfig {
             dem_particles: 600,
             min_per_class: 5,
             allow_extrapolation: false,
+            source: RefreshSource::Dem,
         }
     }
 }

@@ -114,3 +114,42 @@ fn drift_after_a_refresh_is_measured_from_the_sampled_pbm_population() {
         "later checks measure the PBM's own drift since the refresh: {l1:?}"
     );
 }
+
+/// The population of a sheared-box configuration as the library sees it: number densities that fill the box's
+/// solid fraction (`Σ n_i (π/6) d_i³ = φ`) in the configured number fractions, the mass-weighted `d43`, and wet
+/// when any class carries surface liquid; a kneading-zone scene is refused.
+#[test]
+fn a_library_reads_the_population_of_a_sheared_box_configuration() {
+    let mut dem = DemConfig::default();
+    let crate::dem::SceneConfig::ShearBox(b) = &mut dem.scene else {
+        panic!("the default scene is a sheared box");
+    };
+    b.solid_fraction = 0.3;
+    let class = |d: f64, x: f64, l: f64| crate::dem::ParticleClass {
+        diameter_m: d,
+        number_fraction: x,
+        porosity: 0.4,
+        liquid_m3: l,
+        ..Default::default()
+    };
+    dem.particles.classes = vec![class(4e-4, 0.75, 0.0), class(8e-4, 0.25, 1e-12)];
+    let (env, dens) = super::library::population_of(&dem).unwrap();
+    let sphere = |d: f64| std::f64::consts::PI / 6.0 * d.powi(3);
+    let phi: f64 = dens
+        .iter()
+        .zip([4e-4, 8e-4])
+        .map(|(c, d)| c.number_per_m3 * sphere(d))
+        .sum();
+    assert!((phi - 0.3).abs() < 1e-12, "{phi}");
+    assert!((dens[0].number_per_m3 / dens[1].number_per_m3 - 3.0).abs() < 1e-12);
+    assert!((dens[1].solid_volume_m3 - 0.6 * sphere(8e-4)).abs() < 1e-24);
+    let d43 = (0.75 * 4e-4f64.powi(4) + 0.25 * 8e-4f64.powi(4)) / (0.75 * 4e-4f64.powi(3) + 0.25 * 8e-4f64.powi(3));
+    assert!((env.d43_m / d43 - 1.0).abs() < 1e-12);
+    assert!(env.wet);
+    let mut kneading = dem.clone();
+    kneading.scene = crate::dem::SceneConfig::KneadingZone(Default::default());
+    assert!(matches!(
+        super::library::population_of(&kneading),
+        Err(CouplingError::LibraryScene)
+    ));
+}

@@ -1,5 +1,5 @@
 //! `pipeline query`: read-only SQL (polars SQL) over every output table of the latest build of a pipeline, each
-//! registered under its table name. Only `SELECT`/`WITH` queries are accepted; anything else is refused before
+//! registered under its table name (the first stage that writes it) and as `<stage>__<table>`. Only `SELECT`/`WITH` queries are accepted; anything else is refused before
 //! it reaches the SQL engine. Together with `tables::aggregate` this is the only place polars is used.
 use super::error::PipelineError;
 use polars::prelude::*;
@@ -63,6 +63,11 @@ pub fn check_read_only(sql: &str) -> Result<(), PipelineError> {
     Ok(())
 }
 
+/// The stage-qualified name of a table in `pipeline query`: `<stage>__<table>` (e.g. `library__kernel_table`).
+pub fn qualified_name(stage: &str, table: &str) -> String {
+    format!("{stage}__{table}")
+}
+
 /// Runs `sql` over the latest build's output tables and returns the result frame.
 pub fn query(file: &Path, store: &Path, sql: &str) -> Result<DataFrame, PipelineError> {
     check_read_only(sql)?;
@@ -70,13 +75,18 @@ pub fn query(file: &Path, store: &Path, sql: &str) -> Result<DataFrame, Pipeline
     let mut ctx = SQLContext::new();
     let mut registered = std::collections::BTreeSet::new();
     for r in &rows {
-        if !registered.insert(r.table.clone()) {
-            continue; // the same table written by two stages: the first in stage order wins, documented in README
-        }
         let path = r.path.to_string_lossy().into_owned();
         let lf = LazyFrame::scan_parquet(PlRefPath::new(&path), ScanArgsParquet::default())
             .map_err(|e| PipelineError::Query(format!("cannot scan {path}: {e}")))?;
-        ctx.register(&r.table, lf);
+        // Every table is registered stage-qualified (`<stage>__<table>`), and under its bare name when it is the
+        // first stage (in stage order) that writes a table of that name.
+        let qualified = qualified_name(&r.stage, &r.table);
+        if registered.insert(qualified.clone()) {
+            ctx.register(&qualified, lf.clone());
+        }
+        if registered.insert(r.table.clone()) {
+            ctx.register(&r.table, lf);
+        }
     }
     let lf = ctx.execute(sql).map_err(|e| {
         PipelineError::Query(format!(

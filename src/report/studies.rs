@@ -100,11 +100,18 @@ pub fn error_vs_runtime(stage: &str, t: &TableData) -> Result<Section, ReportErr
     let varied: Vec<usize> = coupled
         .iter()
         .copied()
-        .filter(|&k| factor[k] == "variation" || factor[k] == "library" || factor[k] == "replica")
+        .filter(|&k| {
+            matches!(
+                factor[k].as_str(),
+                "variation" | "library" | "library_refresh" | "replica"
+            )
+        })
         .collect();
     if !varied.is_empty() {
         let mut lines = Vec::new();
+        // (within, runs) of the pooled-library runs and of the library-refresh runs.
         let mut met = (0, 0);
+        let mut met_env = (0, 0);
         for &k in &varied {
             // Each variation's rows follow its own reference row.
             let Some(r) = (0..k).rev().find(|&j| factor[j] == "reference") else {
@@ -114,6 +121,10 @@ pub fn error_vs_runtime(stage: &str, t: &TableData) -> Result<Section, ReportErr
             if factor[k] == "library" {
                 met.1 += 1;
                 met.0 += usize::from(within);
+            }
+            if factor[k] == "library_refresh" {
+                met_env.1 += 1;
+                met_env.0 += usize::from(within);
             }
             lines.push(format!(
                 "- **{}**: d50 error {}, d90 error {}, PSD L1 {}, porosity error {}; {} s against the reference's {} \
@@ -142,10 +153,13 @@ pub fn error_vs_runtime(stage: &str, t: &TableData) -> Result<Section, ReportErr
         let _ = writeln!(
             s.markdown,
             "Process variations, each against its own coupled reference (table-only runs carry no DEM; a library \
-             run's table is built once beforehand and not charged to it). Library runs within 3 % on d50, 5 % on \
-             d90 and PSD L1 ≤ 0.1: {} of {}.\n\n{}\n",
+             run's table is built once beforehand and not charged to it). Within 3 % on d50, 5 % on d90 and PSD L1 \
+             ≤ 0.1: {} of {} table-only runs on the pooled library, {} of {} runs with library refreshes (a table \
+             built from the library for the sampled population at every check, no DEM).\n\n{}\n",
             met.0,
             met.1,
+            met_env.0,
+            met_env.1,
             lines.join("\n")
         );
     }

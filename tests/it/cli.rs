@@ -263,6 +263,31 @@ fn query_answers_match_reading_the_parquet_directly_and_refuse_writes() {
     );
 }
 
+/// Two stages writing a table of the same name: the bare name is the first stage's, and every stage's table is
+/// reachable as `<stage>__<table>` (a, b, c write 5, 3 and 2 rows of `test_values`).
+#[test]
+fn query_reaches_every_stage_s_table_by_its_qualified_name() {
+    let t = TestDir::new();
+    let f = t.pipeline("chain.toml", CHAIN);
+    let fs = f.to_str().unwrap();
+    t.run(&["build", fs]).ok();
+    let count = |table: &str| {
+        let r = t.run(&[
+            "query",
+            fs,
+            &format!("SELECT count(*) AS n FROM {table}"),
+            "--format",
+            "csv",
+        ]);
+        r.ok();
+        r.stdout.lines().nth(1).unwrap().trim().to_string()
+    };
+    assert_eq!(count("test_values"), "5");
+    assert_eq!(count("a__test_values"), "5");
+    assert_eq!(count("b__test_values"), "3");
+    assert_eq!(count("c__test_values"), "2");
+}
+
 /// `pipeline export` copies every table of the latest build into a hive-style folder that plain Parquet readers
 /// open, byte-identical to the store's files; `build` points at it.
 #[test]

@@ -199,3 +199,56 @@ fn sensitivities_report_directions_against_the_hypotheses() {
         assert_eq!(row[3], "agree", "{row:?}");
     }
 }
+
+/// `refresh.source = "library"`: a coupled_pbm stage with a `merge_tables` library refreshes from the library (a
+/// table built for the sampled population, logged with its `d43`) and runs no DEM; without the library input, or
+/// with the input but the DEM source, the pipeline is refused before anything runs.
+#[test]
+fn library_refreshes_run_no_dem_and_need_a_library_input() {
+    let t = TestDir::new();
+    let chain = pipeline(2e-3, "fixed_interval", "", OUTS);
+    let dem = &chain[chain.find("[stages.dem]").unwrap()..chain.find("[stages.pbm]").unwrap()];
+    let second = dem
+        .replace("[stages.dem", "[stages.dem2")
+        .replace("[stages.tables", "[stages.tables2")
+        .replace("inputs = [\"dem\"]", "inputs = [\"dem2\"]")
+        .replace("[stages.dem2.params]\n", "[stages.dem2.params]\nseed = 7\n");
+    let library = "[stages.library]\nkind = \"merge_tables\"\ninputs = [\"tables\", \"tables2\"]\n[stages.library.params]\nmin_count = 5\n\n";
+    let with_library = chain
+        .replace("[stages.pbm]", &format!("{second}{library}[stages.pbm]"))
+        .replace(
+            "kind = \"coupled_pbm\"\ninputs = [\"tables\"]",
+            "kind = \"coupled_pbm\"\ninputs = [\"tables\", \"library\"]",
+        )
+        .replace("dem_particles = 200\n", "dem_particles = 200\nsource = \"library\"\n");
+    let f = t.pipeline("lib.toml", &with_library);
+    let fs = f.to_str().unwrap();
+    t.run(&["build", fs]).ok();
+    let rows = t.query_rows(
+        fs,
+        "SELECT refreshed, dem_key, dem_particle_steps FROM refresh_log WHERE refreshed",
+    );
+    assert!(!rows.is_empty(), "fixed_interval refreshes at every check");
+    for r in &rows {
+        assert!(r[1].starts_with("library table"), "{r:?}");
+        assert_eq!(r[2], "0", "no DEM particle-steps: {r:?}");
+    }
+    let objects = std::fs::read_dir(t.store().join("objects")).unwrap().count();
+    // dem, dem2, tables, tables2, library, pbm: no nested refresh entries.
+    assert_eq!(objects, 6);
+    for (text, needle) in [
+        (
+            with_library.replace("inputs = [\"tables\", \"library\"]", "inputs = [\"tables\"]"),
+            "needs exactly one merge_tables input",
+        ),
+        (
+            with_library.replace("source = \"library\"\n", ""),
+            "read only with refresh.source",
+        ),
+    ] {
+        let g = t.pipeline("bad.toml", &text);
+        let r = t.run(&["build", g.to_str().unwrap()]);
+        assert_eq!(r.code, 2, "{}", r.stderr);
+        assert!(r.stderr.contains(needle), "{}", r.stderr);
+    }
+}

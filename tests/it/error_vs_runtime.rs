@@ -54,9 +54,9 @@ fn error_vs_runtime_has_a_zero_error_reference_and_positive_wall_times() {
 }
 
 /// A table library through the binary: the chain's DEM at a second seed, both aggregated on one grid and pooled by
-/// `merge_tables`; a process variation then runs as its own coupled reference, table-only on the input table and
-/// table-only on the library (no refresh), each compared with the variation's reference; a seed replica of the
-/// reference compares two coupled runs.
+/// `merge_tables`; a process variation then runs as its own coupled reference, table-only on the input table,
+/// table-only on the pooled library (no refresh) and with library refreshes (no DEM), each compared with the
+/// variation's reference; a seed replica of the reference compares two coupled runs.
 #[test]
 fn a_table_library_serves_process_variations_without_dem() {
     let t = TestDir::new();
@@ -84,7 +84,14 @@ fn a_table_library_serves_process_variations_without_dem() {
     let factors: Vec<&str> = rows.iter().map(|r| r[1].as_str()).collect();
     assert_eq!(
         factors,
-        ["reference", "reference", "variation", "library", "replica"],
+        [
+            "reference",
+            "reference",
+            "variation",
+            "library",
+            "library_refresh",
+            "replica"
+        ],
         "{rows:?}"
     );
     let num = |s: &str| s.parse::<f64>().unwrap_or(f64::NAN);
@@ -96,8 +103,17 @@ fn a_table_library_serves_process_variations_without_dem() {
         num(&lib[6]) > 1.0,
         "table-only on the library is cheaper than its reference: {lib:?}"
     );
+    // Library refreshes: a table from the library at every check like the reference's DEM refreshes, no DEM.
+    let env = &rows[4];
+    assert_eq!(env[2], "ok", "{env:?}");
+    assert!(
+        num(&env[3]) >= 1.0,
+        "library refreshes are counted as refreshes: {env:?}"
+    );
+    assert!(num(&env[4]).is_finite() && num(&env[5]) <= 2.0, "{env:?}");
+    assert!(num(&env[6]) > 1.0, "no DEM: cheaper than its reference: {env:?}");
     // The viscous variation's reference is a new coupled run: it has zero error against itself.
     assert_eq!(num(&rows[1][4]), 0.0, "{rows:?}");
-    let replica = &rows[4];
+    let replica = &rows[5];
     assert!(num(&replica[3]) >= 1.0 && num(&replica[4]).is_finite(), "{replica:?}");
 }

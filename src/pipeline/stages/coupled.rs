@@ -2,10 +2,14 @@
 //! its `aggregate` inputs (one DEM run; one table per screw element type or one over all events) and implements the
 //! coupling's [`TableSource`] with nested, cached store entries: a refresh's DEM run is keyed like a planned `dem`
 //! stage on the sampled configuration, its re-aggregations like planned `aggregate` stages on that run, and both are
-//! listed in `refresh_log`. Writes `pbm_state`, `pbm_summary`, `pbm_psd`, `refresh_log`.
+//! listed in `refresh_log`. With `refresh.source = "library"` and a `merge_tables` input, refreshes are tables
+//! built from that library instead ([`crate::coupling::library`]). Writes `pbm_state`, `pbm_summary`, `pbm_psd`,
+//! `refresh_log`.
+use crate::coupling::library::LibrarySource;
+use crate::coupling::library::{Library, LibraryRun};
 use crate::coupling::residence::axial_velocities;
 pub use crate::coupling::{CoupledParams, CoupledRun, REFRESH_LOG};
-use crate::coupling::{CouplingError, DemState, Rebuilt, TableSource};
+use crate::coupling::{CouplingError, DemState, Rebuilt, RefreshSource, TableSource};
 use crate::dem::DemConfig;
 use crate::events::ElementKind;
 use crate::pipeline::error::StageError;
@@ -173,20 +177,83 @@ impl TableSource for StoreTables<'_, '_> {
     }
 }
 
-/// [`crate::coupling::simulate`] with refreshes from the store; returns the run and the keys of its nested entries.
+/// The kernel-table library behind a `merge_tables` input: its aggregate inputs' tables, each with the population
+/// of the DEM run behind it ([`crate::coupling::library`]), fitted with the merge's `min_count`, confidence and
+/// surrogate.
+pub fn library_of(ctx: &StageCtx, library: &crate::pipeline::stage::InputArtifact) -> Result<Library, StageError> {
+    let bad = |problem: String| StageError::Input {
+        input: library.stage.clone(),
+        problem,
+    };
+    let params: super::merge_tables::MergeParams =
+        serde_json::from_value(library.manifest.params.clone()).map_err(|source| StageError::StoredParams {
+            input: library.stage.clone(),
+            source,
+        })?;
+    let mut runs = Vec::new();
+    for input in &library.manifest.inputs {
+        let agg = ctx
+            .store
+            .lookup(&input.key)
+            .ok_or_else(|| bad(format!("aggregate entry {} missing from the store", input.key)))?;
+        let table = crate::tables::io::read_kernel_table(&ctx.store.entry_dir(&input.key))?;
+        let dem_ref = agg
+            .inputs
+            .first()
+            .ok_or_else(|| bad(format!("the library input `{}` has no DEM input", input.stage)))?;
+        let dem_manifest = ctx
+            .store
+            .lookup(&dem_ref.key)
+            .ok_or_else(|| bad(format!("DEM entry {} missing from the store", dem_ref.key)))?;
+        let dem: DemConfig =
+            serde_json::from_value(dem_manifest.params.clone()).map_err(|source| StageError::StoredParams {
+                input: format!("DEM entry {}", dem_ref.key),
+                source,
+            })?;
+        let (env, _) = crate::coupling::library::population_of(&dem)
+            .map_err(|e| bad(format!("library run `{}`: {e}", input.stage)))?;
+        runs.push(LibraryRun {
+            name: input.stage.clone(),
+            table,
+            env,
+        });
+    }
+    Ok(Library::new(
+        runs,
+        params.min_count,
+        params.confidence,
+        params.surrogate,
+    )?)
+}
+
+/// [`crate::coupling::simulate`] with refreshes from the store, or with `refresh.source = "library"` from
+/// `library` (the first table too, for the input DEM's population; then no DEM runs); returns the run and the keys
+/// of its nested entries.
 pub fn simulate(
     p: &CoupledParams,
     ctx: &StageCtx,
     tables: Vec<KernelTable>,
     elements: &[Option<ElementKind>],
     src: Source,
+    library: Option<&Library>,
 ) -> Result<(CoupledRun, Vec<String>), StageError> {
+    let progress = |f: f64| (ctx.progress)(f);
+    if p.refresh.source == RefreshSource::Library {
+        let lib = library.ok_or_else(|| StageError::Input {
+            input: ctx.stage.to_string(),
+            problem: "refresh.source = \"library\" needs a merge_tables input (the library)".into(),
+        })?;
+        let first = crate::coupling::library::table_of(lib, &src.dem).map_err(|e| stage_error(ctx.stage, e))?;
+        let mut source = LibrarySource { library: lib, built: 0 };
+        let run = crate::coupling::simulate(p, vec![first], &[None], &src.dem, src.state, &mut source, &progress)
+            .map_err(|e| stage_error(ctx.stage, e))?;
+        return Ok((run, Vec::new()));
+    }
     let mut store = StoreTables {
         ctx,
         aggregates: &src.aggregates,
         nested: Vec::new(),
     };
-    let progress = |f: f64| (ctx.progress)(f);
     let run = crate::coupling::simulate(p, tables, elements, &src.dem, src.state.clone(), &mut store, &progress)
         .map_err(|e| stage_error(ctx.stage, e))?;
     Ok((run, store.nested))
@@ -196,7 +263,12 @@ pub fn simulate(
 pub fn run(p: &CoupledParams, ctx: &StageCtx) -> Result<StageOutputs, StageError> {
     let edges = crate::pbm::size_edges(&p.pbm);
     let (tables, elements, src) = source_of(ctx, &edges)?;
-    let (r, nested) = simulate(p, ctx, tables, &elements, src)?;
+    let library = ctx
+        .inputs_of_kind("merge_tables")
+        .next()
+        .map(|l| library_of(ctx, l))
+        .transpose()?;
+    let (r, nested) = simulate(p, ctx, tables, &elements, src, library.as_ref())?;
     let mut tables = vec![ctx.write(&r.state)?, ctx.write(&r.summary)?, ctx.write(&r.refresh_log)?];
     if let Some(psd) = crate::pbm::psd_table(&r.state) {
         tables.push(ctx.write(&psd)?);
@@ -223,6 +295,23 @@ pub fn check_coupled_inputs(kinds: &[&str]) -> Result<(), String> {
     Ok(())
 }
 
+/// The input contract of `coupled_pbm`: aggregate stages of one DEM run, and with `refresh.source = "library"`
+/// exactly one `merge_tables` library besides.
+fn check_inputs_with_library(p: &CoupledParams, kinds: &[&str]) -> Result<(), String> {
+    let libraries = kinds.iter().filter(|k| **k == "merge_tables").count();
+    let rest: Vec<&str> = kinds.iter().copied().filter(|k| *k != "merge_tables").collect();
+    check_coupled_inputs(&rest)?;
+    match (p.refresh.source, libraries) {
+        (RefreshSource::Library, 1) | (RefreshSource::Dem, 0) => Ok(()),
+        (RefreshSource::Library, n) => Err(format!(
+            "refresh.source = \"library\" needs exactly one merge_tables input (the library), got {n}"
+        )),
+        (RefreshSource::Dem, _) => {
+            Err("a merge_tables input is read only with refresh.source = \"library\"; set it or drop the input".into())
+        }
+    }
+}
+
 impl crate::pipeline::stage::Stage for CoupledStage {
     const KIND: &'static str = "coupled_pbm";
     const VERSION: u32 = 1;
@@ -241,8 +330,8 @@ impl crate::pipeline::stage::Stage for CoupledStage {
     fn validate(p: &CoupledParams) -> Result<(), Vec<crate::core::validate::ConfigIssue>> {
         p.validate()
     }
-    fn check_inputs(_: &CoupledParams, kinds: &[&str]) -> Result<(), String> {
-        check_coupled_inputs(kinds)
+    fn check_inputs(p: &CoupledParams, kinds: &[&str]) -> Result<(), String> {
+        check_inputs_with_library(p, kinds)
     }
     fn run(p: &CoupledParams, ctx: &StageCtx) -> Result<StageOutputs, StageError> {
         run(p, ctx)

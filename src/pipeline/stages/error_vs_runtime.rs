@@ -10,7 +10,7 @@ use crate::psd::{Errors, SolidPsd};
 use crate::tables::config::GridSpec;
 
 pub use crate::studies::error_vs_runtime::{ERROR_VS_RUNTIME, ErrorVsRuntimeParams};
-use crate::studies::error_vs_runtime::{Rows, Variant, cells_covering, variants};
+use crate::studies::error_vs_runtime::{LibraryUse, Rows, Variant, cells_covering, variants};
 
 /// The kernel table of a run and the wall time of the DEM and aggregation behind it.
 fn table_for(
@@ -94,6 +94,7 @@ pub fn run(p: &ErrorVsRuntimeParams, ctx: &StageCtx) -> Result<StageOutputs, Sta
     let library_table = library
         .map(|l| crate::tables::io::read_kernel_table(&l.dir))
         .transpose()?;
+    let env_library = library.map(|l| coupled::library_of(ctx, l)).transpose()?;
     let library_wall = library.map_or(0.0, |l| build_wall(ctx, &l.manifest));
     let all = variants(p, library.is_some());
     let (dem_wall, agg_wall) = input_walls(ctx);
@@ -114,13 +115,15 @@ pub fn run(p: &ErrorVsRuntimeParams, ctx: &StageCtx) -> Result<StageOutputs, Sta
         if let Some(seed) = v.dem_seed {
             src.dem.seed = seed;
         }
-        if let (true, Some(lib)) = (v.library, &library_table) {
+        if let (LibraryUse::Pooled | LibraryUse::Environment, Some(lib)) = (v.library, &library_table) {
             // The library is built once for many studies: its cost is reported on its own, not per run.
-            tables = vec![lib.clone()];
+            if v.library == LibraryUse::Pooled {
+                tables = vec![lib.clone()];
+            }
             (t_ratio, t_n, table_wall) = (f64::NAN, lib.grid.n_size() as u32, 0.0);
         }
         let clock = std::time::Instant::now();
-        let result = coupled::simulate(&v.params, &sub, tables, &elements, src);
+        let result = coupled::simulate(&v.params, &sub, tables, &elements, src, env_library.as_ref());
         let elapsed = clock.elapsed().as_secs_f64();
         let (status, run): (String, Option<CoupledRun>) = match result {
             Ok((r, run_nested)) => {
@@ -174,7 +177,15 @@ pub fn run(p: &ErrorVsRuntimeParams, ctx: &StageCtx) -> Result<StageOutputs, Sta
     Ok(StageOutputs {
         tables: vec![t],
         files: vec![],
-        stats: serde_json::json!({ "runs": all.len(), "library_build_wall_s": library_wall }),
+        stats: serde_json::json!({
+            "runs": all.len(),
+            "library_build_wall_s": library_wall,
+            "library_coeff_exponents_d43_film": env_library.as_ref().map(|l| l.coeff_exponents),
+            "library_coeff_exponents_se": env_library.as_ref().map(|l| l.coeff_exponents_se),
+            "library_speed_exponents_d43_film": env_library.as_ref().map(|l| l.speed_exponents),
+            "library_runs": env_library.as_ref().map(|l| l.runs().iter().map(|r| serde_json::json!({
+                "stage": r.name, "d43_m": r.env.d43_m, "film": r.env.film, "wet": r.env.wet })).collect::<Vec<_>>()),
+        }),
         nested,
     })
 }

@@ -32,7 +32,7 @@ fn run_level(
         tables = rebuilt.tables;
         src.state = rebuilt.state;
     }
-    let (r, run_nested) = coupled::simulate(&params, ctx, tables, &elements, src)?;
+    let (r, run_nested) = coupled::simulate(&params, ctx, tables, &elements, src, None)?;
     nested.extend(run_nested);
     let n_comp = params.pbm.compartments.len() as u32;
     Ok(outlet(&r, n_comp, clock.elapsed().as_secs_f64()))

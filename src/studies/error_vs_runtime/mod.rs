@@ -17,7 +17,7 @@ pub mod table;
 
 use crate::core::hash::{CacheKey, KeyHasher};
 use crate::core::validate::{ConfigIssue, Validator};
-use crate::coupling::{CoupledParams, RefreshMode};
+use crate::coupling::{CoupledParams, RefreshMode, RefreshSource};
 use crate::pbm::Method;
 
 pub use table::{ERROR_VS_RUNTIME, Row, Rows, method_name, mode_name};
@@ -43,7 +43,9 @@ pub struct ErrorVsRuntimeParams {
     /// Step limit of the explicit runs; reaching it is recorded in `status` (default 20 000).
     pub explicit_max_steps: u64,
     /// Process variations, each run as its own coupled reference (`fixed_interval`), table-only on the input
-    /// table, and table-only on a `merge_tables` library input when there is one (default: none).
+    /// table, and with a `merge_tables` library input also table-only on the pooled library and with library
+    /// refreshes (a table built from the library for the sampled population at every check, no DEM; see
+    /// `crate::coupling::library`) (default: none).
     pub variations: Vec<Variation>,
 }
 
@@ -175,6 +177,13 @@ impl ErrorVsRuntimeParams {
             + self.rtols.len()
             + self.variations.len();
         v.count("modes", n as u64 + u64::from(self.explicit), 1, 100);
+        if self.base.refresh.source != RefreshSource::Dem {
+            v.push(
+                "base.refresh.source",
+                "must be \"dem\": the coupled reference re-runs the DEM (library refreshes are a variant of their own \
+                 when a merge_tables input is present)",
+            );
+        }
         if let Err(e) = v.finish() {
             issues.extend(e);
         }
@@ -216,10 +225,22 @@ pub struct Variant {
     pub params: CoupledParams,
     /// Kernel-table grid ratio (`None`: the input's table).
     pub table_ratio: Option<f64>,
-    /// Runs on the `merge_tables` library input instead of the input table.
-    pub library: bool,
+    /// Whether and how the run uses the `merge_tables` library input.
+    pub library: LibraryUse,
     /// Seed of the refresh DEM runs (`None`: the input DEM's).
     pub dem_seed: Option<u64>,
+}
+
+/// How a run uses the `merge_tables` library input.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum LibraryUse {
+    /// Not at all: the input table (and, for references, DEM refreshes).
+    None,
+    /// Table-only on the pooled library table (`refresh.mode = off`).
+    Pooled,
+    /// At every check a table built from the library for the population a DEM refresh would sample
+    /// ([`crate::coupling::library`]); no DEM runs.
+    Environment,
 }
 
 /// Number of cells of ratio `r` that cover `n0` cells of ratio `r0` (same lower edge).
@@ -239,7 +260,7 @@ pub fn variants(p: &ErrorVsRuntimeParams, library: bool) -> Vec<Variant> {
         factor: "reference",
         params: with_mode(RefreshMode::FixedInterval),
         table_ratio: None,
-        library: false,
+        library: LibraryUse::None,
         dem_seed: None,
     }];
     for &m in &p.modes {
@@ -248,7 +269,7 @@ pub fn variants(p: &ErrorVsRuntimeParams, library: bool) -> Vec<Variant> {
             factor: "mode",
             params: with_mode(m),
             table_ratio: None,
-            library: false,
+            library: LibraryUse::None,
             dem_seed: None,
         });
     }
@@ -259,7 +280,7 @@ pub fn variants(p: &ErrorVsRuntimeParams, library: bool) -> Vec<Variant> {
             factor: "table_grid",
             params: with_mode(p.variant_mode),
             table_ratio: Some(r),
-            library: false,
+            library: LibraryUse::None,
             dem_seed: None,
         });
     }
@@ -273,7 +294,7 @@ pub fn variants(p: &ErrorVsRuntimeParams, library: bool) -> Vec<Variant> {
             factor: "pbm_grid",
             params: c,
             table_ratio: None,
-            library: false,
+            library: LibraryUse::None,
             dem_seed: None,
         });
     }
@@ -285,7 +306,7 @@ pub fn variants(p: &ErrorVsRuntimeParams, library: bool) -> Vec<Variant> {
             factor: "rtol",
             params: c,
             table_ratio: None,
-            library: false,
+            library: LibraryUse::None,
             dem_seed: None,
         });
     }
@@ -298,7 +319,7 @@ pub fn variants(p: &ErrorVsRuntimeParams, library: bool) -> Vec<Variant> {
             factor: "explicit",
             params: c,
             table_ratio: None,
-            library: false,
+            library: LibraryUse::None,
             dem_seed: None,
         });
     }
@@ -322,7 +343,7 @@ pub fn variants(p: &ErrorVsRuntimeParams, library: bool) -> Vec<Variant> {
                 c
             },
             table_ratio: None,
-            library: false,
+            library: LibraryUse::None,
             dem_seed: x.dem_seed,
         });
         if x.replica {
@@ -333,7 +354,7 @@ pub fn variants(p: &ErrorVsRuntimeParams, library: bool) -> Vec<Variant> {
             factor: "variation",
             params: with(RefreshMode::Off),
             table_ratio: None,
-            library: false,
+            library: LibraryUse::None,
             dem_seed: None,
         });
         if library {
@@ -342,7 +363,19 @@ pub fn variants(p: &ErrorVsRuntimeParams, library: bool) -> Vec<Variant> {
                 factor: "library",
                 params: with(RefreshMode::Off),
                 table_ratio: None,
-                library: true,
+                library: LibraryUse::Pooled,
+                dem_seed: x.dem_seed,
+            });
+            v.push(Variant {
+                name: format!("library refresh: {}", x.name),
+                factor: "library_refresh",
+                params: {
+                    let mut c = with(RefreshMode::FixedInterval);
+                    c.refresh.source = RefreshSource::Library;
+                    c
+                },
+                table_ratio: None,
+                library: LibraryUse::Environment,
                 dem_seed: x.dem_seed,
             });
         }

@@ -1,0 +1,500 @@
+//! A kernel-table library with an environment axis: the tables of a designed set of sheared-box DEM runs, each
+//! tagged with the population it was measured in, turned into a table for any other population without a DEM run.
+//!
+//! **Why an environment axis.** In a dense sheared box the collision coefficient of one class pair is not a
+//! property of the pair alone: the granular temperature, and with it every relative speed, is set by the whole
+//! population. Kinetic theory gives `C_ab = g_ab π σ_ab² ⟨|u_ab|⟩` with fluctuation speeds that scale with
+//! `γ̇ d` of the granules that carry the momentum (Lun et al. 1984; Savage & Jeffrey 1981). The library's own
+//! runs show it: pair (0.45, 0.45 mm) has `C` = 2.6e-8, 5.6e-8 and 1.4e-7 m³/s among granules of
+//! `d43` = 0.64, 1.11 and 2.54 mm, and its median impact speed 0.08, 0.10 and 0.16 m/s. The surface liquid acts
+//! through the restitution (wetter granules dissipate more) and the bridges. Pooling such runs (the plain
+//! [`crate::tables::merge`]) averages over environments; a refresh DEM measures one.
+//!
+//! **Model.** The environment of a population is its `d43 = Σ N d⁴ / Σ N d³` (envelope diameters; the
+//! mass-weighted mean diameter, which carries the momentum), its mass-weighted surface-liquid film
+//! `h/d = Σ N l / Σ N π d³` (a film of thickness `h` on a sphere holds `π d² h`), and whether its granules carry
+//! surface liquid (wet and dry runs are separate groups: bridges change `C` several-fold, `model.md` §3.1). With
+//! coordinates `x = (ln(d43 / 1 mm), ln(h/d))` (the film coordinate 0 in the dry group), within a group
+//! `C_ab,r = K_ab exp(k_C · x_r)` and every impact speed scales as `exp(k_u · x_r)`:
+//! - `k_C` maximises the Poisson likelihood of `n_ab,r ~ Poisson(K_ab exp(k · x_r) E_ab,r)` with `K_ab` profiled
+//!   out (`K_ab = Σ_r n_ab,r / Σ_r E_ab,r exp(k · x_r)`); the profile log-likelihood is concave in `k`, maximised
+//!   coordinate-wise by golden-section search; standard errors come from the observed information;
+//! - `k_u` is the count-weighted within-class least-squares fit of `ln(median impact speed)` on `x_r`.
+//!
+//! A coordinate without spread in any group (one film, one `d43`) keeps exponent 0.
+//!
+//! **A table for a population** ([`Library::table_for`]): each run of the population's group is rescaled to the
+//! population's environment (exposures × `exp(k_C · (x_r − x))`, speed quantiles × `exp(k_u · (x − x_r))`) and
+//! the rescaled tables are pooled as in [`crate::tables::merge`] (counts over rescaled exposures, Garwood intervals of the
+//! pooled counts). Impact frequencies per particle follow from the pooled coefficients and the population's own
+//! number densities, `f_a = Σ_b C_ab n_b` (the identity of the table's definitions, [`crate::tables`] module docs; `C`
+//! from the surrogate where a pair is not covered), so a population with more fines gives a large granule more
+//! impacts.
+//!
+//! **Refreshes from the library** ([`LibrarySource`], `refresh.source = "library"`): a refresh's sampled DEM
+//! configuration is answered with [`Library::table_for`] its population (environment, class number densities at
+//! the box's fill), so a coupled run needs no DEM at all once the library exists.
+use super::{CouplingError, DemState, Rebuilt, TableSource};
+use crate::dem::{DemConfig, SceneConfig};
+use crate::tables::config::SurrogateSpec;
+use crate::tables::merge::merge;
+use crate::tables::{KernelTable, TableError};
+
+/// Reference diameter of the environment coordinate `ln(d43 / D_REF)` (m); only conditions the numbers.
+const D_REF_M: f64 = 1.0e-3;
+/// Search interval of the coefficient exponent.
+const K_RANGE: (f64, f64) = (-3.0, 5.0);
+/// Index of the median among the stored quantiles.
+const MEDIAN: usize = (crate::tables::N_QUANTILES - 1) / 2;
+
+/// The population a table was measured in (or is wanted for).
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct Environment {
+    /// Mass-weighted mean envelope diameter `Σ N d⁴ / Σ N d³` (m).
+    pub d43_m: f64,
+    /// Mass-weighted surface-liquid film `h/d = Σ N l / Σ N π d³` (0 dry).
+    pub film: f64,
+    /// The granules carry surface liquid (liquid bridges form).
+    pub wet: bool,
+}
+
+impl Environment {
+    /// The environment of `(envelope diameter m, number or number fraction, surface liquid m³)` entries.
+    pub fn of(population: impl IntoIterator<Item = (f64, f64, f64)>) -> Self {
+        let (mut m4, mut m3, mut liquid) = (0.0, 0.0, 0.0);
+        for (d, n, l) in population {
+            m4 += n * d.powi(4);
+            m3 += n * d.powi(3);
+            liquid += n * l;
+        }
+        Self {
+            d43_m: if m3 > 0.0 { m4 / m3 } else { f64::NAN },
+            film: if m3 > 0.0 {
+                liquid / (std::f64::consts::PI * m3)
+            } else {
+                0.0
+            },
+            wet: liquid > 0.0,
+        }
+    }
+    /// `(ln(d43 / D_REF), ln(h/d))`, the film coordinate 0 when dry.
+    fn coords(&self) -> [f64; 2] {
+        [
+            (self.d43_m / D_REF_M).ln(),
+            if self.wet && self.film > 0.0 {
+                self.film.ln()
+            } else {
+                0.0
+            },
+        ]
+    }
+}
+
+fn dot(k: [f64; 2], x: [f64; 2]) -> f64 {
+    k[0] * x[0] + k[1] * x[1]
+}
+
+/// One run of the library: its table and the population it was measured in.
+#[derive(Debug, Clone)]
+pub struct LibraryRun {
+    pub name: String,
+    pub table: KernelTable,
+    pub env: Environment,
+}
+
+/// Granules of the population a table is wanted for: solid volume (m³), porosity and number per m³ of the
+/// (DEM-equivalent) box, per class of the population.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ClassDensity {
+    pub solid_volume_m3: f64,
+    pub porosity: f64,
+    pub number_per_m3: f64,
+}
+
+/// The fitted library (see the module docs).
+#[derive(Debug, Clone)]
+pub struct Library {
+    runs: Vec<LibraryRun>,
+    /// `k_C` over `(ln d43, ln h/d)`: `C_ab ∝ d43^k₀ (h/d)^k₁` within a group.
+    pub coeff_exponents: [f64; 2],
+    /// Standard errors of `k_C` from the observed Poisson information (NaN where a coordinate has no spread).
+    pub coeff_exponents_se: [f64; 2],
+    /// `k_u`: impact speeds `∝ d43^k₀ (h/d)^k₁` within a group.
+    pub speed_exponents: [f64; 2],
+    min_count: u64,
+    confidence: f64,
+    surrogate: SurrogateSpec,
+}
+
+impl Library {
+    /// Fits the exponents over `runs` (one class grid); `min_count`, `confidence` and `surrogate` as in the
+    /// aggregation and [`crate::tables::merge`].
+    pub fn new(
+        runs: Vec<LibraryRun>,
+        min_count: u64,
+        confidence: f64,
+        surrogate: SurrogateSpec,
+    ) -> Result<Self, TableError> {
+        let Some(first) = runs.first() else {
+            return Err(TableError::NothingToMerge);
+        };
+        for (k, r) in runs.iter().enumerate() {
+            if r.table.grid != first.table.grid {
+                return Err(TableError::GridMismatch { table: k });
+            }
+        }
+        let active = active_coords(&runs);
+        let (coeff_exponents, coeff_exponents_se) = fit_coeff_exponents(&runs, active);
+        let speed_exponents = fit_speed_exponents(&runs, active, min_count);
+        Ok(Self {
+            runs,
+            coeff_exponents,
+            coeff_exponents_se,
+            speed_exponents,
+            min_count,
+            confidence,
+            surrogate,
+        })
+    }
+
+    pub fn runs(&self) -> &[LibraryRun] {
+        &self.runs
+    }
+
+    /// The runs a table for `env` is built from: those of its wetness, or all runs when the library has none.
+    fn group(&self, wet: bool) -> (Vec<&LibraryRun>, bool) {
+        let same: Vec<&LibraryRun> = self.runs.iter().filter(|r| r.env.wet == wet).collect();
+        if same.is_empty() {
+            (self.runs.iter().collect(), false)
+        } else {
+            (same, true)
+        }
+    }
+
+    /// A kernel table for a population of environment `env` and class number densities `densities` (see the
+    /// module docs), with provenance naming the runs, the exponents and the environment.
+    pub fn table_for(&self, env: Environment, densities: &[ClassDensity]) -> Result<KernelTable, TableError> {
+        let (group, matched) = self.group(env.wet);
+        // Without runs of the population's wetness the film coordinates are not comparable: d43 only.
+        let keep = |k: [f64; 2]| if matched { k } else { [k[0], 0.0] };
+        let (k_c, k_u) = (keep(self.coeff_exponents), keep(self.speed_exponents));
+        let x = env.coords();
+        let scaled: Vec<KernelTable> = group
+            .iter()
+            .map(|r| {
+                let xr = r.env.coords();
+                let d = [xr[0] - x[0], xr[1] - x[1]];
+                rescaled(&r.table, dot(k_c, d).exp(), (-dot(k_u, d)).exp())
+            })
+            .collect();
+        let mut t = merge(&scaled, self.min_count, self.confidence, self.surrogate)?;
+        // Impact frequencies from the pooled coefficients and the population's own number densities.
+        let mut n_of_class = vec![0.0; t.grid.n_classes()];
+        for d in densities {
+            if let Ok((sz, p)) = t.grid.locate(d.solid_volume_m3, d.porosity) {
+                n_of_class[t.grid.class(sz, p)] += d.number_per_m3;
+            }
+        }
+        let volume = t.dem_volume_m3;
+        for a in 0..t.classes.len() {
+            let f: f64 = (0..t.classes.len())
+                .map(|b| {
+                    let p = t.pair(a, b);
+                    let c = if p.covered {
+                        p.collision_coeff_m3_s
+                    } else {
+                        p.surrogate_coeff_m3_s
+                    };
+                    c * n_of_class[b]
+                })
+                .sum();
+            let class = &mut t.classes[a];
+            class.impact_freq_per_s = f;
+            class.particles_mean = n_of_class[a] * volume;
+            class.wall_impact_count = 0;
+            class.wall_impact_freq_per_s = 0.0;
+        }
+        let lo = group.iter().map(|r| r.env.d43_m).fold(f64::INFINITY, f64::min);
+        let hi = group.iter().map(|r| r.env.d43_m).fold(0.0, f64::max);
+        t.provenance = vec![
+            (
+                "library_runs".into(),
+                group.iter().map(|r| r.name.as_str()).collect::<Vec<_>>().join(","),
+            ),
+            ("library_env_d43_m".into(), format!("{:e}", env.d43_m)),
+            ("library_env_film".into(), format!("{:e}", env.film)),
+            ("library_env_wet".into(), env.wet.to_string()),
+            ("library_group_matched".into(), matched.to_string()),
+            (
+                "library_env_inside_runs".into(),
+                (lo <= env.d43_m && env.d43_m <= hi).to_string(),
+            ),
+            ("library_coeff_exponents".into(), format!("{} {}", k_c[0], k_c[1])),
+            ("library_speed_exponents".into(), format!("{} {}", k_u[0], k_u[1])),
+        ];
+        Ok(t)
+    }
+}
+
+/// `table` measured at `x_r`, rescaled to the environment `x`: exposures × `e = exp(k_C · (x_r − x))` (so `C` /
+/// `e`), every speed quantile × `u = exp(k_u · (x − x_r))`, impact frequencies / `e`.
+fn rescaled(table: &KernelTable, e: f64, u: f64) -> KernelTable {
+    let mut t = table.clone();
+    for p in &mut t.pairs {
+        p.exposure_s_per_m3 *= e;
+        p.collision_coeff_m3_s /= e;
+        p.coeff_lo_m3_s /= e;
+        p.coeff_hi_m3_s /= e;
+        p.speed_quantiles_m_s.iter_mut().for_each(|q| *q *= u);
+    }
+    for c in &mut t.classes {
+        c.impact_freq_per_s /= e;
+        c.speed_quantiles_m_s.iter_mut().for_each(|q| *q *= u);
+        c.wall_speed_quantiles_m_s.iter_mut().for_each(|q| *q *= u);
+    }
+    t
+}
+
+/// The runs of each wetness group.
+fn groups(runs: &[LibraryRun]) -> impl Iterator<Item = Vec<&LibraryRun>> {
+    [false, true]
+        .into_iter()
+        .map(move |wet| runs.iter().filter(|r| r.env.wet == wet).collect::<Vec<_>>())
+        .filter(|g| !g.is_empty())
+}
+
+/// Which coordinates vary within some group (the others cannot be fitted and keep exponent 0).
+fn active_coords(runs: &[LibraryRun]) -> [bool; 2] {
+    let mut active = [false; 2];
+    for g in groups(runs) {
+        for (j, a) in active.iter_mut().enumerate() {
+            let (lo, hi) = g
+                .iter()
+                .map(|r| r.env.coords()[j])
+                .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), v| (l.min(v), h.max(v)));
+            *a |= hi - lo > 1e-9;
+        }
+    }
+    active
+}
+
+/// Profile Poisson log-likelihood of the coefficient exponents `k` (constants dropped): per group and pair,
+/// `Σ_r n_r k · x_r − (Σ_r n_r) ln Σ_r E_r exp(k · x_r)`.
+fn coeff_loglik(runs: &[LibraryRun], k: [f64; 2]) -> f64 {
+    let mut ll = 0.0;
+    for group in groups(runs) {
+        for p in 0..group[0].table.pairs.len() {
+            let (mut n_tot, mut s_tot, mut lin) = (0.0, 0.0, 0.0);
+            for r in &group {
+                let x = &r.table.pairs[p];
+                if x.exposure_s_per_m3 <= 0.0 {
+                    continue;
+                }
+                let kx = dot(k, r.env.coords());
+                n_tot += x.count as f64;
+                lin += x.count as f64 * kx;
+                s_tot += x.exposure_s_per_m3 * kx.exp();
+            }
+            if n_tot > 0.0 {
+                ll += lin - n_tot * s_tot.ln();
+            }
+        }
+    }
+    ll
+}
+
+/// Golden-section minimum of `f` on `[a, b]` (to 1e-8).
+fn golden(f: impl Fn(f64) -> f64, (mut a, mut b): (f64, f64)) -> f64 {
+    let g = 0.5 * (5f64.sqrt() - 1.0);
+    let (mut c, mut d) = (b - g * (b - a), a + g * (b - a));
+    let (mut fc, mut fd) = (f(c), f(d));
+    while b - a > 1e-8 {
+        if fc < fd {
+            (b, d, fd) = (d, c, fc);
+            c = b - g * (b - a);
+            fc = f(c);
+        } else {
+            (a, c, fc) = (c, d, fd);
+            d = a + g * (b - a);
+            fd = f(d);
+        }
+    }
+    0.5 * (a + b)
+}
+
+/// Maximum-likelihood `k_C` over the active coordinates (coordinate-wise golden sections on the concave profile
+/// likelihood until no exponent moves by 1e-7) and standard errors from the inverse observed information.
+fn fit_coeff_exponents(runs: &[LibraryRun], active: [bool; 2]) -> ([f64; 2], [f64; 2]) {
+    let f = |k: [f64; 2]| -coeff_loglik(runs, k);
+    let mut k = [0.0; 2];
+    for _ in 0..100 {
+        let before = k;
+        for j in (0..2).filter(|&j| active[j]) {
+            k[j] = golden(
+                |v| {
+                    let mut t = k;
+                    t[j] = v;
+                    f(t)
+                },
+                K_RANGE,
+            );
+        }
+        if (0..2).all(|j| (k[j] - before[j]).abs() < 1e-7) {
+            break;
+        }
+    }
+    // Observed information by central differences.
+    let h = 1e-3;
+    let at = |d0: f64, d1: f64| f([k[0] + d0, k[1] + d1]);
+    let h00 = (at(h, 0.0) - 2.0 * at(0.0, 0.0) + at(-h, 0.0)) / (h * h);
+    let h11 = (at(0.0, h) - 2.0 * at(0.0, 0.0) + at(0.0, -h)) / (h * h);
+    let h01 = (at(h, h) - at(h, -h) - at(-h, h) + at(-h, -h)) / (4.0 * h * h);
+    let mut se = [f64::NAN; 2];
+    match active {
+        [true, true] => {
+            let det = h00 * h11 - h01 * h01;
+            if det > 0.0 && h00 > 0.0 {
+                se = [(h11 / det).sqrt(), (h00 / det).sqrt()];
+            }
+        }
+        [true, false] if h00 > 0.0 => se[0] = 1.0 / h00.sqrt(),
+        [false, true] if h11 > 0.0 => se[1] = 1.0 / h11.sqrt(),
+        _ => {}
+    }
+    (k, se)
+}
+
+/// Count-weighted within-(group, class) least squares of `ln(median impact speed)` on the active coordinates,
+/// over classes with at least `min_count` impacts; exponents 0 where a coordinate cannot be fitted.
+fn fit_speed_exponents(runs: &[LibraryRun], active: [bool; 2], min_count: u64) -> [f64; 2] {
+    let (mut sxx, mut sxy) = ([[0.0; 2]; 2], [0.0; 2]);
+    for group in groups(runs) {
+        for c in 0..group[0].table.classes.len() {
+            let pts: Vec<(f64, [f64; 2], f64)> = group
+                .iter()
+                .filter_map(|r| {
+                    let x = &r.table.classes[c];
+                    let med = x.speed_quantiles_m_s.get(MEDIAN).copied().unwrap_or(0.0);
+                    (x.impact_count >= min_count && med > 0.0)
+                        .then(|| (x.impact_count as f64, r.env.coords(), med.ln()))
+                })
+                .collect();
+            let w: f64 = pts.iter().map(|p| p.0).sum();
+            if pts.len() < 2 || w <= 0.0 {
+                continue;
+            }
+            let xm = [0, 1].map(|j| pts.iter().map(|p| p.0 * p.1[j]).sum::<f64>() / w);
+            let ym = pts.iter().map(|p| p.0 * p.2).sum::<f64>() / w;
+            for (wt, x, y) in &pts {
+                let dx = [x[0] - xm[0], x[1] - xm[1]];
+                for i in 0..2 {
+                    sxy[i] += wt * dx[i] * (y - ym);
+                    for j in 0..2 {
+                        sxx[i][j] += wt * dx[i] * dx[j];
+                    }
+                }
+            }
+        }
+    }
+    let ok = |j: usize| active[j] && sxx[j][j] > 1e-12;
+    match (ok(0), ok(1)) {
+        (true, true) => {
+            let det = sxx[0][0] * sxx[1][1] - sxx[0][1] * sxx[1][0];
+            if det.abs() > 1e-12 * sxx[0][0] * sxx[1][1] {
+                [
+                    (sxx[1][1] * sxy[0] - sxx[0][1] * sxy[1]) / det,
+                    (sxx[0][0] * sxy[1] - sxx[1][0] * sxy[0]) / det,
+                ]
+            } else {
+                [sxy[0] / sxx[0][0], 0.0]
+            }
+        }
+        (true, false) => [sxy[0] / sxx[0][0], 0.0],
+        (false, true) => [0.0, sxy[1] / sxx[1][1]],
+        (false, false) => [0.0, 0.0],
+    }
+}
+
+/// The environment and class number densities of the particle population of a sheared-box configuration: number
+/// densities `n_i = x_i φ / Σ_j x_j (π/6) d_j³` at the box's solid fraction `φ`.
+pub fn population_of(dem: &DemConfig) -> Result<(Environment, Vec<ClassDensity>), CouplingError> {
+    let SceneConfig::ShearBox(b) = &dem.scene else {
+        return Err(CouplingError::LibraryScene);
+    };
+    let classes = &dem.particles.classes;
+    let sphere = |d: f64| std::f64::consts::PI / 6.0 * d.powi(3);
+    let mean_v: f64 = classes.iter().map(|c| c.number_fraction * sphere(c.diameter_m)).sum();
+    let total: f64 = classes.iter().map(|c| c.number_fraction).sum();
+    if mean_v <= 0.0 || total <= 0.0 {
+        return Err(CouplingError::EmptyPopulation);
+    }
+    let n_tot = b.solid_fraction * total / mean_v;
+    let densities = classes
+        .iter()
+        .map(|c| ClassDensity {
+            solid_volume_m3: sphere(c.diameter_m) * (1.0 - c.porosity),
+            porosity: c.porosity,
+            number_per_m3: n_tot * c.number_fraction / total,
+        })
+        .collect();
+    let env = Environment::of(classes.iter().map(|c| (c.diameter_m, c.number_fraction, c.liquid_m3)));
+    Ok((env, densities))
+}
+
+/// The library's table for the population of `dem`.
+pub fn table_of(library: &Library, dem: &DemConfig) -> Result<KernelTable, CouplingError> {
+    let (env, densities) = population_of(dem)?;
+    Ok(library.table_for(env, &densities)?)
+}
+
+/// [`TableSource`] over a [`Library`]: every refresh is a table built from the library for the sampled
+/// population; no DEM runs.
+pub struct LibrarySource<'a> {
+    pub library: &'a Library,
+    /// Tables built so far (names the state of each).
+    pub built: u32,
+}
+
+impl TableSource for LibrarySource<'_> {
+    fn rebuild(&mut self, dem: DemConfig, edges: &[f64]) -> Result<Rebuilt, CouplingError> {
+        let clock = std::time::Instant::now();
+        let (env, _) = population_of(&dem)?;
+        let table = table_of(self.library, &dem)?;
+        self.built += 1;
+        tracing::info!(
+            d43_m = env.d43_m,
+            wet = env.wet,
+            classes = dem.particles.classes.len(),
+            inside = table
+                .provenance
+                .iter()
+                .any(|(k, v)| k == "library_env_inside_runs" && v == "true"),
+            "library refresh {}",
+            self.built
+        );
+        let wall = clock.elapsed().as_secs_f64();
+        let counts: Vec<f64> = dem.particles.classes.iter().map(|c| c.number_fraction).collect();
+        Ok(Rebuilt {
+            tables: vec![table],
+            state: DemState {
+                dem_key: format!(
+                    "library table {} (d43 {:.3e} m; {})",
+                    self.built,
+                    env.d43_m,
+                    if env.wet { "wet" } else { "dry" }
+                ),
+                reference: super::refresh::of_dem(&dem.particles.classes, &counts, edges),
+                particles: 0,
+                axial: Vec::new(),
+            },
+            particle_steps: 0,
+            wall_s: wall,
+            build_wall_s: wall,
+            reused: false,
+        })
+    }
+}
+
+#[cfg(test)]
+#[path = "tests_library.rs"]
+mod tests;

@@ -1,0 +1,237 @@
+use super::*;
+use crate::tables::{ClassGrid, KernelTable, N_QUANTILES, TableError};
+
+fn grid() -> ClassGrid {
+    ClassGrid {
+        volume_edges_m3: vec![1e-12, 2e-12, 4e-12],
+        porosity_edges: vec![0.2, 0.6],
+    }
+}
+
+/// A run at environment `(d43, film)` whose pairs follow `C_ab = K_ab (d43 / 1 mm)^k_c[0] film^k_c[1]` exactly
+/// (counts 1e6 over the matching exposure, so Poisson noise plays no role) and whose speeds are uniform on
+/// `[0, 0.1 (d43 / 1 mm)^k_u[0] film^k_u[1]]` (dry runs: film 0, no film factor).
+fn run_at(name: &str, d43_m: f64, film: f64, wet: bool, k_c: [f64; 2], k_u: [f64; 2], k_ab: [f64; 3]) -> LibraryRun {
+    let s: f64 = d43_m / 1e-3;
+    let h = if wet { film } else { 1.0 };
+    let mut t = KernelTable::uniform(grid(), 1.0, 1.0, 0.1 * s.powf(k_u[0]) * h.powf(k_u[1]));
+    for (p, k) in t.pairs.iter_mut().zip(k_ab) {
+        let c = k * s.powf(k_c[0]) * h.powf(k_c[1]);
+        p.count = 1_000_000;
+        p.exposure_s_per_m3 = 1e6 / c;
+        p.collision_coeff_m3_s = c;
+    }
+    LibraryRun {
+        name: name.into(),
+        table: t,
+        env: Environment {
+            d43_m,
+            film: if wet { film } else { 0.0 },
+            wet,
+        },
+    }
+}
+
+/// A run at one film (0.01): the film coordinate has no spread.
+fn run(name: &str, d43_m: f64, wet: bool, k_c: f64, k_u: f64, k_ab: [f64; 3]) -> LibraryRun {
+    run_at(name, d43_m, 0.01, wet, [k_c, 0.0], [k_u, 0.0], k_ab)
+}
+
+fn env(d43_m: f64, wet: bool) -> Environment {
+    Environment {
+        d43_m,
+        film: if wet { 0.01 } else { 0.0 },
+        wet,
+    }
+}
+
+const K: [f64; 3] = [1e-7, 2e-7, 4e-7];
+
+/// Runs in four environments with `k_C = 1.2`, `k_u = 0.5`: both exponents are recovered, and the table for a
+/// fifth environment has `C = K s^1.2` (to the 1e-6 of the fit) and speeds scaled by `s^0.5`.
+#[test]
+fn the_environment_exponents_are_recovered_and_rescale_the_pooled_table() {
+    let runs: Vec<LibraryRun> = [0.5e-3, 1e-3, 2e-3, 4e-3]
+        .iter()
+        .enumerate()
+        .map(|(i, &d)| run(&format!("r{i}"), d, true, 1.2, 0.5, K))
+        .collect();
+    let lib = Library::new(runs, 20, 0.95, SurrogateSpec::None).unwrap();
+    assert!((lib.coeff_exponents[0] - 1.2).abs() < 1e-5, "{:?}", lib.coeff_exponents);
+    // 4e6 collisions: the exponent is pinned to ~1e-3.
+    assert!(
+        lib.coeff_exponents_se[0] > 0.0 && lib.coeff_exponents_se[0] < 1e-2,
+        "{}",
+        lib.coeff_exponents_se[0]
+    );
+    assert!(
+        (lib.speed_exponents[0] - 0.5).abs() < 1e-9,
+        "{}",
+        lib.speed_exponents[0]
+    );
+    let t = lib.table_for(env(1.5e-3, true), &[]).unwrap();
+    for (p, k) in t.pairs.iter().zip(K) {
+        let want = k * 1.5f64.powf(1.2);
+        assert!(
+            (p.collision_coeff_m3_s / want - 1.0).abs() < 1e-5,
+            "{} vs {want}",
+            p.collision_coeff_m3_s
+        );
+        assert!(p.covered);
+        let top = p.speed_quantiles_m_s[N_QUANTILES - 1];
+        assert!((top / (0.1 * 1.5f64.sqrt()) - 1.0).abs() < 1e-6, "{top}");
+    }
+    assert_eq!(
+        t.provenance
+            .iter()
+            .find(|(k, _)| k == "library_env_inside_runs")
+            .unwrap()
+            .1,
+        "true"
+    );
+}
+
+/// Impact frequencies per particle are `Σ_b C_ab n_b` of the population asked for: a class-0 granule among
+/// `n_0` class-0 and `n_1` class-1 granules per m³ sees `C_00 n_0 + C_01 n_1` impacts per second.
+#[test]
+fn impact_frequencies_follow_from_the_coefficients_and_the_population() {
+    let lib = Library::new(vec![run("r", 1e-3, false, 1.0, 0.0, K)], 20, 0.95, SurrogateSpec::None).unwrap();
+    let dens = [
+        ClassDensity {
+            solid_volume_m3: 1.5e-12,
+            porosity: 0.4,
+            number_per_m3: 3e8,
+        },
+        ClassDensity {
+            solid_volume_m3: 3e-12,
+            porosity: 0.4,
+            number_per_m3: 1e8,
+        },
+        // Outside the grid: part of no class.
+        ClassDensity {
+            solid_volume_m3: 9e-12,
+            porosity: 0.4,
+            number_per_m3: 5e8,
+        },
+    ];
+    let t = lib.table_for(env(1e-3, false), &dens).unwrap();
+    // One run at its own environment: the run's coefficients unchanged.
+    for (p, k) in t.pairs.iter().zip(K) {
+        assert!((p.collision_coeff_m3_s / k - 1.0).abs() < 1e-12);
+    }
+    let f0 = K[0] * 3e8 + K[1] * 1e8;
+    let f1 = K[1] * 3e8 + K[2] * 1e8;
+    assert!(
+        (t.classes[0].impact_freq_per_s / f0 - 1.0).abs() < 1e-12,
+        "{}",
+        t.classes[0].impact_freq_per_s
+    );
+    assert!((t.classes[1].impact_freq_per_s / f1 - 1.0).abs() < 1e-12);
+}
+
+/// Wet and dry runs are separate groups: a wet population's table pools only the wet runs (here 5× less
+/// frequent collisions), and the exponent is fitted within groups (both groups follow `k_C = 1`).
+#[test]
+fn wet_and_dry_runs_are_separate_groups() {
+    let dry = K.map(|k| 5.0 * k);
+    let runs = vec![
+        run("dry1", 0.5e-3, false, 1.0, 0.3, dry),
+        run("dry2", 1e-3, false, 1.0, 0.3, dry),
+        run("wet1", 1e-3, true, 1.0, 0.3, K),
+        run("wet2", 2e-3, true, 1.0, 0.3, K),
+    ];
+    let lib = Library::new(runs, 20, 0.95, SurrogateSpec::None).unwrap();
+    assert!((lib.coeff_exponents[0] - 1.0).abs() < 1e-5, "{:?}", lib.coeff_exponents);
+    let wet = lib.table_for(env(1e-3, true), &[]).unwrap();
+    let dry_t = lib.table_for(env(1e-3, false), &[]).unwrap();
+    assert!((wet.pairs[0].collision_coeff_m3_s / K[0] - 1.0).abs() < 1e-5);
+    assert!((dry_t.pairs[0].collision_coeff_m3_s / (5.0 * K[0]) - 1.0).abs() < 1e-5);
+    let runs_of = |t: &KernelTable| {
+        t.provenance
+            .iter()
+            .find(|(k, _)| k == "library_runs")
+            .unwrap()
+            .1
+            .clone()
+    };
+    assert_eq!(runs_of(&wet), "wet1,wet2");
+    assert_eq!(runs_of(&dry_t), "dry1,dry2");
+}
+
+/// The environment of a population: `d43` by number and the wet flag; a library of one environment has no
+/// exponent to fit and keeps `k = 0`.
+#[test]
+fn environment_of_a_population_and_a_single_environment_library() {
+    let e = Environment::of([(1e-3, 1.0, 0.0), (2e-3, 1.0, 1e-12)]);
+    assert!((e.d43_m - (1.0 + 16.0) / (1.0 + 8.0) * 1e-3).abs() < 1e-15);
+    // h/d = Σ N l / Σ N π d³.
+    assert!((e.film - 1e-12 / (std::f64::consts::PI * 9e-9)).abs() < 1e-15);
+    assert!(e.wet);
+    assert!(!Environment::of([(1e-3, 1.0, 0.0)]).wet);
+    let lib = Library::new(
+        vec![run("a", 1e-3, true, 1.0, 0.5, K), run("b", 1e-3, true, 1.0, 0.5, K)],
+        20,
+        0.95,
+        SurrogateSpec::None,
+    )
+    .unwrap();
+    assert_eq!(lib.coeff_exponents[0], 0.0);
+    assert!(lib.coeff_exponents_se[0].is_nan());
+    assert_eq!(lib.speed_exponents, [0.0, 0.0]);
+    let mut other = run("c", 1e-3, true, 1.0, 0.5, K);
+    other.table.grid.volume_edges_m3[2] = 5e-12;
+    assert!(matches!(
+        Library::new(
+            vec![run("a", 1e-3, true, 1.0, 0.5, K), other],
+            20,
+            0.95,
+            SurrogateSpec::None
+        ),
+        Err(TableError::GridMismatch { table: 1 })
+    ));
+}
+
+/// Runs over two diameters and two films with `k_C = (1.2, −0.15)`, `k_u = (0.6, −0.1)`: both pairs of exponents
+/// are recovered, and the table for an environment between the runs has `C = K s^1.2 h^−0.15` and speeds scaled by
+/// `s^0.6 h^−0.1`.
+#[test]
+fn diameter_and_film_exponents_are_recovered_together() {
+    let (kc, ku) = ([1.2, -0.15], [0.6, -0.1]);
+    let mut runs = Vec::new();
+    for (i, d) in [0.6e-3, 1.1e-3, 2.5e-3].into_iter().enumerate() {
+        for (j, h) in [0.005, 0.02].into_iter().enumerate() {
+            runs.push(run_at(&format!("r{i}{j}"), d, h, true, kc, ku, K));
+        }
+    }
+    let lib = Library::new(runs, 20, 0.95, SurrogateSpec::None).unwrap();
+    for j in 0..2 {
+        assert!(
+            (lib.coeff_exponents[j] - kc[j]).abs() < 1e-5,
+            "{:?}",
+            lib.coeff_exponents
+        );
+        assert!(
+            (lib.speed_exponents[j] - ku[j]).abs() < 1e-9,
+            "{:?}",
+            lib.speed_exponents
+        );
+        assert!(lib.coeff_exponents_se[j] > 0.0 && lib.coeff_exponents_se[j] < 1e-2);
+    }
+    let target = Environment {
+        d43_m: 0.9e-3,
+        film: 0.03,
+        wet: true,
+    };
+    let t = lib.table_for(target, &[]).unwrap();
+    let f = 0.9f64.powf(kc[0]) * 0.03f64.powf(kc[1]);
+    for (p, k) in t.pairs.iter().zip(K) {
+        assert!(
+            (p.collision_coeff_m3_s / (k * f) - 1.0).abs() < 1e-4,
+            "{}",
+            p.collision_coeff_m3_s
+        );
+    }
+    let top = t.pairs[0].speed_quantiles_m_s[N_QUANTILES - 1];
+    let want = 0.1 * 0.9f64.powf(ku[0]) * 0.03f64.powf(ku[1]);
+    assert!((top / want - 1.0).abs() < 1e-6, "{top} vs {want}");
+}
