@@ -135,13 +135,10 @@ impl Library {
         confidence: f64,
         surrogate: SurrogateSpec,
     ) -> Result<Self, TableError> {
-        let Some(first) = runs.first() else {
-            return Err(TableError::NothingToMerge);
-        };
-        for (k, r) in runs.iter().enumerate() {
-            if r.table.grid != first.table.grid {
-                return Err(TableError::GridMismatch { table: k });
-            }
+        // Refused here rather than at the first table (the merge would refuse it too).
+        let first = runs.first().ok_or(TableError::NothingToMerge)?;
+        if let Some(k) = runs.iter().position(|r| r.table.grid != first.table.grid) {
+            return Err(TableError::GridMismatch { table: k });
         }
         let active = active_coords(&runs);
         let (coeff_exponents, coeff_exponents_se) = fit_coeff_exponents(&runs, active);

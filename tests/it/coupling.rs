@@ -65,6 +65,19 @@ const DEFAULT_THRESHOLDS: &str =
 
 pub const OUTS: &str = "1.0, 2.0, 3.0, 4.0, 5.0, 6.0";
 
+/// `chain` with its DEM and table stages repeated at seed 7 (`dem2`, `tables2`) and both tables pooled into a
+/// `merge_tables` library stage `library`, inserted before the `pbm` stage (whose inputs are left as they are).
+pub fn with_library(chain: &str) -> String {
+    let dem = &chain[chain.find("[stages.dem]").unwrap()..chain.find("[stages.pbm]").unwrap()];
+    let second = dem
+        .replace("[stages.dem", "[stages.dem2")
+        .replace("[stages.tables", "[stages.tables2")
+        .replace("inputs = [\"dem\"]", "inputs = [\"dem2\"]")
+        .replace("[stages.dem2.params]\n", "[stages.dem2.params]\nseed = 7\n");
+    let library = "[stages.library]\nkind = \"merge_tables\"\ninputs = [\"tables\", \"tables2\"]\n[stages.library.params]\nmin_count = 5\n\n";
+    chain.replace("[stages.pbm]", &format!("{second}{library}[stages.pbm]"))
+}
+
 fn query_f64(t: &TestDir, f: &str, sql: &str) -> Vec<f64> {
     let r = t.run(&["query", f, sql, "--format", "csv"]);
     r.ok();
@@ -206,16 +219,7 @@ fn sensitivities_report_directions_against_the_hypotheses() {
 #[test]
 fn library_refreshes_run_no_dem_and_need_a_library_input() {
     let t = TestDir::new();
-    let chain = pipeline(2e-3, "fixed_interval", "", OUTS);
-    let dem = &chain[chain.find("[stages.dem]").unwrap()..chain.find("[stages.pbm]").unwrap()];
-    let second = dem
-        .replace("[stages.dem", "[stages.dem2")
-        .replace("[stages.tables", "[stages.tables2")
-        .replace("inputs = [\"dem\"]", "inputs = [\"dem2\"]")
-        .replace("[stages.dem2.params]\n", "[stages.dem2.params]\nseed = 7\n");
-    let library = "[stages.library]\nkind = \"merge_tables\"\ninputs = [\"tables\", \"tables2\"]\n[stages.library.params]\nmin_count = 5\n\n";
-    let with_library = chain
-        .replace("[stages.pbm]", &format!("{second}{library}[stages.pbm]"))
+    let with_library = with_library(&pipeline(2e-3, "fixed_interval", "", OUTS))
         .replace(
             "kind = \"coupled_pbm\"\ninputs = [\"tables\"]",
             "kind = \"coupled_pbm\"\ninputs = [\"tables\", \"library\"]",

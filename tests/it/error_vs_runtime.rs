@@ -1,7 +1,7 @@
 //! The `error_vs_runtime` study through the binary: a tiny chain (the coupling tests' ~200-particle DEM, 6 s
 //! PBM) with the coupled reference, the table-only mode and one tolerance variant; the reference row has zero
 //! error against itself and every run has a finite positive wall time.
-use crate::coupling::{OUTS, pipeline};
+use crate::coupling::{OUTS, pipeline, with_library};
 use crate::util::TestDir;
 
 fn study() -> String {
@@ -60,16 +60,7 @@ fn error_vs_runtime_has_a_zero_error_reference_and_positive_wall_times() {
 #[test]
 fn a_table_library_serves_process_variations_without_dem() {
     let t = TestDir::new();
-    let chain = study();
-    let dem = &chain[chain.find("[stages.dem]").unwrap()..chain.find("[stages.pbm]").unwrap()];
-    let second = dem
-        .replace("[stages.dem", "[stages.dem2")
-        .replace("[stages.tables", "[stages.tables2")
-        .replace("inputs = [\"dem\"]", "inputs = [\"dem2\"]")
-        .replace("[stages.dem2.params]\n", "[stages.dem2.params]\nseed = 7\n");
-    let library = "[stages.library]\nkind = \"merge_tables\"\ninputs = [\"tables\", \"tables2\"]\n[stages.library.params]\nmin_count = 5\n\n";
-    let with_library = chain
-        .replace("[stages.pbm]", &format!("{second}{library}[stages.pbm]"))
+    let with_library = with_library(&study())
         .replace("inputs = [\"tables\"]\n[stages.pbm.params]", "inputs = [\"tables\", \"library\"]\n[stages.pbm.params]")
         .replace(
             "modes = [\"off\"]\nrtols = [1e-3]",
