@@ -3,6 +3,7 @@
 //! path). Imports `core`, `io`, `tables`, `pbm`.
 pub mod calibration;
 pub mod heatmap;
+pub mod library;
 pub mod maps;
 pub mod markdown;
 pub mod pictures;

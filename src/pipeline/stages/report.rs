@@ -127,7 +127,9 @@ pub fn run(p: &ReportParams, ctx: &StageCtx) -> Result<StageOutputs, StageError>
                         .then(generic(&data))
                         .then(crate::report::maps::kernel_section(&input.stage, &data)?)
                 }
-                "error_vs_runtime" => crate::report::studies::error_vs_runtime(&input.stage, &data)?,
+                "error_vs_runtime" => crate::report::studies::error_vs_runtime(&input.stage, &data)?.then(
+                    crate::report::library::section(&input.stage, &input.manifest.outputs.stats),
+                ),
                 "stiff_cases" => crate::report::studies::stiff_cases(&input.stage, &data)?,
                 "sensitivities" => crate::report::studies::sensitivities(&input.stage, &data, p.max_rows)?,
                 "calibration" => {

@@ -1,0 +1,86 @@
+//! Report section of an environment library (`crate::coupling::library`): the exponents fitted on the library and
+//! the population of every run, from the `error_vs_runtime` stage's statistics.
+use super::markdown::{num, table};
+use super::sections::Section;
+
+/// The fitted library of `stage`'s statistics (`library_coeff_exponents_d43_film`, `library_runs`, …); empty when
+/// the stage had no library input.
+pub fn section(stage: &str, stats: &serde_json::Value) -> Section {
+    let pair = |key: &str| -> Option<[f64; 2]> {
+        let v = stats.get(key)?.as_array()?;
+        Some([v.first()?.as_f64()?, v.get(1)?.as_f64()?])
+    };
+    let (Some(kc), Some(ku)) = (
+        pair("library_coeff_exponents_d43_film"),
+        pair("library_speed_exponents_d43_film"),
+    ) else {
+        return Section::default();
+    };
+    // A standard error that was not identifiable is stored as null.
+    let se = stats
+        .get("library_coeff_exponents_se")
+        .and_then(|v| v.as_array())
+        .map(|v| [0, 1].map(|j| v.get(j).and_then(|x| x.as_f64()).unwrap_or(f64::NAN)))
+        .unwrap_or([f64::NAN; 2]);
+    let runs: Vec<Vec<String>> = stats
+        .get("library_runs")
+        .and_then(|v| v.as_array())
+        .map(|runs| {
+            runs.iter()
+                .map(|r| {
+                    let f = |k: &str| r.get(k).and_then(|x| x.as_f64()).unwrap_or(f64::NAN);
+                    vec![
+                        format!("`{}`", r.get("stage").and_then(|x| x.as_str()).unwrap_or("?")),
+                        num(f("d43_m") * 1e3),
+                        num(f("film")),
+                        if r.get("wet").and_then(|x| x.as_bool()).unwrap_or(false) {
+                            "wet".into()
+                        } else {
+                            "dry".into()
+                        },
+                    ]
+                })
+                .collect()
+        })
+        .unwrap_or_default();
+    Section {
+        markdown: format!(
+            "## Library fit (stage `{stage}`)\n\nWithin the wet and the dry runs, C ∝ d43^{} (±{}) · (h/d)^{} (±{}) \
+             (Poisson maximum likelihood over every pair and run) and impact speeds ∝ d43^{} · (h/d)^{} \
+             (count-weighted least squares); a library-refresh table rescales every run of the sampled \
+             population's wetness to its d43 and film and pools them.\n\n{}\n",
+            num(kc[0]),
+            num(se[0]),
+            num(kc[1]),
+            num(se[1]),
+            num(ku[0]),
+            num(ku[1]),
+            table(&["library run", "d43 [mm]", "film h/d", "group"], &runs)
+        ),
+        files: Vec::new(),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    /// The exponents with their standard errors and one row per run; nothing without a library.
+    #[test]
+    fn the_fit_and_the_runs_are_reported_and_nothing_without_a_library() {
+        let stats = serde_json::json!({
+            "library_coeff_exponents_d43_film": [1.2, -0.03],
+            "library_coeff_exponents_se": [0.02, null],
+            "library_speed_exponents_d43_film": [0.7, 0.0],
+            "library_runs": [{ "stage": "a_tables", "d43_m": 1.1e-3, "film": 0.02, "wet": true },
+                             { "stage": "b_tables", "d43_m": 4.7e-4, "film": 0.0, "wet": false }],
+        });
+        let md = super::section("check", &stats).markdown;
+        assert!(md.contains("d43^1.200 (±0.02000) · (h/d)^-0.03000 (±NaN)"), "{md}");
+        assert!(md.contains("| `a_tables` | 1.100 | 0.02000 | wet |"), "{md}");
+        assert!(md.contains("| `b_tables` | 0.4700 | 0 | dry |"), "{md}");
+        assert!(
+            super::section("check", &serde_json::json!({ "runs": 3 }))
+                .markdown
+                .is_empty()
+        );
+    }
+}
