@@ -7,6 +7,7 @@
 //! The pipeline's `coupled_pbm` stage implements [`TableSource`] with cached nested store entries; this module
 //! never touches the store or the pipeline.
 pub mod library;
+pub mod library_compare;
 pub mod refresh;
 pub mod refresh_log;
 pub mod residence;

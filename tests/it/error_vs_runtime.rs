@@ -105,6 +105,18 @@ fn a_table_library_serves_process_variations_without_dem() {
     assert!(num(&env[6]) > 1.0, "no DEM: cheaper than its reference: {env:?}");
     // The viscous variation's reference is a new coupled run: it has zero error against itself.
     assert_eq!(num(&rows[1][4]), 0.0, "{rows:?}");
+    // The library against every refresh DEM of the study, for the same population: one row per refresh run.
+    let cmp = t.query_rows(
+        f.to_str().unwrap(),
+        "SELECT pairs, coeff_ratio, impact_freq_ratio, speed_ratio FROM library_vs_dem",
+    );
+    assert!(!cmp.is_empty(), "the references' refreshes are compared");
+    for r in &cmp {
+        assert!(num(&r[0]) >= 1.0, "{r:?}");
+        for x in &r[1..] {
+            assert!(num(x).is_finite() && num(x) > 0.0, "{r:?}");
+        }
+    }
     let replica = &rows[5];
     assert!(num(&replica[3]) >= 1.0 && num(&replica[4]).is_finite(), "{replica:?}");
 }

@@ -89,6 +89,43 @@ fn input_walls(ctx: &StageCtx) -> (f64, f64) {
     (dem, agg.manifest.wall_time_s)
 }
 
+/// The library's table against each refresh DEM's own table among the `nested` entries of the study
+/// ([`crate::coupling::library_compare`]).
+fn library_vs_dem(
+    ctx: &StageCtx,
+    lib: &crate::coupling::library::Library,
+    nested: &[String],
+) -> Result<crate::io::TableData, StageError> {
+    let mut rows = Vec::new();
+    for key in nested {
+        if ctx.store.lookup(key).is_none_or(|m| m.kind != "aggregate") {
+            continue;
+        }
+        let measured = crate::tables::io::read_kernel_table(&ctx.store.entry_dir(key))?;
+        let Some((_, dem_key)) = measured.provenance.iter().find(|(k, _)| k == "dem_key") else {
+            continue;
+        };
+        let Some(dem_manifest) = ctx.store.lookup(dem_key) else {
+            continue;
+        };
+        let dem: crate::dem::DemConfig =
+            serde_json::from_value(dem_manifest.params.clone()).map_err(|source| StageError::StoredParams {
+                input: format!("DEM entry {dem_key}"),
+                source,
+            })?;
+        let Ok((env, _)) = crate::coupling::library::population_of(&dem) else {
+            continue;
+        };
+        let table = crate::coupling::library::table_of(lib, &dem).map_err(|e| coupled::stage_error(ctx.stage, e))?;
+        rows.push((
+            dem_key.clone(),
+            env,
+            crate::coupling::library_compare::compare(&table, &measured),
+        ));
+    }
+    Ok(crate::coupling::library_compare::table(&rows))
+}
+
 pub fn run(p: &ErrorVsRuntimeParams, ctx: &StageCtx) -> Result<StageOutputs, StageError> {
     let library = ctx.inputs_of_kind("merge_tables").next();
     let library_table = library
@@ -171,11 +208,14 @@ pub fn run(p: &ErrorVsRuntimeParams, ctx: &StageCtx) -> Result<StageOutputs, Sta
         let rtol = b.manifest.params["rtol"].as_f64().unwrap_or(f64::NAN);
         rows.push_exact(&data, rtol);
     }
-    let t = ctx.write(&rows.into_table())?;
+    let mut tables = vec![ctx.write(&rows.into_table())?];
     nested.sort();
     nested.dedup();
+    if let Some(lib) = &env_library {
+        tables.push(ctx.write(&library_vs_dem(ctx, lib, &nested)?)?);
+    }
     Ok(StageOutputs {
-        tables: vec![t],
+        tables,
         files: vec![],
         stats: serde_json::json!({
             "runs": all.len(),
@@ -197,11 +237,10 @@ impl crate::pipeline::stage::Stage for ErrorVsRuntimeStage {
     const KIND: &'static str = "error_vs_runtime";
     const VERSION: u32 = 1;
     const MODULE: &'static str = module_path!();
-    const SUMMARY: &'static str =
-        "table-based PBM variants against the coupled reference, with wall times -> error_vs_runtime";
+    const SUMMARY: &'static str = "table-based PBM variants against the coupled reference, with wall times -> error_vs_runtime (+ library_vs_dem with a library input)";
     type Params = ErrorVsRuntimeParams;
     fn schemas() -> Vec<&'static crate::core::schema::TableSchema> {
-        vec![&ERROR_VS_RUNTIME]
+        vec![&ERROR_VS_RUNTIME, &crate::coupling::library_compare::LIBRARY_VS_DEM]
     }
     fn validate(p: &ErrorVsRuntimeParams) -> Result<(), Vec<ConfigIssue>> {
         p.validate()

@@ -23,7 +23,7 @@ pub static ERROR_VS_RUNTIME: TableSchema = TableSchema {
             "factor",
             Utf8,
             "",
-            "reference | mode | table_grid | pbm_grid | rtol | explicit | variation (table-only on the input table) | library (table-only on a merge_tables library) | replica (a coupled reference with other DEM seeds, against the one before) | benchmark case",
+            "reference | mode | table_grid | pbm_grid | rtol | explicit | variation (table-only on the input table) | library (table-only on a merge_tables library) | library_refresh (refreshes from the library, no DEM) | replica (a coupled reference with other DEM seeds, against the one before) | benchmark case",
         ),
         col("refresh_mode", Utf8, "", "fixed_interval | drift | off"),
         col("method", Utf8, "", "bdf | explicit_rk23"),
