@@ -494,4 +494,4 @@ impl TableSource for LibrarySource<'_> {
 
 #[cfg(test)]
 #[path = "tests_library.rs"]
-mod tests;
+pub(crate) mod tests;

@@ -169,14 +169,7 @@ pub fn table(rows: &[(String, super::library::Environment, Comparison)]) -> Tabl
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::tables::ClassGrid;
-
-    fn grid() -> ClassGrid {
-        ClassGrid {
-            volume_edges_m3: vec![1e-12, 2e-12, 4e-12],
-            porosity_edges: vec![0.2, 0.6],
-        }
-    }
+    use crate::coupling::library::tests::grid;
 
     /// A table against itself gives ratios of exactly 1 and no spread; a library with every coefficient doubled,
     /// impact frequencies × 1.5 and speeds × 1.2 gives exactly those ratios.

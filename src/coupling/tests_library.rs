@@ -1,7 +1,8 @@
 use super::*;
 use crate::tables::{ClassGrid, KernelTable, N_QUANTILES, TableError};
 
-fn grid() -> ClassGrid {
+/// Two size classes, one porosity class: the grid of the library and comparison tests.
+pub(crate) fn grid() -> ClassGrid {
     ClassGrid {
         volume_edges_m3: vec![1e-12, 2e-12, 4e-12],
         porosity_edges: vec![0.2, 0.6],
