@@ -89,6 +89,35 @@ impl SolidPsd {
         )
     }
 
+    /// The seed mean of distributions on one grid: the mean of their normalised solid distributions (each scaled
+    /// to the first's total solid volume, so the mean keeps its scale) and the mean of their mean porosities.
+    /// `None` when `runs` is empty, a grid differs or a distribution is empty.
+    pub fn seed_mean(runs: &[Self]) -> Option<Self> {
+        let first = runs.first()?;
+        let total = |p: &Self| p.solid.iter().sum::<f64>();
+        if let [one] = runs {
+            return (total(one) > 0.0).then(|| one.clone());
+        }
+        let scale = total(first);
+        let mut solid = vec![0.0; first.solid.len()];
+        let mut porosity = 0.0;
+        for p in runs {
+            let t = total(p);
+            if p.edges != first.edges || t.partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater) {
+                return None;
+            }
+            for (m, s) in solid.iter_mut().zip(&p.solid) {
+                *m += s / t * scale / runs.len() as f64;
+            }
+            porosity += p.mean_porosity / runs.len() as f64;
+        }
+        Some(Self {
+            edges: first.edges.clone(),
+            solid,
+            mean_porosity: porosity,
+        })
+    }
+
     /// Volume-median solid-equivalent diameter (m).
     pub fn d50_solid_m(&self) -> f64 {
         self.quantile_diameter(0.5)
@@ -313,5 +342,33 @@ mod tests {
         let p = SolidPsd::from_pbm_state(&state, &edges, 2).unwrap();
         assert_eq!(p.solid, vec![1e-12, 2.0 * 2e-12]);
         assert!((p.mean_porosity - 0.5).abs() < 1e-12);
+    }
+
+    #[test]
+    fn seed_mean_averages_normalised_distributions() {
+        // Two runs of different total mass: the mean weighs their fractions equally, keeps the first's total,
+        // and its CDF is the mean of the two CDFs at every edge.
+        let e = geometric(1e-12, 2.0, 20);
+        let a = lognormal(&e, 4e-4, 1.3, 0.40);
+        let mut b = lognormal(&e, 5e-4, 1.3, 0.44);
+        b.solid.iter_mut().for_each(|s| *s *= 3.0);
+        let m = SolidPsd::seed_mean(&[a.clone(), b.clone()]).unwrap();
+        let (ta, tm): (f64, f64) = (a.solid.iter().sum(), m.solid.iter().sum());
+        assert!((tm / ta - 1.0).abs() < 1e-12);
+        for &v in &e[1..] {
+            let want = 0.5 * (a.cdf(v) + b.cdf(v));
+            assert!((m.cdf(v) - want).abs() < 1e-12, "Q({v}) {} vs {want}", m.cdf(v));
+        }
+        assert!((m.mean_porosity - 0.42).abs() < 1e-12);
+        let d50 = m.quantile_diameter(0.5);
+        assert!(d50 > a.quantile_diameter(0.5) && d50 < b.quantile_diameter(0.5));
+        // One run is its own mean; a grid mismatch or an empty run has none.
+        assert_eq!(SolidPsd::seed_mean(std::slice::from_ref(&a)).unwrap().solid, a.solid);
+        let other = lognormal(&geometric(1e-12, 2.0, 21), 4e-4, 1.3, 0.4);
+        assert!(SolidPsd::seed_mean(&[a.clone(), other]).is_none());
+        let mut empty = a.clone();
+        empty.solid.iter_mut().for_each(|s| *s = 0.0);
+        assert!(SolidPsd::seed_mean(&[a, empty]).is_none());
+        assert!(SolidPsd::seed_mean(&[]).is_none());
     }
 }

@@ -6,22 +6,29 @@
 //! population. Kinetic theory gives `C_ab = g_ab π σ_ab² ⟨|u_ab|⟩` with fluctuation speeds that scale with
 //! `γ̇ d` of the granules that carry the momentum (Lun et al. 1984; Savage & Jeffrey 1981). The library's own
 //! runs show it: pair (0.45, 0.45 mm) has `C` = 2.6e-8, 5.6e-8 and 1.4e-7 m³/s among granules of
-//! `d43` = 0.64, 1.11 and 2.54 mm, and its median impact speed 0.08, 0.10 and 0.16 m/s. The surface liquid acts
+//! `d43` (mass-weighted) = 0.64, 1.11 and 2.54 mm, and its median impact speed 0.08, 0.10 and 0.16 m/s. The surface liquid acts
 //! through the restitution (wetter granules dissipate more) and the bridges. Pooling such runs (the plain
 //! [`crate::tables::merge`]) averages over environments; a refresh DEM measures one.
 //!
-//! **Model.** The environment of a population is its `d43 = Σ N d⁴ / Σ N d³` (envelope diameters; the
-//! mass-weighted mean diameter, which carries the momentum), its mass-weighted surface-liquid film
+//! **Model.** The environment of a population is its Sauter mean diameter `d32 = Σ N d³ / Σ N d²` (envelope
+//! diameters), its mass-weighted surface-liquid film
 //! `h/d = Σ N l / Σ N π d³` (a film of thickness `h` on a sphere holds `π d² h`), and whether its granules carry
-//! surface liquid (wet and dry runs are separate groups: bridges change `C` several-fold, `model.md` §3.1). With
-//! coordinates `x = (ln(d43 / 1 mm), ln(h/d))` (the film coordinate 0 in the dry group), within a group
+//! surface liquid (wet and dry runs are separate groups: bridges change `C` several-fold, `model.md` §3.1).
+//! `d32` because at a fixed solid fraction `φ` the collision cross-section per unit volume of a polydisperse
+//! packing is its specific surface `6 φ / d32`, so the mean free path, and with it the fluctuation speed
+//! `~ γ̇ λ`, scales with `d32 / φ` (the Sauter mean is the representative diameter of polydisperse beds, e.g.
+//! in the Ergun equation). Measured on the quickstart library (session of 2026-12-24): against the study's 54
+//! refresh DEMs for their own populations, the library's `C` is 0.984× theirs with `d32`, against 1.044× with
+//! `d43`, 0.943× with `d30` and 0.891× with the number mean `d10` (the refresh samples carry more fines than the
+//! designed runs of the same `d43`); leave-one-out on the library's own runs cannot tell the four apart
+//! (0.966–0.971). With coordinates `x = (ln(d32 / 1 mm), ln(h/d))` (the film coordinate 0 in the dry group), within a group
 //! `C_ab,r = K_ab exp(k_C · x_r)` and every impact speed scales as `exp(k_u · x_r)`:
 //! - `k_C` maximises the Poisson likelihood of `n_ab,r ~ Poisson(K_ab exp(k · x_r) E_ab,r)` with `K_ab` profiled
 //!   out (`K_ab = Σ_r n_ab,r / Σ_r E_ab,r exp(k · x_r)`); the profile log-likelihood is concave in `k`, maximised
 //!   coordinate-wise by golden-section search; standard errors come from the observed information;
 //! - `k_u` is the count-weighted within-class least-squares fit of `ln(median impact speed)` on `x_r`.
 //!
-//! A coordinate without spread in any group (one film, one `d43`) keeps exponent 0.
+//! A coordinate without spread in any group (one film, one `d32`) keeps exponent 0.
 //!
 //! **A table for a population** ([`Library::table_for`]): each run of the population's group is rescaled to the
 //! population's environment (exposures × `exp(k_C · (x_r − x))`, speed quantiles × `exp(k_u · (x − x_r))`) and
@@ -40,7 +47,7 @@ use crate::tables::config::SurrogateSpec;
 use crate::tables::merge::merge;
 use crate::tables::{KernelTable, TableError};
 
-/// Reference diameter of the environment coordinate `ln(d43 / D_REF)` (m); only conditions the numbers.
+/// Reference diameter of the environment coordinate `ln(d32 / D_REF)` (m); only conditions the numbers.
 const D_REF_M: f64 = 1.0e-3;
 /// Search interval of the coefficient exponent.
 const K_RANGE: (f64, f64) = (-3.0, 5.0);
@@ -50,8 +57,8 @@ const MEDIAN: usize = (crate::tables::N_QUANTILES - 1) / 2;
 /// The population a table was measured in (or is wanted for).
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
 pub struct Environment {
-    /// Mass-weighted mean envelope diameter `Σ N d⁴ / Σ N d³` (m).
-    pub d43_m: f64,
+    /// Sauter mean envelope diameter `d32 = Σ N d³ / Σ N d²` (m).
+    pub d32_m: f64,
     /// Mass-weighted surface-liquid film `h/d = Σ N l / Σ N π d³` (0 dry).
     pub film: f64,
     /// The granules carry surface liquid (liquid bridges form).
@@ -61,14 +68,14 @@ pub struct Environment {
 impl Environment {
     /// The environment of `(envelope diameter m, number or number fraction, surface liquid m³)` entries.
     pub fn of(population: impl IntoIterator<Item = (f64, f64, f64)>) -> Self {
-        let (mut m4, mut m3, mut liquid) = (0.0, 0.0, 0.0);
+        let (mut m3, mut m2, mut liquid) = (0.0, 0.0, 0.0);
         for (d, n, l) in population {
-            m4 += n * d.powi(4);
             m3 += n * d.powi(3);
+            m2 += n * d.powi(2);
             liquid += n * l;
         }
         Self {
-            d43_m: if m3 > 0.0 { m4 / m3 } else { f64::NAN },
+            d32_m: if m2 > 0.0 { m3 / m2 } else { f64::NAN },
             film: if m3 > 0.0 {
                 liquid / (std::f64::consts::PI * m3)
             } else {
@@ -77,10 +84,10 @@ impl Environment {
             wet: liquid > 0.0,
         }
     }
-    /// `(ln(d43 / D_REF), ln(h/d))`, the film coordinate 0 when dry.
+    /// `(ln(d32 / D_REF), ln(h/d))`, the film coordinate 0 when dry.
     fn coords(&self) -> [f64; 2] {
         [
-            (self.d43_m / D_REF_M).ln(),
+            (self.d32_m / D_REF_M).ln(),
             if self.wet && self.film > 0.0 {
                 self.film.ln()
             } else {
@@ -100,6 +107,10 @@ pub struct LibraryRun {
     pub name: String,
     pub table: KernelTable,
     pub env: Environment,
+    /// Class number densities of the run's own population (for its leave-one-out check).
+    pub densities: Vec<ClassDensity>,
+    /// Store key of its DEM run (empty when the run was not read from a store).
+    pub dem_key: String,
 }
 
 /// Granules of the population a table is wanted for: solid volume (m³), porosity and number per m³ of the
@@ -115,11 +126,11 @@ pub struct ClassDensity {
 #[derive(Debug, Clone)]
 pub struct Library {
     runs: Vec<LibraryRun>,
-    /// `k_C` over `(ln d43, ln h/d)`: `C_ab ∝ d43^k₀ (h/d)^k₁` within a group.
+    /// `k_C` over `(ln d32, ln h/d)`: `C_ab ∝ d32^k₀ (h/d)^k₁` within a group.
     pub coeff_exponents: [f64; 2],
     /// Standard errors of `k_C` from the observed Poisson information (NaN where a coordinate has no spread).
     pub coeff_exponents_se: [f64; 2],
-    /// `k_u`: impact speeds `∝ d43^k₀ (h/d)^k₁` within a group.
+    /// `k_u`: impact speeds `∝ d32^k₀ (h/d)^k₁` within a group.
     pub speed_exponents: [f64; 2],
     min_count: u64,
     confidence: f64,
@@ -158,6 +169,17 @@ impl Library {
         &self.runs
     }
 
+    /// Leave-one-out cross-validation of run `k`: the library of all the other runs, refitted, gives the table for
+    /// run `k`'s own population (environment and class densities), to be held against the table run `k` measured.
+    pub fn leave_one_out(&self, k: usize) -> Result<KernelTable, TableError> {
+        let run = self.runs.get(k).ok_or(TableError::NothingToMerge)?;
+        let others: Vec<LibraryRun> = (self.runs.iter().enumerate())
+            .filter(|(j, _)| *j != k)
+            .map(|(_, r)| r.clone())
+            .collect();
+        Library::new(others, self.min_count, self.confidence, self.surrogate)?.table_for(run.env, &run.densities)
+    }
+
     /// The runs a table for `env` is built from: those of its wetness, or all runs when the library has none.
     fn group(&self, wet: bool) -> (Vec<&LibraryRun>, bool) {
         let same: Vec<&LibraryRun> = self.runs.iter().filter(|r| r.env.wet == wet).collect();
@@ -172,7 +194,7 @@ impl Library {
     /// module docs), with provenance naming the runs, the exponents and the environment.
     pub fn table_for(&self, env: Environment, densities: &[ClassDensity]) -> Result<KernelTable, TableError> {
         let (group, matched) = self.group(env.wet);
-        // Without runs of the population's wetness the film coordinates are not comparable: d43 only.
+        // Without runs of the population's wetness the film coordinates are not comparable: d32 only.
         let keep = |k: [f64; 2]| if matched { k } else { [k[0], 0.0] };
         let (k_c, k_u) = (keep(self.coeff_exponents), keep(self.speed_exponents));
         let x = env.coords();
@@ -211,20 +233,20 @@ impl Library {
             class.wall_impact_count = 0;
             class.wall_impact_freq_per_s = 0.0;
         }
-        let lo = group.iter().map(|r| r.env.d43_m).fold(f64::INFINITY, f64::min);
-        let hi = group.iter().map(|r| r.env.d43_m).fold(0.0, f64::max);
+        let lo = group.iter().map(|r| r.env.d32_m).fold(f64::INFINITY, f64::min);
+        let hi = group.iter().map(|r| r.env.d32_m).fold(0.0, f64::max);
         t.provenance = vec![
             (
                 "library_runs".into(),
                 group.iter().map(|r| r.name.as_str()).collect::<Vec<_>>().join(","),
             ),
-            ("library_env_d43_m".into(), format!("{:e}", env.d43_m)),
+            ("library_env_d32_m".into(), format!("{:e}", env.d32_m)),
             ("library_env_film".into(), format!("{:e}", env.film)),
             ("library_env_wet".into(), env.wet.to_string()),
             ("library_group_matched".into(), matched.to_string()),
             (
                 "library_env_inside_runs".into(),
-                (lo <= env.d43_m && env.d43_m <= hi).to_string(),
+                (lo <= env.d32_m && env.d32_m <= hi).to_string(),
             ),
             ("library_coeff_exponents".into(), format!("{} {}", k_c[0], k_c[1])),
             ("library_speed_exponents".into(), format!("{} {}", k_u[0], k_u[1])),
@@ -459,7 +481,7 @@ impl TableSource for LibrarySource<'_> {
         let table = table_of(self.library, &dem)?;
         self.built += 1;
         tracing::info!(
-            d43_m = env.d43_m,
+            d32_m = env.d32_m,
             wet = env.wet,
             classes = dem.particles.classes.len(),
             inside = table
@@ -475,9 +497,9 @@ impl TableSource for LibrarySource<'_> {
             tables: vec![table],
             state: DemState {
                 dem_key: format!(
-                    "library table {} (d43 {:.3e} m; {})",
+                    "library table {} (d32 {:.3e} m; {})",
                     self.built,
-                    env.d43_m,
+                    env.d32_m,
                     if env.wet { "wet" } else { "dry" }
                 ),
                 reference: super::refresh::of_dem(&dem.particles.classes, &counts, edges),

@@ -3,22 +3,39 @@
 //! count-weighted geometric means of the ratios over the DEM's covered pairs and classes (table
 //! `library_vs_dem`). A library that reproduces refreshes has ratios near 1 with a spread near the Poisson noise
 //! of the DEM's counts (≈ 1/√n per pair).
+//!
+//! The same comparison cross-validates the library on its own runs (`source = library_loo`): each run's table
+//! against the table the other runs give for its population ([`super::library::Library::leave_one_out`]). A bias
+//! there is the library model's (the power laws in d32 and film); a bias against the refresh DEMs that is absent
+//! there is a difference between the refresh samples and the designed runs.
 use crate::core::schema::{DType::*, TableSchema, col};
 use crate::io::{Column, TableData};
 use crate::tables::KernelTable;
 
 pub static LIBRARY_VS_DEM: TableSchema = TableSchema {
     name: "library_vs_dem",
-    version: 1,
-    description: "The environment library's kernel table against the refresh DEM's own table for the same \
-                  population, per refresh DEM run of the study.",
+    version: 2,
+    description: "The environment library's kernel table against a DEM run's own table for the same population: \
+                  per refresh DEM run of the study, and per library run left out of the library (cross-validation).",
     columns: &[
-        col("dem_key", Utf8, "", "store key of the refresh DEM run"),
         col(
-            "d43_m",
+            "source",
+            Utf8,
+            "",
+            "refresh_dem (a refresh DEM run of the study against the library) | library_loo (a library run against \
+             the library of the other runs, refitted)",
+        ),
+        col(
+            "dem_key",
+            Utf8,
+            "",
+            "store key of the DEM run (the refresh DEM, or the left-out library run's)",
+        ),
+        col(
+            "d32_m",
             Float64,
             "m",
-            "mass-weighted mean envelope diameter of its population",
+            "Sauter mean envelope diameter Σ N d³ / Σ N d² of its population",
         ),
         col(
             "film",
@@ -145,20 +162,47 @@ pub fn compare(library: &KernelTable, dem: &KernelTable) -> Comparison {
     }
 }
 
-/// The `library_vs_dem` table of `rows` (`dem_key`, environment, comparison).
-pub fn table(rows: &[(String, super::library::Environment, Comparison)]) -> TableData {
-    let f = |g: fn(&Comparison) -> f64| Column::F64(rows.iter().map(|r| g(&r.2)).collect());
+/// One row of `library_vs_dem`: `refresh_dem` or `library_loo`, the DEM run's key, its population's environment
+/// and the comparison.
+pub type Compared = (&'static str, String, super::library::Environment, Comparison);
+
+/// Count-weighted geometric means over the rows of one source: (rows, C ratio, impact-frequency ratio, speed
+/// ratio), each run weighted by its compared pairs (classes for the per-class ratios).
+pub fn summary(rows: &[Compared], source: &str) -> (usize, f64, f64, f64) {
+    let of: Vec<&Comparison> = rows.iter().filter(|r| r.0 == source).map(|r| &r.3).collect();
+    let mean = |w: fn(&Comparison) -> f64, x: fn(&Comparison) -> f64| {
+        let (mut s, mut n) = (0.0, 0.0);
+        for c in &of {
+            if x(c).is_finite() && x(c) > 0.0 {
+                s += w(c) * x(c).ln();
+                n += w(c);
+            }
+        }
+        if n > 0.0 { (s / n).exp() } else { f64::NAN }
+    };
+    (
+        of.len(),
+        mean(|c| f64::from(c.pairs), |c| c.coeff_ratio),
+        mean(|c| f64::from(c.classes), |c| c.impact_freq_ratio),
+        mean(|c| f64::from(c.classes), |c| c.speed_ratio),
+    )
+}
+
+/// The `library_vs_dem` table of `rows`.
+pub fn table(rows: &[Compared]) -> TableData {
+    let f = |g: fn(&Comparison) -> f64| Column::F64(rows.iter().map(|r| g(&r.3)).collect());
     TableData::named(
         &LIBRARY_VS_DEM,
         vec![
-            ("dem_key", Column::Str(rows.iter().map(|r| r.0.clone()).collect())),
-            ("d43_m", Column::F64(rows.iter().map(|r| r.1.d43_m).collect())),
-            ("film", Column::F64(rows.iter().map(|r| r.1.film).collect())),
-            ("wet", Column::Bool(rows.iter().map(|r| r.1.wet).collect())),
-            ("pairs", Column::U32(rows.iter().map(|r| r.2.pairs).collect())),
+            ("source", Column::Str(rows.iter().map(|r| r.0.to_string()).collect())),
+            ("dem_key", Column::Str(rows.iter().map(|r| r.1.clone()).collect())),
+            ("d32_m", Column::F64(rows.iter().map(|r| r.2.d32_m).collect())),
+            ("film", Column::F64(rows.iter().map(|r| r.2.film).collect())),
+            ("wet", Column::Bool(rows.iter().map(|r| r.2.wet).collect())),
+            ("pairs", Column::U32(rows.iter().map(|r| r.3.pairs).collect())),
             ("coeff_ratio", f(|c| c.coeff_ratio)),
             ("coeff_ln_sd", f(|c| c.coeff_ln_sd)),
-            ("classes", Column::U32(rows.iter().map(|r| r.2.classes).collect())),
+            ("classes", Column::U32(rows.iter().map(|r| r.3.classes).collect())),
             ("impact_freq_ratio", f(|c| c.impact_freq_ratio)),
             ("speed_ratio", f(|c| c.speed_ratio)),
         ],

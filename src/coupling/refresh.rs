@@ -62,7 +62,7 @@ pub struct RefreshConfig {
     /// stopping. Default false.
     pub allow_extrapolation: bool,
     /// Where refreshed tables come from: `dem` re-runs the DEM on the sampled population; `library` builds them
-    /// from a `merge_tables` input's runs for the sampled population, rescaled to its `d43` (no DEM; the first
+    /// from a `merge_tables` input's runs for the sampled population, rescaled to its `d32` (no DEM; the first
     /// table too comes from the library, for the input DEM's population; `coupling::library`). Default `dem`.
     pub source: RefreshSource,
 }

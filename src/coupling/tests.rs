@@ -116,7 +116,7 @@ fn drift_after_a_refresh_is_measured_from_the_sampled_pbm_population() {
 }
 
 /// The population of a sheared-box configuration as the library sees it: number densities that fill the box's
-/// solid fraction (`Σ n_i (π/6) d_i³ = φ`) in the configured number fractions, the mass-weighted `d43`, and wet
+/// solid fraction (`Σ n_i (π/6) d_i³ = φ`) in the configured number fractions, the Sauter mean `d32`, and wet
 /// when any class carries surface liquid; a kneading-zone scene is refused.
 #[test]
 fn a_library_reads_the_population_of_a_sheared_box_configuration() {
@@ -143,8 +143,8 @@ fn a_library_reads_the_population_of_a_sheared_box_configuration() {
     assert!((phi - 0.3).abs() < 1e-12, "{phi}");
     assert!((dens[0].number_per_m3 / dens[1].number_per_m3 - 3.0).abs() < 1e-12);
     assert!((dens[1].solid_volume_m3 - 0.6 * sphere(8e-4)).abs() < 1e-24);
-    let d43 = (0.75 * 4e-4f64.powi(4) + 0.25 * 8e-4f64.powi(4)) / (0.75 * 4e-4f64.powi(3) + 0.25 * 8e-4f64.powi(3));
-    assert!((env.d43_m / d43 - 1.0).abs() < 1e-12);
+    let d32 = (0.75 * 4e-4f64.powi(3) + 0.25 * 8e-4f64.powi(3)) / (0.75 * 4e-4f64.powi(2) + 0.25 * 8e-4f64.powi(2));
+    assert!((env.d32_m / d32 - 1.0).abs() < 1e-12);
     assert!(env.wet);
     let mut kneading = dem.clone();
     kneading.scene = crate::dem::SceneConfig::KneadingZone(Default::default());

@@ -9,11 +9,11 @@ pub(crate) fn grid() -> ClassGrid {
     }
 }
 
-/// A run at environment `(d43, film)` whose pairs follow `C_ab = K_ab (d43 / 1 mm)^k_c[0] film^k_c[1]` exactly
+/// A run at environment `(d32, film)` whose pairs follow `C_ab = K_ab (d32 / 1 mm)^k_c[0] film^k_c[1]` exactly
 /// (counts 1e6 over the matching exposure, so Poisson noise plays no role) and whose speeds are uniform on
-/// `[0, 0.1 (d43 / 1 mm)^k_u[0] film^k_u[1]]` (dry runs: film 0, no film factor).
-fn run_at(name: &str, d43_m: f64, film: f64, wet: bool, k_c: [f64; 2], k_u: [f64; 2], k_ab: [f64; 3]) -> LibraryRun {
-    let s: f64 = d43_m / 1e-3;
+/// `[0, 0.1 (d32 / 1 mm)^k_u[0] film^k_u[1]]` (dry runs: film 0, no film factor).
+fn run_at(name: &str, d32_m: f64, film: f64, wet: bool, k_c: [f64; 2], k_u: [f64; 2], k_ab: [f64; 3]) -> LibraryRun {
+    let s: f64 = d32_m / 1e-3;
     let h = if wet { film } else { 1.0 };
     let mut t = KernelTable::uniform(grid(), 1.0, 1.0, 0.1 * s.powf(k_u[0]) * h.powf(k_u[1]));
     for (p, k) in t.pairs.iter_mut().zip(k_ab) {
@@ -26,21 +26,23 @@ fn run_at(name: &str, d43_m: f64, film: f64, wet: bool, k_c: [f64; 2], k_u: [f64
         name: name.into(),
         table: t,
         env: Environment {
-            d43_m,
+            d32_m,
             film: if wet { film } else { 0.0 },
             wet,
         },
+        densities: vec![],
+        dem_key: String::new(),
     }
 }
 
 /// A run at one film (0.01): the film coordinate has no spread.
-fn run(name: &str, d43_m: f64, wet: bool, k_c: f64, k_u: f64, k_ab: [f64; 3]) -> LibraryRun {
-    run_at(name, d43_m, 0.01, wet, [k_c, 0.0], [k_u, 0.0], k_ab)
+fn run(name: &str, d32_m: f64, wet: bool, k_c: f64, k_u: f64, k_ab: [f64; 3]) -> LibraryRun {
+    run_at(name, d32_m, 0.01, wet, [k_c, 0.0], [k_u, 0.0], k_ab)
 }
 
-fn env(d43_m: f64, wet: bool) -> Environment {
+fn env(d32_m: f64, wet: bool) -> Environment {
     Environment {
-        d43_m,
+        d32_m,
         film: if wet { 0.01 } else { 0.0 },
         wet,
     }
@@ -159,12 +161,12 @@ fn wet_and_dry_runs_are_separate_groups() {
     assert_eq!(runs_of(&dry_t), "dry1,dry2");
 }
 
-/// The environment of a population: `d43` by number and the wet flag; a library of one environment has no
+/// The environment of a population: its Sauter mean `d32 = Σ N d³ / Σ N d²` and the wet flag; a library of one environment has no
 /// exponent to fit and keeps `k = 0`.
 #[test]
 fn environment_of_a_population_and_a_single_environment_library() {
     let e = Environment::of([(1e-3, 1.0, 0.0), (2e-3, 1.0, 1e-12)]);
-    assert!((e.d43_m - (1.0 + 16.0) / (1.0 + 8.0) * 1e-3).abs() < 1e-15);
+    assert!((e.d32_m - (1.0 + 8.0) / (1.0 + 4.0) * 1e-3).abs() < 1e-15);
     // h/d = Σ N l / Σ N π d³.
     assert!((e.film - 1e-12 / (std::f64::consts::PI * 9e-9)).abs() < 1e-15);
     assert!(e.wet);
@@ -219,7 +221,7 @@ fn diameter_and_film_exponents_are_recovered_together() {
         assert!(lib.coeff_exponents_se[j] > 0.0 && lib.coeff_exponents_se[j] < 1e-2);
     }
     let target = Environment {
-        d43_m: 0.9e-3,
+        d32_m: 0.9e-3,
         film: 0.03,
         wet: true,
     };
@@ -235,4 +237,32 @@ fn diameter_and_film_exponents_are_recovered_together() {
     let top = t.pairs[0].speed_quantiles_m_s[N_QUANTILES - 1];
     let want = 0.1 * 0.9f64.powf(ku[0]) * 0.03f64.powf(ku[1]);
     assert!((top / want - 1.0).abs() < 1e-6, "{top} vs {want}");
+}
+
+/// Leave-one-out on runs that follow the power laws exactly: every run's coefficients and median speeds are
+/// predicted from the other three (refitted) to the fit's precision, inside and at the ends of the d32 range.
+#[test]
+fn leave_one_out_predicts_each_run_of_an_exact_power_law() {
+    let runs: Vec<LibraryRun> = [0.5e-3, 1e-3, 2e-3, 4e-3]
+        .iter()
+        .enumerate()
+        .map(|(i, &d)| run(&format!("r{i}"), d, true, 1.2, 0.5, K))
+        .collect();
+    let lib = Library::new(runs, 20, 0.95, SurrogateSpec::None).unwrap();
+    for (k, r) in lib.runs().iter().enumerate() {
+        let predicted = lib.leave_one_out(k).unwrap();
+        let c = crate::coupling::library_compare::compare(&predicted, &r.table);
+        assert_eq!(c.pairs, 3, "run {k}");
+        assert!((c.coeff_ratio - 1.0).abs() < 1e-4, "run {k}: {c:?}");
+        assert!((c.speed_ratio - 1.0).abs() < 1e-6, "run {k}: {c:?}");
+        // The held-out run is not among those the prediction pools.
+        let used = &predicted
+            .provenance
+            .iter()
+            .find(|(n, _)| n == "library_runs")
+            .unwrap()
+            .1;
+        assert!(!used.split(',').any(|n| n == r.name), "run {k}: {used}");
+    }
+    assert!(matches!(lib.leave_one_out(4), Err(TableError::NothingToMerge)));
 }

@@ -3,7 +3,7 @@
 use super::markdown::{num, table};
 use super::sections::Section;
 
-/// The fitted library of `stage`'s statistics (`library_coeff_exponents_d43_film`, `library_runs`, …); empty when
+/// The fitted library of `stage`'s statistics (`library_coeff_exponents_d32_film`, `library_runs`, …); empty when
 /// the stage had no library input.
 pub fn section(stage: &str, stats: &serde_json::Value) -> Section {
     let pair = |key: &str| -> Option<[f64; 2]> {
@@ -11,8 +11,8 @@ pub fn section(stage: &str, stats: &serde_json::Value) -> Section {
         Some([v.first()?.as_f64()?, v.get(1)?.as_f64()?])
     };
     let (Some(kc), Some(ku)) = (
-        pair("library_coeff_exponents_d43_film"),
-        pair("library_speed_exponents_d43_film"),
+        pair("library_coeff_exponents_d32_film"),
+        pair("library_speed_exponents_d32_film"),
     ) else {
         return Section::default();
     };
@@ -31,7 +31,7 @@ pub fn section(stage: &str, stats: &serde_json::Value) -> Section {
                     let f = |k: &str| r.get(k).and_then(|x| x.as_f64()).unwrap_or(f64::NAN);
                     vec![
                         format!("`{}`", r.get("stage").and_then(|x| x.as_str()).unwrap_or("?")),
-                        num(f("d43_m") * 1e3),
+                        num(f("d32_m") * 1e3),
                         num(f("film")),
                         if r.get("wet").and_then(|x| x.as_bool()).unwrap_or(false) {
                             "wet".into()
@@ -43,19 +43,38 @@ pub fn section(stage: &str, stats: &serde_json::Value) -> Section {
                 .collect()
         })
         .unwrap_or_default();
+    let compared = |source: &str| -> Option<String> {
+        let v = stats.get("library_vs_dem")?.get(source)?;
+        let f = |k: &str| v.get(k).and_then(|x| x.as_f64()).unwrap_or(f64::NAN);
+        Some(format!(
+            "C {}, impact frequency {}, median speed {} over {} runs",
+            num(f("coeff_ratio")),
+            num(f("impact_freq_ratio")),
+            num(f("speed_ratio")),
+            v.get("runs").and_then(|x| x.as_u64()).unwrap_or(0)
+        ))
+    };
+    let check = match (compared("refresh_dem"), compared("library_loo")) {
+        (Some(dem), Some(loo)) => format!(
+            "Library over DEM, count-weighted geometric means of the ratios (table `library_vs_dem`): against the \
+             study's refresh DEMs for their own populations, {dem}; against each library run left out of the \
+             library and predicted from the others (cross-validation), {loo}.\n\n"
+        ),
+        _ => String::new(),
+    };
     Section {
         markdown: format!(
-            "## Library fit (stage `{stage}`)\n\nWithin the wet and the dry runs, C ∝ d43^{} (±{}) · (h/d)^{} (±{}) \
-             (Poisson maximum likelihood over every pair and run) and impact speeds ∝ d43^{} · (h/d)^{} \
+            "## Library fit (stage `{stage}`)\n\nWithin the wet and the dry runs, C ∝ d32^{} (±{}) · (h/d)^{} (±{}) \
+             (Poisson maximum likelihood over every pair and run) and impact speeds ∝ d32^{} · (h/d)^{} \
              (count-weighted least squares); a library-refresh table rescales every run of the sampled \
-             population's wetness to its d43 and film and pools them.\n\n{}\n",
+             population's wetness to its d32 (Sauter mean) and film and pools them.\n\n{check}{}\n",
             num(kc[0]),
             num(se[0]),
             num(kc[1]),
             num(se[1]),
             num(ku[0]),
             num(ku[1]),
-            table(&["library run", "d43 [mm]", "film h/d", "group"], &runs)
+            table(&["library run", "d32 [mm]", "film h/d", "group"], &runs)
         ),
         files: Vec::new(),
     }
@@ -67,16 +86,27 @@ mod tests {
     #[test]
     fn the_fit_and_the_runs_are_reported_and_nothing_without_a_library() {
         let stats = serde_json::json!({
-            "library_coeff_exponents_d43_film": [1.2, -0.03],
+            "library_coeff_exponents_d32_film": [1.2, -0.03],
             "library_coeff_exponents_se": [0.02, null],
-            "library_speed_exponents_d43_film": [0.7, 0.0],
-            "library_runs": [{ "stage": "a_tables", "d43_m": 1.1e-3, "film": 0.02, "wet": true },
-                             { "stage": "b_tables", "d43_m": 4.7e-4, "film": 0.0, "wet": false }],
+            "library_speed_exponents_d32_film": [0.7, 0.0],
+            "library_runs": [{ "stage": "a_tables", "d32_m": 1.1e-3, "film": 0.02, "wet": true },
+                             { "stage": "b_tables", "d32_m": 4.7e-4, "film": 0.0, "wet": false }],
+            "library_vs_dem": {
+                "refresh_dem": { "runs": 54, "coeff_ratio": 1.037, "impact_freq_ratio": 1.058, "speed_ratio": 1.002 },
+                "library_loo": { "runs": 32, "coeff_ratio": 1.01, "impact_freq_ratio": 0.99, "speed_ratio": 1.0 } },
         });
         let md = super::section("check", &stats).markdown;
-        assert!(md.contains("d43^1.200 (±0.02000) · (h/d)^-0.03000 (±NaN)"), "{md}");
+        assert!(md.contains("d32^1.200 (±0.02000) · (h/d)^-0.03000 (±NaN)"), "{md}");
         assert!(md.contains("| `a_tables` | 1.100 | 0.02000 | wet |"), "{md}");
         assert!(md.contains("| `b_tables` | 0.4700 | 0 | dry |"), "{md}");
+        assert!(
+            md.contains("refresh DEMs for their own populations, C 1.037, impact frequency 1.058, median speed 1.002 over 54 runs"),
+            "{md}"
+        );
+        assert!(
+            md.contains("(cross-validation), C 1.010, impact frequency 0.9900"),
+            "{md}"
+        );
         assert!(
             super::section("check", &serde_json::json!({ "runs": 3 }))
                 .markdown

@@ -97,34 +97,39 @@ pub fn error_vs_runtime(stage: &str, t: &TableData) -> Result<Section, ReportErr
             lines.join("\n")
         );
     }
+    // With reference seeds each reference is the seed mean of its coupled runs, and the single runs are shown
+    // against it too (their spread is the yardstick's own noise).
+    let seeded = factor.iter().any(|f| f == "reference_seed");
     let varied: Vec<usize> = coupled
         .iter()
         .copied()
-        .filter(|&k| {
-            matches!(
-                factor[k].as_str(),
-                "variation" | "library" | "library_refresh" | "replica"
-            )
+        .filter(|&k| match factor[k].as_str() {
+            "variation" | "library" | "library_refresh" | "replica" | "reference_seed" => true,
+            "reference" => factor.get(k + 1).is_some_and(|f| f == "reference_seed"),
+            _ => false,
         })
         .collect();
     if !varied.is_empty() {
         let mut lines = Vec::new();
-        // (within, runs) of the pooled-library runs and of the library-refresh runs.
+        // (within, runs) of the pooled-library runs, of the library-refresh runs and of the single coupled runs.
         let mut met = (0, 0);
         let mut met_env = (0, 0);
+        let mut met_single = (0, 0);
         for &k in &varied {
             // Each variation's rows follow its own reference row.
-            let Some(r) = (0..k).rev().find(|&j| factor[j] == "reference") else {
+            let Some(r) = (0..=k).rev().find(|&j| factor[j] == "reference") else {
                 continue;
             };
             let within = errs[1][k].abs() <= 0.03 && errs[2][k].abs() <= 0.05 && errs[3][k] <= 0.1;
-            if factor[k] == "library" {
-                met.1 += 1;
-                met.0 += usize::from(within);
-            }
-            if factor[k] == "library_refresh" {
-                met_env.1 += 1;
-                met_env.0 += usize::from(within);
+            let tally = match factor[k].as_str() {
+                "library" => Some(&mut met),
+                "library_refresh" => Some(&mut met_env),
+                "reference" | "reference_seed" => Some(&mut met_single),
+                _ => None,
+            };
+            if let Some(m) = tally {
+                m.1 += 1;
+                m.0 += usize::from(within);
             }
             lines.push(format!(
                 "- **{}**: d50 error {}, d90 error {}, PSD L1 {}, porosity error {}; {} s against the reference's {} \
@@ -135,7 +140,7 @@ pub fn error_vs_runtime(stage: &str, t: &TableData) -> Result<Section, ReportErr
                 num(errs[3][k]),
                 num(errs[4][k]),
                 num(total[k]),
-                num(total[r]),
+                num(speedup[k] * total[k]),
                 refreshes[r],
                 num(speedup[k]),
                 if within {
@@ -150,9 +155,20 @@ pub fn error_vs_runtime(stage: &str, t: &TableData) -> Result<Section, ReportErr
                 }
             ));
         }
+        let yardstick = if seeded {
+            format!(
+                "each against the seed mean of its own coupled reference runs (the mean normalised outlet \
+                 distribution of its runs at the primary and the further refresh-DEM seeds; its wall time is one \
+                 run's, the mean over the seeds). The single coupled runs are within 3 % on d50, 5 % on d90 and PSD \
+                 L1 ≤ 0.1 of their seed mean in {} of {} cases",
+                met_single.0, met_single.1
+            )
+        } else {
+            "each against its own coupled reference".to_string()
+        };
         let _ = writeln!(
             s.markdown,
-            "Process variations, each against its own coupled reference (table-only runs carry no DEM; a library \
+            "Process variations, {yardstick} (table-only runs carry no DEM; a library \
              run's table is built once beforehand and not charged to it). Within 3 % on d50, 5 % on d90 and PSD L1 \
              ≤ 0.1: {} of {} table-only runs on the pooled library, {} of {} runs with library refreshes (a table \
              built from the library for the sampled population at every check, no DEM).\n\n{}\n",

@@ -214,7 +214,7 @@ fn sensitivities_report_directions_against_the_hypotheses() {
 }
 
 /// `refresh.source = "library"`: a coupled_pbm stage with a `merge_tables` library refreshes from the library (a
-/// table built for the sampled population, logged with its `d43`) and runs no DEM; without the library input, or
+/// table built for the sampled population, logged with its `d32`) and runs no DEM; without the library input, or
 /// with the input but the DEM source, the pipeline is refused before anything runs.
 #[test]
 fn library_refreshes_run_no_dem_and_need_a_library_input() {

@@ -56,7 +56,8 @@ fn error_vs_runtime_has_a_zero_error_reference_and_positive_wall_times() {
 /// A table library through the binary: the chain's DEM at a second seed, both aggregated on one grid and pooled by
 /// `merge_tables`; a process variation then runs as its own coupled reference, table-only on the input table,
 /// table-only on the pooled library (no refresh) and with library refreshes (no DEM), each compared with the
-/// variation's reference; a seed replica of the reference compares two coupled runs.
+/// variation's reference, the seed mean of its coupled runs at two refresh-DEM seeds; a seed replica of the
+/// reference compares a coupled run with that mean.
 #[test]
 fn a_table_library_serves_process_variations_without_dem() {
     let t = TestDir::new();
@@ -64,7 +65,7 @@ fn a_table_library_serves_process_variations_without_dem() {
         .replace("inputs = [\"tables\"]\n[stages.pbm.params]", "inputs = [\"tables\", \"library\"]\n[stages.pbm.params]")
         .replace(
             "modes = [\"off\"]\nrtols = [1e-3]",
-            "modes = []\nvariations = [{ name = \"viscous\", binder_viscosity_pa_s = 0.1 }, { name = \"seed\", dem_seed = 3, replica = true }]",
+            "modes = []\nreference_seeds = [3]\nvariations = [{ name = \"viscous\", binder_viscosity_pa_s = 0.1 }, { name = \"seed\", binder_viscosity_pa_s = 0.1, dem_seed = 3, replica = true }]",
         );
     let f = t.pipeline("lib.toml", &with_library);
     t.run(&["build", f.to_str().unwrap()]).ok();
@@ -78,6 +79,7 @@ fn a_table_library_serves_process_variations_without_dem() {
         [
             "reference",
             "reference",
+            "reference_seed",
             "variation",
             "library",
             "library_refresh",
@@ -86,7 +88,7 @@ fn a_table_library_serves_process_variations_without_dem() {
         "{rows:?}"
     );
     let num = |s: &str| s.parse::<f64>().unwrap_or(f64::NAN);
-    let lib = &rows[3];
+    let lib = &rows[4];
     assert_eq!(lib[2], "ok", "{lib:?}");
     assert_eq!(num(&lib[3]), 0.0, "the library run refreshes nothing: {lib:?}");
     assert!(num(&lib[4]).is_finite() && num(&lib[5]) <= 2.0, "{lib:?}");
@@ -95,7 +97,7 @@ fn a_table_library_serves_process_variations_without_dem() {
         "table-only on the library is cheaper than its reference: {lib:?}"
     );
     // Library refreshes: a table from the library at every check like the reference's DEM refreshes, no DEM.
-    let env = &rows[4];
+    let env = &rows[5];
     assert_eq!(env[2], "ok", "{env:?}");
     assert!(
         num(&env[3]) >= 1.0,
@@ -103,8 +105,12 @@ fn a_table_library_serves_process_variations_without_dem() {
     );
     assert!(num(&env[4]).is_finite() && num(&env[5]) <= 2.0, "{env:?}");
     assert!(num(&env[6]) > 1.0, "no DEM: cheaper than its reference: {env:?}");
-    // The viscous variation's reference is a new coupled run: it has zero error against itself.
-    assert_eq!(num(&rows[1][4]), 0.0, "{rows:?}");
+    // The viscous variation's reference is the seed mean of its coupled runs at refresh-DEM seeds 1 and 3: the two
+    // runs differ, and each is half their distance from the mean (identical grids: L1 to the mean = L1 / 2).
+    let (l1_primary, l1_seed) = (num(&rows[1][5]), num(&rows[2][5]));
+    assert!(l1_primary > 0.0, "two refresh-DEM seeds give two outcomes: {rows:?}");
+    assert!((l1_primary - l1_seed).abs() <= 1e-9 * l1_primary, "{rows:?}");
+    assert!(num(&rows[1][3]) >= 1.0 && num(&rows[2][3]) >= 1.0, "{rows:?}");
     // The library against every refresh DEM of the study, for the same population: one row per refresh run.
     let cmp = t.query_rows(
         f.to_str().unwrap(),
@@ -117,6 +123,9 @@ fn a_table_library_serves_process_variations_without_dem() {
             assert!(num(x).is_finite() && num(x) > 0.0, "{r:?}");
         }
     }
-    let replica = &rows[5];
-    assert!(num(&replica[3]) >= 1.0 && num(&replica[4]).is_finite(), "{replica:?}");
+    // The replica (the viscous variation at seed 3) is the same coupled run as the seed row, judged against the
+    // same seed mean.
+    let replica = &rows[6];
+    assert!(num(&replica[3]) >= 1.0, "{replica:?}");
+    assert_eq!(replica[4..6], rows[2][4..6], "{rows:?}");
 }

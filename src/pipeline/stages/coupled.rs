@@ -210,12 +210,14 @@ pub fn library_of(ctx: &StageCtx, library: &crate::pipeline::stage::InputArtifac
                 input: format!("DEM entry {}", dem_ref.key),
                 source,
             })?;
-        let (env, _) = crate::coupling::library::population_of(&dem)
+        let (env, densities) = crate::coupling::library::population_of(&dem)
             .map_err(|e| bad(format!("library run `{}`: {e}", input.stage)))?;
         runs.push(LibraryRun {
             name: input.stage.clone(),
             table,
             env,
+            densities,
+            dem_key: dem_ref.key.clone(),
         });
     }
     Ok(Library::new(

@@ -89,13 +89,14 @@ fn input_walls(ctx: &StageCtx) -> (f64, f64) {
     (dem, agg.manifest.wall_time_s)
 }
 
-/// The library's table against each refresh DEM's own table among the `nested` entries of the study
-/// ([`crate::coupling::library_compare`]).
+/// The library's table against each refresh DEM's own table among the `nested` entries of the study, then each
+/// library run against the library of the other runs ([`crate::coupling::library_compare`]).
 fn library_vs_dem(
     ctx: &StageCtx,
     lib: &crate::coupling::library::Library,
     nested: &[String],
-) -> Result<crate::io::TableData, StageError> {
+) -> Result<Vec<crate::coupling::library_compare::Compared>, StageError> {
+    use crate::coupling::library_compare::compare;
     let mut rows = Vec::new();
     for key in nested {
         if ctx.store.lookup(key).is_none_or(|m| m.kind != "aggregate") {
@@ -117,13 +118,59 @@ fn library_vs_dem(
             continue;
         };
         let table = crate::coupling::library::table_of(lib, &dem).map_err(|e| coupled::stage_error(ctx.stage, e))?;
+        rows.push(("refresh_dem", dem_key.clone(), env, compare(&table, &measured)));
+    }
+    for (k, run) in lib.runs().iter().enumerate() {
+        let predicted = lib.leave_one_out(k).map_err(StageError::Table)?;
         rows.push((
-            dem_key.clone(),
-            env,
-            crate::coupling::library_compare::compare(&table, &measured),
+            "library_loo",
+            run.dem_key.clone(),
+            run.env,
+            compare(&predicted, &run.table),
         ));
     }
-    Ok(crate::coupling::library_compare::table(&rows))
+    Ok(rows)
+}
+
+/// What one run of the study left: status, kernel-table grid, (refreshes, PBM steps), wall times
+/// (table, PBM, refreshes, total) and its outlet distribution.
+struct Done {
+    status: String,
+    table: (f64, u32),
+    counts: (u32, u64),
+    walls: [f64; 4],
+    psd: Option<SolidPsd>,
+}
+
+/// A coupled reference run: the primary one of a variation or one at a further seed.
+fn is_reference(v: &Variant) -> bool {
+    matches!(v.factor, "reference" | "reference_seed")
+}
+
+/// The reference each run is judged against: the seed mean of the outlet distributions of the latest `reference`
+/// run and the `reference_seed` runs after it, with the mean of their total wall times (one coupled run's cost).
+/// Runs before the first reference have none.
+fn seed_mean_references(all: &[Variant], done: &[Done]) -> Vec<Option<(SolidPsd, f64)>> {
+    let mut out = Vec::with_capacity(all.len());
+    let mut current: Option<(SolidPsd, f64)> = None;
+    for (k, v) in all.iter().enumerate() {
+        if v.factor == "reference" {
+            let group: Vec<&Done> = std::iter::once(&done[k])
+                .chain(
+                    all[k + 1..]
+                        .iter()
+                        .zip(&done[k + 1..])
+                        .take_while(|(w, _)| w.factor == "reference_seed")
+                        .map(|(_, d)| d),
+                )
+                .collect();
+            let psds: Vec<SolidPsd> = group.iter().filter_map(|d| d.psd.clone()).collect();
+            let wall = group.iter().map(|d| d.walls[3]).sum::<f64>() / group.len() as f64;
+            current = SolidPsd::seed_mean(&psds).map(|m| (m, wall));
+        }
+        out.push(current.clone());
+    }
+    out
 }
 
 pub fn run(p: &ErrorVsRuntimeParams, ctx: &StageCtx) -> Result<StageOutputs, StageError> {
@@ -136,8 +183,7 @@ pub fn run(p: &ErrorVsRuntimeParams, ctx: &StageCtx) -> Result<StageOutputs, Sta
     let all = variants(p, library.is_some());
     let (dem_wall, agg_wall) = input_walls(ctx);
     let outlet = p.base.pbm.compartments.len() as u32;
-    let mut rows = Rows::default();
-    let mut reference: Option<(SolidPsd, f64)> = None;
+    let mut done = Vec::with_capacity(all.len());
     let mut nested = Vec::new();
     for (k, v) in all.iter().enumerate() {
         let n = all.len() as f64;
@@ -167,12 +213,18 @@ pub fn run(p: &ErrorVsRuntimeParams, ctx: &StageCtx) -> Result<StageOutputs, Sta
                 nested.extend(run_nested);
                 ("ok".into(), Some(r))
             }
-            Err(e) if v.factor != "reference" => (e.to_string(), None),
+            Err(e) if !is_reference(v) => (e.to_string(), None),
             Err(e) => return Err(e),
         };
         let psd = run
             .as_ref()
             .and_then(|r| SolidPsd::from_pbm_state(&r.state, &edges, outlet));
+        if is_reference(v) && psd.is_none() {
+            return Err(StageError::Input {
+                input: ctx.stage.to_string(),
+                problem: format!("the coupled reference run `{}` has no outlet distribution", v.name),
+            });
+        }
         let (pbm_wall, refresh_wall) = run.as_ref().map_or((elapsed, 0.0), |r| {
             // `+ 0.0`: an empty f64 sum is −0.0, which the table would show for runs without refreshes.
             (
@@ -180,28 +232,23 @@ pub fn run(p: &ErrorVsRuntimeParams, ctx: &StageCtx) -> Result<StageOutputs, Sta
                 r.refresh_build_wall_times_s.iter().sum::<f64>() + 0.0,
             )
         });
-        let total = table_wall + pbm_wall + refresh_wall;
-        if v.factor == "reference" {
-            let psd = psd.clone().ok_or_else(|| StageError::Input {
-                input: ctx.stage.to_string(),
-                problem: "the coupled reference has no outlet distribution".into(),
-            })?;
-            reference = Some((psd, total));
-        }
-        let (errors, ref_total) = match (&reference, &psd) {
+        done.push(Done {
+            status,
+            table: (t_ratio, t_n),
+            counts: run.as_ref().map_or((0, 0), |r| (r.refreshes, r.pbm_steps)),
+            walls: [table_wall, pbm_wall, refresh_wall, table_wall + pbm_wall + refresh_wall],
+            psd,
+        });
+    }
+    let references = seed_mean_references(&all, &done);
+    let mut rows = Rows::default();
+    for ((v, d), r) in all.iter().zip(&done).zip(&references) {
+        let (errors, ref_total) = match (r, &d.psd) {
             (Some((r, t)), Some(x)) => (r.errors_of(x), *t),
             (Some((_, t)), None) => (Errors::NAN, *t),
             _ => (Errors::NAN, f64::NAN),
         };
-        rows.push_run(
-            v,
-            &status,
-            (t_ratio, t_n),
-            run.as_ref().map_or((0, 0), |r| (r.refreshes, r.pbm_steps)),
-            [table_wall, pbm_wall, refresh_wall, total],
-            ref_total / total,
-            errors,
-        );
+        rows.push_run(v, &d.status, d.table, d.counts, d.walls, ref_total / d.walls[3], errors);
     }
     if let Some(b) = ctx.inputs_of_kind("pbm_benchmarks").next() {
         let data = crate::io::read_table(&b.table_path("benchmark_errors")?, &crate::pbm::BENCHMARK_ERRORS)?;
@@ -211,20 +258,28 @@ pub fn run(p: &ErrorVsRuntimeParams, ctx: &StageCtx) -> Result<StageOutputs, Sta
     let mut tables = vec![ctx.write(&rows.into_table())?];
     nested.sort();
     nested.dedup();
+    let mut compared = Vec::new();
     if let Some(lib) = &env_library {
-        tables.push(ctx.write(&library_vs_dem(ctx, lib, &nested)?)?);
+        compared = library_vs_dem(ctx, lib, &nested)?;
+        tables.push(ctx.write(&crate::coupling::library_compare::table(&compared))?);
     }
+    let summary = |source: &str| {
+        let (runs, c, f, u) = crate::coupling::library_compare::summary(&compared, source);
+        serde_json::json!({ "runs": runs, "coeff_ratio": c, "impact_freq_ratio": f, "speed_ratio": u })
+    };
     Ok(StageOutputs {
         tables,
         files: vec![],
         stats: serde_json::json!({
             "runs": all.len(),
             "library_build_wall_s": library_wall,
-            "library_coeff_exponents_d43_film": env_library.as_ref().map(|l| l.coeff_exponents),
+            "library_coeff_exponents_d32_film": env_library.as_ref().map(|l| l.coeff_exponents),
             "library_coeff_exponents_se": env_library.as_ref().map(|l| l.coeff_exponents_se),
-            "library_speed_exponents_d43_film": env_library.as_ref().map(|l| l.speed_exponents),
+            "library_speed_exponents_d32_film": env_library.as_ref().map(|l| l.speed_exponents),
+            "library_vs_dem": env_library.as_ref().map(|_| serde_json::json!({
+                "refresh_dem": summary("refresh_dem"), "library_loo": summary("library_loo") })),
             "library_runs": env_library.as_ref().map(|l| l.runs().iter().map(|r| serde_json::json!({
-                "stage": r.name, "d43_m": r.env.d43_m, "film": r.env.film, "wet": r.env.wet })).collect::<Vec<_>>()),
+                "stage": r.name, "d32_m": r.env.d32_m, "film": r.env.film, "wet": r.env.wet })).collect::<Vec<_>>()),
         }),
         nested,
     })
@@ -260,5 +315,70 @@ impl crate::pipeline::stage::Stage for ErrorVsRuntimeStage {
     }
     fn run(p: &ErrorVsRuntimeParams, ctx: &StageCtx) -> Result<StageOutputs, StageError> {
         run(p, ctx)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn variant(factor: &'static str) -> Variant {
+        Variant {
+            name: factor.into(),
+            factor,
+            params: crate::coupling::CoupledParams::default(),
+            table_ratio: None,
+            library: LibraryUse::None,
+            dem_seed: None,
+        }
+    }
+
+    fn done(solid: &[f64], wall: f64) -> Done {
+        Done {
+            status: "ok".into(),
+            table: (2.0, 4),
+            counts: (0, 0),
+            walls: [0.0, wall, 0.0, wall],
+            psd: Some(SolidPsd {
+                edges: vec![0.0, 1.0, 2.0, 4.0],
+                solid: solid.to_vec(),
+                mean_porosity: 0.4,
+            }),
+        }
+    }
+
+    #[test]
+    fn each_run_is_judged_against_the_seed_mean_of_the_reference_before_it() {
+        let all = [
+            variant("reference"),
+            variant("reference_seed"),
+            variant("variation"),
+            variant("reference"),
+            variant("library"),
+        ];
+        let done = [
+            done(&[1.0, 0.0, 0.0], 10.0),
+            done(&[0.0, 2.0, 0.0], 30.0),
+            done(&[0.5, 0.5, 0.0], 1.0),
+            done(&[0.0, 0.0, 1.0], 50.0),
+            done(&[0.0, 0.0, 1.0], 1.0),
+        ];
+        let refs = seed_mean_references(&all, &done);
+        let (first, wall) = refs[0].clone().unwrap();
+        // The mean of the normalised distributions, at the primary run's scale; one run's wall time.
+        assert_eq!(first.solid, vec![0.5, 0.5, 0.0]);
+        assert_eq!(wall, 20.0);
+        for k in 1..3 {
+            assert_eq!(refs[k], refs[0], "run {k}");
+        }
+        // The variation at the mean has no error; both seeds are equally far from it (half their distance).
+        assert_eq!(first.errors_of(done[2].psd.as_ref().unwrap()).psd_l1, 0.0);
+        let l1 = |k: usize| first.l1(done[k].psd.as_ref().unwrap());
+        assert!((l1(0) - 1.0).abs() < 1e-12 && (l1(1) - 1.0).abs() < 1e-12);
+        // A reference without seeds is its own run, unchanged.
+        let (second, wall) = refs[4].clone().unwrap();
+        assert_eq!(second.solid, vec![0.0, 0.0, 1.0]);
+        assert_eq!(wall, 50.0);
+        assert_eq!(refs[3], refs[4]);
     }
 }

@@ -47,6 +47,12 @@ pub struct ErrorVsRuntimeParams {
     /// refreshes (a table built from the library for the sampled population at every check, no DEM; see
     /// `crate::coupling::library`) (default: none).
     pub variations: Vec<Variation>,
+    /// Further refresh-DEM seeds of every coupled reference (default: none). With seeds, each reference is the
+    /// seed mean of its coupled runs (the primary one at the input DEM's seed, or the variation's `dem_seed`, and
+    /// one per seed here): the mean of their normalised outlet solid distributions
+    /// ([`crate::psd::SolidPsd::seed_mean`]), so that the refresh DEMs' sampling noise averages out of the yardstick.
+    /// Every run, the single coupled runs included, is then judged against that mean.
+    pub reference_seeds: Vec<u64>,
 }
 
 /// One process variation of the base coupled run (unset fields keep the base value).
@@ -150,6 +156,7 @@ impl Default for ErrorVsRuntimeParams {
             explicit: true,
             explicit_max_steps: 20_000,
             variations: vec![],
+            reference_seeds: vec![],
         }
     }
 }
@@ -170,6 +177,17 @@ impl ErrorVsRuntimeParams {
         v.count("explicit_max_steps", self.explicit_max_steps, 10, 100_000_000);
         for (k, x) in self.variations.iter().enumerate() {
             x.validate_into(k, &mut v);
+        }
+        if self.reference_seeds.len() > 20 {
+            v.push(
+                "reference_seeds",
+                format!("at most 20 seeds, got {}", self.reference_seeds.len()),
+            );
+        }
+        for (k, s) in self.reference_seeds.iter().enumerate() {
+            if self.reference_seeds[..k].contains(s) {
+                v.push(format!("reference_seeds[{k}]"), format!("seed {s} is listed twice"));
+            }
         }
         let n = self.modes.len()
             + self.table_grid_ratios.len()
@@ -203,6 +221,7 @@ impl CacheKey for ErrorVsRuntimeParams {
             explicit,
             explicit_max_steps,
             variations,
+            reference_seeds,
         } = self;
         base.hash_into(h);
         h.field("modes", modes)
@@ -213,6 +232,9 @@ impl CacheKey for ErrorVsRuntimeParams {
             .field("explicit", explicit)
             .field("explicit_max_steps", explicit_max_steps)
             .field("variations", variations);
+        if !reference_seeds.is_empty() {
+            h.field("reference_seeds", reference_seeds);
+        }
     }
 }
 
@@ -220,7 +242,8 @@ impl CacheKey for ErrorVsRuntimeParams {
 #[derive(Debug, Clone)]
 pub struct Variant {
     pub name: String,
-    /// reference | mode | table_grid | pbm_grid | rtol | explicit
+    /// reference | reference_seed | mode | table_grid | pbm_grid | rtol | explicit | variation | library |
+    /// library_refresh | replica
     pub factor: &'static str,
     pub params: CoupledParams,
     /// Kernel-table grid ratio (`None`: the input's table).
@@ -248,6 +271,20 @@ pub fn cells_covering(n0: usize, r0: f64, r: f64) -> usize {
     ((n0 as f64 * r0.ln() / r.ln()) - 1e-9).ceil().max(1.0) as usize
 }
 
+/// After a `reference` variant (the last of `v`): its coupled runs at `p.reference_seeds` (factor
+/// `reference_seed`), which with it make up the seed-mean reference.
+fn push_reference_seeds(p: &ErrorVsRuntimeParams, v: &mut Vec<Variant>) {
+    let Some(r) = v.last().cloned() else { return };
+    for &seed in &p.reference_seeds {
+        v.push(Variant {
+            name: format!("{}, refresh DEM seed {seed}", r.name),
+            factor: "reference_seed",
+            dem_seed: Some(seed),
+            ..r.clone()
+        });
+    }
+}
+
 /// The reference and every variant of `p`, in the order they are run (`library`: a `merge_tables` input exists).
 pub fn variants(p: &ErrorVsRuntimeParams, library: bool) -> Vec<Variant> {
     let with_mode = |m: RefreshMode| {
@@ -263,6 +300,11 @@ pub fn variants(p: &ErrorVsRuntimeParams, library: bool) -> Vec<Variant> {
         library: LibraryUse::None,
         dem_seed: None,
     }];
+    // The first reference's seeds only when runs other than the variations are judged against it.
+    let judged = p.modes.len() + p.table_grid_ratios.len() + p.pbm_grid_ratios.len() + p.rtols.len();
+    if judged > 0 || p.explicit {
+        push_reference_seeds(p, &mut v);
+    }
     for &m in &p.modes {
         v.push(Variant {
             name: format!("mode {}", mode_name(m)),
@@ -349,6 +391,7 @@ pub fn variants(p: &ErrorVsRuntimeParams, library: bool) -> Vec<Variant> {
         if x.replica {
             continue;
         }
+        push_reference_seeds(p, &mut v);
         v.push(Variant {
             name: format!("off, input table: {}", x.name),
             factor: "variation",
@@ -381,4 +424,90 @@ pub fn variants(p: &ErrorVsRuntimeParams, library: bool) -> Vec<Variant> {
         }
     }
     v
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn names(v: &[Variant]) -> Vec<(String, &'static str, Option<u64>)> {
+        v.iter().map(|x| (x.name.clone(), x.factor, x.dem_seed)).collect()
+    }
+
+    #[test]
+    fn reference_seeds_follow_each_reference_with_its_settings() {
+        let p = ErrorVsRuntimeParams {
+            modes: vec![],
+            explicit: false,
+            variations: vec![
+                Variation {
+                    name: "viscous".into(),
+                    binder_viscosity_pa_s: Some(0.1),
+                    ..Variation::default()
+                },
+                Variation {
+                    name: "other seed".into(),
+                    dem_seed: Some(9),
+                    replica: true,
+                    ..Variation::default()
+                },
+            ],
+            reference_seeds: vec![2, 3],
+            ..ErrorVsRuntimeParams::default()
+        };
+        let v = variants(&p, false);
+        let r = |n: &str, f, s| (n.to_string(), f, s);
+        assert_eq!(
+            names(&v),
+            [
+                // Nothing but the variations is judged against the first reference: it gets no seeds.
+                r("reference (fixed_interval)", "reference", None),
+                r("reference: viscous", "reference", None),
+                r("reference: viscous, refresh DEM seed 2", "reference_seed", Some(2)),
+                r("reference: viscous, refresh DEM seed 3", "reference_seed", Some(3)),
+                r("off, input table: viscous", "variation", None),
+                // A replica is judged against the reference before it and gets no seeds of its own.
+                r("replica: other seed", "replica", Some(9)),
+            ]
+        );
+        // A seed run is its reference's coupled run with only the refresh-DEM seed changed.
+        assert_eq!(v[2].params, v[1].params);
+        assert_eq!(v[1].params.pbm.material.binder_viscosity_pa_s, 0.1);
+        // With a mode judged against it, the first reference gets its seeds too.
+        let q = ErrorVsRuntimeParams {
+            modes: vec![RefreshMode::Off],
+            ..p.clone()
+        };
+        let w = variants(&q, false);
+        assert_eq!(w[1].factor, "reference_seed");
+        assert_eq!(w[1].name, "reference (fixed_interval), refresh DEM seed 2");
+        assert_eq!(w[3].factor, "mode");
+    }
+
+    #[test]
+    fn reference_seeds_are_validated_and_keyed() {
+        let mut p = ErrorVsRuntimeParams {
+            reference_seeds: vec![2, 3, 2],
+            ..ErrorVsRuntimeParams::default()
+        };
+        let issues = p.validate().unwrap_err();
+        assert!(
+            issues.iter().any(|i| i.to_string().contains("reference_seeds[2]")),
+            "{issues:?}"
+        );
+        let key = |p: &ErrorVsRuntimeParams| {
+            let mut h = KeyHasher::new();
+            p.hash_into(&mut h);
+            h.finish()
+        };
+        p.reference_seeds = vec![2, 3];
+        // (The default base is not a valid coupled PBM; only the seeds matter here.)
+        let left = p.validate().err().unwrap_or_default();
+        assert!(left.iter().all(|i| !i.path.starts_with("reference_seeds")), "{left:?}");
+        let seeded = key(&p);
+        p.reference_seeds.clear();
+        // No seeds: the key of a study written before the field existed.
+        assert_ne!(seeded, key(&p));
+        assert_eq!(key(&p), key(&ErrorVsRuntimeParams::default()));
+    }
 }
