@@ -30,6 +30,9 @@ pub fn execute(
     let threads_used = pool.current_num_threads();
     let project = project_dir(&spec.file);
     let mut record = store.read_record(&spec.file).unwrap_or_default();
+    // Stages removed from (or renamed in) the file are no longer part of its latest build: `outputs`, `query`
+    // and `export` must not show their tables.
+    record.stages.retain(|name, _| spec.stage(name).is_some());
     record.file = spec.file.display().to_string();
     record.pipeline = spec.meta.name.clone();
     let total = plan.stale().count();

@@ -288,6 +288,39 @@ fn query_reaches_every_stage_s_table_by_its_qualified_name() {
     assert_eq!(count("c__test_values"), "2");
 }
 
+/// A stage removed from the pipeline file leaves the latest build: its table is no longer queryable by its
+/// qualified name, while the remaining stages' tables are.
+#[test]
+fn a_stage_removed_from_the_file_leaves_the_latest_build() {
+    let t = TestDir::new();
+    let f = t.pipeline("chain.toml", CHAIN);
+    let fs = f.to_str().unwrap();
+    t.run(&["build", fs]).ok();
+    let query = |table: &str| {
+        t.run(&[
+            "query",
+            fs,
+            &format!("SELECT count(*) AS n FROM {table}"),
+            "--format",
+            "csv",
+        ])
+    };
+    query("c__test_values").ok();
+    let without_c = CHAIN.split("[stages.c]").next().unwrap();
+    t.pipeline("chain.toml", without_c);
+    t.run(&["build", fs]).ok();
+    let r = query("c__test_values");
+    assert_eq!(r.code, 2, "the removed stage's table is gone: {}", r.stdout);
+    let listed = r.stderr.split("(tables: ").nth(1).unwrap_or_default();
+    assert!(
+        listed.contains("b__test_values"),
+        "the error lists the tables left: {}",
+        r.stderr
+    );
+    assert!(!listed.contains("c__test_values"), "{}", r.stderr);
+    query("b__test_values").ok();
+}
+
 /// `pipeline export` copies every table of the latest build into a hive-style folder that plain Parquet readers
 /// open, byte-identical to the store's files; `build` points at it.
 #[test]
