@@ -50,16 +50,21 @@ fn env(d32_m: f64, wet: bool) -> Environment {
 
 const K: [f64; 3] = [1e-7, 2e-7, 4e-7];
 
-/// Runs in four environments with `k_C = 1.2`, `k_u = 0.5`: both exponents are recovered, and the table for a
-/// fifth environment has `C = K s^1.2` (to the 1e-6 of the fit) and speeds scaled by `s^0.5`.
-#[test]
-fn the_environment_exponents_are_recovered_and_rescale_the_pooled_table() {
+/// Wet runs at d32 = 0.5, 1, 2 and 4 mm with `k_C = 1.2`, `k_u = 0.5`.
+fn four_environments() -> Library {
     let runs: Vec<LibraryRun> = [0.5e-3, 1e-3, 2e-3, 4e-3]
         .iter()
         .enumerate()
         .map(|(i, &d)| run(&format!("r{i}"), d, true, 1.2, 0.5, K))
         .collect();
-    let lib = Library::new(runs, 20, 0.95, SurrogateSpec::None).unwrap();
+    Library::new(runs, 20, 0.95, SurrogateSpec::None).unwrap()
+}
+
+/// Runs in four environments with `k_C = 1.2`, `k_u = 0.5`: both exponents are recovered, and the table for a
+/// fifth environment has `C = K s^1.2` (to the 1e-6 of the fit) and speeds scaled by `s^0.5`.
+#[test]
+fn the_environment_exponents_are_recovered_and_rescale_the_pooled_table() {
+    let lib = four_environments();
     assert!((lib.coeff_exponents[0] - 1.2).abs() < 1e-5, "{:?}", lib.coeff_exponents);
     // 4e6 collisions: the exponent is pinned to ~1e-3.
     assert!(
@@ -243,12 +248,7 @@ fn diameter_and_film_exponents_are_recovered_together() {
 /// predicted from the other three (refitted) to the fit's precision, inside and at the ends of the d32 range.
 #[test]
 fn leave_one_out_predicts_each_run_of_an_exact_power_law() {
-    let runs: Vec<LibraryRun> = [0.5e-3, 1e-3, 2e-3, 4e-3]
-        .iter()
-        .enumerate()
-        .map(|(i, &d)| run(&format!("r{i}"), d, true, 1.2, 0.5, K))
-        .collect();
-    let lib = Library::new(runs, 20, 0.95, SurrogateSpec::None).unwrap();
+    let lib = four_environments();
     for (k, r) in lib.runs().iter().enumerate() {
         let predicted = lib.leave_one_out(k).unwrap();
         let c = crate::coupling::library_compare::compare(&predicted, &r.table);
