@@ -171,14 +171,11 @@ pub type Compared = (&'static str, String, super::library::Environment, Comparis
 pub fn summary(rows: &[Compared], source: &str) -> (usize, f64, f64, f64) {
     let of: Vec<&Comparison> = rows.iter().filter(|r| r.0 == source).map(|r| &r.3).collect();
     let mean = |w: fn(&Comparison) -> f64, x: fn(&Comparison) -> f64| {
-        let (mut s, mut n) = (0.0, 0.0);
-        for c in &of {
-            if x(c).is_finite() && x(c) > 0.0 {
-                s += w(c) * x(c).ln();
-                n += w(c);
-            }
-        }
-        if n > 0.0 { (s / n).exp() } else { f64::NAN }
+        let points: Vec<(f64, f64)> = (of.iter())
+            .filter(|c| x(c).is_finite() && x(c) > 0.0)
+            .map(|c| (w(c), x(c).ln()))
+            .collect();
+        weighted(&points).0.exp()
     };
     (
         of.len(),
