@@ -18,6 +18,21 @@ fn geo_mean(xs: &[f64]) -> f64 {
     (v.iter().map(|x| x.ln()).sum::<f64>() / v.len() as f64).exp()
 }
 
+/// Standard error of each seed-mean coupled reference on one relative error column `e` (a run's deviation from
+/// the seed mean): `√(Σ e² / (n (n − 1)))` over the reference row and the `reference_seed` rows after it. Returns
+/// `(reference row, runs, standard error)` for every reference with at least one seed row.
+pub(crate) fn seed_mean_standard_errors(factor: &[String], e: &[f64]) -> Vec<(usize, usize, f64)> {
+    let mut out = Vec::new();
+    for r in (0..factor.len()).filter(|&r| factor[r] == "reference") {
+        let n = 1 + factor[r + 1..].iter().take_while(|f| *f == "reference_seed").count();
+        if n > 1 {
+            let ss: f64 = e[r..r + n].iter().map(|x| x * x).sum();
+            out.push((r, n, (ss / (n * (n - 1)) as f64).sqrt()));
+        }
+    }
+    out
+}
+
 /// The `error_vs_runtime` section: Pareto plot of the largest size error against total wall time per factor, the
 /// exact-solution errors against run time, the table of runs and the speed-up sentence.
 pub fn error_vs_runtime(stage: &str, t: &TableData) -> Result<Section, ReportError> {
@@ -178,6 +193,9 @@ pub fn error_vs_runtime(stage: &str, t: &TableData) -> Result<Section, ReportErr
             met_env.1,
             lines.join("\n")
         );
+        if seeded {
+            let _ = writeln!(s.markdown, "{}", seed_mean_uncertainty(run, factor, &errs));
+        }
     }
     let mut by_factor: BTreeMap<&str, Vec<(f64, f64)>> = BTreeMap::new();
     for &k in &coupled {
@@ -491,100 +509,41 @@ pub fn sensitivities(stage: &str, t: &TableData, max_rows: usize) -> Result<Sect
     Ok(s)
 }
 
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn stiff_section_states_the_measured_step_ratio() {
-        // Case a: both complete, RK23 needs 4× the BDF steps; case b: RK23 hits its limit (1000 vs 10 steps).
-        let t = TableData::named(
-            &crate::pbm::STIFF_CASES,
-            vec![
-                (
-                    "case",
-                    Column::Str(vec!["a".into(), "a".into(), "b".into(), "b".into()]),
-                ),
-                (
-                    "method",
-                    Column::Str(
-                        ["bdf", "explicit_rk23", "bdf", "explicit_rk23"]
-                            .map(String::from)
-                            .to_vec(),
-                    ),
-                ),
-                ("finite", Column::Bool(vec![true, true, true, false])),
-                ("non_negative", Column::Bool(vec![true, true, true, false])),
-                ("number_error", Column::F64(vec![1e-14, 2e-15, 3e-14, f64::NAN])),
-                ("solid_error", Column::F64(vec![0.0; 4])),
-                ("liquid_error", Column::F64(vec![0.0; 4])),
-                ("gas_error", Column::F64(vec![0.0; 4])),
-                ("steps", Column::U64(vec![100, 400, 10, 1000])),
-                ("rejections", Column::U64(vec![1, 0, 0, 0])),
-                ("run_time_s", Column::F64(vec![0.1, 0.2, 0.01, 1.0])),
-                ("completed", Column::Bool(vec![true, true, true, false])),
-            ],
-        )
-        .expect("the writer names every schema column once");
-        let s = stiff_cases("stiff", &t).unwrap();
-        assert!(
-            s.markdown.contains("on the 1 cases both complete: 4.000 to 4.000"),
-            "{}",
-            s.markdown
-        );
-        assert!(s.markdown.contains("step ratio above 100.0"), "{}", s.markdown);
-        assert!(
-            s.markdown.contains("| 1 a | yes/yes/yes | 1.000e-14 | 100 | 1 |"),
-            "{}",
-            s.markdown
-        );
-        assert_eq!(s.files.len(), 1);
-        assert!(String::from_utf8_lossy(&s.files[0].1).contains("<svg"));
+/// The paragraph on the seed means' own uncertainty: per reference its standard error on d50 and d90
+/// ([`seed_mean_standard_errors`]) and the library-refresh run's errors in units of it.
+fn seed_mean_uncertainty(run: &[String], factor: &[String], errs: &[&[f64]; 5]) -> String {
+    let se50 = seed_mean_standard_errors(factor, errs[1]);
+    let se90 = seed_mean_standard_errors(factor, errs[2]);
+    let mut lines = Vec::new();
+    for (&(r, n, a), &(_, _, b)) in se50.iter().zip(&se90) {
+        let next = (r + 1..factor.len())
+            .find(|&j| factor[j] == "reference")
+            .unwrap_or(factor.len());
+        let lib = (r + 1..next)
+            .find(|&j| factor[j] == "library_refresh")
+            .map_or(String::new(), |j| {
+                format!(
+                    "; library refresh {} % on d50 ({} standard errors), {} % on d90 ({})",
+                    num(100.0 * errs[1][j]),
+                    num(errs[1][j] / a),
+                    num(100.0 * errs[2][j]),
+                    num(errs[2][j] / b)
+                )
+            });
+        lines.push(format!(
+            "- **{}**: standard error of the seed mean {} % on d50, {} % on d90 over {n} runs{lib}.",
+            run[r],
+            num(100.0 * a),
+            num(100.0 * b)
+        ));
     }
-
-    #[test]
-    fn sensitivities_get_a_tornado_chart_with_one_row_per_factor_level() {
-        use crate::io::Column::*;
-        let schema = &crate::studies::sensitivities::SENSITIVITIES;
-        let n = 2;
-        let cols: Vec<Column> = schema
-            .columns
-            .iter()
-            .map(|c| match (c.name, c.dtype) {
-                ("factor", _) => Str(vec!["liquid_to_solid".into(), "pore_saturation".into()]),
-                ("hypothesis", _) => Str(vec!["H2".into(), "H4".into()]),
-                ("d50_base_m", _) => F64(vec![1e-3; n]),
-                ("d50_low_m", _) => F64(vec![0.9e-3, 1.1e-3]),
-                ("d50_high_m", _) => F64(vec![1.3e-3, 0.8e-3]),
-                (_, crate::core::schema::DType::Utf8) => Str(vec![String::new(); n]),
-                (_, crate::core::schema::DType::Float64) => F64(vec![0.5; n]),
-                (_, crate::core::schema::DType::Boolean) => Bool(vec![false; n]),
-                (_, crate::core::schema::DType::UInt32) => U32(vec![0; n]),
-                (_, crate::core::schema::DType::UInt64) => U64(vec![0; n]),
-                (_, crate::core::schema::DType::Int64) => I64(vec![0; n]),
-            })
-            .collect();
-        let t = TableData::new(schema, cols);
-        let s = sensitivities("sens", &t, 20).unwrap();
-        let svg = String::from_utf8(s.files[0].1.clone()).unwrap();
-        let doc = roxmltree::Document::parse(&svg).unwrap();
-        let texts: Vec<String> = doc
-            .descendants()
-            .filter(|n| n.has_tag_name("text"))
-            .map(|n| n.text().unwrap_or("").trim().to_string())
-            .collect();
-        // Largest range (L/S: −10 % … +30 %) on top, so drawn last; both factors named; x ticks in percent.
-        assert!(
-            texts
-                .iter()
-                .any(|x| x.starts_with("liquid_to_solid") && x.ends_with("(H2)")),
-            "{texts:?}"
-        );
-        assert!(texts.iter().any(|x| x.starts_with("pore_saturation")), "{texts:?}");
-        assert!(
-            texts.iter().any(|x| x == "20") && texts.iter().any(|x| x == "-10"),
-            "{texts:?}"
-        );
-        assert!(doc.descendants().filter(|n| n.has_tag_name("rect")).count() >= 4 + 2);
-    }
+    format!(
+        "Uncertainty of each seed-mean reference, from its runs' deviations from the mean (√(Σ e² / (n (n − 1)))): \
+         a run's error well inside it cannot be told from the reference's own noise.\n\n{}\n",
+        lines.join("\n")
+    )
 }
+
+#[cfg(test)]
+#[path = "tests_studies.rs"]
+mod tests;

@@ -159,7 +159,7 @@ pub fn fit(table: &KernelTable, folds: u32, diameter_exponent: f64) -> Surrogate
             }
         }
     }
-    fit_points(&points, y, folds, diameter_exponent)
+    fit_monotone(&points, y, folds, diameter_exponent, true)
 }
 
 /// The forward-selection fit of [`fit`] for any positive quantity: `ln_y[i]` is the logarithm of the value
@@ -171,11 +171,24 @@ pub fn fit(table: &KernelTable, folds: u32, diameter_exponent: f64) -> Surrogate
 /// model only when its cross-validated RMSE is lower by [`MIN_CV_GAIN`] (and by more than round-off): data that resolve another law (e.g. a
 /// pure volume-sum kernel) keep it, data that cannot tell keep the prior.
 pub fn fit_points(points: &[[f64; 4]], y: Vec<f64>, folds: u32, diameter_exponent: f64) -> SurrogateState {
-    let with_prior = select(points, &y, folds, diameter_exponent);
+    fit_monotone(points, y, folds, diameter_exponent, false)
+}
+
+/// [`fit_points`], with `monotone`: only models whose value never falls as either partner grows
+/// ([`is_monotone`]) are admitted (the collision coefficient of a pair: a larger partner has a larger
+/// cross-section, and no collision mechanism makes a larger granule meet a given partner less often).
+fn fit_monotone(
+    points: &[[f64; 4]],
+    y: Vec<f64>,
+    folds: u32,
+    diameter_exponent: f64,
+    monotone: bool,
+) -> SurrogateState {
+    let with_prior = select(points, &y, folds, diameter_exponent, monotone);
     if diameter_exponent == 0.0 {
         return with_prior;
     }
-    match (with_prior, select(points, &y, folds, 0.0)) {
+    match (with_prior, select(points, &y, folds, 0.0, monotone)) {
         (SurrogateState::Fitted(p), SurrogateState::Fitted(q))
             if q.cv_rmse_ln + 1e-9 < p.cv_rmse_ln * (1.0 - MIN_CV_GAIN) =>
         {
@@ -186,7 +199,7 @@ pub fn fit_points(points: &[[f64; 4]], y: Vec<f64>, folds: u32, diameter_exponen
 }
 
 /// Forward selection relative to one prior exponent (see [`fit_points`]).
-fn select(points: &[[f64; 4]], y: &[f64], folds: u32, diameter_exponent: f64) -> SurrogateState {
+fn select(points: &[[f64; 4]], y: &[f64], folds: u32, diameter_exponent: f64, monotone: bool) -> SurrogateState {
     let k = folds.max(2) as usize;
     let m = points.len();
     let y = Array1::from_iter(y.iter().zip(points).map(|(y, p)| y - prior(diameter_exponent, p)));
@@ -203,6 +216,12 @@ fn select(points: &[[f64; 4]], y: &[f64], folds: u32, diameter_exponent: f64) ->
             let mut trial = selected.clone();
             trial.push(f);
             if !independent(points, &trial) {
+                continue;
+            }
+            if monotone
+                && !least_squares(&design(points, &trial), &y)
+                    .is_some_and(|(c, _)| is_monotone(&trial, c.as_slice().unwrap_or(&[]), diameter_exponent))
+            {
                 continue;
             }
             if let Some(cv) = cross_validate(points, &y, &trial, k)
@@ -230,6 +249,28 @@ fn select(points: &[[f64; 4]], y: &[f64], folds: u32, diameter_exponent: f64) ->
         folds: k as u32,
         cv_rmse_ln: best,
         diameter_exponent,
+    })
+}
+
+/// Whether `exp(Σ c_k f_k + k_prior ln(d_a + d_b))` never decreases as one partner's volume grows at fixed
+/// porosities: `∂ ln C / ∂ ln v_a = β_sum s + β_prod + (β_diam + k_prior) t / 3 ≥ 0` with `s = v_a / (v_a + v_b)`
+/// and `t = d_a / (d_a + d_b)`, checked over volume ratios `e^±60` (every grid's range; by symmetry for `v_b`
+/// too).
+pub fn is_monotone(features: &[Feature], coefficients: &[f64], diameter_exponent: f64) -> bool {
+    let beta = |f: Feature| {
+        features
+            .iter()
+            .zip(coefficients)
+            .filter(|(g, _)| **g == f)
+            .map(|(_, c)| *c)
+            .sum::<f64>()
+    };
+    let (b_sum, b_prod) = (beta(Feature::LnVolumeSum), beta(Feature::LnVolumeProduct));
+    let b_diam = beta(Feature::LnDiameterSum) + diameter_exponent;
+    (-600..=600).all(|i| {
+        let r = (f64::from(i) / 10.0).exp();
+        let (s, t) = (r / (1.0 + r), r.cbrt() / (1.0 + r.cbrt()));
+        b_sum * s + b_prod + b_diam * t / 3.0 >= -1e-12
     })
 }
 
@@ -468,5 +509,41 @@ mod tests {
                 required: 3
             }
         ));
+    }
+
+    /// The seven covered near-diagonal pairs of a refresh table (size ratio ≤ 4) whose unconstrained surrogate
+    /// kept `ln(v_a v_b)` −42.9, `ln(v_a + v_b)` −48.7, `ln(d_a + d_b)` +404.5 and predicted C(class 0, class 7) =
+    /// 7.4e7 m³/s, stalling the PBM: that model is not monotone; the pair fit now only admits monotone ones and
+    /// extrapolates to the measured order of magnitude.
+    #[test]
+    fn the_pair_surrogate_is_monotone_and_extrapolates_a_narrow_table_sanely() {
+        let bad = [Feature::LnVolumeProduct, Feature::LnVolumeSum, Feature::LnDiameterSum];
+        assert!(!is_monotone(&bad, &[-42.87, -48.72, 404.51], 0.0));
+        assert!(is_monotone(&[], &[], DEFAULT_DIAMETER_EXPONENT));
+        assert!(!is_monotone(
+            &[Feature::LnVolumeProduct],
+            &[-0.1],
+            DEFAULT_DIAMETER_EXPONENT
+        ));
+        let v = |k: i32| 2e-12 * 2f64.powf(f64::from(k) + 0.5);
+        let pairs = [
+            (2, 2, 2.650768613304091e-8),
+            (2, 3, 2.7421744275559564e-8),
+            (2, 4, 3.088950574498635e-8),
+            (3, 3, 3.309520860843396e-8),
+            (3, 4, 3.176779175225456e-8),
+            (3, 5, 3.7324040819511626e-8),
+            (4, 4, 4.963390003293428e-8),
+        ];
+        let points: Vec<[f64; 4]> = pairs.iter().map(|&(a, b, _)| [v(a), 0.45, v(b), 0.45]).collect();
+        let y: Vec<f64> = pairs.iter().map(|p: &(i32, i32, f64)| p.2.ln()).collect();
+        for k in [0.0, DEFAULT_DIAMETER_EXPONENT] {
+            let m = fit_monotone(&points, y.clone(), 5, k, true).model().cloned().unwrap();
+            assert!(is_monotone(&m.features, &m.coefficients, m.diameter_exponent), "{m:?}");
+            for (a, b) in [(0, 7), (0, 6), (1, 7), (7, 7)] {
+                let c = m.predict(v(a), 0.45, v(b), 0.45);
+                assert!(c > 1e-9 && c < 1e-6, "C({a}, {b}) = {c:e}: {m:?}");
+            }
+        }
     }
 }
