@@ -21,16 +21,23 @@
 //! refresh DEMs for their own populations, the library's `C` is 0.984× theirs with `d32`, against 1.044× with
 //! `d43`, 0.943× with `d30` and 0.891× with the number mean `d10` (the refresh samples carry more fines than the
 //! designed runs of the same `d43`); leave-one-out on the library's own runs cannot tell the four apart
-//! (0.966–0.971). With coordinates `x = (ln(d32 / 1 mm), ln(h/d))` (the film coordinate 0 in the dry group), within a group
+//! (0.966–0.971). The third coordinate is the box's shear rate `γ̇`, which in a twin-screw granulator scales with
+//! the screw speed: in a rate-independent (inertial) granular flow every relative velocity scales with `γ̇ d`, so
+//! `C ∝ γ̇` and impact speeds `∝ γ̇` (Bagnold 1954); soft contacts, viscous bridges and capillary forces break
+//! that scaling, so a library with runs at several shear rates fits both exponents, and one measured at a single
+//! shear rate uses Bagnold's (1, 1) and says so in the table's provenance (`library_shear_exponents`). With
+//! coordinates `x = (ln(d32 / 1 mm), ln(h/d), ln(γ̇ / 100 s⁻¹))` (the film coordinate 0 in the dry group), within a group
 //! `C_ab,r = K_ab exp(k_C · x_r)` and every impact speed scales as `exp(k_u · x_r)`:
 //! - `k_C` maximises the Poisson likelihood of `n_ab,r ~ Poisson(K_ab exp(k · x_r) E_ab,r)` with `K_ab` profiled
 //!   out (`K_ab = Σ_r n_ab,r / Σ_r E_ab,r exp(k · x_r)`); the profile log-likelihood is concave in `k`, maximised
 //!   coordinate-wise by golden-section search; standard errors come from the observed information;
 //! - `k_u` is the count-weighted within-class least-squares fit of `ln(median impact speed)` on `x_r`.
 //!
-//! A coordinate without spread in any group (one film, one `d32`) keeps exponent 0.
+//! A coordinate without spread in any group (one film, one `d32`) keeps exponent 0 (the shear rate: Bagnold's).
+//! The fits are in [`super::library_fit`].
 //!
-//! **A table for a population** ([`Library::table_for`]): each run of the population's group is rescaled to the
+//! **A table for a population** ([`Library::table_for`]): each run of the population's group at the shear rates
+//! that bracket the population's (the same shear rate when the library has it) is rescaled to the
 //! population's environment (exposures × `exp(k_C · (x_r − x))`, speed quantiles × `exp(k_u · (x − x_r))`) and
 //! the rescaled tables are pooled as in [`crate::tables::merge`] (counts over rescaled exposures, Garwood intervals of the
 //! pooled counts). Impact frequencies per particle follow from the pooled coefficients and the population's own
@@ -41,6 +48,8 @@
 //! **Refreshes from the library** ([`LibrarySource`], `refresh.source = "library"`): a refresh's sampled DEM
 //! configuration is answered with [`Library::table_for`] its population (environment, class number densities at
 //! the box's fill), so a coupled run needs no DEM at all once the library exists.
+pub use super::library_fit::N_COORDS;
+use super::library_fit::{FitRun, active_coords, dot, fit_coeff_exponents, fit_speed_exponents};
 use super::{CouplingError, DemState, Rebuilt, TableSource};
 use crate::dem::{DemConfig, SceneConfig};
 use crate::tables::config::SurrogateSpec;
@@ -49,10 +58,13 @@ use crate::tables::{KernelTable, TableError};
 
 /// Reference diameter of the environment coordinate `ln(d32 / D_REF)` (m); only conditions the numbers.
 const D_REF_M: f64 = 1.0e-3;
-/// Search interval of the coefficient exponent.
-const K_RANGE: (f64, f64) = (-3.0, 5.0);
-/// Index of the median among the stored quantiles.
-const MEDIAN: usize = (crate::tables::N_QUANTILES - 1) / 2;
+/// Reference shear rate of the coordinate `ln(γ̇ / G_REF)` (1/s): the quickstart box's, so that a library measured
+/// at one shear rate has the coordinate 0 throughout.
+const G_REF_PER_S: f64 = 100.0;
+/// Exponents of the shear rate, `(C, impact speed)`, where the library does not span shear rates: Bagnold scaling
+/// of a rate-independent granular flow (every relative velocity ∝ γ̇ d, so `C ∝ σ² ⟨|u|⟩ ∝ γ̇`; Bagnold 1954,
+/// Lun et al. 1984).
+const BAGNOLD_SHEAR_EXPONENTS: (f64, f64) = (1.0, 1.0);
 
 /// The population a table was measured in (or is wanted for).
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
@@ -63,11 +75,14 @@ pub struct Environment {
     pub film: f64,
     /// The granules carry surface liquid (liquid bridges form).
     pub wet: bool,
+    /// Shear rate of the sheared box `γ̇` (1/s); in a twin-screw granulator it scales with the screw speed.
+    pub shear_per_s: f64,
 }
 
 impl Environment {
-    /// The environment of `(envelope diameter m, number or number fraction, surface liquid m³)` entries.
-    pub fn of(population: impl IntoIterator<Item = (f64, f64, f64)>) -> Self {
+    /// The environment of `(envelope diameter m, number or number fraction, surface liquid m³)` entries sheared
+    /// at `shear_per_s`.
+    pub fn of(population: impl IntoIterator<Item = (f64, f64, f64)>, shear_per_s: f64) -> Self {
         let (mut m3, mut m2, mut liquid) = (0.0, 0.0, 0.0);
         for (d, n, l) in population {
             m3 += n * d.powi(3);
@@ -82,10 +97,11 @@ impl Environment {
                 0.0
             },
             wet: liquid > 0.0,
+            shear_per_s,
         }
     }
-    /// `(ln(d32 / D_REF), ln(h/d))`, the film coordinate 0 when dry.
-    fn coords(&self) -> [f64; 2] {
+    /// `(ln(d32 / D_REF), ln(h/d), ln(γ̇ / G_REF))`, the film coordinate 0 when dry.
+    fn coords(&self) -> [f64; N_COORDS] {
         [
             (self.d32_m / D_REF_M).ln(),
             if self.wet && self.film > 0.0 {
@@ -93,12 +109,9 @@ impl Environment {
             } else {
                 0.0
             },
+            (self.shear_per_s / G_REF_PER_S).ln(),
         ]
     }
-}
-
-fn dot(k: [f64; 2], x: [f64; 2]) -> f64 {
-    k[0] * x[0] + k[1] * x[1]
 }
 
 /// One run of the library: its table and the population it was measured in.
@@ -126,12 +139,14 @@ pub struct ClassDensity {
 #[derive(Debug, Clone)]
 pub struct Library {
     runs: Vec<LibraryRun>,
-    /// `k_C` over `(ln d32, ln h/d)`: `C_ab ∝ d32^k₀ (h/d)^k₁` within a group.
-    pub coeff_exponents: [f64; 2],
+    /// `k_C` over `(ln d32, ln h/d, ln γ̇)`: `C_ab ∝ d32^k₀ (h/d)^k₁ γ̇^k₂` within a group.
+    pub coeff_exponents: [f64; N_COORDS],
     /// Standard errors of `k_C` from the observed Poisson information (NaN where a coordinate has no spread).
-    pub coeff_exponents_se: [f64; 2],
-    /// `k_u`: impact speeds `∝ d32^k₀ (h/d)^k₁` within a group.
-    pub speed_exponents: [f64; 2],
+    pub coeff_exponents_se: [f64; N_COORDS],
+    /// `k_u`: impact speeds `∝ d32^k₀ (h/d)^k₁ γ̇^k₂` within a group.
+    pub speed_exponents: [f64; N_COORDS],
+    /// The shear exponents were fitted (the runs span shear rates); otherwise they are Bagnold's (1, 1).
+    pub shear_fitted: bool,
     min_count: u64,
     confidence: f64,
     surrogate: SurrogateSpec,
@@ -151,14 +166,26 @@ impl Library {
         if let Some(k) = runs.iter().position(|r| r.table.grid != first.table.grid) {
             return Err(TableError::GridMismatch { table: k });
         }
-        let active = active_coords(&runs);
-        let (coeff_exponents, coeff_exponents_se) = fit_coeff_exponents(&runs, active);
-        let speed_exponents = fit_speed_exponents(&runs, active, min_count);
+        let fit: Vec<FitRun> = (runs.iter())
+            .map(|r| FitRun {
+                wet: r.env.wet,
+                x: r.env.coords(),
+                table: &r.table,
+            })
+            .collect();
+        let active = active_coords(&fit);
+        let (mut coeff_exponents, coeff_exponents_se) = fit_coeff_exponents(&fit, active);
+        let mut speed_exponents = fit_speed_exponents(&fit, active, min_count);
+        let shear_fitted = active[2];
+        if !shear_fitted {
+            (coeff_exponents[2], speed_exponents[2]) = BAGNOLD_SHEAR_EXPONENTS;
+        }
         Ok(Self {
             runs,
             coeff_exponents,
             coeff_exponents_se,
             speed_exponents,
+            shear_fitted,
             min_count,
             confidence,
             surrogate,
@@ -193,16 +220,17 @@ impl Library {
     /// A kernel table for a population of environment `env` and class number densities `densities` (see the
     /// module docs), with provenance naming the runs, the exponents and the environment.
     pub fn table_for(&self, env: Environment, densities: &[ClassDensity]) -> Result<KernelTable, TableError> {
-        let (group, matched) = self.group(env.wet);
-        // Without runs of the population's wetness the film coordinates are not comparable: d32 only.
-        let keep = |k: [f64; 2]| if matched { k } else { [k[0], 0.0] };
+        let (all, matched) = self.group(env.wet);
+        let group = bracketing(&all, env.shear_per_s);
+        // Without runs of the population's wetness the film coordinates are not comparable: d32 and shear only.
+        let keep = |k: [f64; N_COORDS]| if matched { k } else { [k[0], 0.0, k[2]] };
         let (k_c, k_u) = (keep(self.coeff_exponents), keep(self.speed_exponents));
         let x = env.coords();
         let scaled: Vec<KernelTable> = group
             .iter()
             .map(|r| {
                 let xr = r.env.coords();
-                let d = [xr[0] - x[0], xr[1] - x[1]];
+                let d = [0, 1, 2].map(|j| xr[j] - x[j]);
                 rescaled(&r.table, dot(k_c, d).exp(), (-dot(k_u, d)).exp())
             })
             .collect();
@@ -233,8 +261,12 @@ impl Library {
             class.wall_impact_count = 0;
             class.wall_impact_freq_per_s = 0.0;
         }
-        let lo = group.iter().map(|r| r.env.d32_m).fold(f64::INFINITY, f64::min);
-        let hi = group.iter().map(|r| r.env.d32_m).fold(0.0, f64::max);
+        let span = |runs: &[&LibraryRun], f: fn(&Environment) -> f64| {
+            let lo = runs.iter().map(|r| f(&r.env)).fold(f64::INFINITY, f64::min);
+            let hi = runs.iter().map(|r| f(&r.env)).fold(0.0, f64::max);
+            lo * (1.0 - 1e-9) <= f(&env) && f(&env) <= hi * (1.0 + 1e-9)
+        };
+        let inside = span(&group, |e| e.d32_m) && span(&all, |e| e.shear_per_s);
         t.provenance = vec![
             (
                 "library_runs".into(),
@@ -243,16 +275,43 @@ impl Library {
             ("library_env_d32_m".into(), format!("{:e}", env.d32_m)),
             ("library_env_film".into(), format!("{:e}", env.film)),
             ("library_env_wet".into(), env.wet.to_string()),
+            ("library_env_shear_per_s".into(), format!("{:e}", env.shear_per_s)),
             ("library_group_matched".into(), matched.to_string()),
+            ("library_env_inside_runs".into(), inside.to_string()),
             (
-                "library_env_inside_runs".into(),
-                (lo <= env.d32_m && env.d32_m <= hi).to_string(),
+                "library_coeff_exponents".into(),
+                format!("{} {} {}", k_c[0], k_c[1], k_c[2]),
             ),
-            ("library_coeff_exponents".into(), format!("{} {}", k_c[0], k_c[1])),
-            ("library_speed_exponents".into(), format!("{} {}", k_u[0], k_u[1])),
+            (
+                "library_speed_exponents".into(),
+                format!("{} {} {}", k_u[0], k_u[1], k_u[2]),
+            ),
+            (
+                "library_shear_exponents".into(),
+                if self.shear_fitted { "fitted" } else { "bagnold" }.into(),
+            ),
         ];
         Ok(t)
     }
+}
+
+/// The runs of `runs` at the shear rates that bracket `shear_per_s`: the runs at that shear rate if the library
+/// has it, else those at the nearest one below and above (one side beyond the library's range).
+///
+/// Why not all of them, rescaled: the shear exponents are averages over pairs and populations, and pooling
+/// rescaled runs of another shear rate moved the library refreshes at the measured one (quickstart library,
+/// 2026-12-24: adding twelve runs at 150 1/s to the 32 at 100 1/s moved the feed-0.45 mm run's d50 from 0.9 % to
+/// 3.6 % off its reference with `C ∝ γ̇^0.94`, speeds `∝ γ̇^0.69`). The exponents bridge between shear rates only.
+fn bracketing<'a>(runs: &[&'a LibraryRun], shear_per_s: f64) -> Vec<&'a LibraryRun> {
+    let same = |a: f64, b: f64| (a / b).ln().abs() < 1e-9;
+    let below = (runs.iter().map(|r| r.env.shear_per_s))
+        .filter(|&g| g <= shear_per_s || same(g, shear_per_s))
+        .fold(None, |m: Option<f64>, g| Some(m.map_or(g, |m| m.max(g))));
+    let above = (runs.iter().map(|r| r.env.shear_per_s))
+        .filter(|&g| g >= shear_per_s || same(g, shear_per_s))
+        .fold(None, |m: Option<f64>, g| Some(m.map_or(g, |m| m.min(g))));
+    let keep = |g: f64| [below, above].iter().flatten().any(|&l| same(g, l));
+    runs.iter().copied().filter(|r| keep(r.env.shear_per_s)).collect()
 }
 
 /// `table` measured at `x_r`, rescaled to the environment `x`: exposures × `e = exp(k_C · (x_r − x))` (so `C` /
@@ -274,168 +333,8 @@ fn rescaled(table: &KernelTable, e: f64, u: f64) -> KernelTable {
     t
 }
 
-/// The runs of each wetness group.
-fn groups(runs: &[LibraryRun]) -> impl Iterator<Item = Vec<&LibraryRun>> {
-    [false, true]
-        .into_iter()
-        .map(move |wet| runs.iter().filter(|r| r.env.wet == wet).collect::<Vec<_>>())
-        .filter(|g| !g.is_empty())
-}
-
-/// Which coordinates vary within some group (the others cannot be fitted and keep exponent 0).
-fn active_coords(runs: &[LibraryRun]) -> [bool; 2] {
-    let mut active = [false; 2];
-    for g in groups(runs) {
-        for (j, a) in active.iter_mut().enumerate() {
-            let (lo, hi) = g
-                .iter()
-                .map(|r| r.env.coords()[j])
-                .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), v| (l.min(v), h.max(v)));
-            *a |= hi - lo > 1e-9;
-        }
-    }
-    active
-}
-
-/// Profile Poisson log-likelihood of the coefficient exponents `k` (constants dropped): per group and pair,
-/// `Σ_r n_r k · x_r − (Σ_r n_r) ln Σ_r E_r exp(k · x_r)`.
-fn coeff_loglik(runs: &[LibraryRun], k: [f64; 2]) -> f64 {
-    let mut ll = 0.0;
-    for group in groups(runs) {
-        for p in 0..group[0].table.pairs.len() {
-            let (mut n_tot, mut s_tot, mut lin) = (0.0, 0.0, 0.0);
-            for r in &group {
-                let x = &r.table.pairs[p];
-                if x.exposure_s_per_m3 <= 0.0 {
-                    continue;
-                }
-                let kx = dot(k, r.env.coords());
-                n_tot += x.count as f64;
-                lin += x.count as f64 * kx;
-                s_tot += x.exposure_s_per_m3 * kx.exp();
-            }
-            if n_tot > 0.0 {
-                ll += lin - n_tot * s_tot.ln();
-            }
-        }
-    }
-    ll
-}
-
-/// Golden-section minimum of `f` on `[a, b]` (to 1e-8).
-fn golden(f: impl Fn(f64) -> f64, (mut a, mut b): (f64, f64)) -> f64 {
-    let g = 0.5 * (5f64.sqrt() - 1.0);
-    let (mut c, mut d) = (b - g * (b - a), a + g * (b - a));
-    let (mut fc, mut fd) = (f(c), f(d));
-    while b - a > 1e-8 {
-        if fc < fd {
-            (b, d, fd) = (d, c, fc);
-            c = b - g * (b - a);
-            fc = f(c);
-        } else {
-            (a, c, fc) = (c, d, fd);
-            d = a + g * (b - a);
-            fd = f(d);
-        }
-    }
-    0.5 * (a + b)
-}
-
-/// Maximum-likelihood `k_C` over the active coordinates (coordinate-wise golden sections on the concave profile
-/// likelihood until no exponent moves by 1e-7) and standard errors from the inverse observed information.
-fn fit_coeff_exponents(runs: &[LibraryRun], active: [bool; 2]) -> ([f64; 2], [f64; 2]) {
-    let f = |k: [f64; 2]| -coeff_loglik(runs, k);
-    let mut k = [0.0; 2];
-    for _ in 0..100 {
-        let before = k;
-        for j in (0..2).filter(|&j| active[j]) {
-            k[j] = golden(
-                |v| {
-                    let mut t = k;
-                    t[j] = v;
-                    f(t)
-                },
-                K_RANGE,
-            );
-        }
-        if (0..2).all(|j| (k[j] - before[j]).abs() < 1e-7) {
-            break;
-        }
-    }
-    // Observed information by central differences.
-    let h = 1e-3;
-    let at = |d0: f64, d1: f64| f([k[0] + d0, k[1] + d1]);
-    let h00 = (at(h, 0.0) - 2.0 * at(0.0, 0.0) + at(-h, 0.0)) / (h * h);
-    let h11 = (at(0.0, h) - 2.0 * at(0.0, 0.0) + at(0.0, -h)) / (h * h);
-    let h01 = (at(h, h) - at(h, -h) - at(-h, h) + at(-h, -h)) / (4.0 * h * h);
-    let mut se = [f64::NAN; 2];
-    match active {
-        [true, true] => {
-            let det = h00 * h11 - h01 * h01;
-            if det > 0.0 && h00 > 0.0 {
-                se = [(h11 / det).sqrt(), (h00 / det).sqrt()];
-            }
-        }
-        [true, false] if h00 > 0.0 => se[0] = 1.0 / h00.sqrt(),
-        [false, true] if h11 > 0.0 => se[1] = 1.0 / h11.sqrt(),
-        _ => {}
-    }
-    (k, se)
-}
-
-/// Count-weighted within-(group, class) least squares of `ln(median impact speed)` on the active coordinates,
-/// over classes with at least `min_count` impacts; exponents 0 where a coordinate cannot be fitted.
-fn fit_speed_exponents(runs: &[LibraryRun], active: [bool; 2], min_count: u64) -> [f64; 2] {
-    let (mut sxx, mut sxy) = ([[0.0; 2]; 2], [0.0; 2]);
-    for group in groups(runs) {
-        for c in 0..group[0].table.classes.len() {
-            let pts: Vec<(f64, [f64; 2], f64)> = group
-                .iter()
-                .filter_map(|r| {
-                    let x = &r.table.classes[c];
-                    let med = x.speed_quantiles_m_s.get(MEDIAN).copied().unwrap_or(0.0);
-                    (x.impact_count >= min_count && med > 0.0)
-                        .then(|| (x.impact_count as f64, r.env.coords(), med.ln()))
-                })
-                .collect();
-            let w: f64 = pts.iter().map(|p| p.0).sum();
-            if pts.len() < 2 || w <= 0.0 {
-                continue;
-            }
-            let xm = [0, 1].map(|j| pts.iter().map(|p| p.0 * p.1[j]).sum::<f64>() / w);
-            let ym = pts.iter().map(|p| p.0 * p.2).sum::<f64>() / w;
-            for (wt, x, y) in &pts {
-                let dx = [x[0] - xm[0], x[1] - xm[1]];
-                for i in 0..2 {
-                    sxy[i] += wt * dx[i] * (y - ym);
-                    for j in 0..2 {
-                        sxx[i][j] += wt * dx[i] * dx[j];
-                    }
-                }
-            }
-        }
-    }
-    let ok = |j: usize| active[j] && sxx[j][j] > 1e-12;
-    match (ok(0), ok(1)) {
-        (true, true) => {
-            let det = sxx[0][0] * sxx[1][1] - sxx[0][1] * sxx[1][0];
-            if det.abs() > 1e-12 * sxx[0][0] * sxx[1][1] {
-                [
-                    (sxx[1][1] * sxy[0] - sxx[0][1] * sxy[1]) / det,
-                    (sxx[0][0] * sxy[1] - sxx[1][0] * sxy[0]) / det,
-                ]
-            } else {
-                [sxy[0] / sxx[0][0], 0.0]
-            }
-        }
-        (true, false) => [sxy[0] / sxx[0][0], 0.0],
-        (false, true) => [0.0, sxy[1] / sxx[1][1]],
-        (false, false) => [0.0, 0.0],
-    }
-}
-
-/// The environment and class number densities of the particle population of a sheared-box configuration: number
-/// densities `n_i = x_i φ / Σ_j x_j (π/6) d_j³` at the box's solid fraction `φ`.
+/// The environment (population and shear rate) and class number densities of the particle population of a
+/// sheared-box configuration: number densities `n_i = x_i φ / Σ_j x_j (π/6) d_j³` at the box's solid fraction `φ`.
 pub fn population_of(dem: &DemConfig) -> Result<(Environment, Vec<ClassDensity>), CouplingError> {
     let SceneConfig::ShearBox(b) = &dem.scene else {
         return Err(CouplingError::LibraryScene);
@@ -456,7 +355,10 @@ pub fn population_of(dem: &DemConfig) -> Result<(Environment, Vec<ClassDensity>)
             number_per_m3: n_tot * c.number_fraction / total,
         })
         .collect();
-    let env = Environment::of(classes.iter().map(|c| (c.diameter_m, c.number_fraction, c.liquid_m3)));
+    let env = Environment::of(
+        classes.iter().map(|c| (c.diameter_m, c.number_fraction, c.liquid_m3)),
+        crate::dem::setup::shear_rate(dem),
+    );
     Ok((env, densities))
 }
 

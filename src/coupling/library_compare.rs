@@ -6,7 +6,7 @@
 //!
 //! The same comparison cross-validates the library on its own runs (`source = library_loo`): each run's table
 //! against the table the other runs give for its population ([`super::library::Library::leave_one_out`]). A bias
-//! there is the library model's (the power laws in d32 and film); a bias against the refresh DEMs that is absent
+//! there is the library model's (the power laws in d32, film and shear rate); a bias against the refresh DEMs that is absent
 //! there is a difference between the refresh samples and the designed runs.
 use crate::core::schema::{DType::*, TableSchema, col};
 use crate::io::{Column, TableData};
@@ -14,7 +14,7 @@ use crate::tables::KernelTable;
 
 pub static LIBRARY_VS_DEM: TableSchema = TableSchema {
     name: "library_vs_dem",
-    version: 2,
+    version: 3,
     description: "The environment library's kernel table against a DEM run's own table for the same population: \
                   per refresh DEM run of the study, and per library run left out of the library (cross-validation).",
     columns: &[
@@ -44,6 +44,7 @@ pub static LIBRARY_VS_DEM: TableSchema = TableSchema {
             "mass-weighted surface-liquid film h/d of its population",
         ),
         col("wet", Boolean, "", "the population carries surface liquid"),
+        col("shear_per_s", Float64, "1/s", "shear rate of its sheared box"),
         col(
             "pairs",
             UInt32,
@@ -196,6 +197,10 @@ pub fn table(rows: &[Compared]) -> TableData {
             ("d32_m", Column::F64(rows.iter().map(|r| r.2.d32_m).collect())),
             ("film", Column::F64(rows.iter().map(|r| r.2.film).collect())),
             ("wet", Column::Bool(rows.iter().map(|r| r.2.wet).collect())),
+            (
+                "shear_per_s",
+                Column::F64(rows.iter().map(|r| r.2.shear_per_s).collect()),
+            ),
             ("pairs", Column::U32(rows.iter().map(|r| r.3.pairs).collect())),
             ("coeff_ratio", f(|c| c.coeff_ratio)),
             ("coeff_ln_sd", f(|c| c.coeff_ln_sd)),

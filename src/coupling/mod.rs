@@ -8,6 +8,7 @@
 //! never touches the store or the pipeline.
 pub mod library;
 pub mod library_compare;
+mod library_fit;
 pub mod refresh;
 pub mod refresh_log;
 pub mod residence;

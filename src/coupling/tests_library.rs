@@ -29,6 +29,7 @@ fn run_at(name: &str, d32_m: f64, film: f64, wet: bool, k_c: [f64; 2], k_u: [f64
             d32_m,
             film: if wet { film } else { 0.0 },
             wet,
+            shear_per_s: 100.0,
         },
         densities: vec![],
         dem_key: String::new(),
@@ -45,6 +46,7 @@ fn env(d32_m: f64, wet: bool) -> Environment {
         d32_m,
         film: if wet { 0.01 } else { 0.0 },
         wet,
+        shear_per_s: 100.0,
     }
 }
 
@@ -170,12 +172,13 @@ fn wet_and_dry_runs_are_separate_groups() {
 /// exponent to fit and keeps `k = 0`.
 #[test]
 fn environment_of_a_population_and_a_single_environment_library() {
-    let e = Environment::of([(1e-3, 1.0, 0.0), (2e-3, 1.0, 1e-12)]);
+    let e = Environment::of([(1e-3, 1.0, 0.0), (2e-3, 1.0, 1e-12)], 150.0);
     assert!((e.d32_m - (1.0 + 8.0) / (1.0 + 4.0) * 1e-3).abs() < 1e-15);
     // h/d = Σ N l / Σ N π d³.
     assert!((e.film - 1e-12 / (std::f64::consts::PI * 9e-9)).abs() < 1e-15);
     assert!(e.wet);
-    assert!(!Environment::of([(1e-3, 1.0, 0.0)]).wet);
+    assert_eq!(e.shear_per_s, 150.0);
+    assert!(!Environment::of([(1e-3, 1.0, 0.0)], 100.0).wet);
     let lib = Library::new(
         vec![run("a", 1e-3, true, 1.0, 0.5, K), run("b", 1e-3, true, 1.0, 0.5, K)],
         20,
@@ -185,7 +188,10 @@ fn environment_of_a_population_and_a_single_environment_library() {
     .unwrap();
     assert_eq!(lib.coeff_exponents[0], 0.0);
     assert!(lib.coeff_exponents_se[0].is_nan());
-    assert_eq!(lib.speed_exponents, [0.0, 0.0]);
+    // No spread in shear rate either: Bagnold's exponents.
+    assert_eq!(lib.speed_exponents, [0.0, 0.0, 1.0]);
+    assert_eq!(lib.coeff_exponents[2], 1.0);
+    assert!(!lib.shear_fitted);
     let mut other = run("c", 1e-3, true, 1.0, 0.5, K);
     other.table.grid.volume_edges_m3[2] = 5e-12;
     assert!(matches!(
@@ -212,6 +218,8 @@ fn diameter_and_film_exponents_are_recovered_together() {
         }
     }
     let lib = Library::new(runs, 20, 0.95, SurrogateSpec::None).unwrap();
+    assert_eq!(lib.coeff_exponents[2], 1.0);
+    assert!(lib.coeff_exponents_se[2].is_nan());
     for j in 0..2 {
         assert!(
             (lib.coeff_exponents[j] - kc[j]).abs() < 1e-5,
@@ -229,6 +237,7 @@ fn diameter_and_film_exponents_are_recovered_together() {
         d32_m: 0.9e-3,
         film: 0.03,
         wet: true,
+        shear_per_s: 100.0,
     };
     let t = lib.table_for(target, &[]).unwrap();
     let f = 0.9f64.powf(kc[0]) * 0.03f64.powf(kc[1]);
@@ -265,4 +274,103 @@ fn leave_one_out_predicts_each_run_of_an_exact_power_law() {
         assert!(!used.split(',').any(|n| n == r.name), "run {k}: {used}");
     }
     assert!(matches!(lib.leave_one_out(4), Err(TableError::NothingToMerge)));
+}
+
+/// `run_at` sheared at `shear_per_s` with `C ∝ γ̇^k_g[0]` and speeds `∝ γ̇^k_g[1]` on top of its d32 laws.
+fn sheared(name: &str, d32_m: f64, shear_per_s: f64, k_g: [f64; 2]) -> LibraryRun {
+    let g = shear_per_s / 100.0;
+    let mut r = run_at(
+        name,
+        d32_m,
+        0.01,
+        true,
+        [1.2, 0.0],
+        [0.5, 0.0],
+        K.map(|k| k * g.powf(k_g[0])),
+    );
+    let u = g.powf(k_g[1]);
+    for p in &mut r.table.pairs {
+        p.speed_quantiles_m_s.iter_mut().for_each(|q| *q *= u);
+    }
+    for c in &mut r.table.classes {
+        c.speed_quantiles_m_s.iter_mut().for_each(|q| *q *= u);
+    }
+    r.env.shear_per_s = shear_per_s;
+    r
+}
+
+/// Runs at two shear rates (and three d32) with `C ∝ γ̇^0.8`, speeds `∝ γ̇^0.9`: the shear exponents are fitted
+/// with the d32 ones and rescale the runs at the bracketing shear rates to a third one (between them or beyond);
+/// a library at one shear rate uses Bagnold's
+/// `C ∝ γ̇`, speeds `∝ γ̇`, and says so.
+#[test]
+fn shear_rate_exponents_are_fitted_across_shear_rates_and_bagnold_otherwise() {
+    let kg = [0.8, 0.9];
+    let mut runs = Vec::new();
+    for (i, d) in [0.6e-3, 1.1e-3, 2.5e-3].into_iter().enumerate() {
+        runs.push(sheared(&format!("a{i}"), d, 100.0, kg));
+    }
+    runs.push(sheared("b0", 0.8e-3, 150.0, kg));
+    runs.push(sheared("b1", 2.0e-3, 150.0, kg));
+    let lib = Library::new(runs.clone(), 20, 0.95, SurrogateSpec::None).unwrap();
+    assert!(lib.shear_fitted);
+    assert!((lib.coeff_exponents[0] - 1.2).abs() < 1e-5, "{:?}", lib.coeff_exponents);
+    assert!(
+        (lib.coeff_exponents[2] - kg[0]).abs() < 1e-5,
+        "{:?}",
+        lib.coeff_exponents
+    );
+    assert!(lib.coeff_exponents_se[2] > 0.0 && lib.coeff_exponents_se[2] < 1e-2);
+    assert!(
+        (lib.speed_exponents[2] - kg[1]).abs() < 1e-9,
+        "{:?}",
+        lib.speed_exponents
+    );
+    let at = |lib: &Library, shear_per_s: f64| {
+        let e = Environment {
+            shear_per_s,
+            ..env(1e-3, true)
+        };
+        lib.table_for(e, &[]).unwrap()
+    };
+    let t = at(&lib, 125.0);
+    let (c, u) = (1.25f64.powf(kg[0]), 1.25f64.powf(kg[1]));
+    for (p, k) in t.pairs.iter().zip(K) {
+        assert!(
+            (p.collision_coeff_m3_s / (k * c) - 1.0).abs() < 1e-4,
+            "{}",
+            p.collision_coeff_m3_s
+        );
+        let top = p.speed_quantiles_m_s[N_QUANTILES - 1];
+        assert!((top / (0.1 * u) - 1.0).abs() < 1e-6, "{top}");
+    }
+    let prov = |t: &KernelTable, key: &str| t.provenance.iter().find(|(k, _)| k == key).unwrap().1.clone();
+    assert_eq!(prov(&t, "library_shear_exponents"), "fitted");
+    assert_eq!(prov(&t, "library_env_inside_runs"), "true");
+    // Between the shear rates of the runs: both pooled; at one of them, its runs only; beyond them, the nearest.
+    assert_eq!(prov(&t, "library_runs"), "a0,a1,a2,b0,b1");
+    assert_eq!(prov(&at(&lib, 100.0), "library_runs"), "a0,a1,a2");
+    let beyond = at(&lib, 200.0);
+    assert_eq!(prov(&beyond, "library_runs"), "b0,b1");
+    assert_eq!(prov(&beyond, "library_env_inside_runs"), "false");
+    let c = 2.0f64.powf(kg[0]);
+    for (p, k) in beyond.pairs.iter().zip(K) {
+        assert!(
+            (p.collision_coeff_m3_s / (k * c) - 1.0).abs() < 1e-4,
+            "{}",
+            p.collision_coeff_m3_s
+        );
+    }
+    // One shear rate: Bagnold.
+    let one = Library::new(runs[..3].to_vec(), 20, 0.95, SurrogateSpec::None).unwrap();
+    assert!(!one.shear_fitted);
+    let t = at(&one, 150.0);
+    assert_eq!(prov(&t, "library_shear_exponents"), "bagnold");
+    for (p, k) in t.pairs.iter().zip(K) {
+        assert!(
+            (p.collision_coeff_m3_s / (k * 1.5) - 1.0).abs() < 1e-4,
+            "{}",
+            p.collision_coeff_m3_s
+        );
+    }
 }

@@ -65,7 +65,7 @@ fn a_table_library_serves_process_variations_without_dem() {
         .replace("inputs = [\"tables\"]\n[stages.pbm.params]", "inputs = [\"tables\", \"library\"]\n[stages.pbm.params]")
         .replace(
             "modes = [\"off\"]\nrtols = [1e-3]",
-            "modes = []\nreference_seeds = [3]\nvariations = [{ name = \"viscous\", binder_viscosity_pa_s = 0.1 }, { name = \"seed\", binder_viscosity_pa_s = 0.1, dem_seed = 3, replica = true }]",
+            "modes = []\nreference_seeds = [3]\nvariations = [{ name = \"viscous\", binder_viscosity_pa_s = 0.1 }, { name = \"seed\", binder_viscosity_pa_s = 0.1, dem_seed = 3, replica = true }, { name = \"fast\", screw_speed_factor = 2.0 }]",
         );
     let f = t.pipeline("lib.toml", &with_library);
     t.run(&["build", f.to_str().unwrap()]).ok();
@@ -83,7 +83,12 @@ fn a_table_library_serves_process_variations_without_dem() {
             "variation",
             "library",
             "library_refresh",
-            "replica"
+            "replica",
+            "reference",
+            "reference_seed",
+            "variation",
+            "library",
+            "library_refresh"
         ],
         "{rows:?}"
     );
@@ -123,6 +128,18 @@ fn a_table_library_serves_process_variations_without_dem() {
             assert!(num(x).is_finite() && num(x) > 0.0, "{r:?}");
         }
     }
+    // The screw-speed variation shears every DEM run of its reference twice as fast, its first table's too (the
+    // input DEM re-run): the library is compared with DEM runs at 100 and 200 1/s; its library-refresh run builds
+    // its tables for 200 1/s from a library measured at 100 1/s (Bagnold's exponents).
+    let shear = t.query_rows(
+        f.to_str().unwrap(),
+        "SELECT DISTINCT shear_per_s FROM library_vs_dem WHERE source = 'refresh_dem' ORDER BY shear_per_s",
+    );
+    assert_eq!(shear, [["100.0"], ["200.0"]], "{shear:?}");
+    for r in &rows[7..] {
+        assert_eq!(r[2], "ok", "{r:?}");
+    }
+    assert!(num(&rows[7][3]) >= 1.0 && num(&rows[11][3]) >= 1.0, "{rows:?}");
     // The replica (the viscous variation at seed 3) is the same coupled run as the seed row, judged against the
     // same seed mean.
     let replica = &rows[6];

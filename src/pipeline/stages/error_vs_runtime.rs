@@ -10,7 +10,7 @@ use crate::psd::{Errors, SolidPsd};
 use crate::tables::config::GridSpec;
 
 pub use crate::studies::error_vs_runtime::{ERROR_VS_RUNTIME, ErrorVsRuntimeParams};
-use crate::studies::error_vs_runtime::{LibraryUse, Rows, Variant, cells_covering, variants};
+use crate::studies::error_vs_runtime::{LibraryUse, Rows, Variant, cells_covering, variants, with_screw_speed};
 
 /// The kernel table of a run and the wall time of the DEM and aggregation behind it.
 fn table_for(
@@ -195,6 +195,16 @@ pub fn run(p: &ErrorVsRuntimeParams, ctx: &StageCtx) -> Result<StageOutputs, Sta
         let edges = crate::pbm::size_edges(&v.params.pbm);
         let ((mut tables, elements, mut src), mut t_ratio, mut t_n, mut table_wall) =
             table_for(&sub, v, &edges, dem_wall, agg_wall)?;
+        if v.screw_speed_factor != 1.0 {
+            src.dem = with_screw_speed(&src.dem, v.screw_speed_factor);
+            if v.library == LibraryUse::None {
+                // The first table measured at the variation's screw speed: the input DEM re-run as a nested entry
+                // (shared by the reference, its seeds and the table-only run; library runs build theirs from the
+                // library for the input population at that shear rate).
+                let first = coupled::rebuild_tables(&sub, &src.aggregates, src.dem.clone(), &edges, &mut nested)?;
+                (tables, src.state, table_wall) = (first.tables, first.state, first.build_wall_s);
+            }
+        }
         if let Some(seed) = v.dem_seed {
             src.dem.seed = seed;
         }
@@ -273,13 +283,15 @@ pub fn run(p: &ErrorVsRuntimeParams, ctx: &StageCtx) -> Result<StageOutputs, Sta
         stats: serde_json::json!({
             "runs": all.len(),
             "library_build_wall_s": library_wall,
-            "library_coeff_exponents_d32_film": env_library.as_ref().map(|l| l.coeff_exponents),
+            "library_coeff_exponents_d32_film_shear": env_library.as_ref().map(|l| l.coeff_exponents),
             "library_coeff_exponents_se": env_library.as_ref().map(|l| l.coeff_exponents_se),
-            "library_speed_exponents_d32_film": env_library.as_ref().map(|l| l.speed_exponents),
+            "library_speed_exponents_d32_film_shear": env_library.as_ref().map(|l| l.speed_exponents),
+            "library_shear_exponents_fitted": env_library.as_ref().map(|l| l.shear_fitted),
             "library_vs_dem": env_library.as_ref().map(|_| serde_json::json!({
                 "refresh_dem": summary("refresh_dem"), "library_loo": summary("library_loo") })),
             "library_runs": env_library.as_ref().map(|l| l.runs().iter().map(|r| serde_json::json!({
-                "stage": r.name, "d32_m": r.env.d32_m, "film": r.env.film, "wet": r.env.wet })).collect::<Vec<_>>()),
+                "stage": r.name, "d32_m": r.env.d32_m, "film": r.env.film, "wet": r.env.wet,
+                "shear_per_s": r.env.shear_per_s })).collect::<Vec<_>>()),
         }),
         nested,
     })
@@ -330,6 +342,7 @@ mod tests {
             table_ratio: None,
             library: LibraryUse::None,
             dem_seed: None,
+            screw_speed_factor: 1.0,
         }
     }
 

@@ -45,7 +45,10 @@ pub struct ErrorVsRuntimeParams {
     /// Process variations, each run as its own coupled reference (`fixed_interval`), table-only on the input
     /// table, and with a `merge_tables` library input also table-only on the pooled library and with library
     /// refreshes (a table built from the library for the sampled population at every check, no DEM; see
-    /// `crate::coupling::library`) (default: none).
+    /// `crate::coupling::library`) (default: none). Each has a `name` and any of `liquid_rate_factor`,
+    /// `residence_time_factor`, `binder_viscosity_pa_s`, `pore_saturation`, `feed_median_diameter_m`,
+    /// `screw_speed_factor` (the shear rate, or the kneading zone's rpm, of every DEM run × this), `dem_seed` and
+    /// `replica`.
     pub variations: Vec<Variation>,
     /// Further refresh-DEM seeds of every coupled reference (default: none). With seeds, each reference is the
     /// seed mean of its coupled runs (the primary one at the input DEM's seed, or the variation's `dem_seed`, and
@@ -70,6 +73,12 @@ pub struct Variation {
     pub pore_saturation: Option<f64>,
     /// Median (solid-equivalent) diameter of a log-normal feed (m).
     pub feed_median_diameter_m: Option<f64>,
+    /// Screw speed × this: the shear rate of the sheared box (or the screw speed of the kneading zone) of every DEM
+    /// run × this — the input DEM re-run for the first table of the coupled reference and of the table-only run on
+    /// the input table, and every refresh DEM; a library run builds its tables for that shear rate
+    /// ([`crate::coupling::library`]). The residence time is not changed with it: set `residence_time_factor` for
+    /// the shorter residence at a higher screw speed (S1 / `model.md` H5). Default 1.
+    pub screw_speed_factor: f64,
     /// Seed of the refresh DEM runs (the input DEM's seed otherwise).
     pub dem_seed: Option<u64>,
     /// Run only the coupled reference with these changes and compare it with the reference before it: with only
@@ -86,6 +95,7 @@ impl Default for Variation {
             binder_viscosity_pa_s: None,
             pore_saturation: None,
             feed_median_diameter_m: None,
+            screw_speed_factor: 1.0,
             dem_seed: None,
             replica: false,
         }
@@ -126,6 +136,12 @@ impl Variation {
         v.open_range(
             &format!("variations[{k}].residence_time_factor"),
             self.residence_time_factor,
+            0.0,
+            100.0,
+        );
+        v.open_range(
+            &format!("variations[{k}].screw_speed_factor"),
+            self.screw_speed_factor,
             0.0,
             100.0,
         );
@@ -252,6 +268,23 @@ pub struct Variant {
     pub library: LibraryUse,
     /// Seed of the refresh DEM runs (`None`: the input DEM's).
     pub dem_seed: Option<u64>,
+    /// Screw speed of every DEM run × this ([`Variation::screw_speed_factor`]; 1 for all but such variations).
+    pub screw_speed_factor: f64,
+}
+
+/// `dem` with its screw speed × `factor`: the shear rate of a sheared box (`γ̇` or `γ*`, which is proportional to
+/// it) or the screw speed of the kneading zone.
+pub fn with_screw_speed(dem: &crate::dem::DemConfig, factor: f64) -> crate::dem::DemConfig {
+    use crate::dem::{SceneConfig, ShearRate};
+    let mut d = dem.clone();
+    match &mut d.scene {
+        SceneConfig::ShearBox(b) => match &mut b.shear {
+            ShearRate::Rate { per_s } => *per_s *= factor,
+            ShearRate::GammaStar { gamma_star } => *gamma_star *= factor,
+        },
+        SceneConfig::KneadingZone(k) => k.screw_speed_rpm *= factor,
+    }
+    d
 }
 
 /// How a run uses the `merge_tables` library input.
@@ -299,6 +332,7 @@ pub fn variants(p: &ErrorVsRuntimeParams, library: bool) -> Vec<Variant> {
         table_ratio: None,
         library: LibraryUse::None,
         dem_seed: None,
+        screw_speed_factor: 1.0,
     }];
     // The first reference's seeds only when runs other than the variations are judged against it.
     let judged = p.modes.len() + p.table_grid_ratios.len() + p.pbm_grid_ratios.len() + p.rtols.len();
@@ -313,6 +347,7 @@ pub fn variants(p: &ErrorVsRuntimeParams, library: bool) -> Vec<Variant> {
             table_ratio: None,
             library: LibraryUse::None,
             dem_seed: None,
+            screw_speed_factor: 1.0,
         });
     }
     let vm = mode_name(p.variant_mode);
@@ -324,6 +359,7 @@ pub fn variants(p: &ErrorVsRuntimeParams, library: bool) -> Vec<Variant> {
             table_ratio: Some(r),
             library: LibraryUse::None,
             dem_seed: None,
+            screw_speed_factor: 1.0,
         });
     }
     for &r in &p.pbm_grid_ratios {
@@ -338,6 +374,7 @@ pub fn variants(p: &ErrorVsRuntimeParams, library: bool) -> Vec<Variant> {
             table_ratio: None,
             library: LibraryUse::None,
             dem_seed: None,
+            screw_speed_factor: 1.0,
         });
     }
     for &tol in &p.rtols {
@@ -350,6 +387,7 @@ pub fn variants(p: &ErrorVsRuntimeParams, library: bool) -> Vec<Variant> {
             table_ratio: None,
             library: LibraryUse::None,
             dem_seed: None,
+            screw_speed_factor: 1.0,
         });
     }
     if p.explicit {
@@ -363,6 +401,7 @@ pub fn variants(p: &ErrorVsRuntimeParams, library: bool) -> Vec<Variant> {
             table_ratio: None,
             library: LibraryUse::None,
             dem_seed: None,
+            screw_speed_factor: 1.0,
         });
     }
     for x in &p.variations {
@@ -387,6 +426,7 @@ pub fn variants(p: &ErrorVsRuntimeParams, library: bool) -> Vec<Variant> {
             table_ratio: None,
             library: LibraryUse::None,
             dem_seed: x.dem_seed,
+            screw_speed_factor: x.screw_speed_factor,
         });
         if x.replica {
             continue;
@@ -399,6 +439,7 @@ pub fn variants(p: &ErrorVsRuntimeParams, library: bool) -> Vec<Variant> {
             table_ratio: None,
             library: LibraryUse::None,
             dem_seed: None,
+            screw_speed_factor: x.screw_speed_factor,
         });
         if library {
             v.push(Variant {
@@ -408,6 +449,7 @@ pub fn variants(p: &ErrorVsRuntimeParams, library: bool) -> Vec<Variant> {
                 table_ratio: None,
                 library: LibraryUse::Pooled,
                 dem_seed: x.dem_seed,
+                screw_speed_factor: x.screw_speed_factor,
             });
             v.push(Variant {
                 name: format!("library refresh: {}", x.name),
@@ -420,6 +462,7 @@ pub fn variants(p: &ErrorVsRuntimeParams, library: bool) -> Vec<Variant> {
                 table_ratio: None,
                 library: LibraryUse::Environment,
                 dem_seed: x.dem_seed,
+                screw_speed_factor: x.screw_speed_factor,
             });
         }
     }
@@ -482,6 +525,78 @@ mod tests {
         assert_eq!(w[1].factor, "reference_seed");
         assert_eq!(w[1].name, "reference (fixed_interval), refresh DEM seed 2");
         assert_eq!(w[3].factor, "mode");
+    }
+
+    /// A screw-speed variation carries its factor to every run of it (reference, seeds, table-only, library) and
+    /// nothing else; `with_screw_speed` scales the shear rate of either form and the kneading zone's screw speed.
+    #[test]
+    fn the_screw_speed_factor_reaches_every_run_of_its_variation() {
+        let p = ErrorVsRuntimeParams {
+            modes: vec![RefreshMode::Off],
+            explicit: false,
+            variations: vec![Variation {
+                name: "faster".into(),
+                screw_speed_factor: 1.5,
+                residence_time_factor: 1.0 / 1.5,
+                ..Variation::default()
+            }],
+            reference_seeds: vec![2],
+            ..ErrorVsRuntimeParams::default()
+        };
+        let v = variants(&p, true);
+        let factors: Vec<(&str, f64)> = v.iter().map(|x| (x.factor, x.screw_speed_factor)).collect();
+        assert_eq!(
+            factors,
+            [
+                ("reference", 1.0),
+                ("reference_seed", 1.0),
+                ("mode", 1.0),
+                ("reference", 1.5),
+                ("reference_seed", 1.5),
+                ("variation", 1.5),
+                ("library", 1.5),
+                ("library_refresh", 1.5),
+            ]
+        );
+        let r = v[3].params.pbm.compartments[0].residence_time_s / v[0].params.pbm.compartments[0].residence_time_s;
+        assert!((r - 1.0 / 1.5).abs() < 1e-15);
+        let mut bad = p.clone();
+        bad.variations[0].screw_speed_factor = 0.0;
+        let issues = bad.validate().unwrap_err();
+        assert!(
+            issues.iter().any(|i| i.path == "variations[0].screw_speed_factor"),
+            "{issues:?}"
+        );
+
+        use crate::dem::{DemConfig, SceneConfig, ShearBoxConfig, ShearRate};
+        let rate = |d: &DemConfig| match &d.scene {
+            SceneConfig::ShearBox(b) => b.shear,
+            _ => unreachable!(),
+        };
+        let mut box_ = DemConfig {
+            scene: SceneConfig::ShearBox(ShearBoxConfig {
+                shear: ShearRate::Rate { per_s: 100.0 },
+                ..ShearBoxConfig::default()
+            }),
+            ..DemConfig::default()
+        };
+        assert_eq!(rate(&with_screw_speed(&box_, 1.5)), ShearRate::Rate { per_s: 150.0 });
+        if let SceneConfig::ShearBox(b) = &mut box_.scene {
+            b.shear = ShearRate::GammaStar { gamma_star: 0.2 };
+        }
+        let fast = with_screw_speed(&box_, 1.5);
+        assert!((crate::dem::setup::shear_rate(&fast) / crate::dem::setup::shear_rate(&box_) - 1.5).abs() < 1e-12);
+        let kneading = DemConfig {
+            scene: SceneConfig::KneadingZone(Default::default()),
+            ..DemConfig::default()
+        };
+        let SceneConfig::KneadingZone(k0) = &kneading.scene else {
+            unreachable!()
+        };
+        let SceneConfig::KneadingZone(k1) = with_screw_speed(&kneading, 2.0).scene else {
+            unreachable!()
+        };
+        assert_eq!(k1.screw_speed_rpm, 2.0 * k0.screw_speed_rpm);
     }
 
     #[test]
