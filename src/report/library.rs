@@ -48,11 +48,32 @@ pub fn section(stage: &str, stats: &serde_json::Value) -> Section {
                         } else {
                             "dry".into()
                         },
+                        match r.get("stationary").and_then(|x| x.as_bool()) {
+                            Some(true) => "yes".into(),
+                            Some(false) => "no".into(),
+                            None => "–".into(),
+                        },
+                        num(f("halves_z")),
                     ]
                 })
                 .collect()
         })
         .unwrap_or_default();
+    let listed = stats.get("library_runs").and_then(|v| v.as_array());
+    let unsteady = listed.map_or(0, |runs| {
+        (runs.iter())
+            .filter(|r| r.get("stationary").and_then(|x| x.as_bool()) == Some(false))
+            .count()
+    });
+    let stationarity = match listed {
+        Some(runs) if unsteady > 0 => format!(
+            "{unsteady} of {} library runs have no stationary stretch by MSER-5 (collision rate and mean squared \
+             impact speed); their tables count the last half of the run, whose two halves' event counts differ by \
+             the z-score in the table. Their rates depend on the run length.\n\n",
+            runs.len()
+        ),
+        _ => String::new(),
+    };
     let compared = |source: &str| -> Option<String> {
         let v = stats.get("library_vs_dem")?.get(source)?;
         let f = |k: &str| v.get(k).and_then(|x| x.as_f64()).unwrap_or(f64::NAN);
@@ -78,7 +99,7 @@ pub fn section(stage: &str, stats: &serde_json::Value) -> Section {
              · {shear} (Poisson maximum likelihood over every pair and run) and impact speeds ∝ d32^{} · (h/d)^{} \
              · γ̇^{} (count-weighted least squares); a library-refresh table rescales every run of the sampled \
              population's wetness at the shear rates that bracket its own (that one alone when the library has it) \
-             to its d32 (Sauter mean), film and shear rate and pools them.\n\n{check}{}\n",
+             to its d32 (Sauter mean), film and shear rate and pools them.\n\n{check}{stationarity}{}\n",
             num(kc[0]),
             num(se[0]),
             num(kc[1]),
@@ -87,7 +108,15 @@ pub fn section(stage: &str, stats: &serde_json::Value) -> Section {
             num(ku[1]),
             num(ku[2]),
             table(
-                &["library run", "d32 [mm]", "film h/d", "shear rate [1/s]", "group"],
+                &[
+                    "library run",
+                    "d32 [mm]",
+                    "film h/d",
+                    "shear rate [1/s]",
+                    "group",
+                    "stationary (MSER-5)",
+                    "halves z"
+                ],
                 &runs
             )
         ),
@@ -105,8 +134,10 @@ mod tests {
             "library_coeff_exponents_se": [0.02, null, 0.04],
             "library_speed_exponents_d32_film_shear": [0.7, 0.0, 0.95],
             "library_shear_exponents_fitted": true,
-            "library_runs": [{ "stage": "a_tables", "d32_m": 1.1e-3, "film": 0.02, "wet": true, "shear_per_s": 100.0 },
-                             { "stage": "b_tables", "d32_m": 4.7e-4, "film": 0.0, "wet": false, "shear_per_s": 150.0 }],
+            "library_runs": [{ "stage": "a_tables", "d32_m": 1.1e-3, "film": 0.02, "wet": true, "shear_per_s": 100.0,
+                               "stationary": false, "halves_z": 7.5 },
+                             { "stage": "b_tables", "d32_m": 4.7e-4, "film": 0.0, "wet": false, "shear_per_s": 150.0,
+                               "stationary": true, "halves_z": 0.5 }],
             "library_vs_dem": {
                 "refresh_dem": { "runs": 54, "coeff_ratio": 1.037, "impact_freq_ratio": 1.058, "speed_ratio": 1.002 },
                 "library_loo": { "runs": 32, "coeff_ratio": 1.01, "impact_freq_ratio": 0.99, "speed_ratio": 1.0 } },
@@ -117,8 +148,18 @@ mod tests {
             "{md}"
         );
         assert!(md.contains("· γ̇^0.9500 (count-weighted"), "{md}");
-        assert!(md.contains("| `a_tables` | 1.100 | 0.02000 | 100.0 | wet |"), "{md}");
-        assert!(md.contains("| `b_tables` | 0.4700 | 0 | 150.0 | dry |"), "{md}");
+        assert!(
+            md.contains("| `a_tables` | 1.100 | 0.02000 | 100.0 | wet | no | 7.500 |"),
+            "{md}"
+        );
+        assert!(
+            md.contains("| `b_tables` | 0.4700 | 0 | 150.0 | dry | yes | 0.5000 |"),
+            "{md}"
+        );
+        assert!(
+            md.contains("1 of 2 library runs have no stationary stretch by MSER-5"),
+            "{md}"
+        );
         assert!(
             md.contains("refresh DEMs for their own populations, C 1.037, impact frequency 1.058, median speed 1.002 over 54 runs"),
             "{md}"

@@ -132,6 +132,23 @@ fn library_vs_dem(
     Ok(rows)
 }
 
+/// Whether the stationarity detector found a stationary stretch in the DEM run behind `table`, and the z-score of
+/// its window's two halves against a stationary Poisson split (`aggregate.window` in the table's provenance,
+/// [`crate::tables::aggregate`]); `None` where the table does not say.
+fn window_of(table: &crate::tables::KernelTable) -> (Option<bool>, Option<f64>) {
+    let Some((_, note)) = table.provenance.iter().find(|(k, _)| k == "aggregate.window") else {
+        return (None, None);
+    };
+    let after = |tag: &str| note.split_once(tag).map(|(_, rest)| rest);
+    let stationary = after("stationary: ").and_then(|r| match r.split([';', ' ']).next() {
+        Some("yes") => Some(true),
+        Some("no") => Some(false),
+        _ => None,
+    });
+    let z = after("(z = ").and_then(|r| r.split(')').next()?.trim().parse().ok());
+    (stationary, z)
+}
+
 /// What one run of the study left: status, kernel-table grid, (refreshes, PBM steps), wall times
 /// (table, PBM, refreshes, total) and its outlet distribution.
 struct Done {
@@ -289,9 +306,12 @@ pub fn run(p: &ErrorVsRuntimeParams, ctx: &StageCtx) -> Result<StageOutputs, Sta
             "library_shear_exponents_fitted": env_library.as_ref().map(|l| l.shear_fitted),
             "library_vs_dem": env_library.as_ref().map(|_| serde_json::json!({
                 "refresh_dem": summary("refresh_dem"), "library_loo": summary("library_loo") })),
-            "library_runs": env_library.as_ref().map(|l| l.runs().iter().map(|r| serde_json::json!({
+            "library_runs": env_library.as_ref().map(|l| l.runs().iter().map(|r| {
+                let (stationary, halves_z) = window_of(&r.table);
+                serde_json::json!({
                 "stage": r.name, "d32_m": r.env.d32_m, "film": r.env.film, "wet": r.env.wet,
-                "shear_per_s": r.env.shear_per_s })).collect::<Vec<_>>()),
+                "shear_per_s": r.env.shear_per_s, "stationary": stationary, "halves_z": halves_z })
+            }).collect::<Vec<_>>()),
         }),
         nested,
     })
@@ -358,6 +378,26 @@ mod tests {
                 mean_porosity: 0.4,
             }),
         }
+    }
+
+    /// The stationarity verdict and halves z-score are read back from the window note the aggregation writes.
+    #[test]
+    fn the_window_note_gives_the_stationarity_verdict_and_the_halves_z() {
+        let mut t = crate::tables::KernelTable::uniform(crate::coupling::library::tests::grid(), 1.0, 1.0, 0.1);
+        assert_eq!(window_of(&t), (None, None));
+        let note = |s: &str| {
+            format!(
+                "[1.0e-2, 2.0e-2) s: MSER-5 cut 1.0e-2 s after 0.0e0 s (rate 10 of 20 batches, mean squared speed 0 \
+                 batches); stationary: {s}; events in the halves 284 / 131 (z = 7.51)"
+            )
+        };
+        t.provenance = vec![(
+            "aggregate.window".into(),
+            note("no (no stationary stretch in the first half)"),
+        )];
+        assert_eq!(window_of(&t), (Some(false), Some(7.51)));
+        t.provenance = vec![("aggregate.window".into(), note("yes"))];
+        assert_eq!(window_of(&t), (Some(true), Some(7.51)));
     }
 
     #[test]
