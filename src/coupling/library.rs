@@ -175,8 +175,9 @@ impl Library {
             .collect();
         let active = active_coords(&fit);
         let (mut coeff_exponents, coeff_exponents_se) = fit_coeff_exponents(&fit, active);
-        let mut speed_exponents = fit_speed_exponents(&fit, active, min_count);
-        let shear_fitted = active[2];
+        let (mut speed_exponents, speed_fitted) = fit_speed_exponents(&fit, active, min_count);
+        // Fitted only where both fits resolve the shear rate (not collinear with d32 or film over the runs).
+        let shear_fitted = active[2] && speed_fitted[2] && coeff_exponents_se[2].is_finite();
         if !shear_fitted {
             (coeff_exponents[2], speed_exponents[2]) = BAGNOLD_SHEAR_EXPONENTS;
         }
@@ -355,9 +356,14 @@ pub fn population_of(dem: &DemConfig) -> Result<(Environment, Vec<ClassDensity>)
             number_per_m3: n_tot * c.number_fraction / total,
         })
         .collect();
+    // The sense of the shear does not matter; its rate does.
+    let shear_per_s = crate::dem::setup::shear_rate(dem).abs();
+    if !(shear_per_s.is_finite() && shear_per_s > 0.0) {
+        return Err(CouplingError::LibraryShear { shear_per_s });
+    }
     let env = Environment::of(
         classes.iter().map(|c| (c.diameter_m, c.number_fraction, c.liquid_m3)),
-        crate::dem::setup::shear_rate(dem),
+        shear_per_s,
     );
     Ok((env, densities))
 }

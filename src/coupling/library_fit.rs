@@ -93,9 +93,11 @@ fn golden(f: impl Fn(f64) -> f64, (mut a, mut b): (f64, f64)) -> f64 {
     0.5 * (a + b)
 }
 
-/// The inverse of the symmetric positive-definite sub-block of `a` on the `active` coordinates (Gauss–Jordan with
-/// partial pivoting), zero elsewhere; `None` when that block is singular or not positive definite.
-fn inverse_active(a: &Matrix, active: [bool; N_COORDS]) -> Option<Matrix> {
+/// The inverse of the symmetric sub-block of `a` on the `active` coordinates (Gauss–Jordan with partial pivoting
+/// over rows; columns keep their order), zero elsewhere; `Err(j)` names a coordinate `j` the block cannot resolve:
+/// its pivot vanishes (it is, to round-off, a combination of the coordinates before it) or its inverse diagonal
+/// is not positive.
+fn inverse_active(a: &Matrix, active: [bool; N_COORDS]) -> Result<Matrix, usize> {
     let idx: Vec<usize> = (0..N_COORDS).filter(|&j| active[j]).collect();
     let n = idx.len();
     let mut m: Vec<Vec<f64>> = idx
@@ -108,9 +110,12 @@ fn inverse_active(a: &Matrix, active: [bool; N_COORDS]) -> Option<Matrix> {
         .collect();
     let scale = idx.iter().map(|&i| a[i][i].abs()).fold(0.0, f64::max);
     for c in 0..n {
-        let p = (c..n).max_by(|&x, &y| m[x][c].abs().total_cmp(&m[y][c].abs()))?;
-        if m[p][c].abs() <= 1e-12 * scale {
-            return None;
+        let p = (c..n)
+            .max_by(|&x, &y| m[x][c].abs().total_cmp(&m[y][c].abs()))
+            .unwrap_or(c);
+        let resolved = m[p][c].abs() > 1e-12 * scale;
+        if !resolved {
+            return Err(idx[c]);
         }
         m.swap(c, p);
         let pivot = m[c][c];
@@ -127,10 +132,22 @@ fn inverse_active(a: &Matrix, active: [bool; N_COORDS]) -> Option<Matrix> {
             inv[i][j] = m[r][n + c];
         }
         if inv[i][i] <= 0.0 {
-            return None;
+            return Err(i);
         }
     }
-    Some(inv)
+    Ok(inv)
+}
+
+/// [`inverse_active`], dropping each coordinate it cannot resolve until the rest can be inverted; returns the
+/// inverse and the coordinates kept.
+fn inverse_resolvable(a: &Matrix, active: [bool; N_COORDS]) -> (Matrix, [bool; N_COORDS]) {
+    let mut kept = active;
+    loop {
+        match inverse_active(a, kept) {
+            Ok(inv) => return (inv, kept),
+            Err(j) => kept[j] = false,
+        }
+    }
 }
 
 /// Maximum-likelihood `k_C` over the active coordinates (coordinate-wise golden sections on the concave profile
@@ -173,19 +190,16 @@ pub fn fit_coeff_exponents(runs: &[FitRun], active: [bool; N_COORDS]) -> (Vector
             }
         })
     });
-    let mut se = [f64::NAN; N_COORDS];
-    if let Some(inv) = inverse_active(&info, active) {
-        for j in (0..N_COORDS).filter(|&j| active[j]) {
-            se[j] = inv[j][j].sqrt();
-        }
-    }
+    // A coordinate the information cannot resolve (collinear with others over the runs) gets no standard error.
+    let (inv, kept) = inverse_resolvable(&info, active);
+    let se = std::array::from_fn(|j| if kept[j] { inv[j][j].sqrt() } else { f64::NAN });
     (k, se)
 }
 
 /// Count-weighted within-(group, class) least squares of `ln(median impact speed)` on the active coordinates,
-/// over classes with at least `min_count` impacts; exponents 0 where a coordinate cannot be fitted (a
-/// coordinate whose normal equation is degenerate is dropped and the rest refitted).
-pub fn fit_speed_exponents(runs: &[FitRun], active: [bool; N_COORDS], min_count: u64) -> Vector {
+/// over classes with at least `min_count` impacts, and the coordinates fitted: a coordinate without spread among
+/// those classes, or collinear with the ones before it, is dropped (exponent 0) and the rest fitted.
+pub fn fit_speed_exponents(runs: &[FitRun], active: [bool; N_COORDS], min_count: u64) -> (Vector, [bool; N_COORDS]) {
     let (mut sxx, mut sxy) = ([[0.0; N_COORDS]; N_COORDS], [0.0; N_COORDS]);
     for group in groups(runs) {
         for c in 0..group[0].table.classes.len() {
@@ -214,17 +228,12 @@ pub fn fit_speed_exponents(runs: &[FitRun], active: [bool; N_COORDS], min_count:
             }
         }
     }
-    let mut use_: [bool; N_COORDS] = std::array::from_fn(|j| active[j] && sxx[j][j] > 1e-12);
-    loop {
-        if let Some(inv) = inverse_active(&sxx, use_) {
-            return std::array::from_fn(|i| (0..N_COORDS).map(|j| inv[i][j] * sxy[j]).sum());
-        }
-        // Collinear coordinates: drop the last one in use and refit.
-        match (0..N_COORDS).rev().find(|&j| use_[j]) {
-            Some(j) => use_[j] = false,
-            None => return [0.0; N_COORDS],
-        }
-    }
+    let usable: [bool; N_COORDS] = std::array::from_fn(|j| active[j] && sxx[j][j] > 1e-12);
+    let (inv, kept) = inverse_resolvable(&sxx, usable);
+    (
+        std::array::from_fn(|i| (0..N_COORDS).map(|j| inv[i][j] * sxy[j]).sum()),
+        kept,
+    )
 }
 
 #[cfg(test)]
@@ -244,7 +253,12 @@ mod tests {
             assert_eq!(inv[i][2], 0.0);
             assert_eq!(inv[2][i], 0.0);
         }
-        assert!(inverse_active(&[[1.0, 1.0, 0.0], [1.0, 1.0, 0.0], [0.0; 3]], [true, true, false]).is_none());
-        assert_eq!(inverse_active(&a, [false; 3]), Some([[0.0; 3]; 3]));
+        // The second coordinate repeats the first: it is the one named, and dropping it leaves the first.
+        let collinear = [[1.0, 1.0, 0.0], [1.0, 1.0, 0.0], [0.0, 0.0, 2.0]];
+        assert_eq!(inverse_active(&collinear, [true, true, true]), Err(1));
+        let (inv, kept) = inverse_resolvable(&collinear, [true, true, true]);
+        assert_eq!(kept, [true, false, true]);
+        assert_eq!((inv[0][0], inv[2][2], inv[1][1]), (1.0, 0.5, 0.0));
+        assert_eq!(inverse_active(&a, [false; 3]), Ok([[0.0; 3]; 3]));
     }
 }

@@ -156,6 +156,8 @@ pub enum CouplingError {
     HoldupOverfull { compartment: usize, message: String },
     #[error("a kernel-table library serves sheared-box refreshes only (its runs are sheared boxes)")]
     LibraryScene,
+    #[error("a kernel-table library needs a sheared box with a finite, non-zero shear rate, got {shear_per_s} 1/s")]
+    LibraryShear { shear_per_s: f64 },
     #[error("empty PBM population at a refresh")]
     EmptyPopulation,
     #[error(

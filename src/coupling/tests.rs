@@ -117,7 +117,8 @@ fn drift_after_a_refresh_is_measured_from_the_sampled_pbm_population() {
 
 /// The population of a sheared-box configuration as the library sees it: number densities that fill the box's
 /// solid fraction (`Σ n_i (π/6) d_i³ = φ`) in the configured number fractions, the Sauter mean `d32`, and wet
-/// when any class carries surface liquid; a kneading-zone scene is refused.
+/// when any class carries surface liquid, the magnitude of the shear rate; a kneading-zone scene and an unsheared
+/// box are refused.
 #[test]
 fn a_library_reads_the_population_of_a_sheared_box_configuration() {
     let mut dem = DemConfig::default();
@@ -151,5 +152,21 @@ fn a_library_reads_the_population_of_a_sheared_box_configuration() {
     assert!(matches!(
         super::library::population_of(&kneading),
         Err(CouplingError::LibraryScene)
+    ));
+    // The shear rate: its magnitude, and a box that is not sheared is refused.
+    let with_rate = |per_s: f64| {
+        let mut d = dem.clone();
+        if let crate::dem::SceneConfig::ShearBox(b) = &mut d.scene {
+            b.shear = crate::dem::ShearRate::Rate { per_s };
+        }
+        d
+    };
+    assert_eq!(
+        super::library::population_of(&with_rate(-150.0)).unwrap().0.shear_per_s,
+        150.0
+    );
+    assert!(matches!(
+        super::library::population_of(&with_rate(0.0)),
+        Err(CouplingError::LibraryShear { .. })
     ));
 }

@@ -374,3 +374,39 @@ fn shear_rate_exponents_are_fitted_across_shear_rates_and_bagnold_otherwise() {
         );
     }
 }
+
+/// Films that grow with d32 (film = 0.01 · d32 / 1 mm) make the film coordinate collinear with d32 over the runs:
+/// the speed fit drops the film, keeps d32 and the shear rate, and the shear exponents still count as fitted;
+/// the coefficient fit recovers the shear exponent with a small standard error, d32's and the film's are large.
+#[test]
+fn a_coordinate_collinear_with_another_is_dropped_and_the_shear_rate_still_fitted() {
+    let kg = [0.8, 0.9];
+    let mut runs = Vec::new();
+    for (g, tag) in [(100.0, "a"), (150.0, "b")] {
+        for (i, d) in [0.6e-3, 1.1e-3, 2.5e-3].into_iter().enumerate() {
+            let mut r = sheared(&format!("{tag}{i}"), d, g, kg);
+            r.env.film = 0.01 * d / 1e-3;
+            runs.push(r);
+        }
+    }
+    let lib = Library::new(runs, 20, 0.95, SurrogateSpec::None).unwrap();
+    assert!(lib.shear_fitted);
+    assert!((lib.speed_exponents[0] - 0.5).abs() < 1e-9, "{:?}", lib.speed_exponents);
+    assert_eq!(lib.speed_exponents[1], 0.0);
+    assert!(
+        (lib.speed_exponents[2] - kg[1]).abs() < 1e-9,
+        "{:?}",
+        lib.speed_exponents
+    );
+    assert!(
+        (lib.coeff_exponents[2] - kg[0]).abs() < 1e-4,
+        "{:?}",
+        lib.coeff_exponents
+    );
+    // The likelihood cannot tell d32 from the film either: their standard errors are large (the finite-difference
+    // information is singular only to its own error) or undefined, the shear rate's small.
+    let se = lib.coeff_exponents_se;
+    assert!(se[2] > 0.0 && se[2] < 1e-2, "{se:?}");
+    let unresolved = |x: f64| x.is_nan() || x >= 0.1;
+    assert!(unresolved(se[0]) && unresolved(se[1]), "{se:?}");
+}

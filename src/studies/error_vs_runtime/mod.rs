@@ -75,8 +75,9 @@ pub struct Variation {
     pub feed_median_diameter_m: Option<f64>,
     /// Screw speed × this: the shear rate of the sheared box (or the screw speed of the kneading zone) of every DEM
     /// run × this — the input DEM re-run for the first table of the coupled reference and of the table-only run on
-    /// the input table, and every refresh DEM; a library run builds its tables for that shear rate
-    /// ([`crate::coupling::library`]). The residence time is not changed with it: set `residence_time_factor` for
+    /// the input table, and every refresh DEM; the library-refresh run builds its tables for that shear rate
+    /// ([`crate::coupling::library`]), while the table-only run on the pooled library uses the pooled table as
+    /// measured (the naive baseline). The residence time is not changed with it: set `residence_time_factor` for
     /// the shorter residence at a higher screw speed (S1 / `model.md` H5). Default 1.
     pub screw_speed_factor: f64,
     /// Seed of the refresh DEM runs (the input DEM's seed otherwise).
