@@ -380,24 +380,32 @@ mod tests {
         }
     }
 
-    /// The stationarity verdict and halves z-score are read back from the window note the aggregation writes.
+    /// The stationarity verdict and halves z-score are read back from the window note the aggregation writes
+    /// (built here by the aggregation's own `Window::describe`, so a change of its format fails this test).
     #[test]
     fn the_window_note_gives_the_stationarity_verdict_and_the_halves_z() {
+        use crate::tables::aggregate::stationary::{Cut, Window};
         let mut t = crate::tables::KernelTable::uniform(crate::coupling::library::tests::grid(), 1.0, 1.0, 0.1);
         assert_eq!(window_of(&t), (None, None));
-        let note = |s: &str| {
-            format!(
-                "[1.0e-2, 2.0e-2) s: MSER-5 cut 1.0e-2 s after 0.0e0 s (rate 10 of 20 batches, mean squared speed 0 \
-                 batches); stationary: {s}; events in the halves 284 / 131 (z = 7.51)"
-            )
+        let cut = Cut {
+            batches: 10,
+            inside: false,
         };
-        t.provenance = vec![(
-            "aggregate.window".into(),
-            note("no (no stationary stretch in the first half)"),
-        )];
-        assert_eq!(window_of(&t), (Some(false), Some(7.51)));
-        t.provenance = vec![("aggregate.window".into(), note("yes"))];
-        assert_eq!(window_of(&t), (Some(true), Some(7.51)));
+        for stationary in [false, true] {
+            let w = Window {
+                t0_s: 1e-2,
+                t1_s: 2e-2,
+                rate_cut: cut,
+                temperature_cut: Some(cut),
+                stationary,
+                halves: (284, 131),
+            };
+            t.provenance = vec![("aggregate.window".into(), w.describe(0.0))];
+            let (verdict, z) = window_of(&t);
+            assert_eq!(verdict, Some(stationary));
+            // Written to two decimals.
+            assert!((z.unwrap() - w.halves_z()).abs() < 5e-3, "{z:?} vs {}", w.halves_z());
+        }
     }
 
     #[test]
