@@ -10,7 +10,7 @@ use super::plot::{LineChart, Scale, Series, render_svg};
 use super::render::write_png;
 use crate::dem::snapshot::StartEnd;
 use crate::dem::{BridgeModel, MikamiBridge, SceneConfig};
-use crate::studies::s2::stats::{Band, Status, fmt};
+use crate::studies::s2::stats::{Band, Check, Status, fmt};
 use crate::studies::s2::{Case, S2Results, S2StudyParams, SHEAR_RATE, SOLID_FRACTION};
 
 fn write(dir: &Path, file: &str, text: &str) -> Result<(), ReportError> {
@@ -229,7 +229,8 @@ fn markdown(p: &S2StudyParams, r: &S2Results, files: &[String]) -> String {
          viscosity {} Pa s (water); contact angle {} rad; c_f = {}; viscous bridge force: {}. Shear rate {} 1/s set \
          directly (S2 eq. 14 with γ* = 1 and the Table 1 stiffness gives γ ≈ 1.9e5 1/s); \"higher shear\" = {} × \
          that. Box {} × {} × {} d_p (quasi-2-D). Film: Table 1's h_0/r_eff = 1e-2 contradicts Q_lod (it would give \
-         L = 0.03 V_p); eq. 10 is used. The WZ sweep keeps the total liquid: Q_lod = {:e} × {} / WZ.\n- \
+         L = 0.03 V_p); eq. 10 is used. The WZ sweep keeps Q_lod × WZ (the total liquid of a one-off wetting; for a \
+         source, the liquid the zone holds, not the liquid it adds): Q_lod = {:e} × {} / WZ.\n- \
          **Wetting-zone reading.** {} (the options are the slab normal to x, the shear gradient, or to z, the \
          flow; and a one-off wetting or a zone held at its liquid content).\n",
         p.base.particles.density_kg_m3,
@@ -270,13 +271,14 @@ fn markdown(p: &S2StudyParams, r: &S2Results, files: &[String]) -> String {
              units. W_rup = ∫ F_cap ds from contact to the Lian rupture distance for the median bridge; the ratio \
              W_rup / (½ m* (γ d)²) above 1 means collisions cannot pull bridges apart (capillary regime), below 1 \
              the flow breaks them (inertial regime).\n\n| shear rate (1/s) | plateau Z_b | plateau V_bf | median V_b \
-             (m³) | W_rup / ½m*(γd)² | rupture speed (m/s) | γ d (m/s) | Z_b above previous rate |\n|---|---|---|---|---|---|---|---|",
+             (m³) | W_rup / ½m*(γd)² | rupture speed (m/s) | γ d (m/s) | Z_b above previous rate, equal strain | \
+             same, equal time |\n|---|---|---|---|---|---|---|---|---|",
             p.shear_rate_sweep_strain
         );
         for row in &r.regime {
             let _ = writeln!(
                 md,
-                "| {} | {} | {} | {:.3e} | {} | {:.3} | {:.3} | {} |",
+                "| {} | {} | {} | {:.3e} | {} | {:.3} | {:.3} | {} | {} |",
                 row.rate,
                 pm(&row.z),
                 pm(&row.v),
@@ -284,9 +286,8 @@ fn markdown(p: &S2StudyParams, r: &S2Results, files: &[String]) -> String {
                 pm(&row.work_ratio),
                 row.critical_speed,
                 row.shear_speed,
-                row.rise_from_previous
-                    .as_ref()
-                    .map_or("–".to_string(), |c| c.status.name().to_string())
+                status_of(&row.rise_from_previous),
+                status_of(&row.rise_at_equal_time),
             );
         }
         let _ = writeln!(md, "\n{}", t8_reading(r));
@@ -319,33 +320,51 @@ fn markdown(p: &S2StudyParams, r: &S2Results, files: &[String]) -> String {
     md
 }
 
-/// Where S2's T8 statement holds along the regime map and where it reverses.
+/// "holds" / "fails" / "inconclusive", or "–" without a check.
+fn status_of(c: &Option<Check>) -> String {
+    c.as_ref().map_or("–".to_string(), |c| c.status.name().to_string())
+}
+
+/// Where S2's T8 statement holds along the regime map and where it reverses, at equal strain and at equal time.
 fn t8_reading(r: &S2Results) -> String {
-    let mut holds = Vec::new();
-    let mut reverses = Vec::new();
-    let mut open = Vec::new();
-    for w in r.regime.windows(2) {
-        let Some(c) = &w[1].rise_from_previous else { continue };
-        let span = format!(
-            "{} → {} 1/s (W_rup/½m*(γd)² {} → {})",
-            w[0].rate,
-            w[1].rate,
-            fmt(w[0].work_ratio.mean),
-            fmt(w[1].work_ratio.mean)
-        );
-        match c.status {
-            Status::Holds => holds.push(span),
-            Status::Fails => reverses.push(span),
-            Status::Inconclusive => open.push(span),
+    let one = |equal_time: bool| {
+        let mut holds = Vec::new();
+        let mut reverses = Vec::new();
+        let mut open = Vec::new();
+        for w in r.regime.windows(2) {
+            let check = if equal_time {
+                &w[1].rise_at_equal_time
+            } else {
+                &w[1].rise_from_previous
+            };
+            let Some(c) = check else { continue };
+            let span = format!(
+                "{} → {} 1/s (W_rup/½m*(γd)² {} → {}; {})",
+                w[0].rate,
+                w[1].rate,
+                fmt(w[0].work_ratio.mean),
+                fmt(w[1].work_ratio.mean),
+                c.describe()
+            );
+            match c.status {
+                Status::Holds => holds.push(span),
+                Status::Fails => reverses.push(span),
+                Status::Inconclusive => open.push(span),
+            }
         }
-    }
-    let list = |v: &[String]| if v.is_empty() { "none".to_string() } else { v.join("; ") };
+        let list = |v: &[String]| if v.is_empty() { "none".to_string() } else { v.join("; ") };
+        format!(
+            "holds beyond the band for {}; reverses for {}; inconclusive for {}",
+            list(&holds),
+            list(&reverses),
+            list(&open)
+        )
+    };
     format!(
-        "**T8 along the map** (\"higher shear raises Z_b\", at equal strain): holds beyond the band for {}; \
-         reverses for {}; inconclusive for {}.",
-        list(&holds),
-        list(&reverses),
-        list(&open)
+        "**T8 along the map** (\"higher shear raises Z_b\"). At equal strain: {}.\n\nAt equal time (the higher rate \
+         has sheared r₂/r₁ times as far; S2's text speaks of shearing time, its axes carry no units): {}.",
+        one(false),
+        one(true)
     )
 }
 

@@ -39,6 +39,9 @@ impl NestedRuns<'_> {
     fn params(&self, c: &Case, seed: u64) -> S2StudyParams {
         self.p.single_run(c, seed)
     }
+    // The key hashes the stage's output schemas too (`stage_key_with_code`), so a version bump of any `s2_*`
+    // table re-keys every stored run, not only the run tables: the equal-time T8 reading of 2026-12-25 went into
+    // the report rather than a new `s2_regime` column for that reason.
     fn key(&self, c: &Case, seed: u64) -> String {
         let p = self.params(c, seed);
         crate::pipeline::key::stage_key_with_code(&StageWork::<S2StudyStage>::new(&p), &[], &self.code)

@@ -74,6 +74,22 @@ fn the_readings_pipeline_reruns_only_the_wz_sweep_and_shares_the_main_runs() {
     }
 }
 
+/// The one-off pipeline is the main study with the other supply reading and a map reaching the capillary
+/// regime; nothing else may differ, or the two would not compare the readings.
+#[test]
+fn the_once_pipeline_is_the_main_study_wetted_once_with_a_map_from_25_per_s() {
+    let main = pipeline_params(include_str!("../../../pipelines/s2_shear_box.toml"));
+    let once = pipeline_params(include_str!("../../../pipelines/s2_shear_box_once.toml"));
+    once.validate().unwrap();
+    assert_eq!((main.supply, once.supply), (LiquidSupply::Source, LiquidSupply::Once));
+    assert_eq!(once.shear_rate_sweep.first(), Some(&25.0));
+    assert!(main.shear_rate_sweep.iter().all(|r| once.shear_rate_sweep.contains(r)));
+    let mut o = once.clone();
+    o.supply = main.supply;
+    o.shear_rate_sweep = main.shear_rate_sweep.clone();
+    assert_eq!(o, main);
+}
+
 #[test]
 fn cases_deduplicate_and_keep_total_liquid_in_the_wz_sweep() {
     let mut p = S2StudyParams::default();
