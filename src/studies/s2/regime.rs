@@ -5,8 +5,8 @@
 //! spheres; γ d is the mean relative speed of neighbours one diameter apart across the shear. A ratio above 1
 //! means a collision cannot pull a bridge apart (capillary regime); below 1 bridges are broken by the flow
 //! (inertial regime). S2's T8 ("higher shear raises Z̄_b") is judged between adjacent rates, at equal strain
-//! and at equal time (S2's plots are against shearing time in seconds, its text says "as the shearing time
-//! increases"; at equal time the higher rate has sheared r₂/r₁ times as far).
+//! and at equal time (S2's axes carry no units and its text says "as the shearing time increases"; at equal
+//! time the higher rate has sheared r₂/r₁ times as far).
 use super::params::{Case, S2StudyParams, Sweep};
 use super::run::{CaseResult, SeedRun};
 use super::stats::{Band, Check, Test};
