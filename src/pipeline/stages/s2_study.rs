@@ -11,6 +11,7 @@ use crate::core::schema::TableSchema;
 use crate::dem::snapshot::StartEnd;
 use crate::io::read_table;
 use crate::pipeline::error::StageError;
+use crate::pipeline::key::Work;
 use crate::pipeline::manifest::StageOutputs;
 use crate::pipeline::stage::StageCtx;
 use crate::pipeline::stage::StageWork;
@@ -20,6 +21,58 @@ use crate::studies::s2::{
 };
 
 const PICTURES_MD: &str = "pictures.md";
+
+/// Name-and-version stand-ins for the study's evaluation tables in a run's key. A run writes only `s2_runs` and
+/// `s2_cases`, whose live schemas its key hashes; the other three entered the keys of every stored run at these
+/// versions (the stage's full schema list, until 2026-12-25), so they are pinned here: a version bump of
+/// `s2_bands`, `s2_trends` or `s2_regime` then re-runs no DEM, and the stored runs keep their keys.
+static PINNED_EVALUATION_SCHEMAS: [TableSchema; 3] = [
+    TableSchema {
+        name: "s2_bands",
+        version: 1,
+        description: "",
+        columns: &[],
+    },
+    TableSchema {
+        name: "s2_trends",
+        version: 2,
+        description: "",
+        columns: &[],
+    },
+    TableSchema {
+        name: "s2_regime",
+        version: 1,
+        description: "",
+        columns: &[],
+    },
+];
+
+/// The key of one run: the `s2_study` stage's kind, version, code and parameters, with the run tables' schemas
+/// and the pinned evaluation schemas in the stage's table order.
+struct RunWork<'a>(StageWork<'a, S2StudyStage>);
+
+impl Work for RunWork<'_> {
+    fn kind(&self) -> &'static str {
+        self.0.kind()
+    }
+    fn version(&self) -> u32 {
+        self.0.version()
+    }
+    fn code_fingerprint(&self) -> String {
+        run_code()
+    }
+    fn output_schemas(&self) -> Vec<&'static TableSchema> {
+        let mut v: Vec<&'static TableSchema> = vec![&S2_RUNS, &S2_CASES];
+        v.extend(PINNED_EVALUATION_SCHEMAS.iter());
+        v
+    }
+    fn params_json(&self) -> serde_json::Value {
+        self.0.params_json()
+    }
+    fn hash_params(&self, h: &mut crate::core::hash::KeyHasher) {
+        self.0.hash_params(h)
+    }
+}
 
 /// The stage's runs as nested store entries.
 struct NestedRuns<'a> {
@@ -39,12 +92,9 @@ impl NestedRuns<'_> {
     fn params(&self, c: &Case, seed: u64) -> S2StudyParams {
         self.p.single_run(c, seed)
     }
-    // The key hashes the stage's output schemas too (`stage_key_with_code`), so a version bump of any `s2_*`
-    // table re-keys every stored run, not only the run tables: the equal-time T8 reading of 2026-12-25 went into
-    // the report rather than a new `s2_regime` column for that reason.
     fn key(&self, c: &Case, seed: u64) -> String {
         let p = self.params(c, seed);
-        crate::pipeline::key::stage_key_with_code(&StageWork::<S2StudyStage>::new(&p), &[], &self.code)
+        crate::pipeline::key::stage_key_with_code(&RunWork(StageWork::new(&p)), &[], &self.code)
     }
 }
 
@@ -68,12 +118,8 @@ impl RunStore for NestedRuns<'_> {
     fn save(&self, c: &Case, seed: u64, run: &SeedRun, frames: Option<&StartEnd>) -> Result<(), StageError> {
         let label = format!("s2-run {} seed {seed}", c.name);
         let params = self.params(c, seed);
-        self.ctx.nested_with_code(
-            &label,
-            &StageWork::<S2StudyStage>::new(&params),
-            &[],
-            &self.code,
-            |dir, _| {
+        self.ctx
+            .nested_with_code(&label, &RunWork(StageWork::new(&params)), &[], &self.code, |dir, _| {
                 let mut tables = Vec::new();
                 for t in run_tables(c, run) {
                     let file = format!("{}.parquet", t.schema.name);
@@ -99,8 +145,7 @@ impl RunStore for NestedRuns<'_> {
                     stats: serde_json::json!({ "wall_time_s": run.wall_s, "steps": run.steps }),
                     nested: vec![],
                 })
-            },
-        )?;
+            })?;
         Ok(())
     }
 }
@@ -199,5 +244,26 @@ impl crate::pipeline::stage::Stage for S2StudyStage {
     }
     fn run(p: &S2StudyParams, ctx: &StageCtx) -> Result<StageOutputs, StageError> {
         run(p, ctx)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::pipeline::stage::Stage;
+
+    /// A run's key hashes the live schemas of the tables it writes and the pinned evaluation schemas, in the
+    /// stage's table order (the order the stored runs were keyed in).
+    #[test]
+    fn run_keys_hash_the_live_run_schemas_and_pin_the_evaluation_ones() {
+        let p = S2StudyParams::default();
+        let w = RunWork(StageWork::new(&p));
+        let schemas = w.output_schemas();
+        let names: Vec<&str> = schemas.iter().map(|s| s.name).collect();
+        let all: Vec<&str> = ALL_SCHEMAS.iter().map(|s| s.name).collect();
+        assert_eq!(names, all);
+        assert!(std::ptr::eq(schemas[0], &S2_RUNS) && std::ptr::eq(schemas[1], &S2_CASES));
+        assert!(schemas[2..].iter().all(|s| s.columns.is_empty()), "pinned stand-ins");
+        assert_eq!((w.kind(), w.version()), (S2StudyStage::KIND, S2StudyStage::VERSION));
     }
 }
