@@ -161,7 +161,7 @@ pub static S2_TRENDS: TableSchema = TableSchema {
 
 pub static S2_REGIME: TableSchema = TableSchema {
     name: "s2_regime",
-    version: 1,
+    version: 2,
     description: "Shear-rate regime map of the S2 box at the reference phi, Q_lod and WZ.",
     columns: &[
         col("shear_rate_per_s", Float64, "1/s", "shear rate"),
@@ -199,7 +199,13 @@ pub static S2_REGIME: TableSchema = TableSchema {
             "rise_from_previous",
             Utf8,
             "",
-            "Z_b plateau above the previous rate's: holds / fails / inconclusive",
+            "Z_b plateau above the previous rate's at equal strain: holds / fails / inconclusive",
+        ),
+        col(
+            "rise_at_equal_time",
+            Utf8,
+            "",
+            "Z_b plateau above the previous rate's over the same span of time: holds / fails / inconclusive",
         ),
     ],
 };
@@ -353,6 +359,10 @@ pub fn regime_table(r: &S2Results) -> TableData {
         t.s(
             "rise_from_previous",
             row.rise_from_previous.as_ref().map_or("", |c| c.status.name()),
+        );
+        t.s(
+            "rise_at_equal_time",
+            row.rise_at_equal_time.as_ref().map_or("", |c| c.status.name()),
         );
     }
     t.table(&S2_REGIME)

@@ -32,8 +32,7 @@ pub struct RegimeRow {
     /// rate).
     pub rise_from_previous: Option<Check>,
     /// The same at equal time: this rate's plateau window [⅔ S, S] of strain against the previous rate's samples
-    /// over the same span of time, strains [⅔ S, S] · r_prev / r (None for the first rate). In the report;
-    /// `s2_regime` keeps the equal-strain status only.
+    /// over the same span of time, strains [⅔ S, S] · r_prev / r (None for the first rate).
     pub rise_at_equal_time: Option<Check>,
 }
 
