@@ -263,7 +263,11 @@ mod tests {
         let all: Vec<&str> = ALL_SCHEMAS.iter().map(|s| s.name).collect();
         assert_eq!(names, all);
         assert!(std::ptr::eq(schemas[0], &S2_RUNS) && std::ptr::eq(schemas[1], &S2_CASES));
-        assert!(schemas[2..].iter().all(|s| s.columns.is_empty()), "pinned stand-ins");
+        // The evaluation entries are the pinned stand-ins, never the live schemas (whose version bumps must not
+        // re-key the runs).
+        for (k, s) in schemas.iter().enumerate().skip(2) {
+            assert!(!std::ptr::eq(*s, ALL_SCHEMAS[k]) && s.columns.is_empty(), "{}", s.name);
+        }
         assert_eq!((w.kind(), w.version()), (S2StudyStage::KIND, S2StudyStage::VERSION));
     }
 }
