@@ -395,3 +395,106 @@ fn element_exposure_adds_up_to_the_whole_section() {
     );
     assert!(ex.iter().all(|e| e.free_volume_m3 > 0.0 && e.z_end_m > e.z_start_m));
 }
+
+/// `small_config` with four 6.25 mm kneading discs at 60° in place of its elements (no conveying flight).
+fn disc_only_config() -> DemConfig {
+    let mut c = small_config();
+    let SceneConfig::KneadingZone(kz) = &mut c.scene else {
+        unreachable!()
+    };
+    kz.elements = vec![ScrewElement::Kneading {
+        discs: 4,
+        disc_thickness_m: 6.25e-3,
+        stagger_deg: 60.0,
+    }];
+    c
+}
+
+#[test]
+fn far_wall_bound_is_a_lower_bound_and_skips_only_unreachable_walls() {
+    use super::walls::FarBound;
+    let mut rng = super::rng::Rng::seed(21);
+    for (label, c) in [
+        ("discs only", disc_only_config()),
+        ("discs and a flight", small_config()),
+    ] {
+        let w0 = build(&c);
+        let g = &w0.walls.as_ref().unwrap().geometry;
+        let (rb, [cx0, cy], [cx1, _]) = (g.barrel.radius, g.axes[0], g.axes[1]);
+        let (mut bounded, mut skipped) = (0usize, 0usize);
+        for _ in 0..4000 {
+            let x = Vec3::new(
+                rng.range(cx0 - rb, cx1 + rb),
+                rng.range(cy - rb, cy + rb),
+                rng.range(0.0, g.length),
+            );
+            let (t, reach) = (rng.range(0.0, 0.05), rng.range(0.5e-3, 1.5e-3));
+            for w in 0..WALLS {
+                let Err(b) = g.query_bounded(w, x, t, reach) else {
+                    continue;
+                };
+                if !b.is_finite() {
+                    continue;
+                }
+                // The bound never exceeds the distance measured with every segment in reach.
+                let exact = g.query(w, x, t, f64::INFINITY).map_or(f64::INFINITY, |s| s.distance);
+                assert!(
+                    b <= exact + 1e-12,
+                    "{label}: wall {w} at {x:?}, t = {t}: bound {b} > distance {exact}"
+                );
+                bounded += 1;
+                let far = FarBound::new(g, w, x, t, b);
+                for _ in 0..8 {
+                    let step = rng.range(0.0, b.max(0.0));
+                    let dir = Vec3::new(rng.range(-1.0, 1.0), rng.range(-1.0, 1.0), rng.range(-1.0, 1.0));
+                    let x2 = x + dir * (step / dir.norm2().sqrt().max(1e-12));
+                    let t2 = t + rng.range(0.0, 2e-3);
+                    if far.out_of_reach(x2, t2, reach) {
+                        skipped += 1;
+                        assert!(
+                            g.query(w, x2, t2, reach).is_none(),
+                            "{label}: wall {w} skipped at {x2:?}, t = {t2} but within reach {reach}"
+                        );
+                    }
+                }
+            }
+        }
+        eprintln!("{label}: {bounded} bounded queries, {skipped} skips checked against the query");
+        assert!(
+            bounded > 1000 && skipped > 1000,
+            "{label}: {bounded} bounded, {skipped} skipped"
+        );
+    }
+}
+
+#[test]
+fn skipping_far_walls_leaves_the_kneading_zone_bit_identical() {
+    for c in [disc_only_config(), small_config()] {
+        let run = |skip: bool| {
+            let mut w = build(&c);
+            w.walls.as_mut().unwrap().skip_far = skip;
+            let mut sink = VecSink::default();
+            for _ in 0..400 {
+                w.step(&mut sink, true).unwrap();
+            }
+            w.flush_open_contacts(&mut sink).unwrap();
+            let ws = w.walls.as_ref().unwrap();
+            let known = ws.far_bounds_known();
+            let bits = |v: &[Vec3]| v.iter().map(|v| v.to_array().map(f64::to_bits)).collect::<Vec<_>>();
+            (
+                bits(&w.particles.x),
+                bits(&w.particles.v),
+                sink.events,
+                ws.tally.clone(),
+                known,
+            )
+        };
+        let (a, b) = (run(true), run(false));
+        assert!(a.2.iter().any(|e| e.wall), "no wall contacts");
+        assert!(a.4 > 0, "no wall query was ever bounded");
+        assert_eq!(a.0, b.0);
+        assert_eq!(a.1, b.1);
+        assert_eq!(a.2, b.2);
+        assert_eq!(a.3, b.3);
+    }
+}

@@ -76,6 +76,59 @@ pub struct WallSet {
     /// Number of DEM classes.
     pub n_classes: usize,
     scratch: Vec<WallOut>,
+    /// Slot `WALLS * i + w`: the last distance bound of a particle that was out of the wall's reach.
+    far: Vec<FarBound>,
+    /// Skip the query of a wall that [`FarBound`] proves out of reach (the default; the results are the same).
+    pub skip_far: bool,
+}
+
+/// Margin (m) kept between a skipped wall's bounded distance and the contact reach, far above the round-off of
+/// the exact distances it bounds.
+const FAR_MARGIN_M: f64 = 1e-9;
+
+/// A lower bound `distance` on the distance from `x` to a wall at time `t` ([`TsgGeometry::query_bounded`]), and
+/// how fast that distance can fall as the wall turns (`spin`, m/s, [`TsgGeometry::spin_speed`] at `x`).
+///
+/// The distance to a solid is 1-Lipschitz in the point, and a screw turning at ω moves the body-frame image of a
+/// fixed point at radius r by at most r ω Δt (the barrel does not move), so at (x′, t′) the wall is at least
+/// `distance` − |x′ − x| − `spin`·|t′ − t| away: while that exceeds the reach (plus [`FAR_MARGIN_M`]) the query
+/// would return `None` and is skipped. The bound stays valid however old it is, so it is never invalidated.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct FarBound {
+    x: Vec3,
+    t: f64,
+    distance: f64,
+    spin: f64,
+}
+
+impl Default for FarBound {
+    fn default() -> Self {
+        Self {
+            x: Vec3::ZERO,
+            t: 0.0,
+            distance: f64::NEG_INFINITY,
+            spin: 0.0,
+        }
+    }
+}
+
+impl FarBound {
+    /// The bound of a query of wall `w` at (`x`, `t`) that found it out of reach with lower bound `distance`.
+    pub(crate) fn new(g: &TsgGeometry, w: usize, x: Vec3, t: f64, distance: f64) -> Self {
+        Self {
+            x,
+            t,
+            distance,
+            spin: g.spin_speed(w, x),
+        }
+    }
+
+    /// True when the wall is proven farther than `reach` from `x` at `t`.
+    #[inline]
+    pub(crate) fn out_of_reach(&self, x: Vec3, t: f64, reach: f64) -> bool {
+        let budget = self.distance - reach - FAR_MARGIN_M - self.spin * (t - self.t).abs();
+        budget > 0.0 && (x - self.x).norm2() < budget * budget
+    }
 }
 
 impl WallSet {
@@ -98,7 +151,14 @@ impl WallSet {
             class_of_id: Vec::new(),
             n_classes: 0,
             scratch: Vec::new(),
+            far: vec![FarBound::default(); WALLS * n],
+            skip_far: true,
         }
+    }
+
+    /// Number of (particle, wall) pairs holding a positive distance bound (the ones whose queries can be skipped).
+    pub fn far_bounds_known(&self) -> usize {
+        self.far.iter().filter(|f| f.distance > 0.0).count()
     }
 
     /// Tallies each element's particles per DEM class (`class_of_id[id]` for particle `id`, `n_classes` classes).
@@ -195,17 +255,26 @@ fn evaluate_wall(
     i: usize,
     w: usize,
     slot: &mut Option<WallContact>,
+    far: &mut FarBound,
 ) -> WallOut {
-    let r = p.radius[i];
-    let Some(s) = ws.geometry.query(w, p.x[i], t, r + model.interaction_range()) else {
-        return match slot {
-            Some(_) => WallOut::Ended(Ending {
-                t_end: t,
-                v_n_sep: 0.0,
-                bridge_ruptured: false,
-            }),
-            None => WallOut::Idle,
-        };
+    let (r, x) = (p.radius[i], p.x[i]);
+    let reach = r + model.interaction_range();
+    if slot.is_none() && ws.skip_far && far.out_of_reach(x, t, reach) {
+        return WallOut::Idle;
+    }
+    let s = match ws.geometry.query_bounded(w, x, t, reach) {
+        Ok(s) => s,
+        Err(distance) => {
+            *far = FarBound::new(&ws.geometry, w, x, t, distance);
+            return match slot {
+                Some(_) => WallOut::Ended(Ending {
+                    t_end: t,
+                    v_n_sep: 0.0,
+                    bridge_ruptured: false,
+                }),
+                None => WallOut::Idle,
+            };
+        }
     };
     let n = s.normal;
     let v_rel = p.v[i] - s.velocity - (p.omega[i] * r).cross(n);
@@ -279,21 +348,28 @@ pub fn apply(
     scratch.clear();
     scratch.resize(WALLS * n, WallOut::Idle);
     let mut slots = std::mem::take(&mut ws.slots);
+    let mut far = std::mem::take(&mut ws.far);
+    if far.len() != WALLS * n {
+        far.clear();
+        far.resize(WALLS * n, FarBound::default());
+    }
     {
         let (pr, wsr) = (&*p, &*ws);
         slots
             .par_chunks_mut(WALLS)
             .zip(scratch.par_chunks_mut(WALLS))
+            .zip(far.par_chunks_mut(WALLS))
             .enumerate()
-            .for_each(|(i, (sl, out))| {
+            .for_each(|(i, ((sl, out), fb))| {
                 if pr.inv_mass[i] > 0.0 {
                     for w in 0..WALLS {
-                        out[w] = evaluate_wall(wsr, pr, model, law, t, dt, i, w, &mut sl[w]);
+                        out[w] = evaluate_wall(wsr, pr, model, law, t, dt, i, w, &mut sl[w], &mut fb[w]);
                     }
                 }
             });
     }
     ws.slots = slots;
+    ws.far = far;
     let mut flow = Flow::Continue;
     for (s, out) in scratch.iter().enumerate() {
         let i = s / WALLS;

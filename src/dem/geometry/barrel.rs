@@ -26,12 +26,20 @@ impl Barrel {
     }
 
     /// Free-space distance to the barrel wall (positive inside the bore) with the normal into the bore.
-    #[allow(clippy::needless_range_loop)] // k indexes both axes and rho, 1 − k the other bore
     pub fn query(&self, x: Vec3, reach: f64) -> Option<SurfacePoint> {
+        self.query_bounded(x, reach).ok()
+    }
+
+    /// [`Self::query`], with a lower bound on the distance to the wall in place of `None`: max over the bores of
+    /// R_b − ρ_k. A point at depth R_b − ρ_k inside bore k is at least that far from the union's boundary, since no
+    /// boundary point lies inside either open disc.
+    #[allow(clippy::needless_range_loop)] // k indexes both axes and rho, 1 − k the other bore
+    pub fn query_bounded(&self, x: Vec3, reach: f64) -> Result<SurfacePoint, f64> {
         let rho: [f64; 2] = self.axes.map(|c| len2(x.x - c[0], x.y - c[1]));
+        let bound = (self.radius - rho[0]).max(self.radius - rho[1]);
         // Deep inside either bore: farther than `reach` from every boundary arc.
         if rho.iter().any(|&r| r < self.radius - reach) {
-            return None;
+            return Err(bound);
         }
         let inside = rho.iter().any(|&r| r < self.radius);
         let mut best: Option<(f64, Vec3, Vec3)> = None; // (distance ≥ 0, point, normal into the bore)
@@ -66,16 +74,18 @@ impl Barrel {
                 best = Some(cand);
             }
         }
-        let (d, point, mut normal) = best?;
+        let Some((d, point, mut normal)) = best else {
+            return Err(bound);
+        };
         let distance = if inside { d } else { -d };
         if !inside && d > 0.0 {
             // Escaped: the normal still points from the wall into the bore, i.e. from x towards the surface.
             normal = (point - x) / d;
         }
         if distance > reach {
-            return None;
+            return Err(bound);
         }
-        Some(SurfacePoint {
+        Ok(SurfacePoint {
             distance,
             normal,
             point,

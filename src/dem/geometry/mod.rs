@@ -196,48 +196,117 @@ impl TsgGeometry {
 
     /// Query of wall `w` at lab point `x`, time `t`; `None` when the wall is certainly farther than `reach`.
     pub fn query(&self, w: usize, x: Vec3, t: f64, reach: f64) -> Option<SurfacePoint> {
+        self.query_bounded(w, x, t, reach).ok()
+    }
+
+    /// [`Self::query`], with a rigorous lower bound on the distance from `x` to the wall at `t` in place of
+    /// `None` (`f64::NEG_INFINITY` where none is known: STL meshes; the barrel's is [`Barrel::query_bounded`]).
+    ///
+    /// For a screw the bound is on the distance to the whole periodic screw: each disc's distance is exact outside
+    /// the solid (a capped extrusion of the exact section distance), a flight within reach is bounded by
+    /// [`Self::flight_bound`], a segment farther than `reach` along z by that axial gap, a point beyond the tip
+    /// radius by its radial gap, and every other periodic image of a segment lies at least L/2 − (z1 − z0)/2 away
+    /// along z ([`Self::image_gap`]).
+    pub fn query_bounded(&self, w: usize, x: Vec3, t: f64, reach: f64) -> Result<SurfacePoint, f64> {
         if let Some(m) = &self.meshes {
-            return self.query_mesh(&m[w], w, x, t, reach);
+            return self.query_mesh(&m[w], w, x, t, reach).ok_or(f64::NEG_INFINITY);
         }
         if w == 0 {
-            return self.barrel.query(x, reach);
+            return self.barrel.query_bounded(x, reach);
         }
         let k = w - 1;
         let [cx, cy] = self.axes[k];
         let (rx, ry) = (x.x - cx, x.y - cy);
-        if len2(rx, ry) > self.tip_radius() + reach {
-            return None;
+        let r = len2(rx, ry);
+        let radial = r - self.tip_radius();
+        if r > self.tip_radius() + reach {
+            return Err(radial);
         }
         let mut best: Option<(f64, Vec3)> = None;
+        // Lower bound over the segments not measured (axial gaps) and the measured discs (exact distances).
+        let mut bound = self.image_gap();
+        let mut flight_in_reach = false;
         for s in &self.segments {
             // Nearest periodic image of z relative to the segment.
             let mid = 0.5 * (s.z0 + s.z1);
             let z = x.z - self.length * ((x.z - mid) / self.length).round();
             let dz = (s.z0 - z).max(z - s.z1);
             if dz > reach {
+                bound = bound.min(dz);
                 continue;
             }
             let found = if s.twist == 0.0 {
-                self.disc_distance(s, k, rx, ry, z, dz, t)
+                let f = self.disc_distance(s, k, rx, ry, z, dz, t);
+                bound = bound.min(f.0);
+                f
             } else {
+                flight_in_reach = true;
                 self.flight_distance(s, k, rx, ry, z, t, reach)
             };
             if best.is_none_or(|(b, _)| found.0 < b) {
                 best = Some(found);
             }
         }
-        let (distance, normal) = best?;
+        let out_of_reach = |mut bound: f64| {
+            if flight_in_reach {
+                for s in self.segments.iter().filter(|s| s.twist != 0.0) {
+                    let z = x.z - self.length * ((x.z - 0.5 * (s.z0 + s.z1)) / self.length).round();
+                    let dz = (s.z0 - z).max(z - s.z1);
+                    if dz <= reach {
+                        bound = bound.min(self.flight_bound(s, k, rx, ry, z, dz, t));
+                    }
+                }
+            }
+            Err(bound.max(radial))
+        };
+        let Some((distance, normal)) = best else {
+            return out_of_reach(bound);
+        };
         if distance > reach {
-            return None;
+            return out_of_reach(bound);
         }
         let point = x - normal * distance;
         let velocity = Vec3::new(-self.omega * (point.y - cy), self.omega * (point.x - cx), 0.0);
-        Some(SurfacePoint {
+        Ok(SurfacePoint {
             distance,
             normal,
             point,
             velocity,
         })
+    }
+
+    /// Lower bound on the distance from (rx, ry, z) (relative to screw `k`'s axis) to the flight segment `s`: the
+    /// axial gap `dz` outside its span; inside, s(z)/√(1 + τ²ρ²) with s the in-slice signed distance, which is
+    /// 1-Lipschitz across the section and changes by at most τρ per unit z at radius ρ. ρ = max(r, tip radius) bounds
+    /// the radius along the straight path to the nearest solid point, which lies within the tip radius.
+    #[allow(clippy::too_many_arguments)]
+    fn flight_bound(&self, s: &Segment, k: usize, rx: f64, ry: f64, z: f64, dz: f64, t: f64) -> f64 {
+        if dz > 0.0 {
+            return dz;
+        }
+        let (d, _, _) = self.slice(s, k, rx, ry, z, t);
+        let rho = len2(rx, ry).max(self.tip_radius());
+        d / (1.0 + (s.twist * rho).powi(2)).sqrt()
+    }
+
+    /// Smallest axial distance from a point to any periodic image of a segment other than the nearest one that
+    /// [`Self::query`] measures: L/2 − (z1 − z0)/2 over the segments (m).
+    pub fn image_gap(&self) -> f64 {
+        self.segments
+            .iter()
+            .map(|s| 0.5 * self.length - 0.5 * (s.z1 - s.z0))
+            .fold(f64::INFINITY, f64::min)
+    }
+
+    /// How fast the distance from the fixed lab point `x` to wall `w` can change as the wall moves (m/s): |ω| times
+    /// the distance of `x` from the screw axis (a rotation by Δθ moves a point at radius r by at most r |Δθ|); 0 for
+    /// the barrel.
+    pub fn spin_speed(&self, w: usize, x: Vec3) -> f64 {
+        if w == 0 {
+            return 0.0;
+        }
+        let [cx, cy] = self.axes[w - 1];
+        self.omega.abs() * len2(x.x - cx, x.y - cy)
     }
 
     /// In-slice signed distance of screw `k`'s section at height `zs` from the point (rx, ry) relative to the
