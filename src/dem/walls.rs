@@ -75,7 +75,6 @@ pub struct WallSet {
     pub class_of_id: Vec<u32>,
     /// Number of DEM classes.
     pub n_classes: usize,
-    scratch: Vec<WallOut>,
     /// Slot `WALLS * i + w`: the last distance bound of a particle that was out of the wall's reach.
     far: Vec<FarBound>,
     /// Skip the query of a wall that [`FarBound`] proves out of reach (the default; the results are the same).
@@ -150,7 +149,6 @@ impl WallSet {
             ended: 0,
             class_of_id: Vec::new(),
             n_classes: 0,
-            scratch: Vec::new(),
             far: vec![FarBound::default(); WALLS * n],
             skip_far: true,
         }
@@ -344,54 +342,54 @@ pub fn apply(
     if ws.slots.len() != WALLS * n {
         ws.slots.resize(WALLS * n, None);
     }
-    let mut scratch = std::mem::take(&mut ws.scratch);
-    scratch.clear();
-    scratch.resize(WALLS * n, WallOut::Idle);
     let mut slots = std::mem::take(&mut ws.slots);
     let mut far = std::mem::take(&mut ws.far);
     if far.len() != WALLS * n {
         far.clear();
         far.resize(WALLS * n, FarBound::default());
     }
-    {
+    // Each particle adds its wall forces to its own pair force in wall order (the same sums as a serial pass)
+    // and hands back its ended contacts, in slot order.
+    let (mut force, mut torque) = (std::mem::take(&mut p.force), std::mem::take(&mut p.torque));
+    let ended: Vec<(usize, Ending)> = {
         let (pr, wsr) = (&*p, &*ws);
         slots
             .par_chunks_mut(WALLS)
-            .zip(scratch.par_chunks_mut(WALLS))
             .zip(far.par_chunks_mut(WALLS))
+            .zip(force.par_iter_mut().zip(torque.par_iter_mut()))
             .enumerate()
-            .for_each(|(i, ((sl, out), fb))| {
+            .flat_map_iter(|(i, ((sl, fb), (f, tq)))| {
+                let mut ends = [None; WALLS];
                 if pr.inv_mass[i] > 0.0 {
                     for w in 0..WALLS {
-                        out[w] = evaluate_wall(wsr, pr, model, law, t, dt, i, w, &mut sl[w], &mut fb[w]);
+                        match evaluate_wall(wsr, pr, model, law, t, dt, i, w, &mut sl[w], &mut fb[w]) {
+                            WallOut::Idle => {}
+                            WallOut::Active(c) => {
+                                *f += c.force_i;
+                                *tq += c.torque_i;
+                            }
+                            WallOut::Ended(end) => ends[w] = Some((WALLS * i + w, end)),
+                        }
                     }
                 }
-            });
-    }
+                ends.into_iter().flatten()
+            })
+            .collect()
+    };
+    (p.force, p.torque) = (force, torque);
     ws.slots = slots;
     ws.far = far;
     let mut flow = Flow::Continue;
-    for (s, out) in scratch.iter().enumerate() {
-        let i = s / WALLS;
-        match *out {
-            WallOut::Idle => {}
-            WallOut::Active(f) => {
-                p.force[i] += f.force_i;
-                p.torque[i] += f.torque_i;
-            }
-            WallOut::Ended(end) => {
-                ws.ended += 1;
-                if let Some(c) = ws.slots[s].take() {
-                    let e = ws.geometry.element_at(c.axial_position);
-                    ws.tally.wall_collisions[e] += 1;
-                    if emit && flow == Flow::Continue {
-                        flow = sink.record(&ws.event(&c, p, i, s % WALLS, &end, false))?;
-                    }
-                }
+    for (s, end) in ended {
+        ws.ended += 1;
+        if let Some(c) = ws.slots[s].take() {
+            let e = ws.geometry.element_at(c.axial_position);
+            ws.tally.wall_collisions[e] += 1;
+            if emit && flow == Flow::Continue {
+                flow = sink.record(&ws.event(&c, p, s / WALLS, s % WALLS, &end, false))?;
             }
         }
     }
-    ws.scratch = scratch;
     ws.tally.evaluations += 1;
     let nc = ws.n_classes;
     for i in 0..n {
