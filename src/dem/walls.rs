@@ -36,9 +36,9 @@ pub struct WallContact {
     pub max_force_n: f64,
 }
 
-#[derive(Debug, Clone, Copy, Default)]
+/// What one particle–wall evaluation gives the wall pass.
+#[derive(Debug, Clone, Copy)]
 enum WallOut {
-    #[default]
     Idle,
     Active(ContactForce),
     Ended(Ending),

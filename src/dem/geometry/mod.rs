@@ -223,8 +223,9 @@ impl TsgGeometry {
             return Err(radial);
         }
         let mut best: Option<(f64, Vec3)> = None;
-        // Lower bound over the segments not measured (axial gaps) and the measured discs (exact distances).
-        let mut bound = self.image_gap();
+        // Lower bound over the segments not measured (axial gaps) and the measured discs (exact distances); the
+        // flights and the other periodic images join it only when the wall is out of reach.
+        let mut bound = f64::INFINITY;
         let mut flight_in_reach = false;
         for s in &self.segments {
             // Nearest periodic image of z relative to the segment.
@@ -248,6 +249,7 @@ impl TsgGeometry {
             }
         }
         let out_of_reach = |mut bound: f64| {
+            bound = bound.min(self.image_gap());
             if flight_in_reach {
                 for s in self.segments.iter().filter(|s| s.twist != 0.0) {
                     let z = x.z - self.length * ((x.z - 0.5 * (s.z0 + s.z1)) / self.length).round();
