@@ -155,7 +155,8 @@ impl WallSet {
     }
 
     /// Number of (particle, wall) pairs holding a positive distance bound (the ones whose queries can be skipped).
-    pub fn far_bounds_known(&self) -> usize {
+    #[cfg(test)]
+    pub(crate) fn far_bounds_known(&self) -> usize {
         self.far.iter().filter(|f| f.distance > 0.0).count()
     }
 
@@ -349,7 +350,8 @@ pub fn apply(
         far.resize(WALLS * n, FarBound::default());
     }
     // Each particle adds its wall forces to its own pair force in wall order (the same sums as a serial pass)
-    // and hands back its ended contacts, in slot order.
+    // and hands back its ended contacts, in slot order. Forces and torques are out of `p` during the pass:
+    // `evaluate_wall` reads positions, velocities and properties only.
     let (mut force, mut torque) = (std::mem::take(&mut p.force), std::mem::take(&mut p.torque));
     let ended: Vec<(usize, Ending)> = {
         let (pr, wsr) = (&*p, &*ws);

@@ -228,10 +228,7 @@ impl TsgGeometry {
         let mut bound = f64::INFINITY;
         let mut flight_in_reach = false;
         for s in &self.segments {
-            // Nearest periodic image of z relative to the segment.
-            let mid = 0.5 * (s.z0 + s.z1);
-            let z = x.z - self.length * ((x.z - mid) / self.length).round();
-            let dz = (s.z0 - z).max(z - s.z1);
+            let (z, dz) = self.nearest_image(s, x.z);
             if dz > reach {
                 bound = bound.min(dz);
                 continue;
@@ -252,8 +249,7 @@ impl TsgGeometry {
             bound = bound.min(self.image_gap());
             if flight_in_reach {
                 for s in self.segments.iter().filter(|s| s.twist != 0.0) {
-                    let z = x.z - self.length * ((x.z - 0.5 * (s.z0 + s.z1)) / self.length).round();
-                    let dz = (s.z0 - z).max(z - s.z1);
+                    let (z, dz) = self.nearest_image(s, x.z);
                     if dz <= reach {
                         bound = bound.min(self.flight_bound(s, k, rx, ry, z, dz, t));
                     }
@@ -275,6 +271,14 @@ impl TsgGeometry {
             point,
             velocity,
         })
+    }
+
+    /// The point's z in the periodic image nearest to segment `s` (relative to its midpoint), and its axial gap to the
+    /// segment's span (negative inside it).
+    fn nearest_image(&self, s: &Segment, z: f64) -> (f64, f64) {
+        let mid = 0.5 * (s.z0 + s.z1);
+        let z = z - self.length * ((z - mid) / self.length).round();
+        (z, (s.z0 - z).max(z - s.z1))
     }
 
     /// Lower bound on the distance from (rx, ry, z) (relative to screw `k`'s axis) to the flight segment `s`: the
