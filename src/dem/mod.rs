@@ -32,6 +32,7 @@ pub mod neighbor;
 pub mod observe;
 pub mod packing;
 pub(crate) mod pair_out;
+mod pair_sums;
 pub mod particles;
 pub mod phase;
 pub mod rng;

@@ -38,7 +38,7 @@ impl PairOuts {
         self.outs.resize(n, PairOut::Idle);
     }
 
-    #[allow(clippy::len_without_is_empty)]
+    #[cfg(test)]
     pub fn len(&self) -> usize {
         self.kinds.len()
     }
@@ -59,9 +59,27 @@ impl PairOuts {
         (0..self.len()).map(|k| self.get(k))
     }
 
-    /// The outcomes of pairs `range` in order.
-    pub fn range(&self, range: std::ops::Range<usize>) -> impl Iterator<Item = &PairOut> + '_ {
-        range.map(|k| self.get(k))
+    /// Replaces `out` with the indices of the pairs that are not idle, ascending. The kinds are read eight at a
+    /// time, so the ~90 % of idle pairs of a Verlet list cost a word test each.
+    pub fn nonidle_into(&self, out: &mut Vec<u32>) {
+        out.clear();
+        let words = self.kinds.chunks_exact(8);
+        let tail = words.remainder();
+        for (w, word) in words.enumerate() {
+            if u64::from_ne_bytes(word.try_into().expect("a chunk of 8 bytes")) != 0 {
+                for (b, &kind) in word.iter().enumerate() {
+                    if kind != IDLE {
+                        out.push((8 * w + b) as u32);
+                    }
+                }
+            }
+        }
+        let base = self.kinds.len() - tail.len();
+        for (b, &kind) in tail.iter().enumerate() {
+            if kind != IDLE {
+                out.push((base + b) as u32);
+            }
+        }
     }
 
     /// Mutable per-pair slots for a parallel evaluation: write each pair's outcome with [`PairSlot::set`].
@@ -114,7 +132,37 @@ mod tests {
         outs.slots().for_each(|s| s.set(PairOut::Idle));
         assert!(outs.iter().all(|o| matches!(o, PairOut::Idle)));
         outs.resize(5);
-        assert_eq!(outs.range(2..5).count(), 3);
         assert!(matches!(outs.get(4), PairOut::Idle));
+    }
+
+    #[test]
+    fn nonidle_indices_are_the_pairs_not_idle_in_order() {
+        use crate::dem::vec3::Vec3;
+        let mut outs = PairOuts::default();
+        // 21 pairs: two full words and a tail of 5, with non-idle pairs at the word edges and in the tail.
+        outs.resize(21);
+        let hit = [0usize, 7, 8, 15, 16, 20];
+        let active = PairOut::Active {
+            force: ContactForce {
+                force_i: Vec3::ZERO,
+                torque_i: Vec3::ZERO,
+                torque_j: Vec3::ZERO,
+                f_n: 0.0,
+                sliding: false,
+                energy: 0.0,
+                transfer: [0.0; 2],
+            },
+            branch: Vec3::ZERO,
+            touching: true,
+        };
+        outs.slots()
+            .enumerate()
+            .for_each(|(k, s)| s.set(if hit.contains(&k) { active } else { PairOut::Idle }));
+        let mut got = vec![99];
+        outs.nonidle_into(&mut got);
+        assert_eq!(got, hit.iter().map(|&k| k as u32).collect::<Vec<_>>());
+        outs.slots().for_each(|s| s.set(PairOut::Idle));
+        outs.nonidle_into(&mut got);
+        assert!(got.is_empty());
     }
 }

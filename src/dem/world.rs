@@ -2,13 +2,14 @@
 //! and one velocity-Verlet step.
 //!
 //! Determinism: the pair list is sorted by (i, j); every pair is evaluated independently in parallel (reading
-//! particles, updating only its own contact slot) into a per-pair output. Forces and torques are then gathered in
-//! parallel per particle, each particle summing its pairs in pair order (an incidence list rebuilt with the
-//! neighbour list), which is the order of a serial scatter over the pairs, so the sums are the same bits. The
-//! contact count, elastic energy and contact virial are summed per fixed chunk of pairs in parallel and the chunks
-//! added in order; ended contacts are collected per chunk and handled serially in pair order. The bridges' liquid
-//! filling is taken from each particle in the same gather (its pairs in pair order) and added to each bridge per
-//! pair. The result is bit-identical for any thread count, and the event sink only reads (turning events on or
+//! particles, updating only its own contact slot) into a per-pair output, and the indices of the pairs that are not
+//! idle are then listed in pair order. Dry, the forces and torques of the active pairs are added serially in pair
+//! order (i receives +F, j −F); wet, they are gathered in parallel per particle, each particle summing its pairs in
+//! pair order (an incidence list rebuilt with the neighbour list). Both give each particle its terms in the same
+//! order, so the sums are the same bits. The contact count, elastic energy and contact virial are summed per fixed
+//! chunk of pairs and the chunks added in order; ended contacts are handled serially in pair order. The bridges'
+//! liquid filling is taken from each particle in the wet gather (its pairs in pair order) and added to each bridge
+//! per pair. The result is bit-identical for any thread count, and the event sink only reads (turning events on or
 //! off cannot change a trajectory).
 use rayon::prelude::*;
 
@@ -19,6 +20,7 @@ use super::error::DemError;
 use super::integrate::kick;
 use super::neighbor::NeighborList;
 use super::pair_out::{PairOut, PairOuts};
+use super::pair_sums::{Incidence, kick_all, scatter_active, tally_pairs};
 use super::particles::Particles;
 use super::rng::Rng;
 use super::vec3::Vec3;
@@ -59,44 +61,8 @@ pub struct World {
     pub source: Option<super::liquid::SlabSource>,
     /// Pairs of each particle (as i or j) in pair order, for the per-particle force gather (scratch).
     incidence: Incidence,
-}
-
-/// For every particle the indices of the pairs it belongs to, ascending (CSR), and the neighbour-list build it
-/// was made for.
-#[derive(Debug, Clone, Default)]
-struct Incidence {
-    start: Vec<u32>,
-    pairs: Vec<u32>,
-    /// (`NeighborList::builds`, pair count) it was built for; `None` before the first build.
-    built_for: Option<(u64, usize)>,
-}
-
-impl Incidence {
-    fn update(&mut self, n: usize, nl: &NeighborList) {
-        let key = (nl.builds, nl.pairs.len());
-        if self.built_for == Some(key) && self.start.len() == n + 1 {
-            return;
-        }
-        self.start.clear();
-        self.start.resize(n + 1, 0);
-        for &[i, j] in &nl.pairs {
-            self.start[i as usize + 1] += 1;
-            self.start[j as usize + 1] += 1;
-        }
-        for p in 0..n {
-            self.start[p + 1] += self.start[p];
-        }
-        let mut fill: Vec<u32> = self.start[..n].to_vec();
-        self.pairs.clear();
-        self.pairs.resize(2 * nl.pairs.len(), 0);
-        for (k, &[i, j]) in nl.pairs.iter().enumerate() {
-            for p in [i as usize, j as usize] {
-                self.pairs[fill[p] as usize] = k as u32;
-                fill[p] += 1;
-            }
-        }
-        self.built_for = Some(key);
-    }
+    /// Indices of this step's pairs that are not idle, ascending (scratch).
+    nonidle: Vec<u32>,
 }
 
 impl World {
@@ -131,6 +97,7 @@ impl World {
             outflow: Vec::new(),
             source: None,
             incidence: Incidence::default(),
+            nonidle: Vec::new(),
         };
         let cutoff = w.neighbors.cutoff(&w.particles);
         for axis in 0..3 {
@@ -176,6 +143,7 @@ impl World {
             outflow: Vec::new(),
             source: None,
             incidence: Incidence::default(),
+            nonidle: Vec::new(),
         }
     }
 
@@ -226,32 +194,15 @@ impl World {
         if self.neighbors.needs_rebuild_at(max_disp2, &self.particles, &self.bx) {
             self.neighbors.build(&self.particles, &self.bx);
         }
-        // Without walls nothing adds to a particle's force after its gather, so the second half-kick runs in the
-        // gather's pass (the same operations on the same values, one parallel region fewer); wall forces come
-        // after the gather, so with walls the kick is a pass of its own.
+        // Without walls nothing adds to a particle's force after the pair forces, so the second half-kick runs in
+        // the force pass (the wet gather's, or the dry kick right after the scatter); wall forces come after the
+        // pair forces, so with walls the kick is a pass of its own.
         let fused = self.walls.is_none().then_some((0.5 * dt, self.gravity));
         let (flow, fused_bad) = self.forces_unchecked(sink, emit, fused)?;
         let bad = if fused.is_some() {
             fused_bad
         } else {
-            let (h, g) = (0.5 * dt, self.gravity);
-            let Particles {
-                v,
-                omega,
-                force,
-                torque,
-                inv_mass,
-                inv_inertia,
-                ..
-            } = &mut self.particles;
-            v.par_iter_mut()
-                .zip(omega.par_iter_mut())
-                .enumerate()
-                .filter_map(|(i, (v, w))| {
-                    kick(v, w, force[i], torque[i], inv_mass[i], inv_inertia[i], g, h);
-                    (!force[i].norm2().is_finite()).then_some(i)
-                })
-                .min()
+            kick_all(&mut self.particles, 0.5 * dt, self.gravity)
         };
         if let Some(bad) = bad {
             return Err(self.non_finite(bad));
@@ -280,9 +231,10 @@ impl World {
         }
     }
 
-    /// Evaluates all pairs in parallel, gathers forces per particle in parallel, and handles ended contacts and
-    /// their events serially in pair order. With `kick = Some((Δt/2, g))` each particle also takes its second
-    /// half-kick right after its gather; the lowest index of a non-finite force is then returned.
+    /// Evaluates all pairs in parallel, adds their forces to the particles (dry: a serial scatter of the active
+    /// pairs; wet: a parallel gather per particle), and handles ended contacts and their events serially in pair
+    /// order. With `kick = Some((Δt/2, g))` each particle also takes its second half-kick once its force is
+    /// complete; the lowest index of a non-finite force is then returned.
     fn forces_unchecked(
         &mut self,
         sink: &mut dyn EventSink,
@@ -301,62 +253,22 @@ impl World {
             .for_each(|((slot, &[i, j]), out)| {
                 out.set(evaluate_pair(p, &bx, &model, &law, dt, t, i as usize, j as usize, slot));
             });
+        self.scratch.nonidle_into(&mut self.nonidle);
 
-        self.incidence.update(self.particles.len(), &self.neighbors);
         let wet = self.model.bridge != BridgeModel::None;
-        self.outflow.resize(self.particles.len(), 1.0);
-        let (inc, scratch, pairs) = (&self.incidence, &self.scratch, &self.neighbors.pairs);
-        let Particles {
-            force,
-            torque,
-            v,
-            omega,
-            liquid,
-            inv_mass,
-            inv_inertia,
-            ..
-        } = &mut self.particles;
-        let (inv_mass, inv_inertia) = (&*inv_mass, &*inv_inertia);
-        let (bad, (tally, ended)) = rayon::join(
-            || {
-                force
-                    .par_iter_mut()
-                    .zip(torque.par_iter_mut())
-                    .zip(v.par_iter_mut())
-                    .zip(omega.par_iter_mut())
-                    .zip(liquid.par_iter_mut().zip(self.outflow.par_iter_mut()))
-                    .enumerate()
-                    .filter_map(|(p, ((((f, t), v), w), (l, scale)))| {
-                        let mine = &inc.pairs[inc.start[p] as usize..inc.start[p + 1] as usize];
-                        let (mut fa, mut ta) = (Vec3::ZERO, Vec3::ZERO);
-                        let mut drain = wet.then(Drain::default);
-                        for &k in mine {
-                            if let PairOut::Active { force: cf, .. } = scratch.get(k as usize) {
-                                let first = pairs[k as usize][0] as usize == p;
-                                if first {
-                                    fa += cf.force_i;
-                                    ta += cf.torque_i;
-                                } else {
-                                    fa -= cf.force_i;
-                                    ta += cf.torque_j;
-                                }
-                                if let Some(d) = drain.as_mut() {
-                                    d.note(cf.transfer, usize::from(!first));
-                                }
-                            }
-                        }
-                        (*f, *t) = (fa, ta);
-                        if let Some(d) = &drain {
-                            *scale = d.take(l, p, mine, scratch, pairs);
-                        }
-                        let (h, g) = kick_after?;
-                        kick(v, w, fa, ta, inv_mass[p], inv_inertia[p], g, h);
-                        (!fa.norm2().is_finite()).then_some(p)
-                    })
-                    .min()
-            },
-            || tally_pairs(scratch),
-        );
+        let (bad, (tally, ended)) = if wet {
+            self.incidence.update(self.particles.len(), &self.neighbors);
+            self.gather_wet(kick_after)
+        } else {
+            // Dry: only the active pairs (~7 % of a Verlet list at φ = 0.4) carry forces, so they are added
+            // serially in pair order (the order of the per-particle gather, hence the same sums to the bit) instead
+            // of every particle reading the kinds of all its listed pairs at random (2026-12-25: −25 % of the
+            // 1-thread step of the 1 500-particle bench box).
+            let (tally, ended) = tally_pairs(&self.scratch, &self.nonidle);
+            scatter_active(&mut self.particles, &self.nonidle, &self.scratch, &self.neighbors.pairs);
+            let bad = kick_after.and_then(|(h, g)| kick_all(&mut self.particles, h, g));
+            (bad, (tally, ended))
+        };
         if wet {
             self.fill_bridges();
         }
@@ -403,6 +315,62 @@ impl World {
         }
         self.tally = tally;
         Ok((flow, bad))
+    }
+
+    /// The wet force gather: each particle sums its pairs' forces in pair order and takes its bridges' liquid
+    /// filling ([`Drain`]); with `kick_after` it also takes its second half-kick. Runs beside the tally.
+    #[allow(clippy::type_complexity)]
+    fn gather_wet(&mut self, kick_after: Option<(f64, Vec3)>) -> (Option<usize>, (StepTally, Vec<(usize, Ending)>)) {
+        self.outflow.resize(self.particles.len(), 1.0);
+        let (inc, scratch, pairs) = (&self.incidence, &self.scratch, &self.neighbors.pairs);
+        let Particles {
+            force,
+            torque,
+            v,
+            omega,
+            liquid,
+            inv_mass,
+            inv_inertia,
+            ..
+        } = &mut self.particles;
+        let (inv_mass, inv_inertia) = (&*inv_mass, &*inv_inertia);
+        let (bad, (tally, ended)) = rayon::join(
+            || {
+                force
+                    .par_iter_mut()
+                    .zip(torque.par_iter_mut())
+                    .zip(v.par_iter_mut())
+                    .zip(omega.par_iter_mut())
+                    .zip(liquid.par_iter_mut().zip(self.outflow.par_iter_mut()))
+                    .enumerate()
+                    .filter_map(|(p, ((((f, t), v), w), (l, scale)))| {
+                        let mine = &inc.pairs[inc.start[p] as usize..inc.start[p + 1] as usize];
+                        let (mut fa, mut ta) = (Vec3::ZERO, Vec3::ZERO);
+                        let mut drain = Drain::default();
+                        for &k in mine {
+                            if let PairOut::Active { force: cf, .. } = scratch.get(k as usize) {
+                                let first = pairs[k as usize][0] as usize == p;
+                                if first {
+                                    fa += cf.force_i;
+                                    ta += cf.torque_i;
+                                } else {
+                                    fa -= cf.force_i;
+                                    ta += cf.torque_j;
+                                }
+                                drain.note(cf.transfer, usize::from(!first));
+                            }
+                        }
+                        (*f, *t) = (fa, ta);
+                        *scale = drain.take(l, p, mine, scratch, pairs);
+                        let (h, g) = kick_after?;
+                        kick(v, w, fa, ta, inv_mass[p], inv_inertia[p], g, h);
+                        (!fa.norm2().is_finite()).then_some(p)
+                    })
+                    .min()
+            },
+            || tally_pairs(scratch, &self.nonidle),
+        );
+        (bad, (tally, ended))
     }
 
     /// Moves this step's bridge filling into the bridges, after [`Drain`] has taken it from the
@@ -547,55 +515,6 @@ impl Drain {
         }
         scale
     }
-}
-
-/// Pairs per chunk of the tally: partial sums per fixed chunk, added in chunk order, so the stress and energy sums
-/// do not depend on the thread count.
-const TALLY_CHUNK: usize = 4096;
-
-/// The step's contact count, elastic energy and contact virial, and the ended contacts in pair order.
-fn tally_pairs(scratch: &PairOuts) -> (StepTally, Vec<(usize, Ending)>) {
-    let parts: Vec<(StepTally, Vec<(usize, Ending)>)> = (0..scratch.len().div_ceil(TALLY_CHUNK))
-        .into_par_iter()
-        .map(|c| {
-            let mut tally = StepTally::default();
-            let mut ended = Vec::new();
-            let chunk = c * TALLY_CHUNK..((c + 1) * TALLY_CHUNK).min(scratch.len());
-            for (o, out) in scratch.range(chunk).enumerate() {
-                match *out {
-                    PairOut::Idle => {}
-                    PairOut::Active {
-                        force: f,
-                        branch,
-                        touching,
-                        ..
-                    } => {
-                        tally.contacts += touching as u64;
-                        tally.elastic_energy += f.energy;
-                        let (b, fi) = (branch.to_array(), f.force_i.to_array());
-                        for (a, ba) in b.iter().enumerate() {
-                            for (c, fc) in fi.iter().enumerate() {
-                                tally.contact_virial[3 * a + c] += ba * fc;
-                            }
-                        }
-                    }
-                    PairOut::Ended(end) => ended.push((c * TALLY_CHUNK + o, end)),
-                }
-            }
-            (tally, ended)
-        })
-        .collect();
-    let mut tally = StepTally::default();
-    let mut ended = Vec::new();
-    for (t, e) in parts {
-        tally.contacts += t.contacts;
-        tally.elastic_energy += t.elastic_energy;
-        for (a, b) in tally.contact_virial.iter_mut().zip(t.contact_virial) {
-            *a += b;
-        }
-        ended.extend(e);
-    }
-    (tally, ended)
 }
 
 /// One pair: geometry, lifecycle transitions and forces. Touches only its own slot.

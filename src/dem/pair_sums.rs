@@ -1,0 +1,143 @@
+//! The sums over pairs of one step: the per-particle incidence list of the wet gather, the dry scatter of the
+//! active pairs' forces, the second half-kick, and the step's tally (contact count, elastic energy, virial, ended
+//! contacts). Every sum runs in pair order or in fixed chunks of it, so the results do not depend on the thread
+//! count ([`super::world`]).
+use rayon::prelude::*;
+
+use super::contacts::Ending;
+use super::integrate::kick;
+use super::neighbor::NeighborList;
+use super::pair_out::{PairOut, PairOuts};
+use super::particles::Particles;
+use super::vec3::Vec3;
+use super::world::StepTally;
+
+/// For every particle the indices of the pairs it belongs to, ascending (CSR), and the neighbour-list build it
+/// was made for.
+#[derive(Debug, Clone, Default)]
+pub(super) struct Incidence {
+    pub(super) start: Vec<u32>,
+    pub(super) pairs: Vec<u32>,
+    /// (`NeighborList::builds`, pair count) it was built for; `None` before the first build.
+    built_for: Option<(u64, usize)>,
+}
+
+impl Incidence {
+    pub(super) fn update(&mut self, n: usize, nl: &NeighborList) {
+        let key = (nl.builds, nl.pairs.len());
+        if self.built_for == Some(key) && self.start.len() == n + 1 {
+            return;
+        }
+        self.start.clear();
+        self.start.resize(n + 1, 0);
+        for &[i, j] in &nl.pairs {
+            self.start[i as usize + 1] += 1;
+            self.start[j as usize + 1] += 1;
+        }
+        for p in 0..n {
+            self.start[p + 1] += self.start[p];
+        }
+        let mut fill: Vec<u32> = self.start[..n].to_vec();
+        self.pairs.clear();
+        self.pairs.resize(2 * nl.pairs.len(), 0);
+        for (k, &[i, j]) in nl.pairs.iter().enumerate() {
+            for p in [i as usize, j as usize] {
+                self.pairs[fill[p] as usize] = k as u32;
+                fill[p] += 1;
+            }
+        }
+        self.built_for = Some(key);
+    }
+}
+
+/// Pairs per chunk of the tally: partial sums per fixed chunk of the pair list, added in chunk order, so the
+/// stress and energy sums do not depend on the thread count.
+const TALLY_CHUNK: usize = 4096;
+
+/// The step's contact count, elastic energy and contact virial, and the ended contacts in pair order, from the
+/// pairs that were not idle (`nonidle`, ascending): each chunk of [`TALLY_CHUNK`] pairs is summed in pair order and
+/// the chunks' sums are added in chunk order (a chunk without active pairs adds nothing).
+pub(super) fn tally_pairs(scratch: &PairOuts, nonidle: &[u32]) -> (StepTally, Vec<(usize, Ending)>) {
+    let mut tally = StepTally::default();
+    let mut ended = Vec::new();
+    let mut part = StepTally::default();
+    let mut chunk = None;
+    let add = |tally: &mut StepTally, part: &StepTally| {
+        tally.contacts += part.contacts;
+        tally.elastic_energy += part.elastic_energy;
+        for (a, b) in tally.contact_virial.iter_mut().zip(part.contact_virial) {
+            *a += b;
+        }
+    };
+    for &k in nonidle {
+        let k = k as usize;
+        match *scratch.get(k) {
+            PairOut::Idle => {}
+            PairOut::Active {
+                force: f,
+                branch,
+                touching,
+            } => {
+                let c = k / TALLY_CHUNK;
+                if chunk != Some(c) {
+                    if chunk.is_some() {
+                        add(&mut tally, &part);
+                    }
+                    (chunk, part) = (Some(c), StepTally::default());
+                }
+                part.contacts += touching as u64;
+                part.elastic_energy += f.energy;
+                let (b, fi) = (branch.to_array(), f.force_i.to_array());
+                for (a, ba) in b.iter().enumerate() {
+                    for (c, fc) in fi.iter().enumerate() {
+                        part.contact_virial[3 * a + c] += ba * fc;
+                    }
+                }
+            }
+            PairOut::Ended(end) => ended.push((k, end)),
+        }
+    }
+    if chunk.is_some() {
+        add(&mut tally, &part);
+    }
+    (tally, ended)
+}
+
+/// Forces and torques of the dry step: zero, then each active pair of `nonidle` (ascending) adds its force to i
+/// and subtracts it from j (Newton's third law), with its own torque on each. Each particle thus receives its
+/// pairs' terms in pair order, the order of the per-particle gather of the wet step, so the sums are the same bits.
+pub(super) fn scatter_active(p: &mut Particles, nonidle: &[u32], scratch: &PairOuts, pairs: &[[u32; 2]]) {
+    p.force.fill(Vec3::ZERO);
+    p.torque.fill(Vec3::ZERO);
+    for &k in nonidle {
+        if let PairOut::Active { force: cf, .. } = scratch.get(k as usize) {
+            let [i, j] = pairs[k as usize];
+            let (i, j) = (i as usize, j as usize);
+            p.force[i] += cf.force_i;
+            p.torque[i] += cf.torque_i;
+            p.force[j] -= cf.force_i;
+            p.torque[j] += cf.torque_j;
+        }
+    }
+}
+
+/// The second half-kick of every particle (parallel); the lowest index of a non-finite force, if any.
+pub(super) fn kick_all(p: &mut Particles, h: f64, g: Vec3) -> Option<usize> {
+    let Particles {
+        v,
+        omega,
+        force,
+        torque,
+        inv_mass,
+        inv_inertia,
+        ..
+    } = p;
+    v.par_iter_mut()
+        .zip(omega.par_iter_mut())
+        .enumerate()
+        .filter_map(|(i, (v, w))| {
+            kick(v, w, force[i], torque[i], inv_mass[i], inv_inertia[i], g, h);
+            (!force[i].norm2().is_finite()).then_some(i)
+        })
+        .min()
+}
