@@ -103,22 +103,86 @@ pub(super) fn tally_pairs(scratch: &PairOuts, nonidle: &[u32]) -> (StepTally, Ve
     (tally, ended)
 }
 
-/// Forces and torques of the dry step: zero, then each active pair of `nonidle` (ascending) adds its force to i
-/// and subtracts it from j (Newton's third law), with its own torque on each. Each particle thus receives its
-/// pairs' terms in pair order, the order of the per-particle gather of the wet step, so the sums are the same bits.
-pub(super) fn scatter_active(p: &mut Particles, nonidle: &[u32], scratch: &PairOuts, pairs: &[[u32; 2]]) {
-    p.force.fill(Vec3::ZERO);
-    p.torque.fill(Vec3::ZERO);
-    for &k in nonidle {
-        if let PairOut::Active { force: cf, .. } = scratch.get(k as usize) {
-            let [i, j] = pairs[k as usize];
-            let (i, j) = (i as usize, j as usize);
-            p.force[i] += cf.force_i;
-            p.torque[i] += cf.torque_i;
-            p.force[j] -= cf.force_i;
-            p.torque[j] += cf.torque_j;
-        }
-    }
+/// Particles per part of the dry scatter at least (below this one part does the whole store).
+const SCATTER_MIN: usize = 256;
+/// Parts of the dry scatter per thread: more than one, so that a stalled core's part can be taken by another.
+const SCATTER_PARTS_PER_THREAD: usize = 2;
+
+/// Forces and torques of the dry step, then (with `kick_after = Some((Δt/2, g))`) the second half-kick; the lowest
+/// index of a non-finite force when kicked.
+///
+/// Each particle's force is zeroed, then each active pair of `nonidle` (ascending) adds its force to i and
+/// subtracts it from j (Newton's third law), with its own torque on each. A particle thus receives its pairs' terms
+/// in pair order, the order of the per-particle gather of the wet step, so the sums are the same bits. The store
+/// is cut into two contiguous parts per thread; each part scans the whole (short) list, applies the terms of its
+/// own particles and kicks them, so the result does not depend on the cut.
+pub(super) fn scatter_active(
+    p: &mut Particles,
+    nonidle: &[u32],
+    scratch: &PairOuts,
+    pairs: &[[u32; 2]],
+    kick_after: Option<(f64, Vec3)>,
+) -> Option<usize> {
+    let n = p.len();
+    let parts = match rayon::current_num_threads() {
+        1 => 1,
+        threads => (SCATTER_PARTS_PER_THREAD * threads).min(n.div_ceil(SCATTER_MIN)).max(1),
+    };
+    let len = n.div_ceil(parts).max(1);
+    let Particles {
+        force,
+        torque,
+        v,
+        omega,
+        inv_mass,
+        inv_inertia,
+        ..
+    } = p;
+    let (inv_mass, inv_inertia) = (&*inv_mass, &*inv_inertia);
+    force
+        .par_chunks_mut(len)
+        .zip(torque.par_chunks_mut(len))
+        .zip(v.par_chunks_mut(len).zip(omega.par_chunks_mut(len)))
+        .enumerate()
+        .filter_map(|(c, ((f, t), (v, w)))| {
+            let lo = c * len;
+            let own = lo..lo + f.len();
+            f.fill(Vec3::ZERO);
+            t.fill(Vec3::ZERO);
+            for &k in nonidle {
+                if let PairOut::Active { force: cf, .. } = scratch.get(k as usize) {
+                    let [i, j] = pairs[k as usize];
+                    let (i, j) = (i as usize, j as usize);
+                    if own.contains(&i) {
+                        f[i - lo] += cf.force_i;
+                        t[i - lo] += cf.torque_i;
+                    }
+                    if own.contains(&j) {
+                        f[j - lo] -= cf.force_i;
+                        t[j - lo] += cf.torque_j;
+                    }
+                }
+            }
+            let (h, g) = kick_after?;
+            let mut bad = None;
+            for q in 0..f.len() {
+                kick(
+                    &mut v[q],
+                    &mut w[q],
+                    f[q],
+                    t[q],
+                    inv_mass[lo + q],
+                    inv_inertia[lo + q],
+                    g,
+                    h,
+                );
+                if bad.is_none() && !f[q].norm2().is_finite() {
+                    bad = Some(lo + q);
+                }
+            }
+            bad
+        })
+        .min()
 }
 
 /// The second half-kick of every particle (parallel); the lowest index of a non-finite force, if any.

@@ -265,8 +265,13 @@ impl World {
             // of every particle reading the kinds of all its listed pairs at random (2026-12-25: −25 % of the
             // 1-thread step of the 1 500-particle bench box).
             let (tally, ended) = tally_pairs(&self.scratch, &self.nonidle);
-            scatter_active(&mut self.particles, &self.nonidle, &self.scratch, &self.neighbors.pairs);
-            let bad = kick_after.and_then(|(h, g)| kick_all(&mut self.particles, h, g));
+            let bad = scatter_active(
+                &mut self.particles,
+                &self.nonidle,
+                &self.scratch,
+                &self.neighbors.pairs,
+                kick_after,
+            );
             (bad, (tally, ended))
         };
         if wet {
