@@ -1,7 +1,7 @@
 //! The sums over pairs of one step: the per-particle incidence list of the wet gather, the dry scatter of the
 //! active pairs' forces, the second half-kick, and the step's tally (contact count, elastic energy, virial, ended
 //! contacts). Every sum runs in pair order or in fixed chunks of it, so the results do not depend on the thread
-//! count ([`super::world`]).
+//! count (see `world.rs`).
 use rayon::prelude::*;
 
 use super::contacts::Ending;
@@ -10,7 +10,17 @@ use super::neighbor::NeighborList;
 use super::pair_out::{PairOut, PairOuts};
 use super::particles::Particles;
 use super::vec3::Vec3;
-use super::world::StepTally;
+
+/// Quantities gathered during the last force evaluation (read by observers only).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct StepTally {
+    /// Live contacts after the step.
+    pub contacts: u64,
+    /// Σ over contacts of b ⊗ F_i (b = x_i − x_j), row-major (N·m).
+    pub contact_virial: [f64; 9],
+    /// Elastic energy stored in the normal springs (J).
+    pub elastic_energy: f64,
+}
 
 /// For every particle the indices of the pairs it belongs to, ascending (CSR), and the neighbour-list build it
 /// was made for.

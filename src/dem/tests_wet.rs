@@ -369,10 +369,28 @@ fn wet_over_dry_cost_per_particle_step() {
 /// rebuilds changing the pair list).
 #[test]
 fn parallel_force_gather_equals_the_serial_scatter_bitwise() {
-    let c = wet_box(2000.0);
-    for threads in [1, 2] {
+    forces_equal_the_serial_scatter_bitwise(&wet_box(2000.0), &[1, 2], 50);
+}
+
+/// The dry step adds the active pairs' forces in parts of the store, two per thread of at least 256 particles
+/// (`pair_sums.rs`); on 1, 2 and 3 threads (1, 4 and 5 parts of ~1 170 particles) the forces equal a serial
+/// scatter bit for bit.
+#[test]
+fn dry_scatter_in_parts_equals_the_serial_scatter_bitwise() {
+    let mut c = wet_box(2000.0);
+    let SceneConfig::ShearBox(b) = &mut c.scene else {
+        unreachable!("shear box")
+    };
+    (b.length_x_dp, b.length_z_dp) = (16.0, 16.0);
+    c.liquid.bridge = BridgeModel::None;
+    c.liquid.wetting_zone = WettingZone::None;
+    forces_equal_the_serial_scatter_bitwise(&c, &[1, 2, 3], 10);
+}
+
+fn forces_equal_the_serial_scatter_bitwise(c: &DemConfig, thread_counts: &[usize], min_contacts: usize) {
+    for &threads in thread_counts {
         pool(threads).install(|| {
-            let mut w = build(&c, &mut NullSink::default()).unwrap().world;
+            let mut w = build(c, &mut NullSink::default()).unwrap().world;
             let mut sink = NullSink::default();
             let builds0 = w.neighbors.builds;
             for step in 0..600 {
@@ -396,7 +414,7 @@ fn parallel_force_gather_equals_the_serial_scatter_bitwise() {
                 w.neighbors.builds > builds0 + 2,
                 "the pair list was rebuilt during the run"
             );
-            assert!(w.neighbors.active_contacts() > 50);
+            assert!(w.neighbors.active_contacts() > min_contacts);
         });
     }
 }

@@ -20,22 +20,12 @@ use super::error::DemError;
 use super::integrate::kick;
 use super::neighbor::NeighborList;
 use super::pair_out::{PairOut, PairOuts};
+pub use super::pair_sums::StepTally;
 use super::pair_sums::{Incidence, kick_all, scatter_active, tally_pairs};
 use super::particles::Particles;
 use super::rng::Rng;
 use super::vec3::Vec3;
 use crate::events::{EventSink, Flow};
-
-/// Quantities gathered during the last force evaluation (read by observers only).
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct StepTally {
-    /// Live contacts after the step.
-    pub contacts: u64,
-    /// Σ over contacts of b ⊗ F_i (b = x_i − x_j), row-major (N·m).
-    pub contact_virial: [f64; 9],
-    /// Elastic energy stored in the normal springs (J).
-    pub elastic_energy: f64,
-}
 
 #[derive(Debug, Clone)]
 pub struct World {
@@ -429,8 +419,8 @@ impl World {
     }
 
     /// The forces and torques of the last force evaluation as a serial scatter over the pairs in pair order
-    /// would give them (the gather before 2026-12-22; pair forces only, no walls). Test reference of the
-    /// per-particle parallel gather.
+    /// would give them (the gather before 2026-12-22; pair forces only, no walls). Test reference of the wet
+    /// per-particle parallel gather and of the dry scatter in parts.
     #[cfg(test)]
     pub(crate) fn serial_pair_forces(&self) -> (Vec<Vec3>, Vec<Vec3>) {
         let n = self.particles.len();
