@@ -143,15 +143,7 @@ mod tests {
         outs.resize(21);
         let hit = [0usize, 7, 8, 15, 16, 20];
         let active = PairOut::Active {
-            force: ContactForce {
-                force_i: Vec3::ZERO,
-                torque_i: Vec3::ZERO,
-                torque_j: Vec3::ZERO,
-                f_n: 0.0,
-                sliding: false,
-                energy: 0.0,
-                transfer: [0.0; 2],
-            },
+            force: ContactForce::ZERO,
             branch: Vec3::ZERO,
             touching: true,
         };

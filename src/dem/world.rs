@@ -3,14 +3,15 @@
 //!
 //! Determinism: the pair list is sorted by (i, j); every pair is evaluated independently in parallel (reading
 //! particles, updating only its own contact slot) into a per-pair output, and the indices of the pairs that are not
-//! idle are then listed in pair order. Dry, the forces and torques of the active pairs are added serially in pair
-//! order (i receives +F, j −F); wet, they are gathered in parallel per particle, each particle summing its pairs in
-//! pair order (an incidence list rebuilt with the neighbour list). Both give each particle its terms in the same
-//! order, so the sums are the same bits. The contact count, elastic energy and contact virial are summed per fixed
-//! chunk of pairs and the chunks added in order; ended contacts are handled serially in pair order. The bridges'
-//! liquid filling is taken from each particle in the wet gather (its pairs in pair order) and added to each bridge
-//! per pair. The result is bit-identical for any thread count, and the event sink only reads (turning events on or
-//! off cannot change a trajectory).
+//! idle are then listed in pair order. Dry, the forces and torques of the active pairs are added in pair order
+//! (i receives +F, j −F), each contiguous part of the store taking its own particles' terms; wet, they are
+//! gathered in parallel per particle, each particle summing its pairs in pair order (an incidence list rebuilt with
+//! the neighbour list). Both give each particle its terms in the same order, so the sums are the same bits. The
+//! contact count, elastic energy and contact virial are summed per fixed chunk of pairs and the chunks added in
+//! order; ended contacts are handled serially in pair order. The bridges' liquid filling is taken from each
+//! particle in the wet gather (its pairs in pair order) and added to each bridge per pair. The result is
+//! bit-identical for any thread count, and the event sink only reads (turning events on or off cannot change a
+//! trajectory).
 use rayon::prelude::*;
 
 use super::boundary::LeesEdwardsBox;
@@ -185,7 +186,7 @@ impl World {
             self.neighbors.build(&self.particles, &self.bx);
         }
         // Without walls nothing adds to a particle's force after the pair forces, so the second half-kick runs in
-        // the force pass (the wet gather's, or the dry kick right after the scatter); wall forces come after the
+        // the force pass (the wet gather's, or the dry scatter's); wall forces come after the
         // pair forces, so with walls the kick is a pass of its own.
         let fused = self.walls.is_none().then_some((0.5 * dt, self.gravity));
         let (flow, fused_bad) = self.forces_unchecked(sink, emit, fused)?;
@@ -250,9 +251,9 @@ impl World {
             self.incidence.update(self.particles.len(), &self.neighbors);
             self.gather_wet(kick_after)
         } else {
-            // Dry: only the active pairs (~7 % of a Verlet list at φ = 0.4) carry forces, so they are added
-            // serially in pair order (the order of the per-particle gather, hence the same sums to the bit) instead
-            // of every particle reading the kinds of all its listed pairs at random (2026-12-25: −25 % of the
+            // Dry: only the active pairs (~7 % of a Verlet list at φ = 0.4) carry forces, so they are added in
+            // pair order (the order of the per-particle gather, hence the same sums to the bit) instead of every
+            // particle reading the kinds of all its listed pairs at random (2026-12-25: −22 to −27 % of the
             // 1-thread step of the 1 500-particle bench box).
             let (tally, ended) = tally_pairs(&self.scratch, &self.nonidle);
             let bad = scatter_active(

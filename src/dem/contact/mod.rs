@@ -76,6 +76,19 @@ pub struct ContactForce {
     pub transfer: [f64; 2],
 }
 
+impl ContactForce {
+    /// No force, torque, energy or liquid transfer.
+    pub const ZERO: Self = Self {
+        force_i: Vec3::ZERO,
+        torque_i: Vec3::ZERO,
+        torque_j: Vec3::ZERO,
+        f_n: 0.0,
+        sliding: false,
+        energy: 0.0,
+        transfer: [0.0; 2],
+    };
+}
+
 /// The composed, validated contact law.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ContactModel {
@@ -186,15 +199,7 @@ impl ContactModel {
         } else {
             // Held by the bridge only: no elastic, dashpot or friction force; the tangential spring restarts.
             history.tangential = Vec3::ZERO;
-            ContactForce {
-                force_i: Vec3::ZERO,
-                torque_i: Vec3::ZERO,
-                torque_j: Vec3::ZERO,
-                f_n: 0.0,
-                sliding: false,
-                energy: 0.0,
-                transfer: [0.0; 2],
-            }
+            ContactForce::ZERO
         };
         if let (BridgeModel::Mikami(m), true) = (self.bridge, history.bridge_formed) {
             if !history.bridge_terms.made_for(dt) {
