@@ -251,7 +251,7 @@ impl World {
             self.incidence.update(self.particles.len(), &self.neighbors);
             self.gather_wet(kick_after)
         } else {
-            // Dry: only the active pairs (~7 % of a Verlet list at φ = 0.4) carry forces, so they are added in
+            // Dry: only the active pairs (~6 % of a Verlet list at φ = 0.4) carry forces, so they are added in
             // pair order (the order of the per-particle gather, hence the same sums to the bit) instead of every
             // particle reading the kinds of all its listed pairs at random (2026-12-25: −22 to −27 % of the
             // 1-thread step of the 1 500-particle bench box).
