@@ -60,8 +60,9 @@ impl Incidence {
     }
 }
 
-/// Pairs per chunk of the tally: partial sums per fixed chunk of the pair list, added in chunk order, so the
-/// stress and energy sums do not depend on the thread count.
+/// Pairs per chunk of the tally: partial sums per fixed chunk of the pair list, added in chunk order. The tally
+/// once ran these chunks in parallel; it now reads only the few non-idle pairs, serially, and keeps the chunks so
+/// that the stress and energy sums stay the same bits as before.
 const TALLY_CHUNK: usize = 4096;
 
 /// The step's contact count, elastic energy and contact virial, and the ended contacts in pair order, from the
