@@ -15,7 +15,7 @@
 //! printed when `lmp` (or `mpirun` for 2 ranks) is not on PATH (`scripts/install-dem-engines.sh` installs both).
 //! Output: one human-readable line per measurement and a final JSON line (`{"bench":"dem",…}`).
 use crate::dem::contact::{DampingModel, NormalModel};
-use crate::dem::{DemConfig, RunLength, SceneConfig, ShearRate, setup};
+use crate::dem::{DemConfig, RunLength, SceneConfig, ShearRate, StepExecutor, TEAM_MAX_PARTICLES, setup};
 use crate::events::parquet::ParquetSink;
 use crate::events::{EventSink, NullSink};
 use crate::pipeline::PipelineError;
@@ -126,28 +126,50 @@ fn warmed(c: &DemConfig) -> Result<(crate::dem::World, u64), String> {
     })
 }
 
-/// The four embedded variants (1 and 2 threads, events off and to Parquet), each the fastest of [`REPEATS`] runs
-/// of `steps` steps from `start`; the repeats are interleaved across the variants so that a slow spell of the
-/// machine does not fall on one variant only.
-fn embedded_variants(start: &crate::dem::World, steps: u64, dir: &Path) -> Result<[Embedded; 4], String> {
-    let variants: [(usize, Option<std::path::PathBuf>); 4] = [
-        (1, None),
-        (2, None),
-        (1, Some(dir.join("ev1.parquet"))),
-        (2, Some(dir.join("ev2.parquet"))),
+/// The executor that [`StepExecutor::Auto`] does not pick for a box of `n` particles.
+fn other_executor(n: usize) -> StepExecutor {
+    if n <= TEAM_MAX_PARTICLES {
+        StepExecutor::ForkJoin
+    } else {
+        StepExecutor::Team
+    }
+}
+
+fn executor_name(e: StepExecutor) -> &'static str {
+    match e {
+        StepExecutor::Team => "the step team",
+        StepExecutor::ForkJoin => "rayon's fork–join",
+        StepExecutor::Auto => "the default executor",
+    }
+}
+
+/// The five embedded variants (1 and 2 threads, events off and to Parquet, on the default executor, and 2 threads
+/// on the other one), each the fastest of [`REPEATS`] runs of `steps` steps from `start`; the repeats are
+/// interleaved across the variants so that a slow spell of the machine does not fall on one variant only.
+fn embedded_variants(start: &crate::dem::World, steps: u64, dir: &Path) -> Result<[Embedded; 5], String> {
+    let auto = StepExecutor::Auto;
+    let variants: [(usize, Option<std::path::PathBuf>, StepExecutor); 5] = [
+        (1, None, auto),
+        (2, None, auto),
+        (1, Some(dir.join("ev1.parquet")), auto),
+        (2, Some(dir.join("ev2.parquet")), auto),
+        (2, None, other_executor(start.particles.len())),
     ];
-    let mut best: [Option<Embedded>; 4] = [None, None, None, None];
+    let mut best: [Option<Embedded>; 5] = Default::default();
     for _ in 0..REPEATS {
-        for (b, (threads, events)) in best.iter_mut().zip(&variants) {
-            let m = embedded_once(start, steps, *threads, events.as_deref())?;
+        for (b, (threads, events, executor)) in best.iter_mut().zip(&variants) {
+            crate::dem::set_step_executor(*executor);
+            let m = embedded_once(start, steps, *threads, events.as_deref());
+            crate::dem::set_step_executor(StepExecutor::Auto);
+            let m = m?;
             if b.as_ref().is_none_or(|b| m.per_step_s < b.per_step_s) {
                 *b = Some(m);
             }
         }
     }
-    let [a, b, c, d] = best;
-    match (a, b, c, d) {
-        (Some(a), Some(b), Some(c), Some(d)) => Ok([a, b, c, d]),
+    let [a, b, c, d, e] = best;
+    match (a, b, c, d, e) {
+        (Some(a), Some(b), Some(c), Some(d), Some(e)) => Ok([a, b, c, d, e]),
         _ => Err("no measurement".into()),
     }
 }
@@ -162,6 +184,86 @@ fn embedded(start: &crate::dem::World, steps: u64, threads: usize) -> Result<Emb
         }
     }
     best.ok_or_else(|| "no measurement".into())
+}
+
+/// Neighbour-list cycles run on each executor in [`team_against_fork_join`].
+const AB_CYCLES: usize = 12;
+
+/// Median wall time per step (s) of 2-thread steps on the step team and on rayon's fork–join, alternating the two
+/// at every neighbour-list build on one copy of `start` (the trajectory is the same bits either way): each block
+/// is one build and the steps up to the next, so both executors see the same share of builds and the same spells
+/// of a noisy machine. (Blocks of a fixed step count phase-locked with the build period and put most builds into
+/// one executor's blocks.)
+fn team_against_fork_join(start: &crate::dem::World) -> Result<(f64, f64), String> {
+    crate::core::par::pool(2).install(|| {
+        let mut w = start.clone();
+        let mut null = NullSink::default();
+        let mut step = |w: &mut crate::dem::World| w.step(&mut null, true).map(|_| ()).map_err(|e| e.to_string());
+        // Up to the first build, so that every timed block starts with one.
+        let b0 = w.neighbors.builds;
+        while w.neighbors.builds == b0 {
+            step(&mut w)?;
+        }
+        let (mut team, mut fork) = (Vec::new(), Vec::new());
+        for cycle in 0..2 * AB_CYCLES {
+            let on = cycle % 2 == 0;
+            crate::dem::set_step_executor(if on { StepExecutor::Team } else { StepExecutor::ForkJoin });
+            let (b, t0) = (w.neighbors.builds, Instant::now());
+            let mut n = 0u32;
+            let r = loop {
+                if let Err(e) = step(&mut w) {
+                    break Err(e);
+                }
+                n += 1;
+                if w.neighbors.builds != b {
+                    break Ok(());
+                }
+            };
+            let dt = t0.elapsed().as_secs_f64() / f64::from(n);
+            crate::dem::set_step_executor(StepExecutor::Auto);
+            r?;
+            if on { team.push(dt) } else { fork.push(dt) }
+        }
+        Ok((median(&mut team), median(&mut fork)))
+    })
+}
+
+/// The machine's own ceiling for a 2-thread speed-up of this step: wall time of one 1-thread copy of `start`
+/// running `steps` steps alone, and of two independent copies running at once on two threads (each with a 1-thread
+/// pool, sharing no data); the fastest of [`REPEATS`] interleaved runs of each. `2 · alone / together` is the
+/// throughput two cores give this loop here (host contention, shared caches and memory bandwidth included): a
+/// reference for the 2-thread speed-up, itself as noisy as the machine (a split step touches half the memory per
+/// core, so it may also beat it).
+fn two_copies(start: &crate::dem::World, steps: u64) -> Result<(f64, f64), String> {
+    let run = |w: &mut crate::dem::World| -> Result<(), String> {
+        crate::core::par::pool(1).install(|| {
+            let mut null = NullSink::default();
+            (0..steps).try_for_each(|_| w.step(&mut null, true).map(|_| ()).map_err(|e| e.to_string()))
+        })
+    };
+    let (mut alone, mut together) = (f64::INFINITY, f64::INFINITY);
+    for _ in 0..REPEATS {
+        let mut a = start.clone();
+        let t0 = Instant::now();
+        run(&mut a)?;
+        alone = alone.min(t0.elapsed().as_secs_f64());
+        let (mut a, mut b) = (start.clone(), start.clone());
+        let t0 = Instant::now();
+        let (ra, rb) = std::thread::scope(|s| {
+            let h = s.spawn(|| run(&mut b));
+            let ra = run(&mut a);
+            (ra, h.join().unwrap_or_else(|_| Err("a copy panicked".into())))
+        });
+        together = together.min(t0.elapsed().as_secs_f64());
+        ra?;
+        rb?;
+    }
+    Ok((alone, together))
+}
+
+fn median(v: &mut [f64]) -> f64 {
+    v.sort_by(f64::total_cmp);
+    v[v.len() / 2]
 }
 
 fn embedded_once(
@@ -346,21 +448,45 @@ pub fn run(b: &DemBench) -> Result<(), PipelineError> {
         let steps = ((b.work / n as f64).round() as u64).max(100);
         let c = config(n, steps, NormalModel::Hooke);
         let (start, warm) = warmed(&c).map_err(fail)?;
-        let [one, two, ev, ev2] = embedded_variants(&start, steps, dir.path()).map_err(fail)?;
+        let [one, two, ev, ev2, other] = embedded_variants(&start, steps, dir.path()).map_err(fail)?;
+        let (team_ab, fork_ab) = team_against_fork_join(&start).map_err(fail)?;
+        println!(
+            "{n} particles, 2 threads alternating at each neighbour-list build: step team {:.3} ms/step, rayon \
+             fork–join {:.3} ms/step (medians of {AB_CYCLES} build cycles each): fork–join / team = {:.2}",
+            1e3 * team_ab,
+            1e3 * fork_ab,
+            fork_ab / team_ab
+        );
+        let (alone, together) = two_copies(&start, steps).map_err(fail)?;
+        println!(
+            "{n} particles, the machine's ceiling: two independent 1-thread copies at once take {:.3} ms/step against \
+             {:.3} ms/step for one alone, a throughput of {:.2}× one core (the reference for a 2-thread speed-up)",
+            1e3 * together / steps as f64,
+            1e3 * alone / steps as f64,
+            2.0 * alone / together
+        );
         let np = one.particles as f64;
         let pss = |t: f64| np / t;
-        let identical = one.end == two.end && one.end == ev.end && two.end == ev2.end;
+        let identical = one.end == two.end && one.end == ev.end && two.end == ev2.end && two.end == other.end;
         println!(
             "{} particles, {steps} steps after {warm} warm-up steps (Hooke): granflow 1 thread {:.3} ms/step ({:.3e} particle-steps/s); \
-             2 threads {:.3} ms/step, speed-up {:.2}; events to Parquet ({} events) cost {:+.1} % on 1 thread, \
+             2 threads {:.3} ms/step, speed-up {:.2} (on {}; on {} {:.3} ms/step, speed-up {:.2}); events to Parquet ({} events) cost {:+.1} % on 1 thread, \
              {:+.1} % on 2, {:+.1} % / {:+.1} % without the one-off file close ({:.1} / {:.1} ms: the batches still queued, fsync, rename); the stepping thread's time in the sink \
-             {:.1} % / {:.1} % of the events-off run (records {:.1} / {:.1} ms); end states of 1 and 2 threads \
+             {:.1} % / {:.1} % of the events-off run (records {:.1} / {:.1} ms); end states of all variants \
              bit-identical: {}; {} neighbour-list builds in the timed steps, {} listed pairs",
             one.particles,
             1e3 * one.per_step_s,
             pss(one.per_step_s),
             1e3 * two.per_step_s,
             one.per_step_s / two.per_step_s,
+            executor_name(if one.particles <= TEAM_MAX_PARTICLES {
+                StepExecutor::Team
+            } else {
+                StepExecutor::ForkJoin
+            }),
+            executor_name(other_executor(one.particles)),
+            1e3 * other.per_step_s,
+            one.per_step_s / other.per_step_s,
             ev.events,
             100.0 * (ev.per_step_s / one.per_step_s - 1.0),
             100.0 * (ev2.per_step_s / two.per_step_s - 1.0),
@@ -383,6 +509,10 @@ pub fn run(b: &DemBench) -> Result<(), PipelineError> {
             "granflow_1t_ms_per_step": 1e3 * one.per_step_s,
             "granflow_2t_ms_per_step": 1e3 * two.per_step_s,
             "granflow_2t_speedup": one.per_step_s / two.per_step_s,
+            "granflow_2t_other_executor_ms_per_step": 1e3 * other.per_step_s,
+            "alternating_2t_team_ms_per_step": 1e3 * team_ab,
+            "two_copies_throughput": 2.0 * alone / together,
+            "alternating_2t_fork_join_ms_per_step": 1e3 * fork_ab,
             "events_cost_1t": ev.per_step_s / one.per_step_s - 1.0,
             "events_cost_2t": ev2.per_step_s / two.per_step_s - 1.0,
             "events": ev.events,

@@ -61,7 +61,7 @@ pub use config::{
 pub use error::DemError;
 pub use liquid::{LiquidConfig, WettingZone};
 pub use schema::{ALL_SCHEMAS, DEM_ELEMENTS, DEM_LIQUID, DEM_OBSERVABLES};
-pub use world::World;
+pub use world::{StepExecutor, TEAM_MAX_PARTICLES, World, set_step_executor};
 
 use crate::events::{EventSink, NullSink};
 use std::time::Instant;

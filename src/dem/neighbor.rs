@@ -14,6 +14,8 @@
 //! `cell_list_build_equals_the_brute_force_pair_list`).
 use rayon::prelude::*;
 
+use crate::core::team::Team;
+
 use super::boundary::LeesEdwardsBox;
 use super::contacts::Contact;
 use super::particles::Particles;
@@ -70,6 +72,12 @@ impl NeighborList {
     /// listed ones are sorted. Particles are processed in fixed blocks of `BUILD_BLOCK` whose lists are joined in
     /// order, so the list is the same for any thread count.
     pub fn build(&mut self, p: &Particles, bx: &LeesEdwardsBox) {
+        self.build_on(p, bx, None);
+    }
+
+    /// [`Self::build`] with the blocks scanned by `team` (contiguous runs of blocks per thread) instead of rayon;
+    /// the list is the same.
+    pub fn build_on(&mut self, p: &Particles, bx: &LeesEdwardsBox, team: Option<&Team>) {
         let n = p.len();
         let rc = self.cutoff(p);
         let l = bx.length;
@@ -107,80 +115,82 @@ impl NeighborList {
         // With ≥ 3 cells per axis the cutoff is below L/3, so a pair within it has exactly one image, the one of
         // the visited cell; smaller boxes fall back to the general minimum image.
         let known_image = nx >= 3 && ny >= 3 && nz >= 3;
-        let blocks: Vec<(Vec<u32>, Vec<u32>)> = (0..n.div_ceil(BUILD_BLOCK))
-            .into_par_iter()
-            .map(|b| {
-                let (lo, hi) = (b * BUILD_BLOCK, ((b + 1) * BUILD_BLOCK).min(n));
-                let mut counts = Vec::with_capacity(hi - lo);
-                let mut js: Vec<u32> = Vec::with_capacity(8 * (hi - lo));
-                for i in lo..hi {
-                    let first = js.len();
-                    let (xi, ri) = (p.x[i], p.radius[i]);
-                    let (ix, iy) = (idx(xi.x, cell.x, nx) as isize, idx(xi.y, cell.y, ny) as isize);
-                    for dx in -1isize..=1 {
-                        let cx = ix + dx;
-                        let zc = if cx < 0 {
-                            xi.z + bx.offset
-                        } else if cx >= nx as isize {
-                            xi.z - bx.offset
-                        } else {
-                            xi.z
-                        };
-                        // Image of the cell row: x shifted by sx·L_x carries the Lees–Edwards offset along z.
-                        let sx = cx.div_euclid(nx as isize) as f64;
-                        let cx = cx.rem_euclid(nx as isize) as usize;
-                        let (z_lo, z_hi) = z_cells(zc);
-                        for dy in -1isize..=1 {
-                            let sy = (iy + dy).div_euclid(ny as isize) as f64;
-                            let cy = (iy + dy).rem_euclid(ny as isize) as usize;
-                            for cz in z_lo..=z_hi {
-                                let sz = cz.div_euclid(nz as isize) as f64;
-                                let c = (cx * ny + cy) * nz + cz.rem_euclid(nz as isize) as usize;
-                                for k in start[c]..start[c + 1] {
-                                    let j = items[k];
-                                    if j as usize <= i {
-                                        continue;
+        let scan = |b: usize| {
+            let (lo, hi) = (b * BUILD_BLOCK, ((b + 1) * BUILD_BLOCK).min(n));
+            let mut counts = Vec::with_capacity(hi - lo);
+            let mut js: Vec<u32> = Vec::with_capacity(8 * (hi - lo));
+            for i in lo..hi {
+                let first = js.len();
+                let (xi, ri) = (p.x[i], p.radius[i]);
+                let (ix, iy) = (idx(xi.x, cell.x, nx) as isize, idx(xi.y, cell.y, ny) as isize);
+                for dx in -1isize..=1 {
+                    let cx = ix + dx;
+                    let zc = if cx < 0 {
+                        xi.z + bx.offset
+                    } else if cx >= nx as isize {
+                        xi.z - bx.offset
+                    } else {
+                        xi.z
+                    };
+                    // Image of the cell row: x shifted by sx·L_x carries the Lees–Edwards offset along z.
+                    let sx = cx.div_euclid(nx as isize) as f64;
+                    let cx = cx.rem_euclid(nx as isize) as usize;
+                    let (z_lo, z_hi) = z_cells(zc);
+                    for dy in -1isize..=1 {
+                        let sy = (iy + dy).div_euclid(ny as isize) as f64;
+                        let cy = (iy + dy).rem_euclid(ny as isize) as usize;
+                        for cz in z_lo..=z_hi {
+                            let sz = cz.div_euclid(nz as isize) as f64;
+                            let c = (cx * ny + cy) * nz + cz.rem_euclid(nz as isize) as usize;
+                            for k in start[c]..start[c + 1] {
+                                let j = items[k];
+                                if j as usize <= i {
+                                    continue;
+                                }
+                                let d = if known_image {
+                                    // The same operations as `min_image` for this image, without its tests.
+                                    let mut d = xi - xs[k];
+                                    if sx != 0.0 {
+                                        d.x -= sx * l.x;
+                                        d.z -= sx * bx.offset;
                                     }
-                                    let d = if known_image {
-                                        // The same operations as `min_image` for this image, without its tests.
-                                        let mut d = xi - xs[k];
-                                        if sx != 0.0 {
-                                            d.x -= sx * l.x;
-                                            d.z -= sx * bx.offset;
-                                        }
-                                        if sy != 0.0 {
-                                            d.y -= l.y * sy;
-                                        }
-                                        if sz != 0.0 {
-                                            d.z -= l.z * sz;
-                                        }
-                                        d
-                                    } else {
-                                        bx.min_image(xi, xs[k]).0
-                                    };
-                                    let cut = ri + rs[k] + range + skin;
-                                    if d.norm2() < cut * cut {
-                                        js.push(j);
+                                    if sy != 0.0 {
+                                        d.y -= l.y * sy;
                                     }
+                                    if sz != 0.0 {
+                                        d.z -= l.z * sz;
+                                    }
+                                    d
+                                } else {
+                                    bx.min_image(xi, xs[k]).0
+                                };
+                                let cut = ri + rs[k] + range + skin;
+                                if d.norm2() < cut * cut {
+                                    js.push(j);
                                 }
                             }
                         }
                     }
-                    js[first..].sort_unstable();
-                    // A window wider than the box visits a cell twice: drop repeats from the sorted tail.
-                    let mut w = first;
-                    for r in first..js.len() {
-                        if w == first || js[r] != js[w - 1] {
-                            js[w] = js[r];
-                            w += 1;
-                        }
-                    }
-                    js.truncate(w);
-                    counts.push((js.len() - first) as u32);
                 }
-                (counts, js)
-            })
-            .collect();
+                js[first..].sort_unstable();
+                // A window wider than the box visits a cell twice: drop repeats from the sorted tail.
+                let mut w = first;
+                for r in first..js.len() {
+                    if w == first || js[r] != js[w - 1] {
+                        js[w] = js[r];
+                        w += 1;
+                    }
+                }
+                js.truncate(w);
+                counts.push((js.len() - first) as u32);
+            }
+            (counts, js)
+        };
+        let nblocks = n.div_ceil(BUILD_BLOCK);
+        let blocks: Vec<(Vec<u32>, Vec<u32>)> = match team {
+            Some(team) => team.map(nblocks, scan),
+            None => (0..nblocks).into_par_iter().map(scan).collect(),
+        };
 
         let old_pairs = std::mem::take(&mut self.pairs);
         let mut old_slots = std::mem::take(&mut self.slots).into_iter();

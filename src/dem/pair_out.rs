@@ -59,27 +59,16 @@ impl PairOuts {
         (0..self.len()).map(|k| self.get(k))
     }
 
-    /// Replaces `out` with the indices of the pairs that are not idle, ascending. The kinds are read eight at a
-    /// time, so the ~90 % of idle pairs of a Verlet list cost a word test each.
+    /// Replaces `out` with the indices of the pairs that are not idle, ascending ([`push_nonidle`]).
     pub fn nonidle_into(&self, out: &mut Vec<u32>) {
         out.clear();
-        let words = self.kinds.chunks_exact(8);
-        let tail = words.remainder();
-        for (w, word) in words.enumerate() {
-            if u64::from_ne_bytes(word.try_into().expect("a chunk of 8 bytes")) != 0 {
-                for (b, &kind) in word.iter().enumerate() {
-                    if kind != IDLE {
-                        out.push((8 * w + b) as u32);
-                    }
-                }
-            }
-        }
-        let base = self.kinds.len() - tail.len();
-        for (b, &kind) in tail.iter().enumerate() {
-            if kind != IDLE {
-                out.push((base + b) as u32);
-            }
-        }
+        push_nonidle(&self.kinds, 0, out);
+    }
+
+    /// The kinds and outcomes in consecutive parts of `len` pairs, for evaluating each part on its own thread
+    /// (write each pair with [`PairSlot::new`]).
+    pub fn parts_mut(&mut self, len: usize) -> impl Iterator<Item = (&mut [u8], &mut [PairOut])> + '_ {
+        self.kinds.chunks_mut(len).zip(self.outs.chunks_mut(len))
     }
 
     /// Mutable per-pair slots for a parallel evaluation: write each pair's outcome with [`PairSlot::set`].
@@ -92,13 +81,39 @@ impl PairOuts {
     }
 }
 
+/// Appends to `out` the indices (offset by `base`) of the entries of `kinds` that are not idle, ascending. The
+/// kinds are read eight at a time, so the ~90 % of idle pairs of a Verlet list cost a word test each.
+pub fn push_nonidle(kinds: &[u8], base: usize, out: &mut Vec<u32>) {
+    let words = kinds.chunks_exact(8);
+    let tail = words.remainder();
+    for (w, word) in words.enumerate() {
+        if u64::from_ne_bytes(word.try_into().expect("a chunk of 8 bytes")) != 0 {
+            for (b, &kind) in word.iter().enumerate() {
+                if kind != IDLE {
+                    out.push((base + 8 * w + b) as u32);
+                }
+            }
+        }
+    }
+    let rest = base + kinds.len() - tail.len();
+    for (b, &kind) in tail.iter().enumerate() {
+        if kind != IDLE {
+            out.push((rest + b) as u32);
+        }
+    }
+}
+
 /// One pair's entry, for writing this step's outcome.
 pub struct PairSlot<'a> {
     kind: &'a mut u8,
     out: &'a mut PairOut,
 }
 
-impl PairSlot<'_> {
+impl<'a> PairSlot<'a> {
+    pub fn new(kind: &'a mut u8, out: &'a mut PairOut) -> Self {
+        Self { kind, out }
+    }
+
     #[inline]
     pub fn set(self, o: PairOut) {
         if let PairOut::Idle = o {

@@ -4,6 +4,8 @@
 //! count (see `world.rs`).
 use rayon::prelude::*;
 
+use crate::core::team::Team;
+
 use super::contacts::Ending;
 use super::integrate::kick;
 use super::neighbor::NeighborList;
@@ -125,17 +127,19 @@ const SCATTER_PARTS_PER_THREAD: usize = 2;
 /// Each particle's force is zeroed, then each active pair of `nonidle` (ascending) adds its force to i and
 /// subtracts it from j (Newton's third law), with its own torque on each. A particle thus receives its pairs' terms
 /// in pair order, the order of the per-particle gather of the wet step, so the sums are the same bits. The store
-/// is cut into two contiguous parts per thread; each part scans the whole (short) list, applies the terms of its
-/// own particles and kicks them, so the result does not depend on the cut.
+/// is cut into two contiguous parts per thread (of rayon's pool or of `team`); each part scans the whole
+/// (short) list, applies the terms of its own particles and kicks them, so the result does not depend on the cut.
 pub(super) fn scatter_active(
     p: &mut Particles,
     nonidle: &[u32],
     scratch: &PairOuts,
     pairs: &[[u32; 2]],
     kick_after: Option<(f64, Vec3)>,
+    team: Option<&Team>,
 ) -> Option<usize> {
     let n = p.len();
-    let parts = match rayon::current_num_threads() {
+    let threads = team.map_or_else(rayon::current_num_threads, Team::threads);
+    let parts = match threads {
         1 => 1,
         threads => (SCATTER_PARTS_PER_THREAD * threads).min(n.div_ceil(SCATTER_MIN)).max(1),
     };
@@ -149,51 +153,78 @@ pub(super) fn scatter_active(
         inv_inertia,
         ..
     } = p;
-    let (inv_mass, inv_inertia) = (&*inv_mass, &*inv_inertia);
-    force
-        .par_chunks_mut(len)
-        .zip(torque.par_chunks_mut(len))
-        .zip(v.par_chunks_mut(len).zip(omega.par_chunks_mut(len)))
-        .enumerate()
-        .filter_map(|(c, ((f, t), (v, w)))| {
-            let lo = c * len;
-            let own = lo..lo + f.len();
-            f.fill(Vec3::ZERO);
-            t.fill(Vec3::ZERO);
-            for &k in nonidle {
-                if let PairOut::Active { force: cf, .. } = scratch.get(k as usize) {
-                    let [i, j] = pairs[k as usize];
-                    let (i, j) = (i as usize, j as usize);
-                    if own.contains(&i) {
-                        f[i - lo] += cf.force_i;
-                        t[i - lo] += cf.torque_i;
-                    }
-                    if own.contains(&j) {
-                        f[j - lo] -= cf.force_i;
-                        t[j - lo] += cf.torque_j;
-                    }
-                }
+    let masses: (&[f64], &[f64]) = (inv_mass, inv_inertia);
+    let part = |c: usize, ((f, t), (v, w)): (Pair<'_>, Pair<'_>)| {
+        scatter_part(c * len, [f, t, v, w], masses, nonidle, scratch, pairs, kick_after)
+    };
+    match team {
+        Some(team) => {
+            let parts: Vec<_> = force
+                .chunks_mut(len)
+                .zip(torque.chunks_mut(len))
+                .zip(v.chunks_mut(len).zip(omega.chunks_mut(len)))
+                .collect();
+            team.each(parts, part).into_iter().flatten().min()
+        }
+        None => force
+            .par_chunks_mut(len)
+            .zip(torque.par_chunks_mut(len))
+            .zip(v.par_chunks_mut(len).zip(omega.par_chunks_mut(len)))
+            .enumerate()
+            .filter_map(|(c, slices)| part(c, slices))
+            .min(),
+    }
+}
+
+/// Two mutable slices of one part of the store (force and torque, or velocity and angular velocity).
+type Pair<'a> = (&'a mut [Vec3], &'a mut [Vec3]);
+
+/// One part of [`scatter_active`]: the particles from `lo` on, with their forces, torques, velocities and angular
+/// velocities `[f, t, v, w]`.
+fn scatter_part(
+    lo: usize,
+    [f, t, v, w]: [&mut [Vec3]; 4],
+    (inv_mass, inv_inertia): (&[f64], &[f64]),
+    nonidle: &[u32],
+    scratch: &PairOuts,
+    pairs: &[[u32; 2]],
+    kick_after: Option<(f64, Vec3)>,
+) -> Option<usize> {
+    let own = lo..lo + f.len();
+    f.fill(Vec3::ZERO);
+    t.fill(Vec3::ZERO);
+    for &k in nonidle {
+        if let PairOut::Active { force: cf, .. } = scratch.get(k as usize) {
+            let [i, j] = pairs[k as usize];
+            let (i, j) = (i as usize, j as usize);
+            if own.contains(&i) {
+                f[i - lo] += cf.force_i;
+                t[i - lo] += cf.torque_i;
             }
-            let (h, g) = kick_after?;
-            let mut bad = None;
-            for q in 0..f.len() {
-                kick(
-                    &mut v[q],
-                    &mut w[q],
-                    f[q],
-                    t[q],
-                    inv_mass[lo + q],
-                    inv_inertia[lo + q],
-                    g,
-                    h,
-                );
-                if bad.is_none() && !f[q].norm2().is_finite() {
-                    bad = Some(lo + q);
-                }
+            if own.contains(&j) {
+                f[j - lo] -= cf.force_i;
+                t[j - lo] += cf.torque_j;
             }
-            bad
-        })
-        .min()
+        }
+    }
+    let (h, g) = kick_after?;
+    let mut bad = None;
+    for q in 0..f.len() {
+        kick(
+            &mut v[q],
+            &mut w[q],
+            f[q],
+            t[q],
+            inv_mass[lo + q],
+            inv_inertia[lo + q],
+            g,
+            h,
+        );
+        if bad.is_none() && !f[q].norm2().is_finite() {
+            bad = Some(lo + q);
+        }
+    }
+    bad
 }
 
 /// The second half-kick of every particle (parallel); the lowest index of a non-finite force, if any.

@@ -5,7 +5,7 @@ use super::config::{DemConfig, RunLength, SceneConfig, ShearRate};
 use super::setup::{Setup, build, shear_rate};
 use super::vec3::Vec3;
 use super::world::World;
-use super::{run, shear_box_dry_s2};
+use super::{StepExecutor, run, shear_box_dry_s2};
 use crate::core::par::pool;
 use crate::events::{EventSink, NullSink, VecSink};
 
@@ -162,6 +162,46 @@ fn trajectories_are_bit_identical_across_thread_counts_and_with_events_off() {
     assert_eq!(ev_a, ev_b);
     assert!(a == c_off, "events off changed the trajectory");
     assert!(ev_off.is_empty() && n_off == n_a && n_b == n_a);
+}
+
+/// The dry box's 2-thread steps run on the spinning step team (`core/team.rs`) or, switched off, on rayon's
+/// fork–join; both, and switching between them mid-run (as `pipeline bench dem` does), give the 1-thread bits.
+#[test]
+fn the_step_team_and_rayon_fork_join_give_the_same_bits() {
+    if std::thread::available_parallelism().map_or(1, usize::from) < 2 {
+        eprintln!("skipped: the step team needs two cores and this machine has one");
+        return;
+    }
+    let c = small(ShearRate::GammaStar { gamma_star: 0.3 });
+    let go = |threads: usize, team: &(dyn Fn(u64) -> bool + Sync)| {
+        pool(threads).install(|| {
+            let mut w = setup(&c).world;
+            let mut sink = VecSink::default();
+            let mut on_team = false;
+            for s in 0..300 {
+                super::set_step_executor(if team(s) {
+                    StepExecutor::Team
+                } else {
+                    StepExecutor::ForkJoin
+                });
+                w.step(&mut sink, true).unwrap();
+                on_team |= w.has_team();
+            }
+            super::set_step_executor(StepExecutor::Auto);
+            (bits(&w), sink.events, on_team)
+        })
+    };
+    let (one, ev_one, _) = go(1, &|_| true);
+    let (team, ev_team, used) = go(2, &|_| true);
+    let (fork, ev_fork, _) = go(2, &|_| false);
+    let (mixed, ev_mixed, _) = go(2, &|s| (s / 37) % 2 == 0);
+    assert!(used, "the 2-thread dry box ran on a team");
+    assert!(one == team && one == fork && one == mixed, "trajectories differ");
+    assert!(ev_one.len() > 50, "{} events", ev_one.len());
+    assert!(
+        ev_one == ev_team && ev_one == ev_fork && ev_one == ev_mixed,
+        "events differ"
+    );
 }
 
 #[test]

@@ -11,8 +11,12 @@
 //! order; ended contacts are handled serially in pair order. The bridges' liquid filling is taken from each
 //! particle in the wet gather (its pairs in pair order) and added to each bridge per pair. The result is
 //! bit-identical for any thread count, and the event sink only reads (turning events on or off cannot change a
-//! trajectory).
+//! trajectory). The parallel passes run on rayon or, for small dry boxes, on a spinning thread team (`passes.rs`);
+//! either gives the same bits.
 use rayon::prelude::*;
+
+mod passes;
+pub use passes::{StepExecutor, TEAM_MAX_PARTICLES, set_step_executor};
 
 use super::boundary::LeesEdwardsBox;
 use super::contact::{BridgeModel, ContactGeometry, ContactModel, MaterialLaw};
@@ -26,6 +30,7 @@ use super::pair_sums::{Incidence, kick_all, scatter_active, tally_pairs};
 use super::particles::Particles;
 use super::rng::Rng;
 use super::vec3::Vec3;
+use crate::core::team::Team;
 use crate::events::{EventSink, Flow};
 
 #[derive(Debug, Clone)]
@@ -54,6 +59,8 @@ pub struct World {
     incidence: Incidence,
     /// Indices of this step's pairs that are not idle, ascending (scratch).
     nonidle: Vec<u32>,
+    /// The spinning team of the dry box's steps on two or more cores (see `passes.rs`).
+    team: passes::TeamSlot,
 }
 
 impl World {
@@ -89,6 +96,7 @@ impl World {
             source: None,
             incidence: Incidence::default(),
             nonidle: Vec::new(),
+            team: passes::TeamSlot::default(),
         };
         let cutoff = w.neighbors.cutoff(&w.particles);
         for axis in 0..3 {
@@ -135,6 +143,7 @@ impl World {
             source: None,
             incidence: Incidence::default(),
             nonidle: Vec::new(),
+            team: passes::TeamSlot::default(),
         }
     }
 
@@ -150,46 +159,19 @@ impl World {
         // re-enters through an x face takes the offset of t + Δt, the one every pair is measured with below.
         // (Wrapping with the offset of t would move it γ L_x Δt along z against all its partners.)
         self.bx.advance(dt);
-        let max_disp2 = {
-            let (bx, h, g) = (self.bx, 0.5 * dt, self.gravity);
-            let Particles {
-                x,
-                v,
-                omega,
-                force,
-                torque,
-                inv_mass,
-                inv_inertia,
-                ..
-            } = &mut self.particles;
-            let disp = &mut self.neighbors.disp;
-            x.par_iter_mut()
-                .zip(v.par_iter_mut())
-                .zip(omega.par_iter_mut())
-                .zip(disp.par_iter_mut())
-                .enumerate()
-                .map(|(i, (((x, v), w), d))| {
-                    kick(v, w, force[i], torque[i], inv_mass[i], inv_inertia[i], g, h);
-                    if inv_mass[i] > 0.0 {
-                        *d += (*v - bx.mean_flow(*x)) * dt;
-                        *x += *v * dt;
-                        bx.wrap_particle(x, v);
-                    }
-                    d.norm2()
-                })
-                .reduce(|| 0.0, f64::max)
-        };
+        let team = self.step_team();
+        let max_disp2 = self.kick_and_drift(team.as_deref());
         self.time += dt;
         self.step += 1;
         self.neighbors.since_build += dt;
         if self.neighbors.needs_rebuild_at(max_disp2, &self.particles, &self.bx) {
-            self.neighbors.build(&self.particles, &self.bx);
+            self.neighbors.build_on(&self.particles, &self.bx, team.as_deref());
         }
         // Without walls nothing adds to a particle's force after the pair forces, so the second half-kick runs in
         // the force pass (the wet gather's, or the dry scatter's); wall forces come after the
         // pair forces, so with walls the kick is a pass of its own.
         let fused = self.walls.is_none().then_some((0.5 * dt, self.gravity));
-        let (flow, fused_bad) = self.forces_unchecked(sink, emit, fused)?;
+        let (flow, fused_bad) = self.forces_unchecked(sink, emit, fused, team.as_deref())?;
         let bad = if fused.is_some() {
             fused_bad
         } else {
@@ -210,7 +192,7 @@ impl World {
 
     /// [`Self::forces_unchecked`], failing on a non-finite force.
     fn compute_forces(&mut self, sink: &mut dyn EventSink, emit: bool) -> Result<Flow, DemError> {
-        let (flow, _) = self.forces_unchecked(sink, emit, None)?;
+        let (flow, _) = self.forces_unchecked(sink, emit, None, None)?;
         match self
             .particles
             .force
@@ -231,20 +213,9 @@ impl World {
         sink: &mut dyn EventSink,
         emit: bool,
         kick_after: Option<(f64, Vec3)>,
+        team: Option<&Team>,
     ) -> Result<(Flow, Option<usize>), DemError> {
-        let npairs = self.neighbors.pairs.len();
-        // Every slot is overwritten below; only the length has to follow the pair list.
-        self.scratch.resize(npairs);
-        let (p, bx, model, law, dt, t) = (&self.particles, self.bx, self.model, self.law, self.dt, self.time);
-        self.neighbors
-            .slots
-            .par_iter_mut()
-            .zip(self.neighbors.pairs.par_iter())
-            .zip(self.scratch.slots())
-            .for_each(|((slot, &[i, j]), out)| {
-                out.set(evaluate_pair(p, &bx, &model, &law, dt, t, i as usize, j as usize, slot));
-            });
-        self.scratch.nonidle_into(&mut self.nonidle);
+        self.evaluate_pairs(team);
 
         let wet = self.model.bridge != BridgeModel::None;
         let (bad, (tally, ended)) = if wet {
@@ -262,6 +233,7 @@ impl World {
                 &self.scratch,
                 &self.neighbors.pairs,
                 kick_after,
+                team,
             );
             (bad, (tally, ended))
         };
