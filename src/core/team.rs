@@ -105,7 +105,8 @@ impl Team {
     }
 
     /// Runs `f(t)` for every `t` in `0..threads()`, `f(0)` on the caller, and returns when all have returned. A
-    /// panic in any part is re-raised here after every part has finished.
+    /// panic in any part is re-raised here after every part has finished. Not re-entrant: `f` must not call `run`
+    /// on the same team (concurrent callers from other threads wait for their turn).
     pub fn run<F: Fn(usize) + Sync>(&self, f: F) {
         if self.workers.is_empty() {
             f(0);
