@@ -128,10 +128,12 @@ impl Team {
         let mine = catch_unwind(AssertUnwindSafe(|| f(0)));
         let others = self.workers.len();
         wait(|| self.shared.done.load(Ordering::Acquire) == others, false);
+        // Cleared whatever happened on the caller, so that a later job does not report this one's panic.
+        let theirs = self.shared.panicked.swap(false, Ordering::Relaxed);
         if let Err(p) = mine {
             resume_unwind(p);
         }
-        if self.shared.panicked.swap(false, Ordering::Relaxed) {
+        if theirs {
             panic!("a team thread panicked");
         }
     }
@@ -277,6 +279,10 @@ mod tests {
         let r = catch_unwind(AssertUnwindSafe(|| team.run(|t| assert_ne!(t, 1, "part 1 fails"))));
         assert!(r.is_err());
         assert_eq!(team.map(10, |i| i), (0..10).collect::<Vec<_>>());
+        // Both parts failing: the caller's panic is raised, and the worker's is not carried to the next job.
+        let r = catch_unwind(AssertUnwindSafe(|| team.run(|_| panic!("every part fails"))));
+        assert!(r.is_err());
+        team.run(|_| {});
     }
 
     #[test]
