@@ -19,7 +19,8 @@ use std::{hint, sync::Arc, thread};
 
 /// Spin-loop iterations a waiting thread spends before it starts yielding (~1 µs; 8 192 were no faster).
 const SPINS: u32 = 1 << 6;
-/// `yield_now` calls after the spins before a worker parks (~1 ms: a gap between passes that long is not a step).
+/// `yield_now` calls after the spins before a worker parks (of the order of a millisecond, not timed: a gap between
+/// passes that long is not within a step).
 const YIELDS: u32 = 1 << 10;
 
 /// Parts per thread that [`Team::map`] and the DEM passes cut their work into, for [`Team::each`] to balance.
