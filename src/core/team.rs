@@ -142,9 +142,9 @@ impl Team {
     /// `f(k, part)` for the `k`-th of `parts`, the results in part order. Parts are claimed from both ends of the
     /// list: even threads (the caller among them) take the first remaining part, odd ones the last, until the two
     /// ends meet. A thread that starts late or runs slow thus takes fewer parts, while with two threads each keeps
-    /// to its own end of the data from pass to pass (a single shared counter dealt the parts out alternately and
-    /// moved every cache line between the cores: 20 000 particles, 2 threads, 3.1 against 2.1 ms per step on
-    /// rayon). What a part computes does not depend on which thread takes it.
+    /// to its own end of the data from pass to pass (a single shared counter would deal the parts out alternately,
+    /// moving their cache lines between the cores; the two were not compared on equal terms). What a part
+    /// computes does not depend on which thread takes it.
     pub fn each<T: Send, R: Send>(&self, parts: Vec<T>, f: impl Fn(usize, T) -> R + Sync) -> Vec<R> {
         let n = parts.len();
         assert!(n < u32::MAX as usize, "{n} parts");
