@@ -228,7 +228,7 @@ fn team_against_fork_join(start: &crate::dem::World) -> Result<(f64, f64), Strin
     })
 }
 
-/// The machine's own ceiling for a 2-thread speed-up of this step: wall time of one 1-thread copy of `start`
+/// A two-core reference for the 2-thread speed-up of this step: wall time of one 1-thread copy of `start`
 /// running `steps` steps alone, and of two independent copies running at once on two threads (each with a 1-thread
 /// pool, sharing no data); the fastest of [`REPEATS`] interleaved runs of each. `2 · alone / together` is the
 /// throughput two cores give this loop here (host contention, shared caches and memory bandwidth included): a
@@ -459,7 +459,7 @@ pub fn run(b: &DemBench) -> Result<(), PipelineError> {
         );
         let (alone, together) = two_copies(&start, steps).map_err(fail)?;
         println!(
-            "{n} particles, the machine's ceiling: two independent 1-thread copies at once take {:.3} ms/step against \
+            "{n} particles, two-core reference: two independent 1-thread copies at once take {:.3} ms/step against \
              {:.3} ms/step for one alone, a throughput of {:.2}× one core (the reference for a 2-thread speed-up)",
             1e3 * together / steps as f64,
             1e3 * alone / steps as f64,

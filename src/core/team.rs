@@ -17,7 +17,7 @@ use std::sync::atomic::{AtomicBool, AtomicU64, AtomicUsize, Ordering};
 use std::thread::JoinHandle;
 use std::{hint, sync::Arc, thread};
 
-/// Spin-loop iterations a waiting thread spends before it starts yielding (~1 µs; 8 192 were no faster).
+/// Spin-loop iterations a waiting thread spends before it starts yielding (not timed; 8 192 showed no gain in two bench runs).
 const SPINS: u32 = 1 << 6;
 /// `yield_now` calls after the spins before a worker parks (of the order of a millisecond, not timed: a gap between
 /// passes that long is not within a step).

@@ -1,7 +1,7 @@
 //! The parallel passes of a step that run either on rayon or on a spinning [`Team`]: the first half-kick with the
 //! drift, and the pair evaluation with the listing of the non-idle pairs. The dry shear box (no walls, no bridges)
-//! of up to [`TEAM_MAX_PARTICLES`] on two or more cores runs its step on a team (about 1 µs per pass to hand out
-//! work, against rayon's fork–join; see `core/team.rs`); larger boxes and the other scenes stay on rayon. Per particle and per pair the operations are the
+//! of up to [`TEAM_MAX_PARTICLES`] on two or more cores runs its step on a team (a spinning hand-out of each pass
+//! instead of rayon's fork–join; see `core/team.rs`); larger boxes and the other scenes stay on rayon. Per particle and per pair the operations are the
 //! same on both, so trajectories are the same bits for any thread count and either executor.
 use std::sync::atomic::{AtomicU8, Ordering};
 use std::sync::{Arc, OnceLock};
