@@ -8,8 +8,9 @@ use super::ReportError;
 use super::pictures::{RENDER_WIDTH, shear_box_pictures};
 use super::plot::{LineChart, Scale, Series, render_svg};
 use super::render::write_png;
+use crate::dem::contact::mixing::{effective_youngs, hooke_stiffness};
 use crate::dem::snapshot::StartEnd;
-use crate::dem::{BridgeModel, MikamiBridge, SceneConfig};
+use crate::dem::{BridgeModel, DemConfig, MikamiBridge, SceneConfig};
 use crate::studies::s2::stats::{Band, Check, Status, fmt};
 use crate::studies::s2::{Case, S2Results, S2StudyParams, SHEAR_RATE, SOLID_FRACTION};
 
@@ -223,11 +224,23 @@ fn markdown(p: &S2StudyParams, r: &S2Results, files: &[String]) -> String {
     let SceneConfig::ShearBox(b) = &p.base.scene else {
         unreachable!("validate() requires a shear-box base scene")
     };
+    let (k_n, gamma_star) = hooke_gamma_star(&p.base, p.shear_rate_per_s);
+    let _ = writeln!(
+        md,
+        "- **Stiffness and regime.** Young's modulus {:.3e} Pa (S2 Table 1: 3.45e9 Pa); the Hooke stiffness LIGGGHTS \
+         derives from it is k_n = {} N/m, so γ* = γ d_p^(3/2)/√(k_n/ρ_p) (S2 eq. 14) = {} at {} 1/s. S2 runs at \
+         γ* = 1 (the soft regime, γ* > 0.1), which with this stiffness needs γ = {:.3e} 1/s.",
+        p.base.material.youngs_modulus_pa,
+        fmt(k_n),
+        fmt(gamma_star),
+        p.shear_rate_per_s,
+        p.shear_rate_per_s / gamma_star,
+    );
     let _ = writeln!(
         md,
         "- **Parameters S2 leaves out.** Particle density {} kg/m³ (α-lactose monohydrate); surface tension {} N/m, \
          viscosity {} Pa s (water); contact angle {} rad; c_f = {}; viscous bridge force: {}. Shear rate {} 1/s set \
-         directly (S2 eq. 14 with γ* = 1 and the Table 1 stiffness gives γ ≈ 1.9e5 1/s); \"higher shear\" = {} × \
+         directly (S2 gives γ* only); \"higher shear\" = {} × \
          that. Box {} × {} × {} d_p (quasi-2-D). Film: Table 1's h_0/r_eff = 1e-2 contradicts Q_lod (it would give \
          L = 0.03 V_p); eq. 10 is used. The WZ sweep keeps Q_lod × WZ (the total liquid of a one-off wetting; for a \
          source, the liquid the zone holds, not the liquid it adds): Q_lod = {:e} × {} / WZ.\n- \
@@ -404,4 +417,35 @@ pub fn base_pictures(dir: &Path, case: Option<&Case>, frames: &StartEnd) -> Resu
         }
     }
     Ok((md, files))
+}
+
+/// The Hooke stiffness of two equal base particles as LIGGGHTS derives it from E, ν and the characteristic
+/// velocity (the law `dem::setup::shear_rate` uses), and the dimensionless shear rate of S2 eq. 14,
+/// γ* = γ d_p^{3/2}/√(k_n/ρ_p), at `rate` (1/s).
+fn hooke_gamma_star(base: &DemConfig, rate: f64) -> (f64, f64) {
+    let (p, m) = (&base.particles, &base.material);
+    let d = p.diameter_m;
+    let mass = p.density_kg_m3 * std::f64::consts::PI / 6.0 * d * d * d;
+    let y = effective_youngs(m.youngs_modulus_pa, m.youngs_modulus_pa, m.poisson_ratio);
+    let k_n = hooke_stiffness(y, 0.25 * d, 0.5 * mass, m.characteristic_velocity_m_s);
+    (k_n, rate * d.powf(1.5) / (k_n / p.density_kg_m3).sqrt())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::hooke_gamma_star;
+
+    /// The report's γ* is the inverse of the engine's γ*-to-rate conversion: the S2 preset (γ* = 1, Table 1
+    /// stiffness) reads back as γ* = 1, and a 1e4× softer material (k_n ∝ E^{4/5}) at the same rate as 1e4^{2/5}.
+    #[test]
+    fn gamma_star_reads_back_the_engine_conversion() {
+        let mut c = crate::dem::shear_box_dry_s2();
+        let rate = crate::dem::setup::shear_rate(&c);
+        let (k, g) = hooke_gamma_star(&c, rate);
+        assert!((g - 1.0).abs() < 1e-12, "γ* = {g}");
+        assert!((5e4..1e5).contains(&k), "k_n = {k:e}");
+        c.material.youngs_modulus_pa *= 1e-4;
+        let (_, soft) = hooke_gamma_star(&c, rate);
+        assert!((soft / 1e4f64.powf(0.4) - 1.0).abs() < 1e-9, "γ* = {soft}");
+    }
 }

@@ -90,6 +90,28 @@ fn the_once_pipeline_is_the_main_study_wetted_once_with_a_map_from_25_per_s() {
     assert_eq!(o, main);
 }
 
+/// The soft pipeline is the main study with Young's modulus lowered 1e4× and the time-step fraction the softer
+/// contact needs; nothing else may differ, or it would not test the start-up reading of T2/T4 alone.
+#[test]
+fn the_soft_pipeline_is_the_main_study_with_softer_particles_only() {
+    let main = pipeline_params(include_str!("../../../pipelines/s2_shear_box.toml"));
+    let soft = pipeline_params(include_str!("../../../pipelines/s2_shear_box_soft.toml"));
+    soft.validate().unwrap();
+    let (e_main, e_soft) = (
+        main.base.material.youngs_modulus_pa,
+        soft.base.material.youngs_modulus_pa,
+    );
+    assert!(
+        (e_soft * 1e4 / e_main - 1.0).abs() < 1e-12,
+        "E {e_main:e} -> {e_soft:e}"
+    );
+    assert!(soft.base.dt_fraction < main.base.dt_fraction);
+    let mut s = soft.clone();
+    s.base.material.youngs_modulus_pa = e_main;
+    s.base.dt_fraction = main.base.dt_fraction;
+    assert_eq!(s, main);
+}
+
 #[test]
 fn cases_deduplicate_and_keep_total_liquid_in_the_wz_sweep() {
     let mut p = S2StudyParams::default();
