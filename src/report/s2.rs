@@ -228,9 +228,11 @@ fn markdown(p: &S2StudyParams, r: &S2Results, files: &[String]) -> String {
     let _ = writeln!(
         md,
         "- **Stiffness and regime.** Young's modulus {:.3e} Pa (S2 Table 1: 3.45e9 Pa); the Hooke stiffness LIGGGHTS \
-         derives from it is k_n = {} N/m, so γ* = γ d_p^(3/2)/√(k_n/ρ_p) (S2 eq. 14) = {} at {} 1/s. S2 runs at \
-         γ* = 1 (the soft regime, γ* > 0.1), which with this stiffness needs γ = {:.3e} 1/s.",
+         derives from it at the characteristic velocity {} m/s is k_n = {} N/m, so γ* = γ d_p^(3/2)/√(k_n/ρ_p) \
+         (S2 eq. 14) = {} at {} 1/s. S2 runs at γ* = 1 (the soft regime, γ* > 0.1), which with this stiffness \
+         needs γ = {:.3e} 1/s.",
         p.base.material.youngs_modulus_pa,
+        p.base.material.characteristic_velocity_m_s,
         fmt(k_n),
         fmt(gamma_star),
         p.shear_rate_per_s,
